@@ -108,8 +108,14 @@ pub struct CameraConfig {
 impl CameraConfig {
     /// The camera model.
     pub fn model(&self) -> servo::PinholeCamera {
-        let i = self.intrinsics;
-        servo::PinholeCamera { fx: i.fx, fy: i.fy, cx: i.cx, cy: i.cy, k1: i.k1, k2: i.k2, p1: i.p1, p2: i.p2, k3: i.k3 }
+        self.intrinsics.model()
+    }
+}
+
+impl Intrinsics {
+    /// The camera model.
+    pub fn model(&self) -> servo::PinholeCamera {
+        servo::PinholeCamera { fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy, k1: self.k1, k2: self.k2, p1: self.p1, p2: self.p2, k3: self.k3 }
     }
 }
 

@@ -6,7 +6,7 @@
 
 mod cell;
 mod error;
-mod validate;
+pub mod validate;
 
 pub use cell::*;
 pub use error::ConfigError;
@@ -21,8 +21,15 @@ pub const KR16: &str = include_str!("../profiles/kr16.toml");
 /// Parses and validates a configuration; `origin` names it in errors (a path or a profile).
 pub fn parse(text: &str, origin: &str) -> Result<CellConfig, ConfigError> {
     let config: CellConfig = toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
-    validate::check(&config).map_err(|(key, value, expected)| ConfigError::Invalid { file: origin.to_string(), key, value, expected })?;
+    validate::check(&config).map_err(|f| ConfigError::invalid(origin, f))?;
     Ok(config)
+}
+
+impl ConfigError {
+    /// The error for a refused value of the file or profile `origin`.
+    pub fn invalid(origin: &str, (key, value, expected): validate::Failure) -> Self {
+        ConfigError::Invalid { file: origin.to_string(), key, value, expected }
+    }
 }
 
 /// Reads, parses and validates a configuration file.

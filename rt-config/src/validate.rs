@@ -1,22 +1,29 @@
-//! Range checks over a parsed configuration. Each failure is (key, value, expected).
+//! Range checks over a parsed configuration. Each failure is (key, value, expected). The
+//! checks of shared pieces (intrinsics, poses, servo settings) are public so that other files
+//! holding them (simulator scenarios) are checked the same way.
 
 use crate::cell::*;
 
-type Failure = (String, String, String);
+/// A refused value: (key, value, expected).
+pub type Failure = (String, String, String);
 
-fn fail<T: std::fmt::Display>(key: impl Into<String>, value: T, expected: impl Into<String>) -> Result<(), Failure> {
+/// A refusal of `value` at `key`.
+pub fn fail<T: std::fmt::Display>(key: impl Into<String>, value: T, expected: impl Into<String>) -> Result<(), Failure> {
     Err((key.into(), value.to_string(), expected.into()))
 }
 
-fn positive(key: &str, v: f64) -> Result<(), Failure> {
+/// A positive finite number.
+pub fn positive(key: &str, v: f64) -> Result<(), Failure> {
     if v.is_finite() && v > 0.0 { Ok(()) } else { fail(key, v, "a positive number") }
 }
 
-fn finite(key: &str, v: f64) -> Result<(), Failure> {
+/// A finite number.
+pub fn finite(key: &str, v: f64) -> Result<(), Failure> {
     if v.is_finite() { Ok(()) } else { fail(key, v, "a finite number") }
 }
 
-fn in_range(key: &str, v: f64, lo: f64, hi: f64, what: &str) -> Result<(), Failure> {
+/// A finite number in [lo, hi]; `what` says what it is.
+pub fn in_range(key: &str, v: f64, lo: f64, hi: f64, what: &str) -> Result<(), Failure> {
     if v.is_finite() && v >= lo && v <= hi { Ok(()) } else { fail(key, v, format!("{what} in [{lo}, {hi}]")) }
 }
 
@@ -60,13 +67,17 @@ fn camera(c: &CameraConfig) -> Result<(), Failure> {
     if c.source == CameraSource::Images && c.images.is_empty() {
         fail("camera.images", "[]", "at least one image file or directory when source = \"images\"")?;
     }
-    let i = &c.intrinsics;
-    positive("camera.intrinsics.fx", i.fx)?;
-    positive("camera.intrinsics.fy", i.fy)?;
-    in_range("camera.intrinsics.cx", i.cx, 0.0, c.width as f64, "a column inside the image")?;
-    in_range("camera.intrinsics.cy", i.cy, 0.0, c.height as f64, "a row inside the image")?;
+    intrinsics("camera.intrinsics", &c.intrinsics, c.width, c.height)
+}
+
+/// Checks intrinsics for an image of `width` x `height`; keys start with `prefix`.
+pub fn intrinsics(prefix: &str, i: &Intrinsics, width: usize, height: usize) -> Result<(), Failure> {
+    positive(&format!("{prefix}.fx"), i.fx)?;
+    positive(&format!("{prefix}.fy"), i.fy)?;
+    in_range(&format!("{prefix}.cx"), i.cx, 0.0, width as f64, "a column inside the image")?;
+    in_range(&format!("{prefix}.cy"), i.cy, 0.0, height as f64, "a row inside the image")?;
     for (k, v) in [("k1", i.k1), ("k2", i.k2), ("p1", i.p1), ("p2", i.p2), ("k3", i.k3)] {
-        finite(&format!("camera.intrinsics.{k}"), v)?;
+        finite(&format!("{prefix}.{k}"), v)?;
     }
     Ok(())
 }
@@ -120,25 +131,34 @@ fn robot(r: &RobotConfig) -> Result<(), Failure> {
             fail(format!("robot.home_deg[{i}]"), h, format!("a position within joint {i}'s range [{}, {}]", j.min_deg, j.max_deg))?;
         }
     }
-    for (k, p) in [("robot.base", &r.base), ("robot.hand_eye", &r.hand_eye)] {
-        for (n, v) in p.translation_m.iter().chain(&p.theta_u_deg).enumerate() {
-            finite(&format!("{k}.{}[{}]", if n < 3 { "translation_m" } else { "theta_u_deg" }, n % 3), *v)?;
-        }
+    pose("robot.base", &r.base)?;
+    pose("robot.hand_eye", &r.hand_eye)
+}
+
+/// Checks that a pose is finite; keys start with `prefix`.
+pub fn pose(prefix: &str, p: &Pose) -> Result<(), Failure> {
+    for (n, v) in p.translation_m.iter().chain(&p.theta_u_deg).enumerate() {
+        finite(&format!("{prefix}.{}[{}]", if n < 3 { "translation_m" } else { "theta_u_deg" }, n % 3), *v)?;
     }
     Ok(())
 }
 
 fn servo_config(s: &ServoConfig) -> Result<(), Failure> {
+    servo("servo", s)
+}
+
+/// Checks servo settings; keys start with `prefix`.
+pub fn servo(prefix: &str, s: &ServoConfig) -> Result<(), Failure> {
     match s.gain {
-        GainConfig::Constant { value } => positive("servo.gain.value", value)?,
+        GainConfig::Constant { value } => positive(&format!("{prefix}.gain.value"), value)?,
         GainConfig::Adaptive { at_zero, at_infinity, slope_at_zero } => {
-            positive("servo.gain.at_zero", at_zero)?;
-            positive("servo.gain.at_infinity", at_infinity)?;
-            positive("servo.gain.slope_at_zero", slope_at_zero)?;
+            positive(&format!("{prefix}.gain.at_zero"), at_zero)?;
+            positive(&format!("{prefix}.gain.at_infinity"), at_infinity)?;
+            positive(&format!("{prefix}.gain.slope_at_zero"), slope_at_zero)?;
         }
     }
     if !matches!(s.interaction.as_str(), "current" | "desired" | "mean") {
-        fail("servo.interaction", format!("{:?}", s.interaction), "\"current\", \"desired\" or \"mean\"")?;
+        fail(format!("{prefix}.interaction"), format!("{:?}", s.interaction), "\"current\", \"desired\" or \"mean\"")?;
     }
     Ok(())
 }

@@ -49,7 +49,7 @@ fn vision_section_maps_onto_the_detector() {
     assert_eq!(p.corners.max_corners, 7);
     assert_eq!(p.corners.response, vision::CornerResponse::ShiTomasi);
     assert_eq!(p.min_component, 12);
-    assert_eq!(p.sigma, 3.0);
+    assert_eq!(p.sigma, 1.5);
 }
 
 fn error(replace: &str, with: &str) -> String {
