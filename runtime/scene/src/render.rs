@@ -1,0 +1,165 @@
+//! The renderer: each pixel is the area-weighted mix of ink and paper over its footprint on the
+//! target plane. The plane is intersected at every pixel corner (rays are precomputed once per
+//! camera); pixels whose four corners agree are flat, the few on an edge are supersampled 16x16 (edges placed to 1/32 px).
+
+use crate::target::{bad, SceneError, Target};
+use nalgebra::{Isometry3, Point2, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+use servo::PinholeCamera;
+
+/// Samples per side in an edge pixel.
+const SUPERSAMPLE: usize = 16;
+const MISS: u8 = 0;
+const PAPER: u8 = 1;
+const INK: u8 = 2;
+
+/// Lighting and sensor effects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// Brightness change from the left to the right image border, as a fraction (0.3: the left
+    /// border 15% darker, the right one 15% brighter).
+    pub gradient: f64,
+    /// Standard deviation of additive Gaussian noise, grey levels.
+    pub noise_sigma: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+    /// Grey level where a ray misses the plane.
+    pub sky: u8,
+}
+
+impl Default for Lighting {
+    fn default() -> Self {
+        Self { gradient: 0.0, noise_sigma: 0.0, seed: 1, sky: 128 }
+    }
+}
+
+/// Renders a target into 8-bit grey images of one size, allocation-free after construction.
+pub struct Renderer {
+    camera: PinholeCamera,
+    width: usize,
+    height: usize,
+    lighting: Lighting,
+    /// Normalised ray (x, y, 1) through each pixel corner, (width + 1) x (height + 1).
+    rays: Vec<Vector3<f64>>,
+    /// Where each corner's ray meets the plane, in target coordinates.
+    hits: Vec<Point2<f64>>,
+    /// Whether each corner's ray misses the plane, or meets it on paper or ink.
+    class: Vec<u8>,
+    frame: u64,
+    noise: Normal<f64>,
+}
+
+impl Renderer {
+    /// A renderer for `camera` at `width` x `height` pixels.
+    pub fn new(camera: PinholeCamera, width: usize, height: usize, lighting: Lighting) -> Result<Self, SceneError> {
+        camera.validate().map_err(|e| bad("camera", e, "valid intrinsics"))?;
+        if !(1..=8192).contains(&width) || !(1..=8192).contains(&height) {
+            return Err(bad("size", format!("{width}x{height}"), "1 to 8192 pixels a side"));
+        }
+        if !(lighting.gradient.is_finite() && lighting.gradient.abs() <= 1.0) {
+            return Err(bad("gradient", lighting.gradient, "a fraction in [-1, 1]"));
+        }
+        let sigma_ok = lighting.noise_sigma.is_finite() && lighting.noise_sigma >= 0.0;
+        let noise = Normal::new(0.0, lighting.noise_sigma).ok().filter(|_| sigma_ok).ok_or_else(|| bad("noise_sigma", lighting.noise_sigma, "a standard deviation >= 0 in grey levels"))?;
+        // Pixel centres sit at integer coordinates (as in the detector and OpenCV): pixel i
+        // covers [i − ½, i + ½].
+        let mut rays = Vec::with_capacity((width + 1) * (height + 1));
+        for v in 0..=height {
+            for u in 0..=width {
+                let n = camera.normalise(Point2::new(u as f64 - 0.5, v as f64 - 0.5));
+                rays.push(Vector3::new(n.x, n.y, 1.0));
+            }
+        }
+        let (hits, class) = (vec![Point2::origin(); rays.len()], vec![MISS; rays.len()]);
+        Ok(Self { camera, width, height, lighting, rays, hits, class, frame: 0, noise })
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &PinholeCamera {
+        &self.camera
+    }
+
+    /// Image width and height.
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// Renders `target` at pose `c_m_o` (the target frame in the camera frame) into `out`
+    /// (`width * height` bytes, rows packed). Rows are shared among the rayon pool; the noise
+    /// of each row has its own stream, so the image does not depend on the thread count.
+    pub fn render(&mut self, target: &Target, c_m_o: &Isometry3<f64>, out: &mut [u8]) {
+        assert_eq!(out.len(), self.width * self.height, "output buffer of the rendered size");
+        // A ray r meets the plane z = 0 of the target at t = (n·p)/(n·r) (n its normal, p its
+        // origin, in the camera frame); in target coordinates the hit is (m0·r, m1·r) / (m2·r):
+        // one homography for the whole image.
+        let o_m_c = c_m_o.inverse();
+        let normal = c_m_o.rotation * Vector3::z();
+        let np = normal.dot(&c_m_o.translation.vector);
+        let r = o_m_c.rotation.to_rotation_matrix().into_inner();
+        let tr = o_m_c.translation.vector;
+        let m0 = r.row(0).transpose() * np + normal * tr.x;
+        let m1 = r.row(1).transpose() * np + normal * tr.y;
+        let w = self.width;
+        let stride = w + 1;
+        let rays = &self.rays;
+        self.hits.par_chunks_mut(stride).zip(self.class.par_chunks_mut(stride)).enumerate().for_each(|(v, (hits, class))| {
+            for (u, (hit, class)) in hits.iter_mut().zip(class.iter_mut()).enumerate() {
+                let ray = &rays[v * stride + u];
+                let nd = normal.dot(ray);
+                if nd.abs() > 1e-12 && np / nd > 0.0 {
+                    let p = Point2::new(m0.dot(ray) / nd, m1.dot(ray) / nd);
+                    *hit = p;
+                    *class = if target.inked(p.x, p.y) { INK } else { PAPER };
+                } else {
+                    *class = MISS;
+                }
+            }
+        });
+        let lighting = self.lighting;
+        let (ink, paper) = (target.ink as f64, target.paper as f64);
+        let (hits, class, noise) = (&self.hits, &self.class, self.noise);
+        let frame = self.frame;
+        self.frame += 1;
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            let mut rng = (lighting.noise_sigma > 0.0).then(|| ChaCha8Rng::seed_from_u64(lighting.seed ^ (frame << 20 | y as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)));
+            let (top, bottom) = (y * stride, (y + 1) * stride);
+            for (x, px) in row.iter_mut().enumerate() {
+                let c = [class[top + x], class[top + x + 1], class[bottom + x], class[bottom + x + 1]];
+                let value = if c.contains(&MISS) {
+                    lighting.sky as f64
+                } else if c == [c[0]; 4] {
+                    if c[0] == INK { ink } else { paper }
+                } else {
+                    paper + (ink - paper) * coverage(target, hits[top + x], hits[top + x + 1], hits[bottom + x], hits[bottom + x + 1])
+                };
+                let shade = 1.0 + lighting.gradient * (x as f64 / w as f64 - 0.5);
+                let n = rng.as_mut().map_or(0.0, |r| noise.sample(r));
+                *px = (value * shade + n).round().clamp(0.0, 255.0) as u8;
+            }
+        });
+    }
+
+    /// The pixel where a target point appears at pose `c_m_o`; None behind the camera.
+    pub fn project(&self, c_m_o: &Isometry3<f64>, p: &nalgebra::Point3<f64>) -> Option<Point2<f64>> {
+        self.camera.project(&(c_m_o * p))
+    }
+}
+
+/// Fraction of a pixel that is inked: samples on a regular grid, their plane points
+/// interpolated bilinearly between the corners' (exact to far below a sample within one pixel).
+fn coverage(target: &Target, tl: Point2<f64>, tr: Point2<f64>, bl: Point2<f64>, br: Point2<f64>) -> f64 {
+    let mut hits = 0;
+    for sy in 0..SUPERSAMPLE {
+        let fy = (sy as f64 + 0.5) / SUPERSAMPLE as f64;
+        let (l, r) = (tl + (bl - tl) * fy, tr + (br - tr) * fy);
+        for sx in 0..SUPERSAMPLE {
+            let fx = (sx as f64 + 0.5) / SUPERSAMPLE as f64;
+            let p = l + (r - l) * fx;
+            hits += target.inked(p.x, p.y) as u32;
+        }
+    }
+    hits as f64 / (SUPERSAMPLE * SUPERSAMPLE) as f64
+}
