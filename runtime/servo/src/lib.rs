@@ -4,13 +4,17 @@
 //! accumulates LᵀL and Lᵀe point by point, for any number of points.
 
 pub mod camera;
+pub mod correspondence;
 pub mod error;
 pub mod feature;
+pub mod feedforward;
 pub mod gain;
 pub mod task;
 
 pub use camera::PinholeCamera;
+pub use correspondence::{Correspondence, LossGuard, MatchState};
 pub use error::ServoError;
+pub use feedforward::{MotionNoise, TargetMotion};
 pub use feature::{interaction_matrix, PointFeature};
 pub use gain::Gain;
 pub use task::{DepthMode, InteractionAt, Task, TaskOutput};

@@ -5,7 +5,7 @@ use crate::error::{ServoError, bad};
 use crate::feature::{interaction_matrix, PointFeature};
 use crate::gain::Gain;
 use crate::Twist;
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Matrix6, Vector2, Vector6};
 
 /// Where the interaction matrix is evaluated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -75,12 +75,22 @@ impl Task {
 
     /// The camera twist for the `current` features, paired one to one with the desired ones.
     pub fn compute(&self, current: &[PointFeature]) -> Result<TaskOutput, ServoError> {
+        self.compute_with_feedforward(current, None)
+    }
+
+    /// Like [`Task::compute`], adding −L⁺ ∂e/∂t for the target-induced error rate of each
+    /// feature (normalised units per second; see [`crate::feedforward`]).
+    pub fn compute_with_feedforward(&self, current: &[PointFeature], rate: Option<&[Vector2<f64>]>) -> Result<TaskOutput, ServoError> {
         if current.len() != self.desired.len() {
             return Err(ServoError::FeatureCount { current: current.len(), desired: self.desired.len() });
+        }
+        if let Some(r) = rate.filter(|r| r.len() != current.len()) {
+            return Err(ServoError::FeatureCount { current: r.len(), desired: self.desired.len() });
         }
         // L⁺ e = (LᵀL)⁺ Lᵀ e, accumulated two rows at a time: no matrix of 2n rows is built.
         let mut ltl = Matrix6::<f64>::zeros();
         let mut lte = Vector6::<f64>::zeros();
+        let mut ltf = Vector6::<f64>::zeros();
         let (mut inf, mut sq) = (0.0f64, 0.0f64);
         for (index, (c, d)) in current.iter().zip(&self.desired).enumerate() {
             let zc = match self.depth {
@@ -99,12 +109,15 @@ impl Task {
             inf = inf.max(e.x.abs()).max(e.y.abs());
             sq += e.norm_squared();
             ltl += l.transpose() * l;
-            lte += l.transpose() * nalgebra::Vector2::new(e.x, e.y);
+            lte += l.transpose() * e;
+            if let Some(r) = rate {
+                ltf += l.transpose() * r[index];
+            }
         }
         let svd = ltl.svd(true, true);
         let rank = svd.singular_values.iter().filter(|&&s| s > 1e-12 * svd.singular_values.max()).count();
         let pinv = svd.pseudo_inverse(1e-12 * svd.singular_values.max().max(f64::MIN_POSITIVE)).expect("u and v were computed");
         let gain = self.gain.value(inf);
-        Ok(TaskOutput { twist: -(pinv * lte) * gain, gain, error_inf: inf, error_norm: sq.sqrt(), rank })
+        Ok(TaskOutput { twist: -(pinv * (lte * gain + ltf)), gain, error_inf: inf, error_norm: sq.sqrt(), rank })
     }
 }
