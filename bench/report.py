@@ -91,11 +91,20 @@ def conformance(args):
 
 def kinematics(args):
     r = json.load(open(args[0]))
-    lines = [f"{r['cycles']} cycles of 1 ms, KR 16-2 driven by a slowly turning camera twist.", "",
-             "| part | median µs | p99 µs | max µs |", "|---|---|---|---|"]
-    for name in ("jacobian", "dls", "limits", "total"):
+    lines = [f"{r['cycles']} cycles of 1 ms, KR 16-2 driven by a slowly turning camera twist; "
+             "`servo_law` is once per vision frame (correspondence of 20 corners to 4 points, the "
+             "target-motion filter, the law with feedforward).", "",
+             "| part | median µs | p99 µs | max µs | share of the 1 ms cycle (p99) |", "|---|---|---|---|---|"]
+    for name in ("jacobian", "dls", "limits", "total", "servo_law"):
         s = r["stages"][name]
-        lines.append(f"| {name} | {s['median_us']:.2f} | {s['p99_us']:.2f} | {s['max_us']:.2f} |")
+        lines.append(f"| {name} | {s['median_us']:.2f} | {s['p99_us']:.2f} | {s['max_us']:.2f} | {s['p99_us'] / 10:.2f}% |")
+    for f in args[1:]:
+        m = json.load(open(f))
+        if not lines[-1].startswith("| scenario"):
+            lines += ["", "Simulated scenarios (`ravs sim NAME --json`; wall time on this machine, vision on 1 thread):", "",
+                      "| scenario | features | simulated s | frames | wall s | converged | final error px |", "|---|---|---|---|---|---|---|"]
+        sim_s = m["frames"] / 110.0
+        lines.append(f"| {m['scenario']} | {'ideal' if m['ideal_features'] else 'detected'} | {sim_s:.1f} | {m['frames']} | {m['wall_s']:.2f} | {m['converged']} | {m['final_error_px']:.3f} |")
     return "\n".join(lines)
 
 

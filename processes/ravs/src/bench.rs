@@ -52,6 +52,51 @@ fn percentiles(mut v: Vec<Duration>) -> [Duration; 3] {
     [v[v.len() / 2], v[rank], v[v.len() - 1]]
 }
 
+/// One vision frame's servo work on four points: correspondence of 20 corners (4 of the target,
+/// 16 outliers), the target-motion filter and the control law with its feedforward.
+struct ServoLaw {
+    task: servo::Task,
+    matcher: servo::Correspondence,
+    motion: servo::TargetMotion,
+    corners: Vec<nalgebra::Point2<f64>>,
+    matched: Vec<nalgebra::Point2<f64>>,
+    current: Vec<servo::PointFeature>,
+    errors: Vec<nalgebra::Vector2<f64>>,
+}
+
+impl ServoLaw {
+    fn new() -> Result<Self> {
+        use nalgebra::Point2;
+        let camera = servo::PinholeCamera::ideal(800.0, 800.0, 319.5, 239.5)?;
+        let square = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| Point2::new(319.5 + 100.0 * x, 239.5 + 100.0 * y));
+        let desired = square.iter().map(|p| servo::PointFeature { n: camera.normalise(*p), z: 0.5 }).collect();
+        let task = servo::Task::new(desired, servo::Gain::Adaptive { at_zero: 4.0, at_infinity: 1.0, slope_at_zero: 30.0 }, servo::InteractionAt::Mean, servo::DepthMode::Current)?;
+        let mut matcher = servo::Correspondence::new(4, 20.0, 64);
+        matcher.acquire(&square);
+        let mut corners: Vec<Point2<f64>> = square.to_vec();
+        corners.extend((0..16).map(|i| Point2::new(40.0 * i as f64, 470.0 - 7.0 * i as f64)));
+        Ok(Self { task, matcher, motion: servo::TargetMotion::new(4, servo::MotionNoise::default()), corners, matched: vec![Point2::origin(); 4], current: vec![servo::PointFeature { n: Point2::origin(), z: 0.5 }; 4], errors: vec![nalgebra::Vector2::zeros(); 4] })
+    }
+
+    /// The twist for frame `k`: the target drifts by a tenth of a pixel a frame.
+    fn step(&mut self, k: usize) -> servo::Twist {
+        let drift = nalgebra::Vector2::new(0.1, 0.05) * ((k / 9) % 100) as f64;
+        for (c, s) in self.corners[..4].iter_mut().zip([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]) {
+            *c = nalgebra::Point2::new(319.5 + 100.0 * s.0, 239.5 + 100.0 * s.1) + drift;
+        }
+        if self.matcher.update(&self.corners, &mut self.matched) != servo::MatchState::Matched {
+            self.matcher.acquire(&self.corners[..4]);
+            return servo::Twist::zeros();
+        }
+        for ((c, e), (m, d)) in self.current.iter_mut().zip(self.errors.iter_mut()).zip(self.matched.iter().zip(self.task.desired())) {
+            c.n = nalgebra::Point2::new((m.x - 319.5) / 800.0, (m.y - 239.5) / 800.0);
+            *e = c.n - d.n;
+        }
+        self.motion.update(&self.errors, &[nalgebra::Vector2::zeros(); 4], 1.0 / 110.0);
+        self.task.compute_with_feedforward(&self.current, Some(self.motion.rate())).map(|o| o.twist).unwrap_or_default()
+    }
+}
+
 fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
     use kinematics::dls::solve_at;
     use kinematics::{kr16, DlsParams, Joints, Limiter, Twist};
@@ -65,7 +110,15 @@ fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
     let mut q = Joints::new(0.1, -1.3, 1.5, 0.2, 0.6, 0.0);
     let mut prev = Joints::zeros();
     let (mut jac, mut dls, mut lim, mut total) = (Vec::with_capacity(a.cycles), Vec::with_capacity(a.cycles), Vec::with_capacity(a.cycles), Vec::with_capacity(a.cycles));
+    let mut law = ServoLaw::new()?;
+    let mut servo = Vec::with_capacity(a.cycles / 9 + 1);
     for k in 0..a.cycles {
+        // The servo law runs once per vision frame (110 Hz: every ninth cycle or so).
+        if k % 9 == 0 {
+            let t0 = Instant::now();
+            std::hint::black_box(law.step(k));
+            servo.push(t0.elapsed());
+        }
         // A slowly turning camera twist, so the arm wanders through its workspace.
         let t = k as f64 * 1e-3;
         let twist = Twist::new(0.05 * t.sin(), 0.04 * t.cos(), 0.02, 0.1 * (0.3 * t).sin(), 0.05, -0.08 * t.cos());
@@ -84,7 +137,7 @@ fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
         q += qd * 0.001;
         prev = qd;
     }
-    let rows = [("jacobian", micro(jac)), ("dls", micro(dls)), ("limits", micro(lim)), ("total", micro(total))];
+    let rows = [("jacobian", micro(jac)), ("dls", micro(dls)), ("limits", micro(lim)), ("total", micro(total)), ("servo_law", micro(servo))];
     if a.json {
         let map: BTreeMap<&str, &MicroStat> = rows.iter().map(|(k, v)| (*k, v)).collect();
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({"cycles": a.cycles, "stages": map}))?);

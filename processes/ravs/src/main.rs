@@ -7,6 +7,7 @@ mod edges;
 mod eval;
 mod load;
 mod progress;
+mod sim;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -31,6 +32,8 @@ enum Command {
     /// Cell configuration.
     #[command(subcommand)]
     Config(config::ConfigCommand),
+    /// Simulate closed-loop visual servoing on a scenario.
+    Sim(sim::SimArgs),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +49,7 @@ fn main() -> ExitCode {
         Command::Eval(c) => eval::run(c),
         Command::Bench(c) => bench::run(c),
         Command::Config(c) => config::run(c),
+        Command::Sim(a) => sim::run(a),
     };
     match result {
         Ok(code) => code,

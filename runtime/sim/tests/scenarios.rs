@@ -1,0 +1,143 @@
+//! The paper's scenarios in closed loop, with exact and with detected features.
+
+use sim::{simulate, Metrics, Options, Scenario};
+
+fn run(name: &str, ideal: bool, compensation: Option<bool>) -> Metrics {
+    let s = Scenario::built_in(name).unwrap();
+    Metrics::of(&simulate(&s, &rt_config::demo(), &Options { ideal_features: ideal, compensation, threads: 1 }).unwrap())
+}
+
+fn converges(m: &Metrics, limit: f64) {
+    assert!(m.converged, "{}", m.table());
+    assert!(m.final_error_px < limit && m.final_true_error_px < limit, "{}", m.table());
+    assert_eq!(m.lost_frames, 0, "{}", m.table());
+}
+
+#[test]
+fn a_b_and_visp_converge_below_a_tenth_of_a_pixel_with_exact_features() {
+    for name in ["A", "B", "visp-4pts"] {
+        let m = run(name, true, None);
+        converges(&m, 0.1);
+        assert!(m.final_translation_error_mm < 0.1 && m.final_rotation_error_deg < 0.01, "{}", m.table());
+        if name != "visp-4pts" {
+            assert!(m.overshoot_px < 0.01, "{}", m.table());
+        }
+    }
+}
+
+#[test]
+fn scenario_a_converges_with_detected_corners_without_overshoot() {
+    let m = run("A", false, None);
+    converges(&m, 0.5);
+    assert!(m.overshoot_px < 0.25, "{}", m.table());
+    assert!(m.final_translation_error_mm < 1.0 && m.final_rotation_error_deg < 0.5, "{}", m.table());
+}
+
+#[test]
+fn scenario_b_converges_with_detected_corners_without_overshoot() {
+    let m = run("B", false, None);
+    converges(&m, 0.5);
+    assert!(m.overshoot_px < 0.25, "{}", m.table());
+}
+
+#[test]
+fn visp_four_points_converge_with_detected_corners() {
+    converges(&run("visp-4pts", false, None), 0.5);
+}
+
+#[test]
+fn scenario_c_keeps_every_feature_inside_the_image() {
+    for ideal in [true, false] {
+        let m = run("C", ideal, None);
+        converges(&m, if ideal { 0.1 } else { 0.5 });
+        assert!(m.min_border_distance_px > 0.0, "{}", m.table());
+    }
+}
+
+#[test]
+fn feedforward_removes_at_least_95_percent_of_the_tracking_error() {
+    let off = run("track-line", false, Some(false));
+    let on = run("track-line", false, Some(true));
+    // Without compensation the law lags by ė/λ: several pixels.
+    assert!(off.steady_state_rms_px > 2.0, "{}", off.table());
+    assert!(on.steady_state_rms_px <= 0.05 * off.steady_state_rms_px, "{}\n{}", on.table(), off.table());
+    assert_eq!(on.lost_frames + off.lost_frames, 0);
+}
+
+#[test]
+fn losing_the_features_ramps_the_arm_to_a_stop_and_holds() {
+    // The target runs sideways faster than the law can follow and leaves the image.
+    let text = Scenario::built_in_text("track-line").replace("velocity_mps = [0.02, 0.01, 0.0]", "velocity_mps = [0.6, 0.0, 0.0]");
+    let s = Scenario::parse(&text, "fast.toml").unwrap();
+    let cell = rt_config::demo();
+    let trace = simulate(&s, &cell, &Options { ideal_features: true, compensation: Some(false), threads: 1 }).unwrap();
+    let first_loss = trace.samples.iter().position(|x| !x.matched).expect("the target leaves the image");
+    for x in &trace.samples[first_loss..] {
+        assert!(x.active || x.twist.norm() == 0.0, "a command while lost at {:.3} s", x.t);
+        assert!(x.matched || !x.active);
+    }
+    // Features that flicker back into view for a frame or two do not restart the arm.
+    let flicker = trace.samples[first_loss..].windows(2).any(|w| !w[0].matched && w[1].matched);
+    assert!(flicker, "the scenario is meant to show the features coming back briefly");
+    assert!(trace.samples[first_loss..].iter().all(|x| !x.active));
+    // The joints slow down within their acceleration limits: no jump in velocity.
+    let chain = cell.robot.chain().unwrap();
+    let w = &trace.samples;
+    for k in 1..w.len() - 1 {
+        let (h0, h1) = (w[k].t - w[k - 1].t, w[k + 1].t - w[k].t);
+        let acc = ((w[k + 1].q - w[k].q) / h1 - (w[k].q - w[k - 1].q) / h0) * (2.0 / (h0 + h1));
+        for (j, l) in chain.limits().iter().enumerate() {
+            assert!(acc[j].abs() <= 1.02 * l.acceleration, "joint {} at {:.3} s: {:.2} rad/s² over {:.2}", j + 1, w[k].t, acc[j], l.acceleration);
+        }
+    }
+    // And then hold: the last second does not move.
+    let last = w.last().unwrap();
+    let a_second_before = w.iter().find(|x| x.t >= last.t - 1.0).unwrap();
+    assert!((last.q - a_second_before.q).amax() < 1e-9, "still moving after the loss");
+    assert!(w[first_loss].t > 0.5 && w[first_loss].t < 3.0, "loss at {}", w[first_loss].t);
+}
+
+#[test]
+fn runs_are_deterministic() {
+    let text = Scenario::built_in_text("B").replace("duration_s = 6.0", "duration_s = 0.3");
+    let s = Scenario::parse(&text, "short.toml").unwrap();
+    let a = simulate(&s, &rt_config::demo(), &Options::default()).unwrap();
+    let b = simulate(&s, &rt_config::demo(), &Options { threads: 2, ..Options::default() }).unwrap();
+    assert_eq!(a.samples, b.samples);
+}
+
+#[test]
+fn plots_are_written_as_png() {
+    let text = Scenario::built_in_text("A").replace("duration_s = 6.0", "duration_s = 0.5");
+    let trace = simulate(&Scenario::parse(&text, "short.toml").unwrap(), &rt_config::demo(), &Options { ideal_features: true, ..Options::default() }).unwrap();
+    let dir = ravs_tests::scratch("sim-plots");
+    let files = sim::plot::write_all(&trace, &dir).unwrap();
+    let names: Vec<String> = files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, ["error.png", "joints.png", "paths.png", "velocity.png"]);
+    for f in files {
+        let img = image::open(&f).unwrap();
+        assert_eq!((img.width(), img.height()), (1000, 600));
+        // Not blank: curves and text in more than white.
+        assert!(img.to_luma8().pixels().filter(|p| p.0[0] < 128).count() > 2000, "{} looks empty", f.display());
+    }
+}
+
+#[test]
+fn bad_scenarios_get_precise_errors() {
+    let a = Scenario::built_in_text("A");
+    let err = |text: String| Scenario::parse(&text, "bad.toml").unwrap_err().to_string();
+    assert!(err(a.replace("duration_s = 6.0", "duration_s = -1.0")).contains("bad.toml: `run.duration_s` = -1: expected seconds in [0.01, 3600]"));
+    assert!(err(a.replace("square_m = 0.08", "square_m = 0.08\npolygon_m = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]")).contains("exactly one of target.square_m and target.polygon_m"));
+    assert!(err(a.replace("square_m = 0.08", "polygon_m = [[0.0, 0.0], [1.0, 0.0]]")).contains("at least 3 vertices"));
+    assert!(err(a.replace("translation_m = [0.0, 0.0, 0.2]", "translation_m = [0.0, 0.0, -0.2]")).contains("`goal.translation_m[2]` = -0.2: expected a target in front of the camera"));
+    assert!(err(a.replace("noise_sigma = 1.0", "noise_sigma = 1.0\nshininess = 3")).contains("unknown field `shininess`"));
+    assert!(err(a.replace("at_zero = 4.0", "at_zero = 0.0")).contains("`servo.gain.at_zero` = 0: expected a positive number"));
+    assert!(err(a.replace("cx = 319.5", "cx = 900.0")).contains("`camera.intrinsics.cx` = 900"));
+    assert!(err(a.replace("[goal]", "[motion]\nkind = \"spiral\"\n\n[goal]")).contains("spiral"));
+    let missing = Scenario::load(std::path::Path::new("/nonexistent/scenario.toml")).unwrap_err().to_string();
+    assert!(missing.starts_with("/nonexistent/scenario.toml: cannot read"), "{missing}");
+    // A goal the camera cannot see is refused before the run.
+    let unseen = Scenario::parse(&a.replace("translation_m = [0.0, 0.0, 0.2]", "translation_m = [0.5, 0.0, 0.2]"), "bad.toml").unwrap();
+    let e = simulate(&unseen, &rt_config::demo(), &Options::default()).unwrap_err().to_string();
+    assert!(e.contains("at the goal pose target point 1 projects to") && e.contains("outside the 640x480 image"), "{e}");
+}
