@@ -103,6 +103,41 @@ pub struct CameraConfig {
     pub format: PixelFormat,
     /// Intrinsics of the camera (of the rendered one for `synthetic`).
     pub intrinsics: Intrinsics,
+    /// The synthetic source's target.
+    #[serde(default)]
+    pub synthetic: SyntheticTarget,
+}
+
+/// What the synthetic camera shows: a dark square on a light plane, fixed in the world where
+/// the camera at the robot's home pose sees it at `pose`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SyntheticTarget {
+    /// Side of the square, m.
+    #[serde(default = "default_square")]
+    pub square_m: f64,
+    /// The target in the camera frame at the home pose (cMo).
+    #[serde(default = "default_target_pose")]
+    pub pose: Pose,
+    /// Sensor noise, grey levels.
+    #[serde(default = "default_noise")]
+    pub noise_sigma: f64,
+}
+
+impl Default for SyntheticTarget {
+    fn default() -> Self {
+        Self { square_m: default_square(), pose: default_target_pose(), noise_sigma: default_noise() }
+    }
+}
+
+fn default_square() -> f64 {
+    0.1
+}
+fn default_target_pose() -> Pose {
+    Pose { translation_m: [0.02, -0.01, 0.6], theta_u_deg: [0.0, 0.0, 10.0] }
+}
+fn default_noise() -> f64 {
+    1.0
 }
 
 impl CameraConfig {

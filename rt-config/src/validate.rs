@@ -67,7 +67,13 @@ fn camera(c: &CameraConfig) -> Result<(), Failure> {
     if c.source == CameraSource::Images && c.images.is_empty() {
         fail("camera.images", "[]", "at least one image file or directory when source = \"images\"")?;
     }
-    intrinsics("camera.intrinsics", &c.intrinsics, c.width, c.height)
+    intrinsics("camera.intrinsics", &c.intrinsics, c.width, c.height)?;
+    positive("camera.synthetic.square_m", c.synthetic.square_m)?;
+    pose("camera.synthetic.pose", &c.synthetic.pose)?;
+    if c.synthetic.pose.translation_m[2] <= 0.0 {
+        fail("camera.synthetic.pose.translation_m[2]", c.synthetic.pose.translation_m[2], "a target in front of the camera (z > 0 m)")?;
+    }
+    in_range("camera.synthetic.noise_sigma", c.synthetic.noise_sigma, 0.0, 64.0, "a standard deviation in grey levels")
 }
 
 /// Checks intrinsics for an image of `width` x `height`; keys start with `prefix`.

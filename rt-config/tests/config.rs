@@ -59,8 +59,8 @@ fn error(replace: &str, with: &str) -> String {
 
 #[test]
 fn out_of_range_values_name_file_key_and_range() {
-    assert_eq!(error("rate_hz = 110.0", "rate_hz = 0.0"), "cell.toml: `camera.rate_hz` = 0: expected frames per second in [0.1, 1000]");
-    assert_eq!(error("width = 1280", "width = 9000"), "cell.toml: `camera.width` = 9000: expected 16..=4096 pixels");
+    assert_eq!(error("rate_hz = 60.0", "rate_hz = 0.0"), "cell.toml: `camera.rate_hz` = 0: expected frames per second in [0.1, 1000]");
+    assert_eq!(error("width = 640", "width = 9000"), "cell.toml: `camera.width` = 9000: expected 16..=4096 pixels");
     assert_eq!(error("detector = \"bfs-canny\"", "detector = \"sobel\""), format!("cell.toml: `vision.detector` = \"sobel\": expected one of {}", vision::Preset::names()));
     assert_eq!(error("min_deg = -155.0", "min_deg = 40.0"), "cell.toml: `robot.joints[1].max_deg` = 35: expected a number above min_deg (40)");
     assert_eq!(error("home_deg = [0.0, -90.0", "home_deg = [0.0, -170.0"), "cell.toml: `robot.home_deg[1]` = -170: expected a position within joint 1's range [-155, 35]");
@@ -75,7 +75,7 @@ fn out_of_range_values_name_file_key_and_range() {
 fn structural_errors_name_the_problem() {
     let e = error("source = \"synthetic\"", "source = \"webcam\"");
     assert!(e.starts_with("cell.toml: ") && e.contains("webcam") && e.contains("synthetic") && e.contains("images"), "{e}");
-    let e = error("rate_hz = 110.0", "rate_hz = \"fast\"");
+    let e = error("rate_hz = 60.0", "rate_hz = \"fast\"");
     assert!(e.contains("rate_hz") || e.contains("float"), "{e}");
     let e = error("[servo]\n", "[servo]\nspeed = 1\n");
     assert!(e.contains("unknown field `speed`"), "{e}");

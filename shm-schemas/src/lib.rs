@@ -10,7 +10,7 @@ use iceoryx2::prelude::*;
 use thiserror::Error;
 
 /// Version of these layouts; bump on any change of a type below.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 /// Most corners one feature set carries.
 pub const MAX_CORNERS: usize = 256;
 /// Most edge points one feature set carries (a subsample of the chains when there are more).
@@ -172,6 +172,10 @@ pub struct FeatureSet {
     pub edge_pixel_count: u32,
     /// Points used in `edge_points`.
     pub edge_point_count: u32,
+    /// Frames vision skipped so far because a newer one was waiting (newest wins).
+    pub frames_dropped: u32,
+    /// Frames vision refused so far (header disagreeing with payload, or another schema).
+    pub frames_rejected: u32,
     /// Corners, strongest first.
     pub corners: [CornerSample; MAX_CORNERS],
     /// Edge points, chain by chain (evenly subsampled when the chains hold more).
@@ -179,6 +183,26 @@ pub struct FeatureSet {
 }
 
 impl FeatureSet {
+    /// A set with nothing in it (schema filled in).
+    pub const fn empty() -> Self {
+        Self {
+            schema: SCHEMA_VERSION,
+            corner_count: 0,
+            frame_sequence: 0,
+            times: StageTimestamps { capture_ns: 0, received_ns: 0, edges_ns: 0, corners_ns: 0, published_ns: 0 },
+            threshold_low: 0,
+            threshold_high: 0,
+            chain_count: 0,
+            closed_chain_count: 0,
+            edge_pixel_count: 0,
+            edge_point_count: 0,
+            frames_dropped: 0,
+            frames_rejected: 0,
+            corners: [CornerSample { x: 0.0, y: 0.0, response: 0.0 }; MAX_CORNERS],
+            edge_points: [EdgePointSample { x: 0.0, y: 0.0 }; MAX_EDGE_POINTS],
+        }
+    }
+
     /// The corners in use; at most [`MAX_CORNERS`] whatever the count field says.
     pub fn corners(&self) -> &[CornerSample] {
         &self.corners[..(self.corner_count as usize).min(MAX_CORNERS)]
@@ -249,6 +273,23 @@ pub struct RobotState {
 }
 
 impl RobotState {
+    /// A holding state at rest at `q` (schema filled in).
+    pub const fn holding(q: [f64; JOINTS]) -> Self {
+        Self {
+            schema: SCHEMA_VERSION,
+            mode: Mode::Hold as u32,
+            sequence: 0,
+            time_ns: 0,
+            joint_positions: q,
+            joint_velocities: [0.0; JOINTS],
+            servo_error_px: 0.0,
+            feature_frame_sequence: 0,
+            feature_age_ns: 0,
+            faults: 0,
+            fault_slave: 0,
+        }
+    }
+
     /// The mode, if the field holds a known one.
     pub fn mode(&self) -> Result<Mode, SchemaError> {
         match self.mode {

@@ -16,9 +16,10 @@ fn layouts_are_pinned() {
     assert_eq!(offset_of!(FeatureSet, frame_sequence), 8);
     assert_eq!(offset_of!(FeatureSet, times), 16);
     assert_eq!(offset_of!(FeatureSet, threshold_low), 56);
-    assert_eq!(offset_of!(FeatureSet, corners), 80);
-    assert_eq!(offset_of!(FeatureSet, edge_points), 80 + 12 * MAX_CORNERS);
-    assert_eq!(size_of::<FeatureSet>(), 80 + 12 * MAX_CORNERS + 8 * MAX_EDGE_POINTS);
+    assert_eq!(offset_of!(FeatureSet, frames_dropped), 80);
+    assert_eq!(offset_of!(FeatureSet, corners), 88);
+    assert_eq!(offset_of!(FeatureSet, edge_points), 88 + 12 * MAX_CORNERS);
+    assert_eq!(size_of::<FeatureSet>(), 88 + 12 * MAX_CORNERS + 8 * MAX_EDGE_POINTS);
     assert_eq!(offset_of!(RobotState, joint_positions), 24);
     assert_eq!(offset_of!(RobotState, servo_error_px), 24 + 96);
     assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (152, 8));
@@ -76,6 +77,8 @@ fn feature_sets_and_frames_travel_through_iceoryx2() {
         closed_chain_count: 1,
         edge_pixel_count: 100,
         edge_point_count: 2,
+        frames_dropped: 0,
+        frames_rejected: 0,
         corners: [CornerSample::default(); MAX_CORNERS],
         edge_points: [EdgePointSample::default(); MAX_EDGE_POINTS],
     };

@@ -155,7 +155,7 @@ fn config_check_accepts_profiles_and_names_the_bad_key() {
     let o = ravs(&["config", "check"]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stderr}");
-    assert!(stdout.contains("built-in demo profile: valid") && stdout.contains("1280x720"), "{stdout}");
+    assert!(stdout.contains("built-in demo profile: valid") && stdout.contains("640x480"), "{stdout}");
     let d = scratch("config");
     let shown = ravs(&["config", "show", "kr16"]);
     assert!(shown.status.success());

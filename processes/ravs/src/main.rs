@@ -7,6 +7,7 @@ mod edges;
 mod eval;
 mod load;
 mod progress;
+mod run;
 mod sim;
 
 use clap::{Parser, Subcommand};
@@ -32,6 +33,8 @@ enum Command {
     /// Cell configuration.
     #[command(subcommand)]
     Config(config::ConfigCommand),
+    /// Run the cell: camera, vision and control processes, with a live status line.
+    Run(run::RunArgs),
     /// Simulate closed-loop visual servoing on a scenario.
     Sim(sim::SimArgs),
 }
@@ -50,6 +53,7 @@ fn main() -> ExitCode {
         Command::Bench(c) => bench::run(c),
         Command::Config(c) => config::run(c),
         Command::Sim(a) => sim::run(a),
+        Command::Run(a) => run::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,29 @@
+//! Errors of the cell's loops.
+
+use thiserror::Error;
+
+/// Why a loop could not start or had to stop.
+#[derive(Debug, Error)]
+pub enum CellError {
+    /// Shared memory.
+    #[error(transparent)]
+    Ipc(#[from] ipc::IpcError),
+    /// The configuration.
+    #[error(transparent)]
+    Config(#[from] rt_config::ConfigError),
+    /// The robot description.
+    #[error("robot: {0}")]
+    Kinematics(#[from] kinematics::KinematicsError),
+    /// The vision pipeline.
+    #[error("vision: {0}")]
+    Vision(#[from] vision::VisionError),
+    /// The synthetic scene.
+    #[error("scene: {0}")]
+    Scene(#[from] scene::SceneError),
+    /// An image source file.
+    #[error("{file}: {message}")]
+    Image { file: String, message: String },
+    /// Signal handling.
+    #[error("signals: {0}")]
+    Signals(#[from] std::io::Error),
+}

@@ -1,0 +1,53 @@
+//! The three processes of a ravs cell as library loops (the binaries under `processes/` only
+//! parse arguments and call these), and the launcher that runs them together.
+//!
+//! - [`camera`]: publishes frames at the configured rate from a synthetic scene (the target
+//!   seen from the pose control publishes, so the loop closes) or from image files.
+//! - [`vision`]: wakes on each frame, runs the pipeline on the newest one in place, publishes
+//!   its features.
+//! - [`control`]: the 1 kHz cycle: takes the newest features, checks their age, runs the law
+//!   behind [`control::Law`] and moves the joints through [`control::Drive`].
+
+pub mod camera;
+pub mod control;
+pub mod error;
+pub mod realtime;
+pub mod vision;
+
+pub use error::CellError;
+
+/// The command line every process takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProcessArgs {
+    /// The cell configuration; the built-in demo profile when absent.
+    #[arg(long)]
+    pub config: Option<std::path::PathBuf>,
+    /// Stop after this many frames (camera, vision) or cycles (control); run until a signal
+    /// when absent.
+    #[arg(long)]
+    pub count: Option<u64>,
+}
+
+impl ProcessArgs {
+    /// The configuration these arguments name.
+    pub fn cell(&self) -> Result<rt_config::CellConfig, rt_config::ConfigError> {
+        match &self.config {
+            Some(f) => rt_config::load(f),
+            None => Ok(rt_config::demo()),
+        }
+    }
+}
+
+/// Logging for a process: readable on a terminal, plain (no colours, no timestamps: journald
+/// adds its own) under systemd; `RAVS_LOG` sets the filter (default `info`).
+pub fn init_logging() {
+    use std::io::IsTerminal;
+    let filter = tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let journald = std::env::var_os("JOURNAL_STREAM").is_some();
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal());
+    if journald {
+        builder.without_time().init();
+    } else {
+        builder.init();
+    }
+}

@@ -1,0 +1,36 @@
+//! Scheduling of a process or thread as the configuration asks: CPU affinity, SCHED_FIFO
+//! priority, locked memory. Without the privilege the process runs on, with an error logged
+//! that says what to grant (systemd's LimitRTPRIO/LimitMEMLOCK, or CAP_SYS_NICE/CAP_IPC_LOCK).
+
+use rt_config::Scheduling;
+
+/// Applies `s` to the calling thread (and locks the process's memory when a priority is set).
+pub fn apply(role: &str, s: &Scheduling) {
+    if !s.cpus.is_empty() {
+        let mut set = rustix::thread::CpuSet::new();
+        for &cpu in &s.cpus {
+            set.set(cpu);
+        }
+        if let Err(e) = rustix::thread::sched_setaffinity(None, &set) {
+            tracing::error!(role, cpus = ?s.cpus, "cannot set CPU affinity: {e}");
+        }
+    }
+    if s.priority > 0 {
+        // SAFETY: plain system calls on this process/thread with valid arguments.
+        unsafe {
+            if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
+                tracing::error!(role, "mlockall failed: {} (grant LimitMEMLOCK=infinity or CAP_IPC_LOCK)", std::io::Error::last_os_error());
+            }
+            let param = libc::sched_param { sched_priority: s.priority as i32 };
+            if libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) != 0 {
+                tracing::error!(role, priority = s.priority, "cannot switch to SCHED_FIFO (grant LimitRTPRIO=99 or CAP_SYS_NICE); running on the normal scheduler");
+            }
+        }
+    }
+}
+
+/// Sleeps until the absolute CLOCK_MONOTONIC time `deadline_ns`.
+pub fn sleep_until(deadline_ns: u64) {
+    let t = rustix::time::Timespec { tv_sec: (deadline_ns / 1_000_000_000) as i64, tv_nsec: (deadline_ns % 1_000_000_000) as i64 };
+    while let Err(rustix::io::Errno::INTR) = rustix::thread::clock_nanosleep_absolute(rustix::thread::ClockId::Monotonic, &t) {}
+}

@@ -1,0 +1,22 @@
+//! Plumbing errors.
+
+use thiserror::Error;
+
+/// Why a service, port or sample could not be had.
+#[derive(Debug, Error)]
+pub enum IpcError {
+    /// iceoryx2 refused; `what` names the service and the step.
+    #[error("{what}: {message}")]
+    Iceoryx { what: String, message: String },
+    /// A peer speaks another schema, or a sample is malformed.
+    #[error(transparent)]
+    Schema(#[from] shm_schemas::SchemaError),
+    /// A frame larger than the service was sized for.
+    #[error("frame of {bytes} bytes does not fit the service's {max} bytes (size it with camera.width/height/format)")]
+    FrameTooLarge { bytes: usize, max: usize },
+}
+
+pub(crate) fn iox(what: impl Into<String>) -> impl FnOnce(&dyn std::fmt::Debug) -> IpcError {
+    let what = what.into();
+    move |e| IpcError::Iceoryx { what, message: format!("{e:?}") }
+}

@@ -1,0 +1,180 @@
+//! Frames through shared memory: the camera writes pixels straight into a loaned sample and
+//! wakes the readers; a reader takes the newest frame, checks its header against its payload,
+//! and counts what it dropped, rejected or missed.
+
+use crate::clock::now_ns;
+use crate::error::{iox, IpcError};
+use crate::sequence::Gaps;
+use crate::services::{Services, Svc};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::sample::Sample;
+use shm_schemas::{FrameHeader, PixelFormat, SCHEMA_VERSION};
+use std::time::Duration;
+
+/// Publishes frames and signals each one.
+pub struct FramePublisher {
+    publisher: Publisher<Svc, [u8], FrameHeader>,
+    notifier: Notifier<Svc>,
+    sequence: u64,
+    max_bytes: usize,
+}
+
+impl FramePublisher {
+    /// The frame publisher of the cell, its buffers touched once so the first frames do not
+    /// pay for page faults.
+    pub fn new(services: &Services) -> Result<Self, IpcError> {
+        let max_bytes = services.max_frame_bytes();
+        let publisher = services
+            .frames()?
+            .publisher_builder()
+            .initial_max_slice_len(max_bytes)
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| iox("frame publisher")(&e))?;
+        let notifier = services.frame_events()?.notifier_builder().create().map_err(|e| iox("frame notifier")(&e))?;
+        // Loan as many samples as may be held at once and write them: their pages are now
+        // resident. (The pool's other slots fault in on their first use.)
+        let touched: Vec<_> = (0..2).filter_map(|_| publisher.loan_slice(max_bytes).ok()).collect();
+        drop(touched);
+        Ok(Self { publisher, notifier, sequence: 0, max_bytes })
+    }
+
+    /// The sequence number the next frame gets.
+    pub fn next_sequence(&self) -> u64 {
+        self.sequence
+    }
+
+    /// Publishes a `width` x `height` frame whose pixels `fill` writes (rows packed); returns its
+    /// sequence number.
+    pub fn publish(&mut self, width: usize, height: usize, format: PixelFormat, exposure_us: u32, capture_ns: u64, fill: impl FnOnce(&mut [u8])) -> Result<u64, IpcError> {
+        let row = width * format.bytes_per_pixel();
+        let header = FrameHeader {
+            schema: SCHEMA_VERSION,
+            format: format as u32,
+            sequence: self.sequence,
+            capture_ns,
+            exposure_us,
+            width: width as u32,
+            height: height as u32,
+            stride: row as u32,
+        };
+        self.publish_raw(header, row * height, fill)
+    }
+
+    /// Publishes a frame with the header as given (tools and tests; `publish` fills it in).
+    pub fn publish_raw(&mut self, mut header: FrameHeader, bytes: usize, fill: impl FnOnce(&mut [u8])) -> Result<u64, IpcError> {
+        if bytes > self.max_bytes {
+            return Err(IpcError::FrameTooLarge { bytes, max: self.max_bytes });
+        }
+        header.sequence = self.sequence;
+        let mut sample = self.publisher.loan_slice(bytes).map_err(|e| iox("frame loan")(&e))?;
+        *sample.user_header_mut() = header;
+        fill(sample.payload_mut());
+        sample.send().map_err(|e| iox("frame send")(&e))?;
+        self.notifier.notify().map_err(|e| iox("frame notify")(&e))?;
+        self.sequence += 1;
+        Ok(header.sequence)
+    }
+}
+
+/// What a reader has counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameCounts {
+    /// Frames handed on.
+    pub accepted: u64,
+    /// Frames received but superseded by a newer one before they were taken (newest wins).
+    pub dropped: u64,
+    /// Frames whose header disagreed with their payload or schema.
+    pub rejected: u64,
+    /// Sequence gaps: frames never received (overflow in shared memory).
+    pub missed: u64,
+    /// Times the camera restarted (its sequence went back).
+    pub restarts: u64,
+}
+
+/// A frame taken from shared memory: the header (checked) and the payload, borrowed in place.
+pub struct Frame {
+    sample: Sample<Svc, [u8], FrameHeader>,
+    /// The pixel format.
+    pub format: PixelFormat,
+    /// When the reader took it, CLOCK_MONOTONIC ns.
+    pub received_ns: u64,
+}
+
+impl Frame {
+    /// The header.
+    pub fn header(&self) -> &FrameHeader {
+        self.sample.user_header()
+    }
+
+    /// The pixel bytes (in shared memory, not copied).
+    pub fn pixels(&self) -> &[u8] {
+        self.sample.payload()
+    }
+}
+
+/// Takes frames, newest first, waking on the camera's event.
+pub struct FrameReader {
+    subscriber: Subscriber<Svc, [u8], FrameHeader>,
+    listener: Listener<Svc>,
+    gaps: Gaps,
+    counts: FrameCounts,
+}
+
+impl FrameReader {
+    /// A reader of the cell's frames.
+    pub fn new(services: &Services) -> Result<Self, IpcError> {
+        let subscriber = services.frames()?.subscriber_builder().create().map_err(|e| iox("frame subscriber")(&e))?;
+        let listener = services.frame_events()?.listener_builder().create().map_err(|e| iox("frame listener")(&e))?;
+        Ok(Self { subscriber, listener, gaps: Gaps::default(), counts: FrameCounts::default() })
+    }
+
+    /// Waits up to `timeout` for the camera's signal (true when it came).
+    pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            // A signal cut the wait short: the caller's loop looks at its shutdown flag.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(iox("frame wait")(&e)),
+        }
+    }
+
+    /// The newest valid frame waiting, if any; older ones are dropped, malformed ones rejected
+    /// (each counted and logged).
+    pub fn newest(&mut self) -> Result<Option<Frame>, IpcError> {
+        let mut newest: Option<Frame> = None;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| iox("frame receive")(&e))? {
+            let header = *sample.user_header();
+            let missed = self.gaps.record(header.sequence);
+            self.counts.missed = self.gaps.missed;
+            self.counts.restarts = self.gaps.restarts;
+            if missed > 0 {
+                tracing::debug!(sequence = header.sequence, missed, "frames missed in shared memory");
+            }
+            match header.validate(sample.payload().len()) {
+                Ok(format) => {
+                    if newest.is_some() {
+                        self.counts.dropped += 1;
+                    }
+                    newest = Some(Frame { sample, format, received_ns: now_ns() });
+                }
+                Err(e) => {
+                    self.counts.rejected += 1;
+                    tracing::warn!(sequence = header.sequence, rejected = self.counts.rejected, "frame rejected: {e}");
+                }
+            }
+        }
+        if newest.is_some() {
+            self.counts.accepted += 1;
+        }
+        Ok(newest)
+    }
+
+    /// What was counted so far.
+    pub fn counts(&self) -> FrameCounts {
+        self.counts
+    }
+}

@@ -1,0 +1,141 @@
+//! Nodes and services, created or opened the same way by every process.
+
+use crate::error::{iox, IpcError};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use rt_config::{CellConfig, PixelFormat};
+use shm_schemas::{FeatureSet, FrameHeader, OperatorCommand, RobotState};
+
+/// The iceoryx2 service flavour: inter-process.
+pub type Svc = ipc::Service;
+
+/// Subscribers a frame service admits: vision and one observer (a test or a recorder).
+pub const FRAME_SUBSCRIBERS: usize = 2;
+/// Subscribers of the small services: the consumers and observers (launcher, tests, tools).
+pub const SMALL_SUBSCRIBERS: usize = 8;
+
+/// The node of one process and the cell's services.
+pub struct Services {
+    node: Node<Svc>,
+    names: rt_config::Services,
+    max_frame_bytes: usize,
+}
+
+impl Services {
+    /// The node `ravs-<role>` for the cell; stale resources of crashed nodes are removed first.
+    pub fn open(role: &str, cell: &CellConfig) -> Result<Self, IpcError> {
+        set_log_level_from_env_or(LogLevel::Error);
+        let name = NodeName::new(&format!("ravs-{role}")).map_err(|e| iox(format!("node name ravs-{role}"))(&e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            // Signals are ours (crate::shutdown): every loop polls one flag.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| iox(format!("node ravs-{role}"))(&e))?;
+        let cleaned = node.try_cleanup_dead_nodes();
+        if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
+            tracing::info!(cleaned = cleaned.cleanups, failed = cleaned.failed_cleanups, "removed resources of dead nodes");
+        }
+        let bpp = match cell.camera.format {
+            PixelFormat::Grey => 1,
+            PixelFormat::Rgb => 3,
+        };
+        Ok(Self { node, names: cell.services.clone(), max_frame_bytes: cell.camera.width * cell.camera.height * bpp })
+    }
+
+    /// The node.
+    pub fn node(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    /// The largest frame payload the frame service carries.
+    pub fn max_frame_bytes(&self) -> usize {
+        self.max_frame_bytes
+    }
+
+    fn name(&self, name: &str) -> Result<ServiceName, IpcError> {
+        ServiceName::new(name).map_err(|e| iox(format!("service name {name:?}"))(&e))
+    }
+
+    /// Frames: pixel bytes with a [`FrameHeader`]. One buffer per subscriber (the newest frame
+    /// wins), no history, safe overflow.
+    pub fn frames(&self) -> Result<publish_subscribe::PortFactory<Svc, [u8], FrameHeader>, IpcError> {
+        let n = &self.names.frames;
+        self.node
+            .service_builder(&self.name(n)?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<FrameHeader>()
+            .max_publishers(1)
+            .max_subscribers(FRAME_SUBSCRIBERS)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(1)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox(format!("frame service {n:?}"))(&e))
+    }
+
+    /// The event that a new frame is there.
+    pub fn frame_events(&self) -> Result<event::PortFactory<Svc>, IpcError> {
+        let n = format!("{}.ready", self.names.frames);
+        self.node.service_builder(&self.name(&n)?).event().max_notifiers(1).max_listeners(FRAME_SUBSCRIBERS).open_or_create().map_err(|e| iox(format!("event service {n:?}"))(&e))
+    }
+
+    /// Features: the newest feature set (latest value: a buffer of one).
+    pub fn features(&self) -> Result<publish_subscribe::PortFactory<Svc, FeatureSet, ()>, IpcError> {
+        self.latest::<FeatureSet>(&self.names.features.clone())
+    }
+
+    /// The robot state control publishes (latest value).
+    pub fn robot_state(&self) -> Result<publish_subscribe::PortFactory<Svc, RobotState, ()>, IpcError> {
+        self.latest::<RobotState>(&self.names.robot_state.clone())
+    }
+
+    /// Operator commands: queued (a buffer of 16), none lost silently.
+    pub fn commands(&self) -> Result<publish_subscribe::PortFactory<Svc, OperatorCommand, ()>, IpcError> {
+        let n = &self.names.commands;
+        self.node
+            .service_builder(&self.name(n)?)
+            .publish_subscribe::<OperatorCommand>()
+            .max_publishers(4)
+            .max_subscribers(SMALL_SUBSCRIBERS)
+            .subscriber_max_buffer_size(16)
+            .history_size(0)
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .map_err(|e| iox(format!("command service {n:?}"))(&e))
+    }
+
+    fn latest<T: std::fmt::Debug + ZeroCopySend + 'static>(&self, n: &str) -> Result<publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
+        self.node
+            .service_builder(&self.name(n)?)
+            .publish_subscribe::<T>()
+            .max_publishers(1)
+            .max_subscribers(SMALL_SUBSCRIBERS)
+            .subscriber_max_buffer_size(1)
+            .history_size(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox(format!("service {n:?}"))(&e))
+    }
+}
+
+/// A publisher of latest values.
+pub type LatestPublisher<T> = Publisher<Svc, T, ()>;
+/// A subscriber of latest values.
+pub type LatestSubscriber<T> = Subscriber<Svc, T, ()>;
+
+/// The newest sample waiting on `subscriber` (older ones are dropped), copied out; the count of
+/// samples it skipped goes to `skipped`.
+pub fn newest<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(subscriber: &LatestSubscriber<T>, skipped: &mut u64) -> Result<Option<T>, IpcError> {
+    let mut last = None;
+    while let Some(sample) = subscriber.receive().map_err(|e| iox("receive")(&e))? {
+        if last.is_some() {
+            *skipped += 1;
+        }
+        last = Some(*sample.payload());
+    }
+    Ok(last)
+}

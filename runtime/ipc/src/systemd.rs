@@ -1,0 +1,39 @@
+//! systemd notification: READY once the process serves, WATCHDOG pings while it is healthy.
+//! Outside systemd (no NOTIFY_SOCKET) every call is a no-op.
+
+use std::time::{Duration, Instant};
+
+/// Sends READY=1 with a status line.
+pub fn ready(status: &str) {
+    let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready, sd_notify::NotifyState::Status(status)]);
+}
+
+/// Sends STOPPING=1.
+pub fn stopping() {
+    let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
+}
+
+/// Pings the watchdog at half its period, when the unit has one.
+#[derive(Debug)]
+pub struct Watchdog {
+    every: Option<Duration>,
+    last: Instant,
+}
+
+impl Watchdog {
+    /// Reads WATCHDOG_USEC from the environment.
+    pub fn from_env() -> Self {
+        let every = sd_notify::watchdog_enabled().map(|d| d / 2);
+        Self { every, last: Instant::now() }
+    }
+
+    /// Call from the loop whenever it made progress; pings when due.
+    pub fn kick(&mut self) {
+        if let Some(every) = self.every {
+            if self.last.elapsed() >= every {
+                let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+                self.last = Instant::now();
+            }
+        }
+    }
+}
