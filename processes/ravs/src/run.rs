@@ -71,7 +71,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             status.mode = s.mode().map(|m| format!("{m:?}")).unwrap_or_else(|e| e.to_string());
             status.stale = s.faults & shm_schemas::faults::STALE_FEATURES != 0;
         }
-        let every = if terminal { Duration::from_millis(500) } else { Duration::from_secs(5) };
+        let every = if terminal { Duration::from_millis(500) } else { Duration::from_secs(2) };
         if last_print.elapsed() >= every {
             let line = status.line(last_print.elapsed());
             if terminal {

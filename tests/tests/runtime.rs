@@ -1,0 +1,249 @@
+//! The three processes over real shared memory: frames intact at every size, start order,
+//! crashes and restarts, malformed frames.
+
+use ipc::clock::now_ns;
+use iceoryx2::prelude::PortFactory;
+use ipc::{FramePublisher, Services};
+use ravs_tests::{ravs_binary, scratch, Rng};
+use shm_schemas::{faults, FeatureSet, FrameHeader, PixelFormat, RobotState, SCHEMA_VERSION};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A running process, killed when dropped.
+struct Proc {
+    child: Child,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn start(name: &str, config: &Path, log: PathBuf) -> Self {
+        let exe = ravs_binary().with_file_name(name);
+        let err = std::fs::File::create(&log).unwrap();
+        let child = Command::new(&exe).arg("--config").arg(config).env("RAVS_LOG", "info").stdin(Stdio::null()).stdout(Stdio::null()).stderr(err).spawn().unwrap_or_else(|e| panic!("{}: {e}", exe.display()));
+        Self { child, log }
+    }
+
+    fn running(&mut self) -> bool {
+        self.child.try_wait().unwrap().is_none()
+    }
+
+    fn signal(&mut self, signal: rustix::process::Signal) {
+        let pid = rustix::process::Pid::from_raw(self.child.id() as i32).unwrap();
+        rustix::process::kill_process(pid, signal).unwrap();
+    }
+
+    /// SIGTERM, and the exit status within 5 s.
+    fn terminate(mut self) -> std::process::ExitStatus {
+        self.signal(rustix::process::Signal::TERM);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(Instant::now() < deadline, "no exit within 5 s of SIGTERM");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    fn kill(mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The demo cell with this test's own service names and `changes` applied to the camera.
+fn config(dir: &Path, test: &str, camera: &[(&str, &str)]) -> (PathBuf, rt_config::CellConfig) {
+    let mut text = rt_config::DEMO.to_string();
+    for (from, to) in camera {
+        assert!(text.contains(from), "demo profile lacks {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    let p = std::process::id();
+    text.push_str(&format!("\n[services]\nframes = \"t{p}/{test}/frames\"\nfeatures = \"t{p}/{test}/features\"\nrobot_state = \"t{p}/{test}/state\"\ncommands = \"t{p}/{test}/commands\"\n"));
+    let path = dir.join("cell.toml");
+    std::fs::write(&path, &text).unwrap();
+    (path.clone(), rt_config::load(&path).unwrap())
+}
+
+fn until<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// A test image with corners: random rectangles on a gradient.
+fn picture(w: usize, h: usize, channels: usize, seed: u64) -> Vec<u8> {
+    let mut rng = Rng(seed);
+    let rects: Vec<(usize, usize, usize, usize, u8)> = (0..12).map(|_| {
+        let (x, y) = (rng.below(w as u64) as usize, rng.below(h as u64) as usize);
+        (x, y, x + 1 + rng.below((w / 3).max(2) as u64) as usize, y + 1 + rng.below((h / 3).max(2) as u64) as usize, rng.below(256) as u8)
+    }).collect();
+    let mut img = vec![0u8; w * h * channels];
+    for y in 0..h {
+        for x in 0..w {
+            let mut v = ((x * 97 / w.max(1)) + (y * 61 / h.max(1))) as u8;
+            for &(x0, y0, x1, y1, g) in &rects {
+                if x >= x0 && x < x1 && y >= y0 && y < y1 {
+                    v = g;
+                }
+            }
+            for c in 0..channels {
+                img[(y * w + x) * channels + c] = v.wrapping_add((c * 40) as u8);
+            }
+        }
+    }
+    img
+}
+
+#[test]
+fn frames_of_every_size_reach_vision_intact_and_features_match() {
+    for (w, h, rgb) in [(16usize, 16usize, false), (640, 480, false), (4096, 2160, true)] {
+        let d = scratch(&format!("frames-{w}x{h}"));
+        let channels = if rgb { 3 } else { 1 };
+        let pixels = picture(w, h, channels, w as u64);
+        let file = d.join("frame.png");
+        let colour = if rgb { image::ExtendedColorType::Rgb8 } else { image::ExtendedColorType::L8 };
+        image::save_buffer(&file, &pixels, w as u32, h as u32, colour).unwrap();
+        let (cx, cy) = (format!("cx = {}", (w as f64 - 1.0) / 2.0), format!("cy = {}", (h as f64 - 1.0) / 2.0));
+        let (path, cell) = config(&d, &format!("f{w}"), &[
+            ("source = \"synthetic\"", &format!("source = \"images\"\nimages = [{:?}]", file.display().to_string())),
+            ("rate_hz = 60.0", "rate_hz = 20.0"),
+            ("width = 640", &format!("width = {w}")),
+            ("height = 480", &format!("height = {h}")),
+            ("format = \"grey\"", if rgb { "format = \"rgb\"" } else { "format = \"grey\"" }),
+            ("cx = 319.5", &cx),
+            ("cy = 239.5", &cy),
+        ]);
+        let observer = Services::open("test-observer", &cell).unwrap();
+        let frames = observer.frames().unwrap().subscriber_builder().create().unwrap();
+        let features = observer.features().unwrap().subscriber_builder().create().unwrap();
+        let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
+        let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
+        let sample = until("a frame", Duration::from_secs(60), || frames.receive().unwrap());
+        let header: FrameHeader = *sample.user_header();
+        let format = if rgb { PixelFormat::Rgb8 } else { PixelFormat::Grey8 };
+        assert_eq!((header.width as usize, header.height as usize, header.stride as usize, header.format), (w, h, w * channels, format as u32));
+        assert_eq!(header.schema, SCHEMA_VERSION);
+        assert!(sample.payload() == &pixels[..], "{w}x{h}: the frame in shared memory differs from the image");
+        drop(sample);
+        let set: FeatureSet = until("features", Duration::from_secs(60), || features.receive().unwrap().map(|s| *s.payload()));
+        // The same detection here, on the same pixels, must give the same corners.
+        let mut det = vision::EdgeDetector::new(cell.vision.detector_params(), 1).unwrap();
+        let input = if rgb { vision::Frame::Rgb(vision::RgbView::new(&pixels, w, h, w * 3).unwrap()) } else { vision::Frame::Grey(vision::GreyView::new(&pixels, w, h, w).unwrap()) };
+        let mine = det.detect(input).unwrap();
+        let theirs: Vec<(f32, f32)> = set.corners().iter().map(|c| (c.x, c.y)).collect();
+        let expected: Vec<(f32, f32)> = mine.corners.iter().take(shm_schemas::MAX_CORNERS).map(|c| (c.x, c.y)).collect();
+        assert_eq!(theirs, expected, "{w}x{h}: corners differ");
+        assert_eq!(set.edge_pixel_count as usize, mine.points.len());
+        assert!(set.times.capture_ns <= set.times.received_ns && set.times.received_ns <= set.times.published_ns);
+        assert!(camera.terminate().success());
+        assert!(vision.terminate().success());
+    }
+}
+
+fn fresh(s: &RobotState) -> bool {
+    s.faults & faults::STALE_FEATURES == 0
+}
+
+#[test]
+fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow() {
+    let d = scratch("crash");
+    let (path, cell) = config(&d, "crash", &[]);
+    let observer = Services::open("test-observer", &cell).unwrap();
+    let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let next = |pred: &dyn Fn(&RobotState) -> bool| until("a robot state", Duration::from_secs(60), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| pred(s)));
+    // Consumers first, producer last.
+    let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
+    let mut control = Proc::start("ravs-control", &path, d.join("control.log"));
+    let mut camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
+    let first = next(&fresh);
+    assert_eq!(first.schema, SCHEMA_VERSION);
+    let period_ns = (1e9 / cell.camera.rate_hz) as u64;
+    // SIGKILL vision: control must call the features stale within two frame periods of the
+    // last ones (plus scheduling slack on a shared machine) and hold.
+    vision.kill();
+    let killed = now_ns();
+    let stale = next(&|s| !fresh(s));
+    assert!(stale.time_ns.saturating_sub(killed) <= 2 * period_ns + 15_000_000, "stale after {} ms", (stale.time_ns - killed) as f64 / 1e6);
+    assert_eq!(stale.mode, shm_schemas::Mode::Hold as u32);
+    assert!(stale.joint_velocities.iter().all(|v| *v == 0.0));
+    assert!(camera.running() && control.running(), "camera and control keep running");
+    let vision = Proc::start("ravs-vision", &path, d.join("vision2.log"));
+    let back = next(&fresh);
+    assert!(back.feature_frame_sequence > first.feature_frame_sequence);
+    // Same for the camera: it restarts from sequence 0, vision goes on with the new one.
+    camera.signal(rustix::process::Signal::KILL);
+    let _ = camera.child.wait();
+    let stale = next(&|s| !fresh(s));
+    assert!(stale.time_ns >= back.time_ns);
+    let camera = Proc::start("ravs-camera", &path, d.join("camera2.log"));
+    next(&|s| fresh(s) && s.feature_frame_sequence < back.feature_frame_sequence);
+    assert!(camera.terminate().success());
+    assert!(vision.terminate().success());
+    assert!(control.terminate().success());
+}
+
+#[test]
+fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
+    let d = scratch("malformed");
+    let (path, cell) = config(&d, "bad", &[]);
+    let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
+    let services = Services::open("test-camera", &cell).unwrap();
+    let features = services.features().unwrap().subscriber_builder().create().unwrap();
+    let mut camera = FramePublisher::new(&services).unwrap();
+    until("vision's frame subscriber and listener", Duration::from_secs(30), || {
+        (services.frames().unwrap().dynamic_config().number_of_subscribers() > 0 && services.frame_events().unwrap().dynamic_config().number_of_listeners() > 0).then_some(())
+    });
+    let good = FrameHeader { schema: SCHEMA_VERSION, format: PixelFormat::Grey8 as u32, sequence: 0, capture_ns: now_ns(), exposure_us: 100, width: 64, height: 48, stride: 64 };
+    let bad = [
+        (FrameHeader { stride: 32, ..good }, 64 * 48, "stride 32 is smaller than a row of 64 bytes"),
+        (FrameHeader { height: 480, ..good }, 64 * 48, "shorter than the 30720 that 64x480 at stride 64 need"),
+        (FrameHeader { format: 7, ..good }, 64 * 48, "frame format = 7 is not a valid value"),
+        (FrameHeader { schema: 99, ..good }, 64 * 48, "the peer version 99"),
+    ];
+    let picture = picture(64, 48, 1, 3);
+    for (header, bytes, _) in &bad {
+        camera.publish_raw(*header, *bytes, |p| p.copy_from_slice(&picture)).unwrap();
+        // One at a time: each must be seen, not overwritten by the next (newest wins).
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let seq = camera.publish(64, 48, PixelFormat::Grey8, 100, now_ns(), |p| p.copy_from_slice(&picture)).unwrap();
+    let set: FeatureSet = until("features of the good frame", Duration::from_secs(30), || features.receive().unwrap().map(|s| *s.payload()).filter(|s| s.frame_sequence == seq));
+    assert_eq!(set.frames_rejected, 4);
+    assert!(set.corner_count > 0);
+    let log_file = vision.log.clone();
+    let status = vision.terminate();
+    assert!(status.success());
+    let log = std::fs::read_to_string(log_file).unwrap();
+    for (_, _, why) in &bad {
+        assert!(log.contains(why), "log lacks {why:?}:\n{log}");
+    }
+    assert_eq!(log.matches("frame rejected").count(), 4, "{log}");
+}
+
+#[test]
+fn ravs_run_starts_all_three_shows_status_and_stops_them() {
+    let d = scratch("run");
+    let (path, _) = config(&d, "run", &[]);
+    let o = Command::new(ravs_binary()).args(["run", "--seconds", "4", "--config", path.to_str().unwrap()]).env("RAVS_LOG", "warn").output().unwrap();
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{out}\n{err}");
+    assert!(out.lines().any(|l| l.contains(" fps | camera-to-features ") && l.contains("control Hold")), "{out}");
+    let last = out.lines().last().unwrap();
+    let seen: u64 = last.split(": ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{last}"));
+    assert!(seen > 10, "{last}");
+}
