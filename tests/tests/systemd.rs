@@ -1,0 +1,77 @@
+//! The systemd units install and pass `systemd-analyze verify`; the processes speak the
+//! notify protocol (READY, WATCHDOG, STOPPING) on the socket systemd gives them.
+
+use ravs_tests::{ravs_binary, scratch};
+use std::os::unix::net::UnixDatagram;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+#[test]
+fn installed_units_pass_systemd_analyze_verify() {
+    let root = scratch("systemd-root");
+    let o = Command::new("bash").arg(repo().join("rt-config/systemd/install.sh")).arg("--root").arg(&root).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let units = root.join("etc/systemd/system");
+    // The units name their final paths; verify them against the tree they were installed in.
+    let check = scratch("systemd-verify");
+    let mut files = Vec::new();
+    for u in ["ravs-camera.service", "ravs-vision.service", "ravs-control.service", "ravs.target"] {
+        let text = std::fs::read_to_string(units.join(u)).unwrap();
+        if u.ends_with(".service") {
+            for key in ["Type=notify", "WatchdogSec=", "Restart=on-failure", "User=ravs", "NoNewPrivileges=yes", "ProtectSystem=strict", "LimitRTPRIO=", "LimitMEMLOCK=", "CapabilityBoundingSet="] {
+                assert!(text.contains(key), "{u} lacks {key}");
+            }
+        }
+        let text = text.replace("/usr/local/", &format!("{}/usr/local/", root.display())).replace("/etc/ravs", &format!("{}/etc/ravs", root.display()));
+        std::fs::write(check.join(u), text).unwrap();
+        files.push(check.join(u));
+    }
+    let o = Command::new("systemd-analyze").arg("verify").args(&files).output().expect("systemd-analyze (apt install systemd; .ci/run does)");
+    let out = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success() && out.trim().is_empty(), "systemd-analyze verify:\n{out}");
+    // The installed configuration is the demo profile, and valid.
+    let o = Command::new(ravs_binary()).args(["config", "check"]).arg(root.join("etc/ravs/cell.toml")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
+    let d = scratch("notify");
+    let socket = d.join("notify.sock");
+    let listener = UnixDatagram::bind(&socket).unwrap();
+    listener.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    let mut cell = rt_config::DEMO.to_string();
+    cell.push_str(&format!("\n[services]\nframes = \"n{0}/frames\"\nfeatures = \"n{0}/features\"\nrobot_state = \"n{0}/state\"\ncommands = \"n{0}/commands\"\n", std::process::id()));
+    let config = d.join("cell.toml");
+    std::fs::write(&config, cell).unwrap();
+    let mut child = Command::new(ravs_binary().with_file_name("ravs-control"))
+        .arg("--config")
+        .arg(&config)
+        .env("NOTIFY_SOCKET", &socket)
+        .env("WATCHDOG_USEC", "200000")
+        .env("RAVS_LOG", "warn")
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut seen = String::new();
+    let mut buf = [0u8; 4096];
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !(seen.contains("READY=1") && seen.matches("WATCHDOG=1").count() >= 2) {
+        assert!(Instant::now() < deadline, "notifications so far: {seen:?}");
+        if let Ok(n) = listener.recv(&mut buf) {
+            seen.push_str(&String::from_utf8_lossy(&buf[..n]));
+            seen.push('\n');
+        }
+    }
+    rustix::process::kill_process(rustix::process::Pid::from_raw(child.id() as i32).unwrap(), rustix::process::Signal::TERM).unwrap();
+    assert!(child.wait().unwrap().success());
+    while let Ok(n) = listener.recv(&mut buf) {
+        seen.push_str(&String::from_utf8_lossy(&buf[..n]));
+    }
+    assert!(seen.contains("STOPPING=1"), "{seen:?}");
+}
