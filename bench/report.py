@@ -108,9 +108,31 @@ def kinematics(args):
     return "\n".join(lines)
 
 
+def ipc(args):
+    r = json.load(open(args[0]))
+    f = lambda s: f"{s['median_us']:.1f} / {s['p99_us']:.1f} / {s['max_us']:.1f}"
+    lines = ["One-way latency, µs (median / p99 / max); publisher and busy-polling subscriber in two threads, "
+             "through iceoryx2's inter-process service. ravs = FramePublisher/FrameReader (loan, header, send, "
+             "wake-up event; header check, gap and drop counting); raw = the same service and QoS, bare calls; "
+             "Unix socket = the copying baseline.", "",
+             "| payload | bytes | ravs | raw iceoryx2 | Unix socket | ravs / raw (median) | size / 64 B (ravs median) |", "|---|---|---|---|---|---|---|"]
+    base = r["latency"][0]["ravs"]["median_us"]
+    for row in r["latency"]:
+        ratio = row["ravs"]["median_us"] / row["iceoryx2"]["median_us"]
+        lines.append(f"| {row['payload']} | {row['bytes']} | {f(row['ravs'])} | {f(row['iceoryx2'])} | {f(row['unix_socket'])} | {ratio:.2f} | {row['ravs']['median_us'] / base:.2f} |")
+    if r["pipeline"]:
+        lines += ["", "Camera-to-features with `ravs-camera` (synthetic 4096x2160 grey, asked 110 Hz) and `ravs-vision` "
+                  "(CPU pipeline, 2 threads) as processes, from the feature sets' timestamps; ms (median / p99 / max). "
+                  "The camera's rendering shares the two cores with vision.", "",
+                  "| stage | ms |", "|---|---|"]
+        for st in r["pipeline"]:
+            lines.append(f"| {st['stage']} | {f(st['ms'])} |")
+    return "\n".join(lines)
+
+
 def main():
     kind, command, *files = sys.argv[1:]
-    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics}[kind](files)
+    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc}[kind](files)
     print(body)
     write_section(kind, command, body)
 

@@ -15,6 +15,8 @@ use vision::{EdgeDetector, Frame, GreyView};
 /// Benchmark subcommands.
 #[derive(Subcommand)]
 pub enum BenchCommand {
+    /// Shared-memory latency (ravs, raw iceoryx2, Unix socket) and camera-to-features stages.
+    Ipc(crate::bench_ipc::IpcArgs),
     /// Time the vision pipeline per stage at one or more frame sizes.
     Vision(VisionArgs),
     /// Time one control cycle's kinematics: Jacobian, damped least squares, joint limits.
@@ -34,13 +36,13 @@ pub struct KinematicsArgs {
 
 /// Microsecond statistics of one part of the cycle.
 #[derive(Serialize)]
-struct MicroStat {
-    median_us: f64,
-    p99_us: f64,
-    max_us: f64,
+pub(crate) struct MicroStat {
+    pub(crate) median_us: f64,
+    pub(crate) p99_us: f64,
+    pub(crate) max_us: f64,
 }
 
-fn micro(v: Vec<Duration>) -> MicroStat {
+pub(crate) fn micro(v: Vec<Duration>) -> MicroStat {
     let [median, p99, max] = percentiles(v).map(|d| d.as_secs_f64() * 1e6);
     MicroStat { median_us: median, p99_us: p99, max_us: max }
 }
@@ -238,6 +240,7 @@ pub fn run(c: BenchCommand) -> Result<ExitCode> {
     match c {
         BenchCommand::Vision(a) => vision_bench(a),
         BenchCommand::Kinematics(a) => kinematics_bench(a),
+        BenchCommand::Ipc(a) => crate::bench_ipc::run(a),
     }
 }
 

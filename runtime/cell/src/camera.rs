@@ -56,7 +56,6 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     let mut published = 0u64;
     let mut skipped = 0u64;
     while !shutdown.requested() && frames_limit.is_none_or(|n| published < n) {
-        let capture_ns = now_ns();
         let _span = tracing::debug_span!("frame", sequence = publisher.next_sequence()).entered();
         match &mut source {
             Source::Synthetic { renderer, target, chain, world_target, state, q, grey } => {
@@ -69,11 +68,12 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
                 let (w, h) = renderer.size();
                 match format {
                     ShmFormat::Grey8 => {
-                        publisher.publish(w, h, format, exposure_us, capture_ns, |px| renderer.render(target, &c_m_o, px))?;
+                        // Stamped when the render is done: that is when the frame exists.
+                        publisher.publish(w, h, format, exposure_us, 0, |px| renderer.render(target, &c_m_o, px))?;
                     }
                     ShmFormat::Rgb8 => {
                         renderer.render(target, &c_m_o, grey);
-                        publisher.publish(w, h, format, exposure_us, capture_ns, |px| {
+                        publisher.publish(w, h, format, exposure_us, now_ns(), |px| {
                             for (rgb, g) in px.chunks_exact_mut(3).zip(grey.iter()) {
                                 rgb.fill(*g);
                             }
@@ -83,7 +83,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
             }
             Source::Images { frames, next } => {
                 let (w, h, bytes) = &frames[*next];
-                publisher.publish(*w, *h, format, exposure_us, capture_ns, |px| px.copy_from_slice(bytes))?;
+                publisher.publish(*w, *h, format, exposure_us, now_ns(), |px| px.copy_from_slice(bytes))?;
                 *next = (*next + 1) % frames.len();
             }
         }

@@ -38,6 +38,7 @@ impl FramePublisher {
         // Loan as many samples as may be held at once and write them: their pages are now
         // resident. (The pool's other slots fault in on their first use.)
         let touched: Vec<_> = (0..2).filter_map(|_| publisher.loan_slice(max_bytes).ok()).collect();
+        // (loan_slice writes zeros: that is the touch.)
         drop(touched);
         Ok(Self { publisher, notifier, sequence: 0, max_bytes })
     }
@@ -47,8 +48,9 @@ impl FramePublisher {
         self.sequence
     }
 
-    /// Publishes a `width` x `height` frame whose pixels `fill` writes (rows packed); returns its
-    /// sequence number.
+    /// Publishes a `width` x `height` frame whose pixels `fill` writes, all of them (rows
+    /// packed), straight into shared memory; returns its sequence number. A `capture_ns` of 0
+    /// stamps the frame when `fill` is done (a rendered frame is "captured" once it exists).
     pub fn publish(&mut self, width: usize, height: usize, format: PixelFormat, exposure_us: u32, capture_ns: u64, fill: impl FnOnce(&mut [u8])) -> Result<u64, IpcError> {
         let row = width * format.bytes_per_pixel();
         let header = FrameHeader {
@@ -65,18 +67,32 @@ impl FramePublisher {
     }
 
     /// Publishes a frame with the header as given (tools and tests; `publish` fills it in).
+    /// `fill` must write all `bytes` bytes.
     pub fn publish_raw(&mut self, mut header: FrameHeader, bytes: usize, fill: impl FnOnce(&mut [u8])) -> Result<u64, IpcError> {
         if bytes > self.max_bytes {
             return Err(IpcError::FrameTooLarge { bytes, max: self.max_bytes });
         }
         header.sequence = self.sequence;
-        let mut sample = self.publisher.loan_slice(bytes).map_err(|e| iox("frame loan")(&e))?;
+        let mut sample = self.publisher.loan_slice_uninit(bytes).map_err(|e| iox("frame loan")(&e))?;
         *sample.user_header_mut() = header;
-        fill(sample.payload_mut());
+        let payload = sample.payload_mut();
+        // SAFETY: the bytes live in a shared-memory segment the kernel zero-filled when it was
+        // created and that only ever holds u8 values, so every byte is an initialised u8 and
+        // viewing them as such is sound; `fill` writes the whole frame (a contract of this
+        // function), so nothing of an earlier frame is sent. Not zeroing saves a pass over up
+        // to 26 MB per 4K RGB frame.
+        let bytes_view = unsafe { &mut *(payload as *mut [std::mem::MaybeUninit<u8>] as *mut [u8]) };
+        fill(bytes_view);
+        if header.capture_ns == 0 {
+            sample.user_header_mut().capture_ns = now_ns();
+        }
+        // SAFETY: as above, every byte is initialised.
+        let sample = unsafe { sample.assume_init() };
+        let sequence = header.sequence;
         sample.send().map_err(|e| iox("frame send")(&e))?;
         self.notifier.notify().map_err(|e| iox("frame notify")(&e))?;
         self.sequence += 1;
-        Ok(header.sequence)
+        Ok(sequence)
     }
 }
 

@@ -1,0 +1,275 @@
+//! `ravs bench ipc`: one-way latency of a 64 B message and of 4096x2160 grey and RGB frames
+//! through the ravs layer, raw iceoryx2 with the same QoS, and a Unix domain socket (the
+//! copying baseline), in the same run; then camera-to-features latency per stage with the real
+//! camera and vision processes at 4096x2160.
+
+use crate::bench::{micro, MicroStat};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use ipc::clock::now_ns;
+use ipc::{FramePublisher, FrameReader, Services};
+use serde::Serialize;
+use shm_schemas::{FrameHeader, PixelFormat, SCHEMA_VERSION};
+use std::io::{Read, Write};
+use std::process::{Command, ExitCode, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Arguments of `ravs bench ipc`.
+#[derive(Args)]
+pub struct IpcArgs {
+    /// Messages of 64 B to time.
+    #[arg(long, default_value_t = 20_000)]
+    messages: usize,
+    /// 4096x2160 frames to time per format and transport.
+    #[arg(long, default_value_t = 200)]
+    frames: usize,
+    /// Seconds of the camera + vision pipeline at 4096x2160 (0: skip it).
+    #[arg(long, default_value_t = 10.0)]
+    pipeline_seconds: f64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct Row {
+    payload: String,
+    bytes: usize,
+    samples: usize,
+    ravs: MicroStat,
+    iceoryx2: MicroStat,
+    unix_socket: MicroStat,
+}
+
+#[derive(Serialize)]
+struct Stage {
+    stage: &'static str,
+    ms: MicroStat,
+}
+
+/// Runs the benchmark.
+pub fn run(a: IpcArgs) -> Result<ExitCode> {
+    if a.messages == 0 || a.frames == 0 {
+        bail!("--messages and --frames need at least 1");
+    }
+    let cell = bench_cell("ipc", "rgb", "images", 110.0)?;
+    let services = Services::open("bench", &cell)?;
+    let mut rows = Vec::new();
+    for (payload, w, h, format, n) in [("64 B", 8, 8, PixelFormat::Grey8, a.messages), ("4096x2160 grey", 4096, 2160, PixelFormat::Grey8, a.frames), ("4096x2160 RGB", 4096, 2160, PixelFormat::Rgb8, a.frames)] {
+        let bytes = w * h * format.bytes_per_pixel();
+        let ravs = through_ravs(&cell, &services, w, h, format, n)?;
+        let raw = through_iceoryx2(&cell, &services, w, h, format, n)?;
+        let uds = through_socket(&cell, bytes, n)?;
+        rows.push(Row { payload: payload.into(), bytes, samples: n, ravs: micro(ravs), iceoryx2: micro(raw), unix_socket: micro(uds) });
+    }
+    let stages = if a.pipeline_seconds > 0.0 { pipeline(a.pipeline_seconds)? } else { Vec::new() };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({"latency": rows, "pipeline": stages}))?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("one-way latency, µs (median / p99 / max)");
+    println!("{:<16} {:>10} {:>26} {:>26} {:>26}", "payload", "bytes", "ravs", "raw iceoryx2", "unix socket");
+    let f = |s: &MicroStat| format!("{:.1} / {:.1} / {:.1}", s.median_us, s.p99_us, s.max_us);
+    for r in &rows {
+        println!("{:<16} {:>10} {:>26} {:>26} {:>26}", r.payload, r.bytes, f(&r.ravs), f(&r.iceoryx2), f(&r.unix_socket));
+    }
+    if !stages.is_empty() {
+        println!("\ncamera-to-features at 4096x2160 grey, ms (median / p99 / max; stored µs read as ms)");
+        for s in &stages {
+            println!("{:<22} {:.2} / {:.2} / {:.2}", s.stage, s.ms.median_us, s.ms.p99_us, s.ms.max_us);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The demo cell sized for 4096x2160 frames, with services of its own.
+fn bench_cell(tag: &str, format: &str, source: &str, rate: f64) -> Result<rt_config::CellConfig> {
+    let mut text = rt_config::DEMO
+        .replacen("width = 640", "width = 4096", 1)
+        .replacen("height = 480", "height = 2160", 1)
+        .replacen("format = \"grey\"", &format!("format = \"{format}\""), 1)
+        .replacen("rate_hz = 60.0", &format!("rate_hz = {rate}"), 1)
+        .replacen("cx = 319.5, cy = 239.5", "cx = 2047.5, cy = 1079.5", 1)
+        .replacen("fx = 800.0, fy = 800.0", "fx = 3200.0, fy = 3200.0", 1);
+    if source == "images" {
+        // Never read: the benchmark publishes itself.
+        text = text.replacen("source = \"synthetic\"", "source = \"images\"\nimages = [\"/dev/null\"]", 1);
+    }
+    let p = std::process::id();
+    text.push_str(&format!("\n[services]\nframes = \"bench{p}/{tag}/frames\"\nfeatures = \"bench{p}/{tag}/features\"\nrobot_state = \"bench{p}/{tag}/state\"\ncommands = \"bench{p}/{tag}/commands\"\n"));
+    Ok(rt_config::parse(&text, "bench cell")?)
+}
+
+/// The receiving side of one measurement, built in the receiver's thread (iceoryx2 ports stay
+/// on the thread that made them): returns a sample's latency in ns when one arrived.
+type Receiver<'a> = Box<dyn FnMut() -> Result<Option<u64>> + 'a>;
+
+/// Runs `send(i)` for each sample once the receiver has taken the previous one; the receiver
+/// thread opens its own node for `cell`, builds its side with `make`, and busy-polls it.
+fn paced<M>(cell: &rt_config::CellConfig, n: usize, mut send: impl FnMut(usize) -> Result<()>, make: M) -> Result<Vec<Duration>>
+where
+    M: for<'s> FnOnce(&'s Services) -> Result<Receiver<'s>> + Send,
+{
+    let taken = Arc::new(AtomicU64::new(0));
+    let ready = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    std::thread::scope(|s| {
+        let (t, r) = (Arc::clone(&taken), Arc::clone(&ready));
+        let rx = s.spawn(move || -> Result<Vec<Duration>> {
+            let services = Services::open("bench-rx", cell)?;
+            let mut receive = make(&services)?;
+            r.store(true, Ordering::Release);
+            let mut out = Vec::with_capacity(n);
+            let deadline = Instant::now() + Duration::from_secs(120);
+            while out.len() < n {
+                if let Some(ns) = receive()? {
+                    out.push(Duration::from_nanos(ns));
+                    t.store(out.len() as u64, Ordering::Release);
+                } else if Instant::now() > deadline {
+                    bail!("receiver timed out after {} of {n} samples", out.len());
+                }
+            }
+            Ok(out)
+        });
+        while !ready.load(Ordering::Acquire) && !rx.is_finished() {
+            std::hint::spin_loop();
+        }
+        for i in 0..n {
+            if rx.is_finished() {
+                break;
+            }
+            send(i)?;
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while taken.load(Ordering::Acquire) < i as u64 + 1 {
+                if rx.is_finished() || Instant::now() > deadline {
+                    break;
+                }
+                std::hint::spin_loop();
+            }
+        }
+        rx.join().expect("receiver thread")
+    })
+}
+
+fn through_ravs(cell: &rt_config::CellConfig, services: &Services, w: usize, h: usize, format: PixelFormat, n: usize) -> Result<Vec<Duration>> {
+    let mut publisher = FramePublisher::new(services)?;
+    paced(
+        cell,
+        n,
+        |_| {
+            // The stamp is taken before the loan: the latency covers loan, header, send and the
+            // wake-up event. Pixels are the camera's business; only a few are written here.
+            publisher.publish(w, h, format, 0, now_ns(), |px| {
+                let n = px.len().min(64);
+                px[..n].fill(1)
+            })?;
+            Ok(())
+        },
+        |services| {
+            let mut reader = FrameReader::new(services)?;
+            Ok(Box::new(move || Ok(reader.newest()?.map(|f| now_ns() - f.header().capture_ns))))
+        },
+    )
+}
+
+fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize, h: usize, format: PixelFormat, n: usize) -> Result<Vec<Duration>> {
+    let factory = services.frames()?;
+    let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("raw iceoryx2: {e:?}");
+    let publisher = factory.publisher_builder().initial_max_slice_len(services.max_frame_bytes()).max_loaned_samples(2).create().map_err(|e| iox(&e))?;
+    let bytes = w * h * format.bytes_per_pixel();
+    paced(
+        cell,
+        n,
+        |_| {
+            let stamp = now_ns();
+            let mut sample = publisher.loan_slice_uninit(bytes).map_err(|e| iox(&e))?;
+            *sample.user_header_mut() = FrameHeader { schema: SCHEMA_VERSION, format: format as u32, sequence: 0, capture_ns: stamp, exposure_us: 0, width: w as u32, height: h as u32, stride: (w * format.bytes_per_pixel()) as u32 };
+            for b in sample.payload_mut().iter_mut().take(64) {
+                b.write(1);
+            }
+            // SAFETY: shared memory that only ever holds bytes (see ipc::frames).
+            unsafe { sample.assume_init() }.send().map_err(|e| iox(&e))?;
+            Ok(())
+        },
+        |services| {
+            let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("raw iceoryx2: {e:?}");
+            let subscriber = services.frames()?.subscriber_builder().create().map_err(|e| iox(&e))?;
+            Ok(Box::new(move || Ok(subscriber.receive().map_err(|e| iox(&e))?.map(|s| now_ns() - s.user_header().capture_ns))))
+        },
+    )
+}
+
+fn through_socket(cell: &rt_config::CellConfig, bytes: usize, n: usize) -> Result<Vec<Duration>> {
+    let (mut tx, mut rx) = std::os::unix::net::UnixStream::pair()?;
+    let mut out = vec![1u8; bytes.max(8)];
+    let mut inp = vec![0u8; bytes.max(8)];
+    rx.set_read_timeout(Some(Duration::from_secs(30)))?;
+    paced(
+        cell,
+        n,
+        |_| {
+            out[..8].copy_from_slice(&now_ns().to_le_bytes());
+            tx.write_all(&out)?;
+            Ok(())
+        },
+        move |_| {
+            Ok(Box::new(move || {
+                rx.read_exact(&mut inp)?;
+                Ok(Some(now_ns() - u64::from_le_bytes(inp[..8].try_into().expect("8 bytes"))))
+            }))
+        },
+    )
+}
+
+/// Camera and vision processes at 4096x2160 grey (synthetic scene, 110 Hz asked); stage
+/// latencies from the feature sets' timestamps.
+fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
+    let cell = bench_cell("pipeline", "grey", "synthetic", 110.0)?;
+    let dir = std::env::temp_dir().join(format!("ravs-bench-ipc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let config = dir.join("cell.toml");
+    let mut text = rt_config::DEMO.to_string();
+    // Same edits as bench_cell, written out for the child processes.
+    text = text.replacen("width = 640", "width = 4096", 1).replacen("height = 480", "height = 2160", 1).replacen("rate_hz = 60.0", "rate_hz = 110.0", 1).replacen("cx = 319.5, cy = 239.5", "cx = 2047.5, cy = 1079.5", 1).replacen("fx = 800.0, fy = 800.0", "fx = 3200.0, fy = 3200.0", 1);
+    text.push_str(&format!("\n[services]\nframes = {:?}\nfeatures = {:?}\nrobot_state = {:?}\ncommands = {:?}\n", cell.services.frames, cell.services.features, cell.services.robot_state, cell.services.commands));
+    std::fs::write(&config, text)?;
+    let services = Services::open("bench-pipeline", &cell)?;
+    let features = services.features()?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let exe = std::env::current_exe()?;
+    let bin = exe.parent().context("bin dir")?;
+    let spawn = |name: &str| Command::new(bin.join(name)).arg("--config").arg(&config).env("RAVS_LOG", "warn").stdin(Stdio::null()).stdout(Stdio::null()).spawn().with_context(|| format!("starting {name}"));
+    let mut vision = spawn("ravs-vision")?;
+    let mut camera = spawn("ravs-camera")?;
+    let (mut transport, mut edges, mut corners, mut publish, mut total) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds {
+        match features.receive() {
+            Ok(Some(s)) => {
+                let t = s.payload().times;
+                let ms = |a: u64, b: u64| Duration::from_nanos(b.saturating_sub(a) * 1000);
+                // Durations are stored as µs-for-ms so that micro() reports milliseconds.
+                transport.push(ms(t.capture_ns, t.received_ns) / 1_000_000);
+                edges.push(ms(t.received_ns, t.edges_ns) / 1_000_000);
+                corners.push(ms(t.edges_ns, t.corners_ns) / 1_000_000);
+                publish.push(ms(t.corners_ns, t.published_ns) / 1_000_000);
+                total.push(ms(t.capture_ns, t.published_ns) / 1_000_000);
+            }
+            _ => std::thread::sleep(Duration::from_micros(200)),
+        }
+    }
+    for c in [&mut camera, &mut vision] {
+        let _ = rustix::process::kill_process(rustix::process::Pid::from_raw(c.id() as i32).expect("pid"), rustix::process::Signal::TERM);
+        let _ = c.wait();
+    }
+    if total.is_empty() {
+        bail!("no features within {seconds} s from ravs-camera and ravs-vision");
+    }
+    Ok(vec![
+        Stage { stage: "capture -> received", ms: micro(transport) },
+        Stage { stage: "received -> edges", ms: micro(edges) },
+        Stage { stage: "edges -> corners", ms: micro(corners) },
+        Stage { stage: "corners -> published", ms: micro(publish) },
+        Stage { stage: "capture -> published", ms: micro(total) },
+    ])
+}
