@@ -17,6 +17,9 @@ pub struct CellConfig {
     pub robot: RobotConfig,
     /// The servo law.
     pub servo: ServoConfig,
+    /// What control does with the features.
+    #[serde(default)]
+    pub control: ControlConfig,
     /// The EtherCAT bus.
     pub bus: BusConfig,
     /// Scheduling of each process.
@@ -354,6 +357,34 @@ pub enum GainConfig {
     Constant { value: f64 },
     /// λ from `at_zero` at zero error to `at_infinity`, slope `slope_at_zero` at zero.
     Adaptive { at_zero: f64, at_infinity: f64, slope_at_zero: f64 },
+}
+
+/// What control does with the features.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// `hold` (keep the arm still) or `ibvs` (servo on the target's corners).
+    #[serde(default = "default_law")]
+    pub law: String,
+    /// The goal: the target in the camera frame (c*Mo).
+    #[serde(default = "default_desired")]
+    pub desired: Pose,
+    /// The target: a square of this side whose corners are the features, m.
+    #[serde(default = "default_square")]
+    pub target_square_m: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self { law: default_law(), desired: default_desired(), target_square_m: default_square() }
+    }
+}
+
+fn default_law() -> String {
+    "hold".into()
+}
+fn default_desired() -> Pose {
+    Pose { translation_m: [0.0, 0.0, 0.4], theta_u_deg: [0.0, 0.0, 0.0] }
 }
 
 /// The servo law.

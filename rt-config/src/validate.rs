@@ -39,6 +39,14 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
     vision_config(&c.vision)?;
     robot(&c.robot)?;
     servo_config(&c.servo)?;
+    if !matches!(c.control.law.as_str(), "hold" | "ibvs") {
+        fail("control.law", format!("{:?}", c.control.law), "\"hold\" or \"ibvs\"")?;
+    }
+    pose("control.desired", &c.control.desired)?;
+    if c.control.desired.translation_m[2] <= 0.0 {
+        fail("control.desired.translation_m[2]", c.control.desired.translation_m[2], "a target in front of the camera (z > 0 m)")?;
+    }
+    positive("control.target_square_m", c.control.target_square_m)?;
     bus(&c.bus)?;
     for (p, s) in [("camera", &c.processes.camera), ("vision", &c.processes.vision), ("control", &c.processes.control)] {
         if s.priority > 99 {

@@ -180,7 +180,9 @@ fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow(
     let stale = next(&|s| !fresh(s));
     assert!(stale.time_ns.saturating_sub(killed) <= 2 * period_ns + 15_000_000, "stale after {} ms", (stale.time_ns - killed) as f64 / 1e6);
     assert_eq!(stale.mode, shm_schemas::Mode::Hold as u32);
-    assert!(stale.joint_velocities.iter().all(|v| *v == 0.0));
+    // Holding: the joints ramp to rest within their acceleration limits (under 0.5 s here).
+    let still = next(&|s| s.joint_velocities.iter().all(|v| *v == 0.0));
+    assert!(!fresh(&still) && still.time_ns - stale.time_ns < 1_000_000_000, "not at rest {} ms after going stale", (still.time_ns - stale.time_ns) / 1_000_000);
     assert!(camera.running() && control.running(), "camera and control keep running");
     let vision = Proc::start("ravs-vision", &path, d.join("vision2.log"));
     let back = next(&fresh);
@@ -242,8 +244,29 @@ fn ravs_run_starts_all_three_shows_status_and_stops_them() {
     let o = Command::new(ravs_binary()).args(["run", "--seconds", "4", "--config", path.to_str().unwrap()]).env("RAVS_LOG", "warn").output().unwrap();
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "{out}\n{err}");
-    assert!(out.lines().any(|l| l.contains(" fps | camera-to-features ") && l.contains("control Hold")), "{out}");
+    assert!(out.lines().any(|l| l.contains(" fps | camera-to-features ") && l.contains("| control ") && l.contains(" px")), "{out}");
     let last = out.lines().last().unwrap();
     let seen: u64 = last.split(": ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{last}"));
     assert!(seen > 10, "{last}");
+}
+
+#[test]
+fn the_demo_cell_servoes_the_camera_onto_the_target_across_processes() {
+    // Synthetic camera rendering from the pose control publishes, vision, and the IBVS law
+    // in control: the loop closes through shared memory.
+    let d = scratch("closed-loop");
+    let (path, cell) = config(&d, "loop", &[]);
+    assert_eq!(cell.control.law, "ibvs");
+    let observer = Services::open("test-observer", &cell).unwrap();
+    let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let control = Proc::start("ravs-control", &path, d.join("control.log"));
+    let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
+    let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
+    let servoing = until("servoing", Duration::from_secs(60), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.mode == shm_schemas::Mode::Servo as u32 && s.servo_error_px > 5.0));
+    let done = until("convergence below 0.5 px", Duration::from_secs(90), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.mode == shm_schemas::Mode::Servo as u32 && s.servo_error_px < 0.5));
+    let moved = (0..6).map(|j| (done.joint_positions[j] - servoing.joint_positions[j]).abs()).fold(0.0, f64::max);
+    assert!(moved > 0.01, "the arm hardly moved: {moved} rad");
+    assert!(camera.terminate().success());
+    assert!(vision.terminate().success());
+    assert!(control.terminate().success());
 }

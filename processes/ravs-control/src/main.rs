@@ -13,6 +13,11 @@ fn main() -> anyhow::Result<()> {
     cell::init_logging();
     let cli = Cli::parse();
     let shutdown = ipc::Shutdown::install()?;
-    cell::control::run(&cli.args.cell()?, &shutdown, &mut cell::control::HoldLaw, cli.args.count)?;
+    let cell = cli.args.cell()?;
+    let mut law: Box<dyn cell::control::Law> = match cell.control.law.as_str() {
+        "ibvs" => Box::new(cell::servo_law::IbvsLaw::new(&cell)?),
+        _ => Box::new(cell::control::HoldLaw),
+    };
+    cell::control::run(&cell, &shutdown, law.as_mut(), cli.args.count)?;
     Ok(())
 }

@@ -70,6 +70,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         if let Some(s) = newest(&state, &mut skipped)? {
             status.mode = s.mode().map(|m| format!("{m:?}")).unwrap_or_else(|e| e.to_string());
             status.stale = s.faults & shm_schemas::faults::STALE_FEATURES != 0;
+            status.error_px = s.servo_error_px;
         }
         let every = if terminal { Duration::from_millis(500) } else { Duration::from_secs(2) };
         if last_print.elapsed() >= every {
@@ -142,6 +143,7 @@ struct Status {
     latency_ns: Vec<u64>,
     mode: String,
     stale: bool,
+    error_px: f64,
 }
 
 impl Status {
@@ -157,12 +159,13 @@ impl Status {
         self.latency_ns.sort_unstable();
         let median = self.latency_ns.get(self.latency_ns.len() / 2).map_or("-".into(), |l| format!("{:.1} ms", *l as f64 / 1e6));
         let line = format!(
-            "{:.1} fps | camera-to-features {median} | dropped {} rejected {} | control {}{}",
+            "{:.1} fps | camera-to-features {median} | dropped {} rejected {} | control {}{} | error {:.2} px",
             self.window as f64 / over.as_secs_f64(),
             self.dropped,
             self.rejected,
             if self.mode.is_empty() { "-" } else { &self.mode },
             if self.stale { " (stale features)" } else { "" },
+            self.error_px,
         );
         self.window = 0;
         self.latency_ns.clear();

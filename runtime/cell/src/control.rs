@@ -120,7 +120,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     // The cycle runs on this thread, with the configured scheduling.
     apply("control", &cell.processes.control);
     ipc::systemd::ready("cycling");
-    tracing::info!(cycle_us = cell.bus.cycle_us, "control cycling (simulated drive, hold law)");
+    tracing::info!(cycle_us = cell.bus.cycle_us, law = %cell.control.law, "control cycling (simulated drive)");
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut next = now_ns();
     let mut cycles = 0u64;

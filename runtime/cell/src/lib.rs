@@ -12,6 +12,7 @@ pub mod camera;
 pub mod control;
 pub mod error;
 pub mod realtime;
+pub mod servo_law;
 pub mod vision;
 
 pub use error::CellError;

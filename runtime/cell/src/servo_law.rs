@@ -1,0 +1,106 @@
+//! The IBVS law behind [`crate::control::Law`]: the corners of each feature set are matched to
+//! the target's model points, the task gives a camera twist, damped least squares turns it
+//! into joint velocities. Runs at the vision rate (on each new feature set); the cycle only
+//! reads the last result. Nothing allocates per feature set.
+
+use crate::control::{Law, LawOutput};
+use crate::error::CellError;
+use kinematics::{dls, Chain, DlsParams, Joints, Twist};
+use nalgebra::{Point2, Point3};
+use rt_config::{CameraSource, CellConfig};
+use servo::{Correspondence, DepthMode, LossGuard, MatchState, PinholeCamera, PointFeature, Task};
+use shm_schemas::{faults, FeatureSet, MAX_CORNERS};
+
+/// Image-based visual servoing on a square target's four corners.
+pub struct IbvsLaw {
+    chain: Chain,
+    camera: PinholeCamera,
+    task: Task,
+    matcher: Correspondence,
+    guard: LossGuard,
+    corners: Vec<Point2<f64>>,
+    matched: Vec<Point2<f64>>,
+    current: Vec<PointFeature>,
+    desired_px: Vec<Point2<f64>>,
+    params: DlsParams,
+    velocity: Joints,
+    error_px: f64,
+    faults: u32,
+}
+
+impl IbvsLaw {
+    /// The law for the cell: the goal and target of `[control]`, the gain of `[servo]`, the
+    /// camera of `[camera]` on the flange at `robot.hand_eye`.
+    pub fn new(cell: &CellConfig) -> Result<Self, CellError> {
+        let camera = cell.camera.model();
+        let chain = cell.robot.chain()?.with_tool(cell.robot.hand_eye.isometry());
+        let h = cell.control.target_square_m / 2.0;
+        let model = [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| Point3::new(x, y, 0.0));
+        let goal = cell.control.desired.isometry();
+        let project = |pose: &nalgebra::Isometry3<f64>| model.iter().map(|p| camera.project(&(pose * p)).unwrap_or(Point2::new(f64::NAN, f64::NAN))).collect::<Vec<_>>();
+        let desired_px = project(&goal);
+        let desired: Vec<PointFeature> = model.iter().zip(&desired_px).map(|(p, px)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
+        // No depth sensor: the interaction matrix takes the depth at the goal.
+        let task = Task::new(desired.clone(), cell.servo.gain(), cell.servo.interaction_at(), DepthMode::Desired).map_err(|e| CellError::Config(rt_config::ConfigError::Invalid { file: "cell".into(), key: "control.desired".into(), value: format!("{:?}", cell.control.desired), expected: format!("a goal where the target is seen: {e}") }))?;
+        let diagonal = (cell.camera.width as f64).hypot(cell.camera.height as f64);
+        let mut matcher = Correspondence::new(4, (0.03 * diagonal).max(8.0), MAX_CORNERS);
+        // Where the target is expected first: where the synthetic scene puts it, or (a real
+        // camera) near the goal image.
+        let hint = match cell.camera.source {
+            CameraSource::Synthetic => project(&cell.camera.synthetic.pose.isometry()),
+            CameraSource::Images => desired_px.clone(),
+        };
+        matcher.acquire(&hint);
+        Ok(Self {
+            chain,
+            camera,
+            task,
+            matcher,
+            guard: LossGuard::new(10),
+            corners: Vec::with_capacity(MAX_CORNERS),
+            matched: vec![Point2::origin(); 4],
+            current: desired,
+            desired_px,
+            params: DlsParams::default(),
+            velocity: Joints::zeros(),
+            error_px: 0.0,
+            faults: 0,
+        })
+    }
+}
+
+impl Law for IbvsLaw {
+    fn on_features(&mut self, f: &FeatureSet, q: &Joints) {
+        self.corners.clear();
+        self.corners.extend(f.corners().iter().map(|c| Point2::new(c.x as f64, c.y as f64)));
+        let state = self.matcher.update(&self.corners, &mut self.matched);
+        let act = self.guard.update(state == MatchState::Matched);
+        self.velocity = Joints::zeros();
+        self.faults = 0;
+        if state != MatchState::Matched || !act {
+            self.faults = faults::FEATURES_LOST;
+            return;
+        }
+        self.error_px = self.matched.iter().zip(&self.desired_px).map(|(m, d)| (m - d).norm()).fold(0.0, f64::max);
+        for (c, px) in self.current.iter_mut().zip(&self.matched) {
+            c.n = self.camera.normalise(*px);
+        }
+        let Ok(out) = self.task.compute(&self.current) else {
+            self.faults = faults::FEATURES_LOST;
+            return;
+        };
+        let r = self.chain.forward(q).rotation;
+        let (v, w) = (r * out.twist.fixed_rows::<3>(0), r * out.twist.fixed_rows::<3>(3));
+        let world = Twist::new(v.x, v.y, v.z, w.x, w.y, w.z);
+        let s = dls::solve_at(&self.chain, q, &world, &self.params);
+        if s.state != kinematics::SingularityState::Clear {
+            self.faults |= faults::SINGULARITY;
+        }
+        self.velocity = s.qd;
+    }
+
+    fn command(&mut self, _: &Joints, fresh: bool) -> LawOutput {
+        let servoing = fresh && self.faults & faults::FEATURES_LOST == 0;
+        LawOutput { velocity: if servoing { self.velocity } else { Joints::zeros() }, error_px: self.error_px, servoing, faults: self.faults }
+    }
+}
