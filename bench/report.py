@@ -98,9 +98,9 @@ def kinematics(args):
     for name in ("jacobian", "dls", "limits", "total", "servo_law"):
         s = r["stages"][name]
         lines.append(f"| {name} | {s['median_us']:.2f} | {s['p99_us']:.2f} | {s['max_us']:.2f} | {s['p99_us'] / 10:.2f}% |")
-    for f in args[1:]:
+    for i, f in enumerate(args[1:]):
         m = json.load(open(f))
-        if not lines[-1].startswith("| scenario"):
+        if i == 0:
             lines += ["", "Simulated scenarios (`ravs sim NAME --json`; wall time on this machine, vision on 1 thread):", "",
                       "| scenario | features | simulated s | frames | wall s | converged | final error px |", "|---|---|---|---|---|---|---|"]
         sim_s = m["frames"] / 110.0
