@@ -22,6 +22,9 @@ pub struct IbvsLaw {
     matched: Vec<Point2<f64>>,
     current: Vec<PointFeature>,
     desired_px: Vec<Point2<f64>>,
+    plane: [Point2<f64>; 4],
+    normalised: [Point2<f64>; 4],
+    depths: [f64; 4],
     params: DlsParams,
     velocity: Joints,
     error_px: f64,
@@ -40,8 +43,8 @@ impl IbvsLaw {
         let project = |pose: &nalgebra::Isometry3<f64>| model.iter().map(|p| camera.project(&(pose * p)).unwrap_or(Point2::new(f64::NAN, f64::NAN))).collect::<Vec<_>>();
         let desired_px = project(&goal);
         let desired: Vec<PointFeature> = model.iter().zip(&desired_px).map(|(p, px)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
-        // No depth sensor: the interaction matrix takes the depth at the goal.
-        let task = Task::new(desired.clone(), cell.servo.gain(), cell.servo.interaction_at(), DepthMode::Desired).map_err(|e| CellError::Config(rt_config::ConfigError::Invalid { file: "cell".into(), key: "control.desired".into(), value: format!("{:?}", cell.control.desired), expected: format!("a goal where the target is seen: {e}") }))?;
+        // No depth sensor: depths are estimated from the image (the target is planar).
+        let task = Task::new(desired.clone(), cell.servo.gain(), cell.servo.interaction_at(), DepthMode::Current).map_err(|e| CellError::Config(rt_config::ConfigError::Invalid { file: "cell".into(), key: "control.desired".into(), value: format!("{:?}", cell.control.desired), expected: format!("a goal where the target is seen: {e}") }))?;
         let diagonal = (cell.camera.width as f64).hypot(cell.camera.height as f64);
         let mut matcher = Correspondence::new(4, (0.03 * diagonal).max(8.0), MAX_CORNERS);
         // Where the target is expected first: where the synthetic scene puts it, or (a real
@@ -61,6 +64,9 @@ impl IbvsLaw {
             matched: vec![Point2::origin(); 4],
             current: desired,
             desired_px,
+            plane: model.map(|p| Point2::new(p.x, p.y)),
+            normalised: [Point2::origin(); 4],
+            depths: [cell.control.desired.translation_m[2]; 4],
             params: DlsParams::default(),
             velocity: Joints::zeros(),
             error_px: 0.0,
@@ -82,8 +88,15 @@ impl Law for IbvsLaw {
             return;
         }
         self.error_px = self.matched.iter().zip(&self.desired_px).map(|(m, d)| (m - d).norm()).fold(0.0, f64::max);
-        for (c, px) in self.current.iter_mut().zip(&self.matched) {
+        for ((c, n), px) in self.current.iter_mut().zip(self.normalised.iter_mut()).zip(&self.matched) {
             c.n = self.camera.normalise(*px);
+            *n = c.n;
+        }
+        // On a degenerate view the last good depths stay.
+        if servo::planar_depths(&self.plane, &self.normalised, &mut self.depths).is_ok() {
+            for (c, z) in self.current.iter_mut().zip(&self.depths) {
+                c.z = *z;
+            }
         }
         let Ok(out) = self.task.compute(&self.current) else {
             self.faults = faults::FEATURES_LOST;

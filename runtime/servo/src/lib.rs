@@ -5,6 +5,7 @@
 
 pub mod camera;
 pub mod correspondence;
+pub mod depth;
 pub mod error;
 pub mod feature;
 pub mod feedforward;
@@ -13,6 +14,7 @@ pub mod task;
 
 pub use camera::PinholeCamera;
 pub use correspondence::{Correspondence, LossGuard, MatchState};
+pub use depth::planar_depths;
 pub use error::ServoError;
 pub use feedforward::{MotionNoise, TargetMotion};
 pub use feature::{interaction_matrix, PointFeature};

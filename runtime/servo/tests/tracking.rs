@@ -107,3 +107,33 @@ fn the_feedforward_term_cancels_the_target_rate_in_the_error_dynamics() {
     assert_eq!(task.compute(&desired).unwrap().twist.norm(), 0.0);
     assert!(task.compute_with_feedforward(&desired, Some(&rates[..3])).is_err());
 }
+
+#[test]
+fn planar_depths_match_the_pose_and_degrade_gently_with_noise() {
+    use nalgebra::{Isometry3, Vector3};
+    let mut rng = Rng(21);
+    let model = [Point2::new(-0.05, -0.05), Point2::new(0.05, -0.05), Point2::new(0.05, 0.05), Point2::new(-0.05, 0.05), Point2::new(0.0, 0.02)];
+    let mut depth = [0.0; 5];
+    for trial in 0..200 {
+        let pose = Isometry3::new(Vector3::new(rng.unit() * 0.2 - 0.1, rng.unit() * 0.2 - 0.1, 0.3 + rng.unit()), Vector3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() * 6.0 - 3.0) * 0.8);
+        let n = if trial % 2 == 0 { 4 } else { 5 };
+        let truth: Vec<f64> = model[..n].iter().map(|m| (pose * nalgebra::Point3::new(m.x, m.y, 0.0)).z).collect();
+        let image: Vec<Point2<f64>> = model[..n].iter().map(|m| {
+            let c = pose * nalgebra::Point3::new(m.x, m.y, 0.0);
+            Point2::new(c.x / c.z, c.y / c.z)
+        }).collect();
+        servo::planar_depths(&model[..n], &image, &mut depth[..n]).unwrap();
+        for (d, t) in depth[..n].iter().zip(&truth) {
+            assert!((d - t).abs() < 1e-9 * t, "trial {trial}: {d} for {t}");
+        }
+        // 0.1 px of noise at f = 800: within 2% of the depth.
+        let noisy: Vec<Point2<f64>> = image.iter().map(|p| p + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * (0.2 / 800.0)).collect();
+        servo::planar_depths(&model[..n], &noisy, &mut depth[..n]).unwrap();
+        for (d, t) in depth[..n].iter().zip(&truth) {
+            assert!((d - t).abs() < 0.02 * t, "trial {trial} with noise: {d} for {t}");
+        }
+    }
+    let line = [Point2::new(0.0, 0.0), Point2::new(0.1, 0.0), Point2::new(0.2, 0.0), Point2::new(0.3, 0.0)];
+    assert!(servo::planar_depths(&line, &line, &mut [0.0; 4]).unwrap_err().to_string().contains("not three on one line"));
+    assert!(servo::planar_depths(&line[..3], &line[..3], &mut [0.0; 3]).is_err());
+}

@@ -118,6 +118,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
     let servo_config = scenario.servo.as_ref().unwrap_or(&cell.servo);
     let compensation = options.compensation.unwrap_or(scenario.run.compensation);
     let depth_mode = if scenario.run.depth == "desired" { DepthMode::Desired } else { DepthMode::Current };
+    let estimate_depth = scenario.run.depth == "estimated";
 
     let target = Target::polygon(scenario.target_polygon())?;
     let model = target.points();
@@ -161,6 +162,8 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
     let mut guard = LossGuard::new(10);
     let mut errors = vec![Vector2::zeros(); n];
     let mut camera_rate = vec![Vector2::zeros(); n];
+    let plane: Vec<Point2<f64>> = model.iter().map(|p| Point2::new(p.x, p.y)).collect();
+    let (mut normalised, mut depths) = (vec![Point2::origin(); n], vec![0.0; n]);
     for k in 0..cycles {
         let t = k as f64 * dt;
         if t + 1e-9 >= next_frame {
@@ -176,6 +179,16 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                 for (i, (c, px)) in current.iter_mut().zip(measured).enumerate() {
                     *c = PointFeature { n: camera.normalise(*px), z: (c_m_o * model[i]).z };
                     errors[i] = c.n - desired_features[i].n;
+                }
+                if estimate_depth {
+                    for (n, c) in normalised.iter_mut().zip(&current) {
+                        *n = c.n;
+                    }
+                    if servo::planar_depths(&plane, &normalised, &mut depths).is_ok() {
+                        for (c, z) in current.iter_mut().zip(&depths) {
+                            c.z = *z;
+                        }
+                    }
                 }
                 if compensation {
                     // The camera's own share of the error rate, from the joints' mean velocity

@@ -56,7 +56,8 @@ pub struct RunConfig {
     /// Joint integration (bus cycle) rate, Hz.
     #[serde(default = "default_cycle_hz")]
     pub cycle_hz: f64,
-    /// Depth in the interaction matrix: `current` (known) or `desired`.
+    /// Depth in the interaction matrix: `current` (known), `estimated` (from the image, by
+    /// the target's homography) or `desired`.
     #[serde(default = "default_depth")]
     pub depth: String,
     /// Feedforward of the estimated target motion.
@@ -246,8 +247,8 @@ impl Scenario {
         in_range("run.duration_s", r.duration_s, 0.01, 3600.0, "seconds")?;
         in_range("run.cycle_hz", r.cycle_hz, 100.0, 10_000.0, "a cycle rate in Hz")?;
         in_range("run.vision_hz", r.vision_hz, 1.0, r.cycle_hz, "a frame rate in Hz, at most run.cycle_hz")?;
-        if !matches!(r.depth.as_str(), "current" | "desired") {
-            fail("run.depth", format!("{:?}", r.depth), "\"current\" or \"desired\"")?;
+        if !matches!(r.depth.as_str(), "current" | "estimated" | "desired") {
+            fail("run.depth", format!("{:?}", r.depth), "\"current\", \"estimated\" or \"desired\"")?;
         }
         in_range("run.measurement_px", r.measurement_px, 1e-6, 100.0, "pixels")?;
         in_range("run.rate_change_px", r.rate_change_px, 1e-6, 1e6, "px/s per √s")?;

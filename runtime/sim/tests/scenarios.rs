@@ -141,3 +141,15 @@ fn bad_scenarios_get_precise_errors() {
     let e = simulate(&unseen, &rt_config::demo(), &Options::default()).unwrap_err().to_string();
     assert!(e.contains("at the goal pose target point 1 projects to") && e.contains("outside the 640x480 image"), "{e}");
 }
+
+#[test]
+fn depth_estimated_from_the_image_converges_like_known_depth() {
+    for name in ["A", "visp-4pts"] {
+        let text = Scenario::built_in_text(name).replace("[run]", "[run]\ndepth = \"estimated\"");
+        let s = Scenario::parse(&text, "estimated.toml").unwrap();
+        let m = Metrics::of(&simulate(&s, &rt_config::demo(), &Options { ideal_features: true, ..Options::default() }).unwrap());
+        converges(&m, 0.1);
+    }
+    let bad = Scenario::parse(&Scenario::built_in_text("A").replace("[run]", "[run]\ndepth = \"guessed\""), "bad.toml").unwrap_err().to_string();
+    assert!(bad.contains("`run.depth` = \"guessed\": expected \"current\", \"estimated\" or \"desired\""), "{bad}");
+}
