@@ -270,3 +270,17 @@ fn the_demo_cell_servoes_the_camera_onto_the_target_across_processes() {
     assert!(vision.terminate().success());
     assert!(control.terminate().success());
 }
+
+#[test]
+fn ravs_run_reports_a_process_that_dies_and_stops_the_others() {
+    // The camera's image source is missing: the camera exits at start, the launcher says so
+    // and ends with an error instead of going on (or restarting it) silently.
+    let d = scratch("run-fail");
+    let missing = d.join("no-such-dir");
+    let (path, _) = config(&d, "runfail", &[("source = \"synthetic\"", &format!("source = \"images\"\nimages = [{:?}]", missing.display().to_string()))]);
+    let o = Command::new(ravs_binary()).args(["run", "--seconds", "30", "--config", path.to_str().unwrap()]).env("RAVS_LOG", "warn").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("ravs-camera exited on its own") && err.contains("stopping the others"), "{err}");
+    assert!(err.contains("no-such-dir"), "the camera says what it could not read: {err}");
+}
