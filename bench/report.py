@@ -114,12 +114,16 @@ def ipc(args):
     lines = ["One-way latency, µs (median / p99 / max); publisher and busy-polling subscriber in two threads, "
              "through iceoryx2's inter-process service. ravs = FramePublisher/FrameReader (loan, header, send, "
              "wake-up event; header check, gap and drop counting); raw = the same service and QoS, bare calls; "
+             "raw + event = the same plus the wake-up notification ravs sends (like for like); "
              "Unix socket = the copying baseline.", "",
-             "| payload | bytes | ravs | raw iceoryx2 | Unix socket | ravs / raw (median) | size / 64 B (ravs median) |", "|---|---|---|---|---|---|---|"]
+             "| payload | bytes | ravs | raw iceoryx2 | raw + event | Unix socket | ravs / raw | ravs / (raw + event) | size / 64 B (ravs) |", "|---|---|---|---|---|---|---|---|---|"]
     base = r["latency"][0]["ravs"]["median_us"]
     for row in r["latency"]:
         ratio = row["ravs"]["median_us"] / row["iceoryx2"]["median_us"]
-        lines.append(f"| {row['payload']} | {row['bytes']} | {f(row['ravs'])} | {f(row['iceoryx2'])} | {f(row['unix_socket'])} | {ratio:.2f} | {row['ravs']['median_us'] / base:.2f} |")
+        like = row["ravs"]["median_us"] / row["iceoryx2_event"]["median_us"]
+        lines.append(f"| {row['payload']} | {row['bytes']} | {f(row['ravs'])} | {f(row['iceoryx2'])} | {f(row['iceoryx2_event'])} | {f(row['unix_socket'])} | {ratio:.2f} | {like:.2f} | {row['ravs']['median_us'] / base:.2f} |")
+    lines.append("")
+    lines.append("Ratios are of medians.")
     if r["pipeline"]:
         lines += ["", "Camera-to-features with `ravs-camera` (synthetic 4096x2160 grey, asked 110 Hz) and `ravs-vision` "
                   "(CPU pipeline, 2 threads) as processes, from the feature sets' timestamps; ms (median / p99 / max). "

@@ -40,6 +40,7 @@ struct Row {
     samples: usize,
     ravs: MicroStat,
     iceoryx2: MicroStat,
+    iceoryx2_event: MicroStat,
     unix_socket: MicroStat,
 }
 
@@ -60,9 +61,10 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
     for (payload, w, h, format, n) in [("64 B", 8, 8, PixelFormat::Grey8, a.messages), ("4096x2160 grey", 4096, 2160, PixelFormat::Grey8, a.frames), ("4096x2160 RGB", 4096, 2160, PixelFormat::Rgb8, a.frames)] {
         let bytes = w * h * format.bytes_per_pixel();
         let ravs = through_ravs(&cell, &services, w, h, format, n)?;
-        let raw = through_iceoryx2(&cell, &services, w, h, format, n)?;
+        let raw = through_iceoryx2(&cell, &services, w, h, format, n, false)?;
+        let raw_event = through_iceoryx2(&cell, &services, w, h, format, n, true)?;
         let uds = through_socket(&cell, bytes, n)?;
-        rows.push(Row { payload: payload.into(), bytes, samples: n, ravs: micro(ravs), iceoryx2: micro(raw), unix_socket: micro(uds) });
+        rows.push(Row { payload: payload.into(), bytes, samples: n, ravs: micro(ravs), iceoryx2: micro(raw), iceoryx2_event: micro(raw_event), unix_socket: micro(uds) });
     }
     let stages = if a.pipeline_seconds > 0.0 { pipeline(a.pipeline_seconds)? } else { Vec::new() };
     if a.json {
@@ -70,10 +72,10 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!("one-way latency, µs (median / p99 / max)");
-    println!("{:<16} {:>10} {:>26} {:>26} {:>26}", "payload", "bytes", "ravs", "raw iceoryx2", "unix socket");
+    println!("{:<16} {:>10} {:>26} {:>26} {:>26} {:>26}", "payload", "bytes", "ravs", "raw iceoryx2", "raw + event", "unix socket");
     let f = |s: &MicroStat| format!("{:.1} / {:.1} / {:.1}", s.median_us, s.p99_us, s.max_us);
     for r in &rows {
-        println!("{:<16} {:>10} {:>26} {:>26} {:>26}", r.payload, r.bytes, f(&r.ravs), f(&r.iceoryx2), f(&r.unix_socket));
+        println!("{:<16} {:>10} {:>26} {:>26} {:>26} {:>26}", r.payload, r.bytes, f(&r.ravs), f(&r.iceoryx2), f(&r.iceoryx2_event), f(&r.unix_socket));
     }
     if !stages.is_empty() {
         println!("\ncamera-to-features at 4096x2160 grey, ms (median / p99 / max; stored µs read as ms)");
@@ -173,9 +175,13 @@ fn through_ravs(cell: &rt_config::CellConfig, services: &Services, w: usize, h: 
     )
 }
 
-fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize, h: usize, format: PixelFormat, n: usize) -> Result<Vec<Duration>> {
+/// Bare iceoryx2 calls on the same service; with `event`, also the wake-up notification the
+/// ravs layer sends (the like-for-like comparison).
+#[allow(clippy::too_many_arguments)]
+fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize, h: usize, format: PixelFormat, n: usize, event: bool) -> Result<Vec<Duration>> {
     let factory = services.frames()?;
     let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("raw iceoryx2: {e:?}");
+    let notifier = if event { Some(services.frame_events()?.notifier_builder().create().map_err(|e| iox(&e))?) } else { None };
     let publisher = factory.publisher_builder().initial_max_slice_len(services.max_frame_bytes()).max_loaned_samples(2).create().map_err(|e| iox(&e))?;
     let bytes = w * h * format.bytes_per_pixel();
     paced(
@@ -190,6 +196,9 @@ fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize,
             }
             // SAFETY: shared memory that only ever holds bytes (see ipc::frames).
             unsafe { sample.assume_init() }.send().map_err(|e| iox(&e))?;
+            if let Some(n) = &notifier {
+                n.notify().map_err(|e| iox(&e))?;
+            }
             Ok(())
         },
         |services| {

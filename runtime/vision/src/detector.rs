@@ -232,19 +232,23 @@ impl EdgeDetector {
                 _ => None,
             };
             let mut t = Instant::now();
-            let mut lap = |slot: &mut Duration| {
+            // One span per stage (trace level; a few ns each when nobody listens).
+            let mut span = Some(tracing::trace_span!("stage", name = "grey").entered());
+            let mut lap = |slot: &mut Duration, next: Option<&'static str>| {
                 let now = Instant::now();
                 *slot = now - t;
                 t = now;
+                span = None;
+                span = next.map(|name| tracing::trace_span!("stage", name).entered());
             };
             let adaptive = matches!(params.thresholds, ThresholdMode::Adaptive { .. });
             if let Some(v) = colour {
                 split_channels(&v, &mut ws.channels);
-                lap(&mut times.grey);
+                lap(&mut times.grey, Some("gaussian"));
                 for (c, s) in ws.channels.iter().zip(ws.smooth_rgb.iter_mut()) {
                     gaussian_blur_into(&GreyView::new(c.as_slice(), w, h, w)?, kernel, &bands, &mut ws.blur, s);
                 }
-                lap(&mut times.gaussian);
+                lap(&mut times.gaussian, Some("gradient"));
                 let [r, g, b] = &ws.smooth_rgb;
                 colour_gradients_into([r, g, b], &bands, &mut ws.colour, &mut ws.grad);
             } else {
@@ -255,38 +259,38 @@ impl EdgeDetector {
                         GreyView::new(ws.grey.as_slice(), w, h, w)?
                     }
                 };
-                lap(&mut times.grey);
+                lap(&mut times.grey, Some("gaussian"));
                 gaussian_blur_into(&grey, kernel, &bands, &mut ws.blur, &mut ws.smooth);
-                lap(&mut times.gaussian);
+                lap(&mut times.gaussian, Some("gradient"));
                 gradients_into(&ws.smooth, params.operator, params.norm, &bands, &mut ws.sobel, &mut ws.grad);
             }
             if adaptive {
                 histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
             }
-            lap(&mut times.gradient);
+            lap(&mut times.gradient, Some("nms"));
             suppress_into(&ws.grad, &bands, &mut ws.band_hists, &mut ws.nms, &mut ws.survivors);
-            lap(&mut times.nms);
+            lap(&mut times.nms, Some("thresholds"));
             if params.thresholds == ThresholdMode::Otsu3Grey {
                 histogram_into(&ws.smooth, &bands, &mut ws.grey_hists, &mut ws.grey_total);
             }
             let th = choose(params.thresholds, ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total });
-            lap(&mut times.thresholds);
+            lap(&mut times.thresholds, Some("hysteresis"));
             hysteresis_into(&ws.nms, th, &bands, &mut ws.queue, &mut ws.edges);
             if params.min_component > 1 {
                 drop_small_components(&mut ws.edges, params.min_component, &mut ws.queue);
             }
-            lap(&mut times.hysteresis);
+            lap(&mut times.hysteresis, Some("chains"));
             if params.chains {
                 trace_into(&mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
             } else {
                 ws.points.clear();
                 ws.chains.clear();
             }
-            lap(&mut times.chains);
+            lap(&mut times.chains, Some("corners"));
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
             corners_into(&ws.grad, &params.corners, win, exact_bounds, &bands, &mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
-            lap(&mut times.corners);
+            lap(&mut times.corners, None);
             Ok::<_, VisionError>(th)
         })?;
         times.total = t0.elapsed();
