@@ -82,12 +82,12 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         tracing::debug!(latency_us = (set.times.published_ns - set.times.capture_ns) / 1000, corners = set.corner_count, "features published");
         if set.times.published_ns - last_report > 10_000_000_000 {
             let c = reader.counts();
-            tracing::info!(processed, dropped = c.dropped, rejected = c.rejected, missed = c.missed, "vision");
+            tracing::info!(processed, dropped = c.dropped, rejected = c.rejected, "vision");
             last_report = set.times.published_ns;
         }
     }
     ipc::systemd::stopping();
     let c = reader.counts();
-    tracing::info!(processed, dropped = c.dropped, rejected = c.rejected, missed = c.missed, restarts = c.restarts, "vision stopped");
+    tracing::info!(processed, dropped = c.dropped, rejected = c.rejected, restarts = c.restarts, "vision stopped");
     Ok(c)
 }

@@ -101,12 +101,11 @@ impl FramePublisher {
 pub struct FrameCounts {
     /// Frames handed on.
     pub accepted: u64,
-    /// Frames received but superseded by a newer one before they were taken (newest wins).
+    /// Frames the reader never saw: superseded in the one-frame buffer by a newer one before it
+    /// took them (newest wins), from the gaps in the sequence numbers.
     pub dropped: u64,
     /// Frames whose header disagreed with their payload or schema.
     pub rejected: u64,
-    /// Sequence gaps: frames never received (overflow in shared memory).
-    pub missed: u64,
     /// Times the camera restarted (its sequence went back).
     pub restarts: u64,
 }
@@ -158,24 +157,24 @@ impl FrameReader {
         }
     }
 
-    /// The newest valid frame waiting, if any; older ones are dropped, malformed ones rejected
-    /// (each counted and logged).
+    /// The newest valid frame waiting, if any. Each subscriber buffers one frame and a newer
+    /// one overwrites it, so what is waiting is the newest; the ones it replaced show as gaps
+    /// in the sequence and are counted as dropped. Malformed frames are rejected (counted,
+    /// logged) and the next one is tried.
     pub fn newest(&mut self) -> Result<Option<Frame>, IpcError> {
-        let mut newest: Option<Frame> = None;
         while let Some(sample) = self.subscriber.receive().map_err(|e| iox("frame receive")(&e))? {
+            let received_ns = now_ns();
             let header = *sample.user_header();
             let missed = self.gaps.record(header.sequence);
-            self.counts.missed = self.gaps.missed;
+            self.counts.dropped = self.gaps.missed;
             self.counts.restarts = self.gaps.restarts;
             if missed > 0 {
-                tracing::debug!(sequence = header.sequence, missed, "frames missed in shared memory");
+                tracing::debug!(sequence = header.sequence, missed, "frames superseded before vision took them");
             }
             match header.validate(sample.payload().len()) {
                 Ok(format) => {
-                    if newest.is_some() {
-                        self.counts.dropped += 1;
-                    }
-                    newest = Some(Frame { sample, format, received_ns: now_ns() });
+                    self.counts.accepted += 1;
+                    return Ok(Some(Frame { sample, format, received_ns }));
                 }
                 Err(e) => {
                     self.counts.rejected += 1;
@@ -183,10 +182,7 @@ impl FrameReader {
                 }
             }
         }
-        if newest.is_some() {
-            self.counts.accepted += 1;
-        }
-        Ok(newest)
+        Ok(None)
     }
 
     /// What was counted so far.
