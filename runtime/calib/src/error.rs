@@ -1,0 +1,17 @@
+//! Calibration errors.
+
+use thiserror::Error;
+
+/// Why a calibration was refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CalibError {
+    /// Not enough data.
+    #[error("{what}: {got}, need {need}")]
+    TooFew { what: &'static str, got: usize, need: usize },
+    /// The data does not determine the answer.
+    #[error("degenerate input: {0}")]
+    Degenerate(String),
+    /// Inputs that do not belong together.
+    #[error("inconsistent input: {0}")]
+    Inconsistent(String),
+}

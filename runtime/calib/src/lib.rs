@@ -1,0 +1,15 @@
+//! Calibration in pure Rust: the camera's intrinsics and distortion from views of a planar
+//! board (Zhang's closed form from per-view homographies, then Levenberg-Marquardt over every
+//! parameter), and the camera's pose on the flange from robot and board poses (AX = XB by
+//! Tsai-Lenz, Park-Martin or Daniilidis). Degenerate inputs are errors, not silent solutions.
+
+pub mod board;
+pub mod error;
+pub mod handeye;
+pub mod homography;
+pub mod zhang;
+
+pub use board::Board;
+pub use error::CalibError;
+pub use handeye::{hand_eye, HandEyeMethod, HandEyeResult};
+pub use zhang::{calibrate, Calibration, CalibrationOptions};

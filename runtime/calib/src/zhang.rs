@@ -1,0 +1,257 @@
+//! Zhang's method: per-view homographies, the closed-form intrinsics from their constraints
+//! on the image of the absolute conic, the extrinsics, then Levenberg-Marquardt over the
+//! intrinsics, the distortion and every view's pose, minimising the reprojection error.
+
+use crate::board::Board;
+use crate::error::CalibError;
+use crate::homography::homography;
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use servo::PinholeCamera;
+
+/// Which distortion terms are estimated (the others stay 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CalibrationOptions {
+    /// Tangential p1, p2.
+    pub tangential: bool,
+    /// Sixth-order radial k3.
+    pub k3: bool,
+    /// A view whose RMS exceeds this many times the median view RMS is flagged an outlier.
+    pub outlier_factor: f64,
+}
+
+impl Default for CalibrationOptions {
+    fn default() -> Self {
+        Self { tangential: true, k3: false, outlier_factor: 3.0 }
+    }
+}
+
+/// The result.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// Intrinsics and distortion.
+    pub camera: PinholeCamera,
+    /// Pose of the board in the camera frame, per view (cTb).
+    pub poses: Vec<Isometry3<f64>>,
+    /// RMS reprojection error over all points, px.
+    pub rms: f64,
+    /// RMS per view, px.
+    pub view_rms: Vec<f64>,
+    /// Standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3 (0 for fixed terms).
+    pub std_dev: [f64; 9],
+    /// Views whose error is out of line with the others.
+    pub outliers: Vec<usize>,
+    /// Levenberg-Marquardt iterations.
+    pub iterations: usize,
+}
+
+const INTRINSICS: usize = 9;
+
+fn camera_of(p: &[f64]) -> PinholeCamera {
+    PinholeCamera { fx: p[0], fy: p[1], cx: p[2], cy: p[3], k1: p[4], k2: p[5], p1: p[6], p2: p[7], k3: p[8] }
+}
+
+fn pose_of(p: &[f64]) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::new(p[3], p[4], p[5]), UnitQuaternion::from_scaled_axis(Vector3::new(p[0], p[1], p[2])))
+}
+
+fn view_residuals(camera: &PinholeCamera, pose: &Isometry3<f64>, plane: &[Point2<f64>], image: &[Point2<f64>], out: &mut [f64]) {
+    for (k, (m, q)) in plane.iter().zip(image).enumerate() {
+        let c = pose * Point3::new(m.x, m.y, 0.0);
+        let p = camera.project(&c).unwrap_or(Point2::new(1e6, 1e6));
+        out[2 * k] = p.x - q.x;
+        out[2 * k + 1] = p.y - q.y;
+    }
+}
+
+/// Calibrates from `views`: the board's inner corners as seen in each image (px, in
+/// [`Board::corners`] order). At least three views.
+pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &CalibrationOptions) -> Result<Calibration, CalibError> {
+    if views.len() < 3 {
+        return Err(CalibError::TooFew { what: "usable views", got: views.len(), need: 3 });
+    }
+    let plane = board.corners();
+    if let Some((i, v)) = views.iter().enumerate().find(|(_, v)| v.len() != plane.len()) {
+        return Err(CalibError::Inconsistent(format!("view {} has {} corners, the {}x{} board {}", i + 1, v.len(), board.cols, board.rows, plane.len())));
+    }
+    let hs: Vec<Matrix3<f64>> = views.iter().map(|v| homography(&plane, v)).collect::<Result<_, _>>()?;
+    let k = closed_form_intrinsics(&hs)?;
+    let k_inv = k.try_inverse().ok_or_else(|| CalibError::Degenerate("singular intrinsic matrix".into()))?;
+    // Parameters: 9 intrinsics, then 6 per view (θu, t).
+    let n = INTRINSICS + 6 * views.len();
+    let mut p = DVector::<f64>::zeros(n);
+    p[0] = k[(0, 0)];
+    p[1] = k[(1, 1)];
+    p[2] = k[(0, 2)];
+    p[3] = k[(1, 2)];
+    for (i, h) in hs.iter().enumerate() {
+        let pose = extrinsics(&k_inv, h);
+        let r = pose.rotation.scaled_axis();
+        p.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&Vector6::new(r.x, r.y, r.z, pose.translation.x, pose.translation.y, pose.translation.z));
+    }
+    let mut free = [true; INTRINSICS];
+    free[6] = options.tangential;
+    free[7] = options.tangential;
+    free[8] = options.k3;
+    let m = 2 * plane.len() * views.len();
+    let residuals = |p: &DVector<f64>, out: &mut DVector<f64>| {
+        let cam = camera_of(&p.as_slice()[..INTRINSICS]);
+        for (i, v) in views.iter().enumerate() {
+            let pose = pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6]);
+            let r = 2 * plane.len();
+            view_residuals(&cam, &pose, &plane, v, &mut out.as_mut_slice()[i * r..(i + 1) * r]);
+        }
+    };
+    let mut r = DVector::<f64>::zeros(m);
+    residuals(&p, &mut r);
+    let mut cost = r.norm_squared();
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    let mut jac = DMatrix::<f64>::zeros(m, n);
+    for _ in 0..200 {
+        iterations += 1;
+        jacobian(&p, &free, views, &plane, &mut jac);
+        let jtj = jac.transpose() * &jac;
+        let jtr = jac.transpose() * &r;
+        let mut improved = false;
+        for _ in 0..20 {
+            let mut a = jtj.clone();
+            for d in 0..n {
+                a[(d, d)] += lambda * jtj[(d, d)].max(1e-12);
+            }
+            let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let trial = &p + &step;
+            let mut rt = DVector::<f64>::zeros(m);
+            residuals(&trial, &mut rt);
+            let ct = rt.norm_squared();
+            if ct < cost {
+                let gain = (cost - ct) / cost.max(1e-300);
+                p = trial;
+                r = rt;
+                cost = ct;
+                lambda = (lambda / 3.0).max(1e-12);
+                improved = gain > 1e-12;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let camera = camera_of(&p.as_slice()[..INTRINSICS]);
+    let poses: Vec<Isometry3<f64>> = (0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect();
+    let per = 2 * plane.len();
+    let view_rms: Vec<f64> = (0..views.len()).map(|i| (r.rows(i * per, per).norm_squared() / plane.len() as f64).sqrt()).collect();
+    let rms = (cost / (plane.len() * views.len()) as f64).sqrt();
+    // Standard deviations from the covariance s² (JᵀJ)⁻¹ of the free parameters.
+    jacobian(&p, &free, views, &plane, &mut jac);
+    let dof = m.saturating_sub(n).max(1) as f64;
+    let s2 = cost / dof;
+    let mut std_dev = [0.0; INTRINSICS];
+    let mut jtj = jac.transpose() * &jac;
+    for d in 0..INTRINSICS {
+        if !free[d] {
+            jtj[(d, d)] = 1.0;
+        }
+    }
+    if let Some(cov) = jtj.try_inverse() {
+        for d in 0..INTRINSICS {
+            std_dev[d] = if free[d] { (s2 * cov[(d, d)]).max(0.0).sqrt() } else { 0.0 };
+        }
+    }
+    let mut sorted = view_rms.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let outliers = view_rms.iter().enumerate().filter(|(_, e)| **e > options.outlier_factor * median.max(1e-9)).map(|(i, _)| i).collect();
+    Ok(Calibration { camera, poses, rms, view_rms, std_dev, outliers, iterations })
+}
+
+/// Central-difference Jacobian; a view's pose moves only that view's residuals.
+fn jacobian(p: &DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>], jac: &mut DMatrix<f64>) {
+    jac.fill(0.0);
+    let per = 2 * plane.len();
+    let (mut plus, mut minus) = (vec![0.0; per], vec![0.0; per]);
+    let base = camera_of(&p.as_slice()[..INTRINSICS]);
+    for (i, v) in views.iter().enumerate() {
+        let pv = &p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6];
+        let pose = pose_of(pv);
+        for d in 0..INTRINSICS {
+            if !free[d] {
+                continue;
+            }
+            let mut q: Vec<f64> = p.as_slice()[..INTRINSICS].to_vec();
+            let h = 1e-6 * q[d].abs().max(1e-3);
+            q[d] += h;
+            view_residuals(&camera_of(&q), &pose, plane, v, &mut plus);
+            q[d] -= 2.0 * h;
+            view_residuals(&camera_of(&q), &pose, plane, v, &mut minus);
+            for k in 0..per {
+                jac[(i * per + k, d)] = (plus[k] - minus[k]) / (2.0 * h);
+            }
+        }
+        for d in 0..6 {
+            let mut q = pv.to_vec();
+            let h = 1e-7 * q[d].abs().max(1e-2);
+            q[d] += h;
+            view_residuals(&base, &pose_of(&q), plane, v, &mut plus);
+            q[d] -= 2.0 * h;
+            view_residuals(&base, &pose_of(&q), plane, v, &mut minus);
+            for k in 0..per {
+                jac[(i * per + k, INTRINSICS + 6 * i + d)] = (plus[k] - minus[k]) / (2.0 * h);
+            }
+        }
+    }
+}
+
+/// K from the homographies (no skew), by the constraints h1ᵀ B h2 = 0 and h1ᵀ B h1 = h2ᵀ B h2.
+fn closed_form_intrinsics(hs: &[Matrix3<f64>]) -> Result<Matrix3<f64>, CalibError> {
+    let v = |h: &Matrix3<f64>, i: usize, j: usize| {
+        let (a, b) = (h.column(i), h.column(j));
+        [a[0] * b[0], a[0] * b[1] + a[1] * b[0], a[1] * b[1], a[2] * b[0] + a[0] * b[2], a[2] * b[1] + a[1] * b[2], a[2] * b[2]]
+    };
+    // Zero skew as a third kind of row (B12 = 0), so two views would do; we ask for three.
+    let mut a = DMatrix::<f64>::zeros(2 * hs.len() + 1, 6);
+    for (k, h) in hs.iter().enumerate() {
+        let (v12, v11, v22) = (v(h, 0, 1), v(h, 0, 0), v(h, 1, 1));
+        for c in 0..6 {
+            a[(2 * k, c)] = v12[c];
+            a[(2 * k + 1, c)] = v11[c] - v22[c];
+        }
+    }
+    a[(2 * hs.len(), 1)] = 1.0;
+    let e = (a.transpose() * &a).symmetric_eigen();
+    let (i, _) = e.eigenvalues.iter().enumerate().fold((0, f64::MAX), |b, (i, &x)| if x < b.1 { (i, x) } else { b });
+    let b = e.eigenvectors.column(i);
+    let (b11, b12, b22, b13, b23, b33) = (b[0], b[1], b[2], b[3], b[4], b[5]);
+    let den = b11 * b22 - b12 * b12;
+    let v0 = (b12 * b13 - b11 * b23) / den;
+    let lambda = b33 - (b13 * b13 + v0 * (b12 * b13 - b11 * b23)) / b11;
+    let alpha = (lambda / b11).sqrt();
+    let beta = (lambda * b11 / den).sqrt();
+    let u0 = -b13 * alpha * alpha / lambda;
+    if !(alpha.is_finite() && beta.is_finite() && u0.is_finite() && v0.is_finite() && alpha > 0.0 && beta > 0.0) {
+        return Err(CalibError::Degenerate("the views do not determine the intrinsics (tilt the board between views)".into()));
+    }
+    Ok(Matrix3::new(alpha, 0.0, u0, 0.0, beta, v0, 0.0, 0.0, 1.0))
+}
+
+/// The board pose from its homography and K⁻¹, the rotation made orthonormal.
+fn extrinsics(k_inv: &Matrix3<f64>, h: &Matrix3<f64>) -> Isometry3<f64> {
+    let (a1, a2, a3) = (k_inv * h.column(0), k_inv * h.column(1), k_inv * h.column(2));
+    let mut s = 1.0 / a1.norm();
+    if (a3 * s).z < 0.0 {
+        s = -s;
+    }
+    let (r1, r2) = (a1 * s, a2 * s);
+    let r3 = r1.cross(&r2);
+    let m = Matrix3::from_columns(&[r1, r2, r3]);
+    let svd = m.svd(true, true);
+    let mut r = svd.u.expect("u") * svd.v_t.expect("v_t");
+    if r.determinant() < 0.0 {
+        r = -r;
+    }
+    Isometry3::from_parts(Translation3::from(a3 * s), UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
+}

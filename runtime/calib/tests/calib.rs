@@ -1,0 +1,115 @@
+//! Camera and hand-eye calibration against known truth.
+
+use calib::{calibrate, hand_eye, Board, CalibError, CalibrationOptions, HandEyeMethod};
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+use ravs_tests::Rng;
+use servo::PinholeCamera;
+
+fn gauss(rng: &mut Rng) -> f64 {
+    // Box-Muller.
+    let (u, v) = (rng.unit().max(1e-12), rng.unit());
+    (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+}
+
+/// Board poses in the camera frame that keep the whole board in a `w` x `h` image.
+fn views(camera: &PinholeCamera, board: &Board, w: f64, h: f64, count: usize, noise: f64, rng: &mut Rng) -> (Vec<Isometry3<f64>>, Vec<Vec<Point2<f64>>>) {
+    let plane = board.corners();
+    let centre = Vector3::new((board.cols - 1) as f64 * board.square / 2.0, (board.rows - 1) as f64 * board.square / 2.0, 0.0);
+    let (mut poses, mut seen) = (Vec::new(), Vec::new());
+    while poses.len() < count {
+        let tilt = Vector3::new(rng.unit() - 0.5, rng.unit() - 0.5, (rng.unit() - 0.5) * 0.6) * 1.2;
+        let rot = UnitQuaternion::from_scaled_axis(tilt);
+        let t = Vector3::new((rng.unit() - 0.5) * 0.1, (rng.unit() - 0.5) * 0.08, 0.22 + rng.unit() * 0.2) - rot * centre;
+        let pose = Isometry3::from_parts(Translation3::from(t), rot);
+        let px: Vec<Option<Point2<f64>>> = plane.iter().map(|m| camera.project(&(pose * Point3::new(m.x, m.y, 0.0)))).collect();
+        if px.iter().all(|p| p.is_some_and(|p| p.x > 5.0 && p.y > 5.0 && p.x < w - 5.0 && p.y < h - 5.0)) {
+            poses.push(pose);
+            seen.push(px.into_iter().map(|p| p.unwrap() + nalgebra::Vector2::new(gauss(rng), gauss(rng)) * noise).collect());
+        }
+    }
+    (poses, seen)
+}
+
+#[test]
+fn zhang_recovers_intrinsics_and_distortion_at_two_sizes() {
+    for (w, h, f) in [(640.0, 480.0, 800.0), (2048.0, 1536.0, 2400.0)] {
+        let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w / 2.0 + 3.2, cy: h / 2.0 - 2.1, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
+        let board = Board::new(9, 6, 0.025).unwrap();
+        let mut rng = Rng(w as u64);
+        let noise = 0.1;
+        let (_, seen) = views(&truth, &board, w, h, 15, noise, &mut rng);
+        let c = calibrate(&board, &seen, &CalibrationOptions::default()).unwrap();
+        let k = c.camera;
+        assert!((k.fx / truth.fx - 1.0).abs() < 0.002 && (k.fy / truth.fy - 1.0).abs() < 0.002, "{w}x{h}: fx {} fy {} for {} {}", k.fx, k.fy, truth.fx, truth.fy);
+        assert!((k.cx - truth.cx).abs() < 1.0 && (k.cy - truth.cy).abs() < 1.0, "{w}x{h}: principal point ({}, {}) σ {:?} p {} {}", k.cx, k.cy, c.std_dev, k.p1, k.p2);
+        assert!((k.k1 - truth.k1).abs() < 0.01, "k1 {}", k.k1);
+        // The noise floor: RMS of 2-D noise of σ per axis is σ√2, less what the fit absorbs.
+        let floor = noise * 2f64.sqrt();
+        assert!((c.rms - floor).abs() < 0.1 * floor + 0.01, "{w}x{h}: RMS {} for a floor of {floor}", c.rms);
+        assert!(c.std_dev[0] > 0.0 && c.std_dev[0] < 0.002 * k.fx, "σ(fx) = {}", c.std_dev[0]);
+        assert_eq!(c.std_dev[8], 0.0, "k3 is fixed by default");
+        assert!(c.outliers.is_empty(), "{:?}", c.view_rms);
+    }
+}
+
+#[test]
+fn a_bad_view_is_flagged_and_bad_input_refused() {
+    let truth = PinholeCamera::ideal(800.0, 800.0, 320.0, 240.0).unwrap();
+    let board = Board::new(9, 6, 0.025).unwrap();
+    let mut rng = Rng(9);
+    let (_, mut seen) = views(&truth, &board, 640.0, 480.0, 12, 0.1, &mut rng);
+    for p in seen[4].iter_mut() {
+        *p += nalgebra::Vector2::new(gauss(&mut rng), gauss(&mut rng)) * 3.0;
+    }
+    let c = calibrate(&board, &seen, &CalibrationOptions::default()).unwrap();
+    assert_eq!(c.outliers, vec![4], "{:?}", c.view_rms);
+    assert!(matches!(calibrate(&board, &seen[..2], &CalibrationOptions::default()), Err(CalibError::TooFew { got: 2, need: 3, .. })));
+    let mut short = seen.clone();
+    short[1].pop();
+    let e = calibrate(&board, &short, &CalibrationOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("view 2 has 53 corners, the 9x6 board 54"), "{e}");
+    assert!(Board::new(2, 6, 0.02).is_err() && Board::new(9, 6, 0.0).is_err());
+}
+
+fn perturb(p: &Isometry3<f64>, deg: f64, m: f64, rng: &mut Rng) -> Isometry3<f64> {
+    let r = UnitQuaternion::from_scaled_axis(Vector3::new(gauss(rng), gauss(rng), gauss(rng)) * deg.to_radians());
+    let t = Translation3::from(Vector3::new(gauss(rng), gauss(rng), gauss(rng)) * m);
+    // In the pose's own frame, so a rotation error does not also move the origin.
+    p * Isometry3::from_parts(t, r)
+}
+
+#[test]
+fn hand_eye_methods_recover_the_camera_on_the_flange_under_pose_noise() {
+    let x = Isometry3::new(Vector3::new(0.03, -0.02, 0.1), Vector3::new(0.1, -0.2, 0.3));
+    let board_in_base = Isometry3::new(Vector3::new(1.2, 0.1, 0.0), Vector3::new(3.1, 0.0, 0.2));
+    let mut rng = Rng(4);
+    let (mut flange, mut board) = (Vec::new(), Vec::new());
+    for _ in 0..20 {
+        let f = Isometry3::new(Vector3::new(1.2 + (rng.unit() - 0.5) * 0.3, 0.1 + (rng.unit() - 0.5) * 0.3, 0.6 + rng.unit() * 0.2), Vector3::new(3.1 + (rng.unit() - 0.5) * 1.2, (rng.unit() - 0.5) * 1.2, (rng.unit() - 0.5) * 1.6));
+        let c_t_b = (f * x).inverse() * board_in_base;
+        // The robot's poses carry 0.1° and 1 mm of noise (per axis); the board poses are as
+        // the camera calibration gives them.
+        flange.push(perturb(&f, 0.1, 0.001, &mut rng));
+        board.push(c_t_b);
+    }
+    for method in [HandEyeMethod::Tsai, HandEyeMethod::Park, HandEyeMethod::Daniilidis] {
+        let r = hand_eye(&flange, &board, method).unwrap();
+        let e = r.transform.inverse() * x;
+        assert!(e.rotation.angle().to_degrees() < 0.2, "{method:?}: rotation off by {}°", e.rotation.angle().to_degrees());
+        assert!((r.transform.translation.vector - x.translation.vector).norm() < 0.002, "{method:?}: translation off by {} m", (r.transform.translation.vector - x.translation.vector).norm());
+        assert!(r.rotation_residual_deg < 1.0 && r.translation_residual_m < 0.01);
+    }
+}
+
+#[test]
+fn degenerate_hand_eye_inputs_are_reported() {
+    let x = Isometry3::new(Vector3::new(0.03, -0.02, 0.1), Vector3::new(0.1, -0.2, 0.3));
+    let board_in_base = Isometry3::new(Vector3::new(1.0, 0.0, 0.0), Vector3::zeros());
+    // The flange only turns about its z axis.
+    let flange: Vec<Isometry3<f64>> = (0..6).map(|i| Isometry3::new(Vector3::new(0.8, 0.0, 0.5 + 0.01 * i as f64), Vector3::new(0.0, 0.0, 0.3 * i as f64))).collect();
+    let board: Vec<Isometry3<f64>> = flange.iter().map(|f| (f * x).inverse() * board_in_base).collect();
+    let e = hand_eye(&flange, &board, HandEyeMethod::Tsai).unwrap_err().to_string();
+    assert!(e.contains("about one axis only"), "{e}");
+    assert!(matches!(hand_eye(&flange[..2], &board[..2], HandEyeMethod::Park), Err(CalibError::TooFew { got: 2, need: 3, .. })));
+    assert!(hand_eye(&flange, &board[..5], HandEyeMethod::Park).unwrap_err().to_string().contains("6 flange poses for 5 board poses"));
+}
