@@ -11,6 +11,9 @@ pub enum CalibError {
     /// The data does not determine the answer.
     #[error("degenerate input: {0}")]
     Degenerate(String),
+    /// The board was not found in a view.
+    #[error("board not found: {0}")]
+    NotFound(String),
     /// Inputs that do not belong together.
     #[error("inconsistent input: {0}")]
     Inconsistent(String),

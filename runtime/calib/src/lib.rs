@@ -4,12 +4,15 @@
 //! Tsai-Lenz, Park-Martin or Daniilidis). Degenerate inputs are errors, not silent solutions.
 
 pub mod board;
+pub mod chessboard;
 pub mod error;
 pub mod handeye;
 pub mod homography;
+pub mod synthetic;
 pub mod zhang;
 
 pub use board::Board;
+pub use chessboard::find_chessboard;
 pub use error::CalibError;
 pub use handeye::{hand_eye, HandEyeMethod, HandEyeResult};
 pub use zhang::{calibrate, Calibration, CalibrationOptions};

@@ -12,7 +12,7 @@ fn gauss(rng: &mut Rng) -> f64 {
 }
 
 /// Board poses in the camera frame that keep the whole board in a `w` x `h` image.
-fn views(camera: &PinholeCamera, board: &Board, w: f64, h: f64, count: usize, noise: f64, rng: &mut Rng) -> (Vec<Isometry3<f64>>, Vec<Vec<Point2<f64>>>) {
+fn views(camera: &PinholeCamera, board: &Board, w: f64, h: f64, count: usize, noise: f64, rng: &mut Rng, margin: f64) -> (Vec<Isometry3<f64>>, Vec<Vec<Point2<f64>>>) {
     let plane = board.corners();
     let centre = Vector3::new((board.cols - 1) as f64 * board.square / 2.0, (board.rows - 1) as f64 * board.square / 2.0, 0.0);
     let (mut poses, mut seen) = (Vec::new(), Vec::new());
@@ -22,7 +22,7 @@ fn views(camera: &PinholeCamera, board: &Board, w: f64, h: f64, count: usize, no
         let t = Vector3::new((rng.unit() - 0.5) * 0.1, (rng.unit() - 0.5) * 0.08, 0.22 + rng.unit() * 0.2) - rot * centre;
         let pose = Isometry3::from_parts(Translation3::from(t), rot);
         let px: Vec<Option<Point2<f64>>> = plane.iter().map(|m| camera.project(&(pose * Point3::new(m.x, m.y, 0.0)))).collect();
-        if px.iter().all(|p| p.is_some_and(|p| p.x > 5.0 && p.y > 5.0 && p.x < w - 5.0 && p.y < h - 5.0)) {
+        if px.iter().all(|p| p.is_some_and(|p| p.x > margin && p.y > margin && p.x < w - margin && p.y < h - margin)) {
             poses.push(pose);
             seen.push(px.into_iter().map(|p| p.unwrap() + nalgebra::Vector2::new(gauss(rng), gauss(rng)) * noise).collect());
         }
@@ -37,7 +37,7 @@ fn zhang_recovers_intrinsics_and_distortion_at_two_sizes() {
         let board = Board::new(9, 6, 0.025).unwrap();
         let mut rng = Rng(w as u64);
         let noise = 0.1;
-        let (_, seen) = views(&truth, &board, w, h, 15, noise, &mut rng);
+        let (_, seen) = views(&truth, &board, w, h, 15, noise, &mut rng, 5.0);
         let c = calibrate(&board, &seen, &CalibrationOptions::default()).unwrap();
         let k = c.camera;
         assert!((k.fx / truth.fx - 1.0).abs() < 0.002 && (k.fy / truth.fy - 1.0).abs() < 0.002, "{w}x{h}: fx {} fy {} for {} {}", k.fx, k.fy, truth.fx, truth.fy);
@@ -57,7 +57,7 @@ fn a_bad_view_is_flagged_and_bad_input_refused() {
     let truth = PinholeCamera::ideal(800.0, 800.0, 320.0, 240.0).unwrap();
     let board = Board::new(9, 6, 0.025).unwrap();
     let mut rng = Rng(9);
-    let (_, mut seen) = views(&truth, &board, 640.0, 480.0, 12, 0.1, &mut rng);
+    let (_, mut seen) = views(&truth, &board, 640.0, 480.0, 12, 0.1, &mut rng, 5.0);
     for p in seen[4].iter_mut() {
         *p += nalgebra::Vector2::new(gauss(&mut rng), gauss(&mut rng)) * 3.0;
     }
@@ -112,4 +112,46 @@ fn degenerate_hand_eye_inputs_are_reported() {
     assert!(e.contains("about one axis only"), "{e}");
     assert!(matches!(hand_eye(&flange[..2], &board[..2], HandEyeMethod::Park), Err(CalibError::TooFew { got: 2, need: 3, .. })));
     assert!(hand_eye(&flange, &board[..5], HandEyeMethod::Park).unwrap_err().to_string().contains("6 flange poses for 5 board poses"));
+}
+
+#[test]
+fn rendered_views_are_detected_and_calibrate_to_the_truth() {
+    use calib::synthetic::render_view;
+    use scene::Lighting;
+    for (w, h, f) in [(640usize, 480usize, 800.0), (2048, 1536, 2400.0)] {
+        let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w as f64 / 2.0 + 3.2, cy: h as f64 / 2.0 - 2.1, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
+        let board = Board::new(9, 6, 0.025).unwrap();
+        let mut rng = Rng(w as u64 + 1);
+        let (poses, exact) = views(&truth, &board, w as f64, h as f64, 15, 0.0, &mut rng, 30.0);
+        let mut detected = Vec::new();
+        for (k, pose) in poses.iter().enumerate() {
+            let lighting = Lighting { gradient: 0.3, noise_sigma: 2.0, seed: k as u64, ..Lighting::default() };
+            let img = render_view(truth, w, h, &board, pose, lighting, 0.8).unwrap();
+            let corners = calib::find_chessboard(&img, w, h, &board).unwrap_or_else(|e| panic!("{w}x{h} view {k}: {e}"));
+            let worst = corners.iter().zip(&exact[k]).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+            assert!(worst < 0.5, "{w}x{h} view {k}: a corner {worst:.2} px from the truth (wrong order?)");
+            detected.push(corners);
+        }
+        let c = calibrate(&board, &detected, &CalibrationOptions::default()).unwrap();
+        let k = c.camera;
+        assert!((k.fx / truth.fx - 1.0).abs() < 0.002 && (k.fy / truth.fy - 1.0).abs() < 0.002, "{w}x{h}: fx {} fy {}", k.fx, k.fy);
+        assert!((k.cx - truth.cx).abs() < 1.0 && (k.cy - truth.cy).abs() < 1.0, "{w}x{h}: ({}, {})", k.cx, k.cy);
+        eprintln!("{w}x{h}: rms {:.3} px, fx {:.2} fy {:.2} cx {:.2} cy {:.2}", c.rms, k.fx, k.fy, k.cx, k.cy);
+    }
+}
+
+#[test]
+fn views_without_the_whole_board_are_refused_with_the_reason() {
+    use calib::synthetic::render_view;
+    use scene::Lighting;
+    let camera = PinholeCamera::ideal(800.0, 800.0, 319.5, 239.5).unwrap();
+    let board = Board::new(9, 6, 0.025).unwrap();
+    // The board half out of the image on the right.
+    let pose = Isometry3::translation(0.12, -0.06, 0.35);
+    let img = render_view(camera, 640, 480, &board, &pose, Lighting::default(), 0.8).unwrap();
+    let e = calib::find_chessboard(&img, 640, 480, &board).unwrap_err().to_string();
+    assert!(e.starts_with("board not found: ") && e.contains("the 9x6 board has 54"), "{e}");
+    // A plain image.
+    let e = calib::find_chessboard(&vec![128u8; 640 * 480], 640, 480, &board).unwrap_err().to_string();
+    assert!(e.contains("0 chessboard corners found"), "{e}");
 }
