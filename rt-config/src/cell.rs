@@ -59,7 +59,7 @@ pub enum PixelFormat {
 }
 
 /// Pinhole intrinsics and Brown-Conrady distortion.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Deserialize, serde::Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Intrinsics {
     /// Focal length x, pixels.

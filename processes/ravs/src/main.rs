@@ -2,6 +2,7 @@
 
 mod bench;
 mod bench_ipc;
+mod calibrate;
 mod config;
 mod detectors;
 mod edges;
@@ -31,6 +32,9 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Camera and hand-eye calibration.
+    #[command(subcommand)]
+    Calibrate(calibrate::CalibrateCommand),
     /// Cell configuration.
     #[command(subcommand)]
     Config(config::ConfigCommand),
@@ -53,6 +57,7 @@ fn main() -> ExitCode {
         Command::Eval(c) => eval::run(c),
         Command::Bench(c) => bench::run(c),
         Command::Config(c) => config::run(c),
+        Command::Calibrate(c) => calibrate::run(c),
         Command::Sim(a) => sim::run(a),
         Command::Run(a) => run::run(a),
     };

@@ -6,6 +6,7 @@
 pub mod board;
 pub mod chessboard;
 pub mod error;
+pub mod files;
 pub mod handeye;
 pub mod homography;
 pub mod synthetic;
@@ -14,5 +15,6 @@ pub mod zhang;
 pub use board::Board;
 pub use chessboard::find_chessboard;
 pub use error::CalibError;
+pub use files::CameraFile;
 pub use handeye::{hand_eye, HandEyeMethod, HandEyeResult};
-pub use zhang::{calibrate, Calibration, CalibrationOptions};
+pub use zhang::{board_poses, calibrate, Calibration, CalibrationOptions};

@@ -2,7 +2,8 @@
 //! with distortion, blurred, with a lighting gradient and sensor noise.
 
 use crate::board::Board;
-use nalgebra::{Isometry3, Point2};
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+use rand::RngExt;
 use scene::{Lighting, Renderer, SceneError, Target};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -59,4 +60,31 @@ fn gaussian(f: &mut [f64], w: usize, h: usize, sigma: f64) {
             f[y * w + x] = (-r..=r).map(|i| tmp[(y as isize + i).clamp(0, h as isize - 1) as usize * w + x] * k[(i + r) as usize]).sum();
         }
     }
+}
+
+/// `count` board poses (in the camera frame) from a seeded spread of tilts and distances, each
+/// keeping every inner corner at least `margin` px inside the `width` x `height` image.
+pub fn sample_board_poses(camera: &PinholeCamera, board: &Board, width: f64, height: f64, count: usize, margin: f64, seed: u64) -> Vec<Isometry3<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut unit = move || rng.random::<f64>();
+    let plane = board.corners();
+    let centre = Vector3::new((board.cols - 1) as f64 * board.square / 2.0, (board.rows - 1) as f64 * board.square / 2.0, 0.0);
+    // Distances where the board spans about half the image.
+    let extent = (board.cols as f64 * board.square).max(board.rows as f64 * board.square);
+    let near = camera.fx * extent / (0.9 * width);
+    let mut poses = Vec::new();
+    for _ in 0..100_000 {
+        if poses.len() == count {
+            break;
+        }
+        let tilt = Vector3::new(unit() - 0.5, unit() - 0.5, (unit() - 0.5) * 0.6) * 1.2;
+        let rot = UnitQuaternion::from_scaled_axis(tilt);
+        let t = Vector3::new((unit() - 0.5) * 0.3 * extent, (unit() - 0.5) * 0.25 * extent, near * (1.0 + unit() * 0.9)) - rot * centre;
+        let pose = Isometry3::from_parts(Translation3::from(t), rot);
+        let inside = plane.iter().all(|m| camera.project(&(pose * Point3::new(m.x, m.y, 0.0))).is_some_and(|p| p.x > margin && p.y > margin && p.x < width - margin && p.y < height - margin));
+        if inside {
+            poses.push(pose);
+        }
+    }
+    poses
 }

@@ -92,13 +92,47 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     free[6] = options.tangential;
     free[7] = options.tangential;
     free[8] = options.k3;
+    let (p, r, cost, iterations) = levenberg_marquardt(p, &free, views, &plane);
+    let m = r.len();
+    let camera = camera_of(&p.as_slice()[..INTRINSICS]);
+    let poses: Vec<Isometry3<f64>> = (0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect();
+    let per = 2 * plane.len();
+    let view_rms: Vec<f64> = (0..views.len()).map(|i| (r.rows(i * per, per).norm_squared() / plane.len() as f64).sqrt()).collect();
+    let rms = (cost / (plane.len() * views.len()) as f64).sqrt();
+    // Standard deviations from the covariance s² (JᵀJ)⁻¹ of the free parameters.
+    let mut jac = DMatrix::<f64>::zeros(m, n);
+    jacobian(&p, &free, views, &plane, &mut jac);
+    let dof = m.saturating_sub(n).max(1) as f64;
+    let s2 = cost / dof;
+    let mut std_dev = [0.0; INTRINSICS];
+    let mut jtj = jac.transpose() * &jac;
+    for d in 0..INTRINSICS {
+        if !free[d] {
+            jtj[(d, d)] = 1.0;
+        }
+    }
+    if let Some(cov) = jtj.try_inverse() {
+        for d in 0..INTRINSICS {
+            std_dev[d] = if free[d] { (s2 * cov[(d, d)]).max(0.0).sqrt() } else { 0.0 };
+        }
+    }
+    let mut sorted = view_rms.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let outliers = view_rms.iter().enumerate().filter(|(_, e)| **e > options.outlier_factor * median.max(1e-9)).map(|(i, _)| i).collect();
+    Ok(Calibration { camera, poses, rms, view_rms, std_dev, outliers, iterations })
+}
+
+/// Minimises the reprojection error over the free intrinsics and every view's pose.
+fn levenberg_marquardt(mut p: DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>]) -> (DVector<f64>, DVector<f64>, f64, usize) {
+    let n = p.len();
     let m = 2 * plane.len() * views.len();
     let residuals = |p: &DVector<f64>, out: &mut DVector<f64>| {
         let cam = camera_of(&p.as_slice()[..INTRINSICS]);
         for (i, v) in views.iter().enumerate() {
             let pose = pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6]);
             let r = 2 * plane.len();
-            view_residuals(&cam, &pose, &plane, v, &mut out.as_mut_slice()[i * r..(i + 1) * r]);
+            view_residuals(&cam, &pose, plane, v, &mut out.as_mut_slice()[i * r..(i + 1) * r]);
         }
     };
     let mut r = DVector::<f64>::zeros(m);
@@ -109,7 +143,7 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     let mut jac = DMatrix::<f64>::zeros(m, n);
     for _ in 0..200 {
         iterations += 1;
-        jacobian(&p, &free, views, &plane, &mut jac);
+        jacobian(&p, free, views, plane, &mut jac);
         let jtj = jac.transpose() * &jac;
         let jtr = jac.transpose() * &r;
         let mut improved = false;
@@ -141,32 +175,26 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
             break;
         }
     }
-    let camera = camera_of(&p.as_slice()[..INTRINSICS]);
-    let poses: Vec<Isometry3<f64>> = (0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect();
-    let per = 2 * plane.len();
-    let view_rms: Vec<f64> = (0..views.len()).map(|i| (r.rows(i * per, per).norm_squared() / plane.len() as f64).sqrt()).collect();
-    let rms = (cost / (plane.len() * views.len()) as f64).sqrt();
-    // Standard deviations from the covariance s² (JᵀJ)⁻¹ of the free parameters.
-    jacobian(&p, &free, views, &plane, &mut jac);
-    let dof = m.saturating_sub(n).max(1) as f64;
-    let s2 = cost / dof;
-    let mut std_dev = [0.0; INTRINSICS];
-    let mut jtj = jac.transpose() * &jac;
-    for d in 0..INTRINSICS {
-        if !free[d] {
-            jtj[(d, d)] = 1.0;
+    (p, r, cost, iterations)
+}
+
+/// The board's pose in each view for a known camera (intrinsics fixed): normalised-image
+/// homographies give the start, Levenberg-Marquardt the fit.
+pub fn board_poses(camera: &PinholeCamera, board: &Board, views: &[Vec<Point2<f64>>]) -> Result<Vec<Isometry3<f64>>, CalibError> {
+    let plane = board.corners();
+    let mut p = DVector::<f64>::zeros(INTRINSICS + 6 * views.len());
+    p.as_mut_slice()[..INTRINSICS].copy_from_slice(&[camera.fx, camera.fy, camera.cx, camera.cy, camera.k1, camera.k2, camera.p1, camera.p2, camera.k3]);
+    for (i, v) in views.iter().enumerate() {
+        if v.len() != plane.len() {
+            return Err(CalibError::Inconsistent(format!("view {} has {} corners, the {}x{} board {}", i + 1, v.len(), board.cols, board.rows, plane.len())));
         }
+        let normalised: Vec<Point2<f64>> = v.iter().map(|px| camera.normalise(*px)).collect();
+        let pose = extrinsics(&Matrix3::identity(), &homography(&plane, &normalised)?);
+        let r = pose.rotation.scaled_axis();
+        p.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&Vector6::new(r.x, r.y, r.z, pose.translation.x, pose.translation.y, pose.translation.z));
     }
-    if let Some(cov) = jtj.try_inverse() {
-        for d in 0..INTRINSICS {
-            std_dev[d] = if free[d] { (s2 * cov[(d, d)]).max(0.0).sqrt() } else { 0.0 };
-        }
-    }
-    let mut sorted = view_rms.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = sorted[sorted.len() / 2];
-    let outliers = view_rms.iter().enumerate().filter(|(_, e)| **e > options.outlier_factor * median.max(1e-9)).map(|(i, _)| i).collect();
-    Ok(Calibration { camera, poses, rms, view_rms, std_dev, outliers, iterations })
+    let (p, _, _, _) = levenberg_marquardt(p, &[false; INTRINSICS], views, &plane);
+    Ok((0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect())
 }
 
 /// Central-difference Jacobian; a view's pose moves only that view's residuals.

@@ -155,3 +155,22 @@ fn views_without_the_whole_board_are_refused_with_the_reason() {
     let e = calib::find_chessboard(&vec![128u8; 640 * 480], 640, 480, &board).unwrap_err().to_string();
     assert!(e.contains("0 chessboard corners found"), "{e}");
 }
+
+#[test]
+fn camera_files_round_trip_through_toml_and_opencv_yaml() {
+    use calib::CameraFile;
+    let camera = PinholeCamera { fx: 801.5, fy: 799.25, cx: 321.0, cy: 239.75, k1: -0.2, k2: 0.05, p1: 0.001, p2: -0.0002, k3: 0.01 };
+    let f = CameraFile::new(&camera, 640, 480);
+    assert_eq!(CameraFile::from_toml(&f.to_toml(), "c.toml").unwrap(), f);
+    let yaml = f.to_opencv_yaml();
+    assert_eq!(CameraFile::from_opencv_yaml(&yaml, "c.yaml").unwrap().camera().unwrap(), camera);
+    // OpenCV writes its data over several lines and sometimes only four coefficients.
+    let opencv = "%YAML:1.0\n---\nimage_width: 1280\nimage_height: 720\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 9.1e+02, 0., 6.4e+02, 0.,\n       9.2e+02, 3.6e+02, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 4\n   dt: d\n   data: [ -0.1, 0.02, 0., 0. ]\n";
+    let c = CameraFile::from_opencv_yaml(opencv, "cv.yaml").unwrap();
+    assert_eq!((c.width, c.height, c.intrinsics.fx, c.intrinsics.cy, c.intrinsics.k3), (1280, 720, 910.0, 360.0, 0.0));
+    let err = |t: &str| CameraFile::from_opencv_yaml(t, "cv.yaml").unwrap_err().to_string();
+    assert!(err(&opencv.replace("data: [ -0.1, 0.02, 0., 0. ]", "data: [ -0.1, 0.02 ]")).contains("cv.yaml: distortion_coefficients has 2 values"));
+    assert!(err(&opencv.replace("9.1e+02, 0.,", "9.1e+02, 0.5,")).contains("skew"));
+    assert!(err(&opencv.replace("image_width: 1280\n", "")).contains("no `image_width`"));
+    assert!(CameraFile::from_toml("width = 640\nheight = 480\n[intrinsics]\nfx = -1.0\nfy = 1.0\ncx = 1.0\ncy = 1.0\n", "c.toml").unwrap_err().to_string().contains("c.toml"));
+}
