@@ -134,9 +134,54 @@ def ipc(args):
     return "\n".join(lines)
 
 
+def calibrate(args):
+    import glob, math
+    root = args[0]
+    lines = ["Rendered views (`ravs calibrate render`: σ = 2 grey levels of noise, 0.8 px blur, a 30% lighting "
+             "gradient, radial and tangential distortion; the same images for both tools). Errors against the "
+             "rendering's truth; ravs estimates k1 k2 p1 p2 with k3 fixed, OpenCV with CALIB_FIX_K3.", "",
+             "| views | tool | found | detect ms / view (median) | calibrate ms | fx err % | fy err % | cx err px | cy err px | RMS px |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    hand = ["", "Hand-eye (camera on the flange) from the same views and the rendered flange poses:", "",
+            "| views | method | ravs rotation err ° | ravs translation err mm | OpenCV rotation err ° | OpenCV translation err mm |",
+            "|---|---|---|---|---|---|"]
+    def rot(v):
+        th = math.radians(math.sqrt(sum(x * x for x in v)))
+        if th == 0:
+            return (1.0, 0.0, 0.0, 0.0)
+        ax = [math.radians(x) / th for x in v]
+        return (math.cos(th / 2), *(a * math.sin(th / 2) for a in ax))
+    def angle(a, b):
+        qa, qb = rot(a), rot(b)
+        d = abs(sum(x * y for x, y in zip(qa, qb)))
+        return math.degrees(2 * math.acos(min(1.0, d)))
+    def toml_numbers(path):
+        vals = {}
+        for line in open(path):
+            if "=" in line and not line.startswith("#"):
+                k, v = (x.strip() for x in line.split("=", 1))
+                vals[k] = json.loads(v) if v.startswith("[") else float(v)
+        return vals
+    for d in sorted(glob.glob(os.path.join(root, "*")), key=lambda p: (int(p.rsplit("-", 1)[1]), p)):
+        label = os.path.basename(d).replace("-", ", ") + " views"
+        t = toml_numbers(os.path.join(d, "truth.toml"))
+        he = toml_numbers(os.path.join(d, "hand_eye_truth.toml"))
+        r, o = json.load(open(os.path.join(d, "ravs.json"))), json.load(open(os.path.join(d, "opencv.json")))
+        for tool, m in (("ravs", r), ("OpenCV", o)):
+            lines.append(f"| {label} | {tool} | {m['views']} | {m['detect_ms_median']:.1f} | {m['calibrate_ms']:.1f} | "
+                         f"{100 * abs(m['fx'] / t['fx'] - 1):.3f} | {100 * abs(m['fy'] / t['fy'] - 1):.3f} | {abs(m['cx'] - t['cx']):.3f} | {abs(m['cy'] - t['cy']):.3f} | {m['rms_px']:.3f} |")
+        for key, name in (("tsai", "Tsai-Lenz"), ("park", "Park-Martin"), ("daniilidis", "Daniilidis")):
+            ours = json.load(open(os.path.join(d, f"he-{key}.json")))
+            cv = o["hand_eye"][name]
+            dt = lambda v: 1e3 * math.sqrt(sum((a - b) ** 2 for a, b in zip(v, he["translation_m"])))
+            hand.append(f"| {label} | {name} | {angle(ours['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(ours['translation_m']):.3f} | "
+                        f"{angle(cv['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(cv['translation_m']):.3f} |")
+    return "\n".join(lines + hand)
+
+
 def main():
     kind, command, *files = sys.argv[1:]
-    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc}[kind](files)
+    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate}[kind](files)
     print(body)
     write_section(kind, command, body)
 

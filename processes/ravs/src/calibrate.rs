@@ -66,6 +66,9 @@ pub struct CameraArgs {
     /// Do not estimate tangential distortion (p1, p2 stay 0).
     #[arg(long)]
     no_tangential: bool,
+    /// Print the result and timings as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Hand-eye methods.
@@ -99,6 +102,9 @@ pub struct HandEyeArgs {
     /// Where to write the camera's pose on the flange (a cell's `robot.hand_eye`).
     #[arg(long)]
     out: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `ravs calibrate render`.
@@ -151,7 +157,7 @@ fn list(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Detects the board in each file: (file, size, corners or the reason it was skipped).
 #[allow(clippy::type_complexity)]
-fn detect_all(files: &[PathBuf], board: &Board) -> Vec<(PathBuf, (usize, usize), Result<Vec<Point2<f64>>, String>)> {
+fn detect_all(files: &[PathBuf], board: &Board, detect_ms: &mut Vec<f64>) -> Vec<(PathBuf, (usize, usize), Result<Vec<Point2<f64>>, String>)> {
     let pb = bar(files.len(), "detecting");
     let out = files
         .iter()
@@ -161,7 +167,10 @@ fn detect_all(files: &[PathBuf], board: &Board) -> Vec<(PathBuf, (usize, usize),
                 Ok(img) => {
                     let g = img.to_luma8();
                     let (w, h) = (g.width() as usize, g.height() as usize);
-                    (f.clone(), (w, h), find_chessboard(g.as_raw(), w, h, board).map_err(|e| e.to_string()))
+                    let t = std::time::Instant::now();
+                    let found = find_chessboard(g.as_raw(), w, h, board).map_err(|e| e.to_string());
+                    detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                    (f.clone(), (w, h), found)
                 }
                 Err(e) => (f.clone(), (0, 0), Err(format!("unreadable image: {e}"))),
             }
@@ -178,7 +187,8 @@ fn name(p: &Path) -> String {
 fn camera(a: CameraArgs) -> Result<ExitCode> {
     let board = a.board.board()?;
     let files = list(&a.images)?;
-    let found = detect_all(&files, &board);
+    let mut detect_ms = Vec::new();
+    let found = detect_all(&files, &board, &mut detect_ms);
     let sizes: Vec<(usize, usize)> = found.iter().filter(|v| v.2.is_ok()).map(|v| v.1).collect();
     if let Some(s) = sizes.iter().find(|s| **s != sizes[0]) {
         bail!("views of different sizes ({}x{} and {}x{}): calibrate one camera mode at a time", sizes[0].0, sizes[0].1, s.0, s.1);
@@ -194,8 +204,27 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
     }
     let views: Vec<Vec<Point2<f64>>> = used.iter().map(|v| v.2.clone().expect("usable")).collect();
     let options = CalibrationOptions { tangential: !a.no_tangential, k3: a.k3, ..CalibrationOptions::default() };
+    let started = std::time::Instant::now();
     let c = calibrate(&board, &views, &options)?;
+    let calibrate_ms = started.elapsed().as_secs_f64() * 1e3;
     let (w, h) = used[0].1;
+    let mut file = CameraFile::new(&c.camera, w, h);
+    file.rms_px = Some(c.rms);
+    file.views = Some(used.len());
+    std::fs::write(&a.out, file.to_toml()).with_context(|| format!("writing {}", a.out.display()))?;
+    if let Some(y) = &a.opencv {
+        std::fs::write(y, file.to_opencv_yaml()).with_context(|| format!("writing {}", y.display()))?;
+    }
+    if a.json {
+        detect_ms.sort_by(f64::total_cmp);
+        let k = c.camera;
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({
+            "views": used.len(), "skipped": found.len() - used.len(), "width": w, "height": h,
+            "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "k1": k.k1, "k2": k.k2, "p1": k.p1, "p2": k.p2, "k3": k.k3,
+            "rms_px": c.rms, "detect_ms_median": detect_ms[detect_ms.len() / 2], "calibrate_ms": calibrate_ms,
+        }))?);
+        return Ok(ExitCode::SUCCESS);
+    }
     println!("{:<28} {:>8}", "view", "RMS px");
     for (i, v) in used.iter().enumerate() {
         println!("{:<28} {:>8.3}{}", name(&v.0), c.view_rms[i], if c.outliers.contains(&i) { "  outlier" } else { "" });
@@ -205,13 +234,8 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
     println!("\n{} views, RMS {:.3} px ({} LM iterations)", used.len(), c.rms, c.iterations);
     println!("fx {:.3} ± {:.3}  fy {:.3} ± {:.3}  cx {:.3} ± {:.3}  cy {:.3} ± {:.3}", k.fx, s[0], k.fy, s[1], k.cx, s[2], k.cy, s[3]);
     println!("k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  p1 {:.6} ± {:.6}  p2 {:.6} ± {:.6}  k3 {:.5} ± {:.5}", k.k1, s[4], k.k2, s[5], k.p1, s[6], k.p2, s[7], k.k3, s[8]);
-    let mut file = CameraFile::new(&k, w, h);
-    file.rms_px = Some(c.rms);
-    file.views = Some(used.len());
-    std::fs::write(&a.out, file.to_toml()).with_context(|| format!("writing {}", a.out.display()))?;
     println!("wrote {}", a.out.display());
     if let Some(y) = &a.opencv {
-        std::fs::write(y, file.to_opencv_yaml()).with_context(|| format!("writing {}", y.display()))?;
         println!("wrote {}", y.display());
     }
     if let Some(dir) = &a.overlay {
@@ -263,10 +287,11 @@ fn hand_eye_cmd(a: HandEyeArgs) -> Result<ExitCode> {
     let file = a.poses.display().to_string();
     let rows: Vec<(String, Isometry3<f64>)> = csv.lines().enumerate().filter(|(i, l)| !(l.trim().is_empty() || (*i == 0 && l.starts_with("image")))).map(|(i, l)| pose_row(l, &file, i + 1)).collect::<Result<_>>()?;
     let files = list(&a.images)?;
+    let mut detect_ms = Vec::new();
     if rows.len() != files.len() {
         bail!("{} poses in {} for {} images in {}: one pose per view", rows.len(), file, files.len(), a.images.display());
     }
-    let found = detect_all(&files, &board);
+    let found = detect_all(&files, &board, &mut detect_ms);
     let (mut flange, mut views) = (Vec::new(), Vec::new());
     for (f, _, r) in &found {
         let n = name(f);
@@ -288,14 +313,23 @@ fn hand_eye_cmd(a: HandEyeArgs) -> Result<ExitCode> {
     let r = hand_eye(&flange, &boards, method)?;
     let t = r.transform.translation.vector;
     let u = r.transform.rotation.scaled_axis().map(f64::to_degrees);
-    println!("{} views; camera on the flange: translation ({:.4}, {:.4}, {:.4}) m, θu ({:.3}, {:.3}, {:.3})°", views.len(), t.x, t.y, t.z, u.x, u.y, u.z);
-    println!("residuals over the motions: {:.3}° rotation, {:.2} mm translation (RMS)", r.rotation_residual_deg, r.translation_residual_m * 1e3);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({
+            "method": method_name(a.method), "views": views.len(), "translation_m": [t.x, t.y, t.z], "theta_u_deg": [u.x, u.y, u.z],
+            "rotation_residual_deg": r.rotation_residual_deg, "translation_residual_m": r.translation_residual_m,
+        }))?);
+    } else {
+        println!("{} views; camera on the flange: translation ({:.4}, {:.4}, {:.4}) m, θu ({:.3}, {:.3}, {:.3})°", views.len(), t.x, t.y, t.z, u.x, u.y, u.z);
+        println!("residuals over the motions: {:.3}° rotation, {:.2} mm translation (RMS)", r.rotation_residual_deg, r.translation_residual_m * 1e3);
+    }
     let out = format!(
         "# The camera on the flange (fTc), for robot.hand_eye in a cell file; {} from {} views.\n# Residuals: {:.3} deg, {:.2} mm (RMS over the motions).\ntranslation_m = [{:?}, {:?}, {:?}]\ntheta_u_deg = [{:?}, {:?}, {:?}]\n",
         method_name(a.method), views.len(), r.rotation_residual_deg, r.translation_residual_m * 1e3, t.x, t.y, t.z, u.x, u.y, u.z
     );
     std::fs::write(&a.out, out).with_context(|| format!("writing {}", a.out.display()))?;
-    println!("wrote {}", a.out.display());
+    if !a.json {
+        println!("wrote {}", a.out.display());
+    }
     Ok(ExitCode::SUCCESS)
 }
 
