@@ -35,6 +35,9 @@ fn render_calibrate_and_hand_eye_recover_the_truth() {
     assert!(toml_value(&got, "rms_px") < 0.2);
     assert!(std::fs::read_to_string(&yaml).unwrap().contains("camera_matrix: !!opencv-matrix"));
     assert_eq!(std::fs::read_dir(&overlay).unwrap().count(), 15);
+    let flat = d.join("undistorted");
+    let o = ravs(&["calibrate", "undistort", "--camera", cam.to_str().unwrap(), "--images", views.to_str().unwrap(), "--out", flat.to_str().unwrap()]);
+    assert!(o.status.success() && text(&o).0.contains("undistorted 15 of 15 images"), "{:?}", text(&o));
     let he_truth = std::fs::read_to_string(views.join("hand_eye_truth.toml")).unwrap();
     let (tt, tr) = (array(&he_truth, "translation_m"), array(&he_truth, "theta_u_deg"));
     for (method, camera_file) in [("tsai", &cam), ("park", &yaml), ("daniilidis", &cam)] {

@@ -16,6 +16,8 @@ pub enum CalibrateCommand {
     Camera(CameraArgs),
     /// The camera's pose on the flange (eye in hand) from robot poses and chessboard views.
     HandEye(HandEyeArgs),
+    /// Undistort images with a camera file (a precomputed remap).
+    Undistort(UndistortArgs),
     /// Render chessboard views with known intrinsics, distortion and poses (and the robot
     /// poses of a camera on a flange), to try or test the two above.
     Render(RenderArgs),
@@ -107,6 +109,20 @@ pub struct HandEyeArgs {
     json: bool,
 }
 
+/// Arguments of `ravs calibrate undistort`.
+#[derive(Args)]
+pub struct UndistortArgs {
+    /// The camera file (TOML or OpenCV YAML).
+    #[arg(long)]
+    camera: PathBuf,
+    /// Directory of images of the camera's size.
+    #[arg(long)]
+    images: PathBuf,
+    /// Output directory (PNG, same names).
+    #[arg(long)]
+    out: PathBuf,
+}
+
 /// Arguments of `ravs calibrate render`.
 #[derive(Args)]
 pub struct RenderArgs {
@@ -138,6 +154,7 @@ pub fn run(c: CalibrateCommand) -> Result<ExitCode> {
         CalibrateCommand::Camera(a) => camera(a),
         CalibrateCommand::HandEye(a) => hand_eye_cmd(a),
         CalibrateCommand::Render(a) => render(a),
+        CalibrateCommand::Undistort(a) => undistort(a),
     }
 }
 
@@ -375,4 +392,33 @@ fn method_name(m: Method) -> &'static str {
         Method::Park => "Park-Martin",
         Method::Daniilidis => "Daniilidis",
     }
+}
+
+fn undistort(a: UndistortArgs) -> Result<ExitCode> {
+    let file = load_camera(&a.camera)?;
+    let camera = file.camera()?;
+    let remap = calib::Remap::new(&camera, file.width, file.height);
+    std::fs::create_dir_all(&a.out)?;
+    let files = list(&a.images)?;
+    let mut failed = 0;
+    for f in &files {
+        let img = match image::open(f) {
+            Ok(i) => i.to_luma8(),
+            Err(e) => {
+                eprintln!("skipped {}: unreadable image: {e}", name(f));
+                failed += 1;
+                continue;
+            }
+        };
+        if (img.width() as usize, img.height() as usize) != (file.width, file.height) {
+            eprintln!("skipped {}: {}x{}, the camera file is for {}x{}", name(f), img.width(), img.height(), file.width, file.height);
+            failed += 1;
+            continue;
+        }
+        let mut out = vec![0u8; file.width * file.height];
+        remap.apply(img.as_raw(), &mut out, 0);
+        image::save_buffer(a.out.join(name(f)).with_extension("png"), &out, file.width as u32, file.height as u32, image::ExtendedColorType::L8)?;
+    }
+    println!("undistorted {} of {} images into {}", files.len() - failed, files.len(), a.out.display());
+    Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }

@@ -10,11 +10,13 @@ pub mod files;
 pub mod handeye;
 pub mod homography;
 pub mod synthetic;
+pub mod undistort;
 pub mod zhang;
 
 pub use board::Board;
 pub use chessboard::find_chessboard;
 pub use error::CalibError;
 pub use files::CameraFile;
+pub use undistort::Remap;
 pub use handeye::{hand_eye, HandEyeMethod, HandEyeResult};
 pub use zhang::{board_poses, calibrate, Calibration, CalibrationOptions};

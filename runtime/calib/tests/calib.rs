@@ -174,3 +174,24 @@ fn camera_files_round_trip_through_toml_and_opencv_yaml() {
     assert!(err(&opencv.replace("image_width: 1280\n", "")).contains("no `image_width`"));
     assert!(CameraFile::from_toml("width = 640\nheight = 480\n[intrinsics]\nfx = -1.0\nfy = 1.0\ncx = 1.0\ncy = 1.0\n", "c.toml").unwrap_err().to_string().contains("c.toml"));
 }
+
+#[test]
+fn the_remap_straightens_what_distortion_bends() {
+    use calib::synthetic::render_view;
+    use scene::Lighting;
+    let distorted = PinholeCamera { k1: -0.3, k2: 0.1, ..PinholeCamera::ideal(800.0, 800.0, 319.5, 239.5).unwrap() };
+    let ideal = PinholeCamera { k1: 0.0, k2: 0.0, ..distorted };
+    let board = Board::new(9, 6, 0.03).unwrap();
+    let pose = Isometry3::from_parts(Translation3::new(-0.12, -0.075, 0.42), UnitQuaternion::from_scaled_axis(Vector3::new(0.1, -0.1, 0.05)));
+    let seen = render_view(distorted, 640, 480, &board, &pose, Lighting::default(), 0.0).unwrap();
+    let truth = render_view(ideal, 640, 480, &board, &pose, Lighting::default(), 0.0).unwrap();
+    let mut fixed = vec![0u8; 640 * 480];
+    calib::Remap::new(&distorted, 640, 480).apply(&seen, &mut fixed, 0);
+    // Corners found in the undistorted image are where the ideal camera puts them.
+    let a = calib::find_chessboard(&fixed, 640, 480, &board).unwrap();
+    let b = calib::find_chessboard(&truth, 640, 480, &board).unwrap();
+    let worst = a.iter().zip(&b).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max);
+    assert!(worst < 0.3, "undistorted corners {worst:.3} px from the ideal camera's");
+    let bent = calib::find_chessboard(&seen, 640, 480, &board).unwrap();
+    assert!(bent.iter().zip(&b).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max) > 5.0, "the test needs real distortion");
+}
