@@ -4,11 +4,7 @@
 # the "calibrate" section of bench/RESULTS.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-venv=target/bench-venv
-if ! "$venv/bin/python" -c "import cv2" 2>/dev/null; then
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install -q opencv-python-headless
-fi
+. bench/opencv-venv.sh
 cargo build --release -q -p ravs
 out=$(mktemp -d)
 ravs=target/release/ravs

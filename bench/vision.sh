@@ -7,11 +7,7 @@ cd "$(dirname "$0")/.."
 frames=${1:-30}
 image=${RAVS_BENCH_IMAGE:-../shared/data/bsds500/val/images/3096.jpg}
 sizes=(256x256 512x512 1024x960 4096x2160)
-venv=target/bench-venv
-if ! "$venv/bin/python" -c "import cv2" 2>/dev/null; then
-    python3 -m venv "$venv"
-    "$venv/bin/pip" install -q opencv-python-headless
-fi
+. bench/opencv-venv.sh
 cargo build --release -q -p ravs
 out=$(mktemp -d)
 size_args=()

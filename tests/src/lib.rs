@@ -82,3 +82,16 @@ impl Rng {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+/// Checks that the process binary `exe` refuses a cell file with a bad value, naming the
+/// file, the key and the range, with a non-zero exit.
+pub fn refuses_a_bad_config(exe: &str) {
+    let dir = scratch(&format!("bad-config-{}", std::path::Path::new(exe).file_name().and_then(|n| n.to_str()).unwrap_or("bin")));
+    let file = dir.join("bad.toml");
+    let demo = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../rt-config/profiles/demo.toml")).expect("demo profile");
+    std::fs::write(&file, demo.replace("width = 640", "width = 9000")).expect("write bad config");
+    let o = Command::new(exe).arg("--config").arg(&file).output().expect("run the process");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.toml: `camera.width` = 9000: expected 16..=4096 pixels"), "{err}");
+}

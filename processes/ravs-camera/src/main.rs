@@ -1,18 +1,5 @@
 //! `ravs-camera`: publishes frames into shared memory.
 
-use clap::Parser;
-
-#[derive(Parser)]
-#[command(name = "ravs-camera", version, about = "Publish camera frames (synthetic or from images) into shared memory")]
-struct Cli {
-    #[command(flatten)]
-    args: cell::ProcessArgs,
-}
-
-fn main() -> anyhow::Result<()> {
-    cell::init_logging();
-    let cli = Cli::parse();
-    let shutdown = ipc::Shutdown::install()?;
-    cell::camera::run(&cli.args.cell()?, &shutdown, cli.args.count)?;
-    Ok(())
+fn main() -> std::process::ExitCode {
+    cell::process_main("ravs-camera", "Publish camera frames (synthetic or from images) into shared memory", |cell, shutdown, count| cell::camera::run(cell, shutdown, count).map(|_| ()))
 }

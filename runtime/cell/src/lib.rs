@@ -52,3 +52,26 @@ pub fn init_logging() {
         builder.init();
     }
 }
+
+/// The whole `main` of a process: logging, its command line ([`ProcessArgs`]), the signal
+/// flag, then `body`; an error is printed as one readable line and exits non-zero.
+pub fn process_main(name: &'static str, about: &'static str, body: impl FnOnce(&rt_config::CellConfig, &ipc::Shutdown, Option<u64>) -> Result<(), CellError>) -> std::process::ExitCode {
+    use clap::{Args, FromArgMatches};
+    init_logging();
+    let command = ProcessArgs::augment_args(clap::Command::new(name).about(about).version(env!("CARGO_PKG_VERSION")));
+    let args = match ProcessArgs::from_arg_matches(&command.get_matches()) {
+        Ok(a) => a,
+        Err(e) => e.exit(),
+    };
+    let result = args.cell().map_err(CellError::from).and_then(|cell| {
+        let shutdown = ipc::Shutdown::install()?;
+        body(&cell, &shutdown, args.count)
+    });
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
