@@ -59,7 +59,7 @@ pub enum PixelFormat {
 }
 
 /// Pinhole intrinsics and Brown-Conrady distortion.
-#[derive(Clone, Copy, Debug, Deserialize, serde::Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, serde::Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Intrinsics {
     /// Focal length x, pixels.
@@ -104,8 +104,14 @@ pub struct CameraConfig {
     pub height: usize,
     /// Pixel format.
     pub format: PixelFormat,
-    /// Intrinsics of the camera (of the rendered one for `synthetic`).
+    /// Intrinsics of the camera (of the rendered one for `synthetic`); may be left out when
+    /// `calibration` names a camera file.
+    #[serde(default)]
     pub intrinsics: Intrinsics,
+    /// A camera file from `ravs calibrate camera` (relative to this file) whose intrinsics
+    /// replace the ones above.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
     /// The synthetic source's target.
     #[serde(default)]
     pub synthetic: SyntheticTarget,

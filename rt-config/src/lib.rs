@@ -19,10 +19,36 @@ pub const DEMO: &str = include_str!("../profiles/demo.toml");
 pub const KR16: &str = include_str!("../profiles/kr16.toml");
 
 /// Parses and validates a configuration; `origin` names it in errors (a path or a profile).
+/// A relative `camera.calibration` is taken from the working directory.
 pub fn parse(text: &str, origin: &str) -> Result<CellConfig, ConfigError> {
-    let config: CellConfig = toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
+    parse_in(text, origin, Path::new("."))
+}
+
+fn parse_in(text: &str, origin: &str, dir: &Path) -> Result<CellConfig, ConfigError> {
+    let mut config: CellConfig = toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
+    if let Some(file) = &config.camera.calibration {
+        config.camera.intrinsics = camera_file(&dir.join(file), config.camera.width, config.camera.height, origin)?;
+    }
     validate::check(&config).map_err(|f| ConfigError::invalid(origin, f))?;
     Ok(config)
+}
+
+/// The intrinsics of a camera file (`width`, `height`, `[intrinsics]`; other keys ignored),
+/// which must be for the configured image size.
+fn camera_file(path: &Path, width: usize, height: usize, origin: &str) -> Result<Intrinsics, ConfigError> {
+    #[derive(serde::Deserialize)]
+    struct File {
+        width: usize,
+        height: usize,
+        intrinsics: Intrinsics,
+    }
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io { file: name.clone(), message: format!("camera.calibration of {origin}: {e}") })?;
+    let f: File = toml::from_str(&text).map_err(|e| ConfigError::Parse { file: name.clone(), message: e.to_string() })?;
+    if (f.width, f.height) != (width, height) {
+        return Err(ConfigError::Invalid { file: origin.to_string(), key: "camera.calibration".into(), value: format!("{name:?} (for {}x{})", f.width, f.height), expected: format!("a calibration of the configured {width}x{height} image") });
+    }
+    Ok(f.intrinsics)
 }
 
 impl ConfigError {
@@ -35,7 +61,7 @@ impl ConfigError {
 /// Reads, parses and validates a configuration file.
 pub fn load(path: &Path) -> Result<CellConfig, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io { file: path.display().to_string(), message: e.to_string() })?;
-    parse(&text, &path.display().to_string())
+    parse_in(&text, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
 }
 
 /// The demo profile, parsed.

@@ -38,6 +38,16 @@ fn render_calibrate_and_hand_eye_recover_the_truth() {
     let flat = d.join("undistorted");
     let o = ravs(&["calibrate", "undistort", "--camera", cam.to_str().unwrap(), "--images", views.to_str().unwrap(), "--out", flat.to_str().unwrap()]);
     assert!(o.status.success() && text(&o).0.contains("undistorted 15 of 15 images"), "{:?}", text(&o));
+    // A cell file can point at the camera file instead of repeating the intrinsics.
+    let cell = d.join("cell.toml");
+    let demo = rt_config::DEMO.replacen("intrinsics = { fx = 800.0, fy = 800.0, cx = 319.5, cy = 239.5 }", "calibration = \"camera.toml\"", 1);
+    std::fs::write(&cell, &demo).unwrap();
+    let loaded = rt_config::load(&cell).unwrap();
+    assert_eq!(loaded.camera.intrinsics.fx, toml_value(&got, "fx"));
+    assert!(ravs(&["config", "check", cell.to_str().unwrap()]).status.success());
+    std::fs::write(&cell, demo.replacen("width = 640", "width = 320", 1).replacen("height = 480", "height = 240", 1)).unwrap();
+    let e = rt_config::load(&cell).unwrap_err().to_string();
+    assert!(e.contains("`camera.calibration`") && e.contains("for 640x480") && e.contains("the configured 320x240 image"), "{e}");
     let he_truth = std::fs::read_to_string(views.join("hand_eye_truth.toml")).unwrap();
     let (tt, tr) = (array(&he_truth, "translation_m"), array(&he_truth, "theta_u_deg"));
     for (method, camera_file) in [("tsai", &cam), ("park", &yaml), ("daniilidis", &cam)] {
