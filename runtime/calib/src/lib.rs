@@ -1,5 +1,5 @@
 //! Calibration in pure Rust: the camera's intrinsics and distortion from views of a planar
-//! board (Zhang's closed form from per-view homographies, then Levenberg-Marquardt over every
+//! board (Zhang's closed form from per-view homographies (servo's DLT), then Levenberg-Marquardt over every
 //! parameter), and the camera's pose on the flange from robot and board poses (AX = XB by
 //! Tsai-Lenz, Park-Martin or Daniilidis). Degenerate inputs are errors, not silent solutions.
 
@@ -8,7 +8,6 @@ pub mod chessboard;
 pub mod error;
 pub mod files;
 pub mod handeye;
-pub mod homography;
 pub mod synthetic;
 pub mod undistort;
 pub mod zhang;

@@ -4,7 +4,6 @@
 
 use crate::board::Board;
 use crate::error::CalibError;
-use crate::homography::homography;
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
 use servo::PinholeCamera;
 
@@ -61,6 +60,11 @@ fn view_residuals(camera: &PinholeCamera, pose: &Isometry3<f64>, plane: &[Point2
         out[2 * k] = p.x - q.x;
         out[2 * k + 1] = p.y - q.y;
     }
+}
+
+/// The homography of a view; a view that does not fix one is a degenerate input.
+fn homography(plane: &[Point2<f64>], image: &[Point2<f64>]) -> Result<Matrix3<f64>, CalibError> {
+    servo::homography(plane, image).map_err(|e| CalibError::Degenerate(e.to_string()))
 }
 
 /// Calibrates from `views`: the board's inner corners as seen in each image (px, in

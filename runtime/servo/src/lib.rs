@@ -10,6 +10,7 @@ pub mod error;
 pub mod feature;
 pub mod feedforward;
 pub mod gain;
+pub mod homography;
 pub mod task;
 
 pub use camera::PinholeCamera;
@@ -19,6 +20,7 @@ pub use error::ServoError;
 pub use feedforward::{MotionNoise, TargetMotion};
 pub use feature::{interaction_matrix, PointFeature};
 pub use gain::Gain;
+pub use homography::homography;
 pub use task::{DepthMode, InteractionAt, Task, TaskOutput};
 
 /// A camera twist: linear velocity (m/s) then angular (rad/s), in the camera frame.
