@@ -40,7 +40,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
                 target: Target::square(c.synthetic.square_m)?,
                 world_target: chain.forward(&home) * c.synthetic.pose.isometry(),
                 chain,
-                state: services.robot_state()?.subscriber_builder().create().map_err(|e| ipc::IpcError::Iceoryx { what: "robot state subscriber".into(), message: format!("{e:?}") })?,
+                state: services.robot_state()?.subscriber_builder().create().map_err(|e| ipc::IpcError::iceoryx("robot state subscriber", &e))?,
                 q: home,
                 grey: vec![0; c.width * c.height],
             }

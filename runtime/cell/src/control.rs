@@ -100,10 +100,7 @@ impl Freshness {
 /// Runs the cycle until a termination signal (or `cycles_limit` cycles); returns the cycles run.
 pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_limit: Option<u64>) -> Result<u64, CellError> {
     let services = Services::open("control", cell)?;
-    let iox = |what: &str| {
-        let what = what.to_string();
-        move |e: &dyn std::fmt::Debug| ipc::IpcError::Iceoryx { what, message: format!("{e:?}") }
-    };
+    let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
     let features = services.features()?.subscriber_builder().create().map_err(|e| iox("feature subscriber")(&e))?;
     let state_out = services.robot_state()?.publisher_builder().create().map_err(|e| iox("robot state publisher")(&e))?;
     let chain = cell.robot.chain()?;

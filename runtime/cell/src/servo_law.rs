@@ -5,7 +5,7 @@
 
 use crate::control::{Law, LawOutput};
 use crate::error::CellError;
-use kinematics::{dls, Chain, DlsParams, Joints, Twist};
+use kinematics::{dls, Chain, DlsParams, Joints};
 use nalgebra::{Point2, Point3};
 use rt_config::{CameraSource, CellConfig};
 use servo::{Correspondence, DepthMode, LossGuard, MatchState, PinholeCamera, PointFeature, Task};
@@ -102,10 +102,7 @@ impl Law for IbvsLaw {
             self.faults = faults::FEATURES_LOST;
             return;
         };
-        let r = self.chain.forward(q).rotation;
-        let (v, w) = (r * out.twist.fixed_rows::<3>(0), r * out.twist.fixed_rows::<3>(3));
-        let world = Twist::new(v.x, v.y, v.z, w.x, w.y, w.z);
-        let s = dls::solve_at(&self.chain, q, &world, &self.params);
+        let s = dls::solve_tool_at(&self.chain, q, &out.twist, &self.params);
         if s.state != kinematics::SingularityState::Clear {
             self.faults |= faults::SINGULARITY;
         }

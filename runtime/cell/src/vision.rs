@@ -16,7 +16,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     apply("vision", &cell.processes.vision);
     let services = Services::open("vision", cell)?;
     let mut reader = FrameReader::new(&services)?;
-    let publisher = services.features()?.publisher_builder().create().map_err(|e| ipc::IpcError::Iceoryx { what: "feature publisher".into(), message: format!("{e:?}") })?;
+    let publisher = services.features()?.publisher_builder().create().map_err(|e| ipc::IpcError::iceoryx("feature publisher", &e))?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut detector = EdgeDetector::new(cell.vision.detector_params(), threads)?;
     detector.prepare(cell.camera.width, cell.camera.height);
@@ -77,7 +77,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         set.frames_rejected = counts.rejected.min(u32::MAX as u64) as u32;
         drop(frame);
         set.times.published_ns = now_ns();
-        publisher.send_copy(*set).map_err(|e| ipc::IpcError::Iceoryx { what: "feature send".into(), message: format!("{e:?}") })?;
+        publisher.send_copy(*set).map_err(|e| ipc::IpcError::iceoryx("feature send", &e))?;
         processed += 1;
         tracing::debug!(latency_us = (set.times.published_ns - set.times.capture_ns) / 1000, corners = set.corner_count, "features published");
         if set.times.published_ns - last_report > 10_000_000_000 {

@@ -16,7 +16,14 @@ pub enum IpcError {
     FrameTooLarge { bytes: usize, max: usize },
 }
 
+impl IpcError {
+    /// iceoryx2's error `e` at the step `what`.
+    pub fn iceoryx(what: &str, e: &dyn std::fmt::Debug) -> Self {
+        IpcError::Iceoryx { what: what.to_string(), message: format!("{e:?}") }
+    }
+}
+
 pub(crate) fn iox(what: impl Into<String>) -> impl FnOnce(&dyn std::fmt::Debug) -> IpcError {
     let what = what.into();
-    move |e| IpcError::Iceoryx { what, message: format!("{e:?}") }
+    move |e| IpcError::iceoryx(&what, e)
 }

@@ -150,3 +150,10 @@ pub fn solve_at(chain: &crate::Chain, q: &Joints, twist: &Twist, p: &DlsParams) 
         s
     }
 }
+
+/// [`solve_at`] for a twist given in the tool frame (a camera twist from the servo law).
+pub fn solve_tool_at(chain: &crate::Chain, q: &Joints, tool_twist: &Twist, p: &DlsParams) -> DlsSolution {
+    let r = chain.forward(q).rotation;
+    let (v, w) = (r * tool_twist.fixed_rows::<3>(0), r * tool_twist.fixed_rows::<3>(3));
+    solve_at(chain, q, &Twist::new(v.x, v.y, v.z, w.x, w.y, w.z), p)
+}

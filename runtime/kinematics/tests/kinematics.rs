@@ -178,3 +178,15 @@ fn bad_descriptions_are_refused_with_the_joint_named() {
     assert!(e.contains("stop_condition"), "{e}");
 }
 
+
+#[test]
+fn a_tool_frame_twist_is_produced_by_the_tool_solver() {
+    use kinematics::dls::solve_tool_at;
+    let chain = kinematics::kr16::chain().with_tool(nalgebra::Isometry3::new(nalgebra::Vector3::new(0.0, 0.0, 0.1), nalgebra::Vector3::new(0.0, 0.2, 0.0)));
+    let q = kinematics::Joints::new(0.2, -1.2, 1.4, 0.3, 0.7, -0.4);
+    let twist = kinematics::Twist::new(0.02, -0.01, 0.03, 0.05, -0.02, 0.04);
+    let s = solve_tool_at(&chain, &q, &twist, &kinematics::DlsParams::default());
+    // Far from singularities the joints make exactly that twist, seen in the tool frame.
+    let made = chain.tool_twist(&q, &s.qd);
+    assert!((made - twist).norm() < 1e-9, "{made} for {twist}");
+}

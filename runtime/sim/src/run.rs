@@ -204,9 +204,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                 }
                 let out = task.compute_with_feedforward(&current, compensation.then(|| motion.rate()))?;
                 twist = out.twist;
-                let r = w_m_c.rotation;
-                let world = Twist::from_iterator((r * twist.fixed_rows::<3>(0)).iter().chain((r * twist.fixed_rows::<3>(3)).iter()).copied());
-                qd_target = dls::solve_at(&chain, &q, &world, &dls_params).qd;
+                qd_target = dls::solve_tool_at(&chain, &q, &twist, &dls_params).qd;
             } else {
                 // Feature loss (or not yet back for long enough): ramp to zero (the limiter
                 // bounds the deceleration) and hold.
