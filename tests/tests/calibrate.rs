@@ -79,7 +79,7 @@ fn unusable_views_are_listed_and_too_few_refused() {
     // One pose too many for the images.
     let o = ravs(&["calibrate", "hand-eye", "--poses", views.join("poses.csv").to_str().unwrap(), "--images", d.to_str().unwrap(), "--camera", views.join("truth.toml").to_str().unwrap(), "--out", d.join("he.toml").to_str().unwrap()]);
     assert!(!o.status.success());
-    assert!(text(&o).1.contains("no PNG or JPEG images"), "{:?}", text(&o));
+    assert!(text(&o).1.contains("no image files (.png, .jpg, .jpeg"), "{:?}", text(&o));
     std::fs::remove_file(views.join("view_04.png")).unwrap();
     std::fs::remove_file(views.join("view_02.png")).unwrap();
     let o = ravs(&["calibrate", "hand-eye", "--poses", views.join("poses.csv").to_str().unwrap(), "--images", views.to_str().unwrap(), "--camera", views.join("truth.toml").to_str().unwrap(), "--out", d.join("he.toml").to_str().unwrap()]);

@@ -1,6 +1,7 @@
 //! `ravs calibrate`: camera intrinsics from chessboard images, the camera's pose on the flange,
 //! and a renderer of views with known truth to try (and test) both.
 
+use crate::load::image_files;
 use crate::progress::bar;
 use anyhow::{bail, Context, Result};
 use calib::{board_poses, calibrate, find_chessboard, hand_eye, Board, CameraFile, CalibrationOptions, HandEyeMethod};
@@ -158,20 +159,6 @@ pub fn run(c: CalibrateCommand) -> Result<ExitCode> {
     }
 }
 
-/// The PNG and JPEG files of a directory, sorted.
-fn list(dir: &Path) -> Result<Vec<PathBuf>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("{}: cannot list", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().and_then(|x| x.to_str()).is_some_and(|x| ["png", "jpg", "jpeg"].contains(&x.to_ascii_lowercase().as_str())))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        bail!("{}: no PNG or JPEG images", dir.display());
-    }
-    Ok(files)
-}
-
 /// Detects the board in each file: (file, size, corners or the reason it was skipped).
 #[allow(clippy::type_complexity)]
 fn detect_all(files: &[PathBuf], board: &Board, detect_ms: &mut Vec<f64>) -> Vec<(PathBuf, (usize, usize), Result<Vec<Point2<f64>>, String>)> {
@@ -203,7 +190,7 @@ fn name(p: &Path) -> String {
 
 fn camera(a: CameraArgs) -> Result<ExitCode> {
     let board = a.board.board()?;
-    let files = list(&a.images)?;
+    let files = image_files(&a.images)?;
     let mut detect_ms = Vec::new();
     let found = detect_all(&files, &board, &mut detect_ms);
     let sizes: Vec<(usize, usize)> = found.iter().filter(|v| v.2.is_ok()).map(|v| v.1).collect();
@@ -303,7 +290,7 @@ fn hand_eye_cmd(a: HandEyeArgs) -> Result<ExitCode> {
     let csv = std::fs::read_to_string(&a.poses).with_context(|| format!("{}: cannot read", a.poses.display()))?;
     let file = a.poses.display().to_string();
     let rows: Vec<(String, Isometry3<f64>)> = csv.lines().enumerate().filter(|(i, l)| !(l.trim().is_empty() || (*i == 0 && l.starts_with("image")))).map(|(i, l)| pose_row(l, &file, i + 1)).collect::<Result<_>>()?;
-    let files = list(&a.images)?;
+    let files = image_files(&a.images)?;
     let mut detect_ms = Vec::new();
     if rows.len() != files.len() {
         bail!("{} poses in {} for {} images in {}: one pose per view", rows.len(), file, files.len(), a.images.display());
@@ -399,7 +386,7 @@ fn undistort(a: UndistortArgs) -> Result<ExitCode> {
     let camera = file.camera()?;
     let remap = calib::Remap::new(&camera, file.width, file.height);
     std::fs::create_dir_all(&a.out)?;
-    let files = list(&a.images)?;
+    let files = image_files(&a.images)?;
     let mut failed = 0;
     for f in &files {
         let img = match image::open(f) {
