@@ -55,7 +55,7 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
     if a.messages == 0 || a.frames == 0 {
         bail!("--messages and --frames need at least 1");
     }
-    let cell = bench_cell("ipc", "rgb", "images", 110.0)?;
+    let (_, cell) = bench_cell("ipc", "rgb", "images", 110.0)?;
     let services = Services::open("bench", &cell)?;
     let mut rows = Vec::new();
     for (payload, w, h, format, n) in [("64 B", 8, 8, PixelFormat::Grey8, a.messages), ("4096x2160 grey", 4096, 2160, PixelFormat::Grey8, a.frames), ("4096x2160 RGB", 4096, 2160, PixelFormat::Rgb8, a.frames)] {
@@ -86,8 +86,9 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The demo cell sized for 4096x2160 frames, with services of its own.
-fn bench_cell(tag: &str, format: &str, source: &str, rate: f64) -> Result<rt_config::CellConfig> {
+/// The demo cell sized for 4096x2160 frames, with services of its own: its TOML (for child
+/// processes) and the parsed configuration.
+fn bench_cell(tag: &str, format: &str, source: &str, rate: f64) -> Result<(String, rt_config::CellConfig)> {
     let mut text = rt_config::DEMO
         .replacen("width = 640", "width = 4096", 1)
         .replacen("height = 480", "height = 2160", 1)
@@ -101,7 +102,8 @@ fn bench_cell(tag: &str, format: &str, source: &str, rate: f64) -> Result<rt_con
     }
     let p = std::process::id();
     text.push_str(&format!("\n[services]\nframes = \"bench{p}/{tag}/frames\"\nfeatures = \"bench{p}/{tag}/features\"\nrobot_state = \"bench{p}/{tag}/state\"\ncommands = \"bench{p}/{tag}/commands\"\n"));
-    Ok(rt_config::parse(&text, "bench cell")?)
+    let cell = rt_config::parse(&text, "bench cell")?;
+    Ok((text, cell))
 }
 
 /// The receiving side of one measurement, built in the receiver's thread (iceoryx2 ports stay
@@ -234,14 +236,10 @@ fn through_socket(cell: &rt_config::CellConfig, bytes: usize, n: usize) -> Resul
 /// Camera and vision processes at 4096x2160 grey (synthetic scene, 110 Hz asked); stage
 /// latencies from the feature sets' timestamps.
 fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
-    let cell = bench_cell("pipeline", "grey", "synthetic", 110.0)?;
+    let (text, cell) = bench_cell("pipeline", "grey", "synthetic", 110.0)?;
     let dir = std::env::temp_dir().join(format!("ravs-bench-ipc-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let config = dir.join("cell.toml");
-    let mut text = rt_config::DEMO.to_string();
-    // Same edits as bench_cell, written out for the child processes.
-    text = text.replacen("width = 640", "width = 4096", 1).replacen("height = 480", "height = 2160", 1).replacen("rate_hz = 60.0", "rate_hz = 110.0", 1).replacen("cx = 319.5, cy = 239.5", "cx = 2047.5, cy = 1079.5", 1).replacen("fx = 800.0, fy = 800.0", "fx = 3200.0, fy = 3200.0", 1);
-    text.push_str(&format!("\n[services]\nframes = {:?}\nfeatures = {:?}\nrobot_state = {:?}\ncommands = {:?}\n", cell.services.frames, cell.services.features, cell.services.robot_state, cell.services.commands));
     std::fs::write(&config, text)?;
     let services = Services::open("bench-pipeline", &cell)?;
     let features = services.features()?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
