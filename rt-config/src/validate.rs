@@ -42,10 +42,7 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
     if !matches!(c.control.law.as_str(), "hold" | "ibvs") {
         fail("control.law", format!("{:?}", c.control.law), "\"hold\" or \"ibvs\"")?;
     }
-    pose("control.desired", &c.control.desired)?;
-    if c.control.desired.translation_m[2] <= 0.0 {
-        fail("control.desired.translation_m[2]", c.control.desired.translation_m[2], "a target in front of the camera (z > 0 m)")?;
-    }
+    target_pose("control.desired", &c.control.desired)?;
     positive("control.target_square_m", c.control.target_square_m)?;
     bus(&c.bus)?;
     for (p, s) in [("camera", &c.processes.camera), ("vision", &c.processes.vision), ("control", &c.processes.control)] {
@@ -77,10 +74,7 @@ fn camera(c: &CameraConfig) -> Result<(), Failure> {
     }
     intrinsics("camera.intrinsics", &c.intrinsics, c.width, c.height)?;
     positive("camera.synthetic.square_m", c.synthetic.square_m)?;
-    pose("camera.synthetic.pose", &c.synthetic.pose)?;
-    if c.synthetic.pose.translation_m[2] <= 0.0 {
-        fail("camera.synthetic.pose.translation_m[2]", c.synthetic.pose.translation_m[2], "a target in front of the camera (z > 0 m)")?;
-    }
+    target_pose("camera.synthetic.pose", &c.synthetic.pose)?;
     in_range("camera.synthetic.noise_sigma", c.synthetic.noise_sigma, 0.0, 64.0, "a standard deviation in grey levels")
 }
 
@@ -147,6 +141,15 @@ fn robot(r: &RobotConfig) -> Result<(), Failure> {
     }
     pose("robot.base", &r.base)?;
     pose("robot.hand_eye", &r.hand_eye)
+}
+
+/// Checks a pose of a target in the camera frame: finite, and in front of the camera.
+pub fn target_pose(prefix: &str, p: &Pose) -> Result<(), Failure> {
+    pose(prefix, p)?;
+    if p.translation_m[2] <= 0.0 {
+        fail(format!("{prefix}.translation_m[2]"), p.translation_m[2], "a target in front of the camera (z > 0 m)")?;
+    }
+    Ok(())
 }
 
 /// Checks that a pose is finite; keys start with `prefix`.

@@ -276,12 +276,8 @@ impl Scenario {
         }
         in_range("target.noise_sigma", t.noise_sigma, 0.0, 64.0, "a standard deviation in grey levels")?;
         in_range("target.gradient", t.gradient, -1.0, 1.0, "a fraction")?;
-        for (k, p) in [("start", &self.start), ("goal", &self.goal)] {
-            validate::pose(k, p)?;
-            if p.translation_m[2] <= 0.0 {
-                fail(format!("{k}.translation_m[2]"), p.translation_m[2], "a target in front of the camera (z > 0 m)")?;
-            }
-        }
+        validate::target_pose("start", &self.start)?;
+        validate::target_pose("goal", &self.goal)?;
         match self.motion {
             Some(Motion::Line { velocity_mps, start_s }) => {
                 for (i, v) in velocity_mps.iter().enumerate() {
