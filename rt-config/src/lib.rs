@@ -64,6 +64,12 @@ pub fn load(path: &Path) -> Result<CellConfig, ConfigError> {
     parse_in(&text, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
 }
 
+/// A `[services]` table naming every service under `prefix`, to append to a cell file so
+/// that its processes meet no other cell's (tests, benchmarks beside a running cell).
+pub fn services_under(prefix: &str) -> String {
+    format!("\n[services]\nframes = \"{prefix}/frames\"\nfeatures = \"{prefix}/features\"\nrobot_state = \"{prefix}/state\"\ncommands = \"{prefix}/commands\"\n")
+}
+
 /// The demo profile, parsed.
 pub fn demo() -> CellConfig {
     parse(DEMO, "profiles/demo.toml").expect("the shipped demo profile is valid")

@@ -68,7 +68,7 @@ fn config(dir: &Path, test: &str, camera: &[(&str, &str)]) -> (PathBuf, rt_confi
         text = text.replacen(from, to, 1);
     }
     let p = std::process::id();
-    text.push_str(&format!("\n[services]\nframes = \"t{p}/{test}/frames\"\nfeatures = \"t{p}/{test}/features\"\nrobot_state = \"t{p}/{test}/state\"\ncommands = \"t{p}/{test}/commands\"\n"));
+    text.push_str(&rt_config::services_under(&format!("t{p}/{test}")));
     let path = dir.join("cell.toml");
     std::fs::write(&path, &text).unwrap();
     (path.clone(), rt_config::load(&path).unwrap())

@@ -46,7 +46,7 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     let listener = UnixDatagram::bind(&socket).unwrap();
     listener.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
     let mut cell = rt_config::DEMO.to_string();
-    cell.push_str(&format!("\n[services]\nframes = \"n{0}/frames\"\nfeatures = \"n{0}/features\"\nrobot_state = \"n{0}/state\"\ncommands = \"n{0}/commands\"\n", std::process::id()));
+    cell.push_str(&rt_config::services_under(&format!("n{}", std::process::id())));
     let config = d.join("cell.toml");
     std::fs::write(&config, cell).unwrap();
     let mut child = Command::new(ravs_binary().with_file_name("ravs-control"))

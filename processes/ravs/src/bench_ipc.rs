@@ -101,7 +101,7 @@ fn bench_cell(tag: &str, format: &str, source: &str, rate: f64) -> Result<(Strin
         text = text.replacen("source = \"synthetic\"", "source = \"images\"\nimages = [\"/dev/null\"]", 1);
     }
     let p = std::process::id();
-    text.push_str(&format!("\n[services]\nframes = \"bench{p}/{tag}/frames\"\nfeatures = \"bench{p}/{tag}/features\"\nrobot_state = \"bench{p}/{tag}/state\"\ncommands = \"bench{p}/{tag}/commands\"\n"));
+    text.push_str(&rt_config::services_under(&format!("bench{p}/{tag}")));
     let cell = rt_config::parse(&text, "bench cell")?;
     Ok((text, cell))
 }

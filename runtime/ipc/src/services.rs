@@ -85,12 +85,12 @@ impl Services {
 
     /// Features: the newest feature set (latest value: a buffer of one).
     pub fn features(&self) -> Result<publish_subscribe::PortFactory<Svc, FeatureSet, ()>, IpcError> {
-        self.latest::<FeatureSet>(&self.names.features.clone())
+        self.latest::<FeatureSet>(&self.names.features)
     }
 
     /// The robot state control publishes (latest value).
     pub fn robot_state(&self) -> Result<publish_subscribe::PortFactory<Svc, RobotState, ()>, IpcError> {
-        self.latest::<RobotState>(&self.names.robot_state.clone())
+        self.latest::<RobotState>(&self.names.robot_state)
     }
 
     /// Operator commands: queued (a buffer of 16), none lost silently.

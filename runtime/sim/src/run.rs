@@ -296,7 +296,7 @@ impl Eyes {
     /// The features at pose `c_m_o`, or None when not all are seen.
     fn see(&mut self, target: &Target, c_m_o: &Isometry3<f64>, model: &[Point3<f64>], truth: &[Point2<f64>]) -> Option<Vec<Point2<f64>>> {
         let (w, h) = self.size;
-        let inside = |p: &Point2<f64>| p.x >= 0.0 && p.y >= 0.0 && p.x <= (w - 1) as f64 && p.y <= (h - 1) as f64;
+        let inside = |p: &Point2<f64>| in_image(p, w, h);
         let in_front = model.iter().all(|p| (c_m_o * p).z > 0.0);
         if self.ideal {
             return (in_front && truth.iter().all(inside)).then(|| truth.to_vec());
@@ -324,8 +324,13 @@ fn project_all(camera: &PinholeCamera, c_m_o: &Isometry3<f64>, model: &[Point3<f
     model.iter().map(|p| camera.project(&(c_m_o * p)).unwrap_or(Point2::new(f64::NAN, f64::NAN))).collect()
 }
 
+/// Whether a pixel position lies in a `w` x `h` image (pixel centres at integers).
+fn in_image(p: &Point2<f64>, w: usize, h: usize) -> bool {
+    p.x >= 0.0 && p.y >= 0.0 && p.x <= (w - 1) as f64 && p.y <= (h - 1) as f64
+}
+
 fn check_inside(px: &[Point2<f64>], w: usize, h: usize, scenario: &Scenario, pose: &'static str) -> Result<(), SimError> {
-    match px.iter().position(|p| !(p.x >= 0.0 && p.y >= 0.0 && p.x <= (w - 1) as f64 && p.y <= (h - 1) as f64)) {
+    match px.iter().position(|p| !in_image(p, w, h)) {
         None => Ok(()),
         Some(i) => Err(SimError::NotSeen {
             scenario: scenario.name.clone(),
