@@ -431,8 +431,21 @@ impl ServoConfig {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct BusConfig {
+    /// What moves the joints: `simulated` (an ideal arm in the control process) or
+    /// `ethercat` (the drives on `interface`; the mock bus of `ravs bus up` or a real one).
+    #[serde(default = "default_drive")]
+    pub drive: String,
     /// Network interface of the bus.
     pub interface: String,
+    /// Vendor ID every drive must report.
+    #[serde(default = "default_vendor")]
+    pub vendor: u32,
+    /// Product code every drive must report.
+    #[serde(default = "default_product")]
+    pub product: u32,
+    /// Revision every drive must report.
+    #[serde(default = "default_revision")]
+    pub revision: u32,
     /// Cycle time, µs.
     #[serde(default = "default_cycle")]
     pub cycle_us: u32,
@@ -445,6 +458,19 @@ pub struct BusConfig {
     pub gear_ratio: [f64; 6],
 }
 
+fn default_drive() -> String {
+    "simulated".into()
+}
+// The identity of ravs's mock drives (`ravs-mock-slave`).
+fn default_vendor() -> u32 {
+    0x0000_0A55
+}
+fn default_product() -> u32 {
+    0x0040_2001
+}
+fn default_revision() -> u32 {
+    0x0001_0000
+}
 fn default_cycle() -> u32 {
     1000
 }

@@ -183,6 +183,9 @@ pub fn servo(prefix: &str, s: &ServoConfig) -> Result<(), Failure> {
 fn bus(b: &BusConfig) -> Result<(), Failure> {
     // Linux interface names have at most 15 characters.
     name("bus.interface", &b.interface, 15)?;
+    if !matches!(b.drive.as_str(), "simulated" | "ethercat") {
+        fail("bus.drive", &b.drive, "\"simulated\" or \"ethercat\"")?;
+    }
     if !(125..=10_000).contains(&b.cycle_us) {
         fail("bus.cycle_us", b.cycle_us, "125..=10000 µs")?;
     }

@@ -10,7 +10,7 @@ use iceoryx2::prelude::*;
 use thiserror::Error;
 
 /// Version of these layouts; bump on any change of a type below.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 /// Most corners one feature set carries.
 pub const MAX_CORNERS: usize = 256;
 /// Most edge points one feature set carries (a subsample of the chains when there are more).
@@ -270,6 +270,14 @@ pub struct RobotState {
     pub faults: u32,
     /// Which slave (1-based) the bus or drive fault is on, 0 for none.
     pub fault_slave: u32,
+    /// Cycles that ended after the next should have begun.
+    pub cycle_overruns: u64,
+    /// Cycles whose working counter was wrong, since start.
+    pub bus_lost_cycles: u64,
+    /// 99th percentile of the cycle's wake-up latency, ns (updated every 1000 cycles).
+    pub wakeup_latency_p99_ns: u64,
+    /// 99th percentile of the bus round trip, ns (0 without a bus; every 1000 cycles).
+    pub bus_roundtrip_p99_ns: u64,
 }
 
 impl RobotState {
@@ -287,6 +295,10 @@ impl RobotState {
             feature_age_ns: 0,
             faults: 0,
             fault_slave: 0,
+            cycle_overruns: 0,
+            bus_lost_cycles: 0,
+            wakeup_latency_p99_ns: 0,
+            bus_roundtrip_p99_ns: 0,
         }
     }
 

@@ -1,6 +1,7 @@
 //! `ravs`: the user-facing command line of the ravs visual-servoing runtime.
 
 mod bench;
+mod bus;
 mod bench_ipc;
 mod calibrate;
 mod config;
@@ -42,6 +43,9 @@ enum Command {
     Run(run::RunArgs),
     /// Simulate closed-loop visual servoing on a scenario.
     Sim(sim::SimArgs),
+    /// The EtherCAT bus: the mock bus, scanning, fault injection.
+    #[command(subcommand)]
+    Bus(bus::BusCommand),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +64,7 @@ fn main() -> ExitCode {
         Command::Calibrate(c) => calibrate::run(c),
         Command::Sim(a) => sim::run(a),
         Command::Run(a) => run::run(a),
+        Command::Bus(c) => bus::run(c),
     };
     match result {
         Ok(code) => code,

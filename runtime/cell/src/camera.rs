@@ -1,7 +1,7 @@
 //! `ravs-camera`: frames at the configured rate, from the synthetic scene or from images.
 
 use crate::error::CellError;
-use crate::realtime::{apply, sleep_until};
+use realtime::{apply, sleep_until};
 use ipc::clock::now_ns;
 use ipc::services::{newest, LatestSubscriber};
 use ipc::{FramePublisher, Services, Shutdown};

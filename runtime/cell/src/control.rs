@@ -2,12 +2,14 @@
 //! asks the law for joint velocities, and moves the joints through the drive under every
 //! limit; the robot state goes out every cycle.
 //!
-//! The law and the drive are the two seams the servo and bus work fill: [`Law`] (here
-//! [`HoldLaw`], which keeps the arm still) and [`Drive`] (here [`SimulatedDrive`], an ideal
-//! arm that follows the limited velocity; the EtherCAT drive replaces it).
+//! The law and the drive are the two seams: [`Law`] ([`HoldLaw`], which keeps the arm still,
+//! or the IBVS law of [`crate::servo_law`]) and [`Drive`] ([`SimulatedDrive`], an ideal arm
+//! that follows the limited velocity, or [`EthercatDrive`], the CiA 402 drives on the bus).
+//! A drive that is not ready or reports a fault makes the cycle brake to zero within the
+//! acceleration limits and hold; an operator `Reset` command asks the drive to recover.
 
 use crate::error::CellError;
-use crate::realtime::{apply, sleep_until};
+use realtime::{apply, sleep_until};
 use ipc::clock::now_ns;
 use ipc::services::newest;
 use ipc::{Services, Shutdown};
@@ -48,10 +50,27 @@ impl Law for HoldLaw {
     }
 }
 
+/// What a drive did in one cycle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriveCycle {
+    /// Joint positions, rad.
+    pub q: Joints,
+    /// The drives follow commands (else the cycle commands zero).
+    pub ready: bool,
+    /// A fault: [`faults`] bits, the slave (from 1, 0 for none) and what happened.
+    pub fault: Option<(u32, u32, String)>,
+}
+
 /// Moves the joints.
 pub trait Drive {
-    /// Commands velocities `qd` (already limited) for one cycle; returns the joint positions.
-    fn cycle(&mut self, qd: &Joints) -> Joints;
+    /// Commands velocities `qd` (already limited) for one cycle.
+    fn cycle(&mut self, qd: &Joints) -> DriveCycle;
+    /// The operator asked to clear a fault.
+    fn reset(&mut self) {}
+    /// Bus figures for the robot state: cycles with a lost working counter, round trip p99 in ns.
+    fn bus_figures(&mut self) -> (u64, u64) {
+        (0, 0)
+    }
 }
 
 /// An ideal arm: positions integrate the commanded velocity.
@@ -69,9 +88,58 @@ impl SimulatedDrive {
 }
 
 impl Drive for SimulatedDrive {
-    fn cycle(&mut self, qd: &Joints) -> Joints {
+    fn cycle(&mut self, qd: &Joints) -> DriveCycle {
         self.q += qd * self.dt;
-        self.q
+        DriveCycle { q: self.q, ready: true, fault: None }
+    }
+}
+
+/// The arm's CiA 402 drives on the EtherCAT bus.
+pub struct EthercatDrive {
+    drives: ethercat::drives::Drives,
+    reported: Option<ethercat::drives::Fault>,
+}
+
+impl EthercatDrive {
+    /// Brings the cell's bus to OP (identity checked) and takes its drives.
+    pub fn open(cell: &CellConfig) -> Result<Self, CellError> {
+        let b = &cell.bus;
+        let master = ethercat::drives::bring_up(&b.interface, (b.vendor, b.product, b.revision), b.cycle_us * 1000, |step| tracing::info!(interface = %b.interface, "bus: {step}"))?;
+        let drives = ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles);
+        Ok(Self { drives, reported: None })
+    }
+
+    /// Where the drives stand now, rad.
+    pub fn positions(&self) -> Joints {
+        Joints::from_row_slice(&self.drives.setpoints())
+    }
+}
+
+impl Drive for EthercatDrive {
+    fn cycle(&mut self, qd: &Joints) -> DriveCycle {
+        let out = self.drives.cycle(&(*qd).into());
+        let fault = out.fault.as_ref().map(|f| {
+            let bits = match f {
+                ethercat::drives::Fault::Bus { .. } => faults::BUS,
+                ethercat::drives::Fault::Drive { .. } => faults::DRIVE,
+            };
+            (bits, f.slave() as u32, f.to_string())
+        });
+        if out.fault != self.reported {
+            if out.fault.is_none() {
+                tracing::info!("bus: fault cleared, drives enabling");
+            }
+            self.reported = out.fault;
+        }
+        DriveCycle { q: Joints::from_row_slice(&out.q), ready: out.ready, fault }
+    }
+
+    fn reset(&mut self) {
+        self.drives.request_reset();
+    }
+
+    fn bus_figures(&mut self) -> (u64, u64) {
+        (self.drives.lost_cycles, self.drives.timing.roundtrip.value_at_quantile(0.99))
     }
 }
 
@@ -106,8 +174,16 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     let chain = cell.robot.chain()?;
     let dt = cell.bus.cycle_us as f64 * 1e-6;
     let limiter = Limiter::new(*chain.limits(), dt)?;
+    let commands = services.commands()?.subscriber_builder().create().map_err(|e| iox("command subscriber")(&e))?;
     let home = Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
-    let mut drive = SimulatedDrive::new(home, dt);
+    let (mut drive, home): (Box<dyn Drive>, Joints) = match cell.bus.drive.as_str() {
+        "ethercat" => {
+            let d = EthercatDrive::open(cell)?;
+            let q = d.positions();
+            (Box::new(d), q)
+        }
+        _ => (Box::new(SimulatedDrive::new(home, dt)), home),
+    };
     let freshness = Freshness::for_rate(cell.camera.rate_hz);
     let mut state = RobotState::holding(home.into());
     let (mut q, mut qd) = (home, Joints::zeros());
@@ -117,12 +193,22 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     // The cycle runs on this thread, with the configured scheduling.
     apply("control", &cell.processes.control);
     ipc::systemd::ready("cycling");
-    tracing::info!(cycle_us = cell.bus.cycle_us, law = %cell.control.law, "control cycling (simulated drive)");
+    tracing::info!(cycle_us = cell.bus.cycle_us, law = %cell.control.law, drive = %cell.bus.drive, "control cycling");
+    let mut wakeup = ethercat::timing::Timing::new().wakeup;
+    let mut last_fault: Option<String> = None;
+    let mut ready = false;
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut next = now_ns();
     let mut cycles = 0u64;
     while !shutdown.requested() && cycles_limit.is_none_or(|n| cycles < n) {
         let now = now_ns();
+        ethercat::timing::Timing::record(&mut wakeup, now.saturating_sub(next));
+        while let Ok(Some(c)) = commands.receive() {
+            if c.schema == SCHEMA_VERSION && c.kind == shm_schemas::CommandKind::Reset as u32 {
+                tracing::info!(sequence = c.sequence, "operator reset");
+                drive.reset();
+            }
+        }
         if let Some(f) = newest(&features, &mut skipped)? {
             if shm_schemas::check_schema(f.schema).is_ok() {
                 arrived_ns = now;
@@ -143,10 +229,20 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
             was_fresh = fresh;
         }
         let out = law.command(&q, fresh);
-        let target = if fresh { out.velocity } else { Joints::zeros() };
+        let target = if fresh && ready { out.velocity } else { Joints::zeros() };
         let (limited, _) = limiter.limit(&q, &qd, &target);
         qd = limited;
-        q = drive.cycle(&qd);
+        let d = drive.cycle(&qd);
+        q = d.q;
+        ready = d.ready;
+        let fault_text = d.fault.as_ref().map(|f| f.2.clone());
+        if fault_text != last_fault {
+            match &fault_text {
+                Some(t) => tracing::error!("quick stop, then hold until reset: {t}"),
+                None => tracing::info!("fault cleared"),
+            }
+            last_fault = fault_text;
+        }
         state.sequence = cycles;
         state.time_ns = now;
         state.joint_positions = q.into();
@@ -154,8 +250,23 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
         state.servo_error_px = out.error_px;
         state.feature_frame_sequence = frame_sequence;
         state.feature_age_ns = if capture_ns > 0 { now.saturating_sub(capture_ns) } else { 0 };
-        state.faults = out.faults | if fresh { 0 } else { faults::STALE_FEATURES };
-        state.mode = if fresh && out.servoing { Mode::Servo } else { Mode::Hold } as u32;
+        let (fault_bits, fault_slave) = d.fault.as_ref().map_or((0, 0), |f| (f.0, f.1));
+        state.faults = out.faults | fault_bits | if fresh { 0 } else { faults::STALE_FEATURES };
+        state.fault_slave = fault_slave;
+        let stopped = qd.iter().all(|v| *v == 0.0);
+        state.mode = match (&d.fault, stopped) {
+            (Some(_), false) => Mode::QuickStop,
+            (Some(_), true) => Mode::Fault,
+            _ if fresh && ready && out.servoing => Mode::Servo,
+            _ => Mode::Hold,
+        } as u32;
+        if cycles % 1000 == 0 {
+            let (lost, roundtrip) = drive.bus_figures();
+            state.bus_lost_cycles = lost;
+            state.bus_roundtrip_p99_ns = roundtrip;
+            state.wakeup_latency_p99_ns = wakeup.value_at_quantile(0.99);
+        }
+        state.cycle_overruns = overruns;
         state_out.send_copy(state).map_err(|e| iox("robot state send")(&e))?;
         cycles += 1;
         watchdog.kick();
@@ -168,6 +279,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
         sleep_until(next);
     }
     ipc::systemd::stopping();
-    tracing::info!(cycles, overruns, "control stopped");
+    let w = ethercat::timing::Timing::summary(&wakeup);
+    tracing::info!(cycles, overruns, wakeup_p50_us = w.p50, wakeup_p99_us = w.p99, wakeup_max_us = w.max, "control stopped");
     Ok(cycles)
 }

@@ -23,6 +23,9 @@ pub enum CellError {
     /// An image source file.
     #[error("{file}: {message}")]
     Image { file: String, message: String },
+    /// The EtherCAT bus.
+    #[error("EtherCAT: {0}")]
+    Bus(#[from] ethercat::BusError),
     /// Signal handling.
     #[error("signals: {0}")]
     Signals(#[from] std::io::Error),

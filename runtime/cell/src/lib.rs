@@ -11,7 +11,6 @@
 pub mod camera;
 pub mod control;
 pub mod error;
-pub mod realtime;
 pub mod servo_law;
 pub mod vision;
 

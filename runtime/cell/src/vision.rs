@@ -1,7 +1,7 @@
 //! `ravs-vision`: the pipeline on the newest frame, in place in shared memory.
 
 use crate::error::CellError;
-use crate::realtime::apply;
+use realtime::apply;
 use ipc::clock::now_ns;
 use ipc::frames::FrameCounts;
 use ipc::{FrameReader, Services, Shutdown};

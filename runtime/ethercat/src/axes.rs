@@ -1,0 +1,72 @@
+//! Joint radians and encoder counts: counts per joint radian are counts per motor revolution
+//! times the gear ratio over 2π (a negative ratio turns the motor the other way).
+
+use crate::error::BusError;
+use rt_config::CellConfig;
+
+/// One joint's conversion and limits, in radians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axis {
+    /// Encoder counts per joint radian.
+    pub counts_per_rad: f64,
+    /// Lowest position, rad.
+    pub min: f64,
+    /// Highest position, rad.
+    pub max: f64,
+    /// Largest speed, rad/s.
+    pub velocity: f64,
+    /// Largest acceleration, rad/s².
+    pub acceleration: f64,
+}
+
+impl Axis {
+    /// Counts for `q` radians (saturating at the i32 range a CiA 402 position has).
+    pub fn counts(&self, q: f64) -> i32 {
+        (q * self.counts_per_rad).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32
+    }
+
+    /// Radians for `counts`.
+    pub fn radians(&self, counts: i32) -> f64 {
+        counts as f64 / self.counts_per_rad
+    }
+}
+
+/// The six axes of the cell's arm.
+pub fn from_cell(cell: &CellConfig) -> Result<[Axis; 6], BusError> {
+    let mut axes = [Axis { counts_per_rad: 1.0, min: 0.0, max: 0.0, velocity: 0.0, acceleration: 0.0 }; 6];
+    for (i, a) in axes.iter_mut().enumerate() {
+        let j = &cell.robot.joints[i];
+        let counts_per_rad = cell.bus.counts_per_rev[i] as f64 * cell.bus.gear_ratio[i] / std::f64::consts::TAU;
+        if !(counts_per_rad.is_finite() && counts_per_rad != 0.0) {
+            return Err(BusError::Config(format!("joint {}: counts_per_rev x gear_ratio must be non-zero", i + 1)));
+        }
+        // A position must fit the drive's 32-bit counter over the whole joint range.
+        let reach = j.min_deg.abs().max(j.max_deg.abs()).to_radians() * counts_per_rad.abs();
+        if reach > i32::MAX as f64 {
+            return Err(BusError::Config(format!("joint {}: ±{:.0}° is {reach:.0} counts, beyond the drive's 32-bit position", i + 1, j.max_deg.abs().max(j.min_deg.abs()))));
+        }
+        *a = Axis {
+            counts_per_rad,
+            min: j.min_deg.to_radians(),
+            max: j.max_deg.to_radians(),
+            velocity: j.velocity_dps.to_radians(),
+            acceleration: j.acceleration_dps2.to_radians(),
+        };
+    }
+    Ok(axes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_round_trip_within_one_count() {
+        let a = Axis { counts_per_rad: 1_048_576.0 * -121.0 / std::f64::consts::TAU, min: -3.0, max: 3.0, velocity: 1.0, acceleration: 1.0 };
+        for q in [-2.9, -0.1, 0.0, 1e-6, 1.234] {
+            let c = a.counts(q);
+            assert!((a.radians(c) - q).abs() <= 1.0 / a.counts_per_rad.abs(), "{q}");
+        }
+        assert!(a.counts(1.0) < 0, "a negative ratio reverses the motor");
+    }
+}

@@ -1,0 +1,298 @@
+//! The six CiA 402 drives of the arm, one cycle at a time: enable them (setpoints start at the
+//! actual position, so enabling never moves the arm), turn joint velocities into CSP position
+//! setpoints under the position, velocity and acceleration limits, watch the working counter
+//! and the statuswords, and on a fault brake to zero within the acceleration limit and hold
+//! until the operator resets.
+
+use crate::axes::Axis;
+use crate::error::BusError;
+use crate::master::{al_state_text, AlState, Master};
+use crate::timing::Timing;
+use cia402::{controlword_towards, mode, RxPdo, State, TxPdo};
+use std::time::Instant;
+
+/// Joints of the arm.
+pub const AXES: usize = 6;
+
+/// Why the drives stopped.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// The working counter was wrong for `cycles` cycles in a row; `slave` is the first one not
+    /// answering in OP when that was checked (0 when all answered).
+    Bus { slave: usize, cycles: u32, wkc: i32, expected: i32, state: String, al_code: u16 },
+    /// A drive reported a fault for `cycles` cycles in a row.
+    Drive { slave: usize, code: u16, cycles: u32 },
+}
+
+impl Fault {
+    /// The slave (from 1) the fault is on, 0 when none is known.
+    pub fn slave(&self) -> usize {
+        match self {
+            Fault::Bus { slave, .. } | Fault::Drive { slave, .. } => *slave,
+        }
+    }
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fault::Bus { slave: 0, cycles, wkc, expected, .. } => write!(f, "bus: working counter {wkc} instead of {expected} for {cycles} cycles"),
+            Fault::Bus { slave, cycles, wkc, expected, state, al_code } => {
+                write!(f, "bus: slave {slave} is {state}")?;
+                if *al_code != 0 {
+                    write!(f, " (AL status code {al_code:#06x}: {})", crate::error::al_status_text(*al_code))?;
+                }
+                write!(f, "; working counter {wkc} instead of {expected} for {cycles} cycles")
+            }
+            Fault::Drive { slave, code, cycles } => write!(f, "drive {slave}: fault, error code {code:#06x} (0x603F), for {cycles} cycles"),
+        }
+    }
+}
+
+/// What one cycle did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// Joint positions, rad: the encoders where they answered, else the last setpoint.
+    pub q: [f64; AXES],
+    /// Joint velocities commanded this cycle, rad/s.
+    pub qd: [f64; AXES],
+    /// All drives follow setpoints and no fault is active: motion may be commanded.
+    pub ready: bool,
+    /// The active fault, if any.
+    pub fault: Option<Fault>,
+    /// This cycle's working counter was right.
+    pub wkc_ok: bool,
+}
+
+/// The arm's drives on a configured bus in OP.
+pub struct Drives {
+    master: Master,
+    axes: [Axis; AXES],
+    dt: f64,
+    tolerance: u32,
+    setpoint: [f64; AXES],
+    velocity: [f64; AXES],
+    actual: [f64; AXES],
+    state: [State; AXES],
+    error_code: [u16; AXES],
+    previous_cw: [u16; AXES],
+    enabled_once: [bool; AXES],
+    bad_wkc: u32,
+    bad_drive: [u32; AXES],
+    fault: Option<Fault>,
+    reset: bool,
+    /// The operator's reset is being carried out: faulted drives get a fault reset.
+    resetting: bool,
+    /// Cycles whose working counter was wrong, over the whole run.
+    pub lost_cycles: u64,
+    /// Timing of the exchanges.
+    pub timing: Timing,
+    cycle_ns: u32,
+}
+
+impl Drives {
+    /// Takes a master whose bus is in OP (see [`bring_up`]); `tolerance` bad cycles in a row
+    /// make a fault.
+    pub fn new(master: Master, axes: [Axis; AXES], cycle_ns: u32, tolerance: u32) -> Self {
+        let mut d = Self {
+            master,
+            axes,
+            dt: cycle_ns as f64 * 1e-9,
+            tolerance: tolerance.max(1),
+            setpoint: [0.0; AXES],
+            velocity: [0.0; AXES],
+            actual: [0.0; AXES],
+            state: [State::NotReadyToSwitchOn; AXES],
+            error_code: [0; AXES],
+            previous_cw: [0; AXES],
+            enabled_once: [false; AXES],
+            bad_wkc: 0,
+            bad_drive: [0; AXES],
+            fault: None,
+            reset: false,
+            resetting: false,
+            lost_cycles: 0,
+            timing: Timing::new(),
+            cycle_ns,
+        };
+        d.read_inputs();
+        d.setpoint = d.actual;
+        d
+    }
+
+    /// The master (for SDOs and registers).
+    pub fn master(&mut self) -> &mut Master {
+        &mut self.master
+    }
+
+    /// The drives' power states.
+    pub fn states(&self) -> [State; AXES] {
+        self.state
+    }
+
+    /// The CSP setpoints, rad.
+    pub fn setpoints(&self) -> [f64; AXES] {
+        self.setpoint
+    }
+
+    /// The active fault.
+    pub fn fault(&self) -> Option<&Fault> {
+        self.fault.as_ref()
+    }
+
+    fn read_inputs(&mut self) {
+        for i in 0..AXES {
+            let b = self.master.inputs(i + 1);
+            if b.len() >= TxPdo::SIZE {
+                let tx = TxPdo::read(b);
+                self.actual[i] = self.axes[i].radians(tx.position);
+                self.state[i] = State::from_statusword(tx.statusword);
+                self.error_code[i] = tx.error_code;
+            }
+        }
+    }
+
+    /// Asks to clear the fault: faulted drives get a fault reset, a lost bus is configured
+    /// again, and the drives are enabled from where they stand.
+    pub fn request_reset(&mut self) {
+        self.reset = true;
+    }
+
+    /// One cycle: `qd` is the joint velocity wanted (rad/s); it is followed only when
+    /// [`Outcome::ready`], otherwise the arm brakes to zero and holds.
+    pub fn cycle(&mut self, qd: &[f64; AXES]) -> Outcome {
+        if self.reset {
+            self.reset = false;
+            self.recover();
+        }
+        let moving = self.fault.is_none() && self.state.iter().all(|s| *s == State::OperationEnabled);
+        for i in 0..AXES {
+            let a = &self.axes[i];
+            let want = if moving { qd[i].clamp(-a.velocity, a.velocity) } else { 0.0 };
+            // Acceleration limit, then position limit with room to brake.
+            let dv = a.acceleration * self.dt;
+            let mut v = want.clamp(self.velocity[i] - dv, self.velocity[i] + dv);
+            let next = self.setpoint[i] + v * self.dt;
+            if next > a.max || next < a.min {
+                v = (self.velocity[i] - dv.copysign(self.velocity[i])).clamp(-a.velocity, a.velocity);
+                if v.signum() != self.velocity[i].signum() {
+                    v = 0.0;
+                }
+            }
+            if self.state[i] != State::OperationEnabled {
+                // A drive that does not follow setpoints is held where it stands, so that the
+                // first setpoint after enabling is its own position.
+                v = 0.0;
+                self.setpoint[i] = self.actual[i];
+            } else {
+                self.setpoint[i] = (self.setpoint[i] + v * self.dt).clamp(a.min, a.max);
+            }
+            self.velocity[i] = v;
+            let enable = self.fault.is_none() || self.state[i] == State::OperationEnabled;
+            // Only the operator clears a drive fault, never the cycle on its own.
+            let reset = self.resetting && self.state[i] == State::Fault;
+            let mut cw = controlword_towards(self.state[i], enable, reset);
+            if cw & 0x80 != 0 && self.previous_cw[i] & 0x80 != 0 {
+                cw = cia402::Controlword::DISABLE_VOLTAGE;
+            }
+            self.previous_cw[i] = cw;
+            let rx = RxPdo { controlword: cw, mode: mode::CSP, target_position: a.counts(self.setpoint[i]), target_velocity: 0 };
+            let out = self.master.outputs(i + 1);
+            if out.len() >= RxPdo::SIZE {
+                rx.write(out);
+            }
+        }
+        let sent = Instant::now();
+        // Wait for the frame up to most of the cycle; a late one counts as lost.
+        let wkc = self.master.exchange((self.cycle_ns / 1000 * 3 / 4) as i32);
+        Timing::record(&mut self.timing.roundtrip, sent.elapsed().as_nanos() as u64);
+        let wkc_ok = wkc == self.master.expected_wkc();
+        if wkc_ok {
+            self.bad_wkc = 0;
+            self.read_inputs();
+            for i in 0..AXES {
+                self.enabled_once[i] |= self.state[i] == State::OperationEnabled;
+            }
+        } else {
+            self.bad_wkc += 1;
+            self.lost_cycles += 1;
+        }
+        if self.fault.is_none() {
+            self.detect(wkc);
+        }
+        let ready = self.fault.is_none() && self.state.iter().all(|s| *s == State::OperationEnabled);
+        if ready {
+            self.resetting = false;
+        }
+        let q = std::array::from_fn(|i| if wkc_ok { self.actual[i] } else { self.setpoint[i] });
+        Outcome { q, qd: self.velocity, ready, fault: self.fault.clone(), wkc_ok }
+    }
+
+    fn detect(&mut self, wkc: i32) {
+        if self.bad_wkc >= self.tolerance {
+            // Only now, once, ask the slaves who is missing (a few frames, outside the steady state).
+            self.master.read_states();
+            let missing = self.master.slaves().into_iter().find(|s| s.state != AlState::Op as u16);
+            let (slave, state, al_code) = missing.map(|s| (s.position, al_state_text(s.state), s.al_code)).unwrap_or((0, "OP".into(), 0));
+            self.fault = Some(Fault::Bus { slave, cycles: self.bad_wkc, wkc, expected: self.master.expected_wkc(), state, al_code });
+        } else {
+            for i in 0..AXES {
+                let faulted = matches!(self.state[i], State::Fault | State::FaultReactionActive) || (self.enabled_once[i] && self.state[i] != State::OperationEnabled);
+                self.bad_drive[i] = if faulted { self.bad_drive[i] + 1 } else { 0 };
+                if self.bad_drive[i] >= self.tolerance {
+                    self.fault = Some(Fault::Drive { slave: i + 1, code: self.error_code[i], cycles: self.bad_drive[i] });
+                    break;
+                }
+            }
+        }
+        if let Some(f) = &self.fault {
+            tracing::error!(slave = f.slave(), "quick stop: {f}");
+        }
+    }
+
+    fn recover(&mut self) {
+        let Some(fault) = self.fault.take() else { return };
+        tracing::info!("operator reset of: {fault}");
+        if let Fault::Bus { .. } = fault {
+            // The lost slaves came back power-cycled: configure the whole bus again.
+            let count = self.master.slave_count();
+            if let Err(e) = reconfigure(&mut self.master, count, self.cycle_ns) {
+                tracing::error!("recovery failed: {e}");
+                self.fault = Some(fault);
+                return;
+            }
+            self.read_inputs();
+        }
+        self.resetting = true;
+        self.bad_wkc = 0;
+        self.bad_drive = [0; AXES];
+        self.enabled_once = [false; AXES];
+        self.velocity = [0.0; AXES];
+        self.setpoint = self.actual;
+    }
+}
+
+/// Scans, checks the count, configures and brings the bus to OP.
+fn reconfigure(master: &mut Master, count: usize, cycle_ns: u32) -> Result<(), BusError> {
+    master.scan()?;
+    if master.slave_count() != count {
+        return Err(BusError::SlaveCount { found: master.slave_count(), expected: count });
+    }
+    master.configure(cycle_ns)?;
+    master.go_operational(3_000_000)
+}
+
+/// Opens `interface`, checks that it holds the cell's drives, configures them and brings the
+/// bus to OP; `step` hears each step as it completes.
+pub fn bring_up(interface: &str, identity: (u32, u32, u32), cycle_ns: u32, mut step: impl FnMut(&str)) -> Result<Master, BusError> {
+    let mut m = Master::open(interface)?;
+    let found = m.scan()?;
+    step(&format!("scan: {} slaves", found.len()));
+    m.check_identity(AXES, identity.0, identity.1, identity.2)?;
+    step("identity: as configured");
+    m.configure(cycle_ns)?;
+    step(&format!("PRE-OP, PDOs assigned over CoE, DC SYNC0 every {} µs, SAFE-OP", cycle_ns / 1000));
+    m.go_operational(3_000_000)?;
+    step("OP");
+    Ok(m)
+}

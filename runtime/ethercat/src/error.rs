@@ -1,0 +1,97 @@
+//! What can go wrong on the bus, said so that a person can act on it: which slave, what was
+//! found, what was expected.
+
+use thiserror::Error;
+
+/// A bus error.
+#[derive(Debug, Error)]
+pub enum BusError {
+    /// The interface could not be opened.
+    #[error("cannot open EtherCAT interface {interface:?}: {why}")]
+    Open { interface: String, why: String },
+    /// No slave answered.
+    #[error("no EtherCAT slave answers on {interface:?} (cable, power, or the mock bus not up: `ravs bus up`)")]
+    NoSlaves { interface: String },
+    /// Another number of slaves than the cell has.
+    #[error("found {found} slaves on the bus, the cell configures {expected}")]
+    SlaveCount { found: usize, expected: usize },
+    /// A slave is not the device the cell configures.
+    #[error("slave {position} ({name}): {field} is {found:#010x}, the cell expects {expected:#010x}")]
+    Identity { position: usize, name: String, field: &'static str, found: u32, expected: u32 },
+    /// A state transition did not complete.
+    #[error("slave {position} ({name}) did not reach {target}: it is in {state}{}", al_code_text(*.code))]
+    State { position: usize, name: String, target: &'static str, state: String, code: u16 },
+    /// The process data is not what the drives should map.
+    #[error("slave {position} ({name}) maps {outputs} output and {inputs} input bytes, a CiA 402 drive here maps {want_outputs} and {want_inputs}")]
+    Mapping { position: usize, name: String, outputs: usize, inputs: usize, want_outputs: usize, want_inputs: usize },
+    /// An SDO transfer failed.
+    #[error("slave {position}: SDO {what} {index:#06x}:{sub:02x} failed{}", abort_text(*.abort))]
+    Sdo { position: usize, what: &'static str, index: u16, sub: u8, abort: Option<u32> },
+    /// Distributed clocks could not be configured.
+    #[error("no slave on the bus supports distributed clocks; the drives need SYNC0")]
+    NoDc,
+    /// Errors SOEM collected in its error list.
+    #[error("SOEM reported: {0}")]
+    Soem(String),
+    /// A configuration value cannot be used.
+    #[error("bus configuration: {0}")]
+    Config(String),
+}
+
+fn al_code_text(code: u16) -> String {
+    if code == 0 { String::new() } else { format!(", AL status code {code:#06x} ({})", al_status_text(code)) }
+}
+
+fn abort_text(abort: Option<u32>) -> String {
+    match abort {
+        Some(a) => format!(": abort code {a:#010x}"),
+        None => ": no answer".into(),
+    }
+}
+
+/// The meaning of an AL status code (ETG.1000.6 table 11).
+pub fn al_status_text(code: u16) -> &'static str {
+    match code {
+        0x0000 => "no error",
+        0x0001 => "unspecified error",
+        0x0002 => "no memory",
+        0x0011 => "invalid requested state change",
+        0x0012 => "unknown requested state",
+        0x0013 => "bootstrap not supported",
+        0x0014 => "no valid firmware",
+        0x0015 => "invalid mailbox configuration (bootstrap)",
+        0x0016 => "invalid mailbox configuration",
+        0x0017 => "invalid sync manager configuration",
+        0x0018 => "no valid inputs available",
+        0x0019 => "no valid outputs",
+        0x001A => "synchronization error",
+        0x001B => "sync manager watchdog",
+        0x001C => "invalid sync manager types",
+        0x001D => "invalid output configuration",
+        0x001E => "invalid input configuration",
+        0x001F => "invalid watchdog configuration",
+        0x0020 => "slave needs cold start",
+        0x0021 => "slave needs INIT",
+        0x0022 => "slave needs PREOP",
+        0x0023 => "slave needs SAFEOP",
+        0x0024 => "invalid input mapping",
+        0x0025 => "invalid output mapping",
+        0x0026 => "inconsistent settings",
+        0x0027 => "freerun not supported",
+        0x0028 => "synchronization not supported",
+        0x0029 => "freerun needs 3-buffer mode",
+        0x002A => "background watchdog",
+        0x002B => "no valid inputs and outputs",
+        0x002C => "fatal sync error",
+        0x002D => "no sync error",
+        0x0030 => "invalid DC SYNC configuration",
+        0x0031 => "invalid DC latch configuration",
+        0x0032 => "PLL error",
+        0x0033 => "DC sync IO error",
+        0x0034 => "DC sync timeout error",
+        0x0035 => "DC invalid sync cycle time",
+        0x0036 => "DC sync0 cycle time",
+        0x0037 => "DC sync1 cycle time",
+        _ => "vendor-specific or unknown",
+    }
+}

@@ -1,0 +1,496 @@
+//! A safe wrapper over SOEM's context (`ecx_*`) API: one [`Master`] owns one context and
+//! every buffer SOEM's context points at, so several masters can live in one process and
+//! nothing is global.
+
+use crate::error::BusError;
+use cia402::objects::{RXPDO, SM2_ASSIGN, SM3_ASSIGN, TXPDO};
+use cia402::{RxPdo, TxPdo};
+use ethercat_soem_sys as sys;
+use std::ffi::{c_int, c_void, CStr, CString};
+use std::mem::MaybeUninit;
+
+/// Slaves SOEM may find (its compile-time EC_MAXSLAVE: it indexes that far whatever the
+/// context says).
+const MAX_SLAVES: usize = 200;
+const MAX_GROUPS: usize = 2;
+const EEP_BUF: usize = 128 << 5;
+const EEP_MAP: usize = 128;
+/// SOEM's mailbox receive timeout for SDOs, µs.
+const SDO_TIMEOUT_US: c_int = 700_000;
+/// Bytes of process image ravs reserves (six drives need 6 x 28).
+const IOMAP: usize = 4096;
+
+/// An AL state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum AlState {
+    /// INIT.
+    Init = 1,
+    /// PRE-OP.
+    PreOp = 2,
+    /// SAFE-OP.
+    SafeOp = 4,
+    /// OP.
+    Op = 8,
+}
+
+impl AlState {
+    /// The state's name as EtherCAT writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            AlState::Init => "INIT",
+            AlState::PreOp => "PRE-OP",
+            AlState::SafeOp => "SAFE-OP",
+            AlState::Op => "OP",
+        }
+    }
+}
+
+/// Names an AL status register value (state bits and the error flag).
+pub fn al_state_text(raw: u16) -> String {
+    let base = match raw & 0x0F {
+        1 => "INIT",
+        2 => "PRE-OP",
+        3 => "BOOT",
+        4 => "SAFE-OP",
+        8 => "OP",
+        0 => "no answer",
+        _ => "unknown state",
+    };
+    if raw & 0x10 != 0 { format!("{base} + ERROR") } else { base.to_string() }
+}
+
+/// What a scan finds about one slave.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SlaveInfo {
+    /// Position on the bus, from 1.
+    pub position: usize,
+    /// Name from its SII.
+    pub name: String,
+    /// Vendor ID.
+    pub vendor: u32,
+    /// Product code.
+    pub product: u32,
+    /// Revision.
+    pub revision: u32,
+    /// Configured station address.
+    pub station: u16,
+    /// AL status as read (state bits and error flag).
+    pub state: u16,
+    /// AL status code.
+    pub al_code: u16,
+    /// Supports distributed clocks.
+    pub dc: bool,
+    /// Output bytes mapped (0 before configuration).
+    pub output_bytes: usize,
+    /// Input bytes mapped (0 before configuration).
+    pub input_bytes: usize,
+}
+
+/// Everything a SOEM context points at, in one allocation that never moves.
+#[repr(C)]
+struct Storage {
+    context: sys::ecx_contextt,
+    port: sys::ecx_portt,
+    slaves: [sys::ec_slavet; MAX_SLAVES],
+    slave_count: c_int,
+    groups: [sys::ec_groupt; MAX_GROUPS],
+    esibuf: [u8; EEP_BUF],
+    esimap: [u32; EEP_MAP],
+    elist: sys::ec_eringt,
+    idxstack: sys::ec_idxstackT,
+    ecaterror: sys::boolean,
+    dc_time: i64,
+    sm_commtype: sys::ec_SMcommtypet,
+    pdo_assign: sys::ec_PDOassignt,
+    pdo_desc: sys::ec_PDOdesct,
+    eep_sm: sys::ec_eepromSMt,
+    eep_fmmu: sys::ec_eepromFMMUt,
+    iomap: [u8; IOMAP],
+    /// The first SDO failure in the PRE-OP to SAFE-OP hook (SOEM ignores its return value).
+    hook_error: Option<(u16, u16, u8)>,
+}
+
+/// An EtherCAT master on one interface.
+pub struct Master {
+    s: Box<Storage>,
+    interface: String,
+    expected_wkc: i32,
+}
+
+// SAFETY: the context and its buffers belong to this value alone; SOEM keeps no thread-local
+// state for the context API, so moving the master to another thread is sound. It is not Sync.
+unsafe impl Send for Master {}
+
+impl Master {
+    /// Opens `interface` (a raw socket; needs CAP_NET_RAW).
+    pub fn open(interface: &str) -> Result<Self, BusError> {
+        let name = CString::new(interface).map_err(|_| BusError::Open { interface: interface.into(), why: "name contains NUL".into() })?;
+        if nix_if_index(&name) == 0 {
+            return Err(BusError::Open { interface: interface.into(), why: "no such network interface (for the mock bus: `ravs bus up`)".into() });
+        }
+        // SAFETY: Storage is plain C data for which all-zero bytes are valid (null pointers,
+        // None hooks, zero counts), as SOEM's own static contexts start.
+        let mut s: Box<Storage> = unsafe { Box::<Storage>::new_zeroed().assume_init() };
+        let p: *mut Storage = &mut *s;
+        // SAFETY: the pointers go to fields of the boxed storage, which outlives the context.
+        unsafe {
+            let c = &mut (*p).context;
+            c.port = &mut (*p).port;
+            c.slavelist = (*p).slaves.as_mut_ptr();
+            c.slavecount = &mut (*p).slave_count;
+            c.maxslave = MAX_SLAVES as c_int;
+            c.grouplist = (*p).groups.as_mut_ptr();
+            c.maxgroup = MAX_GROUPS as c_int;
+            c.esibuf = (*p).esibuf.as_mut_ptr();
+            c.esimap = (*p).esimap.as_mut_ptr();
+            c.elist = &mut (*p).elist;
+            c.idxstack = &mut (*p).idxstack;
+            c.ecaterror = &mut (*p).ecaterror;
+            c.DCtime = &mut (*p).dc_time;
+            c.SMcommtype = &mut (*p).sm_commtype;
+            c.PDOassign = &mut (*p).pdo_assign;
+            c.PDOdesc = &mut (*p).pdo_desc;
+            c.eepSM = &mut (*p).eep_sm;
+            c.eepFMMU = &mut (*p).eep_fmmu;
+            // ravs steps the states itself, so each step is checked and reported.
+            c.manualstatechange = 1;
+            c.userdata = p as *mut c_void;
+            if sys::ecx_init(c, name.as_ptr()) <= 0 {
+                return Err(BusError::Open { interface: interface.into(), why: "SOEM could not open a raw socket on it (needs CAP_NET_RAW: run as root or grant the capability)".into() });
+            }
+        }
+        Ok(Self { s, interface: interface.into(), expected_wkc: 0 })
+    }
+
+    /// The interface.
+    pub fn interface(&self) -> &str {
+        &self.interface
+    }
+
+    fn ctx(&mut self) -> *mut sys::ecx_contextt {
+        &mut self.s.context
+    }
+
+    /// Number of slaves found by the last scan.
+    pub fn slave_count(&self) -> usize {
+        self.s.slave_count.max(0) as usize
+    }
+
+    /// Finds the slaves and reads their SII (they end in INIT); returns what was found.
+    pub fn scan(&mut self) -> Result<Vec<SlaveInfo>, BusError> {
+        self.expected_wkc = 0;
+        // SAFETY: the context is fully set up.
+        let found = unsafe { sys::ecx_config_init(self.ctx(), 0) };
+        if found <= 0 {
+            return Err(BusError::NoSlaves { interface: self.interface.clone() });
+        }
+        self.read_states();
+        Ok(self.slaves())
+    }
+
+    /// What the master knows about each slave.
+    pub fn slaves(&self) -> Vec<SlaveInfo> {
+        (1..=self.slave_count()).map(|i| self.info(i)).collect()
+    }
+
+    fn info(&self, i: usize) -> SlaveInfo {
+        let sl = &self.s.slaves[i];
+        // SAFETY: SOEM writes a NUL-terminated name of at most EC_MAXNAME bytes.
+        let name = unsafe { CStr::from_ptr(sl.name.as_ptr()) }.to_string_lossy().into_owned();
+        SlaveInfo {
+            position: i,
+            name,
+            vendor: sl.eep_man,
+            product: sl.eep_id,
+            revision: sl.eep_rev,
+            station: sl.configadr,
+            state: sl.state,
+            al_code: sl.ALstatuscode,
+            dc: sl.hasdc != 0,
+            output_bytes: sl.Obytes as usize,
+            input_bytes: sl.Ibytes as usize,
+        }
+    }
+
+    /// Refuses the bus unless it holds exactly `count` slaves of this identity.
+    pub fn check_identity(&self, count: usize, vendor: u32, product: u32, revision: u32) -> Result<(), BusError> {
+        for s in self.slaves() {
+            for (field, found, expected) in [("vendor ID", s.vendor, vendor), ("product code", s.product, product), ("revision", s.revision, revision)] {
+                if found != expected {
+                    return Err(BusError::Identity { position: s.position, name: s.name.clone(), field, found, expected });
+                }
+            }
+        }
+        if self.slave_count() != count {
+            return Err(BusError::SlaveCount { found: self.slave_count(), expected: count });
+        }
+        Ok(())
+    }
+
+    /// Reads every slave's AL status into the slave list.
+    pub fn read_states(&mut self) {
+        // SAFETY: the context is set up; SOEM fills the slave list.
+        unsafe { sys::ecx_readstate(self.ctx()) };
+    }
+
+    /// Asks every slave for `target` and waits up to `timeout_us` for all of them; a slave
+    /// that does not get there is named with its state and AL status code.
+    pub fn request_state(&mut self, target: AlState, timeout_us: i32) -> Result<(), BusError> {
+        let ctx = self.ctx();
+        // SAFETY: slave 0 stands for all slaves in SOEM's slave list.
+        unsafe {
+            self.s.slaves[0].state = target as u16;
+            sys::ecx_writestate(ctx, 0);
+            sys::ecx_statecheck(ctx, 0, target as u16, timeout_us);
+        }
+        self.read_states();
+        self.first_not_in(target)
+    }
+
+    fn first_not_in(&self, target: AlState) -> Result<(), BusError> {
+        match self.slaves().into_iter().find(|s| s.state != target as u16) {
+            Some(s) => Err(BusError::State { position: s.position, name: s.name, target: target.name(), state: al_state_text(s.state), code: s.al_code }),
+            None => Ok(()),
+        }
+    }
+
+    /// PRE-OP, PDO assignment over CoE, the process image, distributed clocks with SYNC0 at
+    /// `cycle_ns`, SAFE-OP. Every drive must map the RxPDO and TxPDO of [`cia402::pdo`].
+    pub fn configure(&mut self, cycle_ns: u32) -> Result<(), BusError> {
+        self.request_state(AlState::PreOp, 2_000_000)?;
+        let n = self.slave_count();
+        self.s.hook_error = None;
+        for i in 1..=n {
+            self.s.slaves[i].PO2SOconfigx = Some(assign_pdos);
+        }
+        let ctx = self.ctx();
+        // SAFETY: the IO map is IOMAP bytes, more than SOEM maps for the drives (checked below).
+        let size = unsafe { sys::ecx_config_map_group(ctx, self.s.iomap.as_mut_ptr() as *mut c_void, 0) } as usize;
+        if let Some((slave, index, sub)) = self.s.hook_error {
+            return Err(BusError::Sdo { position: slave as usize, what: "download", index, sub, abort: self.pop_abort() });
+        }
+        if size > IOMAP {
+            return Err(BusError::Config(format!("the process image needs {size} bytes, more than the {IOMAP} reserved")));
+        }
+        for s in self.slaves() {
+            if s.output_bytes != RxPdo::SIZE || s.input_bytes != TxPdo::SIZE {
+                return Err(BusError::Mapping { position: s.position, name: s.name, outputs: s.output_bytes, inputs: s.input_bytes, want_outputs: RxPdo::SIZE, want_inputs: TxPdo::SIZE });
+            }
+        }
+        // SAFETY: as above; DC configuration reads and writes the slaves' DC registers.
+        unsafe {
+            if sys::ecx_configdc(ctx) == 0 {
+                return Err(BusError::NoDc);
+            }
+            for i in 1..=n {
+                // SYNC0 half a cycle after the frame, so outputs are in place when it fires.
+                sys::ecx_dcsync0(ctx, i as u16, 1, cycle_ns, (cycle_ns / 2) as i32);
+            }
+        }
+        let g = &self.s.groups[0];
+        self.expected_wkc = g.outputsWKC as i32 * 2 + g.inputsWKC as i32;
+        self.request_state(AlState::SafeOp, 2_000_000)
+    }
+
+    /// SAFE-OP to OP: process data flows while the slaves switch (they need valid outputs).
+    pub fn go_operational(&mut self, timeout_us: i32) -> Result<(), BusError> {
+        self.exchange(2000);
+        let ctx = self.ctx();
+        // SAFETY: as in request_state.
+        unsafe {
+            self.s.slaves[0].state = AlState::Op as u16;
+            sys::ecx_writestate(ctx, 0);
+        }
+        let start = std::time::Instant::now();
+        loop {
+            self.exchange(2000);
+            // SAFETY: as above; a short check per round so that the process data keeps flowing.
+            let all = unsafe { sys::ecx_statecheck(ctx, 0, AlState::Op as u16, 1000) };
+            if all == AlState::Op as u16 || start.elapsed().as_micros() as i32 > timeout_us {
+                break;
+            }
+        }
+        self.read_states();
+        self.first_not_in(AlState::Op)
+    }
+
+    /// The working counter a complete exchange returns.
+    pub fn expected_wkc(&self) -> i32 {
+        self.expected_wkc
+    }
+
+    /// Sends the outputs and receives the inputs, waiting at most `timeout_us`; returns the
+    /// working counter (negative when no frame came back).
+    pub fn exchange(&mut self, timeout_us: i32) -> i32 {
+        let ctx = self.ctx();
+        // SAFETY: the process image was mapped by configure (before that SOEM sends nothing).
+        unsafe {
+            sys::ecx_send_processdata(ctx);
+            sys::ecx_receive_processdata(ctx, timeout_us)
+        }
+    }
+
+    /// The outputs of slave `position` (from 1).
+    pub fn outputs(&mut self, position: usize) -> &mut [u8] {
+        let sl = &self.s.slaves[position];
+        if sl.outputs.is_null() {
+            return &mut [];
+        }
+        // SAFETY: SOEM points outputs at Obytes bytes inside our IO map.
+        unsafe { std::slice::from_raw_parts_mut(sl.outputs, sl.Obytes as usize) }
+    }
+
+    /// The inputs of slave `position` (from 1).
+    pub fn inputs(&self, position: usize) -> &[u8] {
+        let sl = &self.s.slaves[position];
+        if sl.inputs.is_null() {
+            return &[];
+        }
+        // SAFETY: SOEM points inputs at Ibytes bytes inside our IO map.
+        unsafe { std::slice::from_raw_parts(sl.inputs, sl.Ibytes as usize) }
+    }
+
+    /// Reads up to 4 bytes of an object over CoE.
+    pub fn sdo_read(&mut self, position: usize, index: u16, sub: u8) -> Result<u32, BusError> {
+        let mut v = 0u32;
+        let mut size: c_int = 4;
+        let ctx = self.ctx();
+        // SAFETY: v is 4 writable bytes and size says so.
+        let wkc = unsafe { sys::ecx_SDOread(ctx, position as u16, index, sub, 0, &mut size, &mut v as *mut u32 as *mut c_void, SDO_TIMEOUT_US) };
+        if wkc <= 0 {
+            return Err(BusError::Sdo { position, what: "upload", index, sub, abort: self.pop_abort() });
+        }
+        Ok(v)
+    }
+
+    /// Writes `bytes` (1, 2 or 4) to an object over CoE.
+    pub fn sdo_write(&mut self, position: usize, index: u16, sub: u8, bytes: &[u8]) -> Result<(), BusError> {
+        let ctx = self.ctx();
+        // SAFETY: as in assign_pdos.
+        if unsafe { sdo_write(ctx, position as u16, index, sub, bytes) } {
+            Ok(())
+        } else {
+            Err(BusError::Sdo { position, what: "download", index, sub, abort: self.pop_abort() })
+        }
+    }
+
+    /// Reads an ESC register of slave `position` (configured addressing).
+    pub fn read_register(&mut self, position: usize, register: u16, buf: &mut [u8]) -> bool {
+        let station = self.s.slaves[position].configadr;
+        // SAFETY: the port is open; buf is writable for its length.
+        unsafe { sys::ecx_FPRD(&mut self.s.port, station, register, buf.len() as u16, buf.as_mut_ptr() as *mut c_void, 2000) > 0 }
+    }
+
+    /// The newest SDO abort code in SOEM's error list, if any (the list is emptied).
+    fn pop_abort(&mut self) -> Option<u32> {
+        let mut abort = None;
+        for e in self.pop_errors() {
+            if let SoemError::SdoAbort { code, .. } = e {
+                abort = Some(code);
+            }
+        }
+        abort
+    }
+
+    /// Empties SOEM's error list.
+    pub fn pop_errors(&mut self) -> Vec<SoemError> {
+        let mut out = Vec::new();
+        let ctx = self.ctx();
+        let mut e = MaybeUninit::<sys::ec_errort>::zeroed();
+        // SAFETY: ecx_poperror fills e when it returns true.
+        while unsafe { sys::ecx_poperror(ctx, e.as_mut_ptr()) } != 0 {
+            // SAFETY: filled above.
+            let e = unsafe { e.assume_init_ref() };
+            let slave = e.Slave as usize;
+            // SAFETY: the union member read matches the error type SOEM set.
+            out.push(unsafe {
+                match e.Etype {
+                    sys::ec_err_type_EC_ERR_TYPE_SDO_ERROR => SoemError::SdoAbort { slave, index: e.Index, sub: e.SubIdx, code: e.__bindgen_anon_1.AbortCode as u32 },
+                    sys::ec_err_type_EC_ERR_TYPE_EMERGENCY => SoemError::Emergency { slave, code: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode, register: e.__bindgen_anon_1.__bindgen_anon_1.ErrorReg },
+                    sys::ec_err_type_EC_ERR_TYPE_MBX_ERROR => SoemError::Mailbox { slave, detail: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode },
+                    sys::ec_err_type_EC_ERR_TYPE_PACKET_ERROR => SoemError::Packet { slave, index: e.Index, sub: e.SubIdx, code: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode },
+                    other => SoemError::Other { slave, kind: other },
+                }
+            });
+        }
+        out
+    }
+
+    /// Asks every slave for INIT (best effort, for a clean stop).
+    pub fn stop(&mut self) {
+        let _ = self.request_state(AlState::Init, 500_000);
+    }
+}
+
+impl Drop for Master {
+    fn drop(&mut self) {
+        // SAFETY: closes the sockets SOEM opened; the storage is freed after.
+        unsafe { sys::ecx_close(&mut self.s.context) };
+    }
+}
+
+/// One entry of SOEM's error list.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SoemError {
+    /// An SDO transfer was aborted by the slave.
+    SdoAbort { slave: usize, index: u16, sub: u8, code: u32 },
+    /// An emergency message from the slave.
+    Emergency { slave: usize, code: u16, register: u8 },
+    /// A mailbox error.
+    Mailbox { slave: usize, detail: u16 },
+    /// A malformed or unexpected mailbox packet.
+    Packet { slave: usize, index: u16, sub: u8, code: u16 },
+    /// Another kind of error.
+    Other { slave: usize, kind: u32 },
+}
+
+impl std::fmt::Display for SoemError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SoemError::SdoAbort { slave, index, sub, code } => write!(f, "slave {slave}: SDO {index:#06x}:{sub:02x} aborted with {code:#010x}"),
+            SoemError::Emergency { slave, code, register } => write!(f, "slave {slave}: emergency {code:#06x} (error register {register:#04x})"),
+            SoemError::Mailbox { slave, detail } => write!(f, "slave {slave}: mailbox error {detail:#06x}"),
+            SoemError::Packet { slave, index, sub, code } => write!(f, "slave {slave}: unexpected mailbox packet for {index:#06x}:{sub:02x} (code {code})"),
+            SoemError::Other { slave, kind } => write!(f, "slave {slave}: error of type {kind}"),
+        }
+    }
+}
+
+fn nix_if_index(name: &CStr) -> u32 {
+    // SAFETY: name is NUL-terminated.
+    unsafe { libc::if_nametoindex(name.as_ptr()) }
+}
+
+/// SDO download of 1, 2 or 4 bytes.
+///
+/// # Safety
+/// `ctx` must be a live context.
+unsafe fn sdo_write(ctx: *mut sys::ecx_contextt, slave: u16, index: u16, sub: u8, bytes: &[u8]) -> bool {
+    let mut buf = [0u8; 4];
+    buf[..bytes.len()].copy_from_slice(bytes);
+    // SAFETY: buf holds bytes.len() readable bytes.
+    unsafe { sys::ecx_SDOwrite(ctx, slave, index, sub, 0, bytes.len() as c_int, buf.as_mut_ptr() as *mut c_void, SDO_TIMEOUT_US) > 0 }
+}
+
+/// SOEM's PRE-OP to SAFE-OP hook: assigns the RxPDO and TxPDO ravs maps, in the order
+/// CiA 301 asks (count 0, entries, count).
+unsafe extern "C" fn assign_pdos(ctx: *mut sys::ecx_contextt, slave: u16) -> c_int {
+    let steps: [(u16, u8, &[u8]); 6] = [
+        (SM2_ASSIGN, 0, &[0]),
+        (SM2_ASSIGN, 1, &RXPDO.to_le_bytes()),
+        (SM2_ASSIGN, 0, &[1]),
+        (SM3_ASSIGN, 0, &[0]),
+        (SM3_ASSIGN, 1, &TXPDO.to_le_bytes()),
+        (SM3_ASSIGN, 0, &[1]),
+    ];
+    for (index, sub, bytes) in steps {
+        // SAFETY: SOEM calls the hook with its live context.
+        if !unsafe { sdo_write(ctx, slave, index, sub, bytes) } {
+            // SAFETY: userdata points at the Storage that holds this context.
+            let storage = unsafe { &mut *((*ctx).userdata as *mut Storage) };
+            storage.hook_error.get_or_insert((slave, index, sub));
+            return 0;
+        }
+    }
+    1
+}

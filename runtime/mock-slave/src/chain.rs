@@ -1,0 +1,185 @@
+//! A line of slaves on one port: parses each EtherCAT frame's datagrams and lets every slave
+//! that is plugged in act on them in order, with the addressing and working-counter rules of
+//! ETG.1000.4 (auto-increment, configured-address, broadcast and logical commands).
+
+use crate::esc::Esc;
+use thiserror::Error;
+
+/// Why a frame was not processed (it is then dropped, as a slave drops a broken frame).
+#[derive(Debug, Error, PartialEq, Eq)]
+pub enum FrameError {
+    /// Shorter than the Ethernet and EtherCAT headers.
+    #[error("frame of {0} bytes is shorter than the Ethernet and EtherCAT headers")]
+    Short(usize),
+    /// Not EtherType 0x88A4.
+    #[error("EtherType {0:#06x} is not EtherCAT (0x88a4)")]
+    EtherType(u16),
+    /// EtherCAT header type other than 1 (datagrams).
+    #[error("EtherCAT header type {0} is not 1 (datagrams)")]
+    HeaderType(u8),
+    /// A datagram runs past the end of the frame.
+    #[error("datagram {index} at byte {offset} needs {needed} bytes, the frame has {have}")]
+    Truncated { index: usize, offset: usize, needed: usize, have: usize },
+}
+
+/// Datagram commands.
+pub mod cmd {
+    pub const NOP: u8 = 0;
+    pub const APRD: u8 = 1;
+    pub const APWR: u8 = 2;
+    pub const APRW: u8 = 3;
+    pub const FPRD: u8 = 4;
+    pub const FPWR: u8 = 5;
+    pub const FPRW: u8 = 6;
+    pub const BRD: u8 = 7;
+    pub const BWR: u8 = 8;
+    pub const BRW: u8 = 9;
+    pub const LRD: u8 = 10;
+    pub const LWR: u8 = 11;
+    pub const LRW: u8 = 12;
+    pub const ARMW: u8 = 13;
+    pub const FRMW: u8 = 14;
+}
+
+const ETH_HEADER: usize = 14;
+const DATAGRAM_HEADER: usize = 10;
+
+/// The slaves on the line, in wiring order.
+pub struct Chain {
+    /// Every slave, plugged in or not.
+    pub slaves: Vec<Esc>,
+    /// How many from the start of the line answer (a pulled cable cuts everything after it).
+    pub plugged: usize,
+}
+
+impl Chain {
+    /// A line of `slaves`, all plugged in.
+    pub fn new(slaves: Vec<Esc>) -> Self {
+        let plugged = slaves.len();
+        Self { slaves, plugged }
+    }
+
+    /// Processes an Ethernet frame in place, as it passes every plugged slave and returns.
+    pub fn process(&mut self, frame: &mut [u8], now_ns: u64) -> Result<(), FrameError> {
+        if frame.len() < ETH_HEADER + 2 {
+            return Err(FrameError::Short(frame.len()));
+        }
+        let ethertype = u16::from_be_bytes([frame[12], frame[13]]);
+        if ethertype != 0x88A4 {
+            return Err(FrameError::EtherType(ethertype));
+        }
+        let header = u16::from_le_bytes([frame[14], frame[15]]);
+        if header >> 12 != 1 {
+            return Err(FrameError::HeaderType((header >> 12) as u8));
+        }
+        // First check the whole frame, so that a broken datagram leaves no partial effects.
+        let mut spans = [(0usize, 0usize); 64];
+        let mut count = 0;
+        let mut at = ETH_HEADER + 2;
+        loop {
+            if at + DATAGRAM_HEADER > frame.len() || count == spans.len() {
+                return Err(FrameError::Truncated { index: count, offset: at, needed: DATAGRAM_HEADER, have: frame.len().saturating_sub(at) });
+            }
+            let lenfield = u16::from_le_bytes([frame[at + 6], frame[at + 7]]);
+            let len = (lenfield & 0x07FF) as usize;
+            if at + DATAGRAM_HEADER + len + 2 > frame.len() {
+                return Err(FrameError::Truncated { index: count, offset: at, needed: DATAGRAM_HEADER + len + 2, have: frame.len() - at });
+            }
+            spans[count] = (at, len);
+            count += 1;
+            at += DATAGRAM_HEADER + len + 2;
+            if lenfield & 0x8000 == 0 {
+                break;
+            }
+        }
+        for &(at, len) in &spans[..count] {
+            let (head, rest) = frame[at..].split_at_mut(DATAGRAM_HEADER);
+            let (data, tail) = rest.split_at_mut(len);
+            let wkc = self.datagram(head, data, now_ns);
+            let old = u16::from_le_bytes([tail[0], tail[1]]);
+            tail[..2].copy_from_slice(&old.wrapping_add(wkc).to_le_bytes());
+        }
+        // Processed frames come back with the locally administered bit set in the source MAC.
+        frame[6] |= 0x02;
+        Ok(())
+    }
+
+    /// One datagram past every plugged slave; returns the working-counter increment.
+    fn datagram(&mut self, head: &mut [u8], data: &mut [u8], now_ns: u64) -> u16 {
+        let command = head[0];
+        let mut adp = u16::from_le_bytes([head[2], head[3]]);
+        let ado = u16::from_le_bytes([head[4], head[5]]);
+        let logical = u32::from_le_bytes([head[2], head[3], head[4], head[5]]);
+        let plugged = self.plugged;
+        let mut wkc = 0u16;
+        for (i, esc) in self.slaves[..plugged].iter_mut().enumerate() {
+            let link = i + 1 < plugged;
+            use cmd::*;
+            match command {
+                APRD | APWR | APRW | FPRD | FPWR | FPRW => {
+                    let me = if command <= APRW { adp == 0 } else { esc.station() == adp };
+                    if me {
+                        if matches!(command, APRD | APRW | FPRD | FPRW) {
+                            let mut old = [0u8; 2048];
+                            esc.read(ado, &mut old[..data.len()], now_ns, link);
+                            if matches!(command, APRW | FPRW) {
+                                esc.write(ado, data, now_ns, i, plugged);
+                                wkc += 3;
+                            } else {
+                                wkc += 1;
+                            }
+                            data.copy_from_slice(&old[..data.len()]);
+                        } else {
+                            esc.write(ado, data, now_ns, i, plugged);
+                            wkc += 1;
+                        }
+                    }
+                    if command <= APRW {
+                        adp = adp.wrapping_add(1);
+                    }
+                }
+                BRD | BWR | BRW => {
+                    if command != BWR {
+                        let mut mine = [0u8; 2048];
+                        esc.read(ado, &mut mine[..data.len()], now_ns, link);
+                        if command == BRW {
+                            esc.write(ado, data, now_ns, i, plugged);
+                        }
+                        for (d, m) in data.iter_mut().zip(&mine) {
+                            *d |= *m;
+                        }
+                        wkc += if command == BRW { 3 } else { 1 };
+                    } else {
+                        esc.write(ado, data, now_ns, i, plugged);
+                        wkc += 1;
+                    }
+                    adp = adp.wrapping_add(1);
+                }
+                ARMW | FRMW => {
+                    let me = if command == ARMW { adp == 0 } else { esc.station() == adp };
+                    if me {
+                        esc.read(ado, data, now_ns, link);
+                    } else {
+                        esc.write(ado, data, now_ns, i, plugged);
+                    }
+                    wkc += 1;
+                    if command == ARMW {
+                        adp = adp.wrapping_add(1);
+                    }
+                }
+                LRD | LWR | LRW => {
+                    let (r, w) = esc.logical(logical, data, command != LWR, command != LRD);
+                    wkc += r as u16 + if command == LRW { 2 * w as u16 } else { w as u16 };
+                    if r || w {
+                        esc.process_data(w, now_ns);
+                    }
+                }
+                _ => {} // NOP and unknown commands pass untouched
+            }
+        }
+        if command <= cmd::APRW || matches!(command, cmd::BRD | cmd::BWR | cmd::BRW | cmd::ARMW) {
+            head[2..4].copy_from_slice(&adp.to_le_bytes());
+        }
+        wkc
+    }
+}

@@ -1,0 +1,228 @@
+//! `ravs-mock-slave`'s library: a chain of software EtherCAT slaves (by default six CiA 402
+//! drives, one per joint) that answers real EtherCAT frames on a raw socket, so that the tests
+//! exercise SOEM itself. Faults can be injected from the command line or a control socket.
+
+pub mod bus;
+pub mod chain;
+pub mod coe;
+pub mod drive;
+pub mod esc;
+pub mod faults;
+pub mod sii;
+pub mod socket;
+
+use chain::Chain;
+use drive::Drive;
+use esc::Esc;
+use faults::Command;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sii::Identity;
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// The identity the mock's drives report unless told otherwise.
+pub const DEFAULT_IDENTITY: Identity = Identity { vendor: 0x0000_0A55, product: 0x0040_2001, revision: 0x0001_0000, serial: 0 };
+/// The name in their SII strings.
+pub const DRIVE_NAME: &str = "ravs mock CiA402 drive";
+
+/// How the mock is set up.
+#[derive(Clone, Debug)]
+pub struct MockConfig {
+    /// Interface to answer on.
+    pub interface: String,
+    /// Number of drives.
+    pub slaves: usize,
+    /// Their identity.
+    pub identity: Identity,
+    /// A slave (from 1) that reports a wrong product code.
+    pub wrong_identity: Option<usize>,
+    /// Initial position of each drive, counts (missing ones start at 0).
+    pub positions: Vec<i32>,
+    /// Time constant of the position lag, s.
+    pub lag_s: f64,
+    /// Following error window, counts.
+    pub following_window: u32,
+    /// Fraction of frames dropped.
+    pub drop: f64,
+    /// Fraction of frames delayed, and by how much.
+    pub delay: (f64, u64),
+    /// Seed of the drop/delay choice.
+    pub seed: u64,
+    /// Control socket path.
+    pub control: Option<PathBuf>,
+    /// Spin on the socket instead of sleeping in it: answers in microseconds instead of the
+    /// scheduler's wake-up time, at the cost of a busy core.
+    pub busy_poll: bool,
+}
+
+/// What went wrong running the mock.
+#[derive(Debug, Error)]
+pub enum MockError {
+    /// The raw socket could not be opened or used.
+    #[error("interface {interface}: {source}")]
+    Socket { interface: String, source: std::io::Error },
+    /// The control socket could not be created.
+    #[error("control socket {path}: {source}")]
+    Control { path: PathBuf, source: std::io::Error },
+}
+
+/// Counts of what the mock did.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Counters {
+    /// Frames answered.
+    pub answered: u64,
+    /// Frames dropped on purpose.
+    pub dropped: u64,
+    /// Frames delayed on purpose.
+    pub delayed: u64,
+    /// Frames refused as malformed.
+    pub malformed: u64,
+}
+
+fn drive_at(cfg: &MockConfig, i: usize, position: i32) -> Esc {
+    let mut id = cfg.identity;
+    id.serial = i as u32 + 1;
+    if cfg.wrong_identity == Some(i + 1) {
+        id.product = id.product.wrapping_add(1);
+    }
+    Esc::new(id, DRIVE_NAME, Drive::new(position, cfg.lag_s, cfg.following_window), 1_000_000 * (i as u64 + 1))
+}
+
+/// Builds the chain `cfg` describes.
+pub fn chain(cfg: &MockConfig) -> Chain {
+    Chain::new((0..cfg.slaves).map(|i| drive_at(cfg, i, cfg.positions.get(i).copied().unwrap_or(0))).collect())
+}
+
+type Request = (Command, mpsc::Sender<String>);
+
+/// Answers frames on `cfg.interface` until `stop` is set.
+pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
+    let sock_err = |source| MockError::Socket { interface: cfg.interface.clone(), source };
+    let sock = socket::RawSocket::open(&cfg.interface, Duration::from_millis(20)).map_err(sock_err)?;
+    let (tx, rx) = mpsc::channel::<Request>();
+    let stop_control = Arc::new(AtomicBool::new(false));
+    if let Some(path) = &cfg.control {
+        let _ = std::fs::remove_file(path);
+        let listener = UnixListener::bind(path).map_err(|source| MockError::Control { path: path.clone(), source })?;
+        let (slaves, stop_c) = (cfg.slaves, stop_control.clone());
+        std::thread::spawn(move || serve_control(listener, slaves, tx, &stop_c));
+    }
+    let mut chain = chain(cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let (mut drop, mut delay) = (cfg.drop, cfg.delay);
+    let mut n = Counters::default();
+    let start = Instant::now();
+    let mut buf = [0u8; 1600];
+    tracing::info!(interface = %cfg.interface, slaves = cfg.slaves, "mock slaves answering");
+    while !stop.load(Ordering::Relaxed) {
+        while let Ok((command, reply)) = rx.try_recv() {
+            let answer = apply(cfg, &mut chain, &command, &mut drop, &mut delay, &n);
+            tracing::info!(?command, %answer, "fault injection");
+            let _ = reply.send(answer);
+        }
+        let len = match sock.recv(&mut buf, !cfg.busy_poll) {
+            Ok(Some(len)) => len,
+            Ok(None) => continue,
+            Err(e) => return Err(sock_err(e)),
+        };
+        if drop > 0.0 && rng.random::<f64>() < drop {
+            n.dropped += 1;
+            continue;
+        }
+        if delay.0 > 0.0 && rng.random::<f64>() < delay.0 {
+            n.delayed += 1;
+            std::thread::sleep(Duration::from_micros(delay.1));
+        }
+        let now_ns = start.elapsed().as_nanos() as u64;
+        match chain.process(&mut buf[..len], now_ns) {
+            Ok(()) => {
+                sock.send(&buf[..len]).map_err(sock_err)?;
+                n.answered += 1;
+            }
+            Err(e) => {
+                n.malformed += 1;
+                tracing::warn!(malformed = n.malformed, "frame refused: {e}");
+            }
+        }
+    }
+    stop_control.store(true, Ordering::Relaxed);
+    if let Some(path) = &cfg.control {
+        let _ = std::fs::remove_file(path);
+    }
+    Ok(n)
+}
+
+fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, drop: &mut f64, delay: &mut (f64, u64), n: &Counters) -> String {
+    match *command {
+        Command::Drop(f) => *drop = f,
+        Command::Delay(f, us) => *delay = (f, us),
+        Command::Unplug(s) => chain.plugged = chain.plugged.min(s - 1),
+        Command::Plug(s) => {
+            // Everything from s on comes back power-cycled (the encoders are absolute).
+            for i in chain.plugged.max(s - 1)..cfg.slaves {
+                let position = chain.slaves[i].drive.tx().position;
+                chain.slaves[i] = drive_at(cfg, i, position);
+            }
+            chain.plugged = cfg.slaves;
+        }
+        Command::DriveFault(s, code) => chain.slaves[s - 1].drive.fault(code),
+        Command::SafeOp(s, code) => chain.slaves[s - 1].fall_back(esc::al::SAFEOP, code),
+        Command::Status => {}
+    }
+    let mut out = format!("ok plugged {}/{} answered {} dropped {} delayed {} malformed {}", chain.plugged, cfg.slaves, n.answered, n.dropped, n.delayed, n.malformed);
+    for (i, s) in chain.slaves.iter().enumerate() {
+        let (state, code) = s.al();
+        let tx = s.drive.tx();
+        out += &format!("; {}: al {state} code {code:#06x} drive {} position {} error {:#06x}", i + 1, s.drive.state(), tx.position, tx.error_code);
+    }
+    out
+}
+
+fn serve_control(listener: UnixListener, slaves: usize, tx: mpsc::Sender<Request>, stop: &AtomicBool) {
+    for stream in listener.incoming() {
+        if stop.load(Ordering::Relaxed) {
+            return;
+        }
+        let Ok(stream) = stream else { continue };
+        let answer = |stream: &UnixStream| -> std::io::Result<()> {
+            let mut line = String::new();
+            BufReader::new(stream).read_line(&mut line)?;
+            let reply = match Command::parse(line.trim(), slaves) {
+                Ok(c) => {
+                    let (rtx, rrx) = mpsc::channel();
+                    if tx.send((c, rtx)).is_err() {
+                        return Ok(());
+                    }
+                    rrx.recv_timeout(Duration::from_secs(2)).unwrap_or_else(|_| "error: the frame loop did not answer".into())
+                }
+                Err(e) => format!("error: {e}"),
+            };
+            let mut w = stream;
+            writeln!(w, "{reply}")
+        };
+        if let Err(e) = answer(&stream) {
+            tracing::warn!("control connection: {e}");
+        }
+    }
+}
+
+/// Sends one command to a running mock's control socket; returns its answer.
+pub fn send_command(path: &std::path::Path, command: &str) -> std::io::Result<String> {
+    let mut s = UnixStream::connect(path)?;
+    s.set_read_timeout(Some(Duration::from_secs(5)))?;
+    writeln!(s, "{command}")?;
+    let mut line = String::new();
+    BufReader::new(&s).read_line(&mut line)?;
+    let line = line.trim_end().to_string();
+    match line.strip_prefix("error: ") {
+        Some(e) => Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string())),
+        None => Ok(line),
+    }
+}

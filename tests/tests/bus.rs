@@ -1,0 +1,311 @@
+//! The EtherCAT master against the mock slaves over a real veth pair in a network namespace:
+//! SOEM itself configures the drives, and every fault is injected into the mock's frames.
+//! Needs CAP_NET_ADMIN and CAP_NET_RAW (CI runs as root). The tests share the two cores with
+//! nothing else, so they run one at a time.
+
+use ethercat::drives::{bring_up, Drives, Fault, AXES};
+use ethercat::{axes, BusError};
+use ravs_tests::{ravs, text};
+use std::sync::Mutex;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+const CYCLE_NS: u32 = 1_000_000;
+const IDENTITY: (u32, u32, u32) = (0x0A55, 0x0040_2001, 0x0001_0000);
+
+/// A mock bus for one test, taken down when dropped.
+struct MockBus {
+    name: String,
+    interface: String,
+    control: std::path::PathBuf,
+}
+
+impl MockBus {
+    fn up(tag: &str, extra: &[&str]) -> Self {
+        let name = format!("{tag}{}", std::process::id() % 10000);
+        let _ = ravs(&["bus", "down", "--name", &name]);
+        let mut args = vec!["bus", "up", "--name", &name];
+        args.extend_from_slice(extra);
+        let o = ravs(&args);
+        assert!(o.status.success(), "bus up: {:?}", text(&o));
+        let names = mock_slave::bus::BusNames::new(&name).unwrap();
+        Self { interface: names.master, control: names.control, name }
+    }
+
+    fn inject(&self, command: &str) -> String {
+        mock_slave::send_command(&self.control, command).unwrap_or_else(|e| panic!("{command}: {e}"))
+    }
+}
+
+impl Drop for MockBus {
+    fn drop(&mut self) {
+        let o = ravs(&["bus", "down", "--name", &self.name]);
+        assert!(o.status.success() || std::thread::panicking(), "bus down: {:?}", text(&o));
+    }
+}
+
+fn demo_axes() -> [ethercat::axes::Axis; AXES] {
+    axes::from_cell(&rt_config::demo()).unwrap()
+}
+
+/// Cycles with `qd` until the drives are ready (at most `limit` cycles).
+fn until_ready(d: &mut Drives, limit: usize) -> usize {
+    for i in 0..limit {
+        if d.cycle(&[0.0; AXES]).ready {
+            return i;
+        }
+    }
+    panic!("drives not ready after {limit} cycles: {:?}, fault {:?}", d.states(), d.fault());
+}
+
+/// Setpoints move within the velocity and acceleration limits, cycle to cycle, for every
+/// drive that follows them (a drive that is not enabled ignores them, and its setpoint tracks
+/// its encoder so that it is enabled where it stands).
+struct NoJump {
+    last: [f64; AXES],
+    v: [f64; AXES],
+    following: [bool; AXES],
+}
+
+impl NoJump {
+    fn new(d: &Drives) -> Self {
+        Self { last: d.setpoints(), v: [0.0; AXES], following: d.states().map(|s| s == cia402::State::OperationEnabled) }
+    }
+
+    /// One cycle with `qd`, checked.
+    fn cycle(&mut self, d: &mut Drives, qd: &[f64; AXES], ax: &[ethercat::axes::Axis; AXES]) -> ethercat::drives::Outcome {
+        let out = d.cycle(qd);
+        self.check(d, ax);
+        out
+    }
+
+    fn check(&mut self, d: &Drives, ax: &[ethercat::axes::Axis; AXES]) {
+        let dt = CYCLE_NS as f64 * 1e-9;
+        let s = d.setpoints();
+        for i in 0..AXES {
+            let following = d.states()[i] == cia402::State::OperationEnabled;
+            let v = (s[i] - self.last[i]) / dt;
+            if !(following && self.following[i]) {
+                self.following[i] = following;
+                self.v[i] = if following { 0.0 } else { v };
+                continue;
+            }
+            assert!(v.abs() <= ax[i].velocity * (1.0 + 1e-9), "joint {}: {v} rad/s over the limit", i + 1);
+            assert!((v - self.v[i]).abs() <= ax[i].acceleration * dt * (1.0 + 1e-6) + 1e-9, "joint {}: setpoint jumped ({} -> {v} rad/s)", i + 1, self.v[i]);
+            self.v[i] = v;
+        }
+        self.last = s;
+    }
+}
+
+#[test]
+fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("op", &[]);
+    let mut steps = Vec::new();
+    let mut master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |s| steps.push(s.to_string())).unwrap();
+    assert_eq!(steps.len(), 4, "{steps:?}");
+    let slaves = master.slaves();
+    assert_eq!(slaves.len(), 6);
+    for s in &slaves {
+        assert_eq!((s.name.as_str(), s.dc, s.output_bytes, s.input_bytes, s.state), (mock_slave::DRIVE_NAME, true, 11, 17, 8), "{s:?}");
+    }
+    // PDO assignment went over CoE, and DC SYNC0 runs at the cycle time on every drive.
+    assert_eq!(master.sdo_read(3, 0x1C12, 1).unwrap(), 0x1600);
+    assert_eq!(master.sdo_read(3, 0x1018, 2).unwrap(), IDENTITY.1);
+    assert!(matches!(master.sdo_read(3, 0x2345, 0), Err(BusError::Sdo { abort: Some(0x0602_0000), .. })));
+    for p in 1..=6 {
+        let (mut act, mut cycle) = ([0u8; 1], [0u8; 4]);
+        assert!(master.read_register(p, 0x0981, &mut act) && master.read_register(p, 0x09A0, &mut cycle));
+        assert_eq!((act[0], u32::from_le_bytes(cycle)), (3, CYCLE_NS), "slave {p}");
+    }
+    let ax = demo_axes();
+    let mut d = Drives::new(master, ax, CYCLE_NS, 20);
+    let start = d.setpoints();
+    let enabling = until_ready(&mut d, 50);
+    assert!(enabling <= 6, "CiA 402 enabling took {enabling} cycles");
+    assert_eq!(d.setpoints(), start, "enabling moved the setpoints");
+    // Two seconds of a smooth velocity profile on every joint.
+    let mut guard = NoJump::new(&d);
+    let mut worst = [0.0f64; AXES];
+    let mut moved = [0.0f64; AXES];
+    for k in 0..2000 {
+        let t = k as f64 * 1e-3;
+        let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].velocity * (std::f64::consts::PI * t).sin());
+        let out = d.cycle(&qd);
+        assert!(out.fault.is_none(), "{:?}", out.fault);
+        guard.check(&d, &ax);
+        if out.wkc_ok {
+            for i in 0..AXES {
+                worst[i] = worst[i].max((out.q[i] - d.setpoints()[i]).abs());
+                moved[i] = moved[i].max((out.q[i] - start[i]).abs());
+            }
+        }
+    }
+    for i in 0..AXES {
+        assert!(moved[i] > 0.1 * ax[i].velocity, "joint {} barely moved: {moved:?}", i + 1);
+        // The mock lags by 2 ms: the encoder trails the setpoint by about v·τ, far inside the
+        // 200000-count following window.
+        let window = 200_000.0 / ax[i].counts_per_rad.abs();
+        assert!(worst[i] < 0.5 * window, "joint {}: following error {} rad (window {window})", i + 1, worst[i]);
+        assert!(worst[i] > 0.0, "joint {}: encoder never differed from the setpoint: is it read?", i + 1);
+    }
+    assert!(d.lost_cycles < 20, "{} cycles lost on an idle bus", d.lost_cycles);
+}
+
+#[test]
+fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    {
+        let bus = MockBus::up("id", &["--wrong-identity", "4"]);
+        match bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}) {
+            Err(e @ BusError::Identity { position: 4, field: "product code", found: 0x0040_2002, .. }) => assert!(e.to_string().starts_with("slave 4 (ravs mock CiA402 drive): product code"), "{e}"),
+            other => panic!("{:?}", other.err()),
+        }
+        // The CLI says the same and fails.
+        let o = ravs(&["bus", "scan", "--op", "--interface", &bus.interface]);
+        let (out, err) = text(&o);
+        assert!(!o.status.success() && err.contains("slave 4") && err.contains("product code"), "{out}\n{err}");
+    }
+    let bus = MockBus::up("count", &["--slaves", "5"]);
+    match bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}) {
+        Err(e @ BusError::SlaveCount { found: 5, expected: 6 }) => assert!(e.to_string().contains("found 5 slaves")),
+        other => panic!("{:?}", other.err()),
+    }
+}
+
+#[test]
+fn one_percent_frame_loss_is_counted_without_a_fault_reaction() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("loss", &[]);
+    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let mut d = Drives::new(master, demo_axes(), CYCLE_NS, 3);
+    until_ready(&mut d, 50);
+    assert!(bus.inject("drop 0.01").starts_with("ok"));
+    for _ in 0..3000 {
+        let out = d.cycle(&[0.05; AXES]);
+        assert!(out.fault.is_none(), "a fault on 1% loss: {:?}", out.fault);
+    }
+    let status = bus.inject("status");
+    let dropped: u64 = status.split_whitespace().skip_while(|w| *w != "dropped").nth(1).unwrap().parse().unwrap();
+    assert!((10..=70).contains(&dropped), "{status}");
+    assert!(d.lost_cycles >= dropped && d.lost_cycles <= dropped + 10, "lost {} for {dropped} dropped", d.lost_cycles);
+}
+
+#[test]
+fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("plug", &[]);
+    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let ax = demo_axes();
+    let tolerance = 3;
+    let mut d = Drives::new(master, ax, CYCLE_NS, tolerance);
+    until_ready(&mut d, 50);
+    let mut guard = NoJump::new(&d);
+    let qd: [f64; AXES] = std::array::from_fn(|i| 0.5 * ax[i].velocity);
+    for _ in 0..500 {
+        assert!(d.cycle(&qd).ready);
+        guard.check(&d, &ax);
+    }
+    assert!(bus.inject("unplug 4").contains("plugged 3/6"));
+    let mut faulted_after = None;
+    for k in 0..3000 {
+        let out = d.cycle(&qd);
+        guard.check(&d, &ax);
+        if let (None, Some(f)) = (faulted_after, &out.fault) {
+            faulted_after = Some(k);
+            assert!(matches!(f, Fault::Bus { slave: 4, .. }), "{f}");
+            assert!(f.to_string().contains("slave 4"), "{f}");
+        }
+        assert!(!out.ready || faulted_after.is_none());
+    }
+    let k = faulted_after.expect("no fault after unplugging");
+    assert!(k < tolerance as usize + 2, "fault after {k} cycles, tolerance {tolerance}");
+    assert!(guard.v.iter().all(|v| *v == 0.0), "still moving: {:?}", guard.v);
+    // Back in, reset: configured again, enabled from where the arm stands.
+    assert!(bus.inject("plug 4").contains("plugged 6/6"));
+    d.request_reset();
+    until_ready(&mut d, 200);
+    assert!(d.fault().is_none());
+    // Enabled where each drive stands: the first setpoints are the encoders' positions (the
+    // unplugged drives stopped where the cable was pulled, short of the braking setpoints).
+    let out = d.cycle(&[0.0; AXES]);
+    for i in 0..AXES {
+        assert!((d.setpoints()[i] - out.q[i]).abs() < 2.0 / ax[i].counts_per_rad.abs(), "joint {}: setpoint {} but the drive is at {}", i + 1, d.setpoints()[i], out.q[i]);
+    }
+    let mut guard = NoJump::new(&d);
+    for _ in 0..200 {
+        assert!(d.cycle(&qd).ready);
+        guard.check(&d, &ax);
+    }
+}
+
+#[test]
+fn a_drive_fault_and_a_safeop_fallback_are_reported_and_reset() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("fault", &[]);
+    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let ax = demo_axes();
+    let mut d = Drives::new(master, ax, CYCLE_NS, 3);
+    until_ready(&mut d, 50);
+    let qd: [f64; AXES] = std::array::from_fn(|i| -0.2 * ax[i].velocity);
+    let mut guard = NoJump::new(&d);
+    for _ in 0..200 {
+        d.cycle(&qd);
+        guard.check(&d, &ax);
+    }
+    bus.inject("fault 2 0x7305");
+    let fault = (0..10).find_map(|_| guard.cycle(&mut d, &qd, &ax).fault).expect("drive fault not seen");
+    assert_eq!(fault, Fault::Drive { slave: 2, code: 0x7305, cycles: 3 });
+    assert!(fault.to_string().contains("0x7305"), "{fault}");
+    for _ in 0..1000 {
+        d.cycle(&qd);
+        guard.check(&d, &ax);
+    }
+    d.request_reset();
+    until_ready(&mut d, 50);
+    assert_eq!(d.states(), [cia402::State::OperationEnabled; AXES]);
+    let mut guard = NoJump::new(&d);
+
+    // A slave that falls back to SAFE-OP stops writing outputs: the working counter tells.
+    for _ in 0..100 {
+        d.cycle(&qd);
+        guard.check(&d, &ax);
+    }
+    bus.inject("safeop 5 0x001b");
+    let fault = (0..10).find_map(|_| guard.cycle(&mut d, &qd, &ax).fault).expect("SAFE-OP fallback not seen");
+    match &fault {
+        Fault::Bus { slave: 5, al_code: 0x001B, state, .. } => assert!(state.contains("SAFE-OP"), "{fault}"),
+        other => panic!("{other}"),
+    }
+    assert!(fault.to_string().contains("sync manager watchdog"), "{fault}");
+    for _ in 0..1000 {
+        d.cycle(&qd);
+        guard.check(&d, &ax);
+    }
+    d.request_reset();
+    until_ready(&mut d, 200);
+}
+
+#[test]
+fn the_cli_scans_runs_op_and_injects_faults() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("cli", &[]);
+    let o = ravs(&["bus", "scan", "--op", "--seconds", "1", "--interface", &bus.interface]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    for want in ["6 slaves on", "0x00402001", "scan: 6 slaves", "SAFE-OP", "  OP", "drives enabled", "INIT"] {
+        assert!(out.contains(want), "{want:?} missing:\n{out}");
+    }
+    let o = ravs(&["bus", "fault", "--name", &bus.name, "unplug 9"]);
+    assert!(!o.status.success() && text(&o).1.contains("slave must be 1..=6"), "{:?}", text(&o));
+    // Without CAP_NET_ADMIN the bus cannot be made, and the error says what to do.
+    let o = std::process::Command::new("setpriv")
+        .args(["--inh-caps=-all", "--bounding-set=-net_admin,-net_raw", "--"])
+        .arg(ravs_tests::ravs_binary())
+        .args(["bus", "up", "--name", "nopriv"])
+        .output()
+        .expect("setpriv (util-linux)");
+    let err = text(&o).1;
+    assert!(!o.status.success() && err.contains("CAP_NET_ADMIN"), "{err}");
+    let _ = ravs(&["bus", "down", "--name", "nopriv"]);
+}
