@@ -179,9 +179,56 @@ def calibrate(args):
     return "\n".join(lines + hand)
 
 
+def cyclictest(path):
+    """Percentiles (µs) from cyclictest's histogram output (-h)."""
+    counts, overflow = {}, 0
+    for line in open(path):
+        if line.startswith("# Histogram Overflows"):
+            overflow = int(line.split(":")[1].split()[0])
+        elif line[:1].isdigit():
+            us, n = line.split()[:2]
+            counts[int(us)] = counts.get(int(us), 0) + int(n)
+    total = sum(counts.values()) + overflow
+    def q(p):
+        seen = 0
+        for us in sorted(counts):
+            seen += counts[us]
+            if seen >= p * total:
+                return float(us)
+        return float("inf")
+    mx = max((us for us, n in counts.items() if n), default=0.0)
+    return {"p50": q(0.5), "p99": q(0.99), "p999": q(0.999), "max": float("inf") if overflow else float(mx), "cycles": total}
+
+
+def cycle(args):
+    (d,) = args
+    rows = []
+    lines = [
+        "| run | cycles | overruns | lost | wake-up p50 / p99 / p99.9 / max (µs) | cyclictest p50 / p99 / p99.9 / max (µs) | p99 minus cyclictest | round trip p50 / p99 / max (µs) | compute p50 / p99 (µs) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    fmt = lambda p: f"{p['p50']:.0f} / {p['p99']:.0f} / {p['p999']:.0f} / {p['max']:.0f}"
+    for name, floor, what in [("idle", "idle-floor", "idle, mock sleeping in recv"), ("busy", "idle-floor", "idle, mock spinning"), ("loaded", "loaded-floor", "vision on the other core, mock sleeping")]:
+        r = json.load(open(os.path.join(d, name + ".json")))
+        c = cyclictest(os.path.join(d, floor + ".cyclictest"))
+        w, b, k = r["wakeup_latency_us"], r["bus_roundtrip_us"], r["compute_us"]
+        lines.append(
+            f"| {what} | {r['cycles']} | {r['overruns']} | {r['lost_cycles']} | {fmt(w)} | {fmt(c)} | {w['p99'] - c['p99']:+.0f} | "
+            f"{b['p50']:.0f} / {b['p99']:.0f} / {b['max']:.0f} | {k['p50']:.1f} / {k['p99']:.1f} |"
+        )
+    lines += [
+        "",
+        "Wake-up latency: how late the cycle thread (SCHED_FIFO 80, pinned to CPU 1, memory locked) woke at its absolute deadline;",
+        "cyclictest ran with the same priority and CPU just before, under the same load. Round trip: SOEM's send to receive",
+        "of the process-data frame (LRW for 6 drives plus the DC time datagram) through the veth to the mock and back.",
+        "Compute: the rest of the cycle (limiter, CiA 402, PDO packing). Lost: cycles whose working counter was wrong.",
+    ]
+    return "\n".join(lines)
+
+
 def main():
     kind, command, *files = sys.argv[1:]
-    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate}[kind](files)
+    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle}[kind](files)
     print(body)
     write_section(kind, command, body)
 

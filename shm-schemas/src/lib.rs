@@ -353,6 +353,11 @@ pub struct OperatorCommand {
 }
 
 impl OperatorCommand {
+    /// A command of `kind` with no payload (schema filled in, sequence 0).
+    pub const fn new(kind: CommandKind) -> Self {
+        Self { schema: SCHEMA_VERSION, kind: kind as u32, sequence: 0, desired_count: 0, reserved: 0, desired: [[0.0; 2]; MAX_DESIRED], desired_pose: [0.0; 7] }
+    }
+
     /// The kind, if the field holds a known one.
     pub fn kind(&self) -> Result<CommandKind, SchemaError> {
         match self.kind {

@@ -60,9 +60,10 @@ impl Drop for Proc {
     }
 }
 
-/// The demo cell with this test's own service names and `changes` applied to the camera.
+/// The demo cell with this test's own service names and `changes` applied to the camera, on
+/// the simulated drive (the closed-loop test puts it on its own mock bus).
 fn config(dir: &Path, test: &str, camera: &[(&str, &str)]) -> (PathBuf, rt_config::CellConfig) {
-    let mut text = rt_config::DEMO.to_string();
+    let mut text = rt_config::DEMO.replacen("drive = \"ethercat\"", "drive = \"simulated\"", 1);
     for (from, to) in camera {
         assert!(text.contains(from), "demo profile lacks {from:?}");
         text = text.replacen(from, to, 1);
@@ -251,21 +252,50 @@ fn ravs_run_starts_all_three_shows_status_and_stops_them() {
 }
 
 #[test]
-fn the_demo_cell_servoes_the_camera_onto_the_target_across_processes() {
-    // Synthetic camera rendering from the pose control publishes, vision, and the IBVS law
-    // in control: the loop closes through shared memory.
+fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault() {
+    // Synthetic camera rendering from the pose control publishes, vision, and the IBVS law in
+    // control, whose cycle drives the mock's CiA 402 drives through SOEM: the loop closes
+    // through shared memory and EtherCAT frames.
     let d = scratch("closed-loop");
+    let bus = format!("loop{}", std::process::id() % 10000);
     let (path, cell) = config(&d, "loop", &[]);
+    let text = std::fs::read_to_string(&path).unwrap().replacen("drive = \"simulated\"", "drive = \"ethercat\"", 1).replacen("interface = \"ravs-bus0\"", &format!("interface = \"ravs-{bus}0\""), 1);
+    std::fs::write(&path, text).unwrap();
     assert_eq!(cell.control.law, "ibvs");
+    let up = Command::new(ravs_binary()).args(["bus", "up", "--name", &bus, "--config", path.to_str().unwrap()]).output().unwrap();
+    assert!(up.status.success(), "{}", String::from_utf8_lossy(&up.stderr));
+    struct Down(String);
+    impl Drop for Down {
+        fn drop(&mut self) {
+            let _ = Command::new(ravs_binary()).args(["bus", "down", "--name", &self.0]).output();
+        }
+    }
+    let _down = Down(bus.clone());
     let observer = Services::open("test-observer", &cell).unwrap();
     let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let commands = observer.commands().unwrap().publisher_builder().create().unwrap();
     let control = Proc::start("ravs-control", &path, d.join("control.log"));
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
-    let servoing = until("servoing", Duration::from_secs(60), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.mode == shm_schemas::Mode::Servo as u32 && s.servo_error_px > 5.0));
-    let done = until("convergence below 0.5 px", Duration::from_secs(90), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.mode == shm_schemas::Mode::Servo as u32 && s.servo_error_px < 0.5));
+    let servo = |s: &shm_schemas::RobotState| s.mode == shm_schemas::Mode::Servo as u32;
+    let servoing = until("servoing", Duration::from_secs(60), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| servo(s) && s.servo_error_px > 5.0));
+    let done = until("convergence below 0.5 px", Duration::from_secs(90), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| servo(s) && s.servo_error_px < 0.5));
     let moved = (0..6).map(|j| (done.joint_positions[j] - servoing.joint_positions[j]).abs()).fold(0.0, f64::max);
     assert!(moved > 0.01, "the arm hardly moved: {moved} rad");
+    let figures = until("bus figures", Duration::from_secs(5), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.bus_roundtrip_p99_ns > 0));
+    assert_eq!(figures.faults & (shm_schemas::faults::BUS | shm_schemas::faults::DRIVE), 0);
+    // Pull the cable in front of drive 5: control stops and holds, saying where.
+    let control_socket = mock_slave::bus::BusNames::new(&bus).unwrap().control;
+    mock_slave::send_command(&control_socket, "unplug 5").unwrap();
+    let stopped = until("bus fault", Duration::from_secs(5), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.mode == shm_schemas::Mode::Fault as u32));
+    assert!(stopped.faults & shm_schemas::faults::BUS != 0 && stopped.fault_slave == 5, "{stopped:?}");
+    assert!(stopped.joint_velocities.iter().all(|v| *v == 0.0));
+    // Back in, and the operator's reset: the bus is configured again and servoing resumes.
+    mock_slave::send_command(&control_socket, "plug 5").unwrap();
+    let mut reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
+    reset.sequence = 1;
+    commands.send_copy(reset).unwrap();
+    until("servoing after the reset", Duration::from_secs(20), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| servo(s) && s.faults & shm_schemas::faults::BUS == 0));
     assert!(camera.terminate().success());
     assert!(vision.terminate().success());
     assert!(control.terminate().success());

@@ -47,6 +47,10 @@ struct Args {
     /// Spin on the socket (fast answers, one busy core) instead of sleeping in it.
     #[arg(long)]
     busy_poll: bool,
+    /// SCHED_FIFO priority of the frame loop (0: the normal scheduler), so that a loaded
+    /// machine does not delay the answers as a hardware ESC never would.
+    #[arg(long, default_value_t = 0)]
+    priority: u8,
 }
 
 fn main() -> ExitCode {
@@ -88,6 +92,7 @@ fn main() -> ExitCode {
             return bad(&format!("cannot handle signal {sig}: {e}"));
         }
     }
+    realtime::apply("mock slave", &rt_config::Scheduling { cpus: Vec::new(), priority: a.priority });
     match mock_slave::run(&cfg, &stop) {
         Ok(n) => {
             tracing::info!(answered = n.answered, dropped = n.dropped, delayed = n.delayed, malformed = n.malformed, "mock slaves stopped");

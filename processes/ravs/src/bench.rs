@@ -21,6 +21,8 @@ pub enum BenchCommand {
     Vision(VisionArgs),
     /// Time one control cycle's kinematics: Jacobian, damped least squares, joint limits.
     Kinematics(KinematicsArgs),
+    /// The real 1 kHz EtherCAT cycle against the bus: wake-up latency, round trip, compute.
+    Cycle(crate::bench_cycle::CycleArgs),
 }
 
 /// Arguments of `ravs bench kinematics`.
@@ -241,6 +243,7 @@ pub fn run(c: BenchCommand) -> Result<ExitCode> {
         BenchCommand::Vision(a) => vision_bench(a),
         BenchCommand::Kinematics(a) => kinematics_bench(a),
         BenchCommand::Ipc(a) => crate::bench_ipc::run(a),
+        BenchCommand::Cycle(a) => crate::bench_cycle::run(a),
     }
 }
 

@@ -52,6 +52,9 @@ pub struct UpArgs {
     /// The mock spins on its socket (answers faster, keeps one core busy).
     #[arg(long)]
     busy_poll: bool,
+    /// SCHED_FIFO priority of the mock's frame loop (0: the normal scheduler).
+    #[arg(long, default_value_t = 0)]
+    priority: u8,
 }
 
 /// Arguments of `ravs bus scan`.
@@ -109,6 +112,7 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
             if a.busy_poll {
                 args.push("--busy-poll".into());
             }
+            args.push(format!("--priority={}", a.priority));
             if let Some(k) = a.wrong_identity {
                 args.extend(["--wrong-identity".into(), k.to_string()]);
             }

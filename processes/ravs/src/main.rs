@@ -2,6 +2,7 @@
 
 mod bench;
 mod bus;
+mod bench_cycle;
 mod bench_ipc;
 mod calibrate;
 mod config;
@@ -10,6 +11,7 @@ mod edges;
 mod eval;
 mod load;
 mod progress;
+mod reset;
 mod run;
 mod sim;
 
@@ -46,6 +48,8 @@ enum Command {
     /// The EtherCAT bus: the mock bus, scanning, fault injection.
     #[command(subcommand)]
     Bus(bus::BusCommand),
+    /// Clear a bus or drive fault in the running cell and enable the drives again.
+    Reset(reset::ResetArgs),
 }
 
 fn main() -> ExitCode {
@@ -65,6 +69,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => sim::run(a),
         Command::Run(a) => run::run(a),
         Command::Bus(c) => bus::run(c),
+        Command::Reset(a) => reset::run(a),
     };
     match result {
         Ok(code) => code,

@@ -24,6 +24,39 @@ pub struct RunArgs {
 
 const PROCESSES: [&str; 3] = ["ravs-control", "ravs-vision", "ravs-camera"];
 
+/// The mock bus `ravs run` brought up for a cell whose drives are on it, taken down at the end.
+struct MockBus(Option<mock_slave::bus::BusNames>);
+
+impl MockBus {
+    /// Brings up the mock bus when the cell's drives are EtherCAT on a mock interface
+    /// (`ravs-NAME0`) that does not exist yet.
+    fn if_needed(cell: &rt_config::CellConfig, dir: &std::path::Path) -> Result<Self> {
+        let b = &cell.bus;
+        let Some(names) = mock_slave::bus::BusNames::for_interface(&b.interface) else { return Ok(Self(None)) };
+        if b.drive != "ethercat" || std::path::Path::new("/sys/class/net").join(&b.interface).exists() {
+            return Ok(Self(None));
+        }
+        let axes = ethercat::axes::from_cell(cell)?;
+        let positions: Vec<String> = (0..6).map(|i| axes[i].counts(cell.robot.home_deg[i].to_radians()).to_string()).collect();
+        // The mock answers at the control cycle's priority, as hardware answers regardless of load.
+        let args = [format!("--positions={}", positions.join(",")), format!("--priority={}", cell.processes.control.priority)];
+        mock_slave::bus::up(&names, &dir.join("ravs-mock-slave"), &args)
+            .context("the cell's drives are on the mock EtherCAT bus, which `ravs run` brings up for you (or set bus.drive = \"simulated\")")?;
+        eprintln!("mock EtherCAT bus up on {} (six CiA 402 drives); it goes down with the cell", b.interface);
+        Ok(Self(Some(names)))
+    }
+}
+
+impl Drop for MockBus {
+    fn drop(&mut self) {
+        if let Some(n) = &self.0 {
+            if let Err(e) = mock_slave::bus::down(n) {
+                eprintln!("warning: taking the mock bus down: {e}");
+            }
+        }
+    }
+}
+
 /// Runs the cell.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
     // A bad configuration is refused before anything starts.
@@ -32,6 +65,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         None => rt_config::demo(),
     };
     let dir = std::env::current_exe()?.parent().map(PathBuf::from).context("locating the ravs executables")?;
+    let _bus = MockBus::if_needed(&cell, &dir)?;
     let shutdown = ipc::Shutdown::install()?;
     let mut children: Vec<(&str, Child)> = Vec::new();
     for name in PROCESSES {
@@ -71,6 +105,15 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             status.mode = s.mode().map(|m| format!("{m:?}")).unwrap_or_else(|e| e.to_string());
             status.stale = s.faults & shm_schemas::faults::STALE_FEATURES != 0;
             status.error_px = s.servo_error_px;
+            if cell.bus.drive == "ethercat" {
+                let f = s.faults & (shm_schemas::faults::BUS | shm_schemas::faults::DRIVE);
+                let fault = match (f, s.fault_slave) {
+                    (0, _) => String::new(),
+                    (_, slave) if f & shm_schemas::faults::BUS != 0 => format!(" BUS FAULT (slave {slave})"),
+                    (_, slave) => format!(" DRIVE FAULT (slave {slave})"),
+                };
+                status.bus = Some((fault, s.bus_lost_cycles, s.bus_roundtrip_p99_ns as f64 / 1e3));
+            }
         }
         let every = if terminal { Duration::from_millis(500) } else { Duration::from_secs(2) };
         if last_print.elapsed() >= every {
@@ -144,6 +187,8 @@ struct Status {
     mode: String,
     stale: bool,
     error_px: f64,
+    /// Bus: fault text, lost cycles, round trip p99 (µs); None without figures yet.
+    bus: Option<(String, u64, f64)>,
 }
 
 impl Status {
@@ -158,8 +203,12 @@ impl Status {
     fn line(&mut self, over: Duration) -> String {
         self.latency_ns.sort_unstable();
         let median = self.latency_ns.get(self.latency_ns.len() / 2).map_or("-".into(), |l| format!("{:.1} ms", *l as f64 / 1e6));
+        let bus = match &self.bus {
+            Some((fault, lost, p99)) => format!(" | bus{fault} lost {lost} round trip p99 {p99:.0} µs"),
+            None => String::new(),
+        };
         let line = format!(
-            "{:.1} fps | camera-to-features {median} | dropped {} rejected {} | control {}{} | error {:.2} px",
+            "{:.1} fps | camera-to-features {median} | dropped {} rejected {} | control {}{} | error {:.2} px{bus}",
             self.window as f64 / over.as_secs_f64(),
             self.dropped,
             self.rejected,

@@ -9,7 +9,7 @@
 //! acceleration limits and hold; an operator `Reset` command asks the drive to recover.
 
 use crate::error::CellError;
-use realtime::{apply, sleep_until};
+use realtime::{apply, Periodic};
 use ipc::clock::now_ns;
 use ipc::services::newest;
 use ipc::{Services, Shutdown};
@@ -188,7 +188,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     let mut state = RobotState::holding(home.into());
     let (mut q, mut qd) = (home, Joints::zeros());
     let (mut arrived_ns, mut capture_ns, mut frame_sequence) = (0u64, 0u64, 0u64);
-    let (mut skipped, mut was_fresh, mut overruns) = (0u64, false, 0u64);
+    let (mut skipped, mut was_fresh) = (0u64, false);
     let period_ns = cell.bus.cycle_us as u64 * 1000;
     // The cycle runs on this thread, with the configured scheduling.
     apply("control", &cell.processes.control);
@@ -198,11 +198,11 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     let mut last_fault: Option<String> = None;
     let mut ready = false;
     let mut watchdog = ipc::systemd::Watchdog::from_env();
-    let mut next = now_ns();
+    let mut periodic = Periodic::new(period_ns, now_ns());
     let mut cycles = 0u64;
     while !shutdown.requested() && cycles_limit.is_none_or(|n| cycles < n) {
         let now = now_ns();
-        ethercat::timing::Timing::record(&mut wakeup, now.saturating_sub(next));
+        ethercat::timing::Timing::record(&mut wakeup, now.saturating_sub(periodic.deadline_ns()));
         while let Ok(Some(c)) = commands.receive() {
             if c.schema == SCHEMA_VERSION && c.kind == shm_schemas::CommandKind::Reset as u32 {
                 tracing::info!(sequence = c.sequence, "operator reset");
@@ -266,18 +266,13 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
             state.bus_roundtrip_p99_ns = roundtrip;
             state.wakeup_latency_p99_ns = wakeup.value_at_quantile(0.99);
         }
-        state.cycle_overruns = overruns;
+        state.cycle_overruns = periodic.overruns;
         state_out.send_copy(state).map_err(|e| iox("robot state send")(&e))?;
         cycles += 1;
         watchdog.kick();
-        next += period_ns;
-        let after = now_ns();
-        if after > next {
-            overruns += 1;
-            next = after;
-        }
-        sleep_until(next);
+        periodic.wait(now_ns());
     }
+    let overruns = periodic.overruns;
     ipc::systemd::stopping();
     let w = ethercat::timing::Timing::summary(&wakeup);
     tracing::info!(cycles, overruns, wakeup_p50_us = w.p50, wakeup_p99_us = w.p99, wakeup_max_us = w.max, "control stopped");

@@ -62,6 +62,8 @@ pub struct Outcome {
     pub fault: Option<Fault>,
     /// This cycle's working counter was right.
     pub wkc_ok: bool,
+    /// Send to receive of this cycle's frame, ns.
+    pub roundtrip_ns: u64,
 }
 
 /// The arm's drives on a configured bus in OP.
@@ -205,7 +207,8 @@ impl Drives {
         let sent = Instant::now();
         // Wait for the frame up to most of the cycle; a late one counts as lost.
         let wkc = self.master.exchange((self.cycle_ns / 1000 * 3 / 4) as i32);
-        Timing::record(&mut self.timing.roundtrip, sent.elapsed().as_nanos() as u64);
+        let roundtrip_ns = sent.elapsed().as_nanos() as u64;
+        Timing::record(&mut self.timing.roundtrip, roundtrip_ns);
         let wkc_ok = wkc == self.master.expected_wkc();
         if wkc_ok {
             self.bad_wkc = 0;
@@ -225,7 +228,7 @@ impl Drives {
             self.resetting = false;
         }
         let q = std::array::from_fn(|i| if wkc_ok { self.actual[i] } else { self.setpoint[i] });
-        Outcome { q, qd: self.velocity, ready, fault: self.fault.clone(), wkc_ok }
+        Outcome { q, qd: self.velocity, ready, fault: self.fault.clone(), wkc_ok, roundtrip_ns }
     }
 
     fn detect(&mut self, wkc: i32) {

@@ -34,3 +34,35 @@ pub fn sleep_until(deadline_ns: u64) {
     let t = rustix::time::Timespec { tv_sec: (deadline_ns / 1_000_000_000) as i64, tv_nsec: (deadline_ns % 1_000_000_000) as i64 };
     while let Err(rustix::io::Errno::INTR) = rustix::thread::clock_nanosleep_absolute(rustix::thread::ClockId::Monotonic, &t) {}
 }
+
+/// A periodic cycle on CLOCK_MONOTONIC with absolute deadlines, so that the period does not
+/// drift with the time each cycle takes.
+#[derive(Clone, Copy, Debug)]
+pub struct Periodic {
+    period_ns: u64,
+    next_ns: u64,
+    /// Cycles that ended after the next deadline (the deadline then restarts from now).
+    pub overruns: u64,
+}
+
+impl Periodic {
+    /// Starts now with `period_ns`.
+    pub fn new(period_ns: u64, now_ns: u64) -> Self {
+        Self { period_ns, next_ns: now_ns, overruns: 0 }
+    }
+
+    /// The deadline the cycle is waiting for (or just woke at).
+    pub fn deadline_ns(&self) -> u64 {
+        self.next_ns
+    }
+
+    /// Ends a cycle at `now_ns` and sleeps until the next deadline.
+    pub fn wait(&mut self, now_ns: u64) {
+        self.next_ns += self.period_ns;
+        if now_ns > self.next_ns {
+            self.overruns += 1;
+            self.next_ns = now_ns;
+        }
+        sleep_until(self.next_ns);
+    }
+}
