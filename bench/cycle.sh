@@ -3,11 +3,14 @@
 # network namespace) next to cyclictest at the same priority and CPU, in the same run: idle
 # with the mock sleeping in its socket, idle with it spinning (as an ESC answers in hardware),
 # and with the vision pipeline loading the other core. Writes the "cycle" section of
-# bench/RESULTS.md. Needs root (namespaces, raw sockets, SCHED_FIFO).
-#   bench/cycle.sh [SECONDS]    (default 30 per run; the issue's 60 s: bench/cycle.sh 60)
+# bench/RESULTS.md. Needs root (namespaces, raw sockets, SCHED_FIFO). This VM's latency comes
+# in bursts, so each condition alternates ROUNDS x (cyclictest, cycle) and the report takes
+# medians over the rounds.
+#   bench/cycle.sh [SECONDS] [ROUNDS]    (default 10 s x 3 rounds per condition)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-secs=${1:-30}
+secs=${1:-10}
+rounds=${2:-3}
 prio=80
 cpu=1
 if ! command -v cyclictest >/dev/null; then
@@ -35,14 +38,19 @@ floor() { # NAME
     cyclictest -m -p $prio -i 1000 -a $cpu -t 1 -D "${secs}s" -q -h 20000 >"$out/$1.cyclictest"
 }
 
-floor idle-floor
-cycle idle
-cycle busy --busy-poll
+for r in $(seq "$rounds"); do
+    floor "idle-floor.$r"
+    cycle "idle.$r"
+    floor "busy-floor.$r"
+    cycle "busy.$r" --busy-poll
+done
 # The vision pipeline at 4096x2160 on one thread, pinned to the other core.
 taskset -c 0 $ravs bench vision --size 4096x2160 --threads 1 --frames 1000000 >/dev/null 2>&1 &
 load_pid=$!
-floor loaded-floor
-cycle loaded
+for r in $(seq "$rounds"); do
+    floor "loaded-floor.$r"
+    cycle "loaded.$r"
+done
 kill $load_pid && wait $load_pid 2>/dev/null || true
 load_pid=
-python3 bench/report.py cycle "bench/cycle.sh $secs" "$out"
+python3 bench/report.py cycle "bench/cycle.sh $secs $rounds" "$out"

@@ -202,26 +202,36 @@ def cyclictest(path):
 
 def cycle(args):
     (d,) = args
-    rows = []
+    import glob
+    import statistics
     lines = [
-        "| run | cycles | overruns | lost | wake-up p50 / p99 / p99.9 / max (µs) | cyclictest p50 / p99 / p99.9 / max (µs) | p99 minus cyclictest | round trip p50 / p99 / max (µs) | compute p50 / p99 (µs) |",
+        "Medians over the rounds of each figure (µs).",
+        "",
+        "| run | rounds x cycles | overruns | lost | wake-up p50 / p99 / p99.9 / max | cyclictest p50 / p99 / p99.9 / max | wake-up p99 minus cyclictest p99 | round trip p50 / p99 / max | compute p50 / p99 |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    fmt = lambda p: f"{p['p50']:.0f} / {p['p99']:.0f} / {p['p999']:.0f} / {p['max']:.0f}"
-    for name, floor, what in [("idle", "idle-floor", "idle, mock sleeping in recv"), ("busy", "idle-floor", "idle, mock spinning"), ("loaded", "loaded-floor", "vision on the other core, mock sleeping")]:
-        r = json.load(open(os.path.join(d, name + ".json")))
-        c = cyclictest(os.path.join(d, floor + ".cyclictest"))
-        w, b, k = r["wakeup_latency_us"], r["bus_roundtrip_us"], r["compute_us"]
+    med = lambda xs: statistics.median(xs)
+    def merged(rows, key=None):
+        pick = (lambda r: r[key]) if key else (lambda r: r)
+        return {q: med([pick(r)[q] for r in rows]) for q in ("p50", "p99", "p999", "max")}
+    fmt = lambda p: " / ".join("inf" if v == float("inf") else f"{v:.0f}" for v in (p["p50"], p["p99"], p["p999"], p["max"]))
+    for name, what in [("idle", "idle, mock sleeping in recv"), ("busy", "idle, mock spinning"), ("loaded", "vision on the other core, mock sleeping")]:
+        runs = sorted(glob.glob(os.path.join(d, f"{name}.*.json")))
+        floors = sorted(glob.glob(os.path.join(d, f"{name}-floor.*.cyclictest")))
+        rs = [json.load(open(p)) for p in runs]
+        cs = [cyclictest(p) for p in floors]
+        w, b, k, c = merged(rs, "wakeup_latency_us"), merged(rs, "bus_roundtrip_us"), merged(rs, "compute_us"), merged(cs)
         lines.append(
-            f"| {what} | {r['cycles']} | {r['overruns']} | {r['lost_cycles']} | {fmt(w)} | {fmt(c)} | {w['p99'] - c['p99']:+.0f} | "
+            f"| {what} | {len(rs)} x {rs[0]['cycles']} | {sum(r['overruns'] for r in rs)} | {sum(r['lost_cycles'] for r in rs)} | {fmt(w)} | {fmt(c)} | {w['p99'] - c['p99']:+.0f} | "
             f"{b['p50']:.0f} / {b['p99']:.0f} / {b['max']:.0f} | {k['p50']:.1f} / {k['p99']:.1f} |"
         )
     lines += [
         "",
-        "Wake-up latency: how late the cycle thread (SCHED_FIFO 80, pinned to CPU 1, memory locked) woke at its absolute deadline;",
-        "cyclictest ran with the same priority and CPU just before, under the same load. Round trip: SOEM's send to receive",
-        "of the process-data frame (LRW for 6 drives plus the DC time datagram) through the veth to the mock and back.",
-        "Compute: the rest of the cycle (limiter, CiA 402, PDO packing). Lost: cycles whose working counter was wrong.",
+        "Wake-up latency: how late the cycle thread (SCHED_FIFO 80, pinned to CPU 1, memory locked) woke at its absolute",
+        "deadline; cyclictest (`-m -p 80 -i 1000 -a 1`) ran with the same priority and CPU right before each round, under the",
+        "same load. Round trip: SOEM's send to receive of the process-data frame (LRW for 6 drives plus the DC time datagram)",
+        "through the veth to the mock and back. Compute: the rest of the cycle (limiter, CiA 402, PDO packing). Overruns and",
+        "lost cycles (wrong working counter) are summed over the rounds.",
     ]
     return "\n".join(lines)
 

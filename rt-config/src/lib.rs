@@ -70,6 +70,14 @@ pub fn services_under(prefix: &str) -> String {
     format!("\n[services]\nframes = \"{prefix}/frames\"\nfeatures = \"{prefix}/features\"\nrobot_state = \"{prefix}/state\"\ncommands = \"{prefix}/commands\"\n")
 }
 
+/// The file at `path` when given, else the demo profile (what every `--config` option means).
+pub fn load_or_demo(path: Option<&Path>) -> Result<CellConfig, ConfigError> {
+    match path {
+        Some(p) => load(p),
+        None => Ok(demo()),
+    }
+}
+
 /// The demo profile, parsed.
 pub fn demo() -> CellConfig {
     parse(DEMO, "profiles/demo.toml").expect("the shipped demo profile is valid")

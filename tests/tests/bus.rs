@@ -9,6 +9,9 @@ use ravs_tests::{ravs, text};
 use std::sync::Mutex;
 
 static SERIAL: Mutex<()> = Mutex::new(());
+
+#[global_allocator]
+static ALLOCATOR: ravs_tests::Counting = ravs_tests::Counting;
 const CYCLE_NS: u32 = 1_000_000;
 const IDENTITY: (u32, u32, u32) = (0x0A55, 0x0040_2001, 0x0001_0000);
 
@@ -128,6 +131,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     let mut guard = NoJump::new(&d);
     let mut worst = [0.0f64; AXES];
     let mut moved = [0.0f64; AXES];
+    let before = ravs_tests::allocations();
     for k in 0..2000 {
         let t = k as f64 * 1e-3;
         let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].velocity * (std::f64::consts::PI * t).sin());
@@ -141,6 +145,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
             }
         }
     }
+    assert_eq!(ravs_tests::allocations() - before, 0, "the cycle allocated");
     for i in 0..AXES {
         assert!(moved[i] > 0.1 * ax[i].velocity, "joint {} barely moved: {moved:?}", i + 1);
         // The mock lags by 2 ms: the encoder trails the setpoint by about v·τ, far inside the

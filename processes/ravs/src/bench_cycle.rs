@@ -65,10 +65,7 @@ struct Report {
 
 /// Runs the benchmark.
 pub fn run(a: CycleArgs) -> Result<ExitCode> {
-    let cell = match &a.config {
-        Some(f) => rt_config::load(f)?,
-        None => rt_config::demo(),
-    };
+    let cell = rt_config::load_or_demo(a.config.as_deref())?;
     if !(a.seconds > 0.0 && a.seconds <= 3600.0) {
         bail!("--seconds {} out of range (0, 3600]", a.seconds);
     }
@@ -122,7 +119,7 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
         bus_roundtrip_us: Timing::summary(&drives.timing.roundtrip).into(),
         compute_us: Timing::summary(&t.compute).into(),
     };
-    drives.master().stop();
+    drives.stop();
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {

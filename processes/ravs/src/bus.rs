@@ -84,10 +84,7 @@ pub struct FaultArgs {
 }
 
 fn cell(config: &Option<PathBuf>) -> Result<rt_config::CellConfig> {
-    Ok(match config {
-        Some(f) => rt_config::load(f)?,
-        None => rt_config::demo(),
-    })
+    Ok(rt_config::load_or_demo(config.as_deref())?)
 }
 
 fn names(which: &NameArgs) -> Result<BusNames> {
@@ -99,16 +96,19 @@ fn names(which: &NameArgs) -> Result<BusNames> {
         .with_context(|| format!("bus.interface {:?} is not a mock bus interface (ravs-NAME0); give --name", cell.bus.interface))
 }
 
+/// The mock's `--positions` argument: its drives' encoders read the cell's home pose.
+pub fn positions_arg(cell: &rt_config::CellConfig) -> Result<String> {
+    let counts = axes::home_counts(cell)?.map(|c| c.to_string());
+    Ok(format!("--positions={}", counts.join(",")))
+}
+
 /// Runs a `ravs bus` subcommand.
 pub fn run(c: BusCommand) -> Result<ExitCode> {
     match c {
         BusCommand::Up(a) => {
             let n = names(&a.which)?;
             let cell = cell(&a.which.config)?;
-            // The drives' encoders read the cell's home pose.
-            let ax = axes::from_cell(&cell)?;
-            let positions: Vec<String> = (0..6).map(|i| ax[i].counts(cell.robot.home_deg[i].to_radians()).to_string()).collect();
-            let mut args = vec!["--slaves".into(), a.slaves.to_string(), format!("--positions={}", positions.join(",")), "--drop".into(), a.drop.to_string()];
+            let mut args = vec!["--slaves".into(), a.slaves.to_string(), positions_arg(&cell)?, "--drop".into(), a.drop.to_string()];
             if a.busy_poll {
                 args.push("--busy-poll".into());
             }
@@ -180,7 +180,7 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     if enabled_at.is_none() {
         bail!("the drives did not reach operation enabled: {:?}", drives.states());
     }
-    drives.master().stop();
-    println!("  INIT");
+    drives.stop();
+    println!("  drives switched off, INIT");
     Ok(ExitCode::SUCCESS)
 }

@@ -24,10 +24,7 @@ pub enum ConfigCommand {
 pub fn run(c: ConfigCommand) -> Result<ExitCode> {
     match c {
         ConfigCommand::Check { file } => {
-            let cfg = match &file {
-                Some(f) => rt_config::load(f)?,
-                None => rt_config::demo(),
-            };
+            let cfg = rt_config::load_or_demo(file.as_deref())?;
             let chain = cfg.robot.chain()?;
             let origin = file.map(|f| f.display().to_string()).unwrap_or_else(|| "built-in demo profile".into());
             println!("{origin}: valid");

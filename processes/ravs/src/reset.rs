@@ -16,10 +16,7 @@ pub struct ResetArgs {
 
 /// Sends the reset command to the running cell's control process.
 pub fn run(a: ResetArgs) -> Result<ExitCode> {
-    let cell = match &a.config {
-        Some(f) => rt_config::load(f)?,
-        None => rt_config::demo(),
-    };
+    let cell = rt_config::load_or_demo(a.config.as_deref())?;
     let services = ipc::Services::open("operator", &cell)?;
     let publisher = services.commands()?.publisher_builder().create().map_err(|e| anyhow::anyhow!("command publisher: {e:?}"))?;
     let mut c = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);

@@ -36,10 +36,8 @@ impl MockBus {
         if b.drive != "ethercat" || std::path::Path::new("/sys/class/net").join(&b.interface).exists() {
             return Ok(Self(None));
         }
-        let axes = ethercat::axes::from_cell(cell)?;
-        let positions: Vec<String> = (0..6).map(|i| axes[i].counts(cell.robot.home_deg[i].to_radians()).to_string()).collect();
         // The mock answers at the control cycle's priority, as hardware answers regardless of load.
-        let args = [format!("--positions={}", positions.join(",")), format!("--priority={}", cell.processes.control.priority)];
+        let args = [crate::bus::positions_arg(cell)?, format!("--priority={}", cell.processes.control.priority)];
         mock_slave::bus::up(&names, &dir.join("ravs-mock-slave"), &args)
             .context("the cell's drives are on the mock EtherCAT bus, which `ravs run` brings up for you (or set bus.drive = \"simulated\")")?;
         eprintln!("mock EtherCAT bus up on {} (six CiA 402 drives); it goes down with the cell", b.interface);
@@ -60,10 +58,7 @@ impl Drop for MockBus {
 /// Runs the cell.
 pub fn run(a: RunArgs) -> Result<ExitCode> {
     // A bad configuration is refused before anything starts.
-    let cell = match &a.config {
-        Some(f) => rt_config::load(f)?,
-        None => rt_config::demo(),
-    };
+    let cell = rt_config::load_or_demo(a.config.as_deref())?;
     let dir = std::env::current_exe()?.parent().map(PathBuf::from).context("locating the ravs executables")?;
     let _bus = MockBus::if_needed(&cell, &dir)?;
     let shutdown = ipc::Shutdown::install()?;

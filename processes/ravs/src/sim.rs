@@ -59,10 +59,7 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
         None if name.ends_with(".toml") || std::path::Path::new(&name).exists() => Scenario::load(name.as_ref())?,
         None => anyhow::bail!("no scenario {name:?}: expected one of {} or a scenario file (.toml)", Scenario::names()),
     };
-    let cell = match &a.config {
-        Some(f) => rt_config::load(f)?,
-        None => rt_config::demo(),
-    };
+    let cell = rt_config::load_or_demo(a.config.as_deref())?;
     if a.threads == 0 {
         anyhow::bail!("--threads 0: expected at least one vision thread");
     }

@@ -56,6 +56,12 @@ pub fn from_cell(cell: &CellConfig) -> Result<[Axis; 6], BusError> {
     Ok(axes)
 }
 
+/// The encoder counts of the cell's home pose (where a mock bus's drives start).
+pub fn home_counts(cell: &CellConfig) -> Result<[i32; 6], BusError> {
+    let axes = from_cell(cell)?;
+    Ok(std::array::from_fn(|i| axes[i].counts(cell.robot.home_deg[i].to_radians())))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

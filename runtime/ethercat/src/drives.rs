@@ -231,6 +231,27 @@ impl Drives {
         Outcome { q, qd: self.velocity, ready, fault: self.fault.clone(), wkc_ok, roundtrip_ns }
     }
 
+    /// Switches the drives off (disable voltage, up to 50 cycles until they all report it),
+    /// then takes the bus to INIT: the orderly end of a run.
+    pub fn stop(mut self) {
+        for _ in 0..50 {
+            for i in 0..AXES {
+                let rx = RxPdo { controlword: cia402::Controlword::DISABLE_VOLTAGE, mode: mode::CSP, target_position: self.axes[i].counts(self.setpoint[i]), target_velocity: 0 };
+                let out = self.master.outputs(i + 1);
+                if out.len() >= RxPdo::SIZE {
+                    rx.write(out);
+                }
+            }
+            if self.master.exchange(2000) == self.master.expected_wkc() {
+                self.read_inputs();
+                if self.state.iter().all(|s| matches!(s, State::SwitchOnDisabled | State::Fault)) {
+                    break;
+                }
+            }
+        }
+        self.master.stop();
+    }
+
     fn detect(&mut self, wkc: i32) {
         if self.bad_wkc >= self.tolerance {
             // Only now, once, ask the slaves who is missing (a few frames, outside the steady state).
@@ -250,6 +271,10 @@ impl Drives {
         }
         if let Some(f) = &self.fault {
             tracing::error!(slave = f.slave(), "quick stop: {f}");
+            // What SOEM noted on the way (emergencies, mailbox errors) goes with it.
+            for e in self.master.pop_errors() {
+                tracing::warn!("SOEM: {e}");
+            }
         }
     }
 

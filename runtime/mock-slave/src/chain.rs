@@ -183,3 +183,114 @@ impl Chain {
         wkc
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::drive::Drive;
+    use crate::sii::Identity;
+
+    fn line(n: usize) -> Chain {
+        let id = Identity { vendor: 1, product: 2, revision: 3, serial: 0 };
+        Chain::new((0..n).map(|i| Esc::new(id, "d", Drive::new(0, 0.002, 1000), i as u64)).collect())
+    }
+
+    /// One frame with the given datagrams (command, address, data).
+    fn frame(datagrams: &[(u8, u32, Vec<u8>)]) -> Vec<u8> {
+        let mut f = vec![0xFF; 6];
+        f.extend_from_slice(&[1, 1, 1, 1, 1, 1, 0x88, 0xA4, 0, 0x10]);
+        for (k, (c, addr, data)) in datagrams.iter().enumerate() {
+            let more = if k + 1 < datagrams.len() { 0x8000 } else { 0 };
+            f.extend_from_slice(&[*c, k as u8]);
+            f.extend_from_slice(&addr.to_le_bytes());
+            f.extend_from_slice(&((data.len() as u16) | more).to_le_bytes());
+            f.extend_from_slice(&[0, 0]);
+            f.extend_from_slice(data);
+            f.extend_from_slice(&[0, 0]);
+        }
+        f
+    }
+
+    /// (data, wkc) of datagram `k` of a processed frame.
+    fn result(f: &[u8], k: usize) -> (Vec<u8>, u16) {
+        let mut at = 16;
+        for _ in 0..k {
+            at += 12 + (u16::from_le_bytes([f[at + 6], f[at + 7]]) & 0x7FF) as usize;
+        }
+        let len = (u16::from_le_bytes([f[at + 6], f[at + 7]]) & 0x7FF) as usize;
+        (f[at + 10..at + 10 + len].to_vec(), u16::from_le_bytes([f[at + 10 + len], f[at + 11 + len]]))
+    }
+
+    #[test]
+    fn addressing_and_working_counters_follow_the_rules() {
+        let mut c = line(3);
+        // Auto-increment: slave k (from 0) answers ADP = -k; station addresses set that way.
+        let mut f = frame(&[(cmd::BRD, 0, vec![0, 0]), (cmd::APWR, 0xFFFF | 0x0010 << 16, vec![0x02, 0x10]), (cmd::APRD, 0xFFFE | 0x0000 << 16, vec![0])]);
+        c.process(&mut f, 0).unwrap();
+        assert_eq!(result(&f, 0).1, 3, "a broadcast read counts every slave");
+        assert_eq!(result(&f, 1).1, 1);
+        assert_eq!(result(&f, 2), (vec![0x11], 1), "APRD at -2 reads slave 3's type register");
+        assert_eq!(c.slaves[1].station(), 0x1002);
+        assert_eq!(f[6] & 0x02, 0x02, "processed frames are marked in the source MAC");
+        // Configured address: only slave 2 answers; nobody answers an unknown address.
+        let mut f = frame(&[(cmd::FPRD, 0x1002 | 0x0010 << 16, vec![0, 0]), (cmd::FPRD, 0x7777, vec![0, 0]), (cmd::FPRW, 0x1002 | 0x0920 << 16, vec![9, 0, 0, 0])]);
+        c.process(&mut f, 0).unwrap();
+        assert_eq!(result(&f, 0), (vec![0x02, 0x10], 1));
+        assert_eq!(result(&f, 1).1, 0);
+        assert_eq!(result(&f, 2), (vec![0, 0, 0, 0], 3), "read-write returns the old value and counts 3");
+        // A pulled cable: slaves after it do not answer.
+        c.plugged = 1;
+        let mut f = frame(&[(cmd::BRD, 0, vec![0])]);
+        c.process(&mut f, 0).unwrap();
+        assert_eq!(result(&f, 0).1, 1);
+    }
+
+    #[test]
+    fn logical_commands_go_through_the_fmmus_only_in_the_allowed_states() {
+        let mut c = line(1);
+        let esc = &mut c.slaves[0];
+        // FMMU 0: logical 0x100..0x104 -> physical 0x1100, write; FMMU 1: 0x104..0x106 -> 0x1180, read.
+        let mut fmmu = [0u8; 32];
+        fmmu[0..4].copy_from_slice(&0x100u32.to_le_bytes());
+        fmmu[4..6].copy_from_slice(&4u16.to_le_bytes());
+        fmmu[8..10].copy_from_slice(&0x1100u16.to_le_bytes());
+        fmmu[11] = 2;
+        fmmu[12] = 1;
+        fmmu[16..20].copy_from_slice(&0x104u32.to_le_bytes());
+        fmmu[20..22].copy_from_slice(&2u16.to_le_bytes());
+        fmmu[24..26].copy_from_slice(&0x1180u16.to_le_bytes());
+        fmmu[27] = 1;
+        fmmu[28] = 1;
+        esc.write(0x0600, &fmmu, 0, 0, 1);
+        let lrw = |c: &mut Chain| {
+            let mut f = frame(&[(cmd::LRW, 0x100, vec![1, 2, 3, 4, 0xEE, 0xEE])]);
+            c.process(&mut f, 0).unwrap();
+            result(&f, 0)
+        };
+        // INIT: neither inputs nor outputs.
+        assert_eq!(lrw(&mut c).1, 0);
+        // Force OP (the AL checks are tested through SOEM in tests/bus.rs).
+        c.slaves[0].fall_back(crate::esc::al::OP, 0);
+        let (data, wkc) = lrw(&mut c);
+        assert_eq!(wkc, 3, "LRW: +1 read, +2 write");
+        assert_eq!(&data[..4], &[1, 2, 3, 4], "the output part passes unchanged");
+        let mut phys = [0u8; 4];
+        c.slaves[0].read(0x1100, &mut phys, 0, false);
+        assert_eq!(phys, [1, 2, 3, 4]);
+        c.slaves[0].fall_back(crate::esc::al::SAFEOP, 0);
+        assert_eq!(lrw(&mut c).1, 1, "SAFE-OP: inputs only");
+    }
+
+    #[test]
+    fn broken_frames_are_refused_before_any_effect() {
+        let mut c = line(2);
+        let mut f = frame(&[(cmd::BWR, 0x0010 << 16, vec![0x34, 0x12]), (cmd::BRD, 0, vec![0; 8])]);
+        f.truncate(f.len() - 3);
+        assert!(matches!(c.process(&mut f, 0), Err(FrameError::Truncated { index: 1, .. })));
+        assert_eq!(c.slaves[0].station(), 0, "the valid first datagram was not applied");
+        let mut f = frame(&[(cmd::BRD, 0, vec![0])]);
+        f[12] = 0x08;
+        assert_eq!(c.process(&mut f, 0), Err(FrameError::EtherType(0x08A4)));
+        assert_eq!(c.process(&mut [0u8; 10], 0), Err(FrameError::Short(10)));
+    }
+}

@@ -62,6 +62,14 @@ impl Drive {
         }
     }
 
+    /// The master left OP in order: the power stage switches off, without a fault.
+    pub fn disable(&mut self) {
+        if !matches!(self.state, State::Fault | State::FaultReactionActive) {
+            self.state = State::SwitchOnDisabled;
+        }
+        self.velocity = 0.0;
+    }
+
     /// One cycle of `dt` seconds with outputs `rx`.
     pub fn step(&mut self, rx: &RxPdo, dt: f64) {
         let before = self.state;

@@ -294,7 +294,7 @@ impl Esc {
             _ => (state, code::UNKNOWN_STATE),
         };
         if state == al::OP && next != al::OP {
-            self.drive.lose_sync();
+            self.drive.disable();
         }
         self.set_al(next, err);
     }
