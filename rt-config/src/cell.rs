@@ -437,6 +437,9 @@ pub struct BusConfig {
     pub drive: String,
     /// Network interface of the bus.
     pub interface: String,
+    /// Mode of operation: `csp` (cyclic synchronous position) or `csv` (velocity).
+    #[serde(default = "default_mode")]
+    pub mode: String,
     /// Vendor ID every drive must report.
     #[serde(default = "default_vendor")]
     pub vendor: u32,
@@ -458,6 +461,9 @@ pub struct BusConfig {
     pub gear_ratio: [f64; 6],
 }
 
+fn default_mode() -> String {
+    "csp".into()
+}
 fn default_drive() -> String {
     "simulated".into()
 }

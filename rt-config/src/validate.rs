@@ -186,6 +186,9 @@ fn bus(b: &BusConfig) -> Result<(), Failure> {
     if !matches!(b.drive.as_str(), "simulated" | "ethercat") {
         fail("bus.drive", &b.drive, "\"simulated\" or \"ethercat\"")?;
     }
+    if !matches!(b.mode.as_str(), "csp" | "csv") {
+        fail("bus.mode", &b.mode, "\"csp\" or \"csv\"")?;
+    }
     if !(125..=10_000).contains(&b.cycle_us) {
         fail("bus.cycle_us", b.cycle_us, "125..=10000 µs")?;
     }

@@ -67,6 +67,7 @@ fn out_of_range_values_name_file_key_and_range() {
     assert_eq!(error("slope_at_zero = 30.0", "slope_at_zero = -1.0"), "cell.toml: `servo.gain.slope_at_zero` = -1: expected a positive number");
     assert_eq!(error("interface = \"ravs-bus0\"", "interface = \"a-very-long-interface\""), "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'");
     assert_eq!(error("cycle_us = 1000", "cycle_us = 50"), "cell.toml: `bus.cycle_us` = 50: expected 125..=10000 µs");
+    assert_eq!(error("mode = \"csp\"", "mode = \"torque\""), "cell.toml: `bus.mode` = torque: expected \"csp\" or \"csv\"");
     assert_eq!(error("drive = \"ethercat\"", "drive = \"canopen\""), "cell.toml: `bus.drive` = canopen: expected \"simulated\" or \"ethercat\"");
     assert_eq!(error("control = { cpus = [1], priority = 80 }", "control = { cpus = [1], priority = 120 }"), "cell.toml: `processes.control.priority` = 120: expected 0 (normal scheduling) or a SCHED_FIFO priority 1..=99");
     assert_eq!(error("source = \"synthetic\"", "source = \"images\""), "cell.toml: `camera.images` = []: expected at least one image file or directory when source = \"images\"");

@@ -22,7 +22,8 @@ fn layouts_are_pinned() {
     assert_eq!(size_of::<FeatureSet>(), 88 + 12 * MAX_CORNERS + 8 * MAX_EDGE_POINTS);
     assert_eq!(offset_of!(RobotState, joint_positions), 24);
     assert_eq!(offset_of!(RobotState, servo_error_px), 24 + 96);
-    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (152, 8));
+    assert_eq!(offset_of!(RobotState, cycle_overruns), 152);
+    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (184, 8));
     assert_eq!(offset_of!(OperatorCommand, desired), 24);
     assert_eq!(offset_of!(OperatorCommand, desired_pose), 24 + 8 * MAX_DESIRED);
     assert_eq!(size_of::<OperatorCommand>(), 24 + 8 * MAX_DESIRED + 56);
@@ -50,7 +51,7 @@ fn frame_headers_are_checked_against_their_payload() {
 
 #[test]
 fn untrusted_enums_are_checked() {
-    let s = RobotState { schema: SCHEMA_VERSION, mode: 9, sequence: 0, time_ns: 0, joint_positions: [0.0; JOINTS], joint_velocities: [0.0; JOINTS], servo_error_px: 0.0, feature_frame_sequence: 0, feature_age_ns: 0, faults: faults::STALE_FEATURES, fault_slave: 0 };
+    let s = RobotState { schema: SCHEMA_VERSION, mode: 9, sequence: 0, time_ns: 0, joint_positions: [0.0; JOINTS], joint_velocities: [0.0; JOINTS], servo_error_px: 0.0, feature_frame_sequence: 0, feature_age_ns: 0, faults: faults::STALE_FEATURES, ..RobotState::holding([0.0; JOINTS]) };
     assert_eq!(s.mode().unwrap_err(), SchemaError::BadValue { field: "robot mode", value: 9 });
     assert_eq!(RobotState { mode: 2, ..s }.mode(), Ok(Mode::Servo));
     let c = OperatorCommand { schema: SCHEMA_VERSION, kind: 6, sequence: 1, desired_count: 0, reserved: 0, desired: [[0.0; 2]; MAX_DESIRED], desired_pose: [0.0; 7] };

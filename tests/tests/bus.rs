@@ -158,6 +158,33 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
 }
 
 #[test]
+fn in_csv_the_drives_follow_the_velocity() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("csv", &[]);
+    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let ax = demo_axes();
+    let mut d = Drives::new(master, ax, CYCLE_NS, 20);
+    d.use_csv(true);
+    until_ready(&mut d, 50);
+    let start = d.cycle(&[0.0; AXES]).q;
+    let qd: [f64; AXES] = std::array::from_fn(|i| 0.2 * ax[i].velocity);
+    let mut guard = NoJump::new(&d);
+    let mut out = guard.cycle(&mut d, &qd, &ax);
+    for _ in 0..1000 {
+        out = guard.cycle(&mut d, &qd, &ax);
+        assert!(out.fault.is_none(), "{:?}", out.fault);
+    }
+    assert_eq!(d.master().sdo_read(1, 0x6061, 0).unwrap() as u8 as i8, cia402::mode::CSV);
+    for i in 0..AXES {
+        // 1 s at 0.2 v_max after the acceleration ramp: the encoder moved about that far, and
+        // tracks the integrated setpoint within the velocity lag.
+        let moved = out.q[i] - start[i];
+        assert!((moved - d.setpoints()[i] + start[i]).abs() < 0.01 * ax[i].velocity, "joint {}: moved {moved}, setpoint {}", i + 1, d.setpoints()[i] - start[i]);
+        assert!(moved > 0.15 * ax[i].velocity, "joint {}: moved {moved}", i + 1);
+    }
+}
+
+#[test]
 fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     {

@@ -45,7 +45,8 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     let socket = d.join("notify.sock");
     let listener = UnixDatagram::bind(&socket).unwrap();
     listener.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
-    let mut cell = rt_config::DEMO.to_string();
+    // The simulated drive: this test is about the notify protocol, not the bus.
+    let mut cell = rt_config::DEMO.replacen("drive = \"ethercat\"", "drive = \"simulated\"", 1);
     cell.push_str(&rt_config::services_under(&format!("n{}", std::process::id())));
     let config = d.join("cell.toml");
     std::fs::write(&config, cell).unwrap();

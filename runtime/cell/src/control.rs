@@ -105,7 +105,8 @@ impl EthercatDrive {
     pub fn open(cell: &CellConfig) -> Result<Self, CellError> {
         let b = &cell.bus;
         let master = ethercat::drives::bring_up(&b.interface, (b.vendor, b.product, b.revision), b.cycle_us * 1000, |step| tracing::info!(interface = %b.interface, "bus: {step}"))?;
-        let drives = ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles);
+        let mut drives = ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles);
+        drives.use_csv(b.mode == "csv");
         Ok(Self { drives, reported: None })
     }
 

@@ -90,6 +90,7 @@ pub struct Drives {
     /// Timing of the exchanges.
     pub timing: Timing,
     cycle_ns: u32,
+    mode: i8,
 }
 
 impl Drives {
@@ -116,10 +117,17 @@ impl Drives {
             lost_cycles: 0,
             timing: Timing::new(),
             cycle_ns,
+            mode: mode::CSP,
         };
         d.read_inputs();
         d.setpoint = d.actual;
         d
+    }
+
+    /// Cyclic synchronous velocity instead of position: the drives get the limited velocity
+    /// (and the position it integrates to, which they ignore in CSV).
+    pub fn use_csv(&mut self, csv: bool) {
+        self.mode = if csv { mode::CSV } else { mode::CSP };
     }
 
     /// The master (for SDOs and registers).
@@ -198,7 +206,8 @@ impl Drives {
                 cw = cia402::Controlword::DISABLE_VOLTAGE;
             }
             self.previous_cw[i] = cw;
-            let rx = RxPdo { controlword: cw, mode: mode::CSP, target_position: a.counts(self.setpoint[i]), target_velocity: 0 };
+            let target_velocity = (v * a.counts_per_rad).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
+            let rx = RxPdo { controlword: cw, mode: self.mode, target_position: a.counts(self.setpoint[i]), target_velocity };
             let out = self.master.outputs(i + 1);
             if out.len() >= RxPdo::SIZE {
                 rx.write(out);
@@ -236,7 +245,7 @@ impl Drives {
     pub fn stop(mut self) {
         for _ in 0..50 {
             for i in 0..AXES {
-                let rx = RxPdo { controlword: cia402::Controlword::DISABLE_VOLTAGE, mode: mode::CSP, target_position: self.axes[i].counts(self.setpoint[i]), target_velocity: 0 };
+                let rx = RxPdo { controlword: cia402::Controlword::DISABLE_VOLTAGE, mode: self.mode, target_position: self.axes[i].counts(self.setpoint[i]), target_velocity: 0 };
                 let out = self.master.outputs(i + 1);
                 if out.len() >= RxPdo::SIZE {
                     rx.write(out);
