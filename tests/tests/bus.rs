@@ -50,6 +50,15 @@ fn demo_axes() -> [ethercat::axes::Axis; AXES] {
     axes::from_cell(&rt_config::demo()).unwrap()
 }
 
+/// A bus for the test `tag` with its drives in OP and enabled, `tolerance` bad cycles allowed.
+fn enabled_drives(tag: &str, tolerance: u32) -> (MockBus, Drives) {
+    let bus = MockBus::up(tag, &[]);
+    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let mut d = Drives::new(master, demo_axes(), CYCLE_NS, tolerance);
+    until_ready(&mut d, 50);
+    (bus, d)
+}
+
 /// Cycles with `qd` until the drives are ready (at most `limit` cycles).
 fn until_ready(d: &mut Drives, limit: usize) -> usize {
     for i in 0..limit {
@@ -160,12 +169,9 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
 #[test]
 fn in_csv_the_drives_follow_the_velocity() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let bus = MockBus::up("csv", &[]);
-    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let (_bus, mut d) = enabled_drives("csv", 20);
     let ax = demo_axes();
-    let mut d = Drives::new(master, ax, CYCLE_NS, 20);
     d.use_csv(true);
-    until_ready(&mut d, 50);
     let start = d.cycle(&[0.0; AXES]).q;
     let qd: [f64; AXES] = std::array::from_fn(|i| 0.2 * ax[i].velocity);
     let mut guard = NoJump::new(&d);
@@ -208,10 +214,7 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
 #[test]
 fn one_percent_frame_loss_is_counted_without_a_fault_reaction() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let bus = MockBus::up("loss", &[]);
-    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
-    let mut d = Drives::new(master, demo_axes(), CYCLE_NS, 3);
-    until_ready(&mut d, 50);
+    let (bus, mut d) = enabled_drives("loss", 3);
     assert!(bus.inject("drop 0.01").starts_with("ok"));
     for _ in 0..3000 {
         let out = d.cycle(&[0.05; AXES]);
@@ -226,12 +229,9 @@ fn one_percent_frame_loss_is_counted_without_a_fault_reaction() {
 #[test]
 fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let bus = MockBus::up("plug", &[]);
-    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
-    let ax = demo_axes();
     let tolerance = 3;
-    let mut d = Drives::new(master, ax, CYCLE_NS, tolerance);
-    until_ready(&mut d, 50);
+    let (bus, mut d) = enabled_drives("plug", tolerance);
+    let ax = demo_axes();
     let mut guard = NoJump::new(&d);
     let qd: [f64; AXES] = std::array::from_fn(|i| 0.5 * ax[i].velocity);
     for _ in 0..500 {
@@ -274,11 +274,8 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
 #[test]
 fn a_drive_fault_and_a_safeop_fallback_are_reported_and_reset() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let bus = MockBus::up("fault", &[]);
-    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
+    let (bus, mut d) = enabled_drives("fault", 3);
     let ax = demo_axes();
-    let mut d = Drives::new(master, ax, CYCLE_NS, 3);
-    until_ready(&mut d, 50);
     let qd: [f64; AXES] = std::array::from_fn(|i| -0.2 * ax[i].velocity);
     let mut guard = NoJump::new(&d);
     for _ in 0..200 {
