@@ -100,6 +100,12 @@ pub fn up(names: &BusNames, mock_exe: &Path, mock_args: &[String]) -> Result<(),
     if is_up(names) {
         return Err(BusSetupError::Exists(names.netns.trim_start_matches("ravs-").into()));
     }
+    if !mock_exe.is_file() {
+        return Err(BusSetupError::Io {
+            what: format!("the mock slave {} (build it: cargo build --release --workspace)", mock_exe.display()),
+            source: std::io::Error::from(std::io::ErrorKind::NotFound),
+        });
+    }
     let io = |what: &str| {
         let what = what.to_string();
         move |source| BusSetupError::Io { what, source }
