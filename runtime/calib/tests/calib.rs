@@ -195,3 +195,59 @@ fn the_remap_straightens_what_distortion_bends() {
     let bent = calib::find_chessboard(&seen, 640, 480, &board).unwrap();
     assert!(bent.iter().zip(&b).map(|(p, q)| (p - q).norm()).fold(0.0, f64::max) > 5.0, "the test needs real distortion");
 }
+
+#[test]
+fn the_grid_is_found_among_clutter_and_occluders_around_the_board() {
+    use calib::synthetic::render_view;
+    use scene::Lighting;
+    // A wide view, so the board leaves room around it for clutter.
+    let (w, h) = (1280usize, 960usize);
+    let camera = PinholeCamera { fx: 800.0, fy: 800.0, cx: 639.5, cy: 479.5, k1: -0.1, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 };
+    let board = Board::new(9, 6, 0.025).unwrap();
+    let mut rng = Rng(77);
+    let (poses, exact) = views(&camera, &board, w as f64, h as f64, 6, 0.0, &mut rng, 60.0);
+    let mut found = 0;
+    for (k, pose) in poses.iter().enumerate() {
+        let lighting = Lighting { gradient: 0.3, noise_sigma: 2.0, seed: 100 + k as u64, ..Lighting::default() };
+        let mut img = render_view(camera, w, h, &board, pose, lighting, 0.8).unwrap();
+        // The board's extent in the image: the inner corners plus one square all round.
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for p in &exact[k] {
+            (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
+        }
+        let square = ((x1 - x0) / 8.0).min((y1 - y0) / 5.0);
+        let inside = |x: f64, y: f64| x > x0 - 1.6 * square && x < x1 + 1.6 * square && y > y0 - 1.6 * square && y < y1 + 1.6 * square;
+        let mut painted = 0usize;
+        let mut paint = |x: usize, y: usize, v: u8| {
+            if !inside(x as f64, y as f64) {
+                img[y * w + x] = v;
+                painted += 1;
+            }
+        };
+        // A second, small checker pattern (saddle points that are not the board's), and dark
+        // objects cutting into the space around the board from two sides.
+        let cell = 24usize;
+        let (cx, cy) = if x0 > w as f64 / 2.0 { (10usize, 10usize) } else { (w - 4 * cell - 10, h - 4 * cell - 10) };
+        for y in 0..4 * cell {
+            for x in 0..4 * cell {
+                paint(cx + x, cy + y, if (x / cell + y / cell) % 2 == 0 { 20 } else { 230 });
+            }
+        }
+        let mid = ((y0 + y1) / 2.0) as usize;
+        for y in mid.saturating_sub(40)..(mid + 40).min(h) {
+            for x in 0..w {
+                paint(x, y, 15);
+            }
+        }
+        assert!(painted > 4 * cell * 4 * cell, "view {k}: only {painted} pixels of clutter");
+        match calib::find_chessboard(&img, w, h, &board) {
+            Ok(corners) => {
+                let worst = corners.iter().zip(&exact[k]).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+                assert!(worst < 0.5, "view {k}: a corner {worst:.2} px from the truth among the clutter (wrong order?)");
+                found += 1;
+            }
+            Err(e) => eprintln!("view {k}: {e}"),
+        }
+    }
+    assert_eq!(found, poses.len(), "views found among clutter");
+}
