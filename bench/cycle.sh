@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The 1 kHz EtherCAT cycle (`ravs bench cycle`: SOEM against the mock drives on a veth in a
-# network namespace) next to cyclictest at the same priority and CPU, in the same run: idle
-# with the mock sleeping in its socket, idle with it spinning (as an ESC answers in hardware),
-# and with the vision pipeline loading the other core. Writes the "cycle" section of
+# network namespace) next to cyclictest at the same priority and CPU, in the same run: idle,
+# and with the vision pipeline loading the other core (where the mock runs, at a real-time
+# priority). Writes the "cycle" section of
 # bench/RESULTS.md. Needs root (namespaces, raw sockets, SCHED_FIFO). This VM's latency comes
 # in bursts, so each condition alternates ROUNDS x (cyclictest, cycle) and the report takes
 # medians over the rounds.
@@ -26,12 +26,13 @@ cleanup() {
 }
 trap cleanup EXIT
 
-cycle() { # NAME [bus up args...]
+cycle() { # NAME [ravs bench cycle args...]
     local name=$1
     shift
     $ravs bus down --name bench >/dev/null 2>&1 || true
-    $ravs bus up --name bench "$@" >/dev/null
-    $ravs bench cycle --interface ravs-bench0 --seconds "$secs" --priority $prio --cpu $cpu --json >"$out/$name.json"
+    # The mock (the drives' hardware) on the other core, at a priority just below the cycle's.
+    $ravs bus up --name bench --cpus 0 --priority $((prio - 10)) >/dev/null
+    $ravs bench cycle --interface ravs-bench0 --seconds "$secs" --priority $prio --cpu $cpu "$@" --json >"$out/$name.json"
     $ravs bus down --name bench >/dev/null
 }
 floor() { # NAME
@@ -41,8 +42,6 @@ floor() { # NAME
 for r in $(seq "$rounds"); do
     floor "idle-floor.$r"
     cycle "idle.$r"
-    floor "busy-floor.$r"
-    cycle "busy.$r" --busy-poll
 done
 # The vision pipeline at 4096x2160 on one thread, pinned to the other core.
 taskset -c 0 $ravs bench vision --size 4096x2160 --threads 1 --frames 1000000 >/dev/null 2>&1 &

@@ -215,7 +215,7 @@ def cycle(args):
         pick = (lambda r: r[key]) if key else (lambda r: r)
         return {q: med([pick(r)[q] for r in rows]) for q in ("p50", "p99", "p999", "max")}
     fmt = lambda p: " / ".join("inf" if v == float("inf") else f"{v:.0f}" for v in (p["p50"], p["p99"], p["p999"], p["max"]))
-    for name, what in [("idle", "idle, mock sleeping in recv"), ("busy", "idle, mock spinning"), ("loaded", "vision on the other core, mock sleeping")]:
+    for name, what in [("idle", "idle"), ("loaded", "vision on the mock's core")]:
         runs = sorted(glob.glob(os.path.join(d, f"{name}.*.json")))
         floors = sorted(glob.glob(os.path.join(d, f"{name}-floor.*.cyclictest")))
         rs = [json.load(open(p)) for p in runs]
@@ -227,6 +227,7 @@ def cycle(args):
         )
     lines += [
         "",
+        "The mock runs on CPU 0 at SCHED_FIFO 70, standing in for drives that answer in hardware.",
         "Wake-up latency: how late the cycle thread (SCHED_FIFO 80, pinned to CPU 1, memory locked) woke at its absolute",
         "deadline; cyclictest (`-m -p 80 -i 1000 -a 1`) ran with the same priority and CPU right before each round, under the",
         "same load. Round trip: SOEM's send to receive of the process-data frame (LRW for 6 drives plus the DC time datagram)",

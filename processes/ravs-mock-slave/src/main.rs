@@ -51,6 +51,9 @@ struct Args {
     /// machine does not delay the answers as a hardware ESC never would.
     #[arg(long, default_value_t = 0)]
     priority: u8,
+    /// CPUs for the frame loop (comma-separated; default: any), away from the master's.
+    #[arg(long, value_delimiter = ',')]
+    cpus: Vec<usize>,
 }
 
 fn main() -> ExitCode {
@@ -92,7 +95,7 @@ fn main() -> ExitCode {
             return bad(&format!("cannot handle signal {sig}: {e}"));
         }
     }
-    realtime::apply("mock slave", &rt_config::Scheduling { cpus: Vec::new(), priority: a.priority });
+    realtime::apply("mock slave", &rt_config::Scheduling { cpus: a.cpus.clone(), priority: a.priority });
     match mock_slave::run(&cfg, &stop) {
         Ok(n) => {
             tracing::info!(answered = n.answered, dropped = n.dropped, delayed = n.delayed, malformed = n.malformed, "mock slaves stopped");

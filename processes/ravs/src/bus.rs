@@ -55,6 +55,9 @@ pub struct UpArgs {
     /// SCHED_FIFO priority of the mock's frame loop (0: the normal scheduler).
     #[arg(long, default_value_t = 0)]
     priority: u8,
+    /// CPUs for the mock's frame loop (comma-separated; keep it off the master's CPU).
+    #[arg(long, value_delimiter = ',')]
+    cpus: Vec<usize>,
 }
 
 /// Arguments of `ravs bus scan`.
@@ -113,6 +116,9 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
                 args.push("--busy-poll".into());
             }
             args.push(format!("--priority={}", a.priority));
+            if !a.cpus.is_empty() {
+                args.push(format!("--cpus={}", a.cpus.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(",")));
+            }
             if let Some(k) = a.wrong_identity {
                 args.extend(["--wrong-identity".into(), k.to_string()]);
             }

@@ -58,7 +58,7 @@ pub struct MockConfig {
     /// Control socket path.
     pub control: Option<PathBuf>,
     /// Spin on the socket instead of sleeping in it: answers in microseconds instead of the
-    /// scheduler's wake-up time, at the cost of a busy core.
+    /// scheduler's wake-up time, at the cost of a busy core (on a machine with cores to spare).
     pub busy_poll: bool,
 }
 
@@ -129,7 +129,14 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
         }
         let len = match sock.recv(&mut buf, !cfg.busy_poll) {
             Ok(Some(len)) => len,
-            Ok(None) => continue,
+            Ok(None) => {
+                // Spinning at a real-time priority: let the control-socket thread (same
+                // priority, same CPUs) in between polls.
+                if cfg.busy_poll {
+                    std::thread::yield_now();
+                }
+                continue;
+            }
             Err(e) => return Err(sock_err(e)),
         };
         if drop > 0.0 && rng.random::<f64>() < drop {
