@@ -40,24 +40,8 @@ pub struct NameArgs {
 pub struct UpArgs {
     #[command(flatten)]
     which: NameArgs,
-    /// Number of drives (the cell has six).
-    #[arg(long, default_value_t = 6)]
-    slaves: usize,
-    /// Fraction of frames the mock drops.
-    #[arg(long, default_value_t = 0.0)]
-    drop: f64,
-    /// This slave (from 1) reports a wrong product code.
-    #[arg(long)]
-    wrong_identity: Option<usize>,
-    /// The mock spins on its socket (answers faster, keeps one core busy).
-    #[arg(long)]
-    busy_poll: bool,
-    /// SCHED_FIFO priority of the mock's frame loop (0: the normal scheduler).
-    #[arg(long, default_value_t = 0)]
-    priority: u8,
-    /// CPUs for the mock's frame loop (comma-separated; keep it off the master's CPU).
-    #[arg(long, value_delimiter = ',')]
-    cpus: Vec<usize>,
+    #[command(flatten)]
+    mock: mock_slave::options::MockOptions,
 }
 
 /// Arguments of `ravs bus scan`.
@@ -99,32 +83,22 @@ fn names(which: &NameArgs) -> Result<BusNames> {
         .with_context(|| format!("bus.interface {:?} is not a mock bus interface (ravs-NAME0); give --name", cell.bus.interface))
 }
 
-/// The mock's `--positions` argument: its drives' encoders read the cell's home pose.
-pub fn positions_arg(cell: &rt_config::CellConfig) -> Result<String> {
-    let counts = axes::home_counts(cell)?.map(|c| c.to_string());
-    Ok(format!("--positions={}", counts.join(",")))
-}
-
 /// Runs a `ravs bus` subcommand.
 pub fn run(c: BusCommand) -> Result<ExitCode> {
     match c {
         BusCommand::Up(a) => {
             let n = names(&a.which)?;
             let cell = cell(&a.which.config)?;
-            let mut args = vec!["--slaves".into(), a.slaves.to_string(), positions_arg(&cell)?, "--drop".into(), a.drop.to_string()];
-            if a.busy_poll {
-                args.push("--busy-poll".into());
+            let mut mock = a.mock;
+            mock.check().map_err(anyhow::Error::msg)?;
+            if mock.positions.is_empty() {
+                // The drives' encoders read the cell's home pose.
+                mock.positions = axes::home_counts(&cell)?.to_vec();
             }
-            args.push(format!("--priority={}", a.priority));
-            if !a.cpus.is_empty() {
-                args.push(format!("--cpus={}", a.cpus.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(",")));
-            }
-            if let Some(k) = a.wrong_identity {
-                args.extend(["--wrong-identity".into(), k.to_string()]);
-            }
+            let args = mock.to_args();
             let exe = std::env::current_exe()?.parent().context("locating ravs-mock-slave")?.join("ravs-mock-slave");
             bus::up(&n, &exe, &args)?;
-            println!("mock bus up: {} drives behind {} (namespace {}); master interface {}; control {}", a.slaves, n.slave, n.netns, n.master, n.control.display());
+            println!("mock bus up: {} drives behind {} (namespace {}); master interface {}; control {}", mock.slaves, n.slave, n.netns, n.master, n.control.display());
             Ok(ExitCode::SUCCESS)
         }
         BusCommand::Down(w) => {

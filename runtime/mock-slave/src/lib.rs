@@ -8,6 +8,7 @@ pub mod coe;
 pub mod drive;
 pub mod esc;
 pub mod faults;
+pub mod options;
 pub mod sii;
 pub mod socket;
 
