@@ -212,7 +212,7 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
 }
 
 #[test]
-fn one_percent_frame_loss_is_counted_without_a_fault_reaction() {
+fn one_percent_frame_loss_is_counted_without_a_fault_reaction_and_late_frames_are_lost() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let (bus, mut d) = enabled_drives("loss", 3);
     assert!(bus.inject("drop 0.01").starts_with("ok"));
@@ -224,6 +224,16 @@ fn one_percent_frame_loss_is_counted_without_a_fault_reaction() {
     let dropped: u64 = status.split_whitespace().skip_while(|w| *w != "dropped").nth(1).unwrap().parse().unwrap();
     assert!((10..=70).contains(&dropped), "{status}");
     assert!(d.lost_cycles >= dropped && d.lost_cycles <= dropped + 10, "lost {} for {dropped} dropped", d.lost_cycles);
+    // Late answers: 300 µs late is still in time; 20 ms late is lost. (In between, what counts
+    // as late is a jiffy, not SOEM's timeout: its recv's 1 µs SO_RCVTIMEO rounds up to one.)
+    assert!(bus.inject("drop 0").starts_with("ok") && bus.inject("delay 1 300").starts_with("ok"));
+    for _ in 0..100 {
+        let out = d.cycle(&[0.0; AXES]);
+        assert!(out.wkc_ok && out.fault.is_none() && out.roundtrip_ns >= 300_000, "{out:?}");
+    }
+    bus.inject("delay 1 20000");
+    let fault = (0..20).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("late frames made no fault");
+    assert!(matches!(fault, Fault::Bus { cycles: 3, .. }), "{fault}");
 }
 
 #[test]
