@@ -41,21 +41,38 @@ pub struct Counting;
 
 static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
+thread_local! {
+    // Const-initialised and without a destructor: usable from inside the allocator.
+    static THREAD_ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+fn count() {
+    ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let _ = THREAD_ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
 /// Allocations (and reallocations) so far in this process, when [`Counting`] is the allocator.
+/// Counts every thread, the test harness's too: for work spread over worker threads.
 pub fn allocations() -> usize {
     ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst)
 }
 
+/// Allocations (and reallocations) so far on the calling thread: for work on one thread, not
+/// disturbed by what the test harness's own threads allocate meanwhile.
+pub fn thread_allocations() -> usize {
+    THREAD_ALLOCATIONS.with(|c| c.get())
+}
+
 unsafe impl std::alloc::GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        count();
         unsafe { std::alloc::System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
         unsafe { std::alloc::System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        count();
         unsafe { std::alloc::System.realloc(p, l, n) }
     }
 }

@@ -140,7 +140,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     let mut guard = NoJump::new(&d);
     let mut worst = [0.0f64; AXES];
     let mut moved = [0.0f64; AXES];
-    let before = ravs_tests::allocations();
+    let before = ravs_tests::thread_allocations();
     for k in 0..2000 {
         let t = k as f64 * 1e-3;
         let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].velocity * (std::f64::consts::PI * t).sin());
@@ -154,7 +154,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
             }
         }
     }
-    assert_eq!(ravs_tests::allocations() - before, 0, "the cycle allocated");
+    assert_eq!(ravs_tests::thread_allocations() - before, 0, "the cycle allocated");
     for i in 0..AXES {
         assert!(moved[i] > 0.1 * ax[i].velocity, "joint {} barely moved: {moved:?}", i + 1);
         // The mock lags by 2 ms: the encoder trails the setpoint by about v·τ, far inside the

@@ -14,7 +14,7 @@ fn a_cycle_allocates_nothing() {
     let mut q = Joints::new(0.1, -1.3, 1.5, 0.2, 0.05, 0.0);
     let mut prev = Joints::zeros();
     let twist = Twist::new(0.05, -0.02, 0.03, 0.0, 0.1, -0.05);
-    let before = ravs_tests::allocations();
+    let before = ravs_tests::thread_allocations();
     let mut moved = 0.0;
     for _ in 0..2000 {
         let s = solve_at(&c, &q, &twist, &p);
@@ -23,6 +23,6 @@ fn a_cycle_allocates_nothing() {
         moved += qd.norm();
         prev = qd;
     }
-    assert_eq!(ravs_tests::allocations() - before, 0);
+    assert_eq!(ravs_tests::thread_allocations() - before, 0);
     assert!(moved > 0.0);
 }
