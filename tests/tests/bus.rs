@@ -54,7 +54,7 @@ fn demo_axes() -> [ethercat::axes::Axis; AXES] {
 fn enabled_drives(tag: &str, tolerance: u32) -> (MockBus, Drives) {
     let bus = MockBus::up(tag, &[]);
     let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
-    let mut d = Drives::new(master, demo_axes(), CYCLE_NS, tolerance);
+    let mut d = Drives::new(master, demo_axes(), CYCLE_NS, tolerance).unwrap();
     until_ready(&mut d, 50);
     (bus, d)
 }
@@ -101,8 +101,8 @@ impl NoJump {
                 self.v[i] = if following { 0.0 } else { v };
                 continue;
             }
-            assert!(v.abs() <= ax[i].velocity * (1.0 + 1e-9), "joint {}: {v} rad/s over the limit", i + 1);
-            assert!((v - self.v[i]).abs() <= ax[i].acceleration * dt * (1.0 + 1e-6) + 1e-9, "joint {}: setpoint jumped ({} -> {v} rad/s)", i + 1, self.v[i]);
+            assert!(v.abs() <= ax[i].limits.velocity * (1.0 + 1e-9), "joint {}: {v} rad/s over the limit", i + 1);
+            assert!((v - self.v[i]).abs() <= ax[i].limits.acceleration * dt * (1.0 + 1e-6) + 1e-9, "joint {}: setpoint jumped ({} -> {v} rad/s)", i + 1, self.v[i]);
             self.v[i] = v;
         }
         self.last = s;
@@ -131,7 +131,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
         assert_eq!((act[0], u32::from_le_bytes(cycle)), (3, CYCLE_NS), "slave {p}");
     }
     let ax = demo_axes();
-    let mut d = Drives::new(master, ax, CYCLE_NS, 20);
+    let mut d = Drives::new(master, ax, CYCLE_NS, 20).unwrap();
     let start = d.setpoints();
     let enabling = until_ready(&mut d, 50);
     assert!(enabling <= 6, "CiA 402 enabling took {enabling} cycles");
@@ -143,7 +143,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     let before = ravs_tests::thread_allocations();
     for k in 0..2000 {
         let t = k as f64 * 1e-3;
-        let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].velocity * (std::f64::consts::PI * t).sin());
+        let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].limits.velocity * (std::f64::consts::PI * t).sin());
         let out = d.cycle(&qd);
         assert!(out.fault.is_none(), "{:?}", out.fault);
         guard.check(&d, &ax);
@@ -156,7 +156,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     }
     assert_eq!(ravs_tests::thread_allocations() - before, 0, "the cycle allocated");
     for i in 0..AXES {
-        assert!(moved[i] > 0.1 * ax[i].velocity, "joint {} barely moved: {moved:?}", i + 1);
+        assert!(moved[i] > 0.1 * ax[i].limits.velocity, "joint {} barely moved: {moved:?}", i + 1);
         // The mock lags by 2 ms: the encoder trails the setpoint by about v·τ, far inside the
         // 200000-count following window.
         let window = 200_000.0 / ax[i].counts_per_rad.abs();
@@ -173,7 +173,7 @@ fn in_csv_the_drives_follow_the_velocity() {
     let ax = demo_axes();
     d.use_csv(true);
     let start = d.cycle(&[0.0; AXES]).q;
-    let qd: [f64; AXES] = std::array::from_fn(|i| 0.2 * ax[i].velocity);
+    let qd: [f64; AXES] = std::array::from_fn(|i| 0.2 * ax[i].limits.velocity);
     let mut guard = NoJump::new(&d);
     let mut out = guard.cycle(&mut d, &qd, &ax);
     for _ in 0..1000 {
@@ -185,8 +185,8 @@ fn in_csv_the_drives_follow_the_velocity() {
         // 1 s at 0.2 v_max after the acceleration ramp: the encoder moved about that far, and
         // tracks the integrated setpoint within the velocity lag.
         let moved = out.q[i] - start[i];
-        assert!((moved - d.setpoints()[i] + start[i]).abs() < 0.01 * ax[i].velocity, "joint {}: moved {moved}, setpoint {}", i + 1, d.setpoints()[i] - start[i]);
-        assert!(moved > 0.15 * ax[i].velocity, "joint {}: moved {moved}", i + 1);
+        assert!((moved - d.setpoints()[i] + start[i]).abs() < 0.01 * ax[i].limits.velocity, "joint {}: moved {moved}, setpoint {}", i + 1, d.setpoints()[i] - start[i]);
+        assert!(moved > 0.15 * ax[i].limits.velocity, "joint {}: moved {moved}", i + 1);
     }
 }
 
@@ -250,7 +250,7 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
     let (bus, mut d) = enabled_drives("plug", tolerance);
     let ax = demo_axes();
     let mut guard = NoJump::new(&d);
-    let qd: [f64; AXES] = std::array::from_fn(|i| 0.5 * ax[i].velocity);
+    let qd: [f64; AXES] = std::array::from_fn(|i| 0.5 * ax[i].limits.velocity);
     for _ in 0..500 {
         assert!(d.cycle(&qd).ready);
         guard.check(&d, &ax);
@@ -293,7 +293,7 @@ fn a_drive_fault_and_a_safeop_fallback_are_reported_and_reset() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let (bus, mut d) = enabled_drives("fault", 3);
     let ax = demo_axes();
-    let qd: [f64; AXES] = std::array::from_fn(|i| -0.2 * ax[i].velocity);
+    let qd: [f64; AXES] = std::array::from_fn(|i| -0.2 * ax[i].limits.velocity);
     let mut guard = NoJump::new(&d);
     for _ in 0..200 {
         d.cycle(&qd);
@@ -320,7 +320,7 @@ fn a_drive_fault_and_a_safeop_fallback_are_reported_and_reset() {
     bus.inject("safeop 5 0x001b");
     let fault = (0..10).find_map(|_| guard.cycle(&mut d, &qd, &ax).fault).expect("SAFE-OP fallback not seen");
     match &fault {
-        Fault::Bus { slave: 5, al_code: 0x001B, state, .. } => assert!(state.contains("SAFE-OP"), "{fault}"),
+        Fault::Bus { slave: 5, al_code: 0x001B, state, .. } => assert!(ethercat::master::al_state_text(*state).contains("SAFE-OP"), "{fault}"),
         other => panic!("{other}"),
     }
     assert!(fault.to_string().contains("sync manager watchdog"), "{fault}");

@@ -76,7 +76,7 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
     let chain = cell.robot.chain()?;
     let limiter = Limiter::new(*chain.limits(), cycle_ns as f64 * 1e-9)?;
     let axes = ethercat::axes::from_cell(&cell)?;
-    let mut drives = Drives::new(master, axes, cycle_ns, a.fault_cycles);
+    let mut drives = Drives::new(master, axes, cycle_ns, a.fault_cycles)?;
     let cycles = (a.seconds * 1e9 / cycle_ns as f64) as u64;
     let scheduling = rt_config::Scheduling { cpus: a.cpu.into_iter().collect(), priority: a.priority };
     let report = std::thread::scope(|s| {

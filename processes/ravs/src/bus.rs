@@ -8,7 +8,7 @@ use ethercat::drives::{bring_up, Drives};
 use mock_slave::bus::{self, BusNames};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// `ravs bus` subcommands.
 #[derive(Subcommand)]
@@ -137,9 +137,9 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     for s in master.slaves() {
         println!("  slave {}: {} output bytes, {} input bytes", s.position, s.output_bytes, s.input_bytes);
     }
-    let mut drives = Drives::new(master, axes::from_cell(&cell)?, cycle_ns, b.fault_cycles);
+    let mut drives = Drives::new(master, axes::from_cell(&cell)?, cycle_ns, b.fault_cycles)?;
     let start = Instant::now();
-    let mut next = ipc::clock::now_ns();
+    let mut periodic = realtime::Periodic::new(cycle_ns as u64, ipc::clock::now_ns());
     let mut cycles = 0u64;
     let mut enabled_at = None;
     while start.elapsed().as_secs_f64() < a.seconds {
@@ -152,8 +152,7 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
             println!("  drives enabled (CiA 402 operation enabled, CSP) after {cycles} cycles");
         }
         cycles += 1;
-        next += cycle_ns as u64;
-        std::thread::sleep(Duration::from_nanos(next.saturating_sub(ipc::clock::now_ns())));
+        periodic.wait(ipc::clock::now_ns());
     }
     let rt = ethercat::timing::Timing::summary(&drives.timing.roundtrip);
     println!("  {cycles} cycles, {} with a wrong working counter; round trip median {:.0} µs, p99 {:.0} µs", drives.lost_cycles, rt.p50, rt.p99);

@@ -57,8 +57,9 @@ pub struct DriveCycle {
     pub q: Joints,
     /// The drives follow commands (else the cycle commands zero).
     pub ready: bool,
-    /// A fault: [`faults`] bits, the slave (from 1, 0 for none) and what happened.
-    pub fault: Option<(u32, u32, String)>,
+    /// A fault: [`faults`] bits and the slave (from 1, 0 for none); [`Drive::fault_text`]
+    /// says what happened.
+    pub fault: Option<(u32, u32)>,
 }
 
 /// Moves the joints.
@@ -67,6 +68,10 @@ pub trait Drive {
     fn cycle(&mut self, qd: &Joints) -> DriveCycle;
     /// The operator asked to clear a fault.
     fn reset(&mut self) {}
+    /// What the present fault is, for the log (called when the fault changes, not per cycle).
+    fn fault_text(&self) -> Option<String> {
+        None
+    }
     /// Bus figures for the robot state: cycles with a lost working counter, round trip p99 in ns.
     fn bus_figures(&mut self) -> (u64, u64) {
         (0, 0)
@@ -97,7 +102,6 @@ impl Drive for SimulatedDrive {
 /// The arm's CiA 402 drives on the EtherCAT bus.
 pub struct EthercatDrive {
     drives: ethercat::drives::Drives,
-    reported: Option<ethercat::drives::Fault>,
 }
 
 impl EthercatDrive {
@@ -105,9 +109,9 @@ impl EthercatDrive {
     pub fn open(cell: &CellConfig) -> Result<Self, CellError> {
         let b = &cell.bus;
         let master = ethercat::drives::bring_up(&b.interface, (b.vendor, b.product, b.revision), b.cycle_us * 1000, |step| tracing::info!(interface = %b.interface, "bus: {step}"))?;
-        let mut drives = ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles);
+        let mut drives = ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles)?;
         drives.use_csv(b.mode == "csv");
-        Ok(Self { drives, reported: None })
+        Ok(Self { drives })
     }
 
     /// Where the drives stand now, rad.
@@ -119,24 +123,22 @@ impl EthercatDrive {
 impl Drive for EthercatDrive {
     fn cycle(&mut self, qd: &Joints) -> DriveCycle {
         let out = self.drives.cycle(&(*qd).into());
-        let fault = out.fault.as_ref().map(|f| {
+        let fault = out.fault.map(|f| {
             let bits = match f {
                 ethercat::drives::Fault::Bus { .. } => faults::BUS,
                 ethercat::drives::Fault::Drive { .. } => faults::DRIVE,
             };
-            (bits, f.slave() as u32, f.to_string())
+            (bits, f.slave() as u32)
         });
-        if out.fault != self.reported {
-            if out.fault.is_none() {
-                tracing::info!("bus: fault cleared, drives enabling");
-            }
-            self.reported = out.fault;
-        }
         DriveCycle { q: Joints::from_row_slice(&out.q), ready: out.ready, fault }
     }
 
     fn reset(&mut self) {
         self.drives.request_reset();
+    }
+
+    fn fault_text(&self) -> Option<String> {
+        self.drives.fault().map(|f| f.to_string())
     }
 
     fn bus_figures(&mut self) -> (u64, u64) {
@@ -195,8 +197,8 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     apply("control", &cell.processes.control);
     ipc::systemd::ready("cycling");
     tracing::info!(cycle_us = cell.bus.cycle_us, law = %cell.control.law, drive = %cell.bus.drive, "control cycling");
-    let mut wakeup = ethercat::timing::Timing::new().wakeup;
-    let mut last_fault: Option<String> = None;
+    let mut wakeup = ethercat::timing::Timing::histogram();
+    let mut last_fault = None;
     let mut ready = false;
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut periodic = Periodic::new(period_ns, now_ns());
@@ -236,13 +238,12 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
         let d = drive.cycle(&qd);
         q = d.q;
         ready = d.ready;
-        let fault_text = d.fault.as_ref().map(|f| f.2.clone());
-        if fault_text != last_fault {
-            match &fault_text {
+        if d.fault != last_fault {
+            match drive.fault_text() {
                 Some(t) => tracing::error!("quick stop, then hold until reset: {t}"),
-                None => tracing::info!("fault cleared"),
+                None => tracing::info!("fault cleared, drives enabling"),
             }
-            last_fault = fault_text;
+            last_fault = d.fault;
         }
         state.sequence = cycles;
         state.time_ns = now;
@@ -251,7 +252,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
         state.servo_error_px = out.error_px;
         state.feature_frame_sequence = frame_sequence;
         state.feature_age_ns = if capture_ns > 0 { now.saturating_sub(capture_ns) } else { 0 };
-        let (fault_bits, fault_slave) = d.fault.as_ref().map_or((0, 0), |f| (f.0, f.1));
+        let (fault_bits, fault_slave) = d.fault.unwrap_or((0, 0));
         state.faults = out.faults | fault_bits | if fresh { 0 } else { faults::STALE_FEATURES };
         state.fault_slave = fault_slave;
         let stopped = qd.iter().all(|v| *v == 0.0);

@@ -2,6 +2,7 @@
 //! times the gear ratio over 2π (a negative ratio turns the motor the other way).
 
 use crate::error::BusError;
+use kinematics::JointLimits;
 use rt_config::CellConfig;
 
 /// One joint's conversion and limits, in radians.
@@ -9,14 +10,8 @@ use rt_config::CellConfig;
 pub struct Axis {
     /// Encoder counts per joint radian.
     pub counts_per_rad: f64,
-    /// Lowest position, rad.
-    pub min: f64,
-    /// Highest position, rad.
-    pub max: f64,
-    /// Largest speed, rad/s.
-    pub velocity: f64,
-    /// Largest acceleration, rad/s².
-    pub acceleration: f64,
+    /// Position, velocity and acceleration limits.
+    pub limits: JointLimits,
 }
 
 impl Axis {
@@ -31,27 +26,22 @@ impl Axis {
     }
 }
 
-/// The six axes of the cell's arm.
+/// The six axes of the cell's arm, with the limits of its kinematic chain.
 pub fn from_cell(cell: &CellConfig) -> Result<[Axis; 6], BusError> {
-    let mut axes = [Axis { counts_per_rad: 1.0, min: 0.0, max: 0.0, velocity: 0.0, acceleration: 0.0 }; 6];
+    let limits = *cell.robot.chain().map_err(|e| BusError::Config(e.to_string()))?.limits();
+    let mut axes = [Axis { counts_per_rad: 1.0, limits: limits[0] }; 6];
     for (i, a) in axes.iter_mut().enumerate() {
-        let j = &cell.robot.joints[i];
         let counts_per_rad = cell.bus.counts_per_rev[i] as f64 * cell.bus.gear_ratio[i] / std::f64::consts::TAU;
         if !(counts_per_rad.is_finite() && counts_per_rad != 0.0) {
             return Err(BusError::Config(format!("joint {}: counts_per_rev x gear_ratio must be non-zero", i + 1)));
         }
         // A position must fit the drive's 32-bit counter over the whole joint range.
-        let reach = j.min_deg.abs().max(j.max_deg.abs()).to_radians() * counts_per_rad.abs();
+        let l = limits[i];
+        let reach = l.min.abs().max(l.max.abs()) * counts_per_rad.abs();
         if reach > i32::MAX as f64 {
-            return Err(BusError::Config(format!("joint {}: ±{:.0}° is {reach:.0} counts, beyond the drive's 32-bit position", i + 1, j.max_deg.abs().max(j.min_deg.abs()))));
+            return Err(BusError::Config(format!("joint {}: ±{:.0}° is {reach:.0} counts, beyond the drive's 32-bit position", i + 1, l.min.abs().max(l.max.abs()).to_degrees())));
         }
-        *a = Axis {
-            counts_per_rad,
-            min: j.min_deg.to_radians(),
-            max: j.max_deg.to_radians(),
-            velocity: j.velocity_dps.to_radians(),
-            acceleration: j.acceleration_dps2.to_radians(),
-        };
+        *a = Axis { counts_per_rad, limits: l };
     }
     Ok(axes)
 }
@@ -68,7 +58,7 @@ mod tests {
 
     #[test]
     fn counts_round_trip_within_one_count() {
-        let a = Axis { counts_per_rad: 1_048_576.0 * -121.0 / std::f64::consts::TAU, min: -3.0, max: 3.0, velocity: 1.0, acceleration: 1.0 };
+        let a = Axis { counts_per_rad: 1_048_576.0 * -121.0 / std::f64::consts::TAU, limits: JointLimits { min: -3.0, max: 3.0, velocity: 1.0, acceleration: 1.0 } };
         for q in [-2.9, -0.1, 0.0, 1e-6, 1.234] {
             let c = a.counts(q);
             assert!((a.radians(c) - q).abs() <= 1.0 / a.counts_per_rad.abs(), "{q}");

@@ -9,17 +9,18 @@ use crate::error::BusError;
 use crate::master::{al_state_text, AlState, Master};
 use crate::timing::Timing;
 use cia402::{controlword_towards, mode, RxPdo, State, TxPdo};
+use kinematics::{Joints, Limiter};
 use std::time::Instant;
 
 /// Joints of the arm.
 pub const AXES: usize = 6;
 
-/// Why the drives stopped.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// Why the drives stopped (plain data: the cycle passes it on without allocating).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fault {
     /// The working counter was wrong for `cycles` cycles in a row; `slave` is the first one not
-    /// answering in OP when that was checked (0 when all answered).
-    Bus { slave: usize, cycles: u32, wkc: i32, expected: i32, state: String, al_code: u16 },
+    /// answering in OP when that was checked (0 when all answered), `state` its AL status.
+    Bus { slave: usize, cycles: u32, wkc: i32, expected: i32, state: u16, al_code: u16 },
     /// A drive reported a fault for `cycles` cycles in a row.
     Drive { slave: usize, code: u16, cycles: u32 },
 }
@@ -38,7 +39,7 @@ impl std::fmt::Display for Fault {
         match self {
             Fault::Bus { slave: 0, cycles, wkc, expected, .. } => write!(f, "bus: working counter {wkc} instead of {expected} for {cycles} cycles"),
             Fault::Bus { slave, cycles, wkc, expected, state, al_code } => {
-                write!(f, "bus: slave {slave} is {state}")?;
+                write!(f, "bus: slave {slave} is {}", al_state_text(*state))?;
                 if *al_code != 0 {
                     write!(f, " (AL status code {al_code:#06x}: {})", crate::error::al_status_text(*al_code))?;
                 }
@@ -70,6 +71,7 @@ pub struct Outcome {
 pub struct Drives {
     master: Master,
     axes: [Axis; AXES],
+    limiter: Limiter,
     dt: f64,
     tolerance: u32,
     setpoint: [f64; AXES],
@@ -96,11 +98,14 @@ pub struct Drives {
 impl Drives {
     /// Takes a master whose bus is in OP (see [`bring_up`]); `tolerance` bad cycles in a row
     /// make a fault.
-    pub fn new(master: Master, axes: [Axis; AXES], cycle_ns: u32, tolerance: u32) -> Self {
+    pub fn new(master: Master, axes: [Axis; AXES], cycle_ns: u32, tolerance: u32) -> Result<Self, BusError> {
+        let dt = cycle_ns as f64 * 1e-9;
+        let limiter = Limiter::new(axes.map(|a| a.limits), dt).map_err(|e| BusError::Config(e.to_string()))?;
         let mut d = Self {
             master,
             axes,
-            dt: cycle_ns as f64 * 1e-9,
+            limiter,
+            dt,
             tolerance: tolerance.max(1),
             setpoint: [0.0; AXES],
             velocity: [0.0; AXES],
@@ -121,7 +126,7 @@ impl Drives {
         };
         d.read_inputs();
         d.setpoint = d.actual;
-        d
+        Ok(d)
     }
 
     /// Cyclic synchronous velocity instead of position: the drives get the limited velocity
@@ -176,26 +181,20 @@ impl Drives {
             self.recover();
         }
         let moving = self.fault.is_none() && self.state.iter().all(|s| *s == State::OperationEnabled);
+        // The same limiter as the control loop's, on the setpoints: the last guard that they
+        // move within the velocity, acceleration and position limits whoever commands them.
+        let want = if moving { Joints::from_row_slice(qd) } else { Joints::zeros() };
+        let (limited, _) = self.limiter.limit(&Joints::from_row_slice(&self.setpoint), &Joints::from_row_slice(&self.velocity), &want);
         for i in 0..AXES {
-            let a = &self.axes[i];
-            let want = if moving { qd[i].clamp(-a.velocity, a.velocity) } else { 0.0 };
-            // Acceleration limit, then position limit with room to brake.
-            let dv = a.acceleration * self.dt;
-            let mut v = want.clamp(self.velocity[i] - dv, self.velocity[i] + dv);
-            let next = self.setpoint[i] + v * self.dt;
-            if next > a.max || next < a.min {
-                v = (self.velocity[i] - dv.copysign(self.velocity[i])).clamp(-a.velocity, a.velocity);
-                if v.signum() != self.velocity[i].signum() {
-                    v = 0.0;
-                }
-            }
+            let a = self.axes[i];
+            let mut v = limited[i];
             if self.state[i] != State::OperationEnabled {
                 // A drive that does not follow setpoints is held where it stands, so that the
                 // first setpoint after enabling is its own position.
                 v = 0.0;
                 self.setpoint[i] = self.actual[i];
             } else {
-                self.setpoint[i] = (self.setpoint[i] + v * self.dt).clamp(a.min, a.max);
+                self.setpoint[i] = (self.setpoint[i] + v * self.dt).clamp(a.limits.min, a.limits.max);
             }
             self.velocity[i] = v;
             let enable = self.fault.is_none() || self.state[i] == State::OperationEnabled;
@@ -207,11 +206,7 @@ impl Drives {
             }
             self.previous_cw[i] = cw;
             let target_velocity = (v * a.counts_per_rad).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
-            let rx = RxPdo { controlword: cw, mode: self.mode, target_position: a.counts(self.setpoint[i]), target_velocity };
-            let out = self.master.outputs(i + 1);
-            if out.len() >= RxPdo::SIZE {
-                rx.write(out);
-            }
+            self.write_outputs(i, cw, target_velocity);
         }
         let sent = Instant::now();
         // Wait for the frame up to most of the cycle; a late one counts as lost.
@@ -237,7 +232,16 @@ impl Drives {
             self.resetting = false;
         }
         let q = std::array::from_fn(|i| if wkc_ok { self.actual[i] } else { self.setpoint[i] });
-        Outcome { q, qd: self.velocity, ready, fault: self.fault.clone(), wkc_ok, roundtrip_ns }
+        Outcome { q, qd: self.velocity, ready, fault: self.fault, wkc_ok, roundtrip_ns }
+    }
+
+    /// Writes drive `i`'s RxPDO: `controlword`, the mode, its setpoint and `target_velocity`.
+    fn write_outputs(&mut self, i: usize, controlword: u16, target_velocity: i32) {
+        let rx = RxPdo { controlword, mode: self.mode, target_position: self.axes[i].counts(self.setpoint[i]), target_velocity };
+        let out = self.master.outputs(i + 1);
+        if out.len() >= RxPdo::SIZE {
+            rx.write(out);
+        }
     }
 
     /// Switches the drives off (disable voltage, up to 50 cycles until they all report it),
@@ -245,11 +249,7 @@ impl Drives {
     pub fn stop(mut self) {
         for _ in 0..50 {
             for i in 0..AXES {
-                let rx = RxPdo { controlword: cia402::Controlword::DISABLE_VOLTAGE, mode: self.mode, target_position: self.axes[i].counts(self.setpoint[i]), target_velocity: 0 };
-                let out = self.master.outputs(i + 1);
-                if out.len() >= RxPdo::SIZE {
-                    rx.write(out);
-                }
+                self.write_outputs(i, cia402::Controlword::DISABLE_VOLTAGE, 0);
             }
             if self.master.exchange(2000) == self.master.expected_wkc() {
                 self.read_inputs();
@@ -266,7 +266,7 @@ impl Drives {
             // Only now, once, ask the slaves who is missing (a few frames, outside the steady state).
             self.master.read_states();
             let missing = self.master.slaves().into_iter().find(|s| s.state != AlState::Op as u16);
-            let (slave, state, al_code) = missing.map(|s| (s.position, al_state_text(s.state), s.al_code)).unwrap_or((0, "OP".into(), 0));
+            let (slave, state, al_code) = missing.map(|s| (s.position, s.state, s.al_code)).unwrap_or((0, AlState::Op as u16, 0));
             self.fault = Some(Fault::Bus { slave, cycles: self.bad_wkc, wkc, expected: self.master.expected_wkc(), state, al_code });
         } else {
             for i in 0..AXES {
@@ -292,8 +292,7 @@ impl Drives {
         tracing::info!("operator reset of: {fault}");
         if let Fault::Bus { .. } = fault {
             // The lost slaves came back power-cycled: configure the whole bus again.
-            let count = self.master.slave_count();
-            if let Err(e) = reconfigure(&mut self.master, count, self.cycle_ns) {
+            if let Err(e) = reconfigure(&mut self.master, self.cycle_ns) {
                 tracing::error!("recovery failed: {e}");
                 self.fault = Some(fault);
                 return;
@@ -309,12 +308,14 @@ impl Drives {
     }
 }
 
-/// Scans, checks the count, configures and brings the bus to OP.
-fn reconfigure(master: &mut Master, count: usize, cycle_ns: u32) -> Result<(), BusError> {
+/// Scans again, checks that the bus holds the same number of drives with the identity
+/// [`bring_up`] accepted (a drive swapped meanwhile is refused), configures and goes to OP.
+fn reconfigure(master: &mut Master, cycle_ns: u32) -> Result<(), BusError> {
+    let before = master.slaves();
+    let first = before.first().ok_or(BusError::SlaveCount { found: 0, expected: AXES })?;
+    let (vendor, product, revision) = (first.vendor, first.product, first.revision);
     master.scan()?;
-    if master.slave_count() != count {
-        return Err(BusError::SlaveCount { found: master.slave_count(), expected: count });
-    }
+    master.check_identity(before.len(), vendor, product, revision)?;
     master.configure(cycle_ns)?;
     master.go_operational(3_000_000)
 }

@@ -125,7 +125,7 @@ impl Master {
     /// Opens `interface` (a raw socket; needs CAP_NET_RAW).
     pub fn open(interface: &str) -> Result<Self, BusError> {
         let name = CString::new(interface).map_err(|_| BusError::Open { interface: interface.into(), why: "name contains NUL".into() })?;
-        if nix_if_index(&name) == 0 {
+        if if_index(&name) == 0 {
             return Err(BusError::Open { interface: interface.into(), why: "no such network interface (for the mock bus: `ravs bus up`)".into() });
         }
         // SAFETY: Storage is plain C data for which all-zero bytes are valid (null pointers,
@@ -236,15 +236,20 @@ impl Master {
     /// Asks every slave for `target` and waits up to `timeout_us` for all of them; a slave
     /// that does not get there is named with its state and AL status code.
     pub fn request_state(&mut self, target: AlState, timeout_us: i32) -> Result<(), BusError> {
+        self.write_state(target);
         let ctx = self.ctx();
         // SAFETY: slave 0 stands for all slaves in SOEM's slave list.
-        unsafe {
-            self.s.slaves[0].state = target as u16;
-            sys::ecx_writestate(ctx, 0);
-            sys::ecx_statecheck(ctx, 0, target as u16, timeout_us);
-        }
+        unsafe { sys::ecx_statecheck(ctx, 0, target as u16, timeout_us) };
         self.read_states();
         self.first_not_in(target)
+    }
+
+    /// Writes `target` to every slave's AL control register.
+    fn write_state(&mut self, target: AlState) {
+        self.s.slaves[0].state = target as u16;
+        let ctx = self.ctx();
+        // SAFETY: slave 0 stands for all slaves in SOEM's slave list.
+        unsafe { sys::ecx_writestate(ctx, 0) };
     }
 
     fn first_not_in(&self, target: AlState) -> Result<(), BusError> {
@@ -295,12 +300,8 @@ impl Master {
     /// SAFE-OP to OP: process data flows while the slaves switch (they need valid outputs).
     pub fn go_operational(&mut self, timeout_us: i32) -> Result<(), BusError> {
         self.exchange(2000);
+        self.write_state(AlState::Op);
         let ctx = self.ctx();
-        // SAFETY: as in request_state.
-        unsafe {
-            self.s.slaves[0].state = AlState::Op as u16;
-            sys::ecx_writestate(ctx, 0);
-        }
         let start = std::time::Instant::now();
         loop {
             self.exchange(2000);
@@ -456,7 +457,7 @@ impl std::fmt::Display for SoemError {
     }
 }
 
-fn nix_if_index(name: &CStr) -> u32 {
+fn if_index(name: &CStr) -> u32 {
     // SAFETY: name is NUL-terminated.
     unsafe { libc::if_nametoindex(name.as_ptr()) }
 }

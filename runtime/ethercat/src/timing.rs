@@ -35,10 +35,14 @@ impl Default for Timing {
 }
 
 impl Timing {
-    /// Empty histograms from 1 ns to 10 s at 3 significant digits.
+    /// Empty histograms.
     pub fn new() -> Self {
-        let h = || Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid histogram bounds");
-        Self { wakeup: h(), roundtrip: h(), compute: h(), overruns: 0 }
+        Self { wakeup: Self::histogram(), roundtrip: Self::histogram(), compute: Self::histogram(), overruns: 0 }
+    }
+
+    /// One empty histogram, 1 ns to 10 s at 3 significant digits.
+    pub fn histogram() -> Histogram<u64> {
+        Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid histogram bounds")
     }
 
     /// Records one value, ns (saturating at the histogram's range).
