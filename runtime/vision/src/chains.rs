@@ -49,17 +49,24 @@ pub fn parabola_peak(a: f32, b: f32, c: f32) -> f32 {
 
 fn point(g: &Gradients, x: usize, y: usize) -> EdgePoint {
     let w = g.mag.width();
-    let (dx, dy) = SECTOR_STEP[g.dir.get(x, y) as usize];
+    let sector = g.dir.get(x, y);
+    let (dx, dy) = SECTOR_STEP[sector as usize];
     let i = y * w + x;
     let step = dy * w as isize + dx;
     let m = g.mag.as_slice();
-    let t = parabola_peak(m[(i as isize - step) as usize] as f32, m[i] as f32, m[(i as isize + step) as usize] as f32);
+    edge_point(x, y, sector, [m[(i as isize - step) as usize], m[i], m[(i as isize + step) as usize]])
+}
+
+/// The sub-pixel point of edge pixel (x, y) of direction `sector`, from the magnitudes behind it,
+/// at it and ahead of it along that direction.
+pub fn edge_point(x: usize, y: usize, sector: u8, m: [u16; 3]) -> EdgePoint {
+    let (dx, dy) = SECTOR_STEP[sector as usize];
+    let t = parabola_peak(m[0] as f32, m[1] as f32, m[2] as f32);
     EdgePoint { x: x as f32 + t * dx as f32, y: y as f32 + t * dy as f32, px: x as u16, py: y as u16 }
 }
 
 /// Follows untraced edge pixels from (x, y), appending them to `points`.
-fn walk(edges: &mut [u8], g: &Gradients, (mut x, mut y): (usize, usize), points: &mut Vec<EdgePoint>) {
-    let (w, h) = (g.mag.width() as isize, g.mag.height() as isize);
+fn walk(edges: &mut [u8], (w, h): (isize, isize), point: &impl Fn(usize, usize) -> EdgePoint, (mut x, mut y): (usize, usize), points: &mut Vec<EdgePoint>) {
     'outer: loop {
         for (dx, dy) in NEIGHBOURS {
             let (nx, ny) = (x as isize + dx, y as isize + dy);
@@ -70,7 +77,7 @@ fn walk(edges: &mut [u8], g: &Gradients, (mut x, mut y): (usize, usize), points:
             if edges[q] == EDGE {
                 edges[q] = TRACED;
                 (x, y) = (nx as usize, ny as usize);
-                points.push(point(g, x, y));
+                points.push(point(x, y));
                 continue 'outer;
             }
         }
@@ -80,9 +87,16 @@ fn walk(edges: &mut [u8], g: &Gradients, (mut x, mut y): (usize, usize), points:
 
 /// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts.
 pub(crate) fn trace_into(edges: &mut Plane<u8>, g: &Gradients, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+    trace_with(edges, |x, y| point(g, x, y), points, chains);
+}
+
+/// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts,
+/// with `point` giving each pixel's sub-pixel point.
+pub fn trace_with(edges: &mut Plane<u8>, point: impl Fn(usize, usize) -> EdgePoint, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
     points.clear();
     chains.clear();
-    let w = edges.width();
+    let (w, h) = (edges.width(), edges.height());
+    let size = (w as isize, h as isize);
     let e = edges.as_mut_slice();
     let mut from = 0;
     while let Some(p) = next_edge(e, from) {
@@ -90,10 +104,10 @@ pub(crate) fn trace_into(edges: &mut Plane<u8>, g: &Gradients, points: &mut Vec<
         let (x, y) = (p % w, p / w);
         let start = points.len();
         e[p] = TRACED;
-        points.push(point(g, x, y));
-        walk(e, g, (x, y), points);
+        points.push(point(x, y));
+        walk(e, size, &point, (x, y), points);
         let forward = points.len() - start;
-        walk(e, g, (x, y), points);
+        walk(e, size, &point, (x, y), points);
         // [start, forward part, backward part] -> [reversed backward part, start, forward part].
         let chain = &mut points[start..];
         let len = chain.len();

@@ -101,8 +101,9 @@ pub struct Features<'a> {
     pub chains: &'a [Chain],
     /// Corners, strongest first.
     pub corners: &'a [Corner],
-    /// Magnitudes that survived non-maximum suppression (0 elsewhere), in 1/16 Sobel units.
-    pub suppressed: &'a Plane<u16>,
+    /// Magnitudes that survived non-maximum suppression (0 elsewhere), in 1/16 Sobel units,
+    /// where the detector keeps them on the host (the GPU path does not read them back).
+    pub suppressed: Option<&'a Plane<u16>>,
     /// The thresholds applied.
     pub thresholds: Thresholds,
     /// Per-stage wall time.
@@ -310,7 +311,7 @@ impl EdgeDetector {
             points: &ws.points,
             chains: &ws.chains,
             corners: &ws.corners,
-            suppressed: &ws.nms,
+            suppressed: Some(&ws.nms),
             thresholds,
             times,
         })

@@ -46,16 +46,26 @@ pub fn sector(gx: i32, gy: i32) -> Sector {
     (if ay <= TAN22_Q15 * ax { 0 } else { s }) as Sector
 }
 
-/// Magnitude of (gx, gy) under `norm`, rounded, in gradient units.
+/// Magnitude of (gx, gy) under `norm`, in gradient units: L2 is sqrt(gx² + gy²) rounded to the
+/// nearest integer exactly (the GPU path computes the same integer).
 #[inline]
 pub fn magnitude(gx: i32, gy: i32, norm: Norm) -> u16 {
     match norm {
-        // Rounded by adding 2^23, which leaves the integer in the mantissa: exact here (< 2^16),
-        // and unlike a saturating cast it vectorises. sqrt of an integer is never k + 0.5, so
-        // ties never arise.
-        Norm::L2 => ((((gx * gx + gy * gy) as f32).sqrt() + 8_388_608.0).to_bits() - 0x4B00_0000) as u16,
+        Norm::L2 => round_sqrt(gx * gx + gy * gy) as u16,
         Norm::L1 => (gx.abs() + gy.abs()).min(u16::MAX as i32) as u16,
     }
+}
+
+/// The integer nearest to sqrt(n), for 0 <= n < 2^30: the f32 estimate is within one of it, and
+/// k is the answer exactly when k² - k < n <= k² + k (sqrt of an integer is never k + 0.5).
+/// Branch-free, so that it vectorises; the f32 square root's own rounding never matters.
+#[inline]
+pub fn round_sqrt(n: i32) -> i32 {
+    // Rounded by adding 2^23, which leaves the integer in the mantissa (a saturating cast
+    // would not vectorise).
+    let k = (((n as f32).sqrt() + 8_388_608.0).to_bits() - 0x4B00_0000) as i32;
+    let k = k + (n > k * k + k) as i32;
+    k - (k > 0 && n <= k * k - k) as i32
 }
 
 /// The gradient planes one frame produces.

@@ -85,12 +85,16 @@ pub struct Corner {
     pub response: f32,
 }
 
-/// Candidate ordering: stronger first, then raster order, so results never depend on banding.
+/// A corner candidate (a peak above the quality floor) before ranking. Ordered stronger first,
+/// then in raster order, so results never depend on banding or on the device.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Candidate {
-    response: f32,
-    x: u16,
-    y: u16,
+pub struct Candidate {
+    /// Response at the peak.
+    pub response: f32,
+    /// Column of the peak.
+    pub x: u16,
+    /// Row of the peak.
+    pub y: u16,
 }
 
 impl Eq for Candidate {}
@@ -109,14 +113,17 @@ impl PartialOrd for Candidate {
 
 
 
-/// Normalised Gaussian window weights (f32, summing to 1 up to rounding).
-pub(crate) fn window(sigma: f32) -> Vec<f32> {
+/// Normalised Gaussian window weights (f32, summing to 1 up to rounding), radius ceil(3σ).
+pub fn window(sigma: f32) -> Vec<f32> {
     let r = (3.0 * sigma).ceil() as i32;
     let raw: Vec<f64> = (-r..=r).map(|x| (-(x * x) as f64 / (2.0 * sigma as f64 * sigma as f64)).exp()).collect();
     let total: f64 = raw.iter().sum();
     raw.iter().map(|w| (w / total) as f32).collect()
 }
 
+/// The corner response of the averaged tensor (a, b; b, c). Rust never contracts a product and
+/// a sum into one fused multiply-add, so every operation rounds on its own; the GPU path keeps
+/// its compilers from fusing them, and so computes the same bits.
 #[inline]
 fn response(a: f32, b: f32, c: f32, kind: CornerResponse) -> f32 {
     match kind {
@@ -376,7 +383,13 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
 /// Sub-pixel offset of the response maximum at (x, y) by a 2-D quadratic fit of its 3x3
 /// neighbourhood; each coordinate within ±0.5.
 fn refine(resp: &Response, x: usize, y: usize) -> (f32, f32) {
-    let v = |dx: isize, dy: isize| resp.at((x as isize + dx) as usize, (y as isize + dy) as usize);
+    refine_peak(std::array::from_fn(|j| std::array::from_fn(|i| resp.at(x + i - 1, y + j - 1))))
+}
+
+/// Sub-pixel offset of a response maximum from its 3x3 neighbourhood `n[dy + 1][dx + 1]` by a
+/// 2-D quadratic fit (a parabola per axis where the fit is not a maximum); each within ±0.5.
+pub fn refine_peak(n: [[f32; 3]; 3]) -> (f32, f32) {
+    let v = |dx: isize, dy: isize| n[(dy + 1) as usize][(dx + 1) as usize];
     let c = v(0, 0);
     let gx = 0.5 * (v(1, 0) - v(-1, 0));
     let gy = 0.5 * (v(0, 1) - v(0, -1));

@@ -138,7 +138,7 @@ const SEEN: u8 = 253;
 
 /// Removes 8-connected edge components of fewer than `min` pixels, using `queue` (one slot per
 /// pixel) for the search.
-pub(crate) fn drop_small_components(edges: &mut Plane<u8>, min: usize, queue: &mut [u32]) {
+pub fn drop_small_components(edges: &mut Plane<u8>, min: usize, queue: &mut [u32]) {
     let (w, h) = (edges.width(), edges.height());
     let e = edges.as_mut_slice();
     let mut done = 0; // queue[..done] holds components already kept, to restore afterwards

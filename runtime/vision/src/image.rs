@@ -60,6 +60,16 @@ impl<'a, const C: usize> View<'a, C> {
         self.height
     }
 
+    /// Bytes between rows.
+    pub fn stride(&self) -> usize {
+        self.stride
+    }
+
+    /// The bytes the frame covers: `height - 1` strides and one row.
+    pub fn bytes(&self) -> &'a [u8] {
+        &self.data[..self.stride * (self.height - 1) + C * self.width]
+    }
+
     /// Row `y`, exactly `C * width` bytes long.
     pub fn row(&self, y: usize) -> &'a [u8] {
         &self.data[y * self.stride..y * self.stride + C * self.width]

@@ -80,6 +80,11 @@ impl Histogram {
         &self.counts[..]
     }
 
+    /// The bin counts, writable (e.g. to fill from a histogram computed elsewhere).
+    pub fn counts_mut(&mut self) -> &mut [u32] {
+        &mut self.counts[..]
+    }
+
     /// Bin width as a shift.
     pub fn shift(&self) -> u32 {
         self.shift

@@ -82,7 +82,7 @@ impl Thresholds {
 }
 
 /// Histograms a frame offers to the threshold choice.
-pub(crate) struct ThresholdInputs<'a> {
+pub struct ThresholdInputs<'a> {
     /// Every pixel's magnitude.
     pub all: &'a Histogram,
     /// Magnitudes surviving non-maximum suppression.
@@ -93,7 +93,7 @@ pub(crate) struct ThresholdInputs<'a> {
 
 /// Thresholds for one frame. A frame with no structure (fewer than three occupied bins) gets
 /// thresholds above every magnitude, so it has no edges.
-pub(crate) fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
+pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
     let none = Thresholds { low: u32::MAX, high: u32::MAX };
     match mode {
         ThresholdMode::Fixed { low, high } => Thresholds {

@@ -164,7 +164,7 @@ fn thresholds_are_ordered_and_respected() {
         let t = f.thresholds;
         assert!(t.low > 0 && t.low <= t.high, "{mode:?}: {t:?}");
         assert!(f.edges.as_slice().iter().any(|&e| e != 0), "{mode:?} finds edges");
-        for (&e, &m) in f.edges.as_slice().iter().zip(f.suppressed.as_slice()) {
+        for (&e, &m) in f.edges.as_slice().iter().zip(f.suppressed.unwrap().as_slice()) {
             if e != 0 {
                 assert!(m as u32 >= t.low, "{mode:?}: edge below the low threshold");
             }

@@ -1,0 +1,32 @@
+//! Errors of the GPU path.
+
+use thiserror::Error;
+
+/// What can go wrong on the GPU path; every one of them sends the frame to the CPU path.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum GpuError {
+    /// No adapter of the kind asked for.
+    #[error("no GPU adapter: {0}")]
+    NoAdapter(String),
+    /// The adapter would not open a device.
+    #[error("cannot open a device on {adapter}: {reason}")]
+    Device { adapter: String, reason: String },
+    /// The device lacks a limit the pipeline needs.
+    #[error("{adapter} cannot run the pipeline: {what} is {have}, the pipeline needs {need}")]
+    Limit { adapter: String, what: &'static str, have: u64, need: u64 },
+    /// The frame or the parameters ask for something the GPU path does not do.
+    #[error("the GPU path does not run {what}: {why}")]
+    Unsupported { what: String, why: &'static str },
+    /// The device was lost (driver reset, removal, or destroyed on purpose).
+    #[error("GPU device lost: {0}")]
+    Lost(String),
+    /// A dispatch, copy or allocation failed on the device.
+    #[error("GPU {stage} failed: {reason}")]
+    Dispatch { stage: &'static str, reason: String },
+    /// Hysteresis did not settle within its bound of passes.
+    #[error("hysteresis did not settle in {passes} passes")]
+    Unsettled { passes: u32 },
+    /// The frame or a parameter was refused by the pipeline's own checks.
+    #[error(transparent)]
+    Vision(#[from] vision::VisionError),
+}
