@@ -237,9 +237,31 @@ def cycle(args):
     return "\n".join(lines)
 
 
+def gpu(args):
+    g, n, c = (json.load(open(p)) for p in args)
+    by = lambda rows: {r["size"]: r for r in rows}
+    g, n, c = by(g), by(n), by(c)
+    device = next(iter(g.values()))["device"]
+    software = "llvmpipe" in device or "(Cpu," in device
+    lines = [f"Device: {device}", ""]
+    if software:
+        lines += ["**A software Vulkan device (Mesa's lavapipe): these figures show that the path runs, not how fast a GPU is.**", ""]
+    stages = ["gaussian", "gradient", "nms", "thresholds", "hysteresis", "corners", "chains"]
+    lines.append("| size | " + " | ".join(stages) + " | frame, no chains | frame with chains | CPU path (%d thr) | CPU / GPU |" % next(iter(c.values()))["threads"])
+    lines.append("|---|" + "---|" * (len(stages) + 4))
+    for size, r in g.items():
+        cells = [f"{r['stages'][k]['median_ms']:.3f}" for k in stages]
+        e2e, full, cpu = n[size]["total"]["median_ms"], r["total"]["median_ms"], c[size]["total"]["median_ms"]
+        lines.append(f"| {size} | " + " | ".join(cells) + f" | {e2e:.3f} (p99 {n[size]['total']['p99_ms']:.3f}) | {full:.3f} | {cpu:.2f} | {cpu / e2e:.2f}x |")
+    lines += ["", "Median milliseconds. Stages gaussian to corners are device time (timestamp queries; 0 where the adapter has none); thresholds (waiting for the histograms, choosing them) and chains (tracing on the host) are host time. A frame is upload, every dispatch, readback of the edge map, the corners and (with chains) the edge list, and the host's ranking and tracing. GPU output was checked equal to the CPU path's at every size in the same run."]
+    return "\n".join(lines), ("gpu-lavapipe" if software else "gpu")
+
+
 def main():
     kind, command, *files = sys.argv[1:]
-    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle}[kind](files)
+    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle, "gpu": gpu}[kind](files)
+    if isinstance(body, tuple):
+        body, kind = body
     print(body)
     write_section(kind, command, body)
 

@@ -216,12 +216,12 @@ impl Default for CornerConfig {
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Device {
-    /// A GPU when one is present, else the CPU.
+    /// A discrete or integrated GPU when one is present, else the CPU.
+    #[default]
     Auto,
-    /// The GPU path.
+    /// The GPU path on any adapter (software ones included); an error when none opens.
     Gpu,
     /// The CPU path.
-    #[default]
     Cpu,
 }
 

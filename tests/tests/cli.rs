@@ -171,3 +171,34 @@ fn config_check_accepts_profiles_and_names_the_bad_key() {
     let o = ravs(&["config", "show", "ur5"]);
     assert!(!o.status.success() && text(&o).1.contains("no profile `ur5`"));
 }
+
+#[test]
+fn edges_device_gpu_matches_cpu_and_auto_falls_back_when_no_adapter_opens() {
+    let d = ravs_tests::scratch("edges-device");
+    let img = val_image();
+    let run = |device: &str, backend: Option<&str>, out: &str| {
+        let mut c = std::process::Command::new(ravs_tests::ravs_binary());
+        c.args(["edges", img.to_str().unwrap(), "--grey", "--device", device, "--out", d.join(out).to_str().unwrap(), "--corners", d.join(format!("{out}.csv")).to_str().unwrap()]);
+        c.env("RAVS_LOG", "info").env("XDG_RUNTIME_DIR", std::env::temp_dir());
+        if let Some(b) = backend {
+            c.env("WGPU_BACKEND", b);
+        }
+        c.output().unwrap()
+    };
+    let read = |name: &str| std::fs::read(d.join(name)).unwrap();
+    assert!(run("cpu", None, "cpu.png").status.success());
+    let o = run("gpu", None, "gpu.png");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read("gpu.png"), read("cpu.png"), "GPU edge map equals the CPU's");
+    assert_eq!(read("gpu.png.csv"), read("cpu.png.csv"), "GPU corners equal the CPU's");
+    // Metal on Linux: no adapter at all.
+    let o = run("gpu", Some("metal"), "none.png");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no GPU adapter"), "{err}");
+    let o = run("auto", Some("metal"), "auto.png");
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert!(log.contains("vision runs on the CPU"), "one line says why: {log}");
+    assert_eq!(read("auto.png"), read("cpu.png"));
+}

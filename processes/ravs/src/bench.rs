@@ -173,6 +173,17 @@ pub struct VisionArgs {
     /// Which detector.
     #[arg(long, value_parser = detector_parser(), default_value = "bfs-canny")]
     pub detector: Preset,
+    /// Where the pipeline runs: auto, gpu (any adapter) or cpu.
+    #[arg(long, value_parser = crate::detectors::device_parser(), default_value = "cpu")]
+    pub device: vision_gpu::DeviceChoice,
+    /// Compare every size's output with the CPU path's (edge map, thresholds, corners, bit
+    /// for bit); fail on a difference.
+    #[arg(long)]
+    pub check: bool,
+    /// Skip tracing edge chains (host work on the GPU path): the frame time is then upload,
+    /// dispatches, readback and corner ranking.
+    #[arg(long)]
+    pub no_chains: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -198,9 +209,14 @@ pub struct Stat {
 pub struct SizeResult {
     /// "WxH".
     pub size: String,
-    /// Worker threads used.
+    /// The device: "cpu" or the GPU adapter.
+    pub device: String,
+    /// Whether the output equalled the CPU path's (with --check).
+    pub equal: Option<bool>,
+    /// Worker threads used (0 on the GPU).
     pub threads: usize,
-    /// Per-stage statistics.
+    /// Per-stage statistics (on the GPU: device time from timestamp queries, where the
+    /// adapter has them; thresholds and chains are host time).
     pub stages: BTreeMap<String, Stat>,
     /// Whole-frame statistics.
     pub total: Stat,
@@ -253,7 +269,12 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
     }
     let sizes = if a.sizes.is_empty() { vec![(256, 256), (512, 512), (1024, 960), (4096, 2160)] } else { a.sizes.clone() };
     let source = a.image.as_ref().map(|p| load_image(p).map(|i| (p, i))).transpose()?;
-    let mut det = EdgeDetector::new(a.detector.params(), a.threads)?;
+    // Grey frames: the colour gradient is CPU-only, and grey is what the camera sends.
+    let params = vision::DetectorParams { chains: !a.no_chains, ..a.detector.params() };
+    let mut det = vision_gpu::Detector::new(params, a.threads, a.device)?;
+    let device = det.device();
+    let mut cpu = EdgeDetector::new(params, a.threads)?;
+    let threads = if det.on_gpu() { 0 } else { cpu.threads() };
     let mut results = Vec::new();
     for (w, h) in sizes {
         let pixels = match &source {
@@ -282,9 +303,28 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
                 per_stage.entry(name).or_default().push(d);
             }
         }
+        if let (_, _, failed @ 1..) = det.counts() {
+            bail!("{failed} frames failed on the GPU ({}); the timings would mix devices", det.last_error().unwrap_or("?"));
+        }
+        let equal = if a.check {
+            let g = det.detect(Frame::Grey(view))?;
+            let (edges, corners, th) = (g.edges.as_slice().to_vec(), g.corners.to_vec(), g.thresholds);
+            let c = cpu.detect(Frame::Grey(view))?;
+            let differ = edges.iter().zip(c.edges.as_slice()).filter(|(a, b)| a != b).count();
+            let same_corners = corners.len() == c.corners.len()
+                && corners.iter().zip(c.corners).all(|(a, b)| (a.x - b.x).abs() <= 1e-3 && (a.y - b.y).abs() <= 1e-3);
+            if differ > 0 || !same_corners || th != c.thresholds {
+                bail!("{w}x{h}: {device} differs from the CPU path: {differ} edge pixels, corners {} vs {}, thresholds {th:?} vs {:?}", corners.len(), c.corners.len(), c.thresholds);
+            }
+            Some(true)
+        } else {
+            None
+        };
         results.push(SizeResult {
             size: format!("{w}x{h}"),
-            threads: det.threads(),
+            device: device.clone(),
+            equal,
+            threads,
             stages: per_stage.into_iter().map(|(k, v)| (k.to_string(), stat(v))).collect(),
             total: stat(totals),
         });
@@ -312,5 +352,5 @@ fn print_table(results: &[SizeResult]) {
         }
         println!(" {:>10.3} {:>10.3}", r.total.median_ms, r.total.p99_ms);
     }
-    println!("(median milliseconds per frame; p99 = 99th percentile)");
+    println!("(median milliseconds per frame; p99 = 99th percentile; device: {})", first.device);
 }

@@ -9,7 +9,8 @@ use clap::Args;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use vision::{EdgeDetector, Features};
+use vision::Features;
+use vision_gpu::{Detector, DeviceChoice};
 
 /// Arguments of `ravs edges`.
 #[derive(Args)]
@@ -33,6 +34,10 @@ pub struct EdgesArgs {
     /// Worker threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Where the pipeline runs: auto (a hardware GPU if there is one), gpu (any adapter,
+    /// software ones included), cpu.
+    #[arg(long, value_parser = crate::detectors::device_parser(), default_value = "auto")]
+    pub device: DeviceChoice,
 }
 
 struct Outputs {
@@ -43,7 +48,8 @@ struct Outputs {
 
 /// Runs `ravs edges`.
 pub fn run(a: EdgesArgs) -> Result<ExitCode> {
-    let mut det = EdgeDetector::new(crate::detectors::params(a.detector, a.tuning), a.threads)?;
+    let mut det = Detector::new(crate::detectors::params(a.detector, a.tuning), a.threads, a.device)?;
+    tracing::info!(device = %det.device(), "edges");
     if !a.input.is_dir() {
         if !a.input.exists() {
             bail!("{}: no such file or directory", a.input.display());
@@ -80,7 +86,7 @@ pub fn run(a: EdgesArgs) -> Result<ExitCode> {
     }
 }
 
-fn process(det: &mut EdgeDetector, input: &Path, outs: &Outputs) -> Result<()> {
+fn process(det: &mut Detector, input: &Path, outs: &Outputs) -> Result<()> {
     let img = load_image(input)?;
     let f = det.detect(img.frame()?)?;
     save_edges(&f, &outs.edges)?;

@@ -17,6 +17,9 @@ pub enum CellError {
     /// The vision pipeline.
     #[error("vision: {0}")]
     Vision(#[from] vision::VisionError),
+    /// The GPU asked for (`vision.device = "gpu"`) cannot run the pipeline.
+    #[error("vision device: {0}")]
+    Gpu(#[from] vision_gpu::GpuError),
     /// The synthetic scene.
     #[error("scene: {0}")]
     Scene(#[from] scene::SceneError),

@@ -8,7 +8,8 @@ use ipc::{FrameReader, Services, Shutdown};
 use rt_config::CellConfig;
 use shm_schemas::{CornerSample, EdgePointSample, FeatureSet, PixelFormat, MAX_CORNERS, MAX_EDGE_POINTS};
 use std::time::Duration;
-use vision::{EdgeDetector, Frame, GreyView, RgbView};
+use vision::{Frame, GreyView, RgbView};
+use vision_gpu::{Detector, DeviceChoice};
 
 /// Runs vision until a termination signal (or `frames_limit` processed frames); returns the
 /// reader's counts.
@@ -18,12 +19,17 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     let mut reader = FrameReader::new(&services)?;
     let publisher = services.features()?.publisher_builder().create().map_err(|e| ipc::IpcError::iceoryx("feature publisher", &e))?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut detector = EdgeDetector::new(cell.vision.detector_params(), threads)?;
+    let device = match cell.vision.device {
+        rt_config::Device::Auto => DeviceChoice::Auto,
+        rt_config::Device::Gpu => DeviceChoice::Gpu,
+        rt_config::Device::Cpu => DeviceChoice::Cpu,
+    };
+    let mut detector = Detector::new(cell.vision.detector_params(), threads, device)?;
     detector.prepare(cell.camera.width, cell.camera.height);
     // Boxed: 70 kB is better off the stack; filled in place every frame.
     let mut set = Box::new(FeatureSet::empty());
     ipc::systemd::ready("waiting for frames");
-    tracing::info!(detector = %cell.vision.detector, threads, "vision waiting for frames");
+    tracing::info!(detector = %cell.vision.detector, threads, device = %detector.device(), "vision waiting for frames");
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut processed = 0u64;
     let mut last_report = now_ns();
@@ -82,7 +88,8 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         tracing::debug!(latency_us = (set.times.published_ns - set.times.capture_ns) / 1000, corners = set.corner_count, "features published");
         if set.times.published_ns - last_report > 10_000_000_000 {
             let c = reader.counts();
-            tracing::info!(processed, dropped = c.dropped, rejected = c.rejected, "vision");
+            let (gpu, cpu, fallbacks) = detector.counts();
+            tracing::info!(processed, dropped = c.dropped, rejected = c.rejected, gpu, cpu, fallbacks, "vision");
             last_report = set.times.published_ns;
         }
     }

@@ -123,6 +123,11 @@ impl Gpu {
     /// Destroys the device, as a driver reset would: for exercising the fallback.
     pub fn destroy(&self) {
         self.device.destroy();
+        // wgpu reports the loss of a destroyed device only when it is dropped; say it now.
+        if let Ok(mut s) = self.lost_reason.lock() {
+            *s = "the device was destroyed".into();
+        }
+        self.lost.store(true, Ordering::Release);
     }
 }
 
