@@ -273,8 +273,8 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
     let params = vision::DetectorParams { chains: !a.no_chains, ..a.detector.params() };
     let mut det = vision_gpu::Detector::new(params, a.threads, a.device)?;
     let device = det.device();
-    let mut cpu = EdgeDetector::new(params, a.threads)?;
-    let threads = if det.on_gpu() { 0 } else { cpu.threads() };
+    let mut cpu = a.check.then(|| EdgeDetector::new(params, a.threads)).transpose()?;
+    let threads = if det.on_gpu() { 0 } else { det.threads() };
     let mut results = Vec::new();
     for (w, h) in sizes {
         let pixels = match &source {
@@ -306,7 +306,7 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
         if let (_, _, failed @ 1..) = det.counts() {
             bail!("{failed} frames failed on the GPU ({}); the timings would mix devices", det.last_error().unwrap_or("?"));
         }
-        let equal = if a.check {
+        let equal = if let Some(cpu) = &mut cpu {
             let g = det.detect(Frame::Grey(view))?;
             let (edges, corners, th) = (g.edges.as_slice().to_vec(), g.corners.to_vec(), g.thresholds);
             let c = cpu.detect(Frame::Grey(view))?;

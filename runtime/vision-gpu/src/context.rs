@@ -132,5 +132,6 @@ impl Gpu {
 }
 
 fn describe(i: &wgpu::AdapterInfo) -> String {
-    format!("{} ({:?}, {:?}, {} {})", i.name, i.device_type, i.backend, i.driver, i.driver_info).replace(" )", ")")
+    let driver = [i.driver.as_str(), i.driver_info.as_str()].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join(" ");
+    format!("{} ({:?}, {:?}, {driver})", i.name, i.device_type, i.backend)
 }

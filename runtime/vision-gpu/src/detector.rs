@@ -6,7 +6,7 @@ use crate::error::GpuError;
 use std::time::{Duration, Instant};
 use vision::chains::{edge_point, trace_with};
 use vision::harris::{refine_peak, window, Candidate};
-use vision::hysteresis::drop_small_components;
+use vision::hysteresis::{applied, drop_small_components};
 use vision::otsu::{Histogram, BIN_SHIFT, BINS};
 use vision::thresholds::{choose, ThresholdInputs};
 use vision::{Chain, Corner, CornerResponse, DetectorParams, EdgePoint, Features, Frame, GradientOperator, Norm, Plane, StageTimes, ThresholdMode, Thresholds};
@@ -104,8 +104,9 @@ struct Sized {
 pub struct GpuDetector {
     gpu: Gpu,
     params: DetectorParams,
-    weights: Vec<u32>,
-    win: Vec<f32>,
+    /// Radii of the Gaussian and of the Harris window.
+    radius: u32,
+    win_radius: u32,
     pipes: Pipelines,
     sized: Option<Sized>,
     gauss_buf: wgpu::Buffer,
@@ -133,8 +134,7 @@ pub struct GpuDetector {
 impl GpuDetector {
     /// A detector on `gpu` with `params` (the CPU path's parameters, same meaning).
     pub fn new(gpu: Gpu, params: DetectorParams) -> Result<Self, GpuError> {
-        // The CPU detector checks every parameter; building one (no buffers yet) reuses that.
-        vision::EdgeDetector::new(params, 1)?;
+        params.validate()?;
         let kernel = vision::gaussian::GaussianKernel::new(params.sigma)?;
         let weights: Vec<u32> = kernel.weights().iter().map(|&w| w as u32).collect();
         let win = window(params.corners.window_sigma);
@@ -194,8 +194,8 @@ impl GpuDetector {
         Ok(Self {
             gpu,
             params,
-            weights,
-            win,
+            radius: kernel.radius() as u32,
+            win_radius: (win.len() / 2) as u32,
             pipes,
             sized: None,
             gauss_buf,
@@ -230,7 +230,8 @@ impl GpuDetector {
     }
 
     /// Device time of each stage of the last frame (gaussian, gradient, nms, corners,
-    /// hysteresis), where the adapter has timestamp queries.
+    /// hysteresis: every pass, the waits between batches of passes and the edge list), where
+    /// the adapter has timestamp queries.
     pub fn device_times(&self) -> Option<[(&'static str, Duration); STAGES as usize]> {
         let t = self.device_times?;
         Some([("gaussian", t[0]), ("gradient", t[1]), ("nms", t[2]), ("corners", t[3]), ("hysteresis", t[4])])
@@ -280,13 +281,11 @@ impl GpuDetector {
         let max_binding = limits.max_storage_buffer_binding_size as u64;
         let edge_cap = n.min(max_binding / (4 * EDGE_WORDS));
         let need = [("a plane of 4-byte pixels", 4 * n), ("the Harris tensor (3 planes)", 12 * n), ("the input frame", src_bytes), ("the corner candidates", cand_cap * CAND_WORDS * 4)];
-        for (what, bytes) in need {
-            if bytes > max_binding {
-                return Err(GpuError::Unsupported {
-                    what: format!("{width}x{height} frames"),
-                    why: if what.starts_with("the Harris") { "the Harris tensor exceeds the device's largest storage binding" } else { "a buffer exceeds the device's largest storage binding" },
-                });
-            }
+        if let Some((what, bytes)) = need.into_iter().find(|&(_, bytes)| bytes > max_binding) {
+            return Err(GpuError::Unsupported {
+                what: format!("{width}x{height} frames"),
+                why: format!("{what} needs {bytes} bytes, more than the device's largest storage binding ({max_binding} bytes)"),
+            });
         }
         let scope = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let storage = wgpu::BufferUsages::STORAGE;
@@ -368,13 +367,10 @@ impl GpuDetector {
         }
         let (bytes, stride, format) = match frame {
             Frame::Grey(v) => (v.bytes(), v.stride(), 0u32),
-            Frame::Rgb(v) => {
-                let p = &self.params;
-                if p.colour && p.operator == GradientOperator::Sobel && p.thresholds != ThresholdMode::Otsu3Grey {
-                    return Err(GpuError::Unsupported { what: "the colour gradient".into(), why: "Di Zenzo's gradient runs on the CPU path only (set colour = false for luma)" });
-                }
-                (v.bytes(), v.stride(), 1u32)
+            Frame::Rgb(_) if self.params.colour_gradient() => {
+                return Err(GpuError::Unsupported { what: "the colour gradient".into(), why: "Di Zenzo's gradient runs on the CPU path only (for luma: `colour = false` in the config, `--grey` on the command line)".into() });
             }
+            Frame::Rgb(v) => (v.bytes(), v.stride(), 1u32),
         };
         let (w, h) = frame.size();
         self.prepare(w, h, bytes.len())?;
@@ -409,13 +405,13 @@ impl GpuDetector {
             height: h,
             stride,
             format,
-            radius: (self.weights.len() / 2) as u32,
+            radius: self.radius,
             edge_op: (p.operator == GradientOperator::Kirsch) as u32,
             norm: (p.norm == Norm::L1) as u32,
             hists: adaptive as u32 | (grey_hist as u32) << 1,
             tiles_x,
             tiles_y,
-            win_radius: (self.win.len() / 2) as u32,
+            win_radius: self.win_radius,
             response,
             harris_k,
             quality: p.corners.quality,
@@ -480,18 +476,16 @@ impl GpuDetector {
         }
         q.submit([enc.finish()]);
         let t_thresholds = Instant::now();
-        self.thresholds = if needs_hist {
+        if needs_hist {
             let raw = map_read(&self.gpu, &s.read_hist, 3 * BINS as u64 * 4, Some(edges_done))?;
             let raw: &[u32] = bytemuck::cast_slice(&raw.view[..]);
             for (k, hist) in self.hists.iter_mut().enumerate() {
                 hist.counts_mut().copy_from_slice(&raw[k * BINS..(k + 1) * BINS]);
             }
-            choose(p.thresholds, ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] })
-        } else {
-            choose(p.thresholds, ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] })
-        };
-        let th = self.thresholds;
-        let ctrl: [u32; 2] = if th.high == u32::MAX { [u32::MAX, u32::MAX] } else { [th.low.clamp(1, 65535), th.high.clamp(1, 65535)] };
+        }
+        self.thresholds = choose(p.thresholds, ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] });
+        // No magnitude reaches u32::MAX, so "no edges" needs no case of its own in the shader.
+        let ctrl: [u32; 2] = applied(self.thresholds).map_or([u32::MAX; 2], |(low, high)| [low as u32, high as u32]);
         let threshold_time = t_thresholds.elapsed();
         q.write_buffer(&s.ctrl, 0, bytemuck::cast_slice(&ctrl));
         q.write_buffer(&s.args, 0, bytemuck::cast_slice(&[tiles_x, tiles_y, 1u32]));
@@ -502,7 +496,8 @@ impl GpuDetector {
         let counters = loop {
             let mut enc = self.gpu.device.create_command_encoder(&Default::default());
             {
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("hysteresis"), timestamp_writes: if passes_run == 0 { ts(4) } else { None } });
+                let start = ts(4).filter(|_| passes_run == 0).map(|t| wgpu::ComputePassTimestampWrites { end_of_pass_write_index: None, ..t });
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("hysteresis"), timestamp_writes: start });
                 c.set_bind_group(0, &s.group, &[]);
                 if passes_run == 0 {
                     c.set_pipeline(&pp.hyst_init);
@@ -534,7 +529,8 @@ impl GpuDetector {
         debug_assert!(counters[C_PASS] >= self.last_passes);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         {
-            let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("edge list"), timestamp_writes: None });
+            let end = ts(4).map(|t| wgpu::ComputePassTimestampWrites { beginning_of_pass_write_index: None, ..t });
+            let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("edge list"), timestamp_writes: end });
             c.set_bind_group(0, &s.group, &[]);
             c.set_pipeline(&pp.hyst_finish);
             let words = (w as u64 * h as u64).div_ceil(4).div_ceil(ROW as u64);
@@ -565,7 +561,10 @@ impl GpuDetector {
         let n_cands = (c[C_CANDS] as u64).min(s.cand_cap);
         let n_edges = c[C_EDGES] as u64;
         if p.chains && n_edges > s.edge_cap {
-            return Err(GpuError::Unsupported { what: format!("{n_edges} edge pixels"), why: "the edge list exceeds the device's largest storage binding" });
+            return Err(GpuError::Unsupported {
+                what: format!("{n_edges} edge pixels"),
+                why: format!("the edge list holds {} of them, as many as the device's largest storage binding allows", s.edge_cap),
+            });
         }
         let more_cands = corners && n_cands * CAND_WORDS > cand_words;
         let more_edges = p.chains && n_edges * EDGE_WORDS > list_words;

@@ -16,7 +16,7 @@ pub enum GpuError {
     Limit { adapter: String, what: &'static str, have: u64, need: u64 },
     /// The frame or the parameters ask for something the GPU path does not do.
     #[error("the GPU path does not run {what}: {why}")]
-    Unsupported { what: String, why: &'static str },
+    Unsupported { what: String, why: String },
     /// The device was lost (driver reset, removal, or destroyed on purpose).
     #[error("GPU device lost: {0}")]
     Lost(String),

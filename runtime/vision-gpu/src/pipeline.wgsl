@@ -103,7 +103,7 @@ fn grey_at(x: u32, y: u32) -> u32 {
 
 const ROW: u32 = 256u;
 const MAX_R: u32 = 30u;
-var<workgroup> row_u: array<u32, 316>;   // ROW + 2 * MAX_R
+var<workgroup> row_u: array<u32, ROW + 2u * MAX_R>;
 
 @compute @workgroup_size(256)
 fn gauss_h(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
@@ -169,8 +169,8 @@ fn round_sqrt(n: i32) -> i32 {
     return k;
 }
 
-var<workgroup> local_all: array<atomic<u32>, 1024>;
-var<workgroup> local_grey: array<atomic<u32>, 1024>;
+var<workgroup> local_all: array<atomic<u32>, BINS>;
+var<workgroup> local_grey: array<atomic<u32>, BINS>;
 
 fn sm(x: u32, y: u32) -> i32 {
     return i32(smoothed[y * P.width + x]);
@@ -269,6 +269,14 @@ fn step_of(s: u32) -> vec2<i32> {
     }
 }
 
+// The magnitudes behind and ahead of (x, y) along sector `s` (inside the one-pixel frame).
+fn along(x: u32, y: u32, s: u32) -> vec2<u32> {
+    let d = step_of(s);
+    let behind = mag_at(u32(i32(x) - d.x), u32(i32(y) - d.y));
+    let ahead = mag_at(u32(i32(x) + d.x), u32(i32(y) + d.y));
+    return vec2<u32>(behind, ahead);
+}
+
 @compute @workgroup_size(16, 16)
 fn suppress(@builtin(global_invocation_id) id: vec3<u32>) {
     if (id.x >= P.width || id.y >= P.height) {
@@ -279,10 +287,8 @@ fn suppress(@builtin(global_invocation_id) id: vec3<u32>) {
     if (id.x > 0u && id.y > 0u && id.x + 1u < P.width && id.y + 1u < P.height) {
         let md = magdir[p];
         let m = md & 0xffffu;
-        let d = step_of(md >> 16u);
-        let ahead = mag_at(u32(i32(id.x) + d.x), u32(i32(id.y) + d.y));
-        let behind = mag_at(u32(i32(id.x) - d.x), u32(i32(id.y) - d.y));
-        if (m > behind && m >= ahead) {
+        let n = along(id.x, id.y, md >> 16u);
+        if (m > n.x && m >= n.y) {
             out = m;
         }
     }
@@ -298,7 +304,7 @@ fn suppress(@builtin(global_invocation_id) id: vec3<u32>) {
 
 const TILE: u32 = 32u;
 const HALO: u32 = 34u;
-var<workgroup> tile_s: array<u32, 1156>;   // HALO * HALO
+var<workgroup> tile_s: array<u32, HALO * HALO>;
 var<workgroup> changed_now: atomic<u32>;
 var<workgroup> changed_ever: atomic<u32>;
 var<workgroup> go_on: u32;
@@ -440,14 +446,12 @@ fn hyst_finish(@builtin(global_invocation_id) id: vec3<u32>) {
             let y = p / P.width;
             let md = magdir[p];
             let s = md >> 16u;
-            let d = step_of(s);
-            let ahead = mag_at(u32(i32(x) + d.x), u32(i32(y) + d.y));
-            let behind = mag_at(u32(i32(x) - d.x), u32(i32(y) - d.y));
+            let n = along(x, y, s);
             let slot = atomicAdd(&counters[C_EDGES], 1u);
             if (slot < P.edge_cap) {
                 edgelist[3u * slot] = p | (s << 26u);
-                edgelist[3u * slot + 1u] = behind | ((md & 0xffffu) << 16u);
-                edgelist[3u * slot + 2u] = ahead;
+                edgelist[3u * slot + 1u] = n.x | ((md & 0xffffu) << 16u);
+                edgelist[3u * slot + 2u] = n.y;
             }
         }
     }
@@ -458,7 +462,7 @@ fn hyst_finish(@builtin(global_invocation_id) id: vec3<u32>) {
 // the response, its maximum, and the peaks above the quality floor.
 
 const MAX_WR: u32 = 30u;
-var<workgroup> prod: array<f32, 948>;   // 3 * (ROW + 2 * MAX_WR)
+var<workgroup> prod: array<f32, 3u * (ROW + 2u * MAX_WR)>;
 
 fn grad_xy(p: u32) -> vec2<f32> {
     let v = grad[p];

@@ -64,6 +64,11 @@ impl Detector {
         }
     }
 
+    /// Worker threads of the CPU path.
+    pub fn threads(&self) -> usize {
+        self.cpu.threads()
+    }
+
     /// Whether frames go to the GPU first.
     pub fn on_gpu(&self) -> bool {
         self.gpu.is_some()

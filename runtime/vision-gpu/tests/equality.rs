@@ -39,22 +39,6 @@ fn check(what: &str, params: DetectorParams, cpu: &mut EdgeDetector, gpu: &mut G
     same(what, &c, &g)
 }
 
-fn scene(w: usize, h: usize, seed: u64) -> Vec<u8> {
-    let mut rng = ravs_tests::Rng(seed);
-    let mut img = vec![0u8; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let (fx, fy) = (x as f64 / w as f64, y as f64 / h as f64);
-            let rect = (0.1..0.45).contains(&fx) && (0.15..0.6).contains(&fy);
-            let disc = (fx - 0.7).powi(2) + (fy - 0.35).powi(2) < 0.03;
-            let cheq = (0.55..0.9).contains(&fx) && (0.65..0.9).contains(&fy) && ((x / 9) + (y / 9)) % 2 == 0;
-            let v = if rect ^ disc ^ cheq { 200 } else { 60 };
-            img[y * w + x] = (v + rng.below(7) as i64 - 3).clamp(0, 255) as u8;
-        }
-    }
-    img
-}
-
 fn bsds_images() -> Vec<std::path::PathBuf> {
     let dir = ravs_tests::shared().join("bsds500/val/images");
     let mut v: Vec<_> = std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())).map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "jpg")).collect();
@@ -86,7 +70,7 @@ fn benchmark_sizes_odd_and_tiny_frames_are_equal() {
     let mut cpu = EdgeDetector::new(params, 2).unwrap();
     let mut g = gpu(params);
     for (i, &(w, h)) in [(16, 16), (17, 31), (256, 256), (512, 512), (1023, 769), (1024, 960), (4096, 2160)].iter().enumerate() {
-        let img = scene(w, h, 40 + i as u64);
+        let img = ravs_tests::scene(w, h, 40 + i as u64);
         let frame = Frame::Grey(GreyView::new(&img, w, h, w).unwrap());
         check(&format!("{w}x{h}"), params, &mut cpu, &mut g, frame);
     }
@@ -95,7 +79,7 @@ fn benchmark_sizes_odd_and_tiny_frames_are_equal() {
 #[test]
 fn every_preset_and_option_is_equal() {
     let (w, h) = (300, 200);
-    let img = scene(w, h, 7);
+    let img = ravs_tests::scene(w, h, 7);
     // Stride beyond the row, RGB with luma: layouts the camera produces.
     let stride = w + 13;
     let mut padded = vec![0u8; stride * h];

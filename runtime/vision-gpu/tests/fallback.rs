@@ -4,14 +4,10 @@
 use vision::{DetectorParams, EdgeDetector, Frame, GreyView, RgbView};
 use vision_gpu::{Detector, DeviceChoice};
 
-fn scene(w: usize, h: usize) -> Vec<u8> {
-    (0..w * h).map(|i| if (i % w) / 20 % 2 == (i / w) / 20 % 2 { 190 } else { 50 }).collect()
-}
-
 #[test]
 fn a_lost_device_hands_the_next_frames_to_the_cpu_with_the_same_output() {
     let (w, h) = (160, 120);
-    let img = scene(w, h);
+    let img = ravs_tests::scene(w, h, 11);
     let frame = Frame::Grey(GreyView::new(&img, w, h, w).unwrap());
     let params = DetectorParams::default();
     let mut reference = EdgeDetector::new(params, 1).unwrap();
@@ -40,7 +36,7 @@ fn a_lost_device_hands_the_next_frames_to_the_cpu_with_the_same_output() {
 #[test]
 fn a_frame_the_gpu_does_not_run_goes_to_the_cpu_and_the_next_one_back() {
     let (w, h) = (96, 64);
-    let grey = scene(w, h);
+    let grey = ravs_tests::scene(w, h, 12);
     let rgb: Vec<u8> = grey.iter().flat_map(|&v| [v, v / 2, 255 - v]).collect();
     // Colour on: Di Zenzo's gradient is CPU-only, so RGB frames fall back, grey ones do not.
     let mut d = Detector::new(DetectorParams::default(), 1, DeviceChoice::Gpu).unwrap();
@@ -56,7 +52,7 @@ fn a_frame_the_gpu_does_not_run_goes_to_the_cpu_and_the_next_one_back() {
 fn cpu_choice_never_opens_a_device() {
     let mut d = Detector::new(DetectorParams::default(), 1, DeviceChoice::Cpu).unwrap();
     assert_eq!(d.device(), "cpu");
-    let img = scene(32, 32);
+    let img = ravs_tests::scene(32, 32, 13);
     d.detect(Frame::Grey(GreyView::new(&img, 32, 32, 32).unwrap())).unwrap();
     assert_eq!(d.counts(), (0, 1, 0));
 }

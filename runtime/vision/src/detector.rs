@@ -52,6 +52,23 @@ impl Default for DetectorParams {
     }
 }
 
+impl DetectorParams {
+    /// Checks every parameter's range.
+    pub fn validate(&self) -> Result<(), VisionError> {
+        self.thresholds.validate()?;
+        self.corners.validate()?;
+        if self.min_component > 1 << 20 {
+            return Err(invalid("min_component", self.min_component, "at most 1048576 pixels"));
+        }
+        GaussianKernel::new(self.sigma).map(drop)
+    }
+
+    /// Whether RGB frames take Di Zenzo's colour gradient (else they are converted to grey).
+    pub fn colour_gradient(&self) -> bool {
+        self.colour && self.operator == GradientOperator::Sobel && self.thresholds != ThresholdMode::Otsu3Grey
+    }
+}
+
 /// Wall time of each stage of the last frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
@@ -158,11 +175,7 @@ pub struct EdgeDetector {
 impl EdgeDetector {
     /// A detector running on `threads` worker threads (0: one per core).
     pub fn new(params: DetectorParams, threads: usize) -> Result<Self, VisionError> {
-        params.thresholds.validate()?;
-        params.corners.validate()?;
-        if params.min_component > 1 << 20 {
-            return Err(invalid("min_component", params.min_component, "at most 1048576 pixels"));
-        }
+        params.validate()?;
         if threads > 1024 {
             return Err(invalid("threads", threads, "0 (one per core) to 1024"));
         }
@@ -229,7 +242,7 @@ impl EdgeDetector {
         let bands = ws.bands.expect("prepared");
         let thresholds = self.pool.install(|| {
             let colour = match frame {
-                Frame::Rgb(v) if params.colour && params.operator == GradientOperator::Sobel && params.thresholds != ThresholdMode::Otsu3Grey => Some(v),
+                Frame::Rgb(v) if params.colour_gradient() => Some(v),
                 _ => None,
             };
             let mut t = Instant::now();

@@ -66,17 +66,22 @@ fn clamp_threshold(v: u32) -> u16 {
     v.min(u16::MAX as u32) as u16
 }
 
+/// The (low, high) magnitudes hysteresis applies for thresholds `t`: each at least 1, at most
+/// the largest magnitude; `None` when `t` rules out every edge.
+pub fn applied(t: Thresholds) -> Option<(u16, u16)> {
+    (t.high != u32::MAX).then(|| (clamp_threshold(t.low.max(1)), clamp_threshold(t.high.max(1))))
+}
+
 /// Marks the edges of `nms` (surviving magnitudes) in `edges` ([`EDGE`] or 0), using `queue`
 /// (at least one slot per pixel) for the search.
 pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bands: &Bands, queue: &mut Vec<u32>, edges: &mut Plane<u8>) {
     let (w, h) = (nms.width(), nms.height());
     edges.resize(w, h);
-    if t.high == u32::MAX {
+    let Some((low, high)) = applied(t) else {
         edges.as_mut_slice().fill(0);
         return;
-    }
+    };
     queue.resize(w * h, 0);
-    let (low, high) = (clamp_threshold(t.low.max(1)), clamp_threshold(t.high.max(1)));
     let n = nms.as_slice();
     edges
         .as_mut_slice()

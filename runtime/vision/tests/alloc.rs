@@ -1,7 +1,5 @@
 //! The detector allocates nothing per frame after the first frame of a size.
 
-mod common;
-
 use vision::{DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode};
 
 #[global_allocator]
@@ -10,7 +8,7 @@ static GLOBAL: ravs_tests::Counting = ravs_tests::Counting;
 #[test]
 fn no_allocation_per_frame_after_the_first() {
     let (w, h) = (640, 480);
-    let img = common::scene(w, h, 8);
+    let img = ravs_tests::scene(w, h, 8);
     let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v / 2, 255 - v]).collect();
     let modes = [ThresholdMode::Otsu3 { scale: OtsuScale::Log }, ThresholdMode::Otsu3 { scale: OtsuScale::Linear }, ThresholdMode::Otsu3Grey, ThresholdMode::Adaptive { non_edge_fraction: 0.7, low_ratio: 0.4 }];
     for threads in [1, 2] {

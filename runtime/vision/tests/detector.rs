@@ -1,8 +1,6 @@
 //! The whole detector: determinism across threads and layouts, chains, corners, bad input.
 
-mod common;
-
-use common::{render, scene, Rng};
+use ravs_tests::{render, scene, Rng};
 use vision::harris::CornerResponse;
 use vision::metrics::edge_measures;
 use vision::{DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode, VisionError};

@@ -1,8 +1,6 @@
 //! Each stage of the pipeline against a reference or a known answer.
 
-mod common;
-
-use common::{render, Rng};
+use ravs_tests::{render, Rng};
 use vision::gaussian::{gaussian_blur, GaussianKernel};
 use vision::gradient::{gradients, GradientOperator, Norm};
 use vision::hysteresis::{hysteresis, EDGE};
