@@ -278,9 +278,9 @@ impl Drives {
                 }
             }
         }
-        if let Some(f) = &self.fault {
-            tracing::error!(slave = f.slave(), "quick stop: {f}");
-            // What SOEM noted on the way (emergencies, mailbox errors) goes with it.
+        if self.fault.is_some() {
+            // The caller reports the fault itself (it is in the outcome); what SOEM noted on the
+            // way (emergencies, mailbox errors) only this side can fetch.
             for e in self.master.pop_errors() {
                 tracing::warn!("SOEM: {e}");
             }

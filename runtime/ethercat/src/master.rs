@@ -48,11 +48,11 @@ impl AlState {
 /// Names an AL status register value (state bits and the error flag).
 pub fn al_state_text(raw: u16) -> String {
     let base = match raw & 0x0F {
-        1 => "INIT",
-        2 => "PRE-OP",
+        1 => AlState::Init.name(),
+        2 => AlState::PreOp.name(),
         3 => "BOOT",
-        4 => "SAFE-OP",
-        8 => "OP",
+        4 => AlState::SafeOp.name(),
+        8 => AlState::Op.name(),
         0 => "no answer",
         _ => "unknown state",
     };
