@@ -197,7 +197,9 @@ def cyclictest(path):
                 return float(us)
         return float("inf")
     mx = max((us for us, n in counts.items() if n), default=0.0)
-    return {"p50": q(0.5), "p99": q(0.99), "p999": q(0.999), "max": float("inf") if overflow else float(mx), "cycles": total}
+    # A wake-up a whole period late is an overrun for any cycle, however little it does.
+    late = overflow + sum(n for us, n in counts.items() if us >= 1000)
+    return {"p50": q(0.5), "p99": q(0.99), "p999": q(0.999), "max": float("inf") if overflow else float(mx), "cycles": total, "late": late}
 
 
 def cycle(args):
@@ -207,7 +209,7 @@ def cycle(args):
     lines = [
         "Medians over the rounds of each figure (µs).",
         "",
-        "| run | rounds x cycles | overruns | lost | wake-up p50 / p99 / p99.9 / max | cyclictest p50 / p99 / p99.9 / max | wake-up p99 minus cyclictest p99 | round trip p50 / p99 / max | compute p50 / p99 |",
+        "| run | rounds x cycles | overruns (cyclictest ≥ 1 ms late) | lost | wake-up p50 / p99 / p99.9 / max | cyclictest p50 / p99 / p99.9 / max | wake-up p99 minus cyclictest p99 | round trip p50 / p99 / max | compute p50 / p99 |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     med = lambda xs: statistics.median(xs)
@@ -215,24 +217,29 @@ def cycle(args):
         pick = (lambda r: r[key]) if key else (lambda r: r)
         return {q: med([pick(r)[q] for r in rows]) for q in ("p50", "p99", "p999", "max")}
     fmt = lambda p: " / ".join("inf" if v == float("inf") else f"{v:.0f}" for v in (p["p50"], p["p99"], p["p999"], p["max"]))
-    for name, what in [("idle", "idle"), ("loaded", "vision on the mock's core")]:
+    conditions = [("idle", "idle, mock polling"), ("idle-sleeping", "idle, mock sleeping"), ("loaded", "vision on the mock's core, mock sleeping")]
+    for name, what in conditions:
         runs = sorted(glob.glob(os.path.join(d, f"{name}.*.json")))
         floors = sorted(glob.glob(os.path.join(d, f"{name}-floor.*.cyclictest")))
         rs = [json.load(open(p)) for p in runs]
         cs = [cyclictest(p) for p in floors]
         w, b, k, c = merged(rs, "wakeup_latency_us"), merged(rs, "bus_roundtrip_us"), merged(rs, "compute_us"), merged(cs)
         lines.append(
-            f"| {what} | {len(rs)} x {rs[0]['cycles']} | {sum(r['overruns'] for r in rs)} | {sum(r['lost_cycles'] for r in rs)} | {fmt(w)} | {fmt(c)} | {w['p99'] - c['p99']:+.0f} | "
+            f"| {what} | {len(rs)} x {rs[0]['cycles']} | {sum(r['overruns'] for r in rs)} ({sum(c['late'] for c in cs)}) | {sum(r['lost_cycles'] for r in rs)} | {fmt(w)} | {fmt(c)} | {w['p99'] - c['p99']:+.0f} | "
             f"{b['p50']:.0f} / {b['p99']:.0f} / {b['max']:.0f} | {k['p50']:.1f} / {k['p99']:.1f} |"
         )
     lines += [
         "",
-        "The mock runs on CPU 0 at SCHED_FIFO 70, standing in for drives that answer in hardware.",
+        "The mock runs on CPU 0, standing in for drives that answer in hardware. Polling (`--busy-poll`, normal scheduler:",
+        "a real-time spinner starves the softirq thread that hands it the frames), it answers as an ESC would, within µs.",
+        "Sleeping in recv (SCHED_FIFO 70), each answer also pays the wake-up of an idle vCPU, a cyclictest-sized latency",
+        "in this VM (loaded, the vCPU never idles). The master always polls its socket, up to its 750 µs timeout.",
         "Wake-up latency: how late the cycle thread (SCHED_FIFO 80, pinned to CPU 1, memory locked) woke at its absolute",
         "deadline; cyclictest (`-m -p 80 -i 1000 -a 1`) ran with the same priority and CPU right before each round, under the",
         "same load. Round trip: SOEM's send to receive of the process-data frame (LRW for 6 drives plus the DC time datagram)",
-        "through the veth to the mock and back. Compute: the rest of the cycle (limiter, CiA 402, PDO packing). Overruns and",
-        "lost cycles (wrong working counter) are summed over the rounds.",
+        "through the veth to the mock and back. Compute: the rest of the cycle (limiter, CiA 402, PDO packing). Overruns,",
+        "lost cycles (wrong working counter or no frame within the timeout) and cyclictest's wake-ups at least a period late",
+        "(an overrun for any cycle: this VM's stalls) are summed over the rounds.",
     ]
     return "\n".join(lines)
 

@@ -224,8 +224,8 @@ fn one_percent_frame_loss_is_counted_without_a_fault_reaction_and_late_frames_ar
     let dropped: u64 = status.split_whitespace().skip_while(|w| *w != "dropped").nth(1).unwrap().parse().unwrap();
     assert!((10..=70).contains(&dropped), "{status}");
     assert!(d.lost_cycles >= dropped && d.lost_cycles <= dropped + 10, "lost {} for {dropped} dropped", d.lost_cycles);
-    // Late answers: 300 µs late is still in time; 20 ms late is lost. (In between, what counts
-    // as late is a jiffy, not SOEM's timeout: its recv's 1 µs SO_RCVTIMEO rounds up to one.)
+    // Late answers: 300 µs late is still in time; 1.5 ms late is past the 750 µs timeout and
+    // lost (a blocking recv would wait out a jiffy, 4 ms at HZ=250, and take it).
     assert!(bus.inject("drop 0").starts_with("ok") && bus.inject("delay 1 300").starts_with("ok"));
     let mut in_time = 0;
     for _ in 0..100 {
@@ -238,7 +238,7 @@ fn one_percent_frame_loss_is_counted_without_a_fault_reaction_and_late_frames_ar
     }
     // This VM stalls now and then: a frame may still be lost on the way.
     assert!(in_time >= 95, "{in_time} of 100 delayed frames in time");
-    bus.inject("delay 1 20000");
+    assert!(bus.inject("delay 1 1500").starts_with("ok"));
     let fault = (0..20).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("late frames made no fault");
     assert!(matches!(fault, Fault::Bus { cycles: 3, .. }), "{fault}");
 }

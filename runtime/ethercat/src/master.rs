@@ -159,7 +159,47 @@ impl Master {
                 return Err(BusError::Open { interface: interface.into(), why: "SOEM could not open a raw socket on it (needs CAP_NET_RAW: run as root or grant the capability)".into() });
             }
         }
-        Ok(Self { s, interface: interface.into(), expected_wkc: 0 })
+        let mut master = Self { s, interface: interface.into(), expected_wkc: 0 };
+        master.poll_socket().map_err(|why| BusError::Open { interface: interface.into(), why })?;
+        Ok(master)
+    }
+
+    /// SOEM's socket as SOEM stores it: the first field of its port (`stack.sock`) points at
+    /// the descriptor (set by `ecx_setupnic`; bindgen sees the port as an opaque blob).
+    fn socket(&self) -> c_int {
+        // SAFETY: ecx_init succeeded, so stack.sock points at the port's own sockhandle.
+        unsafe {
+            let sock = *(&self.s.port as *const sys::ecx_portt as *const *const c_int);
+            if sock.is_null() { -1 } else { *sock }
+        }
+    }
+
+    /// Makes SOEM's receives poll instead of sleeping in the kernel. SOEM sets SO_RCVTIMEO to
+    /// 1 µs, which the kernel rounds up to a jiffy (4 ms at HZ=250): a lost frame then stalls
+    /// the cycle for four cycles. Non-blocking, every wait is SOEM's own µs timer, and the
+    /// cycle thread stays on its CPU for the few tens of µs a frame takes instead of going
+    /// idle and being woken (slow in a VM).
+    fn poll_socket(&mut self) -> Result<(), String> {
+        let fd = self.socket();
+        let (mut domain, mut kind) = (0 as c_int, 0 as c_int);
+        let mut len = std::mem::size_of::<c_int>() as libc::socklen_t;
+        // SAFETY: getsockopt and fcntl on a descriptor, with valid out-pointers; a wrong
+        // descriptor fails the checks instead of touching anything.
+        unsafe {
+            if fd < 0
+                || libc::getsockopt(fd, libc::SOL_SOCKET, libc::SO_DOMAIN, &mut domain as *mut c_int as *mut c_void, &mut len) != 0
+                || libc::getsockopt(fd, libc::SOL_SOCKET, libc::SO_TYPE, &mut kind as *mut c_int as *mut c_void, &mut len) != 0
+                || domain != libc::AF_PACKET
+                || kind != libc::SOCK_RAW
+            {
+                return Err(format!("SOEM's port holds no raw packet socket (descriptor {fd}): the ethercat-soem-sys layout changed"));
+            }
+            let flags = libc::fcntl(fd, libc::F_GETFL);
+            if flags < 0 || libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) != 0 {
+                return Err(format!("cannot make SOEM's socket non-blocking: {}", std::io::Error::last_os_error()));
+            }
+        }
+        Ok(())
     }
 
     /// The interface.
