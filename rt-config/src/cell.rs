@@ -70,6 +70,9 @@ pub struct Intrinsics {
     pub cx: f64,
     /// Principal point y, pixels.
     pub cy: f64,
+    /// Skew, pixels (0: rectangular pixels).
+    #[serde(default)]
+    pub skew: f64,
     /// Radial distortion.
     #[serde(default)]
     pub k1: f64,
@@ -159,7 +162,7 @@ impl CameraConfig {
 impl Intrinsics {
     /// The camera model.
     pub fn model(&self) -> servo::PinholeCamera {
-        servo::PinholeCamera { fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy, k1: self.k1, k2: self.k2, p1: self.p1, p2: self.p2, k3: self.k3 }
+        servo::PinholeCamera { fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy, skew: self.skew, k1: self.k1, k2: self.k2, p1: self.p1, p2: self.p2, k3: self.k3 }
     }
 }
 

@@ -84,6 +84,7 @@ pub fn intrinsics(prefix: &str, i: &Intrinsics, width: usize, height: usize) -> 
     positive(&format!("{prefix}.fy"), i.fy)?;
     in_range(&format!("{prefix}.cx"), i.cx, 0.0, width as f64, "a column inside the image")?;
     in_range(&format!("{prefix}.cy"), i.cy, 0.0, height as f64, "a row inside the image")?;
+    in_range(&format!("{prefix}.skew"), i.skew, -i.fx, i.fx, "at most fx in size (pixel axes within 45° of square)")?;
     for (k, v) in [("k1", i.k1), ("k2", i.k2), ("p1", i.p1), ("p2", i.p2), ("k3", i.k3)] {
         finite(&format!("{prefix}.{k}"), v)?;
     }

@@ -70,6 +70,7 @@ fn out_of_range_values_name_file_key_and_range() {
     assert_eq!(error("mode = \"csp\"", "mode = \"torque\""), "cell.toml: `bus.mode` = torque: expected \"csp\" or \"csv\"");
     assert_eq!(error("drive = \"ethercat\"", "drive = \"canopen\""), "cell.toml: `bus.drive` = canopen: expected \"simulated\" or \"ethercat\"");
     assert_eq!(error("control = { cpus = [1], priority = 80 }", "control = { cpus = [1], priority = 120 }"), "cell.toml: `processes.control.priority` = 120: expected 0 (normal scheduling) or a SCHED_FIFO priority 1..=99");
+    assert_eq!(error("cy = 239.5 }", "cy = 239.5, skew = 900.0 }"), "cell.toml: `camera.intrinsics.skew` = 900: expected at most fx in size (pixel axes within 45° of square) in [-800, 800]");
     assert_eq!(error("source = \"synthetic\"", "source = \"images\""), "cell.toml: `camera.images` = []: expected at least one image file or directory when source = \"images\"");
 }
 

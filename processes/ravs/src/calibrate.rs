@@ -66,6 +66,9 @@ pub struct CameraArgs {
     /// Estimate k3 too.
     #[arg(long)]
     k3: bool,
+    /// Estimate skew too (pixel axes not at right angles).
+    #[arg(long)]
+    skew: bool,
     /// Do not estimate tangential distortion (p1, p2 stay 0).
     #[arg(long)]
     no_tangential: bool,
@@ -207,7 +210,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
         bail!("{} usable views of {} (need at least 3; see the skipped ones above)", used.len(), found.len());
     }
     let views: Vec<Vec<Point2<f64>>> = used.iter().map(|v| v.2.clone().expect("usable")).collect();
-    let options = CalibrationOptions { tangential: !a.no_tangential, k3: a.k3, ..CalibrationOptions::default() };
+    let options = CalibrationOptions { tangential: !a.no_tangential, k3: a.k3, skew: a.skew, ..CalibrationOptions::default() };
     let started = std::time::Instant::now();
     let c = calibrate(&board, &views, &options)?;
     let calibrate_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -224,7 +227,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
         let k = c.camera;
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({
             "views": used.len(), "skipped": found.len() - used.len(), "width": w, "height": h,
-            "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "k1": k.k1, "k2": k.k2, "p1": k.p1, "p2": k.p2, "k3": k.k3,
+            "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "skew": k.skew, "k1": k.k1, "k2": k.k2, "p1": k.p1, "p2": k.p2, "k3": k.k3,
             "rms_px": c.rms, "detect_ms_median": detect_ms[detect_ms.len() / 2], "calibrate_ms": calibrate_ms,
         }))?);
         return Ok(ExitCode::SUCCESS);
@@ -237,6 +240,9 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
     let s = c.std_dev;
     println!("\n{} views, RMS {:.3} px ({} LM iterations)", used.len(), c.rms, c.iterations);
     println!("fx {:.3} ± {:.3}  fy {:.3} ± {:.3}  cx {:.3} ± {:.3}  cy {:.3} ± {:.3}", k.fx, s[0], k.fy, s[1], k.cx, s[2], k.cy, s[3]);
+    if a.skew {
+        println!("skew {:.4} ± {:.4}", k.skew, s[9]);
+    }
     println!("k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  p1 {:.6} ± {:.6}  p2 {:.6} ± {:.6}  k3 {:.5} ± {:.5}", k.k1, s[4], k.k2, s[5], k.p1, s[6], k.p2, s[7], k.k3, s[8]);
     println!("wrote {}", a.out.display());
     if let Some(y) = &a.opencv {
@@ -341,7 +347,7 @@ fn render(a: RenderArgs) -> Result<ExitCode> {
     let board = a.board.board()?;
     let (w, h) = a.size;
     let f = 1.25 * w as f64;
-    let truth = servo::PinholeCamera { fx: f, fy: f * 1.004, cx: w as f64 / 2.0 + 3.2, cy: h as f64 / 2.0 - 2.1, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
+    let truth = servo::PinholeCamera { fx: f, fy: f * 1.004, cx: w as f64 / 2.0 + 3.2, cy: h as f64 / 2.0 - 2.1, skew: 0.0, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
     let poses = calib::synthetic::sample_board_poses(&truth, &board, w as f64, h as f64, a.views, 30.0, a.seed);
     if poses.len() < a.views {
         bail!("only {} of {} views keep the {}x{} board inside a {w}x{h} image", poses.len(), a.views, board.cols, board.rows);

@@ -29,7 +29,7 @@ impl CameraFile {
     /// A file for `camera` at `width` x `height`.
     pub fn new(camera: &PinholeCamera, width: usize, height: usize) -> Self {
         let c = camera;
-        Self { width, height, intrinsics: Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, k1: c.k1, k2: c.k2, p1: c.p1, p2: c.p2, k3: c.k3 }, rms_px: None, views: None }
+        Self { width, height, intrinsics: Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, skew: c.skew, k1: c.k1, k2: c.k2, p1: c.p1, p2: c.p2, k3: c.k3 }, rms_px: None, views: None }
     }
 
     /// The camera model.
@@ -55,8 +55,8 @@ impl CameraFile {
     pub fn to_opencv_yaml(&self) -> String {
         let i = self.intrinsics;
         format!(
-            "%YAML:1.0\n---\nimage_width: {}\nimage_height: {}\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ {:?}, 0., {:?}, 0., {:?}, {:?}, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ {:?}, {:?}, {:?}, {:?}, {:?} ]\n",
-            self.width, self.height, i.fx, i.cx, i.fy, i.cy, i.k1, i.k2, i.p1, i.p2, i.k3
+            "%YAML:1.0\n---\nimage_width: {}\nimage_height: {}\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ {:?}, {:?}, {:?}, 0., {:?}, {:?}, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ {:?}, {:?}, {:?}, {:?}, {:?} ]\n",
+            self.width, self.height, i.fx, i.skew, i.cx, i.fy, i.cy, i.k1, i.k2, i.p1, i.p2, i.k3
         )
     }
 
@@ -84,13 +84,13 @@ impl CameraFile {
         if d.len() < 4 {
             return Err(bad(format!("distortion_coefficients has {} values, expected at least 4 (k1 k2 p1 p2 [k3])", d.len())));
         }
-        if k[1].abs() > 1e-9 * k[0].abs() {
-            return Err(bad(format!("camera_matrix has skew {}; ravs models none", k[1])));
+        if [k[3], k[6], k[7]].iter().any(|v| *v != 0.0) || k[8] != 1.0 {
+            return Err(bad(format!("camera_matrix's last row is {:?} and its [1][0] {}, expected [0, 0, 1] and 0", &k[6..], k[3])));
         }
         let f = Self {
             width: scalar("image_width")?,
             height: scalar("image_height")?,
-            intrinsics: Intrinsics { fx: k[0], fy: k[4], cx: k[2], cy: k[5], k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: d.get(4).copied().unwrap_or(0.0) },
+            intrinsics: Intrinsics { fx: k[0], fy: k[4], cx: k[2], cy: k[5], skew: k[1], k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: d.get(4).copied().unwrap_or(0.0) },
             rms_px: None,
             views: None,
         };

@@ -19,8 +19,7 @@ impl Remap {
         let mut map = Vec::with_capacity(width * height);
         for v in 0..height {
             for u in 0..width {
-                let n = nalgebra::Point2::new((u as f64 - camera.cx) / camera.fx, (v as f64 - camera.cy) / camera.fy);
-                let p = camera.pixel(n);
+                let p = camera.pixel(camera.unapply_k(nalgebra::Point2::new(u as f64, v as f64)));
                 map.push((p.x as f32, p.y as f32));
             }
         }

@@ -14,13 +14,15 @@ pub struct CalibrationOptions {
     pub tangential: bool,
     /// Sixth-order radial k3.
     pub k3: bool,
+    /// Skew (the angle between the pixel axes is not 90°; almost never so in a modern sensor).
+    pub skew: bool,
     /// A view whose RMS exceeds this many times the median view RMS is flagged an outlier.
     pub outlier_factor: f64,
 }
 
 impl Default for CalibrationOptions {
     fn default() -> Self {
-        Self { tangential: true, k3: false, outlier_factor: 3.0 }
+        Self { tangential: true, k3: false, skew: false, outlier_factor: 3.0 }
     }
 }
 
@@ -35,18 +37,23 @@ pub struct Calibration {
     pub rms: f64,
     /// RMS per view, px.
     pub view_rms: Vec<f64>,
-    /// Standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3 (0 for fixed terms).
-    pub std_dev: [f64; 9],
+    /// Standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3, skew (0 for fixed terms).
+    pub std_dev: [f64; INTRINSICS],
     /// Views whose error is out of line with the others.
     pub outliers: Vec<usize>,
     /// Levenberg-Marquardt iterations.
     pub iterations: usize,
 }
 
-const INTRINSICS: usize = 9;
+/// Intrinsic parameters in the fit, in [`Calibration::std_dev`]'s order.
+pub const INTRINSICS: usize = 10;
 
 fn camera_of(p: &[f64]) -> PinholeCamera {
-    PinholeCamera { fx: p[0], fy: p[1], cx: p[2], cy: p[3], k1: p[4], k2: p[5], p1: p[6], p2: p[7], k3: p[8] }
+    PinholeCamera { fx: p[0], fy: p[1], cx: p[2], cy: p[3], k1: p[4], k2: p[5], p1: p[6], p2: p[7], k3: p[8], skew: p[9] }
+}
+
+fn parameters_of(c: &PinholeCamera) -> [f64; INTRINSICS] {
+    [c.fx, c.fy, c.cx, c.cy, c.k1, c.k2, c.p1, c.p2, c.k3, c.skew]
 }
 
 fn pose_of(p: &[f64]) -> Isometry3<f64> {
@@ -78,15 +85,16 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
         return Err(CalibError::Inconsistent(format!("view {} has {} corners, the {}x{} board {}", i + 1, v.len(), board.cols, board.rows, plane.len())));
     }
     let hs: Vec<Matrix3<f64>> = views.iter().map(|v| homography(&plane, v)).collect::<Result<_, _>>()?;
-    let k = closed_form_intrinsics(&hs)?;
+    let k = closed_form_intrinsics(&hs, options.skew)?;
     let k_inv = k.try_inverse().ok_or_else(|| CalibError::Degenerate("singular intrinsic matrix".into()))?;
-    // Parameters: 9 intrinsics, then 6 per view (θu, t).
+    // Parameters: the intrinsics, then 6 per view (θu, t).
     let n = INTRINSICS + 6 * views.len();
     let mut p = DVector::<f64>::zeros(n);
     p[0] = k[(0, 0)];
     p[1] = k[(1, 1)];
     p[2] = k[(0, 2)];
     p[3] = k[(1, 2)];
+    p[9] = k[(0, 1)];
     for (i, h) in hs.iter().enumerate() {
         let pose = extrinsics(&k_inv, h);
         let r = pose.rotation.scaled_axis();
@@ -96,6 +104,7 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     free[6] = options.tangential;
     free[7] = options.tangential;
     free[8] = options.k3;
+    free[9] = options.skew;
     let (p, r, cost, iterations) = levenberg_marquardt(p, &free, views, &plane);
     let m = r.len();
     let camera = camera_of(&p.as_slice()[..INTRINSICS]);
@@ -187,7 +196,7 @@ fn levenberg_marquardt(mut p: DVector<f64>, free: &[bool; INTRINSICS], views: &[
 pub fn board_poses(camera: &PinholeCamera, board: &Board, views: &[Vec<Point2<f64>>]) -> Result<Vec<Isometry3<f64>>, CalibError> {
     let plane = board.corners();
     let mut p = DVector::<f64>::zeros(INTRINSICS + 6 * views.len());
-    p.as_mut_slice()[..INTRINSICS].copy_from_slice(&[camera.fx, camera.fy, camera.cx, camera.cy, camera.k1, camera.k2, camera.p1, camera.p2, camera.k3]);
+    p.as_mut_slice()[..INTRINSICS].copy_from_slice(&parameters_of(camera));
     for (i, v) in views.iter().enumerate() {
         if v.len() != plane.len() {
             return Err(CalibError::Inconsistent(format!("view {} has {} corners, the {}x{} board {}", i + 1, v.len(), board.cols, board.rows, plane.len())));
@@ -238,14 +247,15 @@ fn jacobian(p: &DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64
     }
 }
 
-/// K from the homographies (no skew), by the constraints h1ᵀ B h2 = 0 and h1ᵀ B h1 = h2ᵀ B h2.
-fn closed_form_intrinsics(hs: &[Matrix3<f64>]) -> Result<Matrix3<f64>, CalibError> {
+/// K from the homographies, by the constraints h1ᵀ B h2 = 0 and h1ᵀ B h1 = h2ᵀ B h2; without
+/// `skew`, also B12 = 0.
+fn closed_form_intrinsics(hs: &[Matrix3<f64>], skew: bool) -> Result<Matrix3<f64>, CalibError> {
     let v = |h: &Matrix3<f64>, i: usize, j: usize| {
         let (a, b) = (h.column(i), h.column(j));
         [a[0] * b[0], a[0] * b[1] + a[1] * b[0], a[1] * b[1], a[2] * b[0] + a[0] * b[2], a[2] * b[1] + a[1] * b[2], a[2] * b[2]]
     };
-    // Zero skew as a third kind of row (B12 = 0), so two views would do; we ask for three.
-    let mut a = DMatrix::<f64>::zeros(2 * hs.len() + 1, 6);
+    // Zero skew is a third kind of row (B12 = 0), so two views would do; with skew, three.
+    let mut a = DMatrix::<f64>::zeros(2 * hs.len() + usize::from(!skew), 6);
     for (k, h) in hs.iter().enumerate() {
         let (v12, v11, v22) = (v(h, 0, 1), v(h, 0, 0), v(h, 1, 1));
         for c in 0..6 {
@@ -253,7 +263,9 @@ fn closed_form_intrinsics(hs: &[Matrix3<f64>]) -> Result<Matrix3<f64>, CalibErro
             a[(2 * k + 1, c)] = v11[c] - v22[c];
         }
     }
-    a[(2 * hs.len(), 1)] = 1.0;
+    if !skew {
+        a[(2 * hs.len(), 1)] = 1.0;
+    }
     let e = (a.transpose() * &a).symmetric_eigen();
     let (i, _) = e.eigenvalues.iter().enumerate().fold((0, f64::MAX), |b, (i, &x)| if x < b.1 { (i, x) } else { b });
     let b = e.eigenvectors.column(i);
@@ -263,11 +275,13 @@ fn closed_form_intrinsics(hs: &[Matrix3<f64>]) -> Result<Matrix3<f64>, CalibErro
     let lambda = b33 - (b13 * b13 + v0 * (b12 * b13 - b11 * b23)) / b11;
     let alpha = (lambda / b11).sqrt();
     let beta = (lambda * b11 / den).sqrt();
-    let u0 = -b13 * alpha * alpha / lambda;
-    if !(alpha.is_finite() && beta.is_finite() && u0.is_finite() && v0.is_finite() && alpha > 0.0 && beta > 0.0) {
+    // B12 is only approximately 0 without skew (one more least-squares row): then γ is 0.
+    let gamma = if skew { -b12 * alpha * alpha * beta / lambda } else { 0.0 };
+    let u0 = gamma * v0 / beta - b13 * alpha * alpha / lambda;
+    if !(alpha.is_finite() && beta.is_finite() && gamma.is_finite() && u0.is_finite() && v0.is_finite() && alpha > 0.0 && beta > 0.0) {
         return Err(CalibError::Degenerate("the views do not determine the intrinsics (tilt the board between views)".into()));
     }
-    Ok(Matrix3::new(alpha, 0.0, u0, 0.0, beta, v0, 0.0, 0.0, 1.0))
+    Ok(Matrix3::new(alpha, gamma, u0, 0.0, beta, v0, 0.0, 0.0, 1.0))
 }
 
 /// The board pose from its homography and K⁻¹, the rotation made orthonormal.

@@ -33,7 +33,7 @@ fn views(camera: &PinholeCamera, board: &Board, w: f64, h: f64, count: usize, no
 #[test]
 fn zhang_recovers_intrinsics_and_distortion_at_two_sizes() {
     for (w, h, f) in [(640.0, 480.0, 800.0), (2048.0, 1536.0, 2400.0)] {
-        let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w / 2.0 + 3.2, cy: h / 2.0 - 2.1, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
+        let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w / 2.0 + 3.2, cy: h / 2.0 - 2.1, skew: 0.0, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
         let board = Board::new(9, 6, 0.025).unwrap();
         let mut rng = Rng(w as u64);
         let noise = 0.1;
@@ -48,8 +48,30 @@ fn zhang_recovers_intrinsics_and_distortion_at_two_sizes() {
         assert!((c.rms - floor).abs() < 0.1 * floor + 0.01, "{w}x{h}: RMS {} for a floor of {floor}", c.rms);
         assert!(c.std_dev[0] > 0.0 && c.std_dev[0] < 0.002 * k.fx, "σ(fx) = {}", c.std_dev[0]);
         assert_eq!(c.std_dev[8], 0.0, "k3 is fixed by default");
+        assert_eq!((k.skew, c.std_dev[9]), (0.0, 0.0), "skew is fixed by default");
         assert!(c.outliers.is_empty(), "{:?}", c.view_rms);
     }
+}
+
+#[test]
+fn skew_is_estimated_when_asked_and_fixed_at_zero_otherwise() {
+    let (w, h, f) = (640.0, 480.0, 800.0);
+    let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w / 2.0 + 3.2, cy: h / 2.0 - 2.1, skew: 4.0, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
+    let board = Board::new(9, 6, 0.025).unwrap();
+    let mut rng = Rng(31);
+    let noise = 0.1;
+    let (_, seen) = views(&truth, &board, w, h, 15, noise, &mut rng, 5.0);
+    let with = calibrate(&board, &seen, &CalibrationOptions { skew: true, ..CalibrationOptions::default() }).unwrap();
+    let k = with.camera;
+    assert!((k.skew - truth.skew).abs() < 3.0 * with.std_dev[9] + 0.05 && with.std_dev[9] > 0.0 && with.std_dev[9] < 0.5, "skew {} ± {}", k.skew, with.std_dev[9]);
+    assert!((k.fx / truth.fx - 1.0).abs() < 0.002 && (k.cx - truth.cx).abs() < 1.0 && (k.cy - truth.cy).abs() < 1.0, "{k:?}");
+    let floor = noise * 2f64.sqrt();
+    assert!((with.rms - floor).abs() < 0.1 * floor + 0.01, "RMS {} for a floor of {floor}", with.rms);
+    // Without the term the fit cannot absorb the shear: zero skew, a larger error.
+    let without = calibrate(&board, &seen, &CalibrationOptions::default()).unwrap();
+    eprintln!("skew {:.3} ± {:.3} (truth {}), RMS {:.4} with, {:.4} without", k.skew, with.std_dev[9], truth.skew, with.rms, without.rms);
+    assert_eq!(without.camera.skew, 0.0);
+    assert!(without.rms > with.rms * 1.3, "RMS {} without skew, {} with", without.rms, with.rms);
 }
 
 #[test]
@@ -119,7 +141,7 @@ fn rendered_views_are_detected_and_calibrate_to_the_truth() {
     use calib::synthetic::render_view;
     use scene::Lighting;
     for (w, h, f) in [(640usize, 480usize, 800.0), (2048, 1536, 2400.0)] {
-        let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w as f64 / 2.0 + 3.2, cy: h as f64 / 2.0 - 2.1, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
+        let truth = PinholeCamera { fx: f, fy: f * 1.004, cx: w as f64 / 2.0 + 3.2, cy: h as f64 / 2.0 - 2.1, skew: 0.0, k1: -0.21, k2: 0.06, p1: 0.0008, p2: -0.0005, k3: 0.0 };
         let board = Board::new(9, 6, 0.025).unwrap();
         let mut rng = Rng(w as u64 + 1);
         let (poses, exact) = views(&truth, &board, w as f64, h as f64, 15, 0.0, &mut rng, 30.0);
@@ -159,7 +181,7 @@ fn views_without_the_whole_board_are_refused_with_the_reason() {
 #[test]
 fn camera_files_round_trip_through_toml_and_opencv_yaml() {
     use calib::CameraFile;
-    let camera = PinholeCamera { fx: 801.5, fy: 799.25, cx: 321.0, cy: 239.75, k1: -0.2, k2: 0.05, p1: 0.001, p2: -0.0002, k3: 0.01 };
+    let camera = PinholeCamera { fx: 801.5, fy: 799.25, cx: 321.0, cy: 239.75, skew: 0.75, k1: -0.2, k2: 0.05, p1: 0.001, p2: -0.0002, k3: 0.01 };
     let f = CameraFile::new(&camera, 640, 480);
     assert_eq!(CameraFile::from_toml(&f.to_toml(), "c.toml").unwrap(), f);
     let yaml = f.to_opencv_yaml();
@@ -170,7 +192,8 @@ fn camera_files_round_trip_through_toml_and_opencv_yaml() {
     assert_eq!((c.width, c.height, c.intrinsics.fx, c.intrinsics.cy, c.intrinsics.k3), (1280, 720, 910.0, 360.0, 0.0));
     let err = |t: &str| CameraFile::from_opencv_yaml(t, "cv.yaml").unwrap_err().to_string();
     assert!(err(&opencv.replace("data: [ -0.1, 0.02, 0., 0. ]", "data: [ -0.1, 0.02 ]")).contains("cv.yaml: distortion_coefficients has 2 values"));
-    assert!(err(&opencv.replace("9.1e+02, 0.,", "9.1e+02, 0.5,")).contains("skew"));
+    assert_eq!(CameraFile::from_opencv_yaml(&opencv.replace("9.1e+02, 0.,", "9.1e+02, 0.5,"), "cv.yaml").unwrap().intrinsics.skew, 0.5);
+    assert!(err(&opencv.replace("0., 0., 1. ]", "0., 0.1, 1. ]")).contains("camera_matrix's last row is [0.0, 0.1, 1.0]"));
     assert!(err(&opencv.replace("image_width: 1280\n", "")).contains("no `image_width`"));
     assert!(CameraFile::from_toml("width = 640\nheight = 480\n[intrinsics]\nfx = -1.0\nfy = 1.0\ncx = 1.0\ncy = 1.0\n", "c.toml").unwrap_err().to_string().contains("c.toml"));
 }
@@ -202,7 +225,7 @@ fn the_grid_is_found_among_clutter_and_occluders_around_the_board() {
     use scene::Lighting;
     // A wide view, so the board leaves room around it for clutter.
     let (w, h) = (1280usize, 960usize);
-    let camera = PinholeCamera { fx: 800.0, fy: 800.0, cx: 639.5, cy: 479.5, k1: -0.1, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 };
+    let camera = PinholeCamera { fx: 800.0, fy: 800.0, cx: 639.5, cy: 479.5, skew: 0.0, k1: -0.1, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 };
     let board = Board::new(9, 6, 0.025).unwrap();
     let mut rng = Rng(77);
     let (poses, exact) = views(&camera, &board, w as f64, h as f64, 6, 0.0, &mut rng, 60.0);

@@ -15,6 +15,8 @@ pub struct PinholeCamera {
     pub cx: f64,
     /// Principal point y, pixels.
     pub cy: f64,
+    /// Skew, pixels: a pixel's x gains `skew` per unit of normalised y (0: rectangular pixels).
+    pub skew: f64,
     /// Radial distortion.
     pub k1: f64,
     /// Radial distortion.
@@ -30,7 +32,7 @@ pub struct PinholeCamera {
 impl PinholeCamera {
     /// A camera without distortion.
     pub fn ideal(fx: f64, fy: f64, cx: f64, cy: f64) -> Result<Self, ServoError> {
-        let c = Self { fx, fy, cx, cy, k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 };
+        let c = Self { fx, fy, cx, cy, skew: 0.0, k1: 0.0, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 };
         c.validate()?;
         Ok(c)
     }
@@ -42,7 +44,7 @@ impl PinholeCamera {
                 return Err(bad(name, v, "a positive focal length in pixels"));
             }
         }
-        for (name, v) in [("cx", self.cx), ("cy", self.cy), ("k1", self.k1), ("k2", self.k2), ("p1", self.p1), ("p2", self.p2), ("k3", self.k3)] {
+        for (name, v) in [("cx", self.cx), ("cy", self.cy), ("skew", self.skew), ("k1", self.k1), ("k2", self.k2), ("p1", self.p1), ("p2", self.p2), ("k3", self.k3)] {
             if !v.is_finite() {
                 return Err(bad(name, v, "a finite number"));
             }
@@ -74,15 +76,25 @@ impl PinholeCamera {
         n
     }
 
+    /// K⁻¹ of a pixel: its normalised coordinates as distorted (distortion not removed).
+    pub fn unapply_k(&self, pixel: Point2<f64>) -> Point2<f64> {
+        let y = (pixel.y - self.cy) / self.fy;
+        Point2::new((pixel.x - self.cx - self.skew * y) / self.fx, y)
+    }
+
+    /// K of normalised coordinates: the pixel, distortion not applied.
+    pub fn apply_k(&self, n: Point2<f64>) -> Point2<f64> {
+        Point2::new(self.fx * n.x + self.skew * n.y + self.cx, self.fy * n.y + self.cy)
+    }
+
     /// Normalised (undistorted) coordinates of a pixel.
     pub fn normalise(&self, pixel: Point2<f64>) -> Point2<f64> {
-        self.undistort(Point2::new((pixel.x - self.cx) / self.fx, (pixel.y - self.cy) / self.fy))
+        self.undistort(self.unapply_k(pixel))
     }
 
     /// The pixel of normalised (undistorted) coordinates.
     pub fn pixel(&self, n: Point2<f64>) -> Point2<f64> {
-        let d = self.distort(n);
-        Point2::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy)
+        self.apply_k(self.distort(n))
     }
 
     /// The pixel where a point in the camera frame appears; `None` behind the camera.

@@ -44,7 +44,7 @@ fn interaction_matrix_equals_finite_differences_of_the_projection() {
 
 #[test]
 fn camera_distortion_round_trips() {
-    let cam = PinholeCamera { fx: 900.0, fy: 905.0, cx: 640.5, cy: 360.2, k1: -0.21, k2: 0.08, p1: 0.001, p2: -0.0007, k3: -0.01 };
+    let cam = PinholeCamera { fx: 900.0, fy: 905.0, cx: 640.5, cy: 360.2, skew: 1.5, k1: -0.21, k2: 0.08, p1: 0.001, p2: -0.0007, k3: -0.01 };
     let mut rng = Rng(8);
     for _ in 0..1000 {
         let n = Point2::new(rng.unit() - 0.5, (rng.unit() - 0.5) * 0.6);
@@ -54,6 +54,9 @@ fn camera_distortion_round_trips() {
     let ideal = PinholeCamera::ideal(800.0, 800.0, 320.0, 240.0).unwrap();
     assert_eq!(ideal.project(&Point3::new(0.1, -0.2, 2.0)), Some(Point2::new(360.0, 160.0)));
     assert_eq!(ideal.project(&Point3::new(0.1, -0.2, -1.0)), None);
+    // Skew shears x by y: (0.05, -0.1) lands 2 px left of where rectangular pixels put it.
+    let skewed = PinholeCamera { skew: 20.0, ..ideal };
+    assert_eq!(skewed.project(&Point3::new(0.1, -0.2, 2.0)), Some(Point2::new(358.0, 160.0)));
     assert!(PinholeCamera::ideal(0.0, 800.0, 1.0, 1.0).unwrap_err().to_string().contains("`fx` = 0"));
 }
 
