@@ -4,7 +4,7 @@
 
 use crate::board::Board;
 use crate::error::CalibError;
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Cholesky, Const, DMatrix, DVector, Dyn, Isometry3, Matrix3, Matrix6, OMatrix, Point2, Point3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
 use servo::PinholeCamera;
 
 /// Which distortion terms are estimated (the others stay 0).
@@ -112,19 +112,15 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     let per = 2 * plane.len();
     let view_rms: Vec<f64> = (0..views.len()).map(|i| (r.rows(i * per, per).norm_squared() / plane.len() as f64).sqrt()).collect();
     let rms = (cost / (plane.len() * views.len()) as f64).sqrt();
-    // Standard deviations from the covariance s² (JᵀJ)⁻¹ of the free parameters.
-    let mut jac = DMatrix::<f64>::zeros(m, n);
-    jacobian(&p, &free, views, &plane, &mut jac);
+    // Standard deviations from the covariance s² (JᵀJ)⁻¹ of the free parameters; its
+    // intrinsics block is the inverse of the Schur complement of the poses.
+    let mut jac = Jacobian::new(views.len(), plane.len());
+    jac.evaluate(&p, &free, views, &plane);
     let dof = m.saturating_sub(n).max(1) as f64;
     let s2 = cost / dof;
     let mut std_dev = [0.0; INTRINSICS];
-    let mut jtj = jac.transpose() * &jac;
-    for d in 0..INTRINSICS {
-        if !free[d] {
-            jtj[(d, d)] = 1.0;
-        }
-    }
-    if let Some(cov) = jtj.try_inverse() {
+    let normal = Normal::of(&jac, &r, &free);
+    if let Some(cov) = normal.reduced(0.0).map(|(s, _, _)| s).and_then(|s| s.try_inverse()) {
         for d in 0..INTRINSICS {
             std_dev[d] = if free[d] { (s2 * cov[(d, d)]).max(0.0).sqrt() } else { 0.0 };
         }
@@ -136,9 +132,91 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     Ok(Calibration { camera, poses, rms, view_rms, std_dev, outliers, iterations })
 }
 
+/// A view's rows of the residual Jacobian: the columns of the intrinsics and of its own pose
+/// (every other column is zero there).
+type ViewRows = (OMatrix<f64, Dyn, Const<INTRINSICS>>, OMatrix<f64, Dyn, Const<6>>);
+
+/// The residual Jacobian, view by view.
+struct Jacobian {
+    views: Vec<ViewRows>,
+}
+
+/// The normal equations JᵀJ δ = -Jᵀr in blocks: intrinsics (U), intrinsics × pose i (W_i),
+/// pose i (V_i), and the gradients.
+struct Normal {
+    u: SMatrix<f64, INTRINSICS, INTRINSICS>,
+    w: Vec<SMatrix<f64, INTRINSICS, 6>>,
+    v: Vec<Matrix6<f64>>,
+    gc: SVector<f64, INTRINSICS>,
+    gp: Vec<Vector6<f64>>,
+    free: [bool; INTRINSICS],
+}
+
+impl Normal {
+    fn of(jac: &Jacobian, r: &DVector<f64>, free: &[bool; INTRINSICS]) -> Self {
+        let mut n = Normal { u: SMatrix::zeros(), w: Vec::new(), v: Vec::new(), gc: SVector::zeros(), gp: Vec::new(), free: *free };
+        let mut row = 0;
+        for (c, p) in &jac.views {
+            let ri = r.rows(row, c.nrows());
+            row += c.nrows();
+            n.u += c.tr_mul(c);
+            n.gc += c.tr_mul(&ri);
+            n.w.push(c.tr_mul(p));
+            n.v.push(p.tr_mul(p));
+            n.gp.push(p.tr_mul(&ri));
+        }
+        n
+    }
+
+    /// The damped system reduced to the intrinsics: the Schur complement
+    /// S = U* - Σ W_i V_i*⁻¹ W_iᵀ and the right-hand side -gc + Σ W_i V_i*⁻¹ gp_i, with the
+    /// damped poses' factors; `None` if a pose block is singular. Fixed intrinsics get a unit
+    /// row, so their step is 0.
+    #[allow(clippy::type_complexity)]
+    fn reduced(&self, lambda: f64) -> Option<(SMatrix<f64, INTRINSICS, INTRINSICS>, SVector<f64, INTRINSICS>, Vec<Cholesky<f64, Const<6>>>)> {
+        let mut s = self.u;
+        for d in 0..INTRINSICS {
+            s[(d, d)] += lambda * self.u[(d, d)].max(1e-12);
+        }
+        let mut rhs = -self.gc;
+        let mut factors = Vec::with_capacity(self.v.len());
+        for ((w, v), gp) in self.w.iter().zip(&self.v).zip(&self.gp) {
+            let mut vd = *v;
+            for d in 0..6 {
+                vd[(d, d)] += lambda * v[(d, d)].max(1e-12);
+            }
+            let f = vd.cholesky()?;
+            let vinv_wt = f.solve(&w.transpose());
+            s -= w * vinv_wt;
+            rhs += vinv_wt.tr_mul(gp);
+            factors.push(f);
+        }
+        for d in (0..INTRINSICS).filter(|d| !self.free[*d]) {
+            s.row_mut(d).fill(0.0);
+            s.column_mut(d).fill(0.0);
+            s[(d, d)] = 1.0;
+            rhs[d] = 0.0;
+        }
+        Some((s, rhs, factors))
+    }
+
+    /// The damped step (intrinsics, then each pose), or `None` if the system is singular.
+    fn step(&self, lambda: f64) -> Option<DVector<f64>> {
+        let (s, rhs, factors) = self.reduced(lambda)?;
+        let dc = s.cholesky()?.solve(&rhs);
+        let mut step = DVector::zeros(INTRINSICS + 6 * factors.len());
+        step.fixed_rows_mut::<INTRINSICS>(0).copy_from(&dc);
+        for (i, (f, (w, gp))) in factors.iter().zip(self.w.iter().zip(&self.gp)).enumerate() {
+            step.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&f.solve(&(-gp - w.tr_mul(&dc))));
+        }
+        Some(step)
+    }
+}
+
 /// Minimises the reprojection error over the free intrinsics and every view's pose.
+/// Levenberg-Marquardt on the block structure: each pose moves only its own view, so the
+/// normal equations reduce to the intrinsics (a Schur complement), linear in the view count.
 fn levenberg_marquardt(mut p: DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>]) -> (DVector<f64>, DVector<f64>, f64, usize) {
-    let n = p.len();
     let m = 2 * plane.len() * views.len();
     let residuals = |p: &DVector<f64>, out: &mut DVector<f64>| {
         let cam = camera_of(&p.as_slice()[..INTRINSICS]);
@@ -153,30 +231,25 @@ fn levenberg_marquardt(mut p: DVector<f64>, free: &[bool; INTRINSICS], views: &[
     let mut cost = r.norm_squared();
     let mut lambda = 1e-3;
     let mut iterations = 0;
-    let mut jac = DMatrix::<f64>::zeros(m, n);
+    let mut jac = Jacobian::new(views.len(), plane.len());
+    let mut rt = DVector::<f64>::zeros(m);
     for _ in 0..200 {
         iterations += 1;
-        jacobian(&p, free, views, plane, &mut jac);
-        let jtj = jac.transpose() * &jac;
-        let jtr = jac.transpose() * &r;
+        jac.evaluate(&p, free, views, plane);
+        let normal = Normal::of(&jac, &r, free);
         let mut improved = false;
         for _ in 0..20 {
-            let mut a = jtj.clone();
-            for d in 0..n {
-                a[(d, d)] += lambda * jtj[(d, d)].max(1e-12);
-            }
-            let Some(step) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+            let Some(step) = normal.step(lambda) else {
                 lambda *= 10.0;
                 continue;
             };
             let trial = &p + &step;
-            let mut rt = DVector::<f64>::zeros(m);
             residuals(&trial, &mut rt);
             let ct = rt.norm_squared();
             if ct < cost {
                 let gain = (cost - ct) / cost.max(1e-300);
                 p = trial;
-                r = rt;
+                std::mem::swap(&mut r, &mut rt);
                 cost = ct;
                 lambda = (lambda / 3.0).max(1e-12);
                 improved = gain > 1e-12;
@@ -210,38 +283,42 @@ pub fn board_poses(camera: &PinholeCamera, board: &Board, views: &[Vec<Point2<f6
     Ok((0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect())
 }
 
-/// Central-difference Jacobian; a view's pose moves only that view's residuals.
-fn jacobian(p: &DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>], jac: &mut DMatrix<f64>) {
-    jac.fill(0.0);
-    let per = 2 * plane.len();
-    let (mut plus, mut minus) = (vec![0.0; per], vec![0.0; per]);
-    let base = camera_of(&p.as_slice()[..INTRINSICS]);
-    for (i, v) in views.iter().enumerate() {
-        let pv = &p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6];
-        let pose = pose_of(pv);
-        for d in 0..INTRINSICS {
-            if !free[d] {
-                continue;
+impl Jacobian {
+    fn new(views: usize, points: usize) -> Self {
+        Self { views: (0..views).map(|_| (OMatrix::zeros_generic(Dyn(2 * points), Const), OMatrix::zeros_generic(Dyn(2 * points), Const))).collect() }
+    }
+
+    /// Central differences at `p`; fixed intrinsics get zero columns.
+    fn evaluate(&mut self, p: &DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>]) {
+        let per = 2 * plane.len();
+        let (mut plus, mut minus) = (vec![0.0; per], vec![0.0; per]);
+        let intrinsics: [f64; INTRINSICS] = p.as_slice()[..INTRINSICS].try_into().expect("intrinsics");
+        let base = camera_of(&intrinsics);
+        for (i, (v, (jc, jp))) in views.iter().zip(&mut self.views).enumerate() {
+            let pv: [f64; 6] = p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6].try_into().expect("pose");
+            let pose = pose_of(&pv);
+            jc.fill(0.0);
+            for d in (0..INTRINSICS).filter(|d| free[*d]) {
+                let mut q = intrinsics;
+                let h = 1e-6 * q[d].abs().max(1e-3);
+                q[d] += h;
+                view_residuals(&camera_of(&q), &pose, plane, v, &mut plus);
+                q[d] -= 2.0 * h;
+                view_residuals(&camera_of(&q), &pose, plane, v, &mut minus);
+                for k in 0..per {
+                    jc[(k, d)] = (plus[k] - minus[k]) / (2.0 * h);
+                }
             }
-            let mut q: Vec<f64> = p.as_slice()[..INTRINSICS].to_vec();
-            let h = 1e-6 * q[d].abs().max(1e-3);
-            q[d] += h;
-            view_residuals(&camera_of(&q), &pose, plane, v, &mut plus);
-            q[d] -= 2.0 * h;
-            view_residuals(&camera_of(&q), &pose, plane, v, &mut minus);
-            for k in 0..per {
-                jac[(i * per + k, d)] = (plus[k] - minus[k]) / (2.0 * h);
-            }
-        }
-        for d in 0..6 {
-            let mut q = pv.to_vec();
-            let h = 1e-7 * q[d].abs().max(1e-2);
-            q[d] += h;
-            view_residuals(&base, &pose_of(&q), plane, v, &mut plus);
-            q[d] -= 2.0 * h;
-            view_residuals(&base, &pose_of(&q), plane, v, &mut minus);
-            for k in 0..per {
-                jac[(i * per + k, INTRINSICS + 6 * i + d)] = (plus[k] - minus[k]) / (2.0 * h);
+            for d in 0..6 {
+                let mut q = pv;
+                let h = 1e-7 * q[d].abs().max(1e-2);
+                q[d] += h;
+                view_residuals(&base, &pose_of(&q), plane, v, &mut plus);
+                q[d] -= 2.0 * h;
+                view_residuals(&base, &pose_of(&q), plane, v, &mut minus);
+                for k in 0..per {
+                    jp[(k, d)] = (plus[k] - minus[k]) / (2.0 * h);
+                }
             }
         }
     }
