@@ -18,9 +18,62 @@ use nalgebra::{Matrix2, Point2, Vector2};
 use std::collections::{HashMap, VecDeque};
 use vision::{CornerParams, DetectorParams, EdgeDetector, Frame, GreyView};
 
+/// Images at least this wide are searched at a reduced size first.
+const COARSE_WIDTH: usize = 640;
+
 /// Finds the `board`'s inner corners in `img` (`width` x `height`, rows packed), ordered row by
 /// row as [`Board::corners`]; an error says why the view was not usable.
+///
+/// A large image is searched first at 1/2, 1/4... of its size (at least [`COARSE_WIDTH`]
+/// wide: the grid is found 4-16x faster) and the corners found there are refined in the full
+/// image; when the reduced image shows no board (one too small in the frame), the full image
+/// is searched.
 pub fn find_chessboard(img: &[u8], width: usize, height: usize, board: &Board) -> Result<Vec<Point2<f64>>, CalibError> {
+    if img.len() != width * height {
+        return Err(CalibError::NotFound(format!("image: {} bytes for {width}x{height}", img.len())));
+    }
+    let mut factor = 1;
+    while width / (2 * factor) >= COARSE_WIDTH && height / (2 * factor) >= 16 {
+        factor *= 2;
+    }
+    if factor > 1 {
+        let (small, w, h) = shrink(img, width, height, factor);
+        if let Ok(coarse) = find_at_one_scale(&small, w, h, board) {
+            let sample = |p: Point2<f64>| bilinear(img, width, height, p);
+            let centre = (factor as f64 - 1.0) / 2.0;
+            let fine: Vec<Point2<f64>> = coarse.iter().map(|c| refine(img, width, height, Point2::new(c.x * factor as f64 + centre, c.y * factor as f64 + centre), 5)).collect();
+            // The refined corners must still be X-junctions, distinct, and in the same order.
+            let distinct = fine.iter().enumerate().all(|(i, p)| fine[..i].iter().all(|q| (q - p).norm() > 2.0));
+            if distinct && fine.iter().all(|&p| [4.0, 7.0].iter().all(|&r| is_x_junction(&sample, p, r))) {
+                return Ok(fine);
+            }
+        }
+    }
+    find_at_one_scale(img, width, height, board)
+}
+
+/// `img` reduced by `factor` in both directions, each pixel the rounded mean of its block.
+fn shrink(img: &[u8], width: usize, height: usize, factor: usize) -> (Vec<u8>, usize, usize) {
+    let (w, h) = (width / factor, height / factor);
+    let mut sums = vec![0u32; w];
+    let mut out = vec![0u8; w * h];
+    let area = (factor * factor) as u32;
+    for (y, row) in out.chunks_exact_mut(w).enumerate() {
+        sums.fill(0);
+        for line in img[y * factor * width..].chunks_exact(width).take(factor) {
+            for (s, block) in sums.iter_mut().zip(line.chunks_exact(factor)) {
+                *s += block.iter().map(|&v| v as u32).sum::<u32>();
+            }
+        }
+        for (o, s) in row.iter_mut().zip(&sums) {
+            *o = ((s + area / 2) / area) as u8;
+        }
+    }
+    (out, w, h)
+}
+
+/// The whole search at the image's own size.
+fn find_at_one_scale(img: &[u8], width: usize, height: usize, board: &Board) -> Result<Vec<Point2<f64>>, CalibError> {
     let view = GreyView::new(img, width, height, width).map_err(|e| CalibError::NotFound(format!("image: {e}")))?;
     let params = DetectorParams {
         sigma: 1.0,
@@ -75,10 +128,33 @@ fn is_x_junction(sample: &impl Fn(Point2<f64>) -> f64, p: Point2<f64>, r: f64) -
     n >= N / 2 && (0..n).filter(|&k| classes[k] != classes[(k + 1) % n]).count() == 4
 }
 
-/// cornerSubPix: q = (Σ g gᵀ)⁻¹ Σ g gᵀ p over a window around q, iterated.
+/// Largest refinement window half-width.
+const MAX_HALF: usize = 8;
+
+/// cornerSubPix: q = (Σ g gᵀ)⁻¹ Σ g gᵀ p over a window around q, iterated. Every window
+/// point is q plus whole pixels, so one patch of the image sampled at q's sub-pixel offset
+/// gives all the central differences.
 fn refine(img: &[u8], w: usize, h: usize, start: Point2<f64>, half: i32) -> Point2<f64> {
+    let half = half.clamp(1, MAX_HALF as i32);
+    const SIDE: usize = 2 * MAX_HALF + 3;
+    let side = 2 * half as usize + 3;
+    let mut weights = [0.0; SIDE * SIDE];
+    let spread = 2.0 * (half as f64 / 1.5).powi(2);
+    for dy in -half..=half {
+        for dx in -half..=half {
+            weights[(dy + half) as usize * SIDE + (dx + half) as usize] = (-(dx * dx + dy * dy) as f64 / spread).exp();
+        }
+    }
+    let mut patch = [0.0; SIDE * SIDE];
     let mut q = start;
     for _ in 0..20 {
+        let r = half + 1;
+        for (k, v) in patch.chunks_exact_mut(SIDE).take(side).enumerate() {
+            for (l, p) in v.iter_mut().take(side).enumerate() {
+                *p = bilinear(img, w, h, q + Vector2::new(l as f64 - r as f64, k as f64 - r as f64));
+            }
+        }
+        let at = |dx: i32, dy: i32| patch[(dy + r) as usize * SIDE + (dx + r) as usize];
         let (mut a, mut b) = (Matrix2::<f64>::zeros(), Vector2::<f64>::zeros());
         for dy in -half..=half {
             for dx in -half..=half {
@@ -87,9 +163,8 @@ fn refine(img: &[u8], w: usize, h: usize, start: Point2<f64>, half: i32) -> Poin
                     continue;
                 }
                 let p = q + Vector2::new(dx as f64, dy as f64);
-                let g = Vector2::new(bilinear(img, w, h, p + Vector2::new(1.0, 0.0)) - bilinear(img, w, h, p - Vector2::new(1.0, 0.0)), bilinear(img, w, h, p + Vector2::new(0.0, 1.0)) - bilinear(img, w, h, p - Vector2::new(0.0, 1.0))) * 0.5;
-                let wgt = (-(dx * dx + dy * dy) as f64 / (2.0 * (half as f64 / 1.5).powi(2))).exp();
-                let ggt = g * g.transpose() * wgt;
+                let g = Vector2::new(at(dx + 1, dy) - at(dx - 1, dy), at(dx, dy + 1) - at(dx, dy - 1)) * 0.5;
+                let ggt = g * g.transpose() * weights[(dy + half) as usize * SIDE + (dx + half) as usize];
                 a += ggt;
                 b += ggt * p.coords;
             }
@@ -188,3 +263,59 @@ fn order(grid: &HashMap<(i32, i32), usize>, c: &[Point2<f64>], board: &Board, sa
     Err(CalibError::NotFound("the corner grid has the board's size but no ordering matches its colours (mirrored or not a chessboard)".into()))
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::render_view;
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+    use scene::Lighting;
+    use servo::PinholeCamera;
+
+    /// A 1280x960 view of the 9x6 board, `distance` m away, and its corners' true pixels.
+    fn view(distance: f64) -> (Vec<u8>, Vec<Point2<f64>>) {
+        let camera = PinholeCamera { k1: -0.1, ..PinholeCamera::ideal(1000.0, 1000.0, 639.5, 479.5).unwrap() };
+        let board = Board::new(9, 6, 0.025).unwrap();
+        let centre = Vector3::new(4.0 * 0.025, 2.5 * 0.025, 0.0);
+        let rot = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.2, 0.1));
+        let pose = Isometry3::from_parts(Translation3::from(Vector3::new(0.01, -0.01, distance) - rot * centre), rot);
+        let lighting = Lighting { gradient: 0.3, noise_sigma: 2.0, seed: 3, ..Lighting::default() };
+        let img = render_view(camera, 1280, 960, &board, &pose, lighting, 0.8).unwrap();
+        let truth = board.corners().iter().map(|m| camera.project(&(pose * Point3::new(m.x, m.y, 0.0))).unwrap()).collect();
+        (img, truth)
+    }
+
+    fn worst(found: &[Point2<f64>], truth: &[Point2<f64>]) -> f64 {
+        found.iter().zip(truth).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_large_view_is_found_at_half_size_and_refined_at_full_size() {
+        let board = Board::new(9, 6, 0.025).unwrap();
+        let (img, truth) = view(0.4);
+        let (small, w, h) = shrink(&img, 1280, 960, 2);
+        assert!(find_at_one_scale(&small, w, h, &board).is_ok(), "the half-size image shows the board");
+        let full = find_at_one_scale(&img, 1280, 960, &board).unwrap();
+        let found = find_chessboard(&img, 1280, 960, &board).unwrap();
+        assert!(worst(&found, &truth) < 0.5, "{}", worst(&found, &truth));
+        // Refined in the full image, the corners are those of a full-size search.
+        assert!(worst(&found, &full) < 0.01, "{}", worst(&found, &full));
+    }
+
+    #[test]
+    fn a_board_too_small_for_the_reduced_image_is_found_at_full_size() {
+        let board = Board::new(9, 6, 0.025).unwrap();
+        // Squares of about 14 px: 7 px at half size, too small for the X-junction circles.
+        let (img, truth) = view(1.8);
+        let (small, w, h) = shrink(&img, 1280, 960, 2);
+        assert!(find_at_one_scale(&small, w, h, &board).is_err(), "the half-size image should not show the board");
+        let found = find_chessboard(&img, 1280, 960, &board).unwrap();
+        assert!(worst(&found, &truth) < 0.5, "{}", worst(&found, &truth));
+    }
+
+    #[test]
+    fn shrinking_averages_blocks() {
+        let img: Vec<u8> = (0..16).map(|v| v as u8 * 10).collect();
+        assert_eq!(shrink(&img, 4, 4, 2), (vec![25, 45, 105, 125], 2, 2));
+    }
+}

@@ -36,27 +36,29 @@ impl Histogram {
         self.counts[((v >> self.shift) as usize).min(BINS - 1)] += 1;
     }
 
-    /// Counts every non-zero value of `values`. Four interleaved sub-histograms keep repeated
-    /// increments of one bin from waiting on each other; blocks of zeros are skipped whole.
+    /// Counts every non-zero value of `values`. A block's non-zero lanes come as a bit mask
+    /// (a vector compare), so zeros cost nothing; successive survivors go to four interleaved
+    /// sub-histograms, so repeated increments of one bin do not wait on each other.
     pub fn add_nonzero(&mut self, values: &[u16]) {
         let mut sub = [[0u32; BINS]; 4];
-        let mut zeros = 0u32;
-        for block in values.chunks(32) {
-            if block.iter().fold(0, |a, &v| a | v) == 0 {
-                continue;
+        let mut k = 0usize;
+        let mut chunks = values.chunks_exact(32);
+        for block in &mut chunks {
+            let block: &[u16; 32] = block.try_into().expect("32 lanes");
+            let mut mask = block.iter().enumerate().fold(0u32, |m, (i, &v)| m | (((v != 0) as u32) << i));
+            while mask != 0 {
+                let v = block[mask.trailing_zeros() as usize];
+                sub[k & 3][((v >> self.shift) as usize).min(BINS - 1)] += 1;
+                k += 1;
+                mask &= mask - 1;
             }
-            // Zeros of a block with survivors are counted in bin 0 too, then taken out.
-            zeros += block.iter().filter(|&&v| v == 0).count() as u32;
-            for quad in block.chunks(4) {
-                for (k, &v) in quad.iter().enumerate() {
-                    sub[k][((v >> self.shift) as usize).min(BINS - 1)] += 1;
-                }
-            }
+        }
+        for &v in chunks.remainder().iter().filter(|&&v| v != 0) {
+            sub[0][((v >> self.shift) as usize).min(BINS - 1)] += 1;
         }
         for (i, c) in self.counts.iter_mut().enumerate() {
             *c += sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
         }
-        self.counts[0] -= zeros;
     }
 
     /// Sets the counts to the sum of `parts` (same bin width), e.g. the per-band histograms.
