@@ -18,16 +18,15 @@ use nalgebra::{Matrix2, Point2, Vector2};
 use std::collections::{HashMap, VecDeque};
 use vision::{CornerParams, DetectorParams, EdgeDetector, Frame, GreyView};
 
-/// Images at least this wide are searched at a reduced size first.
-const COARSE_WIDTH: usize = 640;
+/// The narrowest reduced image searched.
+const COARSE_WIDTH: usize = 320;
 
 /// Finds the `board`'s inner corners in `img` (`width` x `height`, rows packed), ordered row by
 /// row as [`Board::corners`]; an error says why the view was not usable.
 ///
-/// A large image is searched first at 1/2, 1/4... of its size (at least [`COARSE_WIDTH`]
-/// wide: the grid is found 4-16x faster) and the corners found there are refined in the full
-/// image; when the reduced image shows no board (one too small in the frame), the full image
-/// is searched.
+/// A large image is searched first at a reduced size, 1/2, 1/4... (at least [`COARSE_WIDTH`]
+/// wide), the corners found there refined in the full image. When the reduced image shows no
+/// board (one small in the frame), the next larger size is searched, up to the full image.
 pub fn find_chessboard(img: &[u8], width: usize, height: usize, board: &Board) -> Result<Vec<Point2<f64>>, CalibError> {
     if img.len() != width * height {
         return Err(CalibError::NotFound(format!("image: {} bytes for {width}x{height}", img.len())));
@@ -36,10 +35,10 @@ pub fn find_chessboard(img: &[u8], width: usize, height: usize, board: &Board) -
     while width / (2 * factor) >= COARSE_WIDTH && height / (2 * factor) >= 16 {
         factor *= 2;
     }
-    if factor > 1 {
+    let sample = |p: Point2<f64>| bilinear(img, width, height, p);
+    while factor > 1 {
         let (small, w, h) = shrink(img, width, height, factor);
         if let Ok(coarse) = find_at_one_scale(&small, w, h, board) {
-            let sample = |p: Point2<f64>| bilinear(img, width, height, p);
             let centre = (factor as f64 - 1.0) / 2.0;
             let fine: Vec<Point2<f64>> = coarse.iter().map(|c| refine(img, width, height, Point2::new(c.x * factor as f64 + centre, c.y * factor as f64 + centre), 5)).collect();
             // The refined corners must still be X-junctions, distinct, and in the same order.
@@ -48,6 +47,7 @@ pub fn find_chessboard(img: &[u8], width: usize, height: usize, board: &Board) -
                 return Ok(fine);
             }
         }
+        factor /= 2;
     }
     find_at_one_scale(img, width, height, board)
 }
@@ -290,11 +290,11 @@ mod tests {
     }
 
     #[test]
-    fn a_large_view_is_found_at_half_size_and_refined_at_full_size() {
+    fn a_large_view_is_found_reduced_and_refined_at_full_size() {
         let board = Board::new(9, 6, 0.025).unwrap();
         let (img, truth) = view(0.4);
-        let (small, w, h) = shrink(&img, 1280, 960, 2);
-        assert!(find_at_one_scale(&small, w, h, &board).is_ok(), "the half-size image shows the board");
+        let (small, w, h) = shrink(&img, 1280, 960, 4);
+        assert!(find_at_one_scale(&small, w, h, &board).is_ok(), "the quarter-size image shows the board");
         let full = find_at_one_scale(&img, 1280, 960, &board).unwrap();
         let found = find_chessboard(&img, 1280, 960, &board).unwrap();
         assert!(worst(&found, &truth) < 0.5, "{}", worst(&found, &truth));
