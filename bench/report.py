@@ -162,6 +162,7 @@ def calibrate(args):
                 k, v = (x.strip() for x in line.split("=", 1))
                 vals[k] = json.loads(v) if v.startswith("[") else float(v)
         return vals
+    sigma = []
     for d in sorted(glob.glob(os.path.join(root, "*")), key=lambda p: (int(p.rsplit("-", 1)[1]), p)):
         label = os.path.basename(d).replace("-", ", ") + " views"
         t = toml_numbers(os.path.join(d, "truth.toml"))
@@ -170,12 +171,15 @@ def calibrate(args):
         for tool, m in (("ravs", r), ("OpenCV", o)):
             lines.append(f"| {label} | {tool} | {m['views']} | {m['detect_ms_median']:.1f} | {m['calibrate_ms']:.1f} | "
                          f"{100 * abs(m['fx'] / t['fx'] - 1):.3f} | {100 * abs(m['fy'] / t['fy'] - 1):.3f} | {abs(m['cx'] - t['cx']):.3f} | {abs(m['cy'] - t['cy']):.3f} | {m['rms_px']:.3f} |")
+        sd = r["std_dev"]
+        sigma.append(f"{label} {100 * sd['fx'] / r['fx']:.3f}% / {sd['cx']:.3f} / {sd['cy']:.3f} px")
         for key, name in (("tsai", "Tsai-Lenz"), ("park", "Park-Martin"), ("daniilidis", "Daniilidis")):
             ours = json.load(open(os.path.join(d, f"he-{key}.json")))
             cv = o["hand_eye"][name]
             dt = lambda v: 1e3 * math.sqrt(sum((a - b) ** 2 for a, b in zip(v, he["translation_m"])))
             hand.append(f"| {label} | {name} | {angle(ours['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(ours['translation_m']):.3f} | "
                         f"{angle(cv['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(cv['translation_m']):.3f} |")
+    lines += ["", "ravs's own standard deviations (its covariance) of fx / cx / cy: " + "; ".join(sigma) + "."]
     return "\n".join(lines + hand)
 
 
