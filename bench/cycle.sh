@@ -43,7 +43,7 @@ for r in $(seq "$rounds"); do
     floor "idle-floor.$r"
     # Spinning, at the normal scheduler: a real-time spinner starves the CPU's softirq thread,
     # which hands it the master's frames (frames lost, measured).
-    cycle "idle.$r" --busy-poll
+    cycle "idle.$r" --busy-poll --priority 0
     floor "idle-sleeping-floor.$r"
     # Sleeping, at a priority just below the cycle's.
     cycle "idle-sleeping.$r" --priority $((prio - 10))

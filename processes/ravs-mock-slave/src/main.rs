@@ -38,7 +38,7 @@ fn main() -> ExitCode {
             return bad(&format!("cannot handle signal {sig}: {e}"));
         }
     }
-    realtime::apply("mock slave", &rt_config::Scheduling { cpus: a.options.cpus.clone(), priority: a.options.priority });
+    realtime::apply("mock slave", &rt_config::Scheduling { cpus: a.options.cpus.clone(), priority: a.options.priority.unwrap_or(0) });
     match mock_slave::run(&cfg, &stop) {
         Ok(n) => {
             tracing::info!(answered = n.answered, dropped = n.dropped, delayed = n.delayed, malformed = n.malformed, "mock slaves stopped");

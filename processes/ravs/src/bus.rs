@@ -74,6 +74,15 @@ fn cell(config: &Option<PathBuf>) -> Result<rt_config::CellConfig> {
     Ok(rt_config::load_or_demo(config.as_deref())?)
 }
 
+/// Places the mock as `ravs run` does for `cell`: at the control cycle's priority, as hardware
+/// answers regardless of load, on the CPUs control does not use.
+pub fn place_for(mock: &mut mock_slave::options::MockOptions, cell: &rt_config::CellConfig) {
+    let control = &cell.processes.control.cpus;
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    mock.priority = Some(cell.processes.control.priority);
+    mock.cpus = if control.is_empty() { Vec::new() } else { (0..n).filter(|c| !control.contains(c)).collect() };
+}
+
 fn names(which: &NameArgs) -> Result<BusNames> {
     if let Some(n) = &which.name {
         return Ok(BusNames::new(n)?);
@@ -94,6 +103,9 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
             if mock.positions.is_empty() {
                 // The drives' encoders read the cell's home pose.
                 mock.positions = axes::home_counts(&cell)?.to_vec();
+            }
+            if mock.priority.is_none() && mock.cpus.is_empty() {
+                place_for(&mut mock, &cell);
             }
             let args = mock.to_args();
             let exe = std::env::current_exe()?.parent().context("locating ravs-mock-slave")?.join("ravs-mock-slave");

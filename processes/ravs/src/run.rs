@@ -36,17 +36,8 @@ impl MockBus {
         if b.drive != "ethercat" || std::path::Path::new("/sys/class/net").join(&b.interface).exists() {
             return Ok(Self(None));
         }
-        // The mock answers at the control cycle's priority, as hardware answers regardless of
-        // load, on the CPUs control does not use.
-        let control = &cell.processes.control.cpus;
-        let n = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let others: Vec<usize> = (0..n).filter(|c| !control.contains(c)).collect();
-        let mock = mock_slave::options::MockOptions {
-            positions: ethercat::axes::home_counts(cell)?.to_vec(),
-            priority: cell.processes.control.priority,
-            cpus: if control.is_empty() { Vec::new() } else { others },
-            ..mock_slave::options::MockOptions::defaults()
-        };
+        let mut mock = mock_slave::options::MockOptions { positions: ethercat::axes::home_counts(cell)?.to_vec(), ..mock_slave::options::MockOptions::defaults() };
+        crate::bus::place_for(&mut mock, cell);
         mock_slave::bus::up(&names, &dir.join("ravs-mock-slave"), &mock.to_args())
             .context("the cell's drives are on the mock EtherCAT bus, which `ravs run` brings up for you (or set bus.drive = \"simulated\")")?;
         eprintln!("mock EtherCAT bus up on {} (six CiA 402 drives); it goes down with the cell", b.interface);

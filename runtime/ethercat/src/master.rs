@@ -17,6 +17,8 @@ const EEP_BUF: usize = 128 << 5;
 const EEP_MAP: usize = 128;
 /// SOEM's mailbox receive timeout for SDOs, µs.
 const SDO_TIMEOUT_US: c_int = 700_000;
+/// How long an exchange polls for its frame before it sleeps until the frame or the timeout.
+const SPIN: std::time::Duration = std::time::Duration::from_micros(150);
 /// Bytes of process image ravs reserves (six drives need 6 x 28).
 const IOMAP: usize = 4096;
 
@@ -174,11 +176,10 @@ impl Master {
         }
     }
 
-    /// Makes SOEM's receives poll instead of sleeping in the kernel. SOEM sets SO_RCVTIMEO to
-    /// 1 µs, which the kernel rounds up to a jiffy (4 ms at HZ=250): a lost frame then stalls
-    /// the cycle for four cycles. Non-blocking, every wait is SOEM's own µs timer, and the
-    /// cycle thread stays on its CPU for the few tens of µs a frame takes instead of going
-    /// idle and being woken (slow in a VM).
+    /// Makes SOEM's receives return at once instead of sleeping in the kernel. SOEM sets
+    /// SO_RCVTIMEO to 1 µs, which the kernel rounds up to a jiffy (4 ms at HZ=250): a lost
+    /// frame then stalls the cycle for four cycles. Non-blocking, every wait is SOEM's own µs
+    /// timer, and the cyclic exchange waits for its frame itself ([`Master::exchange`]).
     fn poll_socket(&mut self) -> Result<(), String> {
         let fd = self.socket();
         let (mut domain, mut kind) = (0 as c_int, 0 as c_int);
@@ -364,10 +365,42 @@ impl Master {
     /// working counter (negative when no frame came back).
     pub fn exchange(&mut self, timeout_us: i32) -> i32 {
         let ctx = self.ctx();
+        let sent = std::time::Instant::now();
         // SAFETY: the process image was mapped by configure (before that SOEM sends nothing).
-        unsafe {
-            sys::ecx_send_processdata(ctx);
-            sys::ecx_receive_processdata(ctx, timeout_us)
+        unsafe { sys::ecx_send_processdata(ctx) };
+        let deadline = sent + std::time::Duration::from_micros(timeout_us.max(0) as u64);
+        self.wait_readable(sent, deadline);
+        // SOEM must not look before the frame is there: a receive that times out gives its
+        // datagram's index back, and the frame arriving after that is thrown away.
+        let left = deadline.saturating_duration_since(std::time::Instant::now()).as_micros() as i32;
+        // SAFETY: as above; the receive matches the frame just sent.
+        unsafe { sys::ecx_receive_processdata(ctx, left.max(1)) }
+    }
+
+    /// Waits until a frame can be read or `deadline`: polling for the first [`SPIN`] (a frame
+    /// is back in tens of µs, and waking a sleeping thread costs about as much again), then
+    /// sleeping in ppoll, whose timeout is a high-resolution timer.
+    fn wait_readable(&self, sent: std::time::Instant, deadline: std::time::Instant) {
+        let mut fds = [libc::pollfd { fd: self.socket(), events: libc::POLLIN, revents: 0 }];
+        let zero = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: ppoll on one valid pollfd; the timeout outlives the call.
+        let poll = |fds: &mut [libc::pollfd; 1], t: &libc::timespec| unsafe { libc::ppoll(fds.as_mut_ptr(), 1, t, std::ptr::null()) };
+        while sent.elapsed() < SPIN {
+            if poll(&mut fds, &zero) != 0 {
+                return;
+            }
+            std::hint::spin_loop();
+        }
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return;
+            }
+            let t = libc::timespec { tv_sec: left.as_secs() as libc::time_t, tv_nsec: left.subsec_nanos() as libc::c_long };
+            // EINTR: wait again for what is left.
+            if poll(&mut fds, &t) >= 0 || std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
+                return;
+            }
         }
     }
 

@@ -37,10 +37,10 @@ pub struct MockOptions {
     /// Spin on the socket (fast answers, one busy core) instead of sleeping in it.
     #[arg(long)]
     pub busy_poll: bool,
-    /// SCHED_FIFO priority of the frame loop (0: the normal scheduler), so that a loaded
-    /// machine does not delay the answers as a hardware ESC never would.
-    #[arg(long, default_value_t = 0)]
-    pub priority: u8,
+    /// SCHED_FIFO priority of the frame loop (0, the default: the normal scheduler), so that
+    /// a loaded machine does not delay the answers as a hardware ESC never would.
+    #[arg(long)]
+    pub priority: Option<u8>,
     /// CPUs for the frame loop (comma-separated; default: any), away from the master's.
     #[arg(long, value_delimiter = ',')]
     pub cpus: Vec<usize>,
@@ -103,8 +103,10 @@ impl MockOptions {
             format!("--delay-fraction={}", self.delay_fraction),
             format!("--delay-us={}", self.delay_us),
             format!("--seed={}", self.seed),
-            format!("--priority={}", self.priority),
         ];
+        if let Some(p) = self.priority {
+            a.push(format!("--priority={p}"));
+        }
         if !self.positions.is_empty() {
             a.push(format!("--positions={}", list(&self.positions.iter().map(|p| p.to_string()).collect::<Vec<_>>())));
         }
