@@ -314,3 +314,67 @@ fn ravs_run_reports_a_process_that_dies_and_stops_the_others() {
     assert!(err.contains("ravs-camera exited on its own") && err.contains("stopping the others"), "{err}");
     assert!(err.contains("no-such-dir"), "the camera says what it could not read: {err}");
 }
+
+#[test]
+fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
+    use cell::control::{Law, LawOutput};
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::{Arc, Mutex};
+    /// A law that takes 20 ms per feature set (its sleep stands for the computation): in the
+    /// cycle, each call would hold the 1 ms cycle up for 20 cycles.
+    struct Slow {
+        calls: Arc<AtomicU64>,
+        threads: Arc<Mutex<Vec<String>>>,
+    }
+    impl Law for Slow {
+        fn on_features(&mut self, _: &FeatureSet, _: &kinematics::Joints) -> LawOutput {
+            std::thread::sleep(Duration::from_millis(20));
+            self.threads.lock().unwrap().push(std::thread::current().name().unwrap_or("").to_string());
+            self.calls.fetch_add(1, Ordering::SeqCst);
+            let velocity = kinematics::Joints::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0);
+            LawOutput { velocity, error_px: 1.0, servoing: true, faults: 0 }
+        }
+    }
+    let d = scratch("slow-law");
+    // The normal scheduler: the test process shares the machine with the other tests.
+    let (_, cell) = config(&d, "slow-law", &[("control = { cpus = [1], priority = 80 }", "control = { cpus = [], priority = 0 }")]);
+    let vision = Services::open("test-vision", &cell).unwrap();
+    let features = vision.features().unwrap().publisher_builder().create().unwrap();
+    let ready = vision.feature_events().unwrap().notifier_builder().create().unwrap();
+    let states = vision.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let (calls, threads) = (Arc::new(AtomicU64::new(0)), Arc::new(Mutex::new(Vec::new())));
+    let mut law = Slow { calls: Arc::clone(&calls), threads: Arc::clone(&threads) };
+    let shutdown = ipc::Shutdown::install().unwrap();
+    const CYCLES: u64 = 2000;
+    let started = Instant::now();
+    let (servoed, elapsed) = std::thread::scope(|s| {
+        let control = s.spawn(|| cell::control::run(&cell, &shutdown, &mut law, Some(CYCLES)));
+        let mut set = FeatureSet::empty();
+        let (mut servoed, mut cycle) = (false, 0);
+        while !control.is_finished() {
+            // The next feature set once the law took the last one, or 100 cycles on (one sent
+            // before the servo thread listened is not taken).
+            let (before, sent_at) = (calls.load(Ordering::SeqCst), cycle);
+            set.frame_sequence += 1;
+            set.times.capture_ns = now_ns();
+            features.send_copy(set).unwrap();
+            ready.notify().unwrap();
+            while calls.load(Ordering::SeqCst) == before && cycle < sent_at + 100 && !control.is_finished() {
+                if let Some(st) = states.receive().unwrap() {
+                    cycle = st.sequence;
+                    servoed |= st.mode == shm_schemas::Mode::Servo as u32 && st.joint_velocities[0] > 0.0;
+                }
+                std::thread::yield_now();
+            }
+        }
+        assert_eq!(control.join().unwrap().unwrap(), CYCLES);
+        (servoed, started.elapsed())
+    });
+    let n = calls.load(Ordering::SeqCst);
+    // 2000 cycles of 1 ms while the law ran about every 20 ms: in the cycle it would have taken
+    // 20 ms for each of its calls, 40 s in all.
+    assert!(elapsed < Duration::from_secs(8), "{CYCLES} cycles took {elapsed:?} beside {n} law calls");
+    assert!(n >= 20, "the law ran {n} times in {elapsed:?}");
+    assert!(threads.lock().unwrap().iter().all(|t| t == "servo"), "{:?}", threads.lock().unwrap());
+    assert!(servoed, "the law's command never moved the arm");
+}

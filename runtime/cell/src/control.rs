@@ -1,6 +1,8 @@
-//! `ravs-control`: the cycle. Each cycle takes the newest features, judges their freshness,
-//! asks the law for joint velocities, and moves the joints through the drive under every
-//! limit; the robot state goes out every cycle.
+//! `ravs-control`: the servo thread and the cycle. The servo thread waits for each new feature
+//! set and runs the law on it; the cycle (the real-time thread) reads the newest command
+//! lock-free, judges its freshness, and moves the joints through the drive under every limit;
+//! the robot state goes out every cycle. The two exchange only triple buffers (the joints one
+//! way, the command the other), so a slow law never delays a cycle.
 //!
 //! The law and the drive are the two seams: [`Law`] ([`HoldLaw`], which keeps the arm still,
 //! or the IBVS law of [`crate::servo_law`]) and [`Drive`] ([`SimulatedDrive`], an ideal arm
@@ -11,11 +13,13 @@
 use crate::error::CellError;
 use realtime::{apply, Periodic};
 use ipc::clock::now_ns;
-use ipc::services::newest;
+use ipc::services::{newest, wait_event};
 use ipc::{Services, Shutdown};
 use kinematics::{Joints, Limiter};
 use rt_config::CellConfig;
 use shm_schemas::{faults, FeatureSet, Mode, RobotState, SCHEMA_VERSION};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 /// What the law wants for one cycle.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,13 +34,10 @@ pub struct LawOutput {
     pub faults: u32,
 }
 
-/// Turns fresh features into joint velocities.
-pub trait Law {
-    /// Called when a new feature set arrived; `q` is the current joint position.
-    fn on_features(&mut self, features: &FeatureSet, q: &Joints);
-    /// The command for this cycle; `fresh` is false when the features are stale (the law must
-    /// then command zero).
-    fn command(&mut self, q: &Joints, fresh: bool) -> LawOutput;
+/// Turns a feature set into joint velocities (on the servo thread, at the vision rate).
+pub trait Law: Send {
+    /// The command for a new feature set; `q` is the newest joint position the cycle measured.
+    fn on_features(&mut self, features: &FeatureSet, q: &Joints) -> LawOutput;
 }
 
 /// Keeps the arm where it is.
@@ -44,10 +45,57 @@ pub trait Law {
 pub struct HoldLaw;
 
 impl Law for HoldLaw {
-    fn on_features(&mut self, _: &FeatureSet, _: &Joints) {}
-    fn command(&mut self, _: &Joints, _: bool) -> LawOutput {
+    fn on_features(&mut self, _: &FeatureSet, _: &Joints) -> LawOutput {
         LawOutput { velocity: Joints::zeros(), error_px: 0.0, servoing: false, faults: 0 }
     }
+}
+
+/// The law's newest command with the feature set it came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoCommand {
+    /// What the law said.
+    pub output: LawOutput,
+    /// When the feature set arrived, ns (0: none yet).
+    pub arrived_ns: u64,
+    /// When its frame was captured, ns.
+    pub capture_ns: u64,
+    /// Its frame's sequence number.
+    pub frame_sequence: u64,
+}
+
+impl ServoCommand {
+    /// No feature set yet: hold.
+    pub const NONE: Self = Self { output: LawOutput { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 }, arrived_ns: 0, capture_ns: 0, frame_sequence: 0 };
+}
+
+/// Longest wait for a feature set before the servo thread looks at the shutdown flag.
+const FEATURE_WAIT: Duration = Duration::from_millis(100);
+
+/// The servo thread: waits for each feature set, runs `law` on it with the newest joints,
+/// and hands the command to the cycle, until `stop`. Its own iceoryx2 node (ports stay on the
+/// thread that made them).
+fn servo(cell: &CellConfig, law: &mut dyn Law, joints: &mut triple_buffer::Output<Joints>, commands: &mut triple_buffer::Input<ServoCommand>, stop: &AtomicBool) -> Result<(), CellError> {
+    // Just below the cycle, on its CPUs: the law waits for nothing but the cycle (it would
+    // wait for camera and vision at the normal scheduler, and the features grow stale).
+    let s = &cell.processes.control;
+    apply("control servo", &rt_config::Scheduling { priority: s.priority.saturating_sub(1), ..s.clone() });
+    let services = Services::open("control-servo", cell)?;
+    let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
+    let features = services.features()?.subscriber_builder().create().map_err(|e| iox("feature subscriber")(&e))?;
+    let listener = services.feature_events()?.listener_builder().create().map_err(|e| iox("feature listener")(&e))?;
+    let mut skipped = 0u64;
+    while !stop.load(Ordering::Relaxed) {
+        wait_event(&listener, FEATURE_WAIT)?;
+        let Some(f) = newest(&features, &mut skipped)? else { continue };
+        if let Err(e) = shm_schemas::check_schema(f.schema) {
+            tracing::error!("feature set refused: {e}");
+            continue;
+        }
+        let arrived_ns = now_ns();
+        let output = law.on_features(&f, joints.read());
+        commands.write(ServoCommand { output, arrived_ns, capture_ns: f.times.capture_ns, frame_sequence: f.frame_sequence });
+    }
+    Ok(())
 }
 
 /// What a drive did in one cycle.
@@ -168,11 +216,34 @@ impl Freshness {
     }
 }
 
-/// Runs the cycle until a termination signal (or `cycles_limit` cycles); returns the cycles run.
+/// Runs the servo thread and the cycle until a termination signal (or `cycles_limit` cycles);
+/// returns the cycles run. An error of the servo thread ends the run with that error.
 pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_limit: Option<u64>) -> Result<u64, CellError> {
+    let (mut joints_in, mut joints_out) = triple_buffer::triple_buffer(&Joints::zeros());
+    let (mut commands_in, mut commands_out) = triple_buffer::triple_buffer(&ServoCommand::NONE);
+    let stop = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let servo_thread = std::thread::Builder::new()
+            .name("servo".into())
+            .spawn_scoped(scope, || {
+                let r = servo(cell, law, &mut joints_out, &mut commands_in, &stop);
+                stop.store(true, Ordering::Relaxed);
+                r
+            })
+            .map_err(|e| CellError::Thread(format!("servo thread: {e}")))?;
+        let cycled = cycle(cell, shutdown, &mut joints_in, &mut commands_out, &stop, cycles_limit);
+        stop.store(true, Ordering::Relaxed);
+        let served = servo_thread.join().unwrap_or_else(|_| Err(CellError::Thread("the servo thread panicked".into())));
+        // The servo thread's error is the cause when it ended the cycle.
+        served.and(cycled)
+    })
+}
+
+/// The cycle, on the calling thread, until `shutdown`, `stop` (the servo thread ended) or
+/// `cycles_limit`.
+fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Input<Joints>, law_out: &mut triple_buffer::Output<ServoCommand>, stop: &AtomicBool, cycles_limit: Option<u64>) -> Result<u64, CellError> {
     let services = Services::open("control", cell)?;
     let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
-    let features = services.features()?.subscriber_builder().create().map_err(|e| iox("feature subscriber")(&e))?;
     let state_out = services.robot_state()?.publisher_builder().create().map_err(|e| iox("robot state publisher")(&e))?;
     let chain = cell.robot.chain()?;
     let dt = cell.bus.cycle_us as f64 * 1e-6;
@@ -190,8 +261,8 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     let freshness = Freshness::for_rate(cell.camera.rate_hz);
     let mut state = RobotState::holding(home.into());
     let (mut q, mut qd) = (home, Joints::zeros());
-    let (mut arrived_ns, mut capture_ns, mut frame_sequence) = (0u64, 0u64, 0u64);
-    let (mut skipped, mut was_fresh) = (0u64, false);
+    joints.write(q);
+    let mut was_fresh = false;
     let period_ns = cell.bus.cycle_us as u64 * 1000;
     // The cycle runs on this thread, with the configured scheduling.
     apply("control", &cell.processes.control);
@@ -203,7 +274,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut periodic = Periodic::new(period_ns, now_ns());
     let mut cycles = 0u64;
-    while !shutdown.requested() && cycles_limit.is_none_or(|n| cycles < n) {
+    while !shutdown.requested() && !stop.load(Ordering::Relaxed) && cycles_limit.is_none_or(|n| cycles < n) {
         let now = now_ns();
         ethercat::timing::Timing::record(&mut wakeup, now.saturating_sub(periodic.deadline_ns()));
         while let Ok(Some(c)) = commands.receive() {
@@ -212,16 +283,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
                 drive.reset();
             }
         }
-        if let Some(f) = newest(&features, &mut skipped)? {
-            if shm_schemas::check_schema(f.schema).is_ok() {
-                arrived_ns = now;
-                capture_ns = f.times.capture_ns;
-                frame_sequence = f.frame_sequence;
-                law.on_features(&f, &q);
-            } else {
-                tracing::error!("{}", shm_schemas::SchemaError::Version { ours: SCHEMA_VERSION, theirs: f.schema });
-            }
-        }
+        let ServoCommand { output: out, arrived_ns, capture_ns, frame_sequence } = *law_out.read();
         let fresh = arrived_ns > 0 && freshness.fresh(now, arrived_ns, capture_ns);
         if fresh != was_fresh {
             if fresh {
@@ -231,12 +293,12 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
             }
             was_fresh = fresh;
         }
-        let out = law.command(&q, fresh);
-        let target = if fresh && ready { out.velocity } else { Joints::zeros() };
+        let target = if fresh && ready && out.servoing { out.velocity } else { Joints::zeros() };
         let (limited, _) = limiter.limit(&q, &qd, &target);
         qd = limited;
         let d = drive.cycle(&qd);
         q = d.q;
+        joints.write(q);
         ready = d.ready;
         if d.fault != last_fault {
             match drive.fault_text() {
@@ -249,7 +311,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
         state.time_ns = now;
         state.joint_positions = q.into();
         state.joint_velocities = qd.into();
-        state.servo_error_px = out.error_px;
+        state.servo_error_px = if fresh { out.error_px } else { 0.0 };
         state.feature_frame_sequence = frame_sequence;
         state.feature_age_ns = if capture_ns > 0 { now.saturating_sub(capture_ns) } else { 0 };
         let (fault_bits, fault_slave) = d.fault.unwrap_or((0, 0));

@@ -29,6 +29,9 @@ pub enum CellError {
     /// The EtherCAT bus.
     #[error("EtherCAT: {0}")]
     Bus(#[from] ethercat::BusError),
+    /// A thread of the loop could not start or died.
+    #[error("{0}")]
+    Thread(String),
     /// Signal handling.
     #[error("signals: {0}")]
     Signals(#[from] std::io::Error),

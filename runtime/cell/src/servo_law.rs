@@ -1,7 +1,7 @@
 //! The IBVS law behind [`crate::control::Law`]: the corners of each feature set are matched to
 //! the target's model points, the task gives a camera twist, damped least squares turns it
-//! into joint velocities. Runs at the vision rate (on each new feature set); the cycle only
-//! reads the last result. Nothing allocates per feature set.
+//! into joint velocities. Runs at the vision rate on the servo thread (on each new feature
+//! set); the cycle only reads the last result. Nothing allocates per feature set.
 
 use crate::control::{Law, LawOutput};
 use crate::error::CellError;
@@ -26,9 +26,6 @@ pub struct IbvsLaw {
     normalised: [Point2<f64>; 4],
     depths: [f64; 4],
     params: DlsParams,
-    velocity: Joints,
-    error_px: f64,
-    faults: u32,
 }
 
 impl IbvsLaw {
@@ -68,26 +65,21 @@ impl IbvsLaw {
             normalised: [Point2::origin(); 4],
             depths: [cell.control.desired.translation_m[2]; 4],
             params: DlsParams::default(),
-            velocity: Joints::zeros(),
-            error_px: 0.0,
-            faults: 0,
         })
     }
 }
 
 impl Law for IbvsLaw {
-    fn on_features(&mut self, f: &FeatureSet, q: &Joints) {
+    fn on_features(&mut self, f: &FeatureSet, q: &Joints) -> LawOutput {
         self.corners.clear();
         self.corners.extend(f.corners().iter().map(|c| Point2::new(c.x as f64, c.y as f64)));
         let state = self.matcher.update(&self.corners, &mut self.matched);
         let act = self.guard.update(state == MatchState::Matched);
-        self.velocity = Joints::zeros();
-        self.faults = 0;
+        let lost = LawOutput { velocity: Joints::zeros(), error_px: 0.0, servoing: false, faults: faults::FEATURES_LOST };
         if state != MatchState::Matched || !act {
-            self.faults = faults::FEATURES_LOST;
-            return;
+            return lost;
         }
-        self.error_px = self.matched.iter().zip(&self.desired_px).map(|(m, d)| (m - d).norm()).fold(0.0, f64::max);
+        let error_px = self.matched.iter().zip(&self.desired_px).map(|(m, d)| (m - d).norm()).fold(0.0, f64::max);
         for ((c, n), px) in self.current.iter_mut().zip(self.normalised.iter_mut()).zip(&self.matched) {
             c.n = self.camera.normalise(*px);
             *n = c.n;
@@ -99,18 +91,10 @@ impl Law for IbvsLaw {
             }
         }
         let Ok(out) = self.task.compute(&self.current) else {
-            self.faults = faults::FEATURES_LOST;
-            return;
+            return LawOutput { error_px, ..lost };
         };
         let s = dls::solve_tool_at(&self.chain, q, &out.twist, &self.params);
-        if s.state != kinematics::SingularityState::Clear {
-            self.faults |= faults::SINGULARITY;
-        }
-        self.velocity = s.qd;
-    }
-
-    fn command(&mut self, _: &Joints, fresh: bool) -> LawOutput {
-        let servoing = fresh && self.faults & faults::FEATURES_LOST == 0;
-        LawOutput { velocity: if servoing { self.velocity } else { Joints::zeros() }, error_px: self.error_px, servoing, faults: self.faults }
+        let faults = if s.state == kinematics::SingularityState::Clear { 0 } else { faults::SINGULARITY };
+        LawOutput { velocity: s.qd, error_px, servoing: true, faults }
     }
 }

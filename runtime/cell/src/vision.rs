@@ -18,6 +18,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     let services = Services::open("vision", cell)?;
     let mut reader = FrameReader::new(&services)?;
     let publisher = services.features()?.publisher_builder().create().map_err(|e| ipc::IpcError::iceoryx("feature publisher", &e))?;
+    let notifier = services.feature_events()?.notifier_builder().create().map_err(|e| ipc::IpcError::iceoryx("feature notifier", &e))?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let device = match cell.vision.device {
         rt_config::Device::Auto => DeviceChoice::Auto,
@@ -84,6 +85,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         drop(frame);
         set.times.published_ns = now_ns();
         publisher.send_copy(*set).map_err(|e| ipc::IpcError::iceoryx("feature send", &e))?;
+        notifier.notify().map_err(|e| ipc::IpcError::iceoryx("feature notify", &e))?;
         processed += 1;
         tracing::debug!(latency_us = (set.times.published_ns - set.times.capture_ns) / 1000, corners = set.corner_count, "features published");
         if set.times.published_ns - last_report > 10_000_000_000 {

@@ -5,8 +5,7 @@
 use crate::clock::now_ns;
 use crate::error::{iox, IpcError};
 use crate::sequence::Gaps;
-use crate::services::{Services, Svc};
-use iceoryx2::port::listener::Listener;
+use crate::services::{wait_event, EventListener, Services, Svc};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -134,7 +133,7 @@ impl Frame {
 /// Takes frames, newest first, waking on the camera's event.
 pub struct FrameReader {
     subscriber: Subscriber<Svc, [u8], FrameHeader>,
-    listener: Listener<Svc>,
+    listener: EventListener,
     gaps: Gaps,
     counts: FrameCounts,
 }
@@ -149,12 +148,7 @@ impl FrameReader {
 
     /// Waits up to `timeout` for the camera's signal (true when it came).
     pub fn wait(&self, timeout: Duration) -> Result<bool, IpcError> {
-        match self.listener.timed_wait(|_| {}, timeout) {
-            Ok(n) => Ok(n > 0),
-            // A signal cut the wait short: the caller's loop looks at its shutdown flag.
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
-            Err(e) => Err(iox("frame wait")(&e)),
-        }
+        wait_event(&self.listener, timeout)
     }
 
     /// The newest valid frame waiting, if any. Each subscriber buffers one frame and a newer

@@ -1,6 +1,7 @@
 //! Nodes and services, created or opened the same way by every process.
 
 use crate::error::{iox, IpcError};
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -88,6 +89,12 @@ impl Services {
         self.latest::<FeatureSet>(&self.names.features)
     }
 
+    /// The event that a new feature set is there.
+    pub fn feature_events(&self) -> Result<event::PortFactory<Svc>, IpcError> {
+        let n = format!("{}.ready", self.names.features);
+        self.node.service_builder(&self.name(&n)?).event().max_notifiers(1).max_listeners(SMALL_SUBSCRIBERS).open_or_create().map_err(|e| iox(format!("event service {n:?}"))(&e))
+    }
+
     /// The robot state control publishes (latest value).
     pub fn robot_state(&self) -> Result<publish_subscribe::PortFactory<Svc, RobotState, ()>, IpcError> {
         self.latest::<RobotState>(&self.names.robot_state)
@@ -119,6 +126,19 @@ impl Services {
             .enable_safe_overflow(true)
             .open_or_create()
             .map_err(|e| iox(format!("service {n:?}"))(&e))
+    }
+}
+
+/// A listener of one of the cell's events.
+pub type EventListener = Listener<Svc>;
+
+/// Waits up to `timeout` for the event (true when it came). A signal cuts the wait short
+/// (false), so the caller's loop looks at its shutdown flag.
+pub fn wait_event(listener: &EventListener, timeout: std::time::Duration) -> Result<bool, IpcError> {
+    match listener.timed_wait(|_| {}, timeout) {
+        Ok(n) => Ok(n > 0),
+        Err(ListenerWaitError::InterruptSignal) => Ok(false),
+        Err(e) => Err(iox("event wait")(&e)),
     }
 }
 
