@@ -219,10 +219,11 @@ fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
         (FrameHeader { schema: 99, ..good }, 64 * 48, "the peer version 99"),
     ];
     let picture = picture(64, 48, 1, 3);
-    for (header, bytes, _) in &bad {
+    let rejected = || std::fs::read_to_string(&vision.log).unwrap().matches("frame rejected").count();
+    for (k, (header, bytes, _)) in bad.iter().enumerate() {
         camera.publish_raw(*header, *bytes, |p| p.copy_from_slice(&picture)).unwrap();
         // One at a time: each must be seen, not overwritten by the next (newest wins).
-        std::thread::sleep(Duration::from_millis(50));
+        until("vision's rejection in its log", Duration::from_secs(30), || (rejected() > k).then_some(()));
     }
     let seq = camera.publish(64, 48, PixelFormat::Grey8, 100, now_ns(), |p| p.copy_from_slice(&picture)).unwrap();
     let set: FeatureSet = until("features of the good frame", Duration::from_secs(30), || features.receive().unwrap().map(|s| *s.payload()).filter(|s| s.frame_sequence == seq));
