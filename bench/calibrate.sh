@@ -16,5 +16,16 @@ for set in 640x480:15 640x480:50 4096x2160:15; do
         $ravs calibrate hand-eye --poses "$dir/poses.csv" --images "$dir" --camera "$dir/camera.toml" --method $m --out "$dir/he-$m.toml" --json >"$dir/he-$m.json"
     done
     "$venv/bin/python" bench/opencv_calibrate.py --images "$dir" --poses "$dir/poses.csv" >"$dir/opencv.json"
+    # Where the tools found different views, both again on the views both found: errors on
+    # the same input.
+    common=$(python3 -c 'import json, sys; a, b = (set(json.load(open(p))["used"]) for p in sys.argv[1:]); print(" ".join(sorted(a & b)) if a != b else "")' "$dir/ravs.json" "$dir/opencv.json")
+    if [ -n "$common" ]; then
+        same=$out/common/$size-$views
+        mkdir -p "$same"
+        cp "$dir/truth.toml" "$dir/hand_eye_truth.toml" "$dir/poses.csv" "$same/"
+        for v in $common; do ln -s "$dir/$v" "$same/$v"; done
+        $ravs calibrate camera --images "$same" --out "$same/camera.toml" --json >"$same/ravs.json"
+        "$venv/bin/python" bench/opencv_calibrate.py --images "$same" --poses "$same/poses.csv" >"$same/opencv.json"
+    fi
 done
 python3 bench/report.py calibrate "bench/calibrate.sh" "$out"

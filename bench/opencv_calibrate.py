@@ -33,7 +33,7 @@ for f in files:
 t = time.perf_counter()
 rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, None, None, flags=cv2.CALIB_FIX_K3)
 calibrate_ms = (time.perf_counter() - t) * 1e3
-out = {"views": len(used), "skipped": len(files) - len(used), "fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2],
+out = {"views": len(used), "skipped": len(files) - len(used), "used": used, "fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2],
        "k1": dist[0, 0], "k2": dist[0, 1], "p1": dist[0, 2], "p2": dist[0, 3], "rms_px": rms,
        "detect_ms_median": statistics.median(detect_ms), "calibrate_ms": calibrate_ms, "hand_eye": {}}
 if a.poses:

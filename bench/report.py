@@ -163,7 +163,14 @@ def calibrate(args):
                 vals[k] = json.loads(v) if v.startswith("[") else float(v)
         return vals
     sigma = []
-    for d in sorted(glob.glob(os.path.join(root, "*")), key=lambda p: (int(p.rsplit("-", 1)[1]), p)):
+    common = []
+    for d in sorted(glob.glob(os.path.join(root, "common", "*"))):
+        r, o = json.load(open(os.path.join(d, "ravs.json"))), json.load(open(os.path.join(d, "opencv.json")))
+        t = toml_numbers(os.path.join(d, "truth.toml"))
+        label = os.path.basename(d).split("-")[0] + f", the {r['views']} views both found"
+        for tool, m in (("ravs", r), ("OpenCV", o)):
+            common.append(f"| {label} | {tool} | {100 * abs(m['fx'] / t['fx'] - 1):.3f} | {100 * abs(m['fy'] / t['fy'] - 1):.3f} | {abs(m['cx'] - t['cx']):.3f} | {abs(m['cy'] - t['cy']):.3f} | {m['rms_px']:.3f} |")
+    for d in sorted((p for p in glob.glob(os.path.join(root, "*")) if os.path.basename(p) != "common"), key=lambda p: (int(p.rsplit("-", 1)[1]), p)):
         label = os.path.basename(d).replace("-", ", ") + " views"
         t = toml_numbers(os.path.join(d, "truth.toml"))
         he = toml_numbers(os.path.join(d, "hand_eye_truth.toml"))
@@ -179,6 +186,9 @@ def calibrate(args):
             dt = lambda v: 1e3 * math.sqrt(sum((a - b) ** 2 for a, b in zip(v, he["translation_m"])))
             hand.append(f"| {label} | {name} | {angle(ours['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(ours['translation_m']):.3f} | "
                         f"{angle(cv['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(cv['translation_m']):.3f} |")
+    if common:
+        lines += ["", "Where the tools found different views, both again on the views both found:", "",
+                  "| views | tool | fx err % | fy err % | cx err px | cy err px | RMS px |", "|---|---|---|---|---|---|---|"] + common
     lines += ["", "ravs's own standard deviations (its covariance) of fx / cx / cy: " + "; ".join(sigma) + "."]
     return "\n".join(lines + hand)
 

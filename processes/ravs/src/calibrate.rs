@@ -226,7 +226,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
         detect_ms.sort_by(f64::total_cmp);
         let k = c.camera;
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({
-            "views": used.len(), "skipped": found.len() - used.len(), "width": w, "height": h,
+            "views": used.len(), "skipped": found.len() - used.len(), "used": used.iter().map(|v| name(&v.0)).collect::<Vec<_>>(), "width": w, "height": h,
             "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "skew": k.skew, "k1": k.k1, "k2": k.k2, "p1": k.p1, "p2": k.p2, "k3": k.k3,
             "std_dev": {"fx": c.std_dev[0], "fy": c.std_dev[1], "cx": c.std_dev[2], "cy": c.std_dev[3], "skew": c.std_dev[9]},
             "rms_px": c.rms, "detect_ms_median": detect_ms[detect_ms.len() / 2], "calibrate_ms": calibrate_ms,
