@@ -43,7 +43,7 @@ pub fn find_chessboard(img: &[u8], width: usize, height: usize, board: &Board) -
             let fine: Vec<Point2<f64>> = coarse.iter().map(|c| refine(img, width, height, Point2::new(c.x * factor as f64 + centre, c.y * factor as f64 + centre), 5)).collect();
             // The refined corners must still be X-junctions, distinct, and in the same order.
             let distinct = fine.iter().enumerate().all(|(i, p)| fine[..i].iter().all(|q| (q - p).norm() > 2.0));
-            if distinct && fine.iter().all(|&p| [4.0, 7.0].iter().all(|&r| is_x_junction(&sample, p, r))) {
+            if distinct && fine.iter().all(|&p| is_inner_corner(&sample, p)) {
                 return Ok(fine);
             }
         }
@@ -89,7 +89,7 @@ fn find_at_one_scale(img: &[u8], width: usize, height: usize, board: &Board) -> 
     let mut candidates: Vec<Point2<f64>> = Vec::new();
     for c in features.corners {
         let p = refine(img, width, height, Point2::new(c.x as f64, c.y as f64), 5);
-        if [4.0, 7.0].iter().all(|&r| is_x_junction(&sample, p, r)) && candidates.iter().all(|q| (q - p).norm() > 2.0) {
+        if is_inner_corner(&sample, p) && candidates.iter().all(|q| (q - p).norm() > 2.0) {
             candidates.push(p);
         }
     }
@@ -108,6 +108,11 @@ fn bilinear(img: &[u8], w: usize, h: usize, p: Point2<f64>) -> f64 {
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
     let at = |xx: usize, yy: usize| img[yy.min(h - 1) * w + xx.min(w - 1)] as f64;
     (at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx) * (1.0 - fy) + (at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx) * fy
+}
+
+/// An X-junction on both circles the search uses (radii 4 and 7 px).
+fn is_inner_corner(sample: &impl Fn(Point2<f64>) -> f64, p: Point2<f64>) -> bool {
+    [4.0, 7.0].iter().all(|&r| is_x_junction(sample, p, r))
 }
 
 /// Four alternations of dark and light on a circle of radius `r` with enough contrast.

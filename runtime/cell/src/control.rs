@@ -34,6 +34,11 @@ pub struct LawOutput {
     pub faults: u32,
 }
 
+impl LawOutput {
+    /// Stand still, not servoing, no fault.
+    pub const HOLD: Self = Self { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 };
+}
+
 /// Turns a feature set into joint velocities (on the servo thread, at the vision rate).
 pub trait Law: Send {
     /// The command for a new feature set; `q` is the newest joint position the cycle measured.
@@ -46,7 +51,7 @@ pub struct HoldLaw;
 
 impl Law for HoldLaw {
     fn on_features(&mut self, _: &FeatureSet, _: &Joints) -> LawOutput {
-        LawOutput { velocity: Joints::zeros(), error_px: 0.0, servoing: false, faults: 0 }
+        LawOutput::HOLD
     }
 }
 
@@ -65,7 +70,7 @@ pub struct ServoCommand {
 
 impl ServoCommand {
     /// No feature set yet: hold.
-    pub const NONE: Self = Self { output: LawOutput { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 }, arrived_ns: 0, capture_ns: 0, frame_sequence: 0 };
+    pub const NONE: Self = Self { output: LawOutput::HOLD, arrived_ns: 0, capture_ns: 0, frame_sequence: 0 };
 }
 
 /// Longest wait for a feature set before the servo thread looks at the shutdown flag.

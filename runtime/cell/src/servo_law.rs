@@ -75,7 +75,7 @@ impl Law for IbvsLaw {
         self.corners.extend(f.corners().iter().map(|c| Point2::new(c.x as f64, c.y as f64)));
         let state = self.matcher.update(&self.corners, &mut self.matched);
         let act = self.guard.update(state == MatchState::Matched);
-        let lost = LawOutput { velocity: Joints::zeros(), error_px: 0.0, servoing: false, faults: faults::FEATURES_LOST };
+        let lost = LawOutput { faults: faults::FEATURES_LOST, ..LawOutput::HOLD };
         if state != MatchState::Matched || !act {
             return lost;
         }

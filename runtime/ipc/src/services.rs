@@ -80,8 +80,7 @@ impl Services {
 
     /// The event that a new frame is there.
     pub fn frame_events(&self) -> Result<event::PortFactory<Svc>, IpcError> {
-        let n = format!("{}.ready", self.names.frames);
-        self.node.service_builder(&self.name(&n)?).event().max_notifiers(1).max_listeners(FRAME_SUBSCRIBERS).open_or_create().map_err(|e| iox(format!("event service {n:?}"))(&e))
+        self.ready_event(&self.names.frames, FRAME_SUBSCRIBERS)
     }
 
     /// Features: the newest feature set (latest value: a buffer of one).
@@ -91,8 +90,13 @@ impl Services {
 
     /// The event that a new feature set is there.
     pub fn feature_events(&self) -> Result<event::PortFactory<Svc>, IpcError> {
-        let n = format!("{}.ready", self.names.features);
-        self.node.service_builder(&self.name(&n)?).event().max_notifiers(1).max_listeners(SMALL_SUBSCRIBERS).open_or_create().map_err(|e| iox(format!("event service {n:?}"))(&e))
+        self.ready_event(&self.names.features, SMALL_SUBSCRIBERS)
+    }
+
+    /// The event `<service>.ready`: one notifier (the publisher), up to `listeners`.
+    fn ready_event(&self, service: &str, listeners: usize) -> Result<event::PortFactory<Svc>, IpcError> {
+        let n = format!("{service}.ready");
+        self.node.service_builder(&self.name(&n)?).event().max_notifiers(1).max_listeners(listeners).open_or_create().map_err(|e| iox(format!("event service {n:?}"))(&e))
     }
 
     /// The robot state control publishes (latest value).
