@@ -36,14 +36,10 @@ pub(crate) const BLOCK: usize = 32;
 /// Taps of the widest window any pass uses (σ at most 10: radius 30).
 pub(crate) const MAX_TAPS: usize = 61;
 
-/// The rows y - r ..= y + r (r = taps / 2) of a ring of `taps` rows of `row_len` values, where
-/// the row for source row `ys` sits in slot (ys - first) mod taps.
-pub(crate) fn ring_rows<T>(ring: &[T], row_len: usize, taps: usize, y: isize, first: isize) -> [&[T]; MAX_TAPS] {
-    let r = (taps / 2) as isize;
-    let mut rows: [&[T]; MAX_TAPS] = [&[]; MAX_TAPS];
-    for (t, row) in rows[..taps].iter_mut().enumerate() {
-        let slot = (y - r + t as isize - first) as usize % taps;
-        *row = &ring[slot * row_len..(slot + 1) * row_len];
-    }
-    rows
+/// Distance in values between the slots of a ring of rows `width` values long. Not a multiple
+/// of 4 KiB in bytes (for any value size up to 8), so the rows a vertical pass reads at one
+/// column fall in different L1 sets: at 4096 columns, unpadded rows made the Gaussian's 19 rows
+/// collide in one 12-way set.
+pub(crate) fn ring_stride(width: usize) -> usize {
+    width.next_multiple_of(16) + 16
 }

@@ -5,7 +5,7 @@
 //! 1/16 grey level ([`crate::SUBLEVELS`]). Borders replicate the edge pixel. Integer arithmetic
 //! makes the result independent of the order of additions, hence of threads and devices.
 
-use crate::bands::{clamp_row, ring_rows, Bands, BLOCK, MAX_TAPS};
+use crate::bands::{clamp_row, ring_stride, Bands, MAX_TAPS};
 use crate::error::{invalid, VisionError};
 use crate::image::{GreyView, Plane};
 use rayon::prelude::*;
@@ -63,7 +63,7 @@ pub(crate) struct BlurScratch {
 impl BlurScratch {
     fn fit(&mut self, width: usize, taps: usize) {
         self.row.resize(width, 0);
-        self.ring.resize(width * taps, 0.0);
+        self.ring.resize(ring_stride(width) * taps, 0.0);
     }
 }
 
@@ -99,54 +99,126 @@ fn blur_row(src: &[u8], w: &[u16], out: &mut [u16]) {
     }
 }
 
+/// Output rows the vertical pass computes from one sweep over the ring: each ring row loaded
+/// serves this many outputs, which cuts the pass's L2 traffic from `taps` rows per output row to
+/// (taps + 3) / 4 (the whole ring, 19 rows of 16 KiB at 4096 columns, does not fit L1).
+const GROUP: usize = 4;
+
+/// Columns of one vertical-pass block: two AVX2 vectors per output row, so `GROUP` rows of
+/// accumulators stay in registers.
+#[cfg_attr(not(all(target_feature = "avx2", target_feature = "fma")), allow(dead_code))]
+const VBLOCK: usize = 16;
+
+/// 256·256 = 2^16 units per grey level in; keep 16 of them: divide by 2^12, rounding. The
+/// floored value is an integer below 2^16; adding 2^23 puts it in the mantissa (a saturating
+/// cast would not vectorise).
+#[inline]
+fn finish(a: f32) -> u16 {
+    ((((a + 2048.0) * (1.0 / 4096.0)).floor() + 8_388_608.0).to_bits() - 0x4B00_0000) as u16
+}
+
+/// Vertical pass of `N` consecutive output rows: `out[j][x] = Σ_k w[k] in[j + k][x]`, where `in`
+/// are the `taps + N - 1` ring rows from the first output's top tap on. Every partial sum is an
+/// integer below 255·256·256 < 2^24, so f32 (with fused multiply-adds) is exact and matches
+/// integer arithmetic bit for bit, while multiplying faster than 32-bit integers.
+fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) {
+    let width = out[0].len();
+    let done = vertical_blocks(rows, w, out);
+    for x in done..width {
+        for (j, o) in out.iter_mut().enumerate() {
+            o[x] = finish(w.iter().enumerate().fold(0.0, |a, (k, &wk)| wk.mul_add(rows[j + k][x], a)));
+        }
+    }
+}
+
+/// The vectorised part of [`vertical`]: whole blocks of [`VBLOCK`] columns, `GROUP` rows of
+/// accumulators in registers (LLVM leaves this loop nest scalar). Returns the columns done.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) -> usize {
+    use std::arch::x86_64::*;
+    let taps = w.len();
+    let full = out[0].len() / VBLOCK * VBLOCK;
+    // wpad[k + N - 1] = w[k], zero outside: input row t feeds output j with weight w[t - j],
+    // branch-free (a zero weight adds an exact zero).
+    let mut wpad = [0f32; MAX_TAPS + 2 * GROUP];
+    wpad[N - 1..N - 1 + taps].copy_from_slice(w);
+    let rows = &rows[..taps + N - 1];
+    for x0 in (0..full).step_by(VBLOCK) {
+        // SAFETY: AVX2 and FMA are enabled at compile time (the cfg); every load reads the
+        // VBLOCK values of a bounds-checked slice, every store writes the VBLOCK values of one.
+        unsafe {
+            let mut acc = [[_mm256_setzero_ps(); 2]; N];
+            for (t, row) in rows.iter().enumerate() {
+                let p = row[x0..x0 + VBLOCK].as_ptr();
+                let (v0, v1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
+                for (j, a) in acc.iter_mut().enumerate() {
+                    let wt = _mm256_set1_ps(wpad[t + N - 1 - j]);
+                    a[0] = _mm256_fmadd_ps(wt, v0, a[0]);
+                    a[1] = _mm256_fmadd_ps(wt, v1, a[1]);
+                }
+            }
+            // `finish` on 16 lanes: the floored values are integers below 2^16, so the
+            // conversion is exact and the unsigned pack never saturates.
+            let (half, scale) = (_mm256_set1_ps(2048.0), _mm256_set1_ps(1.0 / 4096.0));
+            for (o, a) in out.iter_mut().zip(&acc) {
+                let q = a.map(|v| _mm256_cvtps_epi32(_mm256_floor_ps(_mm256_mul_ps(_mm256_add_ps(v, half), scale))));
+                let packed = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(q[0], q[1]));
+                _mm256_storeu_si256(o[x0..x0 + VBLOCK].as_mut_ptr().cast(), packed);
+            }
+        }
+    }
+    full
+}
+
+/// Without AVX2 and FMA every column takes the scalar loop of [`vertical`].
+#[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
+fn vertical_blocks<const N: usize>(_: &[&[f32]], _: &[f32], _: &mut [&mut [u16]; N]) -> usize {
+    0
+}
+
 /// Smooths rows `rows` of `src` into `out_band` (those rows of the output, compact).
 fn blur_band(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize>, out_band: &mut [u16], s: &mut BlurScratch) {
     let w = src.width();
     let r = k.radius as isize;
     let taps = k.weights.len();
-    s.fit(w, taps);
+    // The ring holds the rows of one group of outputs.
+    let slots = taps + GROUP - 1;
+    s.fit(w, slots);
+    let stride = ring_stride(w);
     let first = rows.start as isize - r;
-    let wf: [f32; MAX_TAPS] = std::array::from_fn(|t| k.weights.get(t).copied().unwrap_or(0) as f32);
-    for ys in first..rows.end as isize + r {
-        let slot = (ys - first) as usize % taps;
-        blur_row(src.row(clamp_row(ys, src.height())), &k.weights, &mut s.row);
-        for (d, &v) in s.ring[slot * w..(slot + 1) * w].iter_mut().zip(&s.row) {
-            *d = v as f32;
-        }
-        let y = ys - r;
-        if y < rows.start as isize {
-            continue;
-        }
-        // Vertical pass, mirrored rows folded (y - r + t with y + r - t). Every partial sum is
-        // an integer below 255·256·256 < 2^24, so f32 is exact here and matches integer
-        // arithmetic bit for bit, while multiplying faster than 32-bit integers.
-        let taps_rows = ring_rows(&s.ring, w, taps, y, first);
-        let tr = &taps_rows[..taps];
-        let rr = r as usize;
-        let out = &mut out_band[(y as usize - rows.start) * w..][..w];
-        // 256·256 = 2^16 units per grey level in; keep 16 of them: divide by 2^12, rounding.
-        // The floored value is an integer below 2^16; adding 2^23 puts it in the mantissa
-        // (a saturating cast would not vectorise).
-        let finish = |a: f32| ((((a + 2048.0) * (1.0 / 4096.0)).floor() + 8_388_608.0).to_bits() - 0x4B00_0000) as u16;
-        let full = w / BLOCK * BLOCK;
-        for x0 in (0..full).step_by(BLOCK) {
-            let c: &[f32; BLOCK] = tr[rr][x0..x0 + BLOCK].try_into().unwrap();
-            let mut a: [f32; BLOCK] = std::array::from_fn(|l| wf[rr] * c[l]);
-            for t in 0..rr {
-                let p: &[f32; BLOCK] = tr[t][x0..x0 + BLOCK].try_into().unwrap();
-                let q: &[f32; BLOCK] = tr[2 * rr - t][x0..x0 + BLOCK].try_into().unwrap();
-                for l in 0..BLOCK {
-                    a[l] += wf[t] * (p[l] + q[l]);
-                }
+    let weights: [f32; MAX_TAPS] = std::array::from_fn(|t| k.weights.get(t).copied().unwrap_or(0) as f32);
+    let weights = &weights[..taps];
+    let mut next = first;
+    let mut y = rows.start;
+    while y < rows.end {
+        let n = if rows.end - y >= GROUP { GROUP } else { 1 };
+        // Filter horizontally every source row this group needs that is not in the ring yet.
+        while next <= (y + n - 1) as isize + r {
+            let slot = (next - first) as usize % slots;
+            blur_row(src.row(clamp_row(next, src.height())), &k.weights, &mut s.row);
+            for (d, &v) in s.ring[slot * stride..][..w].iter_mut().zip(&s.row) {
+                *d = v as f32;
             }
-            for (o, &v) in out[x0..x0 + BLOCK].iter_mut().zip(&a) {
-                *o = finish(v);
-            }
+            next += 1;
         }
-        for x in full..w {
-            let a = (0..rr).fold(wf[rr] * tr[rr][x], |a, t| a + wf[t] * (tr[t][x] + tr[2 * rr - t][x]));
-            out[x] = finish(a);
+        let ring: [&[f32]; MAX_TAPS + GROUP] = std::array::from_fn(|t| {
+            let slot = (y as isize - r + t as isize - first).rem_euclid(slots as isize) as usize;
+            &s.ring[slot * stride..][..w]
+        });
+        let o = (y - rows.start) * w;
+        let band = &mut out_band[o..o + n * w];
+        if n == GROUP {
+            let mut outs: [&mut [u16]; GROUP] = {
+                let (a, rest) = band.split_at_mut(w);
+                let (b, rest) = rest.split_at_mut(w);
+                let (c, d) = rest.split_at_mut(w);
+                [a, b, c, d]
+            };
+            vertical::<GROUP>(&ring, weights, &mut outs);
+        } else {
+            vertical::<1>(&ring, weights, &mut [band]);
         }
+        y += n;
     }
 }
 

@@ -3,6 +3,9 @@
 
 /// Number of bins of every histogram.
 pub const BINS: usize = 1024;
+/// Bins [`Histogram::add_nonzero`] counts in vector lanes rather than one by one.
+#[cfg_attr(not(target_feature = "avx2"), allow(dead_code))]
+const LOW_BINS: usize = 8;
 /// Magnitude histograms put `value >> BIN_SHIFT` in a bin: 2 Sobel units per bin.
 pub const BIN_SHIFT: u32 = 5;
 
@@ -36,15 +39,87 @@ impl Histogram {
         self.counts[((v >> self.shift) as usize).min(BINS - 1)] += 1;
     }
 
-    /// Counts every non-zero value of `values`. A block's non-zero lanes come as a bit mask
-    /// (a vector compare), so zeros cost nothing; successive survivors go to four interleaved
-    /// sub-histograms, so repeated increments of one bin do not wait on each other.
+    /// Counts every non-zero value of `values` (the survivors of non-maximum suppression).
     pub fn add_nonzero(&mut self, values: &[u16]) {
+        let done = self.add_nonzero_blocks(values);
+        for &v in values[done..].iter().filter(|&&v| v != 0) {
+            self.add(v);
+        }
+    }
+
+    /// The vectorised part of [`Self::add_nonzero`]: whole blocks of 16 values; returns how
+    /// many values it counted. Most survivors are weak, in the lowest bins (99% below bin 8 at
+    /// 4096x2160 on BSDS image 3096), and a scatter per survivor cost 5 ns, its loop branch
+    /// mispredicted at every block. So every lane's bin is compared with each of the
+    /// [`LOW_BINS`] lowest and counted in vector lanes, zeros taken back out of bin 0, and
+    /// only the rare higher bins are scattered.
+    #[cfg(target_feature = "avx2")]
+    fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
+        use std::arch::x86_64::*;
+        // Lane counters are u16 and gain at most one per block.
+        const FLUSH: usize = 1 << 15;
+        let full = values.len() / 16 * 16;
+        let mut high = [0u32; BINS];
+        let mut low = [0u32; LOW_BINS];
+        let mut zeros = 0u32;
+        let lane_sum = |v: __m256i| -> u32 {
+            let mut lanes = [0u16; 16];
+            // SAFETY: AVX2 is enabled at compile time (the cfg); the store writes `lanes`.
+            unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), v) };
+            lanes.iter().map(|&c| c as u32).sum()
+        };
+        for part in values[..full].chunks(16 * FLUSH) {
+            // SAFETY: AVX2 is enabled at compile time (the cfg); each load reads one block of
+            // 16 values of `part`, each store writes the 16 lanes of `bins`.
+            unsafe {
+                let shift = _mm_cvtsi32_si128(self.shift as i32);
+                let (zero, top) = (_mm256_setzero_si256(), _mm256_set1_epi16((BINS - 1) as i16));
+                let floor = _mm256_set1_epi16(LOW_BINS as i16 - 1);
+                let mut zero_lanes = zero;
+                let mut low_lanes = [zero; LOW_BINS];
+                for block in part.chunks_exact(16) {
+                    let v = _mm256_loadu_si256(block.as_ptr().cast());
+                    let bin = _mm256_min_epu16(_mm256_srl_epi16(v, shift), top);
+                    // A true compare is -1 in every lane bit: subtracting it counts one.
+                    zero_lanes = _mm256_sub_epi16(zero_lanes, _mm256_cmpeq_epi16(v, zero));
+                    for (k, c) in low_lanes.iter_mut().enumerate() {
+                        *c = _mm256_sub_epi16(*c, _mm256_cmpeq_epi16(bin, _mm256_set1_epi16(k as i16)));
+                    }
+                    // Bins are at most 1023, so the signed compare is right; two mask bits per lane.
+                    let mut rare = _mm256_movemask_epi8(_mm256_cmpgt_epi16(bin, floor)) as u32 & 0x5555_5555;
+                    if rare != 0 {
+                        let mut bins = [0u16; 16];
+                        _mm256_storeu_si256(bins.as_mut_ptr().cast(), bin);
+                        while rare != 0 {
+                            high[bins[rare.trailing_zeros() as usize / 2] as usize] += 1;
+                            rare &= rare - 1;
+                        }
+                    }
+                }
+                zeros += lane_sum(zero_lanes);
+                for (l, c) in low.iter_mut().zip(low_lanes) {
+                    *l += lane_sum(c);
+                }
+            }
+        }
+        // Zeros fall in bin 0 too, and are not survivors.
+        low[0] -= zeros;
+        for (c, (i, h)) in self.counts.iter_mut().zip(high.iter().enumerate()) {
+            *c += h + low.get(i).copied().unwrap_or(0);
+        }
+        full
+    }
+
+    /// The portable form of [`Self::add_nonzero_blocks`]: a block's non-zero lanes as a bit
+    /// mask, each survivor counted into one of four interleaved sub-histograms, so repeated
+    /// increments of one bin do not wait on each other.
+    #[cfg_attr(target_feature = "avx2", allow(dead_code))]
+    fn add_nonzero_blocks_portable(&mut self, values: &[u16]) -> usize {
         let mut sub = [[0u32; BINS]; 4];
         let mut k = 0usize;
-        let mut chunks = values.chunks_exact(32);
-        for block in &mut chunks {
-            let block: &[u16; 32] = block.try_into().expect("32 lanes");
+        let chunks = values.chunks_exact(16);
+        let full = values.len() - chunks.remainder().len();
+        for block in chunks {
             let mut mask = block.iter().enumerate().fold(0u32, |m, (i, &v)| m | (((v != 0) as u32) << i));
             while mask != 0 {
                 let v = block[mask.trailing_zeros() as usize];
@@ -53,12 +128,15 @@ impl Histogram {
                 mask &= mask - 1;
             }
         }
-        for &v in chunks.remainder().iter().filter(|&&v| v != 0) {
-            sub[0][((v >> self.shift) as usize).min(BINS - 1)] += 1;
-        }
         for (i, c) in self.counts.iter_mut().enumerate() {
             *c += sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
         }
+        full
+    }
+
+    #[cfg(not(target_feature = "avx2"))]
+    fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
+        self.add_nonzero_blocks_portable(values)
     }
 
     /// Sets the counts to the sum of `parts` (same bin width), e.g. the per-band histograms.
@@ -268,17 +346,32 @@ mod tests {
     #[test]
     fn add_nonzero_counts_like_add_of_each_nonzero_value() {
         let mut rng = ravs_tests::Rng(77);
-        let values: Vec<u16> = (0..5000)
-            .map(|i| if (i / 40) % 3 == 0 || rng.below(3) != 0 { 0 } else { rng.below(70) as u16 })
+        // Runs of zeros, weak values in the low bins, strong ones above, the top bin's
+        // overflow, and more blocks than a lane counter holds (65536 x 16 + a remainder).
+        let values: Vec<u16> = (0..(1 << 20) + 37)
+            .map(|i| match rng.below(10) {
+                _ if (i / 40) % 3 == 0 => 0,
+                0..=3 => 0,
+                4..=7 => rng.below(40) as u16,
+                8 => rng.below(5000) as u16,
+                _ => u16::MAX - rng.below(3) as u16,
+            })
             .collect();
-        let mut fast = Histogram::new(2);
-        fast.add_nonzero(&values);
         let mut slow = Histogram::new(2);
         for &v in values.iter().filter(|&&v| v > 0) {
             slow.add(v);
         }
+        let mut fast = Histogram::new(2);
+        fast.add_nonzero(&values);
         assert_eq!(fast.counts(), slow.counts());
+        let mut portable = Histogram::new(2);
+        let done = portable.add_nonzero_blocks_portable(&values);
+        for &v in values[done..].iter().filter(|&&v| v != 0) {
+            portable.add(v);
+        }
+        assert_eq!(portable.counts(), slow.counts());
         assert!(slow.counts()[0] > 0, "values below one bin width land in bin 0");
+        assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
     }
 
     #[test]
