@@ -168,18 +168,25 @@ fn gradient_band(
         let o = (y - rows.start) * w;
         let (gx, gy) = (&mut gxo[o..o + w], &mut gyo[o..o + w]);
         let (m, d) = (&mut mo[o..o + w], &mut dirs[o..o + w]);
-        sobel_row(a, b, c, &mut scratch.rows, gx, gy);
         match op {
             GradientOperator::Sobel => {
-                let (gx, gy) = (&gx[..w], &gy[..w]);
-                let (m, d) = (&mut m[..w], &mut d[..w]);
-                for x in 0..w {
-                    let (a, b) = (gx[x] as i32, gy[x] as i32);
-                    m[x] = magnitude(a, b, norm);
-                    d[x] = sector(a, b);
+                let done = sobel_blocks(a, b, c, norm, (gx, gy, m, d));
+                if done.is_empty() {
+                    sobel_row(a, b, c, &mut scratch.rows, gx, gy);
+                    magnitude_and_sector(norm, 0..w, (gx, gy, m, d));
+                } else {
+                    // The frame's columns and the ragged end, one by one.
+                    for x in (0..done.start).chain(done.end..w) {
+                        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                        gx[x] = (a[xr] + 2 * b[xr] + c[xr]) as i16 - (a[xl] + 2 * b[xl] + c[xl]) as i16;
+                        gy[x] = (c[xl] as i16 - a[xl] as i16) + 2 * (c[x] as i16 - a[x] as i16) + (c[xr] as i16 - a[xr] as i16);
+                    }
+                    magnitude_and_sector(norm, 0..done.start, (gx, gy, m, d));
+                    magnitude_and_sector(norm, done.end..w, (gx, gy, m, d));
                 }
             }
             GradientOperator::Kirsch => {
+                sobel_row(a, b, c, &mut scratch.rows, gx, gy);
                 for x in 0..w {
                     let (r, sec) = kirsch(a, b, c, x, x.saturating_sub(1), (x + 1).min(w - 1));
                     m[x] = ((r.max(0) as i64 * 4 + 7) / 15).min(u16::MAX as i64) as u16;
@@ -188,6 +195,94 @@ fn gradient_band(
             }
         }
     }
+}
+
+/// Magnitude and sector of the gradients at columns `xs`.
+fn magnitude_and_sector(norm: Norm, xs: std::ops::Range<usize>, (gx, gy, m, d): BandPlanes<'_>) {
+    for x in xs {
+        let (a, b) = (gx[x] as i32, gy[x] as i32);
+        m[x] = magnitude(a, b, norm);
+        d[x] = sector(a, b);
+    }
+}
+
+/// Sobel, magnitude and sector of one row in blocks of 16 columns, as [`sobel_row`],
+/// [`magnitude`] and [`sector`] compute them, bit for bit (LLVM vectorises those poorly: the
+/// rounded square root and the sector tests are 32-bit work on 16-bit lanes). Returns the
+/// columns done, an interior range of whole blocks.
+#[cfg(target_feature = "avx2")]
+fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> std::ops::Range<usize> {
+    use std::arch::x86_64::*;
+    let w = b.len();
+    // Block x0..x0 + 16 reads columns x0 - 1 ..= x0 + 16.
+    let blocks = w.saturating_sub(2) / 16;
+    let end = 1 + 16 * blocks;
+    for x0 in (1..end).step_by(16) {
+        // SAFETY: AVX2 is enabled at compile time (the cfg). Every load reads 16 values of a
+        // bounds-checked slice, every store writes 16 values of one.
+        unsafe {
+            let load = |r: &[u16], x: usize| _mm256_loadu_si256(r[x..x + 16].as_ptr().cast());
+            let (al, ac, ar) = (load(a, x0 - 1), load(a, x0), load(a, x0 + 1));
+            let (bl, br) = (load(b, x0 - 1), load(b, x0 + 1));
+            let (cl, cc, cr) = (load(c, x0 - 1), load(c, x0), load(c, x0 + 1));
+            // Smoothed values are at most 4080: every sum below fits an i16.
+            let vert = |p, q, r| _mm256_add_epi16(_mm256_add_epi16(p, r), _mm256_add_epi16(q, q));
+            let gxv = _mm256_sub_epi16(vert(ar, br, cr), vert(al, bl, cl));
+            let (dl, dc, dr) = (_mm256_sub_epi16(cl, al), _mm256_sub_epi16(cc, ac), _mm256_sub_epi16(cr, ar));
+            let gyv = vert(dl, dc, dr);
+            _mm256_storeu_si256(gx[x0..x0 + 16].as_mut_ptr().cast(), gxv);
+            _mm256_storeu_si256(gy[x0..x0 + 16].as_mut_ptr().cast(), gyv);
+            let (ax, ay) = (_mm256_abs_epi16(gxv), _mm256_abs_epi16(gyv));
+            // Pairs (x, y) per 32-bit lane; lo holds columns 0-3 and 8-11, hi 4-7 and 12-15,
+            // and packing lo with hi restores the column order.
+            let (lo, hi) = (_mm256_unpacklo_epi16(ax, ay), _mm256_unpackhi_epi16(ax, ay));
+            let mag = match norm {
+                Norm::L2 => {
+                    let root = |pairs| {
+                        let n = _mm256_madd_epi16(pairs, pairs);
+                        // Nearest to the f32 root (round to even, as the scalar form), then
+                        // the two exact corrections of `round_sqrt`.
+                        let k = _mm256_cvtps_epi32(_mm256_sqrt_ps(_mm256_cvtepi32_ps(n)));
+                        let kk = _mm256_mullo_epi32(k, k);
+                        let k = _mm256_sub_epi32(k, _mm256_cmpgt_epi32(n, _mm256_add_epi32(kk, k)));
+                        let kk = _mm256_mullo_epi32(k, k);
+                        let low = _mm256_andnot_si256(_mm256_cmpgt_epi32(n, _mm256_sub_epi32(kk, k)), _mm256_cmpgt_epi32(k, _mm256_setzero_si256()));
+                        _mm256_add_epi32(k, low)
+                    };
+                    _mm256_packus_epi32(root(lo), root(hi))
+                }
+                // |gx| + |gy| <= 32640: no saturation.
+                Norm::L1 => _mm256_add_epi16(ax, ay),
+            };
+            _mm256_storeu_si256(m[x0..x0 + 16].as_mut_ptr().cast(), mag);
+            // t = 13573·|gx| - 2^15·|gy|: |gy|·2^15 <= TAN22·|gx| is t >= 0, and
+            // |gy|·2^15 > TAN67·|gx| (TAN67 = 2^16 + 13573) is t + 2^16·|gx| < 0.
+            let weights = _mm256_set1_epi32((TAN22_Q15 & 0xFFFF) | (-32768i32 << 16));
+            let tests = |pairs| {
+                let t = _mm256_madd_epi16(pairs, weights);
+                let x16 = _mm256_slli_epi32::<16>(_mm256_and_si256(pairs, _mm256_set1_epi32(0xFFFF)));
+                let not_flat = _mm256_cmpgt_epi32(_mm256_setzero_si256(), t);
+                let steep = _mm256_cmpgt_epi32(_mm256_setzero_si256(), _mm256_add_epi32(t, x16));
+                (not_flat, steep)
+            };
+            let ((nl, sl), (nh, sh)) = (tests(lo), tests(hi));
+            let (not_flat, steep) = (_mm256_packs_epi32(nl, nh), _mm256_packs_epi32(sl, sh));
+            // Diagonal 1 where gx, gy share a sign, else 3; steep 2; flat 0.
+            let opposite = _mm256_srai_epi16::<15>(_mm256_xor_si256(gxv, gyv));
+            let diagonal = _mm256_or_si256(_mm256_set1_epi16(1), _mm256_and_si256(opposite, _mm256_set1_epi16(2)));
+            let s = _mm256_blendv_epi8(diagonal, _mm256_set1_epi16(2), steep);
+            let s = _mm256_and_si256(s, not_flat);
+            let bytes = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(s, s));
+            _mm_storeu_si128(d[x0..x0 + 16].as_mut_ptr().cast(), _mm256_castsi256_si128(bytes));
+        }
+    }
+    if blocks == 0 { 0..0 } else { 1..end }
+}
+
+/// Without AVX2 the whole row takes [`sobel_row`] and the scalar magnitude and sector.
+#[cfg(not(target_feature = "avx2"))]
+fn sobel_blocks(_: &[u16], _: &[u16], _: &[u16], _: Norm, _: BandPlanes<'_>) -> std::ops::Range<usize> {
+    0..0
 }
 
 /// The four planes of one band of rows, as `gradient_band` and `colour_row` fill them.

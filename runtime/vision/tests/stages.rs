@@ -83,6 +83,39 @@ fn sobel_of_a_ramp_is_eight_times_its_slope() {
 }
 
 #[test]
+fn sobel_magnitude_and_sector_equal_the_per_pixel_formulas() {
+    use vision::gradient::{magnitude, sector};
+    let mut rng = Rng(5);
+    // Widths below, at and past one 16-column block plus the frame, and a ragged end; values
+    // up to the smoothed maximum (255·16), often at the extremes, for the largest gradients.
+    // The largest frame gives the rare roots that need the exact corrections (about 1 in 2000).
+    for (w, h) in [(17, 5), (18, 4), (33, 6), (50, 7), (129, 9), (1000, 60)] {
+        let mut s = Plane::<u16>::new(w, h);
+        for v in s.as_mut_slice() {
+            *v = match rng.below(4) {
+                0 => 0,
+                1 => 4080,
+                _ => rng.below(4081) as u16,
+            };
+        }
+        let at = |x: isize, y: isize| s.get(x.clamp(0, w as isize - 1) as usize, y.clamp(0, h as isize - 1) as usize) as i32;
+        for norm in [Norm::L2, Norm::L1] {
+            let g = gradients(&s, GradientOperator::Sobel, norm);
+            for y in 0..h as isize {
+                for x in 0..w as isize {
+                    let gx = at(x + 1, y - 1) + 2 * at(x + 1, y) + at(x + 1, y + 1) - at(x - 1, y - 1) - 2 * at(x - 1, y) - at(x - 1, y + 1);
+                    let gy = at(x - 1, y + 1) + 2 * at(x, y + 1) + at(x + 1, y + 1) - at(x - 1, y - 1) - 2 * at(x, y - 1) - at(x + 1, y - 1);
+                    let (ux, uy) = (x as usize, y as usize);
+                    assert_eq!((g.gx.get(ux, uy) as i32, g.gy.get(ux, uy) as i32), (gx, gy), "{w}x{h} at {x},{y}");
+                    assert_eq!(g.mag.get(ux, uy), magnitude(gx, gy, norm), "{norm:?} {w}x{h} at {x},{y}");
+                    assert_eq!(g.dir.get(ux, uy), sector(gx, gy), "{w}x{h} at {x},{y}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn sectors_follow_the_gradient_angle() {
     use vision::gradient::sector;
     for (deg, want) in [(0.0f64, 0), (20.0, 0), (25.0, 1), (45.0, 1), (65.0, 1), (70.0, 2), (90.0, 2), (115.0, 3), (135.0, 3), (150.0, 3), (160.0, 0), (180.0, 0), (225.0, 1), (315.0, 3)] {
