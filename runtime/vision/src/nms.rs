@@ -16,28 +16,74 @@ pub const SECTOR_STEP: [(isize, isize); 4] = [(1, 0), (1, 1), (0, 1), (1, -1)];
 fn nms_band(g: &Gradients, rows: std::ops::Range<usize>, out: &mut [u16], hist: &mut Histogram) {
     let (w, h) = (g.mag.width(), g.mag.height());
     hist.clear();
-    out.fill(0);
-    for y in rows.clone().filter(|&y| y > 0 && y + 1 < h) {
-        let (above, here, below) = (g.mag.row(y - 1), g.mag.row(y), g.mag.row(y + 1));
+    for y in rows.clone() {
         let o = &mut out[(y - rows.start) * w..][..w];
+        if y == 0 || y + 1 == h {
+            o.fill(0);
+            continue;
+        }
+        let (above, here, below) = (g.mag.row(y - 1), g.mag.row(y), g.mag.row(y + 1));
+        let d = g.dir.row(y);
+        let done = suppress_blocks(above, here, below, d, o);
+        o[0] = 0;
+        o[w - 1] = 0;
         // Equal-length slices of the three rows at x-1, x, x+1 let the loop vectorise; every
         // candidate neighbour is loaded and the sector picks with masks, without branches.
-        let n = w - 2;
-        let (a0, a1, a2) = (&above[..n], &above[1..n + 1], &above[2..n + 2]);
-        let (h0, h1, h2) = (&here[..n], &here[1..n + 1], &here[2..n + 2]);
-        let (b0, b1, b2) = (&below[..n], &below[1..n + 1], &below[2..n + 2]);
-        let d = &g.dir.row(y)[1..n + 1];
-        let out = &mut o[1..n + 1];
+        let n = w - 1 - done;
+        let (a0, a1, a2) = (&above[done - 1..][..n], &above[done..][..n], &above[done + 1..][..n]);
+        let (h0, h1, h2) = (&here[done - 1..][..n], &here[done..][..n], &here[done + 1..][..n]);
+        let (b0, b1, b2) = (&below[done - 1..][..n], &below[done..][..n], &below[done + 1..][..n]);
+        let d = &d[done..][..n];
+        let rest = &mut o[done..][..n];
         for i in 0..n {
             let sel = |k: u8| 0u16.wrapping_sub((d[i] == k) as u16);
             let (m0, m1, m2, m3) = (sel(0), sel(1), sel(2), sel(3));
             let ahead = (h2[i] & m0) | (b2[i] & m1) | (b1[i] & m2) | (a2[i] & m3);
             let behind = (h0[i] & m0) | (a0[i] & m1) | (a1[i] & m2) | (b0[i] & m3);
             let m = h1[i];
-            out[i] = m & 0u16.wrapping_sub((m > behind && m >= ahead) as u16);
+            rest[i] = m & 0u16.wrapping_sub((m > behind && m >= ahead) as u16);
+        }
+        // Counted while the row is still in L1.
+        hist.add_nonzero(o);
+    }
+}
+
+/// Non-maximum suppression of one row in blocks of 16 columns from column 1, exactly as the
+/// scalar loop of [`nms_band`] (which LLVM vectorises with a costly widening of the sectors).
+/// Returns the first column not done (at least 1).
+#[cfg(target_feature = "avx2")]
+fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
+    use std::arch::x86_64::*;
+    let w = here.len();
+    // Block x0..x0 + 16 reads columns x0 - 1 ..= x0 + 16.
+    let end = 1 + w.saturating_sub(2) / 16 * 16;
+    for x0 in (1..end).step_by(16) {
+        // SAFETY: AVX2 is enabled at compile time (the cfg). Every load reads 16 values of a
+        // bounds-checked slice (16 bytes for the sectors), every store writes 16 values of one.
+        unsafe {
+            let load = |r: &[u16], x: usize| _mm256_loadu_si256(r[x..x + 16].as_ptr().cast());
+            let sector = _mm256_cvtepu8_epi16(_mm_loadu_si128(dir[x0..x0 + 16].as_ptr().cast()));
+            let is = |k: i16| _mm256_cmpeq_epi16(sector, _mm256_set1_epi16(k));
+            let (s1, s2, s3) = (is(1), is(2), is(3));
+            // Sector 0 by default, then 1, 2, 3 where they apply (steps as SECTOR_STEP).
+            let pick = |d0, d1, d2, d3| _mm256_blendv_epi8(_mm256_blendv_epi8(_mm256_blendv_epi8(d0, d1, s1), d2, s2), d3, s3);
+            let ahead = pick(load(here, x0 + 1), load(below, x0 + 1), load(below, x0), load(above, x0 + 1));
+            let behind = pick(load(here, x0 - 1), load(above, x0 - 1), load(above, x0), load(below, x0 - 1));
+            let m = load(here, x0);
+            // Unsigned: m >= ahead is max(m, ahead) == m; m > behind is max(behind, m) != behind.
+            let at_least_ahead = _mm256_cmpeq_epi16(_mm256_max_epu16(m, ahead), m);
+            let not_above_behind = _mm256_cmpeq_epi16(_mm256_max_epu16(behind, m), behind);
+            let keep = _mm256_andnot_si256(not_above_behind, at_least_ahead);
+            _mm256_storeu_si256(out[x0..x0 + 16].as_mut_ptr().cast(), _mm256_and_si256(m, keep));
         }
     }
-    hist.add_nonzero(out);
+    end
+}
+
+/// Without AVX2 every column takes the scalar loop of [`nms_band`].
+#[cfg(not(target_feature = "avx2"))]
+fn suppress_blocks(_: &[u16], _: &[u16], _: &[u16], _: &[u8], _: &mut [u16]) -> usize {
+    1
 }
 
 /// Writes the surviving magnitudes (0 elsewhere) to `out` and their histogram to `total`.

@@ -59,7 +59,6 @@ impl Histogram {
         // Lane counters are u16 and gain at most one per block.
         const FLUSH: usize = 1 << 15;
         let full = values.len() / 16 * 16;
-        let mut high = [0u32; BINS];
         let mut low = [0u32; LOW_BINS];
         let mut zeros = 0u32;
         let lane_sum = |v: __m256i| -> u32 {
@@ -91,7 +90,7 @@ impl Histogram {
                         let mut bins = [0u16; 16];
                         _mm256_storeu_si256(bins.as_mut_ptr().cast(), bin);
                         while rare != 0 {
-                            high[bins[rare.trailing_zeros() as usize / 2] as usize] += 1;
+                            self.counts[bins[rare.trailing_zeros() as usize / 2] as usize] += 1;
                             rare &= rare - 1;
                         }
                     }
@@ -104,8 +103,8 @@ impl Histogram {
         }
         // Zeros fall in bin 0 too, and are not survivors.
         low[0] -= zeros;
-        for (c, (i, h)) in self.counts.iter_mut().zip(high.iter().enumerate()) {
-            *c += h + low.get(i).copied().unwrap_or(0);
+        for (c, l) in self.counts.iter_mut().zip(low) {
+            *c += l;
         }
         full
     }

@@ -144,6 +144,41 @@ fn nms_leaves_one_pixel_per_row_on_a_step() {
     }
 }
 
+#[test]
+fn nms_keeps_exactly_the_maxima_along_each_sector() {
+    use vision::gradient::Gradients;
+    use vision::nms::SECTOR_STEP;
+    let mut rng = Rng(9);
+    // Few distinct magnitudes, so ties with either neighbour are common; large ones too (the
+    // vector compares must be unsigned).
+    for (w, h) in [(16, 4), (17, 5), (18, 3), (40, 6), (100, 7)] {
+        let mut g = Gradients::default();
+        g.mag = Plane::new(w, h);
+        g.dir = Plane::new(w, h);
+        for v in g.mag.as_mut_slice() {
+            *v = [0, 1, 2, 3, 40000, 65535][rng.below(6) as usize];
+        }
+        for d in g.dir.as_mut_slice() {
+            *d = rng.below(4) as u8;
+        }
+        let n = suppress(&g);
+        for y in 0..h {
+            for x in 0..w {
+                let m = g.mag.get(x, y);
+                let want = if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
+                    0
+                } else {
+                    let (dx, dy) = SECTOR_STEP[g.dir.get(x, y) as usize];
+                    let ahead = g.mag.get((x as isize + dx) as usize, (y as isize + dy) as usize);
+                    let behind = g.mag.get((x as isize - dx) as usize, (y as isize - dy) as usize);
+                    if m > behind && m >= ahead { m } else { 0 }
+                };
+                assert_eq!(n.get(x, y), want, "{w}x{h} at {x},{y}");
+            }
+        }
+    }
+}
+
 /// Flood fill from strong pixels through weak ones: the definition hysteresis must meet.
 fn reference_hysteresis(n: &Plane<u16>, t: Thresholds) -> Vec<u8> {
     let (w, h) = (n.width(), n.height());
