@@ -4,7 +4,7 @@ use crate::bands::Bands;
 use crate::chains::{trace_into, Chain, EdgePoint};
 use crate::error::{invalid, VisionError};
 use crate::gaussian::{gaussian_blur_into, BlurScratch, GaussianKernel};
-use crate::gradient::{colour_gradients_into, gradients_into, GradientOperator, GradientScratch, Gradients, Norm};
+use crate::gradient::{colour_gradients_into, smooth_gradients_into, GradientOperator, GradientScratch, Gradients, Norm, SmoothScratch};
 use crate::grey::{rgb_to_grey, split_channels};
 use crate::harris::{corners_into, warm_scratch, window, Candidate, Corner, CornerParams, CornerScratch, Response};
 use crate::hysteresis::{drop_small_components, hysteresis_into};
@@ -139,7 +139,7 @@ struct Workspace {
     size: (usize, usize),
     bands: Option<Bands>,
     grey: Plane<u8>,
-    smooth: Plane<u16>,
+    smooth: Vec<SmoothScratch>,
     channels: [Plane<u8>; 3],
     smooth_rgb: [Plane<u16>; 3],
     colour: Vec<[GradientScratch; 3]>,
@@ -153,10 +153,8 @@ struct Workspace {
     corners: Vec<Corner>,
     merged: Vec<Candidate>,
     blur: Vec<BlurScratch>,
-    sobel: Vec<GradientScratch>,
     corner: Vec<CornerScratch>,
     band_hists: Vec<Histogram>,
-    grey_hists: Vec<Histogram>,
     all: Histogram,
     survivors: Histogram,
     grey_total: Histogram,
@@ -209,7 +207,6 @@ impl EdgeDetector {
         ws.size = (width, height);
         ws.bands = Some(bands);
         ws.grey.resize(width, height);
-        ws.smooth.resize(width, height);
         ws.nms.resize(width, height);
         ws.edges.resize(width, height);
         ws.queue.resize(width * height, 0);
@@ -217,12 +214,11 @@ impl EdgeDetector {
         ws.points.reserve(n / 8);
         ws.chains.reserve(n / 32);
         ws.blur.resize_with(bands.count, BlurScratch::default);
-        ws.sobel.resize_with(bands.count, GradientScratch::default);
+        ws.smooth.resize_with(bands.count, SmoothScratch::default);
         ws.colour.resize_with(bands.count, Default::default);
         ws.corner.resize_with(bands.count, CornerScratch::default);
         ws.band_hists.resize_with(bands.count, || Histogram::new(BIN_SHIFT));
-        ws.grey_hists.resize_with(bands.count, || Histogram::new(4));
-        ws.grey_total = Histogram::new(4);
+        ws.grey_total = Histogram::new(crate::SUBLEVELS.trailing_zeros());
         let taps = self.window.len();
         self.pool.broadcast(|_| warm_scratch(taps));
         let mc = self.params.corners.max_corners;
@@ -274,19 +270,30 @@ impl EdgeDetector {
                     }
                 };
                 lap(&mut times.grey, Some("gaussian"));
-                gaussian_blur_into(&grey, kernel, &bands, &mut ws.blur, &mut ws.smooth);
-                lap(&mut times.gaussian, Some("gradient"));
-                gradients_into(&ws.smooth, params.operator, params.norm, &bands, &mut ws.sobel, &mut ws.grad);
+                let grey_otsu = params.thresholds == ThresholdMode::Otsu3Grey;
+                smooth_gradients_into(&grey, kernel, params.operator, params.norm, grey_otsu, &bands, &mut ws.smooth, &mut ws.grad);
+                // One fused pass (its span is "gaussian"): its wall time is split between the
+                // two stages as the bands' own time was.
+                let mut wall = Duration::ZERO;
+                lap(&mut wall, Some("gradient"));
+                let (blur, grad) = ws.smooth[..bands.count].iter().fold((Duration::ZERO, Duration::ZERO), |(b, g), s| (b + s.time.blur, g + s.time.gradient));
+                times.gaussian = wall.mul_f64(blur.as_secs_f64() / (blur + grad).as_secs_f64().max(1e-12));
+                times.gradient = wall - times.gaussian;
+                if grey_otsu {
+                    ws.grey_total.clear();
+                    for s in &ws.smooth[..bands.count] {
+                        ws.grey_total.merge(&s.grey);
+                    }
+                }
             }
             if adaptive {
                 histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
             }
-            lap(&mut times.gradient, Some("nms"));
+            let mut rest = Duration::ZERO;
+            lap(&mut rest, Some("nms"));
+            times.gradient += rest;
             suppress_into(&ws.grad, &bands, &mut ws.band_hists, &mut ws.nms, &mut ws.survivors);
             lap(&mut times.nms, Some("thresholds"));
-            if params.thresholds == ThresholdMode::Otsu3Grey {
-                histogram_into(&ws.smooth, &bands, &mut ws.grey_hists, &mut ws.grey_total);
-            }
             let th = choose(params.thresholds, ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total });
             lap(&mut times.thresholds, Some("hysteresis"));
             hysteresis_into(&ws.nms, th, &bands, &mut ws.queue, &mut ws.edges);

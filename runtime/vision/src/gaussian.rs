@@ -102,7 +102,7 @@ fn blur_row(src: &[u8], w: &[u16], out: &mut [u16]) {
 /// Output rows the vertical pass computes from one sweep over the ring: each ring row loaded
 /// serves this many outputs, which cuts the pass's L2 traffic from `taps` rows per output row to
 /// (taps + 3) / 4 (the whole ring, 19 rows of 16 KiB at 4096 columns, does not fit L1).
-const GROUP: usize = 4;
+pub(crate) const GROUP: usize = 4;
 
 /// Columns of one vertical-pass block: two AVX2 vectors per output row, so `GROUP` rows of
 /// accumulators stay in registers.
@@ -176,8 +176,35 @@ fn vertical_blocks<const N: usize>(_: &[&[f32]], _: &[f32], _: &mut [&mut [u16];
     0
 }
 
-/// Smooths rows `rows` of `src` into `out_band` (those rows of the output, compact).
-fn blur_band(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize>, out_band: &mut [u16], s: &mut BlurScratch) {
+/// Where [`blur_rows`] puts the smoothed rows: `N` output rows from `y` on, then told they are
+/// filled.
+pub(crate) trait RowSink {
+    /// The `N` rows y..y + N to write.
+    fn rows<const N: usize>(&mut self, y: usize) -> [&mut [u16]; N];
+    /// Rows y..y + n are written.
+    fn filled(&mut self, y: usize, n: usize);
+}
+
+/// The rows of one band of an output plane.
+struct BandSink<'a> {
+    band: &'a mut [u16],
+    start: usize,
+    w: usize,
+}
+
+impl RowSink for BandSink<'_> {
+    fn rows<const N: usize>(&mut self, y: usize) -> [&mut [u16]; N] {
+        let o = (y - self.start) * self.w;
+        let w = self.w;
+        self.band.get_disjoint_mut(std::array::from_fn(|j| o + j * w..o + (j + 1) * w)).expect("rows inside the band")
+    }
+
+    fn filled(&mut self, _: usize, _: usize) {}
+}
+
+/// Smooths rows `rows` of `src` (borders replicated) and hands them to `sink` in order, in
+/// groups of [`GROUP`] rows while a whole group remains.
+pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize>, s: &mut BlurScratch, sink: &mut impl RowSink) {
     let w = src.width();
     let r = k.radius as isize;
     let taps = k.weights.len();
@@ -205,19 +232,12 @@ fn blur_band(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize
             let slot = (y as isize - r + t as isize - first).rem_euclid(slots as isize) as usize;
             &s.ring[slot * stride..][..w]
         });
-        let o = (y - rows.start) * w;
-        let band = &mut out_band[o..o + n * w];
         if n == GROUP {
-            let mut outs: [&mut [u16]; GROUP] = {
-                let (a, rest) = band.split_at_mut(w);
-                let (b, rest) = rest.split_at_mut(w);
-                let (c, d) = rest.split_at_mut(w);
-                [a, b, c, d]
-            };
-            vertical::<GROUP>(&ring, weights, &mut outs);
+            vertical::<GROUP>(&ring, weights, &mut sink.rows::<GROUP>(y));
         } else {
-            vertical::<1>(&ring, weights, &mut [band]);
+            vertical::<1>(&ring, weights, &mut sink.rows::<1>(y));
         }
+        sink.filled(y, n);
         y += n;
     }
 }
@@ -236,7 +256,10 @@ pub(crate) fn gaussian_blur_into(
         .par_chunks_mut(bands.rows * w)
         .zip(scratch[..bands.count].par_iter_mut())
         .enumerate()
-        .for_each(|(b, (chunk, s))| blur_band(src, k, bands.range(b), chunk, s));
+        .for_each(|(b, (band, s))| {
+            let rows = bands.range(b);
+            blur_rows(src, k, rows.clone(), s, &mut BandSink { band, start: rows.start, w });
+        });
 }
 
 /// Smooths `src` with a Gaussian of `sigma`: the one-call form, allocating its own buffers.

@@ -5,8 +5,11 @@
 //! Kirsch's step response (15h) is rescaled by 4/15 so both operators share one threshold scale.
 
 use crate::bands::{clamp_row, Bands};
-use crate::image::Plane;
+use crate::gaussian::{blur_rows, BlurScratch, GaussianKernel, RowSink, GROUP};
+use crate::image::{GreyView, Plane};
+use crate::otsu::Histogram;
 use rayon::prelude::*;
+use std::time::{Duration, Instant};
 
 /// Which operator measures edge strength.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -156,45 +159,174 @@ fn gradient_band(
     op: GradientOperator,
     norm: Norm,
     rows: std::ops::Range<usize>,
-    out: BandPlanes<'_>,
+    (gxo, gyo, mo, dirs): BandPlanes<'_>,
     scratch: &mut GradientScratch,
 ) {
     let (w, h) = (s.width(), s.height());
-    let (gxo, gyo, mo, dirs) = out;
     for y in rows.clone() {
-        let a = s.row(clamp_row(y as isize - 1, h));
-        let b = s.row(y);
-        let c = s.row(clamp_row(y as isize + 1, h));
+        let (a, b, c) = (s.row(clamp_row(y as isize - 1, h)), s.row(y), s.row(clamp_row(y as isize + 1, h)));
         let o = (y - rows.start) * w;
-        let (gx, gy) = (&mut gxo[o..o + w], &mut gyo[o..o + w]);
-        let (m, d) = (&mut mo[o..o + w], &mut dirs[o..o + w]);
-        match op {
-            GradientOperator::Sobel => {
-                let done = sobel_blocks(a, b, c, norm, (gx, gy, m, d));
-                if done.is_empty() {
-                    sobel_row(a, b, c, &mut scratch.rows, gx, gy);
-                    magnitude_and_sector(norm, 0..w, (gx, gy, m, d));
-                } else {
-                    // The frame's columns and the ragged end, one by one.
-                    for x in (0..done.start).chain(done.end..w) {
-                        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-                        gx[x] = (a[xr] + 2 * b[xr] + c[xr]) as i16 - (a[xl] + 2 * b[xl] + c[xl]) as i16;
-                        gy[x] = (c[xl] as i16 - a[xl] as i16) + 2 * (c[x] as i16 - a[x] as i16) + (c[xr] as i16 - a[xr] as i16);
-                    }
-                    magnitude_and_sector(norm, 0..done.start, (gx, gy, m, d));
-                    magnitude_and_sector(norm, done.end..w, (gx, gy, m, d));
-                }
-            }
-            GradientOperator::Kirsch => {
+        gradient_row(a, b, c, op, norm, (&mut gxo[o..o + w], &mut gyo[o..o + w], &mut mo[o..o + w], &mut dirs[o..o + w]), scratch);
+    }
+}
+
+/// All four gradient planes of one row from the smoothed rows above (`a`), at (`b`) and
+/// below (`c`) it.
+fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator, norm: Norm, (gx, gy, m, d): BandPlanes<'_>, scratch: &mut GradientScratch) {
+    let w = b.len();
+    match op {
+        GradientOperator::Sobel => {
+            let done = sobel_blocks(a, b, c, norm, (gx, gy, m, d));
+            if done.is_empty() {
                 sobel_row(a, b, c, &mut scratch.rows, gx, gy);
-                for x in 0..w {
-                    let (r, sec) = kirsch(a, b, c, x, x.saturating_sub(1), (x + 1).min(w - 1));
-                    m[x] = ((r.max(0) as i64 * 4 + 7) / 15).min(u16::MAX as i64) as u16;
-                    d[x] = sec;
+                magnitude_and_sector(norm, 0..w, (gx, gy, m, d));
+            } else {
+                // The frame's columns and the ragged end, one by one.
+                for x in (0..done.start).chain(done.end..w) {
+                    let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                    gx[x] = (a[xr] + 2 * b[xr] + c[xr]) as i16 - (a[xl] + 2 * b[xl] + c[xl]) as i16;
+                    gy[x] = (c[xl] as i16 - a[xl] as i16) + 2 * (c[x] as i16 - a[x] as i16) + (c[xr] as i16 - a[xr] as i16);
                 }
+                magnitude_and_sector(norm, 0..done.start, (gx, gy, m, d));
+                magnitude_and_sector(norm, done.end..w, (gx, gy, m, d));
+            }
+        }
+        GradientOperator::Kirsch => {
+            sobel_row(a, b, c, &mut scratch.rows, gx, gy);
+            for x in 0..w {
+                let (r, sec) = kirsch(a, b, c, x, x.saturating_sub(1), (x + 1).min(w - 1));
+                m[x] = ((r.max(0) as i64 * 4 + 7) / 15).min(u16::MAX as i64) as u16;
+                d[x] = sec;
             }
         }
     }
+}
+
+/// Smoothed rows of the fused pass: a ring of the [`GROUP`] rows being written and the two
+/// before them, which the next gradient row still reads.
+const RING: usize = GROUP + 2;
+
+/// Per-band scratch of the fused pass: the Gaussian's, the ring of smoothed rows, the Sobel's,
+/// and what the band measured: its smoothed histogram (when asked) and its time.
+pub(crate) struct SmoothScratch {
+    blur: BlurScratch,
+    ring: Vec<u16>,
+    sobel: GradientScratch,
+    /// Histogram of the band's smoothed values (grey-level Otsu only).
+    pub grey: Histogram,
+    /// Time the band spent in each half of the pass.
+    pub time: SplitTime,
+}
+
+impl Default for SmoothScratch {
+    fn default() -> Self {
+        // One bin per grey level: smoothed values are in 1/16 grey level.
+        let grey = Histogram::new(crate::SUBLEVELS.trailing_zeros());
+        Self { blur: BlurScratch::default(), ring: Vec::new(), sobel: GradientScratch::default(), grey, time: SplitTime::default() }
+    }
+}
+
+/// Time one band of the fused pass spent in each half.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct SplitTime {
+    /// Smoothing.
+    pub blur: Duration,
+    /// Gradients.
+    pub gradient: Duration,
+}
+
+/// The fused pass's sink: each smoothed row lands in the ring; a gradient row is computed as
+/// soon as the row below it is there, and the smoothed histogram takes the band's own rows.
+struct GradientSink<'a> {
+    ring: &'a mut [u16],
+    w: usize,
+    h: usize,
+    band: std::ops::Range<usize>,
+    planes: BandPlanes<'a>,
+    op: GradientOperator,
+    norm: Norm,
+    sobel: &'a mut GradientScratch,
+    hist: Option<&'a mut Histogram>,
+    gradient_time: Duration,
+}
+
+impl GradientSink<'_> {
+    fn gradient(&mut self, y: usize) {
+        let (h, w, o) = (self.h, self.w, (y - self.band.start) * self.w);
+        let (ya, yc) = (clamp_row(y as isize - 1, h), clamp_row(y as isize + 1, h));
+        let (gx, gy, m, d) = &mut self.planes;
+        let planes = (&mut gx[o..o + w], &mut gy[o..o + w], &mut m[o..o + w], &mut d[o..o + w]);
+        let ring = &*self.ring;
+        let row = |y: usize| &ring[(y % RING) * w..][..w];
+        gradient_row(row(ya), row(y), row(yc), self.op, self.norm, planes, self.sobel);
+    }
+}
+
+impl RowSink for GradientSink<'_> {
+    fn rows<const N: usize>(&mut self, y: usize) -> [&mut [u16]; N] {
+        let w = self.w;
+        self.ring.get_disjoint_mut(std::array::from_fn(|j| ((y + j) % RING) * w..((y + j) % RING + 1) * w)).expect("distinct ring slots")
+    }
+
+    fn filled(&mut self, y: usize, n: usize) {
+        let t = Instant::now();
+        for s in y..y + n {
+            if self.band.contains(&s) && self.hist.is_some() {
+                let (row, hist) = (&self.ring[(s % RING) * self.w..][..self.w], self.hist.as_deref_mut().expect("checked"));
+                for &v in row {
+                    hist.add(v);
+                }
+            }
+            // Row s completes the rows around s - 1, and the frame's last row around itself.
+            if s >= 1 && self.band.contains(&(s - 1)) {
+                self.gradient(s - 1);
+            }
+            if s + 1 == self.h && self.band.contains(&s) {
+                self.gradient(s);
+            }
+        }
+        self.gradient_time += t.elapsed();
+    }
+}
+
+/// Smooths the grey frame `src` and computes all gradient planes in one pass per band of rows:
+/// no smoothed plane is written, and each smoothed row is read from cache. With `grey_hist`,
+/// each band's scratch gets the histogram of its smoothed values (for the grey-level Otsu);
+/// each band's scratch also gets the time it spent in each half.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn smooth_gradients_into(
+    src: &GreyView<'_>,
+    k: &GaussianKernel,
+    op: GradientOperator,
+    norm: Norm,
+    grey_hist: bool,
+    bands: &Bands,
+    scratch: &mut [SmoothScratch],
+    g: &mut Gradients,
+) {
+    let (w, h) = (src.width(), src.height());
+    for_each_band(g, w, h, bands, scratch, |rows, planes, sc| {
+        let t = Instant::now();
+        sc.ring.resize(RING * w, 0);
+        sc.grey.clear();
+        let SmoothScratch { blur, ring, sobel, grey, time } = sc;
+        let mut sink = GradientSink {
+            ring,
+            w,
+            h,
+            band: rows.clone(),
+            planes,
+            op,
+            norm,
+            sobel,
+            hist: grey_hist.then_some(grey),
+            gradient_time: Duration::ZERO,
+        };
+        // One smoothed row beyond the band at each end (where the frame has one).
+        blur_rows(src, k, rows.start.saturating_sub(1)..(rows.end + 1).min(h), blur, &mut sink);
+        let gradient = sink.gradient_time;
+        *time = SplitTime { blur: t.elapsed().saturating_sub(gradient), gradient };
+    });
 }
 
 /// Magnitude and sector of the gradients at columns `xs`.

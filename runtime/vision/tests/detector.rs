@@ -243,3 +243,25 @@ fn pruning_tiles_never_changes_the_corners() {
         }
     }
 }
+
+#[test]
+fn the_fused_smoothing_and_gradient_pass_equals_the_stages_one_by_one() {
+    use vision::gaussian::gaussian_blur;
+    use vision::gradient::{gradients, GradientOperator, Norm};
+    use vision::nms::suppress;
+    let mut rng = Rng(21);
+    // Heights that split into bands of uneven size, and thread counts that move the seams.
+    for (w, h) in [(40, 16), (67, 53), (130, 97)] {
+        let img: Vec<u8> = (0..w * h).map(|i| ((i % w) * 3 + (i / w) * 5) as u8 ^ rng.below(40) as u8).collect();
+        let view = GreyView::new(&img, w, h, w).unwrap();
+        for (operator, norm, sigma) in [(GradientOperator::Sobel, Norm::L2, 1.5), (GradientOperator::Sobel, Norm::L1, 0.8), (GradientOperator::Kirsch, Norm::L2, 2.0)] {
+            let want = suppress(&gradients(&gaussian_blur(&view, sigma).unwrap(), operator, norm));
+            for threads in [1, 2, 3] {
+                let params = DetectorParams { operator, norm, sigma, ..DetectorParams::default() };
+                let mut d = EdgeDetector::new(params, threads).unwrap();
+                let f = d.detect(Frame::Grey(view)).unwrap();
+                assert_eq!(f.suppressed.unwrap().as_slice(), want.as_slice(), "{w}x{h} {operator:?} {norm:?} on {threads} threads");
+            }
+        }
+    }
+}
