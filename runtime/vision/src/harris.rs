@@ -276,6 +276,25 @@ fn filter_row(p: &[f32], pw: usize, c0: usize, win: &[f32], w: usize, x0: usize,
     }
 }
 
+/// Rows a tile fetches ahead of the one it works on.
+const PREFETCH: usize = 8;
+
+/// Asks the cache for columns c0..c1 of row `y` of both gradient planes (a hint: no effect on
+/// results).
+#[inline]
+fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
+    #[cfg(target_arch = "x86_64")]
+    for plane in [&g.gx, &g.gy] {
+        let piece = &plane.row(y)[c0..c1];
+        for line in piece.chunks(32) {
+            // SAFETY: a prefetch never faults and reads nothing; the address is in `piece`.
+            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(line.as_ptr().cast()) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (g, y, c0, c1);
+}
+
 /// Computes tile `t` of the response into `out` (TILE² values); returns its maximum.
 fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
     let (w, h, tiles_x) = geo;
@@ -286,8 +305,18 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
     let pw = c1 - c0;
     let scale = 1.0 / SUBLEVELS as f32;
     let rows = y1 - y0 + 2 * r;
+    let src_row = |i: usize| clamp_row(y0 as isize - r as isize + i as isize, h);
+    // A tile reads a short piece of each of its rows, each on another page of planes written
+    // long before: waiting on each in turn stalled the tile on memory. So the pieces are
+    // fetched PREFETCH rows ahead.
+    for i in 0..PREFETCH.min(rows) {
+        prefetch_piece(g, src_row(i), c0, c1);
+    }
     for i in 0..rows {
-        let src = clamp_row(y0 as isize - r as isize + i as isize, h);
+        if i + PREFETCH < rows {
+            prefetch_piece(g, src_row(i + PREFETCH), c0, c1);
+        }
+        let src = src_row(i);
         let (gx, gy) = (&g.gx.row(src)[c0..c1], &g.gy.row(src)[c0..c1]);
         let (pxx, rest) = s.products[..3 * pw].split_at_mut(pw);
         let (pxy, pyy) = rest.split_at_mut(pw);
@@ -320,11 +349,20 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
             }
             acc[b..b + BLOCK].copy_from_slice(&a);
         }
-        let o = &mut out[y * TILE..y * TILE + tw];
-        for (x, v) in o.iter_mut().enumerate() {
-            *v = response(acc[x], acc[TILE + x], acc[2 * TILE + x], kind);
+        // The response of a whole tile row (fixed length, so it vectorises), and the row's
+        // maximum over its real columns in lanes of 8.
+        let (a, rest) = acc.split_at(TILE);
+        let (b, c) = rest.split_at(TILE);
+        let row: [f32; TILE] = std::array::from_fn(|x| response(a[x], b[x], c[x], kind));
+        out[y * TILE..y * TILE + tw].copy_from_slice(&row[..tw]);
+        let mut lanes = [f32::MIN; 8];
+        for (i, chunk) in row.chunks_exact(8).enumerate() {
+            for (l, (m, &v)) in lanes.iter_mut().zip(chunk).enumerate() {
+                let v = if i * 8 + l < tw { v } else { f32::MIN };
+                *m = if v > *m { v } else { *m };
+            }
         }
-        max = o.iter().fold(max, |m, &v| if v > m { v } else { m });
+        max = lanes.iter().fold(max, |m, &v| if v > m { v } else { m });
     }
     max
 }
