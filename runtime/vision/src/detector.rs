@@ -4,7 +4,8 @@ use crate::bands::Bands;
 use crate::chains::{trace_into, Chain, EdgePoint};
 use crate::error::{invalid, VisionError};
 use crate::gaussian::{gaussian_blur_into, BlurScratch, GaussianKernel};
-use crate::gradient::{colour_gradients_into, smooth_gradients_into, GradientOperator, GradientScratch, Gradients, Norm, SmoothScratch};
+use crate::fused::{smooth_gradients_suppress_into, FusedScratch};
+use crate::gradient::{colour_gradients_into, GradientOperator, GradientScratch, Gradients, Norm};
 use crate::grey::{rgb_to_grey, split_channels};
 use crate::harris::{corners_into, warm_scratch, window, Candidate, Corner, CornerParams, CornerScratch, Response};
 use crate::hysteresis::{drop_small_components, hysteresis_into};
@@ -139,7 +140,7 @@ struct Workspace {
     size: (usize, usize),
     bands: Option<Bands>,
     grey: Plane<u8>,
-    smooth: Vec<SmoothScratch>,
+    fused: Vec<FusedScratch>,
     channels: [Plane<u8>; 3],
     smooth_rgb: [Plane<u16>; 3],
     colour: Vec<[GradientScratch; 3]>,
@@ -214,7 +215,7 @@ impl EdgeDetector {
         ws.points.reserve(n / 8);
         ws.chains.reserve(n / 32);
         ws.blur.resize_with(bands.count, BlurScratch::default);
-        ws.smooth.resize_with(bands.count, SmoothScratch::default);
+        ws.fused.resize_with(bands.count, FusedScratch::default);
         ws.colour.resize_with(bands.count, Default::default);
         ws.corner.resize_with(bands.count, CornerScratch::default);
         ws.band_hists.resize_with(bands.count, || Histogram::new(BIN_SHIFT));
@@ -261,6 +262,12 @@ impl EdgeDetector {
                 lap(&mut times.gaussian, Some("gradient"));
                 let [r, g, b] = &ws.smooth_rgb;
                 colour_gradients_into([r, g, b], &bands, &mut ws.colour, &mut ws.grad);
+                if adaptive {
+                    histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
+                }
+                lap(&mut times.gradient, Some("nms"));
+                suppress_into(&ws.grad, &bands, &mut ws.band_hists, &mut ws.nms, &mut ws.survivors);
+                lap(&mut times.nms, Some("thresholds"));
             } else {
                 let grey = match frame {
                     Frame::Grey(v) => v,
@@ -271,29 +278,30 @@ impl EdgeDetector {
                 };
                 lap(&mut times.grey, Some("gaussian"));
                 let grey_otsu = params.thresholds == ThresholdMode::Otsu3Grey;
-                smooth_gradients_into(&grey, kernel, params.operator, params.norm, grey_otsu, &bands, &mut ws.smooth, &mut ws.grad);
+                smooth_gradients_suppress_into(&grey, kernel, params.operator, params.norm, grey_otsu, &bands, &mut ws.fused, &mut ws.grad, &mut ws.nms);
                 // One fused pass (its span is "gaussian"): its wall time is split between the
-                // two stages as the bands' own time was.
+                // three stages as the bands' own time was.
                 let mut wall = Duration::ZERO;
                 lap(&mut wall, Some("gradient"));
-                let (blur, grad) = ws.smooth[..bands.count].iter().fold((Duration::ZERO, Duration::ZERO), |(b, g), s| (b + s.time.blur, g + s.time.gradient));
-                times.gaussian = wall.mul_f64(blur.as_secs_f64() / (blur + grad).as_secs_f64().max(1e-12));
-                times.gradient = wall - times.gaussian;
-                if grey_otsu {
-                    ws.grey_total.clear();
-                    for s in &ws.smooth[..bands.count] {
-                        ws.grey_total.merge(&s.grey);
-                    }
+                let fused = &ws.fused[..bands.count];
+                let total = |part: fn(&FusedScratch) -> Duration| fused.iter().map(part).sum::<Duration>().as_secs_f64();
+                let (blur, grad, nms) = (total(|s| s.time.blur), total(|s| s.time.gradient), total(|s| s.time.nms));
+                let share = |part: f64| wall.mul_f64(part / (blur + grad + nms).max(1e-12));
+                (times.gaussian, times.gradient) = (share(blur), share(grad));
+                times.nms = wall.saturating_sub(times.gaussian + times.gradient);
+                ws.survivors.clear();
+                ws.grey_total.clear();
+                for s in fused {
+                    ws.survivors.merge(&s.survivors);
+                    ws.grey_total.merge(&s.grey);
                 }
+                if adaptive {
+                    histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
+                }
+                let mut rest = Duration::ZERO;
+                lap(&mut rest, Some("thresholds"));
+                times.gradient += rest;
             }
-            if adaptive {
-                histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
-            }
-            let mut rest = Duration::ZERO;
-            lap(&mut rest, Some("nms"));
-            times.gradient += rest;
-            suppress_into(&ws.grad, &bands, &mut ws.band_hists, &mut ws.nms, &mut ws.survivors);
-            lap(&mut times.nms, Some("thresholds"));
             let th = choose(params.thresholds, ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total });
             lap(&mut times.thresholds, Some("hysteresis"));
             hysteresis_into(&ws.nms, th, &bands, &mut ws.queue, &mut ws.edges);

@@ -5,11 +5,8 @@
 //! Kirsch's step response (15h) is rescaled by 4/15 so both operators share one threshold scale.
 
 use crate::bands::{clamp_row, Bands};
-use crate::gaussian::{blur_rows, BlurScratch, GaussianKernel, RowSink, GROUP};
-use crate::image::{GreyView, Plane};
-use crate::otsu::Histogram;
+use crate::image::Plane;
 use rayon::prelude::*;
-use std::time::{Duration, Instant};
 
 /// Which operator measures edge strength.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -85,7 +82,7 @@ pub struct Gradients {
 }
 
 impl Gradients {
-    fn resize(&mut self, w: usize, h: usize) {
+    pub(crate) fn resize(&mut self, w: usize, h: usize) {
         self.gx.resize(w, h);
         self.gy.resize(w, h);
         self.mag.resize(w, h);
@@ -172,7 +169,7 @@ fn gradient_band(
 
 /// All four gradient planes of one row from the smoothed rows above (`a`), at (`b`) and
 /// below (`c`) it.
-fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator, norm: Norm, (gx, gy, m, d): BandPlanes<'_>, scratch: &mut GradientScratch) {
+pub(crate) fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator, norm: Norm, (gx, gy, m, d): BandPlanes<'_>, scratch: &mut GradientScratch) {
     let w = b.len();
     match op {
         GradientOperator::Sobel => {
@@ -200,133 +197,6 @@ fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator, norm: Nor
             }
         }
     }
-}
-
-/// Smoothed rows of the fused pass: a ring of the [`GROUP`] rows being written and the two
-/// before them, which the next gradient row still reads.
-const RING: usize = GROUP + 2;
-
-/// Per-band scratch of the fused pass: the Gaussian's, the ring of smoothed rows, the Sobel's,
-/// and what the band measured: its smoothed histogram (when asked) and its time.
-pub(crate) struct SmoothScratch {
-    blur: BlurScratch,
-    ring: Vec<u16>,
-    sobel: GradientScratch,
-    /// Histogram of the band's smoothed values (grey-level Otsu only).
-    pub grey: Histogram,
-    /// Time the band spent in each half of the pass.
-    pub time: SplitTime,
-}
-
-impl Default for SmoothScratch {
-    fn default() -> Self {
-        // One bin per grey level: smoothed values are in 1/16 grey level.
-        let grey = Histogram::new(crate::SUBLEVELS.trailing_zeros());
-        Self { blur: BlurScratch::default(), ring: Vec::new(), sobel: GradientScratch::default(), grey, time: SplitTime::default() }
-    }
-}
-
-/// Time one band of the fused pass spent in each half.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct SplitTime {
-    /// Smoothing.
-    pub blur: Duration,
-    /// Gradients.
-    pub gradient: Duration,
-}
-
-/// The fused pass's sink: each smoothed row lands in the ring; a gradient row is computed as
-/// soon as the row below it is there, and the smoothed histogram takes the band's own rows.
-struct GradientSink<'a> {
-    ring: &'a mut [u16],
-    w: usize,
-    h: usize,
-    band: std::ops::Range<usize>,
-    planes: BandPlanes<'a>,
-    op: GradientOperator,
-    norm: Norm,
-    sobel: &'a mut GradientScratch,
-    hist: Option<&'a mut Histogram>,
-    gradient_time: Duration,
-}
-
-impl GradientSink<'_> {
-    fn gradient(&mut self, y: usize) {
-        let (h, w, o) = (self.h, self.w, (y - self.band.start) * self.w);
-        let (ya, yc) = (clamp_row(y as isize - 1, h), clamp_row(y as isize + 1, h));
-        let (gx, gy, m, d) = &mut self.planes;
-        let planes = (&mut gx[o..o + w], &mut gy[o..o + w], &mut m[o..o + w], &mut d[o..o + w]);
-        let ring = &*self.ring;
-        let row = |y: usize| &ring[(y % RING) * w..][..w];
-        gradient_row(row(ya), row(y), row(yc), self.op, self.norm, planes, self.sobel);
-    }
-}
-
-impl RowSink for GradientSink<'_> {
-    fn rows<const N: usize>(&mut self, y: usize) -> [&mut [u16]; N] {
-        let w = self.w;
-        self.ring.get_disjoint_mut(std::array::from_fn(|j| ((y + j) % RING) * w..((y + j) % RING + 1) * w)).expect("distinct ring slots")
-    }
-
-    fn filled(&mut self, y: usize, n: usize) {
-        let t = Instant::now();
-        for s in y..y + n {
-            if self.band.contains(&s) && self.hist.is_some() {
-                let (row, hist) = (&self.ring[(s % RING) * self.w..][..self.w], self.hist.as_deref_mut().expect("checked"));
-                for &v in row {
-                    hist.add(v);
-                }
-            }
-            // Row s completes the rows around s - 1, and the frame's last row around itself.
-            if s >= 1 && self.band.contains(&(s - 1)) {
-                self.gradient(s - 1);
-            }
-            if s + 1 == self.h && self.band.contains(&s) {
-                self.gradient(s);
-            }
-        }
-        self.gradient_time += t.elapsed();
-    }
-}
-
-/// Smooths the grey frame `src` and computes all gradient planes in one pass per band of rows:
-/// no smoothed plane is written, and each smoothed row is read from cache. With `grey_hist`,
-/// each band's scratch gets the histogram of its smoothed values (for the grey-level Otsu);
-/// each band's scratch also gets the time it spent in each half.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn smooth_gradients_into(
-    src: &GreyView<'_>,
-    k: &GaussianKernel,
-    op: GradientOperator,
-    norm: Norm,
-    grey_hist: bool,
-    bands: &Bands,
-    scratch: &mut [SmoothScratch],
-    g: &mut Gradients,
-) {
-    let (w, h) = (src.width(), src.height());
-    for_each_band(g, w, h, bands, scratch, |rows, planes, sc| {
-        let t = Instant::now();
-        sc.ring.resize(RING * w, 0);
-        sc.grey.clear();
-        let SmoothScratch { blur, ring, sobel, grey, time } = sc;
-        let mut sink = GradientSink {
-            ring,
-            w,
-            h,
-            band: rows.clone(),
-            planes,
-            op,
-            norm,
-            sobel,
-            hist: grey_hist.then_some(grey),
-            gradient_time: Duration::ZERO,
-        };
-        // One smoothed row beyond the band at each end (where the frame has one).
-        blur_rows(src, k, rows.start.saturating_sub(1)..(rows.end + 1).min(h), blur, &mut sink);
-        let gradient = sink.gradient_time;
-        *time = SplitTime { blur: t.elapsed().saturating_sub(gradient), gradient };
-    });
 }
 
 /// Magnitude and sector of the gradients at columns `xs`.
@@ -418,7 +288,7 @@ fn sobel_blocks(_: &[u16], _: &[u16], _: &[u16], _: Norm, _: BandPlanes<'_>) -> 
 }
 
 /// The four planes of one band of rows, as `gradient_band` and `colour_row` fill them.
-type BandPlanes<'a> = (&'a mut [i16], &'a mut [i16], &'a mut [u16], &'a mut [Sector]);
+pub(crate) type BandPlanes<'a> = (&'a mut [i16], &'a mut [i16], &'a mut [u16], &'a mut [Sector]);
 
 /// Sizes `g` to `w` x `h` and runs `f` on every band of rows in parallel, with the band's
 /// part of each plane and its scratch.

@@ -27,6 +27,7 @@ pub mod preset;
 pub mod thresholds;
 
 mod bands;
+mod fused;
 
 pub use chains::{Chain, EdgePoint};
 pub use detector::{DetectorParams, EdgeDetector, Features, StageTimes};

@@ -22,34 +22,39 @@ fn nms_band(g: &Gradients, rows: std::ops::Range<usize>, out: &mut [u16], hist: 
             o.fill(0);
             continue;
         }
-        let (above, here, below) = (g.mag.row(y - 1), g.mag.row(y), g.mag.row(y + 1));
-        let d = g.dir.row(y);
-        let done = suppress_blocks(above, here, below, d, o);
-        o[0] = 0;
-        o[w - 1] = 0;
-        // Equal-length slices of the three rows at x-1, x, x+1 let the loop vectorise; every
-        // candidate neighbour is loaded and the sector picks with masks, without branches.
-        let n = w - 1 - done;
-        let (a0, a1, a2) = (&above[done - 1..][..n], &above[done..][..n], &above[done + 1..][..n]);
-        let (h0, h1, h2) = (&here[done - 1..][..n], &here[done..][..n], &here[done + 1..][..n]);
-        let (b0, b1, b2) = (&below[done - 1..][..n], &below[done..][..n], &below[done + 1..][..n]);
-        let d = &d[done..][..n];
-        let rest = &mut o[done..][..n];
-        for i in 0..n {
-            let sel = |k: u8| 0u16.wrapping_sub((d[i] == k) as u16);
-            let (m0, m1, m2, m3) = (sel(0), sel(1), sel(2), sel(3));
-            let ahead = (h2[i] & m0) | (b2[i] & m1) | (b1[i] & m2) | (a2[i] & m3);
-            let behind = (h0[i] & m0) | (a0[i] & m1) | (a1[i] & m2) | (b0[i] & m3);
-            let m = h1[i];
-            rest[i] = m & 0u16.wrapping_sub((m > behind && m >= ahead) as u16);
-        }
+        suppress_row(g.mag.row(y - 1), g.mag.row(y), g.mag.row(y + 1), g.dir.row(y), o);
         // Counted while the row is still in L1.
         hist.add_nonzero(o);
     }
 }
 
+/// Non-maximum suppression of one row that is not on the frame's top or bottom edge, from the
+/// magnitudes of the rows above, at and below it and its sectors.
+pub(crate) fn suppress_row(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], o: &mut [u16]) {
+    let w = here.len();
+    let done = suppress_blocks(above, here, below, dir, o);
+    o[0] = 0;
+    o[w - 1] = 0;
+    // Equal-length slices of the three rows at x-1, x, x+1 let the loop vectorise; every
+    // candidate neighbour is loaded and the sector picks with masks, without branches.
+    let n = (w - 1).saturating_sub(done);
+    let (a0, a1, a2) = (&above[done - 1..][..n], &above[done..][..n], &above[done + 1..][..n]);
+    let (h0, h1, h2) = (&here[done - 1..][..n], &here[done..][..n], &here[done + 1..][..n]);
+    let (b0, b1, b2) = (&below[done - 1..][..n], &below[done..][..n], &below[done + 1..][..n]);
+    let d = &dir[done..][..n];
+    let rest = &mut o[done..][..n];
+    for i in 0..n {
+        let sel = |k: u8| 0u16.wrapping_sub((d[i] == k) as u16);
+        let (m0, m1, m2, m3) = (sel(0), sel(1), sel(2), sel(3));
+        let ahead = (h2[i] & m0) | (b2[i] & m1) | (b1[i] & m2) | (a2[i] & m3);
+        let behind = (h0[i] & m0) | (a0[i] & m1) | (a1[i] & m2) | (b0[i] & m3);
+        let m = h1[i];
+        rest[i] = m & 0u16.wrapping_sub((m > behind && m >= ahead) as u16);
+    }
+}
+
 /// Non-maximum suppression of one row in blocks of 16 columns from column 1, exactly as the
-/// scalar loop of [`nms_band`] (which LLVM vectorises with a costly widening of the sectors).
+/// scalar loop of [`suppress_row`] (which LLVM vectorises with a costly widening of the sectors).
 /// Returns the first column not done (at least 1).
 #[cfg(target_feature = "avx2")]
 fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
@@ -80,7 +85,7 @@ fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: 
     end
 }
 
-/// Without AVX2 every column takes the scalar loop of [`nms_band`].
+/// Without AVX2 every column takes the scalar loop of [`suppress_row`].
 #[cfg(not(target_feature = "avx2"))]
 fn suppress_blocks(_: &[u16], _: &[u16], _: &[u16], _: &[u8], _: &mut [u16]) -> usize {
     1
