@@ -61,14 +61,71 @@ pub(crate) struct BlurScratch {
 }
 
 impl BlurScratch {
-    fn fit(&mut self, width: usize, taps: usize) {
-        self.row.resize(width, 0);
-        self.ring.resize(ring_stride(width) * taps, 0.0);
+    /// Room for rows of `width` values, a widened row with `radius` values each side, and a
+    /// ring of `slots` rows.
+    fn fit(&mut self, width: usize, radius: usize, slots: usize) {
+        self.row.resize(width + 2 * radius, 0);
+        self.ring.resize(ring_stride(width) * slots, 0.0);
+    }
+}
+
+/// Horizontal pass of one row into the f32 ring row `out`, as [`blur_row`] computes it.
+#[cfg(target_feature = "avx2")]
+fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = src.len();
+    let r = w.len() / 2;
+    // The row widened once, with its end pixels replicated r times on each side: every tap is
+    // a plain load, and the borders need no clamping.
+    let wide = &mut wide[..n + 2 * r];
+    wide[..r].fill(src[0] as u16);
+    wide[r + n..].fill(src[n - 1] as u16);
+    for (d, &v) in wide[r..r + n].iter_mut().zip(src) {
+        *d = v as u16;
+    }
+    let wide = &*wide;
+    if n < 16 {
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = w.iter().enumerate().fold(0u16, |a, (k, &wk)| a + wk * wide[x + k]) as f32;
+        }
+        return;
+    }
+    // Blocks of 16 outputs, the last one overlapping the one before (same values) rather than
+    // a scalar tail.
+    let last = n - 16;
+    // SAFETY (all of the block below): AVX2 is enabled at compile time (the cfg). Output x is
+    // wide[x + r] filtered, its taps wide[x..=x + 2r]: for x0 <= n - 16 every load of 16 lanes
+    // from x0 + t (t <= 2r) ends by n + 2r = wide.len(), every store of 8 by n = out.len().
+    unsafe {
+        let weights: [__m256i; MAX_TAPS / 2 + 1] = std::array::from_fn(|k| _mm256_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
+        let (p, o) = (wide.as_ptr(), out.as_mut_ptr());
+        assert!(wide.len() == n + 2 * r && out.len() == n);
+        for x0 in (0..last).step_by(16).chain([last]) {
+            let load = |t: usize| _mm256_loadu_si256(p.add(x0 + t).cast());
+            // Each folded term is at most 2·255·w[k] <= 255·256: no u16 overflow (as blur_row).
+            let mut acc = _mm256_mullo_epi16(load(r), weights[r]);
+            for (k, wk) in weights[..r].iter().enumerate() {
+                acc = _mm256_add_epi16(acc, _mm256_mullo_epi16(_mm256_add_epi16(load(k), load(2 * r - k)), *wk));
+            }
+            _mm256_storeu_ps(o.add(x0), _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(acc))));
+            _mm256_storeu_ps(o.add(x0 + 8), _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm256_extracti128_si256::<1>(acc))));
+        }
+    }
+}
+
+/// Horizontal pass of one row into the f32 ring row `out` (portable form).
+#[cfg(not(target_feature = "avx2"))]
+fn horizontal(src: &[u8], w: &[u16], row: &mut [u16], out: &mut [f32]) {
+    let row = &mut row[..src.len()];
+    blur_row(src, w, row);
+    for (d, &v) in out.iter_mut().zip(row.iter()) {
+        *d = v as f32;
     }
 }
 
 /// Horizontal pass of one row: `out[x] = Σ w[k] src[clamp(x + k - r)]`, at most 255·256.
 // Inlined into the band loop it vectorises worse: 2.4x slower at 4096x2160 (measured).
+#[cfg_attr(target_feature = "avx2", allow(dead_code))]
 #[inline(never)]
 fn blur_row(src: &[u8], w: &[u16], out: &mut [u16]) {
     let n = src.len();
@@ -210,7 +267,7 @@ pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::
     let taps = k.weights.len();
     // The ring holds the rows of one group of outputs.
     let slots = taps + GROUP - 1;
-    s.fit(w, slots);
+    s.fit(w, k.radius, slots);
     let stride = ring_stride(w);
     let first = rows.start as isize - r;
     let weights: [f32; MAX_TAPS] = std::array::from_fn(|t| k.weights.get(t).copied().unwrap_or(0) as f32);
@@ -222,10 +279,7 @@ pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::
         // Filter horizontally every source row this group needs that is not in the ring yet.
         while next <= (y + n - 1) as isize + r {
             let slot = (next - first) as usize % slots;
-            blur_row(src.row(clamp_row(next, src.height())), &k.weights, &mut s.row);
-            for (d, &v) in s.ring[slot * stride..][..w].iter_mut().zip(&s.row) {
-                *d = v as f32;
-            }
+            horizontal(src.row(clamp_row(next, src.height())), &k.weights, &mut s.row, &mut s.ring[slot * stride..][..w]);
             next += 1;
         }
         let ring: [&[f32]; MAX_TAPS + GROUP] = std::array::from_fn(|t| {
