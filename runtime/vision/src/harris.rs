@@ -531,7 +531,7 @@ pub(crate) fn corners_into(
     resp.order.sort_unstable_by(|&a, &b| bound[b as usize].total_cmp(&bound[a as usize]).then(a.cmp(&b)));
     // Batches in order of bound; after each, the best response found so far raises the cut
     // below which no tile can hold a corner. The previous frame's best tile goes first.
-    let batch = 2 * rayon::current_num_threads().max(4);
+    let mut batch = 2 * rayon::current_num_threads().max(4);
     // A frame of a few batches' worth of tiles gains nothing from pruning: one pass.
     if n <= 4 * batch {
         resp.state.fill(TileState::Due);
@@ -564,6 +564,10 @@ pub(crate) fn corners_into(
             i += 1;
         }
         best = stronger(best, compute_due(g, win, p.response, resp));
+        // Each pass sweeps every tile's state in parallel (about 20 µs at 4096x2160). The
+        // first batches set the cut, which then rarely rises, and a tile below the cut stops
+        // the loop whatever the batch size: so later passes take more tiles at once.
+        batch *= 2;
     }
     resp.hint = best.map(|b| b.1);
     let max = best.map_or(f32::MIN, |b| b.0);
