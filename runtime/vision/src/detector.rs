@@ -146,6 +146,7 @@ struct Workspace {
     colour: Vec<[GradientScratch; 3]>,
     grad: Gradients,
     nms: Plane<u16>,
+    segments: Plane<u16>,
     edges: Plane<u8>,
     resp: Response,
     queue: Vec<u32>,
@@ -278,7 +279,7 @@ impl EdgeDetector {
                 };
                 lap(&mut times.grey, Some("gaussian"));
                 let grey_otsu = params.thresholds == ThresholdMode::Otsu3Grey;
-                smooth_gradients_suppress_into(&grey, kernel, params.operator, params.norm, grey_otsu, &bands, &mut ws.fused, &mut ws.grad, &mut ws.nms);
+                smooth_gradients_suppress_into(&grey, kernel, params.operator, params.norm, grey_otsu, &bands, &mut ws.fused, &mut ws.grad, &mut ws.nms, &mut ws.segments);
                 // One fused pass (its span is "gaussian"): its wall time is split between the
                 // three stages as the bands' own time was.
                 let mut wall = Duration::ZERO;
@@ -318,7 +319,9 @@ impl EdgeDetector {
             lap(&mut times.chains, Some("corners"));
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
-            corners_into(&ws.grad, &params.corners, win, exact_bounds, &bands, &mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
+            // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
+            let segments = colour.is_none().then_some(&ws.segments);
+            corners_into(&ws.grad, &params.corners, win, exact_bounds, segments, &bands, &mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             lap(&mut times.corners, None);
             Ok::<_, VisionError>(th)
         })?;

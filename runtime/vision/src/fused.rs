@@ -9,6 +9,7 @@
 
 use crate::bands::{clamp_row, Bands};
 use crate::gaussian::{blur_rows, BlurScratch, GaussianKernel, RowSink, GROUP};
+use crate::harris::{segment_maxima, SEGMENT};
 use crate::gradient::{gradient_row, GradientOperator, GradientScratch, Gradients, Norm, Sector};
 use crate::image::{GreyView, Plane};
 use crate::nms::suppress_row;
@@ -79,6 +80,7 @@ struct BandOut<'a> {
     mag: &'a mut [u16],
     dir: &'a mut [Sector],
     nms: &'a mut [u16],
+    segments: &'a mut [u16],
 }
 
 /// The fused pass's sink: each smoothed row lands in the ring; a gradient row is computed as
@@ -113,6 +115,9 @@ impl Sink<'_> {
             let out = &mut self.out;
             let planes = (&mut out.gx[o..o + w], &mut out.gy[o..o + w], &mut out.mag[o..o + w], &mut out.dir[o..o + w]);
             gradient_row(a, b, c, self.op, self.norm, planes, self.sobel);
+            let segs = w.div_ceil(SEGMENT);
+            let so = (y - self.band.start) * segs;
+            segment_maxima(&out.mag[o..o + w], &mut out.segments[so..so + segs]);
         } else {
             let e = if y < self.band.start { &mut *self.above } else { &mut *self.below };
             gradient_row(a, b, c, self.op, self.norm, (&mut e.gx, &mut e.gy, &mut e.mag, &mut e.dir), self.sobel);
@@ -188,8 +193,9 @@ impl RowSink for Sink<'_> {
     }
 }
 
-/// Smooths the grey frame `src`, computes all gradient planes and the suppressed magnitudes
-/// `nms`, in one pass per band of rows (see the module). Each band's scratch gets the
+/// Smooths the grey frame `src`, computes all gradient planes, the suppressed magnitudes
+/// `nms` and the magnitudes' segment maxima (for the corner bounds), in one pass per band of
+/// rows (see the module). Each band's scratch gets the
 /// histogram of its survivors, with `grey_hist` that of its smoothed values (for the
 /// grey-level Otsu), and the time it spent in each stage.
 #[allow(clippy::too_many_arguments)]
@@ -203,10 +209,13 @@ pub(crate) fn smooth_gradients_suppress_into(
     scratch: &mut [FusedScratch],
     g: &mut Gradients,
     nms: &mut Plane<u16>,
+    segments: &mut Plane<u16>,
 ) {
     let (w, h) = (src.width(), src.height());
     g.resize(w, h);
     nms.resize(w, h);
+    let segs = w.div_ceil(SEGMENT);
+    segments.resize(segs, h);
     let n = bands.rows * w;
     g.gx.as_mut_slice()
         .par_chunks_mut(n)
@@ -214,9 +223,10 @@ pub(crate) fn smooth_gradients_suppress_into(
         .zip(g.mag.as_mut_slice().par_chunks_mut(n))
         .zip(g.dir.as_mut_slice().par_chunks_mut(n))
         .zip(nms.as_mut_slice().par_chunks_mut(n))
+        .zip(segments.as_mut_slice().par_chunks_mut(bands.rows * segs))
         .zip(scratch[..bands.count].par_iter_mut())
         .enumerate()
-        .for_each(|(b, (((((gx, gy), mag), dir), nms), sc))| {
+        .for_each(|(b, ((((((gx, gy), mag), dir), nms), segments), sc))| {
             let t = Instant::now();
             let rows = bands.range(b);
             sc.ring.resize(RING * w, 0);
@@ -234,7 +244,7 @@ pub(crate) fn smooth_gradients_suppress_into(
                 w,
                 h,
                 band: rows.clone(),
-                out: BandOut { gx, gy, mag, dir, nms },
+                out: BandOut { gx, gy, mag, dir, nms, segments },
                 above,
                 below,
                 op,

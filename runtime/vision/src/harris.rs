@@ -13,6 +13,7 @@ use crate::bands::{clamp_row, Bands, BLOCK};
 use crate::error::{invalid, VisionError};
 use crate::gaussian::MAX_SIGMA;
 use crate::gradient::Gradients;
+use crate::image::Plane;
 use crate::SUBLEVELS;
 use rayon::prelude::*;
 use std::cmp::{Ordering, Reverse};
@@ -163,7 +164,10 @@ pub(crate) struct Response {
     values: Vec<f32>,
     state: Vec<TileState>,
     bound: Vec<f32>,
-    tile_mag: Vec<u16>,
+    /// Segment maxima of the magnitude rows, where the caller has none.
+    segments: Plane<u16>,
+    /// Per tile row, the segment maxima over its rows and the window's reach.
+    tile_rows: Vec<u16>,
     tile_max: Vec<f32>,
     order: Vec<u32>,
     /// The tile that held the previous frame's maximum: computed first as a hint (the result
@@ -183,7 +187,6 @@ impl Response {
             v.resize(n, 0.0);
         }
         self.state.resize(n, TileState::Skipped);
-        self.tile_mag.resize(n, 0);
         self.order.resize(n, 0);
         if (self.w, self.h) != (w, h) {
             self.hint = None;
@@ -463,39 +466,63 @@ fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Resp
         .max_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)))
 }
 
-/// Upper bounds of each tile's response from the largest gradient within the window's reach
-/// (the tile and its eight neighbours): R <= det(M) <= (trace M / 2)² and λmin <= trace M / 2,
-/// with trace M <= max |∇|². `None` where the magnitudes do not bound the Sobel gradients
-/// (Kirsch): then every tile is computed.
-fn bounds(g: &Gradients, kind: CornerResponse, exact: bool, resp: &mut Response) {
+/// Columns of one segment of the magnitude maxima the tile bounds are built from.
+pub(crate) const SEGMENT: usize = 16;
+
+/// The maximum of each [`SEGMENT`] columns of one magnitude row (the last segment may be
+/// shorter).
+pub(crate) fn segment_maxima(mag: &[u16], out: &mut [u16]) {
+    for (o, seg) in out.iter_mut().zip(mag.chunks(SEGMENT)) {
+        *o = seg.iter().fold(0, |a, &v| a.max(v));
+    }
+}
+
+/// Upper bounds of each tile's response from the largest gradient within the window's reach:
+/// the tile and `r` pixels around it, at segment resolution. R <= det(M) - k·trace(M)² <=
+/// (1/4 - k)·trace(M)² and λmin <= trace M / 2, with trace M <= max |∇|² (the window's weights
+/// sum to one). `segments` holds the segment maxima of every magnitude row (the fused pass
+/// makes them); without it they are computed here. Without `exact` (the magnitudes do not
+/// bound the Sobel gradients, Kirsch) every tile is computed.
+fn bounds(g: &Gradients, kind: CornerResponse, exact: bool, r: usize, segments: Option<&Plane<u16>>, resp: &mut Response) {
     let (tx, ty) = (resp.tiles_x, resp.h.div_ceil(TILE));
     if !exact {
         resp.bound.fill(f32::INFINITY);
         return;
     }
     let (w, h) = (resp.w, resp.h);
-    resp.tile_mag.par_iter_mut().enumerate().for_each(|(t, m)| {
-        let (x0, y0) = ((t % tx) * TILE, (t / tx) * TILE);
-        let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-        *m = (y0..y1).map(|y| g.mag.row(y)[x0..x1].iter().fold(0u16, |a, &v| a.max(v))).max().unwrap_or(0);
-    });
-    let mags = &resp.tile_mag;
-    resp.bound.par_iter_mut().enumerate().for_each(|(t, b)| {
-        let (cx, cy) = ((t % tx) as isize, (t / tx) as isize);
-        let mut m = 0u16;
-        for ny in (cy - 1).max(0)..=(cy + 1).min(ty as isize - 1) {
-            for nx in (cx - 1).max(0)..=(cx + 1).min(tx as isize - 1) {
-                m = m.max(mags[ny as usize * tx + nx as usize]);
+    let segs = w.div_ceil(SEGMENT);
+    let segments = match segments {
+        Some(s) => s,
+        None => {
+            resp.segments.resize(segs, h);
+            resp.segments.as_mut_slice().par_chunks_mut(segs).enumerate().for_each(|(y, out)| segment_maxima(g.mag.row(y), out));
+            &resp.segments
+        }
+    };
+    // Per tile row, the maxima of each segment over the tile's rows and r beyond.
+    resp.tile_rows.clear();
+    resp.tile_rows.resize(ty * segs, 0);
+    for (t, maxima) in resp.tile_rows.chunks_mut(segs).enumerate() {
+        for y in (t * TILE).saturating_sub(r)..((t + 1) * TILE + r).min(h) {
+            for (m, &v) in maxima.iter_mut().zip(segments.row(y)) {
+                *m = (*m).max(v);
             }
         }
+    }
+    let (rows, bound) = (&resp.tile_rows, &mut resp.bound);
+    for (t, b) in bound.iter_mut().enumerate() {
+        let (cx, cy) = (t % tx, t / tx);
+        let (x0, x1) = ((cx * TILE).saturating_sub(r), ((cx + 1) * TILE + r).min(w));
+        let m = rows[cy * segs + x0 / SEGMENT..=cy * segs + (x1 - 1) / SEGMENT].iter().fold(0u16, |a, &v| a.max(v));
         // Stored gradients may exceed the rounded magnitude by about one unit (colour: 1.21).
         let g = (m as f32 + 2.0) / SUBLEVELS as f32;
         let trace = g * g * 1.001;
         *b = match kind {
-            CornerResponse::Harris { .. } => 0.25 * trace * trace,
+            // 1e-4: room for the rounding of det - k·trace², so that k near 1/4 stays safe.
+            CornerResponse::Harris { k } => (0.25 - k + 1e-4) * trace * trace,
             CornerResponse::ShiTomasi => 0.5 * trace,
         };
-    });
+    }
 }
 
 /// Computes the response where a corner can be, then the strongest `max_corners` corners.
@@ -509,6 +536,7 @@ pub(crate) fn corners_into(
     p: &CornerParams,
     win: &[f32],
     exact_bounds: bool,
+    segments: Option<&Plane<u16>>,
     bands: &Bands,
     scratch: &mut [CornerScratch],
     resp: &mut Response,
@@ -522,7 +550,7 @@ pub(crate) fn corners_into(
     }
     resp.resize(g.gx.width(), g.gx.height());
     resp.state.fill(TileState::Skipped);
-    bounds(g, p.response, exact_bounds && p.prune, resp);
+    bounds(g, p.response, exact_bounds && p.prune, win.len() / 2, segments, resp);
     let n = resp.state.len();
     for (i, o) in resp.order.iter_mut().enumerate() {
         *o = i as u32;
