@@ -131,17 +131,24 @@ pub fn hysteresis(nms: &Plane<u16>, t: Thresholds) -> Plane<u8> {
     edges
 }
 
-/// The first pixel at or after `from` that is [`EDGE`], skipping empty stretches eight pixels
-/// at a time.
+/// The first pixel at or after `from` that is [`EDGE`], skipping stretches without one 32
+/// pixels at a time (a fixed-size block vectorises to one compare).
 pub(crate) fn next_edge(e: &[u8], mut from: usize) -> Option<usize> {
+    const SKIP: usize = 32;
     while from < e.len() {
-        if from.is_multiple_of(8) && from + 8 <= e.len() && u64::from_ne_bytes(e[from..from + 8].try_into().unwrap()) == 0 {
-            from += 8;
-        } else if e[from] == EDGE {
-            return Some(from);
-        } else {
-            from += 1;
+        if from.is_multiple_of(SKIP)
+            && let Some(block) = e.get(from..from + SKIP)
+        {
+            let block: &[u8; SKIP] = block.try_into().expect("SKIP bytes");
+            if block.iter().fold(0u8, |a, &b| a | (b == EDGE) as u8) == 0 {
+                from += SKIP;
+                continue;
+            }
         }
+        if e[from] == EDGE {
+            return Some(from);
+        }
+        from += 1;
     }
     None
 }
