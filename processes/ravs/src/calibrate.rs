@@ -4,7 +4,8 @@
 use crate::load::image_files;
 use crate::progress::bar;
 use anyhow::{bail, Context, Result};
-use calib::{board_poses, calibrate, find_chessboard, hand_eye, Board, CameraFile, CalibrationOptions, HandEyeMethod};
+use calib::plane::View as PlaneView;
+use calib::{board_poses_in_board_plane, calibrate_in_board_plane, find_chessboard, hand_eye, Board, CameraFile, CalibrationOptions, HandEyeMethod};
 use clap::{Args, Subcommand, ValueEnum};
 use nalgebra::{Isometry3, Point2, Point3, Vector3};
 use std::path::{Path, PathBuf};
@@ -72,6 +73,10 @@ pub struct CameraArgs {
     /// Do not estimate tangential distortion (p1, p2 stay 0).
     #[arg(long)]
     no_tangential: bool,
+    /// Rounds of re-finding the corners in the board plane of the calibration so far (0: the
+    /// detected corners only).
+    #[arg(long, default_value_t = 2)]
+    plane_rounds: usize,
     /// Print the result and timings as JSON instead of the table.
     #[arg(long)]
     json: bool,
@@ -108,6 +113,10 @@ pub struct HandEyeArgs {
     /// Where to write the camera's pose on the flange (a cell's `robot.hand_eye`).
     #[arg(long)]
     out: PathBuf,
+    /// Rounds of re-finding the corners in the board plane of the poses so far (0: the
+    /// detected corners only).
+    #[arg(long, default_value_t = 2)]
+    plane_rounds: usize,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
@@ -162,9 +171,16 @@ pub fn run(c: CalibrateCommand) -> Result<ExitCode> {
     }
 }
 
-/// Detects the board in each file: (file, size, corners or the reason it was skipped).
-#[allow(clippy::type_complexity)]
-fn detect_all(files: &[PathBuf], board: &Board, detect_ms: &mut Vec<f64>) -> Vec<(PathBuf, (usize, usize), Result<Vec<Point2<f64>>, String>)> {
+/// One file's detection: its size, the corners or why it was skipped, and its grey pixels.
+struct Detected {
+    file: PathBuf,
+    size: (usize, usize),
+    corners: Result<Vec<Point2<f64>>, String>,
+    grey: Option<image::GrayImage>,
+}
+
+/// Detects the board in each file.
+fn detect_all(files: &[PathBuf], board: &Board, detect_ms: &mut Vec<f64>) -> Vec<Detected> {
     let pb = bar(files.len(), "detecting");
     let out = files
         .iter()
@@ -175,11 +191,11 @@ fn detect_all(files: &[PathBuf], board: &Board, detect_ms: &mut Vec<f64>) -> Vec
                     let g = img.to_luma8();
                     let (w, h) = (g.width() as usize, g.height() as usize);
                     let t = std::time::Instant::now();
-                    let found = find_chessboard(g.as_raw(), w, h, board).map_err(|e| e.to_string());
+                    let corners = find_chessboard(g.as_raw(), w, h, board).map_err(|e| e.to_string());
                     detect_ms.push(t.elapsed().as_secs_f64() * 1e3);
-                    (f.clone(), (w, h), found)
+                    Detected { file: f.clone(), size: (w, h), corners, grey: Some(g) }
                 }
-                Err(e) => (f.clone(), (0, 0), Err(format!("unreadable image: {e}"))),
+                Err(e) => Detected { file: f.clone(), size: (0, 0), corners: Err(format!("unreadable image: {e}")), grey: None },
             }
         })
         .collect();
@@ -196,25 +212,31 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
     let files = image_files(&a.images)?;
     let mut detect_ms = Vec::new();
     let found = detect_all(&files, &board, &mut detect_ms);
-    let sizes: Vec<(usize, usize)> = found.iter().filter(|v| v.2.is_ok()).map(|v| v.1).collect();
+    let sizes: Vec<(usize, usize)> = found.iter().filter(|v| v.corners.is_ok()).map(|v| v.size).collect();
     if let Some(s) = sizes.iter().find(|s| **s != sizes[0]) {
         bail!("views of different sizes ({}x{} and {}x{}): calibrate one camera mode at a time", sizes[0].0, sizes[0].1, s.0, s.1);
     }
-    let used: Vec<&(PathBuf, (usize, usize), Result<Vec<Point2<f64>>, String>)> = found.iter().filter(|v| v.2.is_ok()).collect();
-    for (f, _, r) in &found {
-        if let Err(why) = r {
-            eprintln!("skipped {}: {why}", name(f));
+    let used: Vec<&Detected> = found.iter().filter(|v| v.corners.is_ok()).collect();
+    for d in &found {
+        if let Err(why) = &d.corners {
+            eprintln!("skipped {}: {why}", name(&d.file));
         }
     }
     if used.len() < 3 {
         bail!("{} usable views of {} (need at least 3; see the skipped ones above)", used.len(), found.len());
     }
-    let views: Vec<Vec<Point2<f64>>> = used.iter().map(|v| v.2.clone().expect("usable")).collect();
     let options = CalibrationOptions { tangential: !a.no_tangential, k3: a.k3, skew: a.skew, ..CalibrationOptions::default() };
     let started = std::time::Instant::now();
-    let c = calibrate(&board, &views, &options)?;
+    let plane_views: Vec<PlaneView<'_>> = used
+        .iter()
+        .map(|d| {
+            let g = d.grey.as_ref().expect("a usable view was read");
+            PlaneView { pixels: g.as_raw(), width: d.size.0, height: d.size.1, corners: d.corners.as_ref().expect("usable") }
+        })
+        .collect();
+    let (c, views) = calibrate_in_board_plane(&board, &plane_views, &options, a.plane_rounds)?;
     let calibrate_ms = started.elapsed().as_secs_f64() * 1e3;
-    let (w, h) = used[0].1;
+    let (w, h) = used[0].size;
     let mut file = CameraFile::new(&c.camera, w, h);
     file.rms_px = Some(c.rms);
     file.views = Some(used.len());
@@ -226,7 +248,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
         detect_ms.sort_by(f64::total_cmp);
         let k = c.camera;
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({
-            "views": used.len(), "skipped": found.len() - used.len(), "used": used.iter().map(|v| name(&v.0)).collect::<Vec<_>>(), "width": w, "height": h,
+            "views": used.len(), "skipped": found.len() - used.len(), "used": used.iter().map(|v| name(&v.file)).collect::<Vec<_>>(), "width": w, "height": h,
             "fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy, "skew": k.skew, "k1": k.k1, "k2": k.k2, "p1": k.p1, "p2": k.p2, "k3": k.k3,
             "std_dev": {"fx": c.std_dev[0], "fy": c.std_dev[1], "cx": c.std_dev[2], "cy": c.std_dev[3], "skew": c.std_dev[9]},
             "rms_px": c.rms, "detect_ms_median": detect_ms[detect_ms.len() / 2], "calibrate_ms": calibrate_ms,
@@ -235,7 +257,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
     }
     println!("{:<28} {:>8}", "view", "RMS px");
     for (i, v) in used.iter().enumerate() {
-        println!("{:<28} {:>8.3}{}", name(&v.0), c.view_rms[i], if c.outliers.contains(&i) { "  outlier" } else { "" });
+        println!("{:<28} {:>8.3}{}", name(&v.file), c.view_rms[i], if c.outliers.contains(&i) { "  outlier" } else { "" });
     }
     let k = c.camera;
     let s = c.std_dev;
@@ -253,7 +275,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
         std::fs::create_dir_all(dir)?;
         let plane = board.corners();
         for (i, v) in used.iter().enumerate() {
-            let mut img = image::open(&v.0)?.to_rgb8();
+            let mut img = image::open(&v.file)?.to_rgb8();
             let mut cross = |p: Point2<f64>, colour: [u8; 3]| {
                 for d in -4i64..=4 {
                     for (x, y) in [(p.x.round() as i64 + d, p.y.round() as i64), (p.x.round() as i64, p.y.round() as i64 + d)] {
@@ -269,7 +291,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
                     cross(p, [230, 0, 0]);
                 }
             }
-            img.save(dir.join(name(&v.0)).with_extension("png"))?;
+            img.save(dir.join(name(&v.file)).with_extension("png"))?;
         }
         println!("wrote overlays into {}", dir.display());
     }
@@ -304,18 +326,19 @@ fn hand_eye_cmd(a: HandEyeArgs) -> Result<ExitCode> {
     }
     let found = detect_all(&files, &board, &mut detect_ms);
     let (mut flange, mut views) = (Vec::new(), Vec::new());
-    for (f, _, r) in &found {
-        let n = name(f);
+    for d in &found {
+        let n = name(&d.file);
         let pose = rows.iter().find(|(img, _)| *img == n).map(|(_, p)| *p).with_context(|| format!("{file}: no pose for image {n}"))?;
-        match r {
-            Ok(c) => {
+        match (&d.corners, &d.grey) {
+            (Ok(c), Some(g)) => {
                 flange.push(pose);
-                views.push(c.clone());
+                views.push(PlaneView { pixels: g.as_raw(), width: d.size.0, height: d.size.1, corners: c });
             }
-            Err(why) => eprintln!("skipped {n}: {why}"),
+            (Err(why), _) => eprintln!("skipped {n}: {why}"),
+            (Ok(_), None) => unreachable!("corners come from a read image"),
         }
     }
-    let boards = board_poses(&camera, &board, &views)?;
+    let boards = board_poses_in_board_plane(&camera, &board, &views, a.plane_rounds)?;
     let method = match a.method {
         Method::Tsai => HandEyeMethod::Tsai,
         Method::Park => HandEyeMethod::Park,

@@ -101,7 +101,7 @@ fn find_at_one_scale(img: &[u8], width: usize, height: usize, board: &Board) -> 
     order(&grid, &candidates, board, &sample)
 }
 
-fn bilinear(img: &[u8], w: usize, h: usize, p: Point2<f64>) -> f64 {
+pub(crate) fn bilinear(img: &[u8], w: usize, h: usize, p: Point2<f64>) -> f64 {
     let x = p.x.clamp(0.0, (w - 1) as f64 - 1e-9);
     let y = p.y.clamp(0.0, (h - 1) as f64 - 1e-9);
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
@@ -134,12 +134,17 @@ fn is_x_junction(sample: &impl Fn(Point2<f64>) -> f64, p: Point2<f64>, r: f64) -
 }
 
 /// Largest refinement window half-width.
-const MAX_HALF: usize = 8;
+pub(crate) const MAX_HALF: usize = 24;
 
 /// cornerSubPix: q = (Σ g gᵀ)⁻¹ Σ g gᵀ p over a window around q, iterated. Every window
 /// point is q plus whole pixels, so one patch of the image sampled at q's sub-pixel offset
 /// gives all the central differences.
 fn refine(img: &[u8], w: usize, h: usize, start: Point2<f64>, half: i32) -> Point2<f64> {
+    refine_with(&|p| bilinear(img, w, h, p), start, half)
+}
+
+/// [`refine`] over any image, given as its bilinear `sample`r.
+pub(crate) fn refine_with(sample: &impl Fn(Point2<f64>) -> f64, start: Point2<f64>, half: i32) -> Point2<f64> {
     let half = half.clamp(1, MAX_HALF as i32);
     const SIDE: usize = 2 * MAX_HALF + 3;
     let side = 2 * half as usize + 3;
@@ -156,7 +161,7 @@ fn refine(img: &[u8], w: usize, h: usize, start: Point2<f64>, half: i32) -> Poin
         let r = half + 1;
         for (k, v) in patch.chunks_exact_mut(SIDE).take(side).enumerate() {
             for (l, p) in v.iter_mut().take(side).enumerate() {
-                *p = bilinear(img, w, h, q + Vector2::new(l as f64 - r as f64, k as f64 - r as f64));
+                *p = sample(q + Vector2::new(l as f64 - r as f64, k as f64 - r as f64));
             }
         }
         let at = |dx: i32, dy: i32| patch[(dy + r) as usize * SIDE + (dx + r) as usize];

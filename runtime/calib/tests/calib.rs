@@ -145,7 +145,7 @@ fn rendered_views_are_detected_and_calibrate_to_the_truth() {
         let board = Board::new(9, 6, 0.025).unwrap();
         let mut rng = Rng(w as u64 + 1);
         let (poses, exact) = views(&truth, &board, w as f64, h as f64, 15, 0.0, &mut rng, 30.0);
-        let mut detected = Vec::new();
+        let (mut detected, mut images) = (Vec::new(), Vec::new());
         for (k, pose) in poses.iter().enumerate() {
             let lighting = Lighting { gradient: 0.3, noise_sigma: 2.0, seed: k as u64, ..Lighting::default() };
             let img = render_view(truth, w, h, &board, pose, lighting, 0.8).unwrap();
@@ -153,12 +153,27 @@ fn rendered_views_are_detected_and_calibrate_to_the_truth() {
             let worst = corners.iter().zip(&exact[k]).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
             assert!(worst < 0.5, "{w}x{h} view {k}: a corner {worst:.2} px from the truth (wrong order?)");
             detected.push(corners);
+            images.push(img);
         }
         let c = calibrate(&board, &detected, &CalibrationOptions::default()).unwrap();
         let k = c.camera;
         assert!((k.fx / truth.fx - 1.0).abs() < 0.002 && (k.fy / truth.fy - 1.0).abs() < 0.002, "{w}x{h}: fx {} fy {}", k.fx, k.fy);
         assert!((k.cx - truth.cx).abs() < 1.0 && (k.cy - truth.cy).abs() < 1.0, "{w}x{h}: ({}, {})", k.cx, k.cy);
         eprintln!("{w}x{h}: rms {:.3} px, fx {:.2} fy {:.2} cx {:.2} cy {:.2}", c.rms, k.fx, k.fy, k.cx, k.cy);
+        // Re-found in the board plane, the corners come closer to the truth, and so does the
+        // calibration.
+        let plane_views: Vec<calib::plane::View<'_>> = images.iter().zip(&detected).map(|(img, c)| calib::plane::View { pixels: img, width: w, height: h, corners: c }).collect();
+        let (refined, corners) = calib::calibrate_in_board_plane(&board, &plane_views, &CalibrationOptions::default(), 2).unwrap();
+        let mean_error = |views: &[Vec<Point2<f64>>]| {
+            let d: Vec<f64> = views.iter().zip(&exact).flat_map(|(v, e)| v.iter().zip(e).map(|(a, b)| (a - b).norm())).collect();
+            d.iter().sum::<f64>() / d.len() as f64
+        };
+        let (before, after) = (mean_error(&detected), mean_error(&corners));
+        assert!(after < 0.9 * before, "{w}x{h}: corners {before:.4} px from the truth detected, {after:.4} re-found");
+        let r = refined.camera;
+        let worse = |a: f64, b: f64| a.abs() > b.abs() * 1.5 + 1e-9;
+        assert!(!worse(r.fx - truth.fx, k.fx - truth.fx) && !worse(r.cx - truth.cx, k.cx - truth.cx) && !worse(r.cy - truth.cy, k.cy - truth.cy), "{w}x{h}: refined {r:?} against {k:?}");
+        eprintln!("{w}x{h}: corners {before:.4} -> {after:.4} px from the truth; rms {:.3} px, fx {:.2} fy {:.2} cx {:.2} cy {:.2}", refined.rms, r.fx, r.fy, r.cx, r.cy);
     }
 }
 
