@@ -11,7 +11,9 @@ ap.add_argument("--images", required=True)
 ap.add_argument("--board", default="9x6")
 ap.add_argument("--square", type=float, default=0.025)
 ap.add_argument("--poses")
+ap.add_argument("--cache", help="JSON file of the corners found per image, read and extended (a rerun on some of the views detects nothing again)")
 a = ap.parse_args()
+cache = json.load(open(a.cache)) if a.cache and os.path.exists(a.cache) else {}
 cols, rows = (int(v) for v in a.board.split("x"))
 objp = np.zeros((rows * cols, 3), np.float32)
 objp[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * a.square
@@ -21,15 +23,24 @@ size = None
 for f in files:
     g = cv2.imread(f, cv2.IMREAD_GRAYSCALE)
     size = (g.shape[1], g.shape[0])
-    t = time.perf_counter()
-    ok, corners = cv2.findChessboardCorners(g, (cols, rows), cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
-    if ok:
-        corners = cv2.cornerSubPix(g, corners, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3))
-    detect_ms.append((time.perf_counter() - t) * 1e3)
+    name = os.path.basename(f)
+    if name in cache:
+        found, ms = cache[name]
+        ok, corners = found is not None, (np.array(found, np.float32).reshape(-1, 1, 2) if found is not None else None)
+    else:
+        t = time.perf_counter()
+        ok, corners = cv2.findChessboardCorners(g, (cols, rows), cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+        if ok:
+            corners = cv2.cornerSubPix(g, corners, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3))
+        ms = (time.perf_counter() - t) * 1e3
+        cache[name] = [corners.reshape(-1, 2).tolist() if ok else None, ms]
+    detect_ms.append(ms)
     if ok:
         obj.append(objp)
         img.append(corners)
         used.append(os.path.basename(f))
+if a.cache:
+    json.dump(cache, open(a.cache, "w"))
 t = time.perf_counter()
 rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, size, None, None, flags=cv2.CALIB_FIX_K3)
 calibrate_ms = (time.perf_counter() - t) * 1e3

@@ -135,16 +135,8 @@ def ipc(args):
 
 
 def calibrate(args):
-    import glob, math
+    import glob, math, statistics
     root = args[0]
-    lines = ["Rendered views (`ravs calibrate render`: σ = 2 grey levels of noise, 0.8 px blur, a 30% lighting "
-             "gradient, radial and tangential distortion; the same images for both tools). Errors against the "
-             "rendering's truth; ravs estimates k1 k2 p1 p2 with k3 fixed, OpenCV with CALIB_FIX_K3.", "",
-             "| views | tool | found | detect ms / view (median) | calibrate ms | fx err % | fy err % | cx err px | cy err px | RMS px |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    hand = ["", "Hand-eye (camera on the flange) from the same views and the rendered flange poses:", "",
-            "| views | method | ravs rotation err ° | ravs translation err mm | OpenCV rotation err ° | OpenCV translation err mm |",
-            "|---|---|---|---|---|---|"]
     def rot(v):
         th = math.radians(math.sqrt(sum(x * x for x in v)))
         if th == 0:
@@ -162,34 +154,65 @@ def calibrate(args):
                 k, v = (x.strip() for x in line.split("=", 1))
                 vals[k] = json.loads(v) if v.startswith("[") else float(v)
         return vals
+    def errors(m, t):
+        return [100 * abs(m["fx"] / t["fx"] - 1), 100 * abs(m["fy"] / t["fy"] - 1), abs(m["cx"] - t["cx"]), abs(m["cy"] - t["cy"])]
+    mean = lambda xs: sum(xs) / len(xs)
+    sets = {}
+    for d in glob.glob(os.path.join(root, "*-s*")):
+        name, seed = os.path.basename(d).rsplit("-s", 1)
+        sets.setdefault(name, []).append((int(seed), d))
+    key = lambda n: (int(n.rsplit("-", 1)[1]), n)
+    lines = ["Rendered views (`ravs calibrate render`: σ = 2 grey levels of noise, 0.8 px blur, a 30% lighting "
+             "gradient, radial and tangential distortion; the same images for both tools), each set rendered with "
+             "several seeds. Errors against the rendering's truth, as means over the seeds; where the tools found "
+             "different views, both are compared on the views both found. ravs estimates k1 k2 p1 p2 with k3 fixed "
+             "(its corners re-found in the board plane, 2 rounds), OpenCV with CALIB_FIX_K3 (findChessboardCorners + "
+             "cornerSubPix 11x11).", "",
+             "| views | tool | seeds | found (mean) | detect ms / view | calibrate ms | fx err % | fy err % | cx err px | cy err px | RMS px |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    wins = ["", "Seeds in which ravs's error is at most OpenCV's:", "", "| views | fx | fy | cx | cy |", "|---|---|---|---|---|"]
+    hand = ["", "Hand-eye (camera on the flange) from the same views and the rendered flange poses, means over the seeds (ravs's error at most OpenCV's in k of n seeds):", "",
+            "| views | method | ravs rotation err ° | OpenCV rotation err ° | ravs translation err mm | OpenCV translation err mm | ravs ≤ OpenCV (rotation, translation) |",
+            "|---|---|---|---|---|---|---|"]
     sigma = []
-    common = []
-    for d in sorted(glob.glob(os.path.join(root, "common", "*"))):
-        r, o = json.load(open(os.path.join(d, "ravs.json"))), json.load(open(os.path.join(d, "opencv.json")))
-        t = toml_numbers(os.path.join(d, "truth.toml"))
-        label = os.path.basename(d).split("-")[0] + f", the {r['views']} views both found"
-        for tool, m in (("ravs", r), ("OpenCV", o)):
-            common.append(f"| {label} | {tool} | {100 * abs(m['fx'] / t['fx'] - 1):.3f} | {100 * abs(m['fy'] / t['fy'] - 1):.3f} | {abs(m['cx'] - t['cx']):.3f} | {abs(m['cy'] - t['cy']):.3f} | {m['rms_px']:.3f} |")
-    for d in sorted((p for p in glob.glob(os.path.join(root, "*")) if os.path.basename(p) != "common"), key=lambda p: (int(p.rsplit("-", 1)[1]), p)):
-        label = os.path.basename(d).replace("-", ", ") + " views"
-        t = toml_numbers(os.path.join(d, "truth.toml"))
-        he = toml_numbers(os.path.join(d, "hand_eye_truth.toml"))
-        r, o = json.load(open(os.path.join(d, "ravs.json"))), json.load(open(os.path.join(d, "opencv.json")))
-        for tool, m in (("ravs", r), ("OpenCV", o)):
-            lines.append(f"| {label} | {tool} | {m['views']} | {m['detect_ms_median']:.1f} | {m['calibrate_ms']:.1f} | "
-                         f"{100 * abs(m['fx'] / t['fx'] - 1):.3f} | {100 * abs(m['fy'] / t['fy'] - 1):.3f} | {abs(m['cx'] - t['cx']):.3f} | {abs(m['cy'] - t['cy']):.3f} | {m['rms_px']:.3f} |")
-        sd = r["std_dev"]
-        sigma.append(f"{label} {100 * sd['fx'] / r['fx']:.3f}% / {sd['cx']:.3f} / {sd['cy']:.3f} px")
-        for key, name in (("tsai", "Tsai-Lenz"), ("park", "Park-Martin"), ("daniilidis", "Daniilidis")):
-            ours = json.load(open(os.path.join(d, f"he-{key}.json")))
-            cv = o["hand_eye"][name]
-            dt = lambda v: 1e3 * math.sqrt(sum((a - b) ** 2 for a, b in zip(v, he["translation_m"])))
-            hand.append(f"| {label} | {name} | {angle(ours['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(ours['translation_m']):.3f} | "
-                        f"{angle(cv['theta_u_deg'], he['theta_u_deg']):.4f} | {dt(cv['translation_m']):.3f} |")
-    if common:
-        lines += ["", "Where the tools found different views, both again on the views both found:", "",
-                  "| views | tool | fx err % | fy err % | cx err px | cy err px | RMS px |", "|---|---|---|---|---|---|---|"] + common
-    lines += ["", "ravs's own standard deviations (its covariance) of fx / cx / cy: " + "; ".join(sigma) + "."]
+    for name in sorted(sets, key=key):
+        runs = sorted(sets[name])
+        label = name.replace("-", ", ") + " views"
+        per_tool = {"ravs": [], "OpenCV": []}
+        found = {"ravs": [], "OpenCV": []}
+        timing = {"ravs": ([], []), "OpenCV": ([], [])}
+        he_err = {}
+        sds = []
+        for seed, d in runs:
+            t = toml_numbers(os.path.join(d, "truth.toml"))
+            he = toml_numbers(os.path.join(d, "hand_eye_truth.toml"))
+            r, o = json.load(open(os.path.join(d, "ravs.json"))), json.load(open(os.path.join(d, "opencv.json")))
+            same = os.path.join(root, "common", os.path.basename(d))
+            rc, oc = (json.load(open(os.path.join(same, f))) for f in ("ravs.json", "opencv.json")) if os.path.isdir(same) else (r, o)
+            for tool, m, mc in (("ravs", r, rc), ("OpenCV", o, oc)):
+                per_tool[tool].append(errors(mc, t) + [mc["rms_px"]])
+                found[tool].append(m["views"])
+                timing[tool][0].append(m["detect_ms_median"])
+                timing[tool][1].append(m["calibrate_ms"])
+            sd = r["std_dev"]
+            sds.append((100 * sd["fx"] / r["fx"], sd["cx"], sd["cy"]))
+            for k, method in (("tsai", "Tsai-Lenz"), ("park", "Park-Martin"), ("daniilidis", "Daniilidis")):
+                ours = json.load(open(os.path.join(d, f"he-{k}.json")))
+                cv = o["hand_eye"][method]
+                dt = lambda v: 1e3 * math.sqrt(sum((a - b) ** 2 for a, b in zip(v, he["translation_m"])))
+                he_err.setdefault(method, []).append((angle(ours["theta_u_deg"], he["theta_u_deg"]), angle(cv["theta_u_deg"], he["theta_u_deg"]), dt(ours["translation_m"]), dt(cv["translation_m"])))
+        for tool in ("ravs", "OpenCV"):
+            e = per_tool[tool]
+            lines.append(f"| {label} | {tool} | {len(runs)} | {mean(found[tool]):.1f} | {statistics.median(timing[tool][0]):.1f} | {statistics.median(timing[tool][1]):.1f} | "
+                         + " | ".join(f"{mean([x[i] for x in e]):.{p}f}" for i, p in ((0, 4), (1, 4), (2, 3), (3, 3), (4, 3))) + " |")
+        n = len(runs)
+        wins.append(f"| {label} | " + " | ".join(f"{sum(per_tool['ravs'][s][i] <= per_tool['OpenCV'][s][i] for s in range(n))} of {n}" for i in range(4)) + " |")
+        for method, v in he_err.items():
+            rw, tw = sum(x[0] <= x[1] for x in v), sum(x[2] <= x[3] for x in v)
+            hand.append(f"| {label} | {method} | {mean([x[0] for x in v]):.4f} | {mean([x[1] for x in v]):.4f} | {mean([x[2] for x in v]):.3f} | {mean([x[3] for x in v]):.3f} | {rw}, {tw} of {n} |")
+        sigma.append(f"{label} {mean([x[0] for x in sds]):.4f}% / {mean([x[1] for x in sds]):.3f} / {mean([x[2] for x in sds]):.3f} px")
+    lines += wins
+    lines += ["", "ravs's own standard deviations (its covariance, mean over the seeds) of fx / cx / cy: " + "; ".join(sigma) + "."]
     return "\n".join(lines + hand)
 
 

@@ -23,8 +23,11 @@ use servo::PinholeCamera;
 /// resolution (the noise averages) and a fixed 24 (a wide square's edges became steps).
 const PER_SQUARE: (f64, f64) = (16.0, 3.0 * MAX_HALF as f64);
 
-/// Side of the resampled patch: the widest window, the central differences and room to move.
-const SIDE: usize = 2 * (MAX_HALF + 6) + 1;
+/// Margin of the resampled patch around the window: the central differences and room to move.
+const MARGIN: usize = 6;
+
+/// Side of the largest resampled patch (the widest window and its margin).
+const SIDE: usize = 2 * (MAX_HALF + MARGIN) + 1;
 
 /// One view as the refinement needs it: its grey pixels (`width` x `height`) and its corners.
 #[derive(Clone, Copy, Debug)]
@@ -43,14 +46,17 @@ pub struct View<'a> {
 /// `pose` (cTb) show it; `None` where the resampled patch leaves the image or the refinement
 /// does not settle.
 fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Point2<f64>, step: f64, half: i32, supersample: usize) -> Option<Point2<f64>> {
-    let centre = (SIDE / 2) as f64;
+    // The patch spans this window and its margin only.
+    let side = 2 * (half.clamp(1, MAX_HALF as i32) as usize + MARGIN) + 1;
+    let centre = (side / 2) as f64;
     let to_image = |u: f64, v: f64| camera.project(&(pose * Point3::new(m.x + (u - centre) * step, m.y + (v - centre) * step, 0.0)));
     let inside = |p: Point2<f64>| p.x >= 0.0 && p.y >= 0.0 && p.x <= (view.width - 1) as f64 && p.y <= (view.height - 1) as f64;
     // The centre of every resampled pixel, projected; one more row and column for the local
     // steps between them.
     const GRID: usize = SIDE + 1;
+    let grid = side + 1;
     let mut centres = [Point2::origin(); GRID * GRID];
-    for (k, row) in centres.chunks_exact_mut(GRID).enumerate() {
+    for (k, row) in centres.chunks_exact_mut(grid).take(grid).enumerate() {
         for (l, c) in row.iter_mut().enumerate() {
             *c = to_image(l as f64, k as f64).filter(|&p| inside(p))?;
         }
@@ -61,10 +67,10 @@ fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Poi
     let n = supersample.max(1);
     let sub: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64 - 0.5).collect();
     let mut patch = [0f64; SIDE * SIDE];
-    for (k, row) in patch.chunks_exact_mut(SIDE).enumerate() {
+    for (k, row) in patch.chunks_exact_mut(side).take(side).enumerate() {
         for (l, px) in row.iter_mut().enumerate() {
-            let c = centres[k * GRID + l];
-            let (du, dv) = (centres[k * GRID + l + 1] - c, centres[(k + 1) * GRID + l] - c);
+            let c = centres[k * grid + l];
+            let (du, dv) = (centres[k * grid + l + 1] - c, centres[(k + 1) * grid + l] - c);
             let mut sum = 0.0;
             for &b in &sub {
                 for &a in &sub {
@@ -75,10 +81,10 @@ fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Poi
         }
     }
     let sample = |p: Point2<f64>| {
-        let (x, y) = (p.x.clamp(0.0, (SIDE - 1) as f64 - 1e-9), p.y.clamp(0.0, (SIDE - 1) as f64 - 1e-9));
+        let (x, y) = (p.x.clamp(0.0, (side - 1) as f64 - 1e-9), p.y.clamp(0.0, (side - 1) as f64 - 1e-9));
         let (x0, y0) = (x as usize, y as usize);
         let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-        let at = |xx: usize, yy: usize| patch[yy * SIDE + xx];
+        let at = |xx: usize, yy: usize| patch[yy * side + xx];
         (at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx) * (1.0 - fy) + (at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx) * fy
     };
     let found = refine_with(&sample, Point2::new(centre, centre), half);
