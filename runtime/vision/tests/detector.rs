@@ -245,7 +245,7 @@ fn pruning_tiles_never_changes_the_corners() {
 }
 
 #[test]
-fn the_fused_smoothing_and_gradient_pass_equals_the_stages_one_by_one() {
+fn the_fused_pass_equals_smoothing_gradients_and_suppression_one_by_one() {
     use vision::gaussian::gaussian_blur;
     use vision::gradient::{gradients, GradientOperator, Norm};
     use vision::nms::suppress;
