@@ -10,7 +10,7 @@
 use crate::bands::{clamp_row, Bands};
 use crate::gaussian::{blur_rows, BlurScratch, GaussianKernel, RowSink, GROUP};
 use crate::harris::{segment_maxima, SEGMENT};
-use crate::gradient::{gradient_row, GradientOperator, GradientScratch, Gradients, Norm, Sector};
+use crate::gradient::{for_each_band, gradient_row, GradientOperator, GradientScratch, Gradients, Norm, Sector};
 use crate::image::{GreyView, Plane};
 use crate::nms::suppress_row;
 use crate::otsu::Histogram;
@@ -212,53 +212,42 @@ pub(crate) fn smooth_gradients_suppress_into(
     segments: &mut Plane<u16>,
 ) {
     let (w, h) = (src.width(), src.height());
-    g.resize(w, h);
     nms.resize(w, h);
     let segs = w.div_ceil(SEGMENT);
     segments.resize(segs, h);
-    let n = bands.rows * w;
-    g.gx.as_mut_slice()
-        .par_chunks_mut(n)
-        .zip(g.gy.as_mut_slice().par_chunks_mut(n))
-        .zip(g.mag.as_mut_slice().par_chunks_mut(n))
-        .zip(g.dir.as_mut_slice().par_chunks_mut(n))
-        .zip(nms.as_mut_slice().par_chunks_mut(n))
-        .zip(segments.as_mut_slice().par_chunks_mut(bands.rows * segs))
-        .zip(scratch[..bands.count].par_iter_mut())
-        .enumerate()
-        .for_each(|(b, ((((((gx, gy), mag), dir), nms), segments), sc))| {
-            let t = Instant::now();
-            let rows = bands.range(b);
-            sc.ring.resize(RING * w, 0);
-            for e in [&mut sc.above, &mut sc.below] {
-                e.gx.resize(w, 0);
-                e.gy.resize(w, 0);
-                e.mag.resize(w, 0);
-                e.dir.resize(w, 0);
-            }
-            sc.grey.clear();
-            sc.survivors.clear();
-            let FusedScratch { blur, ring, sobel, above, below, grey, survivors, time } = sc;
-            let mut sink = Sink {
-                ring,
-                w,
-                h,
-                band: rows.clone(),
-                out: BandOut { gx, gy, mag, dir, nms, segments },
-                above,
-                below,
-                op,
-                norm,
-                sobel,
-                grey: grey_hist.then_some(grey),
-                survivors,
-                gradient_time: Duration::ZERO,
-                nms_time: Duration::ZERO,
-            };
-            // Two smoothed rows beyond the band at each end (where the frame has them): the
-            // gradient row beyond it needs its neighbours.
-            blur_rows(src, k, rows.start.saturating_sub(2)..(rows.end + 2).min(h), blur, &mut sink);
-            let (gradient, nms) = (sink.gradient_time, sink.nms_time);
-            *time = StageSplit { blur: t.elapsed().saturating_sub(gradient + nms), gradient, nms };
-        });
+    let extra = nms.as_mut_slice().par_chunks_mut(bands.rows * w).zip(segments.as_mut_slice().par_chunks_mut(bands.rows * segs)).zip(scratch[..bands.count].par_iter_mut());
+    for_each_band(g, w, h, bands, extra, |rows, (gx, gy, mag, dir), ((nms, segments), sc)| {
+        let t = Instant::now();
+        sc.ring.resize(RING * w, 0);
+        for e in [&mut sc.above, &mut sc.below] {
+            e.gx.resize(w, 0);
+            e.gy.resize(w, 0);
+            e.mag.resize(w, 0);
+            e.dir.resize(w, 0);
+        }
+        sc.grey.clear();
+        sc.survivors.clear();
+        let FusedScratch { blur, ring, sobel, above, below, grey, survivors, time } = sc;
+        let mut sink = Sink {
+            ring,
+            w,
+            h,
+            band: rows.clone(),
+            out: BandOut { gx, gy, mag, dir, nms, segments },
+            above,
+            below,
+            op,
+            norm,
+            sobel,
+            grey: grey_hist.then_some(grey),
+            survivors,
+            gradient_time: Duration::ZERO,
+            nms_time: Duration::ZERO,
+        };
+        // Two smoothed rows beyond the band at each end (where the frame has them): the
+        // gradient row beyond it needs its neighbours.
+        blur_rows(src, k, rows.start.saturating_sub(2)..(rows.end + 2).min(h), blur, &mut sink);
+        let (gradient, nms) = (sink.gradient_time, sink.nms_time);
+        *time = StageSplit { blur: t.elapsed().saturating_sub(gradient + nms), gradient, nms };
+    });
 }

@@ -291,8 +291,11 @@ fn sobel_blocks(_: &[u16], _: &[u16], _: &[u16], _: Norm, _: BandPlanes<'_>) -> 
 pub(crate) type BandPlanes<'a> = (&'a mut [i16], &'a mut [i16], &'a mut [u16], &'a mut [Sector]);
 
 /// Sizes `g` to `w` x `h` and runs `f` on every band of rows in parallel, with the band's
-/// part of each plane and its scratch.
-fn for_each_band<S: Send>(g: &mut Gradients, w: usize, h: usize, bands: &Bands, scratch: &mut [S], f: impl Fn(std::ops::Range<usize>, BandPlanes<'_>, &mut S) + Sync) {
+/// part of each plane and its item of `extra` (one per band: its scratch, other planes' rows).
+pub(crate) fn for_each_band<E>(g: &mut Gradients, w: usize, h: usize, bands: &Bands, extra: E, f: impl Fn(std::ops::Range<usize>, BandPlanes<'_>, E::Item) + Sync)
+where
+    E: IndexedParallelIterator,
+{
     g.resize(w, h);
     let n = bands.rows * w;
     g.gx.as_mut_slice()
@@ -300,14 +303,14 @@ fn for_each_band<S: Send>(g: &mut Gradients, w: usize, h: usize, bands: &Bands, 
         .zip(g.gy.as_mut_slice().par_chunks_mut(n))
         .zip(g.mag.as_mut_slice().par_chunks_mut(n))
         .zip(g.dir.as_mut_slice().par_chunks_mut(n))
-        .zip(scratch[..bands.count].par_iter_mut())
+        .zip(extra)
         .enumerate()
-        .for_each(|(b, ((((gx, gy), m), d), sc))| f(bands.range(b), (gx, gy, m, d), sc));
+        .for_each(|(b, ((((gx, gy), m), d), e))| f(bands.range(b), (gx, gy, m, d), e));
 }
 
 /// Computes all gradient planes of the smoothed image `s`.
 pub(crate) fn gradients_into(s: &Plane<u16>, op: GradientOperator, norm: Norm, bands: &Bands, scratch: &mut [GradientScratch], g: &mut Gradients) {
-    for_each_band(g, s.width(), s.height(), bands, scratch, |rows, planes, sc| gradient_band(s, op, norm, rows, planes, sc));
+    for_each_band(g, s.width(), s.height(), bands, scratch[..bands.count].par_iter_mut(), |rows, planes, sc| gradient_band(s, op, norm, rows, planes, sc));
 }
 
 /// Gradients of a smoothed image: the one-call form, allocating its own buffers.
@@ -355,7 +358,7 @@ fn colour_row(rows: [[&[u16]; 3]; 3], s: &mut [GradientScratch; 3], gx: &mut [i1
 /// Colour gradients of three smoothed channels (Sobel per channel, combined after Di Zenzo).
 pub(crate) fn colour_gradients_into(s: [&Plane<u16>; 3], bands: &Bands, scratch: &mut [[GradientScratch; 3]], g: &mut Gradients) {
     let (w, h) = (s[0].width(), s[0].height());
-    for_each_band(g, w, h, bands, scratch, |rows, (gx, gy, m, d), sc| {
+    for_each_band(g, w, h, bands, scratch[..bands.count].par_iter_mut(), |rows, (gx, gy, m, d), sc| {
         for y in rows.clone() {
             let (ya, yc) = (clamp_row(y as isize - 1, h), clamp_row(y as isize + 1, h));
             let r = s.map(|p| [p.row(ya), p.row(y), p.row(yc)]);
