@@ -70,7 +70,9 @@ impl DetectorParams {
     }
 }
 
-/// Wall time of each stage of the last frame.
+/// Wall time of each stage of the last frame. On grey frames smoothing, gradients and
+/// suppression are one pass (module `fused`): its wall time is split between the three as
+/// the worker threads' own time in each was.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
     /// RGB to grey (zero for grey input).
