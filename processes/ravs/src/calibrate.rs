@@ -61,7 +61,8 @@ pub struct CameraArgs {
     /// Also write OpenCV's calibration YAML.
     #[arg(long)]
     opencv: Option<PathBuf>,
-    /// Write each view with the detected corners (green) and the reprojected ones (red).
+    /// Write each view with the corners the calibration used (green; re-found in the board plane
+    /// unless `--plane-rounds 0`) and the reprojected ones (red).
     #[arg(long)]
     overlay: Option<PathBuf>,
     /// Estimate k3 too.

@@ -101,12 +101,13 @@ fn find_at_one_scale(img: &[u8], width: usize, height: usize, board: &Board) -> 
     order(&grid, &candidates, board, &sample)
 }
 
-pub(crate) fn bilinear(img: &[u8], w: usize, h: usize, p: Point2<f64>) -> f64 {
+/// `img` (`w` x `h`, any pixel type) at sub-pixel `p`, bilinearly, clamped to the image.
+pub(crate) fn bilinear<T: Copy + Into<f64>>(img: &[T], w: usize, h: usize, p: Point2<f64>) -> f64 {
     let x = p.x.clamp(0.0, (w - 1) as f64 - 1e-9);
     let y = p.y.clamp(0.0, (h - 1) as f64 - 1e-9);
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-    let at = |xx: usize, yy: usize| img[yy.min(h - 1) * w + xx.min(w - 1)] as f64;
+    let at = |xx: usize, yy: usize| img[yy.min(h - 1) * w + xx.min(w - 1)].into();
     (at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx) * (1.0 - fy) + (at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx) * fy
 }
 

@@ -23,6 +23,9 @@ use servo::PinholeCamera;
 /// resolution (the noise averages) and a fixed 24 (a wide square's edges became steps).
 const PER_SQUARE: (f64, f64) = (16.0, 3.0 * MAX_HALF as f64);
 
+/// Most samples per resampled pixel along each axis.
+const MAX_SUPERSAMPLE: usize = 8;
+
 /// Margin of the resampled patch around the window: the central differences and room to move.
 const MARGIN: usize = 6;
 
@@ -64,30 +67,25 @@ fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Poi
     // Each resampled pixel is the mean of supersample² samples over its area, so that a
     // square many pixels wide in the image is reduced without aliasing its noise. Within a
     // pixel the mapping is affine to well below a hundredth of a pixel.
-    let n = supersample.max(1);
-    let sub: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) / n as f64 - 0.5).collect();
+    let n = supersample.clamp(1, MAX_SUPERSAMPLE);
+    let offsets: [f64; MAX_SUPERSAMPLE] = std::array::from_fn(|i| (i as f64 + 0.5) / n as f64 - 0.5);
+    let sub = &offsets[..n];
     let mut patch = [0f64; SIDE * SIDE];
     for (k, row) in patch.chunks_exact_mut(side).take(side).enumerate() {
         for (l, px) in row.iter_mut().enumerate() {
             let c = centres[k * grid + l];
             let (du, dv) = (centres[k * grid + l + 1] - c, centres[(k + 1) * grid + l] - c);
             let mut sum = 0.0;
-            for &b in &sub {
-                for &a in &sub {
+            for &b in sub {
+                for &a in sub {
                     sum += bilinear(view.pixels, view.width, view.height, c + du * a + dv * b);
                 }
             }
             *px = sum / (n * n) as f64;
         }
     }
-    let sample = |p: Point2<f64>| {
-        let (x, y) = (p.x.clamp(0.0, (side - 1) as f64 - 1e-9), p.y.clamp(0.0, (side - 1) as f64 - 1e-9));
-        let (x0, y0) = (x as usize, y as usize);
-        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-        let at = |xx: usize, yy: usize| patch[yy * side + xx];
-        (at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx) * (1.0 - fy) + (at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx) * fy
-    };
-    let found = refine_with(&sample, Point2::new(centre, centre), half);
+    let patch = &patch[..side * side];
+    let found = refine_with(&|p| bilinear(patch, side, side, p), Point2::new(centre, centre), half);
     let moved = (found - Point2::new(centre, centre)).norm();
     if !(moved.is_finite() && moved < half as f64 / 2.0) {
         return None;
@@ -126,7 +124,7 @@ fn refind_all(board: &Board, views: &[View<'_>], camera: &PinholeCamera, poses: 
             let px = square_px(board, v.corners);
             let per = (px / 2.0).clamp(PER_SQUARE.0, PER_SQUARE.1);
             let (step, half) = (board.square / per, (per / 3.0).round() as i32);
-            let supersample = (px / per).ceil().clamp(1.0, 8.0) as usize;
+            let supersample = (px / per).ceil().clamp(1.0, MAX_SUPERSAMPLE as f64) as usize;
             plane.iter().zip(v.corners).map(|(m, detected)| refind(v, camera, pose, *m, step, half, supersample).unwrap_or(*detected)).collect()
         })
         .collect()
