@@ -292,11 +292,9 @@ impl EdgeDetector {
                 let share = |part: f64| wall.mul_f64(part / (blur + grad + nms).max(1e-12));
                 (times.gaussian, times.gradient) = (share(blur), share(grad));
                 times.nms = wall.saturating_sub(times.gaussian + times.gradient);
-                ws.survivors.clear();
-                ws.grey_total.clear();
-                for s in fused {
-                    ws.survivors.merge(&s.survivors);
-                    ws.grey_total.merge(&s.grey);
+                ws.survivors.set_sum_of(fused.iter().map(|s| &s.survivors));
+                if grey_otsu {
+                    ws.grey_total.set_sum_of(fused.iter().map(|s| &s.grey));
                 }
                 if adaptive {
                     histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);

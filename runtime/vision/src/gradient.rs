@@ -145,10 +145,17 @@ fn sobel_row(a: &[u16], b: &[u16], c: &[u16], s: &mut SobelRows, gx: &mut [i16],
         gy[x] = d[x - 1] + 2 * d[x] + d[x + 1];
     }
     for x in [0, w - 1] {
-        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-        gx[x] = v[xr] - v[xl];
-        gy[x] = d[xl] + 2 * d[x] + d[xr];
+        (gx[x], gy[x]) = sobel_at(a, b, c, x);
     }
+}
+
+/// Sobel (gx, gy) at column `x` of the smoothed rows above (`a`), at (`b`) and below (`c`),
+/// the columns beyond the frame replicated.
+fn sobel_at(a: &[u16], b: &[u16], c: &[u16], x: usize) -> (i16, i16) {
+    let (xl, xr) = (x.saturating_sub(1), (x + 1).min(b.len() - 1));
+    let gx = (a[xr] + 2 * b[xr] + c[xr]) as i16 - (a[xl] + 2 * b[xl] + c[xl]) as i16;
+    let gy = (c[xl] as i16 - a[xl] as i16) + 2 * (c[x] as i16 - a[x] as i16) + (c[xr] as i16 - a[xr] as i16);
+    (gx, gy)
 }
 
 fn gradient_band(
@@ -180,12 +187,9 @@ pub(crate) fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator
             } else {
                 // The frame's columns and the ragged end, one by one.
                 for x in (0..done.start).chain(done.end..w) {
-                    let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-                    gx[x] = (a[xr] + 2 * b[xr] + c[xr]) as i16 - (a[xl] + 2 * b[xl] + c[xl]) as i16;
-                    gy[x] = (c[xl] as i16 - a[xl] as i16) + 2 * (c[x] as i16 - a[x] as i16) + (c[xr] as i16 - a[xr] as i16);
+                    (gx[x], gy[x]) = sobel_at(a, b, c, x);
                 }
-                magnitude_and_sector(norm, 0..done.start, (gx, gy, m, d));
-                magnitude_and_sector(norm, done.end..w, (gx, gy, m, d));
+                magnitude_and_sector(norm, (0..done.start).chain(done.end..w), (gx, gy, m, d));
             }
         }
         GradientOperator::Kirsch => {
@@ -200,7 +204,7 @@ pub(crate) fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator
 }
 
 /// Magnitude and sector of the gradients at columns `xs`.
-fn magnitude_and_sector(norm: Norm, xs: std::ops::Range<usize>, (gx, gy, m, d): BandPlanes<'_>) {
+fn magnitude_and_sector(norm: Norm, xs: impl Iterator<Item = usize>, (gx, gy, m, d): BandPlanes<'_>) {
     for x in xs {
         let (a, b) = (gx[x] as i32, gy[x] as i32);
         m[x] = magnitude(a, b, norm);

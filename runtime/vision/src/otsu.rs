@@ -140,6 +140,11 @@ impl Histogram {
 
     /// Sets the counts to the sum of `parts` (same bin width), e.g. the per-band histograms.
     pub fn set_sum(&mut self, parts: &[Histogram]) {
+        self.set_sum_of(parts.iter());
+    }
+
+    /// [`Self::set_sum`] over histograms held elsewhere (each band's scratch).
+    pub fn set_sum_of<'a>(&mut self, parts: impl Iterator<Item = &'a Histogram>) {
         self.clear();
         for part in parts {
             self.merge(part);
