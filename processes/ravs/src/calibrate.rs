@@ -180,6 +180,16 @@ struct Detected {
     grey: Option<image::GrayImage>,
 }
 
+impl Detected {
+    /// The view as the board-plane refinement takes it, where the board was found.
+    fn plane_view(&self) -> Option<PlaneView<'_>> {
+        match (&self.corners, &self.grey) {
+            (Ok(corners), Some(g)) => Some(PlaneView { pixels: g.as_raw(), width: self.size.0, height: self.size.1, corners }),
+            _ => None,
+        }
+    }
+}
+
 /// Detects the board in each file.
 fn detect_all(files: &[PathBuf], board: &Board, detect_ms: &mut Vec<f64>) -> Vec<Detected> {
     let pb = bar(files.len(), "detecting");
@@ -228,13 +238,7 @@ fn camera(a: CameraArgs) -> Result<ExitCode> {
     }
     let options = CalibrationOptions { tangential: !a.no_tangential, k3: a.k3, skew: a.skew, ..CalibrationOptions::default() };
     let started = std::time::Instant::now();
-    let plane_views: Vec<PlaneView<'_>> = used
-        .iter()
-        .map(|d| {
-            let g = d.grey.as_ref().expect("a usable view was read");
-            PlaneView { pixels: g.as_raw(), width: d.size.0, height: d.size.1, corners: d.corners.as_ref().expect("usable") }
-        })
-        .collect();
+    let plane_views: Vec<PlaneView<'_>> = used.iter().map(|d| d.plane_view().expect("a usable view was read")).collect();
     let (c, views) = calibrate_in_board_plane(&board, &plane_views, &options, a.plane_rounds)?;
     let calibrate_ms = started.elapsed().as_secs_f64() * 1e3;
     let (w, h) = used[0].size;
@@ -330,13 +334,12 @@ fn hand_eye_cmd(a: HandEyeArgs) -> Result<ExitCode> {
     for d in &found {
         let n = name(&d.file);
         let pose = rows.iter().find(|(img, _)| *img == n).map(|(_, p)| *p).with_context(|| format!("{file}: no pose for image {n}"))?;
-        match (&d.corners, &d.grey) {
-            (Ok(c), Some(g)) => {
+        match &d.corners {
+            Ok(_) => {
                 flange.push(pose);
-                views.push(PlaneView { pixels: g.as_raw(), width: d.size.0, height: d.size.1, corners: c });
+                views.push(d.plane_view().expect("a usable view was read"));
             }
-            (Err(why), _) => eprintln!("skipped {n}: {why}"),
-            (Ok(_), None) => unreachable!("corners come from a read image"),
+            Err(why) => eprintln!("skipped {n}: {why}"),
         }
     }
     let boards = board_poses_in_board_plane(&camera, &board, &views, a.plane_rounds)?;

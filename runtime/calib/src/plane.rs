@@ -93,6 +93,15 @@ fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Poi
     to_image(found.x, found.y)
 }
 
+/// Every view's pixels fill its size (at least 2x2); the corner counts are the calibration's
+/// own check.
+fn check(views: &[View<'_>]) -> Result<(), CalibError> {
+    match views.iter().enumerate().find(|(_, v)| v.width < 2 || v.height < 2 || v.pixels.len() != v.width * v.height) {
+        Some((i, v)) => Err(CalibError::Inconsistent(format!("view {}: {} pixels for {}x{} (expected width x height, at least 2x2)", i + 1, v.pixels.len(), v.width, v.height))),
+        None => Ok(()),
+    }
+}
+
 /// Image pixels per board square in a view: the mean distance of neighbouring corners.
 fn square_px(board: &Board, corners: &[Point2<f64>]) -> f64 {
     let (mut sum, mut n) = (0.0, 0);
@@ -134,6 +143,7 @@ fn refind_all(board: &Board, views: &[View<'_>], camera: &PinholeCamera, poses: 
 /// the last calibration and calibrates again (see the module). Returns the last calibration and
 /// the corners it used.
 pub fn calibrate_in_board_plane(board: &Board, views: &[View<'_>], options: &CalibrationOptions, rounds: usize) -> Result<(Calibration, Vec<Vec<Point2<f64>>>), CalibError> {
+    check(views)?;
     let mut corners: Vec<Vec<Point2<f64>>> = views.iter().map(|v| v.corners.to_vec()).collect();
     let mut c = calibrate(board, &corners, options)?;
     for _ in 0..rounds {
@@ -146,6 +156,7 @@ pub fn calibrate_in_board_plane(board: &Board, views: &[View<'_>], options: &Cal
 /// The board's pose in each view (cTb) through a known `camera`, its corners re-found in the
 /// board plane of the last poses `rounds` times.
 pub fn board_poses_in_board_plane(camera: &PinholeCamera, board: &Board, views: &[View<'_>], rounds: usize) -> Result<Vec<Isometry3<f64>>, CalibError> {
+    check(views)?;
     let detected: Vec<Vec<Point2<f64>>> = views.iter().map(|v| v.corners.to_vec()).collect();
     let mut poses = board_poses(camera, board, &detected)?;
     for _ in 0..rounds {

@@ -91,6 +91,14 @@ fn a_bad_view_is_flagged_and_bad_input_refused() {
     let e = calibrate(&board, &short, &CalibrationOptions::default()).unwrap_err().to_string();
     assert!(e.contains("view 2 has 53 corners, the 9x6 board 54"), "{e}");
     assert!(Board::new(2, 6, 0.02).is_err() && Board::new(9, 6, 0.0).is_err());
+    // The board-plane refinement refuses pixels that do not fill the view's size.
+    let pixels = vec![0u8; 640 * 480];
+    let mut plane_views: Vec<calib::plane::View<'_>> = seen.iter().map(|c| calib::plane::View { pixels: &pixels, width: 640, height: 480, corners: c }).collect();
+    plane_views[2].pixels = &pixels[..1000];
+    let e = calib::calibrate_in_board_plane(&board, &plane_views, &CalibrationOptions::default(), 1).unwrap_err().to_string();
+    assert!(e.contains("view 3: 1000 pixels for 640x480"), "{e}");
+    let e = calib::board_poses_in_board_plane(&truth, &board, &plane_views, 1).unwrap_err().to_string();
+    assert!(e.contains("view 3: 1000 pixels for 640x480"), "{e}");
 }
 
 fn perturb(p: &Isometry3<f64>, deg: f64, m: f64, rng: &mut Rng) -> Isometry3<f64> {
