@@ -270,6 +270,13 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
     let k = faulted_after.expect("no fault after unplugging");
     assert!(k < tolerance as usize + 2, "fault after {k} cycles, tolerance {tolerance}");
     assert!(guard.v.iter().all(|v| *v == 0.0), "still moving: {:?}", guard.v);
+    // The state read's reply lost for 6 ms (SOEM's own three tries; it then reads state 0 on
+    // every slave, as a stalled host does): the read is made again, so the report does not
+    // name slave 1.
+    assert!(bus.inject("lose 3 after 1").starts_with("ok"));
+    d.master().read_states();
+    let states: Vec<u16> = d.master().slaves().iter().map(|s| s.state).collect();
+    assert_eq!(states, [8, 8, 8, 0, 0, 0], "AL states after a lost reply");
     // Back in, reset: configured again, enabled from where the arm stands.
     assert!(bus.inject("plug 4").contains("plugged 6/6"));
     d.request_reset();
@@ -286,6 +293,36 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
         assert!(d.cycle(&qd).ready);
         guard.check(&d, &ax);
     }
+}
+
+#[test]
+fn frames_that_queued_behind_a_stalled_mock_are_left_unanswered() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // A tolerance the stall fits in: this test is about what comes back after it.
+    let (bus, mut d) = enabled_drives("stall", 200);
+    let stale = || -> u64 {
+        let status = bus.inject("status");
+        status.split_whitespace().skip_while(|w| *w != "stale").nth(1).unwrap_or_else(|| panic!("{status}")).trim_end_matches(';').parse().unwrap()
+    };
+    let (stale_before, lost_before) = (stale(), d.lost_cycles);
+    // The mock stops reading for 50 ms, as when the host takes its CPU away: the master's
+    // frames queue in its socket, and each cycle waits out its 750 µs.
+    assert!(bus.inject("stall 50").starts_with("ok"));
+    let mut good_in_a_row = 0;
+    for _ in 0..5000 {
+        let out = d.cycle(&[0.0; AXES]);
+        assert!(out.fault.is_none(), "{:?}", out.fault);
+        good_in_a_row = if out.wkc_ok { good_in_a_row + 1 } else { 0 };
+        if good_in_a_row == 50 && d.lost_cycles > lost_before {
+            break;
+        }
+    }
+    assert_eq!(good_in_a_row, 50, "the bus did not come back after the stall");
+    // Every frame older than 2 ms when the mock came back went unanswered: only the last few
+    // of the stall (and none of those after it) were answered, too late for their cycles.
+    let (stale, lost) = (stale() - stale_before, d.lost_cycles - lost_before);
+    assert!(lost >= 20, "only {lost} cycles lost in a 50 ms stall");
+    assert!(stale <= lost && stale + 5 >= lost, "{stale} frames left unanswered of {lost} lost");
 }
 
 #[test]

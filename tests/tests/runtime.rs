@@ -57,14 +57,23 @@ impl Drop for Proc {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+        if std::thread::panicking() {
+            // A failed test shows what its processes said: on CI that is all there is to go on.
+            let log = std::fs::read_to_string(&self.log).unwrap_or_default();
+            let tail: Vec<&str> = log.lines().rev().take(40).collect();
+            eprintln!("--- last lines of {} ---", self.log.display());
+            for line in tail.iter().rev() {
+                eprintln!("{line}");
+            }
+        }
     }
 }
 
-/// The demo cell with this test's own service names and `changes` applied to the camera, on
+/// The demo cell with this test's own service names and `changes` applied to its text, on
 /// the simulated drive (the closed-loop test puts it on its own mock bus).
-fn config(dir: &Path, test: &str, camera: &[(&str, &str)]) -> (PathBuf, rt_config::CellConfig) {
+fn config(dir: &Path, test: &str, changes: &[(&str, &str)]) -> (PathBuf, rt_config::CellConfig) {
     let mut text = rt_config::DEMO.replacen("drive = \"ethercat\"", "drive = \"simulated\"", 1);
-    for (from, to) in camera {
+    for (from, to) in changes {
         assert!(text.contains(from), "demo profile lacks {from:?}");
         text = text.replacen(from, to, 1);
     }
@@ -259,7 +268,10 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     // through shared memory and EtherCAT frames.
     let d = scratch("closed-loop");
     let bus = format!("loop{}", std::process::id() % 10000);
-    let (path, cell) = config(&d, "loop", &[]);
+    // 250 bad cycles before a bus fault instead of the demo's 10: with both vCPUs busy, this
+    // VM's host takes them away for up to ~40 ms (cyclictest at SCHED_FIFO 80 under load),
+    // and this test is about the loop and a real fault, not the tolerance (tests/bus.rs).
+    let (path, cell) = config(&d, "loop", &[("fault_cycles = 10", "fault_cycles = 250")]);
     let text = std::fs::read_to_string(&path).unwrap().replacen("drive = \"simulated\"", "drive = \"ethercat\"", 1).replacen("interface = \"ravs-bus0\"", &format!("interface = \"ravs-{bus}0\""), 1);
     std::fs::write(&path, text).unwrap();
     assert_eq!(cell.control.law, "ibvs");
@@ -279,16 +291,37 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
     let servo = |s: &shm_schemas::RobotState| s.mode == shm_schemas::Mode::Servo as u32;
-    let servoing = until("servoing", Duration::from_secs(60), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| servo(s) && s.servo_error_px > 5.0));
-    let done = until("convergence below 0.5 px", Duration::from_secs(90), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| servo(s) && s.servo_error_px < 0.5));
+    let control_socket = mock_slave::bus::BusNames::new(&bus).unwrap().control;
+    let mock_log = mock_slave::bus::BusNames::new(&bus).unwrap().log;
+    // Waits for a robot state that `want` accepts; a timeout says the last state seen and
+    // what the mock logged.
+    let mut last = None;
+    let mut state = |what: &str, timeout: Duration, want: &dyn Fn(&RobotState) -> bool| -> RobotState {
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Some(s) = states.receive().unwrap() {
+                let s = *s.payload();
+                last = Some(s);
+                if want(&s) {
+                    return s;
+                }
+            }
+            if Instant::now() > deadline {
+                let mock = std::fs::read_to_string(&mock_log).unwrap_or_default();
+                panic!("timed out waiting for {what}; last state {last:?}\n--- the mock's log ---\n{mock}");
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    let servoing = state("servoing", Duration::from_secs(60), &|s| servo(s) && s.servo_error_px > 5.0);
+    let done = state("convergence below 0.5 px", Duration::from_secs(90), &|s| servo(s) && s.servo_error_px < 0.5);
     let moved = (0..6).map(|j| (done.joint_positions[j] - servoing.joint_positions[j]).abs()).fold(0.0, f64::max);
     assert!(moved > 0.01, "the arm hardly moved: {moved} rad");
-    let figures = until("bus figures", Duration::from_secs(5), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.bus_roundtrip_p99_ns > 0));
+    let figures = state("bus figures", Duration::from_secs(5), &|s| s.bus_roundtrip_p99_ns > 0);
     assert_eq!(figures.faults & (shm_schemas::faults::BUS | shm_schemas::faults::DRIVE), 0);
     // Pull the cable in front of drive 5: control stops and holds, saying where.
-    let control_socket = mock_slave::bus::BusNames::new(&bus).unwrap().control;
     mock_slave::send_command(&control_socket, "unplug 5").unwrap();
-    let stopped = until("bus fault", Duration::from_secs(5), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| s.mode == shm_schemas::Mode::Fault as u32));
+    let stopped = state("bus fault", Duration::from_secs(5), &|s| s.mode == shm_schemas::Mode::Fault as u32);
     assert!(stopped.faults & shm_schemas::faults::BUS != 0 && stopped.fault_slave == 5, "{stopped:?}");
     assert!(stopped.joint_velocities.iter().all(|v| *v == 0.0));
     // Back in, and the operator's reset: the bus is configured again and servoing resumes.
@@ -296,7 +329,7 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     let mut reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
     reset.sequence = 1;
     commands.send_copy(reset).unwrap();
-    until("servoing after the reset", Duration::from_secs(20), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| servo(s) && s.faults & shm_schemas::faults::BUS == 0));
+    state("servoing after the reset", Duration::from_secs(20), &|s| servo(s) && s.faults & shm_schemas::faults::BUS == 0);
     assert!(camera.terminate().success());
     assert!(vision.terminate().success());
     assert!(control.terminate().success());

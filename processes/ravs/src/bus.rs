@@ -19,8 +19,8 @@ pub enum BusCommand {
     Down(NameArgs),
     /// Show what SOEM finds on the cell's interface; with --op, run it through OP and back.
     Scan(ScanArgs),
-    /// Inject a fault into the running mock (drop F | delay F US | unplug N | plug N |
-    /// fault N CODE | safeop N CODE | status).
+    /// Inject a fault into the running mock (drop F | delay F US | lose N after M |
+    /// stall MS | unplug N | plug N | fault N CODE | safeop N CODE | status).
     Fault(FaultArgs),
 }
 

@@ -268,10 +268,17 @@ impl Master {
         Ok(())
     }
 
-    /// Reads every slave's AL status into the slave list.
+    /// Reads every slave's AL status into the slave list. A read that no slave answered is
+    /// made again, up to three times: SOEM reads a lost reply as state 0 on every slave, and
+    /// the fault report would name slave 1 as the one missing.
     pub fn read_states(&mut self) {
-        // SAFETY: the context is set up; SOEM fills the slave list.
-        unsafe { sys::ecx_readstate(self.ctx()) };
+        for _ in 0..3 {
+            // SAFETY: the context is set up; SOEM fills the slave list.
+            unsafe { sys::ecx_readstate(self.ctx()) };
+            if (1..=self.slave_count()).any(|i| self.s.slaves[i].state != 0) {
+                return;
+            }
+        }
     }
 
     /// Asks every slave for `target` and waits up to `timeout_us` for all of them; a slave

@@ -11,6 +11,10 @@ pub enum Command {
     Drop(f64),
     /// Delay this fraction of frames by this many µs.
     Delay(f64, u64),
+    /// Let the next M frames through, then lose the N after them: `lose N after M`.
+    Lose { count: u64, after: u64 },
+    /// Stop reading frames for this many ms, as a stalled host would: they queue meanwhile.
+    Stall(u64),
     /// Pull the cable in front of slave N: it and every slave after it stop answering.
     Unplug(usize),
     /// Plug slave N (and those after it) back; they come back power-cycled, in INIT.
@@ -25,7 +29,7 @@ pub enum Command {
 
 /// A command that could not be read.
 #[derive(Debug, Error, PartialEq)]
-#[error("bad fault command {line:?}: {why} (expected drop F | delay F US | unplug N | plug N | fault N CODE | safeop N CODE | status)")]
+#[error("bad fault command {line:?}: {why} (expected drop F | delay F US | lose N after M | stall MS | unplug N | plug N | fault N CODE | safeop N CODE | status)")]
 pub struct CommandError {
     /// The line.
     pub line: String,
@@ -51,6 +55,11 @@ impl Command {
         match w.as_slice() {
             ["drop", f] => Ok(Command::Drop(fraction(f)?)),
             ["delay", f, us] => Ok(Command::Delay(fraction(f)?, number(us).filter(|u| *u <= 1_000_000).ok_or_else(|| err("delay must be 0..=1000000 µs"))?)),
+            ["lose", n, "after", m] => match (number(n), number(m)) {
+                (Some(count), Some(after)) => Ok(Command::Lose { count, after }),
+                _ => Err(err("frame counts must be whole numbers")),
+            },
+            ["stall", ms] => Ok(Command::Stall(number(ms).filter(|m| *m <= 10_000).ok_or_else(|| err("stall must be 0..=10000 ms"))?)),
             ["unplug", n] => Ok(Command::Unplug(slave(n)?)),
             ["plug", n] => Ok(Command::Plug(slave(n)?)),
             ["fault", n, c] => Ok(Command::DriveFault(slave(n)?, code(c)?)),
@@ -72,6 +81,10 @@ mod tests {
         assert_eq!(Command::parse("delay 0.5 300", 6), Ok(Command::Delay(0.5, 300)));
         assert_eq!(Command::parse(" fault 2 0x7305 ", 6), Ok(Command::DriveFault(2, 0x7305)));
         assert_eq!(Command::parse("safeop 6 27", 6), Ok(Command::SafeOp(6, 27)));
+        assert_eq!(Command::parse("lose 1 after 2", 6), Ok(Command::Lose { count: 1, after: 2 }));
+        assert!(Command::parse("lose one after 2", 6).unwrap_err().why.contains("whole numbers"));
+        assert_eq!(Command::parse("stall 30", 6), Ok(Command::Stall(30)));
+        assert!(Command::parse("stall 20000", 6).unwrap_err().why.contains("0..=10000"));
         assert!(Command::parse("unplug 7", 6).unwrap_err().why.contains("1..=6"));
         assert!(Command::parse("drop 2", 6).unwrap_err().why.contains("fraction"));
         assert!(Command::parse("fault 1 0x10000", 6).unwrap_err().why.contains("16-bit"));

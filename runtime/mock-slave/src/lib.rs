@@ -61,6 +61,8 @@ pub struct MockConfig {
     /// Spin on the socket instead of sleeping in it: answers in microseconds instead of the
     /// scheduler's wake-up time, at the cost of a busy core (on a machine with cores to spare).
     pub busy_poll: bool,
+    /// Frames that waited longer than this in the socket are not answered (zero: all are).
+    pub max_queued: Duration,
 }
 
 /// What went wrong running the mock.
@@ -85,6 +87,8 @@ pub struct Counters {
     pub delayed: u64,
     /// Frames refused as malformed.
     pub malformed: u64,
+    /// Frames not answered because they waited too long for the mock (see `max_queued`).
+    pub stale: u64,
 }
 
 fn drive_at(cfg: &MockConfig, i: usize, position: i32) -> Esc {
@@ -117,19 +121,31 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
     }
     let mut chain = chain(cfg);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let (mut drop, mut delay) = (cfg.drop, cfg.delay);
+    let mut injected = Injected { drop: cfg.drop, delay: cfg.delay, lose: (0, 0) };
     let mut n = Counters::default();
     let start = Instant::now();
     let mut buf = [0u8; 1600];
     tracing::info!(interface = %cfg.interface, slaves = cfg.slaves, "mock slaves answering");
     while !stop.load(Ordering::Relaxed) {
         while let Ok((command, reply)) = rx.try_recv() {
-            let answer = apply(cfg, &mut chain, &command, &mut drop, &mut delay, &n);
+            let answer = apply(cfg, &mut chain, &command, &mut injected, &n);
             tracing::info!(?command, %answer, "fault injection");
             let _ = reply.send(answer);
+            if let Command::Stall(ms) = command {
+                std::thread::sleep(Duration::from_millis(ms));
+            }
         }
         let len = match sock.recv(&mut buf, !cfg.busy_poll) {
-            Ok(Some(len)) => len,
+            Ok(Some((len, queued))) => {
+                // A hardware ESC forwards a frame within microseconds. One that sat behind a
+                // stalled mock is one the wire would have lost: answered now, its reply could
+                // reach the master so late that its index (one of 16) stands for a newer frame.
+                if !cfg.max_queued.is_zero() && queued > cfg.max_queued {
+                    n.stale += 1;
+                    continue;
+                }
+                len
+            }
             Ok(None) => {
                 // Spinning at a real-time priority: let the control-socket thread (same
                 // priority, same CPUs) in between polls.
@@ -140,6 +156,14 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
             }
             Err(e) => return Err(sock_err(e)),
         };
+        if injected.lose.0 > 0 {
+            injected.lose.0 -= 1;
+        } else if injected.lose.1 > 0 {
+            injected.lose.1 -= 1;
+            n.dropped += 1;
+            continue;
+        }
+        let (drop, delay) = (injected.drop, injected.delay);
         if drop > 0.0 && rng.random::<f64>() < drop {
             n.dropped += 1;
             continue;
@@ -167,10 +191,19 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
     Ok(n)
 }
 
-fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, drop: &mut f64, delay: &mut (f64, u64), n: &Counters) -> String {
+/// The frame faults in force.
+struct Injected {
+    drop: f64,
+    delay: (f64, u64),
+    /// `lose N after M`: frames still to let through, then frames to lose.
+    lose: (u64, u64),
+}
+
+fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, injected: &mut Injected, n: &Counters) -> String {
     match *command {
-        Command::Drop(f) => *drop = f,
-        Command::Delay(f, us) => *delay = (f, us),
+        Command::Drop(f) => injected.drop = f,
+        Command::Delay(f, us) => injected.delay = (f, us),
+        Command::Lose { count, after } => injected.lose = (after, count),
         Command::Unplug(s) => chain.plugged = chain.plugged.min(s - 1),
         Command::Plug(s) => {
             // Everything from s on comes back power-cycled (the encoders are absolute).
@@ -182,9 +215,9 @@ fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, drop: &mut f64,
         }
         Command::DriveFault(s, code) => chain.slaves[s - 1].drive.fault(code),
         Command::SafeOp(s, code) => chain.slaves[s - 1].fall_back(esc::al::SAFEOP, code),
-        Command::Status => {}
+        Command::Stall(_) | Command::Status => {}
     }
-    let mut out = format!("ok plugged {}/{} answered {} dropped {} delayed {} malformed {}", chain.plugged, cfg.slaves, n.answered, n.dropped, n.delayed, n.malformed);
+    let mut out = format!("ok plugged {}/{} answered {} dropped {} delayed {} malformed {} stale {}", chain.plugged, cfg.slaves, n.answered, n.dropped, n.delayed, n.malformed, n.stale);
     for (i, s) in chain.slaves.iter().enumerate() {
         let (state, code) = s.al();
         let tx = s.drive.tx();

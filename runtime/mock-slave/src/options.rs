@@ -37,6 +37,10 @@ pub struct MockOptions {
     /// Spin on the socket (fast answers, one busy core) instead of sleeping in it.
     #[arg(long)]
     pub busy_poll: bool,
+    /// Leave unanswered a frame that waited longer than this for the mock, µs (0: answer
+    /// all). The default is the longest SOEM waits for one reply (EC_TIMEOUTRET).
+    #[arg(long, default_value_t = 2000)]
+    pub max_queued_us: u64,
     /// SCHED_FIFO priority of the frame loop (0, the default: the normal scheduler), so that
     /// a loaded machine does not delay the answers as a hardware ESC never would.
     #[arg(long)]
@@ -89,6 +93,7 @@ impl MockOptions {
             seed: self.seed,
             control,
             busy_poll: self.busy_poll,
+            max_queued: std::time::Duration::from_micros(self.max_queued_us),
         }
     }
 
@@ -103,6 +108,7 @@ impl MockOptions {
             format!("--delay-fraction={}", self.delay_fraction),
             format!("--delay-us={}", self.delay_us),
             format!("--seed={}", self.seed),
+            format!("--max-queued-us={}", self.max_queued_us),
         ];
         if let Some(p) = self.priority {
             a.push(format!("--priority={p}"));
