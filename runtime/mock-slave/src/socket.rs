@@ -39,7 +39,8 @@ impl RawSocket {
             if libc::setsockopt(fd, libc::SOL_SOCKET, libc::SO_RCVTIMEO, &tv as *const _ as *const libc::c_void, std::mem::size_of::<libc::timeval>() as u32) != 0 {
                 return Err(io::Error::last_os_error());
             }
-            // The kernel stamps each frame as it arrives: how long it then waited for us.
+            // The kernel stamps each frame as it arrives (CLOCK_REALTIME: a clock step while a
+            // frame waits misjudges that frame only): how long it then waited for us.
             let on: i32 = 1;
             if libc::setsockopt(fd, libc::SOL_SOCKET, libc::SO_TIMESTAMPNS, &on as *const _ as *const libc::c_void, std::mem::size_of::<i32>() as u32) != 0 {
                 return Err(io::Error::last_os_error());
