@@ -205,13 +205,32 @@ fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [
         // VBLOCK values of a bounds-checked slice, every store writes the VBLOCK values of one.
         unsafe {
             let mut acc = [[_mm256_setzero_ps(); 2]; N];
-            for (t, row) in rows.iter().enumerate() {
-                let p = row[x0..x0 + VBLOCK].as_ptr();
+            let mut step = |t: usize, j: std::ops::Range<usize>| {
+                let p = rows[t][x0..x0 + VBLOCK].as_ptr();
                 let (v0, v1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
-                for (j, a) in acc.iter_mut().enumerate() {
+                for j in j {
                     let wt = _mm256_set1_ps(wpad[t + N - 1 - j]);
-                    a[0] = _mm256_fmadd_ps(wt, v0, a[0]);
-                    a[1] = _mm256_fmadd_ps(wt, v1, a[1]);
+                    acc[j][0] = _mm256_fmadd_ps(wt, v0, acc[j][0]);
+                    acc[j][1] = _mm256_fmadd_ps(wt, v1, acc[j][1]);
+                }
+            };
+            if taps >= N - 1 {
+                // Row t feeds the outputs t + 1 - taps..=t that exist: all N in the middle, a
+                // triangle at each end (the zero weights of wpad there are skipped).
+                for t in 0..N - 1 {
+                    step(t, 0..t + 1);
+                }
+                for t in N - 1..taps {
+                    step(t, 0..N);
+                }
+                for t in taps..taps + N - 1 {
+                    step(t, t + 1 - taps..N);
+                }
+            } else {
+                // A kernel shorter than the group: every row with every output, through wpad's
+                // zeros.
+                for t in 0..taps + N - 1 {
+                    step(t, 0..N);
                 }
             }
             // `finish` on 16 lanes: the floored values are integers below 2^16, so the
@@ -263,14 +282,20 @@ impl RowSink for BandSink<'_> {
 /// groups of [`GROUP`] rows while a whole group remains.
 pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize>, s: &mut BlurScratch, sink: &mut impl RowSink) {
     let w = src.width();
-    let r = k.radius as isize;
-    let taps = k.weights.len();
+    // Zero end weights (σ = 3 rounds its outermost taps to 0) would add exact zeros: both
+    // passes leave them out, and the result is the same bit for bit.
+    let lead = k.weights.iter().take_while(|&&v| v == 0).count();
+    let zeros = lead.min(k.weights.iter().rev().take_while(|&&v| v == 0).count());
+    let kw = &k.weights[zeros..k.weights.len() - zeros];
+    let radius = k.radius - zeros;
+    let r = radius as isize;
+    let taps = kw.len();
     // The ring holds the rows of one group of outputs.
     let slots = taps + GROUP - 1;
-    s.fit(w, k.radius, slots);
+    s.fit(w, radius, slots);
     let stride = ring_stride(w);
     let first = rows.start as isize - r;
-    let weights: [f32; MAX_TAPS] = std::array::from_fn(|t| k.weights.get(t).copied().unwrap_or(0) as f32);
+    let weights: [f32; MAX_TAPS] = std::array::from_fn(|t| kw.get(t).copied().unwrap_or(0) as f32);
     let weights = &weights[..taps];
     let mut next = first;
     let mut y = rows.start;
@@ -279,7 +304,7 @@ pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::
         // Filter horizontally every source row this group needs that is not in the ring yet.
         while next <= (y + n - 1) as isize + r {
             let slot = (next - first) as usize % slots;
-            horizontal(src.row(clamp_row(next, src.height())), &k.weights, &mut s.row, &mut s.ring[slot * stride..][..w]);
+            horizontal(src.row(clamp_row(next, src.height())), kw, &mut s.row, &mut s.ring[slot * stride..][..w]);
             next += 1;
         }
         let ring: [&[f32]; MAX_TAPS + GROUP] = std::array::from_fn(|t| {

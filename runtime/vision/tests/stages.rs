@@ -31,7 +31,9 @@ fn reference_blur(img: &[u8], w: usize, h: usize, k: &GaussianKernel) -> Vec<u16
 #[test]
 fn gaussian_equals_direct_convolution() {
     let mut rng = Rng(11);
-    for (w, h, sigma) in [(37, 23, 0.8), (64, 16, 1.4), (16, 40, 2.5), (101, 77, 4.0)] {
+    // σ 3 rounds its outermost weights to 0 and σ 0.2 all but the centre one: the passes
+    // leave zero end weights out, down to a kernel shorter than a group of output rows.
+    for (w, h, sigma) in [(37, 23, 0.8), (64, 16, 1.4), (16, 40, 2.5), (101, 77, 4.0), (70, 45, 3.0), (50, 19, 0.2), (48, 21, 0.4)] {
         let img: Vec<u8> = (0..w * h).map(|_| rng.below(256) as u8).collect();
         let v = GreyView::new(&img, w, h, w).unwrap();
         let got = gaussian_blur(&v, sigma).unwrap();
