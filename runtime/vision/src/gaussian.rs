@@ -84,6 +84,11 @@ fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
         *d = v as u16;
     }
     let wide = &*wide;
+    #[cfg(target_feature = "fma")]
+    if n >= 32 && avx512() {
+        // SAFETY: the CPU has AVX-512BW (checked at run time).
+        return unsafe { horizontal_512(wide, w, out) };
+    }
     if n < 16 {
         for (x, o) in out.iter_mut().enumerate() {
             *o = w.iter().enumerate().fold(0u16, |a, (k, &wk)| a + wk * wide[x + k]) as f32;
@@ -109,6 +114,33 @@ fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
             }
             _mm256_storeu_ps(o.add(x0), _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(acc))));
             _mm256_storeu_ps(o.add(x0 + 8), _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm256_extracti128_si256::<1>(acc))));
+        }
+    }
+}
+
+/// [`horizontal`]'s blocks with AVX-512: 32 outputs each, from the widened row `wide`
+/// (`out.len()` >= 32).
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [f32]) {
+    use std::arch::x86_64::*;
+    let n = out.len();
+    let r = w.len() / 2;
+    assert!(n >= 32 && wide.len() == n + 2 * r);
+    let last = n - 32;
+    let weights: [__m512i; MAX_TAPS / 2 + 1] = std::array::from_fn(|k| _mm512_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
+    let (p, o) = (wide.as_ptr(), out.as_mut_ptr());
+    for x0 in (0..last).step_by(32).chain([last]) {
+        // SAFETY: as in `horizontal`, with 32 lanes: for x0 <= n - 32 every load from x0 + t
+        // (t <= 2r) ends by n + 2r = wide.len(), and the stores end by n = out.len().
+        unsafe {
+            let load = |t: usize| _mm512_loadu_si512(p.add(x0 + t).cast());
+            let mut acc = _mm512_mullo_epi16(load(r), weights[r]);
+            for (k, wk) in weights[..r].iter().enumerate() {
+                acc = _mm512_add_epi16(acc, _mm512_mullo_epi16(_mm512_add_epi16(load(k), load(2 * r - k)), *wk));
+            }
+            _mm512_storeu_ps(o.add(x0), _mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm512_castsi512_si256(acc))));
+            _mm512_storeu_ps(o.add(x0 + 16), _mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(acc))));
         }
     }
 }
@@ -180,7 +212,16 @@ fn finish(a: f32) -> u16 {
 /// integer arithmetic bit for bit, while multiplying faster than 32-bit integers.
 fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) {
     let width = out[0].len();
-    let done = vertical_blocks(rows, w, out);
+    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+    let done = if avx512() {
+        // SAFETY: the CPU has AVX-512F (checked at run time).
+        let wide = unsafe { vertical_blocks_512(rows, w, out) };
+        vertical_blocks(rows, w, out, wide)
+    } else {
+        vertical_blocks(rows, w, out, 0)
+    };
+    #[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
+    let done = vertical_blocks(rows, w, out, 0);
     for x in done..width {
         for (j, o) in out.iter_mut().enumerate() {
             o[x] = finish(w.iter().enumerate().fold(0.0, |a, (k, &wk)| wk.mul_add(rows[j + k][x], a)));
@@ -188,51 +229,107 @@ fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N
     }
 }
 
-/// The vectorised part of [`vertical`]: whole blocks of [`VBLOCK`] columns, `GROUP` rows of
-/// accumulators in registers (LLVM leaves this loop nest scalar). Returns the columns done.
+/// Whether the CPU runs AVX-512 (F and BW): the build assumes AVX2 only, so the wider kernels
+/// are chosen at run time (the check is one cached load).
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) -> usize {
+fn avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw")
+}
+
+/// `wpad[k + N - 1] = w[k]`, zero outside: input row t feeds output j with weight
+/// `wpad[t + N - 1 - j]`.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+fn padded<const N: usize>(w: &[f32]) -> [f32; MAX_TAPS + 2 * GROUP] {
+    let mut wpad = [0f32; MAX_TAPS + 2 * GROUP];
+    wpad[N - 1..N - 1 + w.len()].copy_from_slice(w);
+    wpad
+}
+
+/// Calls `step(t, outputs)` for each of the `taps + n - 1` input rows of `n` output rows, with
+/// the outputs that row feeds (t + 1 - taps..=t, those that exist): all `n` in the middle, a
+/// triangle at each end, so that no zero weight is multiplied.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+fn sweep(taps: usize, n: usize, mut step: impl FnMut(usize, std::ops::Range<usize>)) {
+    if taps >= n - 1 {
+        for t in 0..n - 1 {
+            step(t, 0..t + 1);
+        }
+        for t in n - 1..taps {
+            step(t, 0..n);
+        }
+        for t in taps..taps + n - 1 {
+            step(t, t + 1 - taps..n);
+        }
+    } else {
+        // A kernel shorter than the group: every row with every output, through wpad's zeros.
+        for t in 0..taps + n - 1 {
+            step(t, 0..n);
+        }
+    }
+}
+
+/// [`vertical_blocks`] with AVX-512: blocks of twice the columns. Returns the columns done.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f")]
+fn vertical_blocks_512<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) -> usize {
+    use std::arch::x86_64::*;
+    const BLOCK: usize = 2 * VBLOCK;
+    let taps = w.len();
+    let full = out[0].len() / BLOCK * BLOCK;
+    let wpad = padded::<N>(w);
+    let rows = &rows[..taps + N - 1];
+    let (half, scale) = (_mm512_set1_ps(2048.0), _mm512_set1_ps(1.0 / 4096.0));
+    for x0 in (0..full).step_by(BLOCK) {
+        let mut acc = [[_mm512_setzero_ps(); 2]; N];
+        sweep(taps, N, |t, outputs| {
+            let row = &rows[t][x0..x0 + BLOCK];
+            // SAFETY: two loads of 16 values from a slice of 32.
+            let (v0, v1) = unsafe { (_mm512_loadu_ps(row.as_ptr()), _mm512_loadu_ps(row.as_ptr().add(16))) };
+            for j in outputs {
+                let wt = _mm512_set1_ps(wpad[t + N - 1 - j]);
+                acc[j][0] = _mm512_fmadd_ps(wt, v0, acc[j][0]);
+                acc[j][1] = _mm512_fmadd_ps(wt, v1, acc[j][1]);
+            }
+        });
+        // `finish` on 32 lanes, as in vertical_blocks; the values fit 16 bits, so the
+        // narrowing keeps them.
+        for (o, a) in out.iter_mut().zip(&acc) {
+            let o = &mut o[x0..x0 + BLOCK];
+            for (h, v) in a.iter().enumerate() {
+                let q = _mm512_cvtps_epi32(_mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(_mm512_mul_ps(_mm512_add_ps(*v, half), scale)));
+                // SAFETY: a store of 16 values into a slice of 32.
+                unsafe { _mm256_storeu_si256(o.as_mut_ptr().add(16 * h).cast(), _mm512_cvtepi32_epi16(q)) };
+            }
+        }
+    }
+    full
+}
+
+/// The vectorised part of [`vertical`]: whole blocks of [`VBLOCK`] columns from column
+/// `from` on, `GROUP` rows of accumulators in registers (LLVM leaves this loop nest scalar).
+/// Returns the columns done.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N], from: usize) -> usize {
     use std::arch::x86_64::*;
     let taps = w.len();
     let full = out[0].len() / VBLOCK * VBLOCK;
-    // wpad[k + N - 1] = w[k], zero outside: input row t feeds output j with weight w[t - j],
-    // branch-free (a zero weight adds an exact zero).
-    let mut wpad = [0f32; MAX_TAPS + 2 * GROUP];
-    wpad[N - 1..N - 1 + taps].copy_from_slice(w);
+    let wpad = padded::<N>(w);
     let rows = &rows[..taps + N - 1];
-    for x0 in (0..full).step_by(VBLOCK) {
+    for x0 in (from..full).step_by(VBLOCK) {
         // SAFETY: AVX2 and FMA are enabled at compile time (the cfg); every load reads the
         // VBLOCK values of a bounds-checked slice, every store writes the VBLOCK values of one.
         unsafe {
             let mut acc = [[_mm256_setzero_ps(); 2]; N];
-            let mut step = |t: usize, j: std::ops::Range<usize>| {
+            sweep(taps, N, |t, outputs| {
                 let p = rows[t][x0..x0 + VBLOCK].as_ptr();
                 let (v0, v1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
-                for j in j {
+                for j in outputs {
                     let wt = _mm256_set1_ps(wpad[t + N - 1 - j]);
                     acc[j][0] = _mm256_fmadd_ps(wt, v0, acc[j][0]);
                     acc[j][1] = _mm256_fmadd_ps(wt, v1, acc[j][1]);
                 }
-            };
-            if taps >= N - 1 {
-                // Row t feeds the outputs t + 1 - taps..=t that exist: all N in the middle, a
-                // triangle at each end (the zero weights of wpad there are skipped).
-                for t in 0..N - 1 {
-                    step(t, 0..t + 1);
-                }
-                for t in N - 1..taps {
-                    step(t, 0..N);
-                }
-                for t in taps..taps + N - 1 {
-                    step(t, t + 1 - taps..N);
-                }
-            } else {
-                // A kernel shorter than the group: every row with every output, through wpad's
-                // zeros.
-                for t in 0..taps + N - 1 {
-                    step(t, 0..N);
-                }
-            }
+            });
             // `finish` on 16 lanes: the floored values are integers below 2^16, so the
             // conversion is exact and the unsigned pack never saturates.
             let (half, scale) = (_mm256_set1_ps(2048.0), _mm256_set1_ps(1.0 / 4096.0));
@@ -248,8 +345,8 @@ fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [
 
 /// Without AVX2 and FMA every column takes the scalar loop of [`vertical`].
 #[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
-fn vertical_blocks<const N: usize>(_: &[&[f32]], _: &[f32], _: &mut [&mut [u16]; N]) -> usize {
-    0
+fn vertical_blocks<const N: usize>(_: &[&[f32]], _: &[f32], _: &mut [&mut [u16]; N], from: usize) -> usize {
+    from
 }
 
 /// Where [`blur_rows`] puts the smoothed rows: `N` output rows from `y` on, then told they are
