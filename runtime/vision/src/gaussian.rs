@@ -6,6 +6,8 @@
 //! makes the result independent of the order of additions, hence of threads and devices.
 
 use crate::bands::{clamp_row, ring_stride, Bands, MAX_TAPS};
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+use crate::avx512;
 use crate::error::{invalid, VisionError};
 use crate::image::{GreyView, Plane};
 use rayon::prelude::*;
@@ -227,13 +229,6 @@ fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N
             o[x] = finish(w.iter().enumerate().fold(0.0, |a, (k, &wk)| wk.mul_add(rows[j + k][x], a)));
         }
     }
-}
-
-/// Whether the CPU runs AVX-512 (F and BW): the build assumes AVX2 only, so the wider kernels
-/// are chosen at run time (the check is one cached load).
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn avx512() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw")
 }
 
 /// `wpad[k + N - 1] = w[k]`, zero outside: input row t feeds output j with weight

@@ -218,12 +218,85 @@ fn magnitude_and_sector(norm: Norm, xs: impl Iterator<Item = usize>, (gx, gy, m,
 /// columns done, an interior range of whole blocks.
 #[cfg(target_feature = "avx2")]
 fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> std::ops::Range<usize> {
+    #[cfg(target_feature = "fma")]
+    // SAFETY: the CPU has AVX-512F/BW (checked at run time).
+    let from = if crate::avx512() { unsafe { sobel_blocks_512(a, b, c, norm, (&mut *gx, &mut *gy, &mut *m, &mut *d)) } } else { 1 };
+    #[cfg(not(target_feature = "fma"))]
+    let from = 1;
+    let end = sobel_blocks_256(a, b, c, norm, (gx, gy, m, d), from);
+    if end == 1 { 0..0 } else { 1..end }
+}
+
+/// [`sobel_blocks`] with AVX-512: blocks of 32 columns from column 1 on; returns the column
+/// after the last block.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> usize {
+    use std::arch::x86_64::*;
+    let w = b.len();
+    // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32.
+    let end = 1 + 32 * (w.saturating_sub(2) / 32);
+    let weights = _mm512_set1_epi32((TAN22_Q15 & 0xFFFF) | (-32768i32 << 16));
+    for x0 in (1..end).step_by(32) {
+        // SAFETY: every load reads 32 values of a bounds-checked slice, every store writes 32
+        // values of one.
+        unsafe {
+            let load = |r: &[u16], x: usize| _mm512_loadu_si512(r[x..x + 32].as_ptr().cast());
+            let (al, ac, ar) = (load(a, x0 - 1), load(a, x0), load(a, x0 + 1));
+            let (bl, br) = (load(b, x0 - 1), load(b, x0 + 1));
+            let (cl, cc, cr) = (load(c, x0 - 1), load(c, x0), load(c, x0 + 1));
+            // As in sobel_blocks_256, lane for lane.
+            let vert = |p, q, r| _mm512_add_epi16(_mm512_add_epi16(p, r), _mm512_add_epi16(q, q));
+            let gxv = _mm512_sub_epi16(vert(ar, br, cr), vert(al, bl, cl));
+            let gyv = vert(_mm512_sub_epi16(cl, al), _mm512_sub_epi16(cc, ac), _mm512_sub_epi16(cr, ar));
+            _mm512_storeu_si512(gx[x0..x0 + 32].as_mut_ptr().cast(), gxv);
+            _mm512_storeu_si512(gy[x0..x0 + 32].as_mut_ptr().cast(), gyv);
+            let (ax, ay) = (_mm512_abs_epi16(gxv), _mm512_abs_epi16(gyv));
+            // The unpacks and packs work within 128-bit lanes, as in 256 bits.
+            let (lo, hi) = (_mm512_unpacklo_epi16(ax, ay), _mm512_unpackhi_epi16(ax, ay));
+            let mag = match norm {
+                Norm::L2 => {
+                    let one = _mm512_set1_epi32(1);
+                    let root = |pairs| {
+                        let n = _mm512_madd_epi16(pairs, pairs);
+                        let k = _mm512_cvtps_epi32(_mm512_sqrt_ps(_mm512_cvtepi32_ps(n)));
+                        let kk = _mm512_mullo_epi32(k, k);
+                        let k = _mm512_mask_add_epi32(k, _mm512_cmpgt_epi32_mask(n, _mm512_add_epi32(kk, k)), k, one);
+                        let kk = _mm512_mullo_epi32(k, k);
+                        let low = _mm512_cmple_epi32_mask(n, _mm512_sub_epi32(kk, k)) & _mm512_cmpgt_epi32_mask(k, _mm512_setzero_si512());
+                        _mm512_mask_sub_epi32(k, low, k, one)
+                    };
+                    _mm512_packus_epi32(root(lo), root(hi))
+                }
+                Norm::L1 => _mm512_add_epi16(ax, ay),
+            };
+            _mm512_storeu_si512(m[x0..x0 + 32].as_mut_ptr().cast(), mag);
+            // The sector tests of sobel_blocks_256; a sign is the test `< 0`.
+            let tests = |pairs| {
+                let t = _mm512_madd_epi16(pairs, weights);
+                let x16 = _mm512_slli_epi32::<16>(_mm512_and_si512(pairs, _mm512_set1_epi32(0xFFFF)));
+                (_mm512_srai_epi32::<31>(t), _mm512_srai_epi32::<31>(_mm512_add_epi32(t, x16)))
+            };
+            let ((nl, sl), (nh, sh)) = (tests(lo), tests(hi));
+            let (not_flat, steep) = (_mm512_packs_epi32(nl, nh), _mm512_movepi16_mask(_mm512_packs_epi32(sl, sh)));
+            let opposite = _mm512_srai_epi16::<15>(_mm512_xor_si512(gxv, gyv));
+            let diagonal = _mm512_or_si512(_mm512_set1_epi16(1), _mm512_and_si512(opposite, _mm512_set1_epi16(2)));
+            let s = _mm512_and_si512(_mm512_mask_blend_epi16(steep, diagonal, _mm512_set1_epi16(2)), not_flat);
+            _mm256_storeu_si256(d[x0..x0 + 32].as_mut_ptr().cast(), _mm512_cvtepi16_epi8(s));
+        }
+    }
+    end
+}
+
+/// [`sobel_blocks`] in AVX2: blocks of 16 columns from column `from` on; returns the column
+/// after the last block.
+#[cfg(target_feature = "avx2")]
+fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>, from: usize) -> usize {
     use std::arch::x86_64::*;
     let w = b.len();
     // Block x0..x0 + 16 reads columns x0 - 1 ..= x0 + 16.
-    let blocks = w.saturating_sub(2) / 16;
-    let end = 1 + 16 * blocks;
-    for x0 in (1..end).step_by(16) {
+    let end = from + 16 * (w.saturating_sub(from + 1) / 16);
+    for x0 in (from..end).step_by(16) {
         // SAFETY: AVX2 is enabled at compile time (the cfg). Every load reads 16 values of a
         // bounds-checked slice, every store writes 16 values of one.
         unsafe {
@@ -282,7 +355,7 @@ fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): Ban
             _mm_storeu_si128(d[x0..x0 + 16].as_mut_ptr().cast(), _mm256_castsi256_si128(bytes));
         }
     }
-    if blocks == 0 { 0..0 } else { 1..end }
+    end
 }
 
 /// Without AVX2 the whole row takes [`sobel_row`] and the scalar magnitude and sector.

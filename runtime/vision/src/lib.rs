@@ -40,3 +40,10 @@ pub use thresholds::{OtsuScale, ThresholdMode, Thresholds};
 
 /// Scale of the fixed-point smoothed image and gradients: one grey level is this many units.
 pub const SUBLEVELS: u32 = 16;
+
+/// Whether the CPU runs AVX-512 (F and BW): the build assumes AVX2 only, so the wider kernels
+/// are chosen at run time (the check is one cached load).
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+fn avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw")
+}

@@ -88,10 +88,11 @@ fn sobel_of_a_ramp_is_eight_times_its_slope() {
 fn sobel_magnitude_and_sector_equal_the_per_pixel_formulas() {
     use vision::gradient::{magnitude, sector};
     let mut rng = Rng(5);
-    // Widths below, at and past one 16-column block plus the frame, and a ragged end; values
-    // up to the smoothed maximum (255·16), often at the extremes, for the largest gradients.
-    // The largest frame gives the rare roots that need the exact corrections (about 1 in 2000).
-    for (w, h) in [(17, 5), (18, 4), (33, 6), (50, 7), (129, 9), (1000, 60)] {
+    // Widths below, at and past one 16-column block (AVX2) and one 32-column block (AVX-512,
+    // where the CPU has it) plus the frame, and a ragged end; values up to the smoothed
+    // maximum (255·16), often at the extremes, for the largest gradients. The largest frame
+    // gives the rare roots that need the exact corrections (about 1 in 2000).
+    for (w, h) in [(17, 5), (18, 4), (33, 6), (34, 5), (35, 4), (50, 7), (66, 3), (129, 9), (1000, 60)] {
         let mut s = Plane::<u16>::new(w, h);
         for v in s.as_mut_slice() {
             *v = match rng.below(4) {
