@@ -60,9 +60,14 @@ pub(crate) fn suppress_row(above: &[u16], here: &[u16], below: &[u16], dir: &[u8
 fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
     use std::arch::x86_64::*;
     let w = here.len();
+    #[cfg(target_feature = "fma")]
+    // SAFETY: the CPU has AVX-512F/BW (checked at run time).
+    let from = if crate::avx512() { unsafe { suppress_blocks_512(above, here, below, dir, out) } } else { 1 };
+    #[cfg(not(target_feature = "fma"))]
+    let from = 1;
     // Block x0..x0 + 16 reads columns x0 - 1 ..= x0 + 16.
-    let end = 1 + w.saturating_sub(2) / 16 * 16;
-    for x0 in (1..end).step_by(16) {
+    let end = from + w.saturating_sub(from + 1) / 16 * 16;
+    for x0 in (from..end).step_by(16) {
         // SAFETY: AVX2 is enabled at compile time (the cfg). Every load reads 16 values of a
         // bounds-checked slice (16 bytes for the sectors), every store writes 16 values of one.
         unsafe {
@@ -80,6 +85,34 @@ fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: 
             let not_above_behind = _mm256_cmpeq_epi16(_mm256_max_epu16(behind, m), behind);
             let keep = _mm256_andnot_si256(not_above_behind, at_least_ahead);
             _mm256_storeu_si256(out[x0..x0 + 16].as_mut_ptr().cast(), _mm256_and_si256(m, keep));
+        }
+    }
+    end
+}
+
+/// [`suppress_blocks`] with AVX-512, in blocks of 32 columns from column 1, the sector choice
+/// and the comparisons in mask registers. Returns the first column not done.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
+    use std::arch::x86_64::*;
+    let w = here.len();
+    // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32.
+    let end = 1 + w.saturating_sub(2) / 32 * 32;
+    for x0 in (1..end).step_by(32) {
+        // SAFETY: every load reads 32 values of a bounds-checked slice (32 bytes for the
+        // sectors), every store writes 32 values of one.
+        unsafe {
+            let load = |r: &[u16], x: usize| _mm512_loadu_si512(r[x..x + 32].as_ptr().cast());
+            let sector = _mm512_cvtepu8_epi16(_mm256_loadu_si256(dir[x0..x0 + 32].as_ptr().cast()));
+            let is = |k: i16| _mm512_cmpeq_epi16_mask(sector, _mm512_set1_epi16(k));
+            let (s1, s2, s3) = (is(1), is(2), is(3));
+            let pick = |d0, d1, d2, d3| _mm512_mask_blend_epi16(s3, _mm512_mask_blend_epi16(s2, _mm512_mask_blend_epi16(s1, d0, d1), d2), d3);
+            let ahead = pick(load(here, x0 + 1), load(below, x0 + 1), load(below, x0), load(above, x0 + 1));
+            let behind = pick(load(here, x0 - 1), load(above, x0 - 1), load(above, x0), load(below, x0 - 1));
+            let m = load(here, x0);
+            let keep = _mm512_cmpge_epu16_mask(m, ahead) & _mm512_cmpgt_epu16_mask(m, behind);
+            _mm512_storeu_si512(out[x0..x0 + 32].as_mut_ptr().cast(), _mm512_maskz_mov_epi16(keep, m));
         }
     }
     end

@@ -153,8 +153,9 @@ fn nms_keeps_exactly_the_maxima_along_each_sector() {
     use vision::nms::SECTOR_STEP;
     let mut rng = Rng(9);
     // Few distinct magnitudes, so ties with either neighbour are common; large ones too (the
-    // vector compares must be unsigned).
-    for (w, h) in [(16, 4), (17, 5), (18, 3), (40, 6), (100, 7)] {
+    // vector compares must be unsigned). Widths around one block of 16 (AVX2) and of 32
+    // (AVX-512, where the CPU has it).
+    for (w, h) in [(16, 4), (17, 5), (18, 3), (33, 4), (34, 5), (40, 6), (67, 3), (100, 7)] {
         let mut g = Gradients::default();
         g.mag = Plane::new(w, h);
         g.dir = Plane::new(w, h);
