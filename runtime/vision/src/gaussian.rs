@@ -53,6 +53,14 @@ impl GaussianKernel {
     pub fn radius(&self) -> usize {
         self.radius
     }
+
+    /// The weights without their zero ends (σ = 3 rounds its outermost taps to 0), and the
+    /// radius they span: the passes filter with these, same bits, fewer multiplications.
+    fn support(&self) -> (&[u16], usize) {
+        let lead = self.weights.iter().take_while(|&&v| v == 0).count();
+        let zeros = lead.min(self.weights.iter().rev().take_while(|&&v| v == 0).count());
+        (&self.weights[zeros..self.weights.len() - zeros], self.radius - zeros)
+    }
 }
 
 /// Per-band scratch: a ring of horizontally filtered rows and one accumulator row.
@@ -215,15 +223,15 @@ fn finish(a: f32) -> u16 {
 fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) {
     let width = out[0].len();
     #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-    let done = if avx512() {
+    let done = {
+        let wpad = padded::<N>(w);
         // SAFETY: the CPU has AVX-512F (checked at run time).
-        let wide = unsafe { vertical_blocks_512(rows, w, out) };
-        vertical_blocks(rows, w, out, wide)
-    } else {
-        vertical_blocks(rows, w, out, 0)
+        let from = if avx512() { unsafe { vertical_blocks_512(rows, w.len(), &wpad, out) } } else { 0 };
+        vertical_blocks(rows, w.len(), &wpad, out, from)
     };
+    // Without AVX2 and FMA every column takes the scalar loop below.
     #[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
-    let done = vertical_blocks(rows, w, out, 0);
+    let done = 0;
     for x in done..width {
         for (j, o) in out.iter_mut().enumerate() {
             o[x] = finish(w.iter().enumerate().fold(0.0, |a, (k, &wk)| wk.mul_add(rows[j + k][x], a)));
@@ -231,10 +239,14 @@ fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N
     }
 }
 
+/// Weights padded with zeros for the vertical kernels.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+type Padded = [f32; MAX_TAPS + 2 * GROUP];
+
 /// `wpad[k + N - 1] = w[k]`, zero outside: input row t feeds output j with weight
 /// `wpad[t + N - 1 - j]`.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn padded<const N: usize>(w: &[f32]) -> [f32; MAX_TAPS + 2 * GROUP] {
+fn padded<const N: usize>(w: &[f32]) -> Padded {
     let mut wpad = [0f32; MAX_TAPS + 2 * GROUP];
     wpad[N - 1..N - 1 + w.len()].copy_from_slice(w);
     wpad
@@ -267,12 +279,10 @@ fn sweep(taps: usize, n: usize, mut step: impl FnMut(usize, std::ops::Range<usiz
 /// [`vertical_blocks`] with AVX-512: blocks of twice the columns. Returns the columns done.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[target_feature(enable = "avx512f")]
-fn vertical_blocks_512<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) -> usize {
+fn vertical_blocks_512<const N: usize>(rows: &[&[f32]], taps: usize, wpad: &Padded, out: &mut [&mut [u16]; N]) -> usize {
     use std::arch::x86_64::*;
     const BLOCK: usize = 2 * VBLOCK;
-    let taps = w.len();
     let full = out[0].len() / BLOCK * BLOCK;
-    let wpad = padded::<N>(w);
     let rows = &rows[..taps + N - 1];
     let (half, scale) = (_mm512_set1_ps(2048.0), _mm512_set1_ps(1.0 / 4096.0));
     for x0 in (0..full).step_by(BLOCK) {
@@ -301,15 +311,13 @@ fn vertical_blocks_512<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&m
     full
 }
 
-/// The vectorised part of [`vertical`]: whole blocks of [`VBLOCK`] columns from column
-/// `from` on, `GROUP` rows of accumulators in registers (LLVM leaves this loop nest scalar).
-/// Returns the columns done.
+/// The vectorised part of [`vertical`] for a kernel of `taps` weights, padded as [`padded`]:
+/// whole blocks of [`VBLOCK`] columns from column `from` on, `GROUP` rows of accumulators in
+/// registers (LLVM leaves this loop nest scalar). Returns the columns done.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N], from: usize) -> usize {
+fn vertical_blocks<const N: usize>(rows: &[&[f32]], taps: usize, wpad: &Padded, out: &mut [&mut [u16]; N], from: usize) -> usize {
     use std::arch::x86_64::*;
-    let taps = w.len();
     let full = out[0].len() / VBLOCK * VBLOCK;
-    let wpad = padded::<N>(w);
     let rows = &rows[..taps + N - 1];
     for x0 in (from..full).step_by(VBLOCK) {
         // SAFETY: AVX2 and FMA are enabled at compile time (the cfg); every load reads the
@@ -336,12 +344,6 @@ fn vertical_blocks<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [
         }
     }
     full
-}
-
-/// Without AVX2 and FMA every column takes the scalar loop of [`vertical`].
-#[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
-fn vertical_blocks<const N: usize>(_: &[&[f32]], _: &[f32], _: &mut [&mut [u16]; N], from: usize) -> usize {
-    from
 }
 
 /// Where [`blur_rows`] puts the smoothed rows: `N` output rows from `y` on, then told they are
@@ -374,12 +376,7 @@ impl RowSink for BandSink<'_> {
 /// groups of [`GROUP`] rows while a whole group remains.
 pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize>, s: &mut BlurScratch, sink: &mut impl RowSink) {
     let w = src.width();
-    // Zero end weights (σ = 3 rounds its outermost taps to 0) would add exact zeros: both
-    // passes leave them out, and the result is the same bit for bit.
-    let lead = k.weights.iter().take_while(|&&v| v == 0).count();
-    let zeros = lead.min(k.weights.iter().rev().take_while(|&&v| v == 0).count());
-    let kw = &k.weights[zeros..k.weights.len() - zeros];
-    let radius = k.radius - zeros;
+    let (kw, radius) = k.support();
     let r = radius as isize;
     let taps = kw.len();
     // The ring holds the rows of one group of outputs.
