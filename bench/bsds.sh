@@ -18,7 +18,10 @@ for sigma in 2 3; do
         target/release/ravs eval bsds --images "$val/images" --gt "$val/groundTruth" --detector "$d" --sigma "$sigma" --out "$out/$d-$sigma.json" >/dev/null
         files+=("$out/$d-$sigma.json")
     done
-    target/release/ravs eval bsds --images "$val/images" --gt "$val/groundTruth" --detector bfs-canny --grey --sigma "$sigma" --out "$out/grey-$sigma.json" >/dev/null
-    files+=("$out/grey-$sigma.json")
+    # The default takes the gradient in CIELAB; the same detector on RGB and on grey.
+    for colour in rgb grey; do
+        target/release/ravs eval bsds --images "$val/images" --gt "$val/groundTruth" --detector bfs-canny --colour "$colour" --sigma "$sigma" --out "$out/$colour-$sigma.json" >/dev/null
+        files+=("$out/$colour-$sigma.json")
+    done
 done
 python3 bench/report.py bsds "bench/bsds.sh" "${files[@]}"

@@ -244,9 +244,12 @@ pub struct VisionConfig {
     /// Drop edge components smaller than this.
     #[serde(default)]
     pub min_component: usize,
-    /// Use the colour gradient on RGB frames.
-    #[serde(default = "default_true")]
-    pub colour: bool,
+    /// What RGB frames' gradient is taken on: "grey", "rgb" or "lab" (see `vision::Colour`).
+    #[serde(default = "default_colour")]
+    pub colour: String,
+    /// With "lab": the weight of a chroma difference against the same difference in L*.
+    #[serde(default = "default_chroma")]
+    pub chroma: f64,
     /// Device.
     #[serde(default)]
     pub device: Device,
@@ -261,8 +264,11 @@ fn default_detector() -> String {
 fn default_sigma() -> f64 {
     3.0
 }
-fn default_true() -> bool {
-    true
+fn default_colour() -> String {
+    vision::Colour::default().name().into()
+}
+fn default_chroma() -> f64 {
+    vision::colour::DEFAULT_CHROMA as f64
 }
 
 impl VisionConfig {
@@ -271,7 +277,7 @@ impl VisionConfig {
         let mut p = vision::Preset::from_name(&self.detector).unwrap_or_default().params();
         p.sigma = self.sigma as f32;
         p.min_component = self.min_component;
-        p.colour = self.colour;
+        p.colour = vision::Colour::from_name(&self.colour, self.chroma as f32).unwrap_or_default();
         let c = &self.corners;
         p.corners = vision::CornerParams {
             response: if c.response == "shi-tomasi" { vision::CornerResponse::ShiTomasi } else { vision::CornerResponse::Harris { k: c.harris_k as f32 } },

@@ -96,6 +96,10 @@ fn vision_config(v: &VisionConfig) -> Result<(), Failure> {
         fail("vision.detector", format!("{:?}", v.detector), format!("one of {}", vision::Preset::names()))?;
     }
     in_range("vision.sigma", v.sigma, 0.1, 10.0, "pixels")?;
+    if vision::Colour::from_name(&v.colour, 0.0).is_none() {
+        fail("vision.colour", format!("{:?}", v.colour), format!("one of {}", vision::Colour::NAMES.join(", ")))?;
+    }
+    in_range("vision.chroma", v.chroma, 0.0, vision::colour::MAX_CHROMA as f64, "a weight")?;
     if v.threads > 1024 {
         fail("vision.threads", v.threads, "0 (one per core) to 1024")?;
     }

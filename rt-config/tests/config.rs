@@ -44,12 +44,15 @@ fn vision_section_maps_onto_the_detector() {
     let e = parse(&text, "x.toml").unwrap_err().to_string();
     assert!(e.starts_with("x.toml: ") && e.contains("unknown field `detector_extra`"), "{e}");
     // ...and known ones reach the detector.
-    let c = parse(&DEMO.replace("corners = { max_corners = 64, quality = 0.05 }", "corners = { max_corners = 7, response = \"shi-tomasi\" }\nmin_component = 12"), "x").unwrap();
+    let c = parse(&DEMO.replace("corners = { max_corners = 64, quality = 0.05 }", "corners = { max_corners = 7, response = \"shi-tomasi\" }\nmin_component = 12\ncolour = \"lab\"\nchroma = 1.5"), "x").unwrap();
     let p = c.vision.detector_params();
     assert_eq!(p.corners.max_corners, 7);
     assert_eq!(p.corners.response, vision::CornerResponse::ShiTomasi);
     assert_eq!(p.min_component, 12);
     assert_eq!(p.sigma, 1.5);
+    assert_eq!(p.colour, vision::Colour::Lab { chroma: 1.5 });
+    let c = parse(&DEMO.replace("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\ncolour = \"rgb\""), "x").unwrap();
+    assert_eq!(c.vision.detector_params().colour, vision::Colour::Rgb);
 }
 
 fn error(replace: &str, with: &str) -> String {
@@ -62,6 +65,8 @@ fn out_of_range_values_name_file_key_and_range() {
     assert_eq!(error("rate_hz = 60.0", "rate_hz = 0.0"), "cell.toml: `camera.rate_hz` = 0: expected frames per second in [0.1, 1000]");
     assert_eq!(error("width = 640", "width = 9000"), "cell.toml: `camera.width` = 9000: expected 16..=4096 pixels");
     assert_eq!(error("detector = \"bfs-canny\"", "detector = \"sobel\""), format!("cell.toml: `vision.detector` = \"sobel\": expected one of {}", vision::Preset::names()));
+    assert_eq!(error("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\ncolour = \"hsv\""), "cell.toml: `vision.colour` = \"hsv\": expected one of grey, rgb, lab");
+    assert_eq!(error("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\nchroma = -1.0"), "cell.toml: `vision.chroma` = -1: expected a weight in [0, 8]");
     assert_eq!(error("min_deg = -155.0", "min_deg = 40.0"), "cell.toml: `robot.joints[1].max_deg` = 35: expected a number above min_deg (40)");
     assert_eq!(error("home_deg = [0.0, -90.0", "home_deg = [0.0, -170.0"), "cell.toml: `robot.home_deg[1]` = -170: expected a position within joint 1's range [-155, 35]");
     assert_eq!(error("slope_at_zero = 30.0", "slope_at_zero = -1.0"), "cell.toml: `servo.gain.slope_at_zero` = -1: expected a positive number");

@@ -178,7 +178,7 @@ fn edges_device_gpu_matches_cpu_and_auto_falls_back_when_no_adapter_opens() {
     let img = val_image();
     let run = |device: &str, backend: Option<&str>, out: &str| {
         let mut c = std::process::Command::new(ravs_tests::ravs_binary());
-        c.args(["edges", img.to_str().unwrap(), "--grey", "--device", device, "--out", d.join(out).to_str().unwrap(), "--corners", d.join(format!("{out}.csv")).to_str().unwrap()]);
+        c.args(["edges", img.to_str().unwrap(), "--colour", "grey", "--device", device, "--out", d.join(out).to_str().unwrap(), "--corners", d.join(format!("{out}.csv")).to_str().unwrap()]);
         c.env("RAVS_LOG", "info").env("XDG_RUNTIME_DIR", std::env::temp_dir());
         if let Some(b) = backend {
             c.env("WGPU_BACKEND", b);

@@ -1,7 +1,7 @@
 //! The detectors the command line offers, by name, and the options that adjust them.
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use vision::{DetectorParams, Preset, ThresholdMode};
+use vision::{Colour, DetectorParams, Preset, ThresholdMode};
 
 /// Parses a detector name into its preset (clap lists the possible names).
 pub fn detector_parser() -> impl TypedValueParser<Value = Preset> {
@@ -14,7 +14,7 @@ pub fn device_parser() -> impl TypedValueParser<Value = vision_gpu::DeviceChoice
 }
 
 /// Options that adjust a named detector.
-#[derive(clap::Args, Clone, Copy, Debug, Default)]
+#[derive(clap::Args, Clone, Debug, Default)]
 pub struct Tuning {
     /// Gaussian σ in pixels (default: the detector's).
     #[arg(long)]
@@ -28,13 +28,26 @@ pub struct Tuning {
     /// High threshold of `ft`, in Sobel units of grey levels (default 50).
     #[arg(long)]
     pub high: Option<f32>,
-    /// Work on grey even for colour images (no Di Zenzo colour gradient).
+    /// What colour images' gradient is taken on: grey (luma), or Di Zenzo's gradient of rgb or
+    /// lab (CIELAB, the default).
+    #[arg(long, value_parser = PossibleValuesParser::new(Colour::NAMES))]
+    pub colour: Option<String>,
+    /// With `--colour lab`: the weight of a chroma difference against the same one in L*
+    /// (default 2).
     #[arg(long)]
-    pub grey: bool,
+    pub chroma: Option<f32>,
+}
+
+impl Tuning {
+    /// The colour handling these options ask for, the detector's default where they are silent.
+    pub fn colour(&self) -> Colour {
+        let chroma = self.chroma.unwrap_or(vision::colour::DEFAULT_CHROMA);
+        self.colour.as_deref().map_or(Colour::Lab { chroma }, |n| Colour::from_name(n, chroma).expect("clap checked the name"))
+    }
 }
 
 /// The parameters of `preset` with the adjustments of `t`.
-pub fn params(preset: Preset, t: Tuning) -> DetectorParams {
+pub fn params(preset: Preset, t: &Tuning) -> DetectorParams {
     let mut p = preset.params();
     if let ThresholdMode::Fixed { low, high } = &mut p.thresholds {
         *low = t.low.unwrap_or(*low);
@@ -46,6 +59,6 @@ pub fn params(preset: Preset, t: Tuning) -> DetectorParams {
     if let Some(m) = t.min_component {
         p.min_component = m;
     }
-    p.colour = !t.grey;
+    p.colour = t.colour();
     p
 }

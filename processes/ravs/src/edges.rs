@@ -48,7 +48,7 @@ struct Outputs {
 
 /// Runs `ravs edges`.
 pub fn run(a: EdgesArgs) -> Result<ExitCode> {
-    let mut det = Detector::new(crate::detectors::params(a.detector, a.tuning), a.threads, a.device)?;
+    let mut det = Detector::new(crate::detectors::params(a.detector, &a.tuning), a.threads, a.device)?;
     tracing::info!(device = %det.device(), "edges");
     if !a.input.is_dir() {
         if !a.input.exists() {

@@ -187,7 +187,7 @@ fn bsds_eval(a: BsdsArgs) -> Result<ExitCode> {
 fn describe(a: &BsdsArgs) -> String {
     let t = &a.tuning;
     let mut s = a.detector.name().to_string();
-    let p = crate::detectors::params(a.detector, *t);
+    let p = crate::detectors::params(a.detector, t);
     s += &format!(" σ={}", p.sigma);
     if let (Some(l), Some(h)) = (t.low, t.high) {
         s += &format!(" low={l} high={h}");
@@ -195,15 +195,18 @@ fn describe(a: &BsdsArgs) -> String {
     if p.min_component > 1 {
         s += &format!(" min={}", p.min_component);
     }
-    if t.grey {
-        s += " grey";
+    if t.colour.is_some() || t.chroma.is_some() {
+        s += &match p.colour {
+            vision::Colour::Lab { chroma } => format!(" lab chroma={chroma}"),
+            c => format!(" {}", c.name()),
+        };
     }
     s
 }
 
 fn detect_all(dir: &Path, a: &BsdsArgs, failed: &mut Vec<String>) -> Result<Vec<Prediction>> {
     let files = image_files(dir)?;
-    let mut det = EdgeDetector::new(crate::detectors::params(a.detector, a.tuning), a.threads)?;
+    let mut det = EdgeDetector::new(crate::detectors::params(a.detector, &a.tuning), a.threads)?;
     let pb = bar(files.len(), "detecting");
     let mut out = Vec::with_capacity(files.len());
     for f in &files {

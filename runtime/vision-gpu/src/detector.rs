@@ -368,7 +368,7 @@ impl GpuDetector {
         let (bytes, stride, format) = match frame {
             Frame::Grey(v) => (v.bytes(), v.stride(), 0u32),
             Frame::Rgb(_) if self.params.colour_gradient() => {
-                return Err(GpuError::Unsupported { what: "the colour gradient".into(), why: "Di Zenzo's gradient runs on the CPU path only (for luma: `colour = false` in the config, `--grey` on the command line)".into() });
+                return Err(GpuError::Unsupported { what: "the colour gradient".into(), why: "Di Zenzo's gradient runs on the CPU path only (for luma: `colour = \"grey\"` in the config, `--colour grey` on the command line)".into() });
             }
             Frame::Rgb(v) => (v.bytes(), v.stride(), 1u32),
         };

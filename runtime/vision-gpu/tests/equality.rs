@@ -1,7 +1,7 @@
 //! The GPU path against the CPU path on a real wgpu adapter (Mesa's lavapipe in CI): the same
 //! edge map pixel for pixel, the same thresholds, chains and corners.
 
-use vision::{CornerResponse, DetectorParams, EdgeDetector, Features, Frame, GreyView, Norm, Preset, RgbView};
+use vision::{Colour, CornerResponse, DetectorParams, EdgeDetector, Features, Frame, GreyView, Norm, Preset, RgbView};
 use vision_gpu::{AdapterKind, Gpu, GpuDetector};
 
 fn gpu(params: DetectorParams) -> GpuDetector {
@@ -51,7 +51,7 @@ fn bsds_validation_images_are_equal_on_gpu_and_cpu() {
     let images = bsds_images();
     assert_eq!(images.len(), 100, "the 100 BSDS500 validation images");
     // Colour off: the GPU path takes RGB through luma (Di Zenzo runs on the CPU only).
-    let params = DetectorParams { colour: false, ..DetectorParams::default() };
+    let params = DetectorParams { colour: Colour::Grey, ..DetectorParams::default() };
     let mut cpu = EdgeDetector::new(params, 2).unwrap();
     let mut g = gpu(params);
     let mut worst = 0f32;
@@ -87,8 +87,8 @@ fn every_preset_and_option_is_equal() {
         padded[y * stride..y * stride + w].copy_from_slice(&img[y * w..(y + 1) * w]);
     }
     let rgb: Vec<u8> = img.iter().enumerate().flat_map(|(i, &v)| [v, v.wrapping_add((i % 7) as u8), 255 - v]).collect();
-    let mut variants: Vec<(String, DetectorParams)> = Preset::ALL.iter().map(|(p, n)| (n.to_string(), DetectorParams { colour: false, ..p.params() })).collect();
-    let base = DetectorParams { colour: false, ..DetectorParams::default() };
+    let mut variants: Vec<(String, DetectorParams)> = Preset::ALL.iter().map(|(p, n)| (n.to_string(), DetectorParams { colour: Colour::Grey, ..p.params() })).collect();
+    let base = DetectorParams { colour: Colour::Grey, ..DetectorParams::default() };
     variants.push(("L1".into(), DetectorParams { norm: Norm::L1, ..base }));
     variants.push(("shi-tomasi".into(), DetectorParams { corners: vision::CornerParams { response: CornerResponse::ShiTomasi, ..base.corners }, ..base }));
     variants.push(("sigma 1.2, window 2, radius 5".into(), DetectorParams { sigma: 1.2, corners: vision::CornerParams { window_sigma: 2.0, nms_radius: 5, max_corners: 40, ..base.corners }, ..base }));

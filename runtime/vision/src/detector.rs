@@ -6,7 +6,7 @@ use crate::error::{invalid, VisionError};
 use crate::gaussian::{gaussian_blur_into, BlurScratch, GaussianKernel};
 use crate::fused::{smooth_gradients_suppress_into, FusedScratch};
 use crate::gradient::{colour_gradients_into, GradientOperator, GradientScratch, Gradients, Norm};
-use crate::grey::{rgb_to_grey, split_channels};
+use crate::colour::{rgb_to_grey, rgb_to_lab, split_channels, ChannelWeights, Colour};
 use crate::harris::{corners_into, warm_scratch, window, Candidate, Corner, CornerParams, CornerScratch, Response};
 use crate::hysteresis::{drop_small_components, hysteresis_into};
 use crate::image::{Frame, GreyView, Plane};
@@ -29,9 +29,9 @@ pub struct DetectorParams {
     pub thresholds: ThresholdMode,
     /// Trace edge chains with sub-pixel points.
     pub chains: bool,
-    /// On RGB frames, use Di Zenzo's colour gradient instead of the gradient of grey (Sobel
-    /// only; the grey-level Otsu variant always works on grey).
-    pub colour: bool,
+    /// What RGB frames' gradient is taken on: grey, or Di Zenzo's gradient of RGB or CIELAB
+    /// (Sobel only; the grey-level Otsu variant always works on grey).
+    pub colour: Colour,
     /// Drop 8-connected edge components of fewer pixels than this (0 or 1: keep all).
     pub min_component: usize,
     /// Corner detection (`max_corners` 0 turns it off).
@@ -46,7 +46,7 @@ impl Default for DetectorParams {
             norm: Norm::L2,
             thresholds: ThresholdMode::default(),
             chains: true,
-            colour: true,
+            colour: Colour::default(),
             min_component: 0,
             corners: CornerParams::default(),
         }
@@ -58,6 +58,7 @@ impl DetectorParams {
     pub fn validate(&self) -> Result<(), VisionError> {
         self.thresholds.validate()?;
         self.corners.validate()?;
+        self.colour.validate()?;
         if self.min_component > 1 << 20 {
             return Err(invalid("min_component", self.min_component, "at most 1048576 pixels"));
         }
@@ -66,7 +67,13 @@ impl DetectorParams {
 
     /// Whether RGB frames take Di Zenzo's colour gradient (else they are converted to grey).
     pub fn colour_gradient(&self) -> bool {
-        self.colour && self.operator == GradientOperator::Sobel && self.thresholds != ThresholdMode::Otsu3Grey
+        self.channel_weights().is_some()
+    }
+
+    /// Di Zenzo's weights of the three planes, where RGB frames take the colour gradient.
+    fn channel_weights(&self) -> Option<ChannelWeights> {
+        let applies = self.operator == GradientOperator::Sobel && self.thresholds != ThresholdMode::Otsu3Grey;
+        self.colour.weights().filter(|_| applies)
     }
 }
 
@@ -75,7 +82,7 @@ impl DetectorParams {
 /// the worker threads' own time in each was.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
-    /// RGB to grey (zero for grey input).
+    /// RGB to grey, channels or CIELAB (zero for grey input).
     pub grey: Duration,
     /// Gaussian smoothing.
     pub gaussian: Duration,
@@ -241,8 +248,8 @@ impl EdgeDetector {
         let ws = &mut self.ws;
         let bands = ws.bands.expect("prepared");
         let thresholds = self.pool.install(|| {
-            let colour = match frame {
-                Frame::Rgb(v) if params.colour_gradient() => Some(v),
+            let colour = match (frame, params.channel_weights()) {
+                (Frame::Rgb(v), Some(cw)) => Some((v, cw)),
                 _ => None,
             };
             let mut t = Instant::now();
@@ -256,15 +263,18 @@ impl EdgeDetector {
                 span = next.map(|name| tracing::trace_span!("stage", name).entered());
             };
             let adaptive = matches!(params.thresholds, ThresholdMode::Adaptive { .. });
-            if let Some(v) = colour {
-                split_channels(&v, &mut ws.channels);
+            if let Some((v, cw)) = colour {
+                match params.colour {
+                    Colour::Lab { .. } => rgb_to_lab(&v, &mut ws.channels),
+                    _ => split_channels(&v, &mut ws.channels),
+                }
                 lap(&mut times.grey, Some("gaussian"));
                 for (c, s) in ws.channels.iter().zip(ws.smooth_rgb.iter_mut()) {
                     gaussian_blur_into(&GreyView::new(c.as_slice(), w, h, w)?, kernel, &bands, &mut ws.blur, s);
                 }
                 lap(&mut times.gaussian, Some("gradient"));
                 let [r, g, b] = &ws.smooth_rgb;
-                colour_gradients_into([r, g, b], &bands, &mut ws.colour, &mut ws.grad);
+                colour_gradients_into([r, g, b], cw, &bands, &mut ws.colour, &mut ws.grad);
                 if adaptive {
                     histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
                 }

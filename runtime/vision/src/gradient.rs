@@ -5,6 +5,7 @@
 //! Kirsch's step response (15h) is rescaled by 4/15 so both operators share one threshold scale.
 
 use crate::bands::{clamp_row, Bands};
+use crate::colour::ChannelWeights;
 use crate::image::Plane;
 use rayon::prelude::*;
 
@@ -400,10 +401,10 @@ pub fn gradients(s: &Plane<u16>, op: GradientOperator, norm: Norm) -> Gradients 
 }
 
 /// Di Zenzo's colour gradient of one row from three smoothed channels: the largest eigenvalue
-/// λ of Σ_c (∇I_c)(∇I_c)ᵀ gives the magnitude sqrt(λ / 3) (so a grey image, R = G = B, keeps
-/// its grey magnitude), its eigenvector the direction; gx, gy are that eigenvector scaled to
-/// the magnitude, the gradient Harris then uses.
-fn colour_row(rows: [[&[u16]; 3]; 3], s: &mut [GradientScratch; 3], gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
+/// λ of Σ_c w_c (∇I_c)(∇I_c)ᵀ gives the magnitude sqrt(λ / divisor), at most the largest grey
+/// magnitude, and its eigenvector the direction; gx, gy are that eigenvector scaled to the
+/// magnitude, the gradient Harris then uses.
+fn colour_row(rows: [[&[u16]; 3]; 3], cw: ChannelWeights, s: &mut [GradientScratch; 3], gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
     let w = gx.len();
     for (c, sc) in s.iter_mut().enumerate() {
         sc.gx.resize(w, 0);
@@ -412,14 +413,16 @@ fn colour_row(rows: [[&[u16]; 3]; 3], s: &mut [GradientScratch; 3], gx: &mut [i1
     }
     let [r, g, b] = s;
     let (rx, ry, gx_, gy_, bx, by) = (&r.gx[..w], &r.gy[..w], &g.gx[..w], &g.gy[..w], &b.gx[..w], &b.gy[..w]);
+    let [w0, w1, w2] = cw.w;
     for x in 0..w {
         let (ax, ay) = ([rx[x] as f32, gx_[x] as f32, bx[x] as f32], [ry[x] as f32, gy_[x] as f32, by[x] as f32]);
-        let gxx = ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2];
-        let gyy = ay[0] * ay[0] + ay[1] * ay[1] + ay[2] * ay[2];
-        let gxy = ax[0] * ay[0] + ax[1] * ay[1] + ax[2] * ay[2];
+        let gxx = w0 * ax[0] * ax[0] + w1 * ax[1] * ax[1] + w2 * ax[2] * ax[2];
+        let gyy = w0 * ay[0] * ay[0] + w1 * ay[1] * ay[1] + w2 * ay[2] * ay[2];
+        let gxy = w0 * ax[0] * ay[0] + w1 * ax[1] * ay[1] + w2 * ax[2] * ay[2];
         let diff = gxx - gyy;
         let lambda = 0.5 * (gxx + gyy + (diff * diff + 4.0 * gxy * gxy).sqrt());
-        let mag = (lambda / 3.0).sqrt();
+        // Weighted chroma can exceed any grey step; the cap keeps every later product in range.
+        let mag = (lambda / cw.divisor).sqrt().min(MAX_MAGNITUDE);
         // Of the two forms of the eigenvector, the one with the larger component is stable.
         let (vx, vy) = if gxx >= gyy { (lambda - gyy, gxy) } else { (gxy, lambda - gxx) };
         let norm = (vx * vx + vy * vy).sqrt();
@@ -432,15 +435,19 @@ fn colour_row(rows: [[&[u16]; 3]; 3], s: &mut [GradientScratch; 3], gx: &mut [i1
     }
 }
 
+/// sqrt(2)·4·255·16 (the largest Sobel magnitude of an 8-bit image) rounded up: grey and RGB
+/// magnitudes stay below it.
+const MAX_MAGNITUDE: f32 = 23_080.0;
+
 /// Colour gradients of three smoothed channels (Sobel per channel, combined after Di Zenzo).
-pub(crate) fn colour_gradients_into(s: [&Plane<u16>; 3], bands: &Bands, scratch: &mut [[GradientScratch; 3]], g: &mut Gradients) {
+pub(crate) fn colour_gradients_into(s: [&Plane<u16>; 3], cw: ChannelWeights, bands: &Bands, scratch: &mut [[GradientScratch; 3]], g: &mut Gradients) {
     let (w, h) = (s[0].width(), s[0].height());
     for_each_band(g, w, h, bands, scratch[..bands.count].par_iter_mut(), |rows, (gx, gy, m, d), sc| {
         for y in rows.clone() {
             let (ya, yc) = (clamp_row(y as isize - 1, h), clamp_row(y as isize + 1, h));
             let r = s.map(|p| [p.row(ya), p.row(y), p.row(yc)]);
             let o = (y - rows.start) * w;
-            colour_row(r, sc, &mut gx[o..o + w], &mut gy[o..o + w], &mut m[o..o + w], &mut d[o..o + w]);
+            colour_row(r, cw, sc, &mut gx[o..o + w], &mut gy[o..o + w], &mut m[o..o + w], &mut d[o..o + w]);
         }
     });
 }

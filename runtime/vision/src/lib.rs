@@ -12,11 +12,11 @@
 //! in the same unit, magnitudes are `u16` in that unit too.
 
 pub mod chains;
+pub mod colour;
 pub mod detector;
 pub mod error;
 pub mod gaussian;
 pub mod gradient;
-pub mod grey;
 pub mod harris;
 pub mod hysteresis;
 pub mod image;
@@ -30,6 +30,7 @@ mod bands;
 mod fused;
 
 pub use chains::{Chain, EdgePoint};
+pub use colour::Colour;
 pub use detector::{DetectorParams, EdgeDetector, Features, StageTimes};
 pub use error::VisionError;
 pub use gradient::{GradientOperator, Norm};

@@ -1,6 +1,6 @@
 //! The detector allocates nothing per frame after the first frame of a size.
 
-use vision::{DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode};
+use vision::{Colour, DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode};
 
 #[global_allocator]
 static GLOBAL: ravs_tests::Counting = ravs_tests::Counting;
@@ -12,8 +12,8 @@ fn no_allocation_per_frame_after_the_first() {
     let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v / 2, 255 - v]).collect();
     let modes = [ThresholdMode::Otsu3 { scale: OtsuScale::Log }, ThresholdMode::Otsu3 { scale: OtsuScale::Linear }, ThresholdMode::Otsu3Grey, ThresholdMode::Adaptive { non_edge_fraction: 0.7, low_ratio: 0.4 }];
     for threads in [1, 2] {
-        for thresholds in modes {
-            let params = DetectorParams { thresholds, min_component: 10, ..Default::default() };
+        for (thresholds, colour) in modes.into_iter().flat_map(|t| [(t, Colour::default()), (t, Colour::Rgb)]) {
+            let params = DetectorParams { thresholds, colour, min_component: 10, ..Default::default() };
             let mut d = EdgeDetector::new(params, threads).unwrap();
             let grey = Frame::Grey(GreyView::new(&img, w, h, w).unwrap());
             let colour = Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap());
@@ -28,7 +28,7 @@ fn no_allocation_per_frame_after_the_first() {
             }
             let after = ravs_tests::allocations();
             assert!(edges > 0);
-            assert_eq!(after - before, 0, "{threads} threads, {thresholds:?}: {} allocations in 4 frames", after - before);
+            assert_eq!(after - before, 0, "{threads} threads, {thresholds:?}, {colour:?}: {} allocations in 4 frames", after - before);
         }
     }
 }

@@ -3,7 +3,8 @@
 use ravs_tests::{render, scene, Rng};
 use vision::harris::CornerResponse;
 use vision::metrics::edge_measures;
-use vision::{DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode, VisionError};
+use vision::colour::lab;
+use vision::{Colour, DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode, VisionError};
 
 fn run(params: DetectorParams, threads: usize, frame: Frame<'_>) -> (Vec<u8>, Vec<vision::EdgePoint>, Vec<vision::Chain>, Vec<vision::Corner>) {
     let mut d = EdgeDetector::new(params, threads).unwrap();
@@ -28,7 +29,7 @@ fn results_do_not_depend_on_thread_count() {
 fn stride_and_colour_as_grey_give_the_grey_result() {
     let (w, h) = (97, 64);
     let img = scene(w, h, 2);
-    let grey = DetectorParams { colour: false, ..Default::default() };
+    let grey = DetectorParams { colour: Colour::Grey, ..Default::default() };
     let want = run(grey, 2, Frame::Grey(GreyView::new(&img, w, h, w).unwrap()));
     let stride = w + 13;
     let mut padded = vec![7u8; stride * h];
@@ -39,9 +40,44 @@ fn stride_and_colour_as_grey_give_the_grey_result() {
     let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v, v]).collect();
     assert_eq!(run(grey, 2, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap())), want);
     // Di Zenzo's gradient of R = G = B is the grey gradient up to rounding.
-    let colour = run(DetectorParams::default(), 2, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap()));
-    let same = colour.0.iter().zip(&want.0).filter(|(a, b)| a == b).count();
+    let frame = Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap());
+    let colour = run(DetectorParams { colour: Colour::Rgb, ..Default::default() }, 2, frame);
+    let agree = |a: &[u8], b: &[u8]| a.iter().zip(b).filter(|(a, b)| a == b).count() as f64 / a.len() as f64;
+    assert!(agree(&colour.0, &want.0) >= 0.995, "rgb: {} of the pixels agree", agree(&colour.0, &want.0));
+}
+
+/// The strongest suppressed magnitude of an RGB frame of two colours side by side.
+fn step_magnitude(a: [u8; 3], b: [u8; 3], colour: Colour) -> u16 {
+    let (w, h) = (64, 48);
+    let rgb: Vec<u8> = (0..w * h).flat_map(|i| if i % w < w / 2 { a } else { b }).collect();
+    let mut det = EdgeDetector::new(DetectorParams { colour, ..Default::default() }, 1).unwrap();
+    let f = det.detect(Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap())).unwrap();
+    *f.suppressed.unwrap().as_slice().iter().max().unwrap()
+}
+
+#[test]
+fn lab_of_a_grey_image_is_the_grey_result_of_its_lightness() {
+    let (w, h) = (97, 64);
+    let img = scene(w, h, 2);
+    let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v, v]).collect();
+    // Fixed thresholds, so that a wrong weight or divisor (a scaled magnitude) shows.
+    let fixed = ThresholdMode::Fixed { low: 20.0, high: 50.0 };
+    let lightness: Vec<u8> = img.iter().map(|&v| lab([v; 3])[0]).collect();
+    let want = run(DetectorParams { colour: Colour::Grey, thresholds: fixed, ..Default::default() }, 2, Frame::Grey(GreyView::new(&lightness, w, h, w).unwrap()));
+    assert!(want.0.iter().filter(|&&e| e != 0).count() > 100);
+    let got = run(DetectorParams { thresholds: fixed, ..Default::default() }, 2, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap()));
+    let same = got.0.iter().zip(&want.0).filter(|(a, b)| a == b).count();
     assert!(same as f64 >= 0.995 * want.0.len() as f64, "{same} of {} pixels agree", want.0.len());
+}
+
+#[test]
+fn lab_weighs_chroma_and_saturates_beyond_the_grey_range() {
+    // L* 47.47 against 47.45, a* 57.7 against -50.9: a boundary in chroma only.
+    let (a, b) = ([200u8, 60, 100], [19u8, 131, 0]);
+    let m = |chroma| step_magnitude(a, b, Colour::Lab { chroma }) as f64;
+    assert!((m(2.0) / m(1.0) - 2.0).abs() < 0.01, "chroma 2 / 1: {:.4}", m(2.0) / m(1.0));
+    assert_eq!(m(0.0), 0.0);
+    assert_eq!(m(8.0), 23_080.0);
 }
 
 #[test]
@@ -53,9 +89,12 @@ fn colour_gradient_sees_an_isoluminant_boundary() {
     let frame = Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap());
     let fixed = ThresholdMode::Fixed { low: 10.0, high: 30.0 };
     let edges = |colour| run(DetectorParams { colour, thresholds: fixed, ..Default::default() }, 1, frame).0.iter().filter(|&&e| e != 0).count();
-    assert!(edges(true) >= h - 2, "colour: {} edge pixels", edges(true));
-    assert_eq!(edges(false), 0);
+    for colour in [Colour::Rgb, Colour::Lab { chroma: 1.0 }, Colour::default()] {
+        assert!(edges(colour) >= h - 2, "{colour:?}: {} edge pixels", edges(colour));
+    }
+    assert_eq!(edges(Colour::Grey), 0);
 }
+
 
 #[test]
 fn chains_cover_every_edge_pixel_once_in_connected_order() {

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# How well the CIELAB chroma weight (chosen on the same 100 images it is scored on) carries to
+# images it was not chosen on: two-fold cross-validation over the BSDS500 validation set, split
+# into even and odd positions of the sorted image names. Prints ODS F per weight and half.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+val=${RAVS_BSDS_VAL:-../shared/data/bsds500/val}
+sigma=${1:-3}
+cargo build --release -q -p ravs
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+i=0
+for f in $(ls "$val/images" | sort); do
+    half=$((i % 2)); i=$((i + 1))
+    mkdir -p "$tmp/$half/images" "$tmp/$half/gt"
+    ln -s "$(realpath "$val/images/$f")" "$tmp/$half/images/$f"
+    ln -s "$(realpath "$val/groundTruth/${f%.*}.mat")" "$tmp/$half/gt/${f%.*}.mat"
+done
+ods() { target/release/ravs eval bsds --images "$tmp/$1/images" --gt "$tmp/$1/gt" --sigma "$sigma" "${@:2}" | awk '$1 == "ODS" { print $5 }'; }
+echo "| colour | even half | odd half |"
+echo "|---|---|---|"
+for c in 1 1.5 2 2.5 3; do
+    echo "| lab, chroma $c | $(ods 0 --chroma "$c") | $(ods 1 --chroma "$c") |"
+done
+echo "| rgb | $(ods 0 --colour rgb) | $(ods 1 --colour rgb) |"

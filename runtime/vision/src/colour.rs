@@ -1,0 +1,231 @@
+//! What the gradient of a colour frame is taken on, and the conversions that give its planes:
+//! BT.601 luma, the R, G, B channels, or CIELAB.
+
+use crate::error::{invalid, VisionError};
+use crate::image::{Plane, RgbView};
+use rayon::prelude::*;
+use std::sync::LazyLock;
+
+/// The planes an RGB frame's gradient is taken on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Colour {
+    /// Luma only: the frame becomes one grey plane.
+    Grey,
+    /// Di Zenzo's gradient of the R, G and B channels.
+    Rgb,
+    /// Di Zenzo's gradient of CIELAB (D65): lightness, and the chroma axes a*, b* with their
+    /// differences weighted `chroma` times a lightness difference.
+    Lab {
+        /// Weight of a chroma difference against the same difference in L*.
+        chroma: f32,
+    },
+}
+
+impl Default for Colour {
+    /// CIELAB with chroma weighted [`DEFAULT_CHROMA`].
+    fn default() -> Self {
+        Colour::Lab { chroma: DEFAULT_CHROMA }
+    }
+}
+
+/// The default chroma weight: the best of the BSDS500 benchmark (see `bench/RESULTS.md`).
+pub const DEFAULT_CHROMA: f32 = 2.0;
+
+impl Colour {
+    /// Every kind with its name, as users spell it.
+    pub const NAMES: [&'static str; 3] = ["grey", "rgb", "lab"];
+
+    /// The kind called `name`, Lab with `chroma`.
+    pub fn from_name(name: &str, chroma: f32) -> Option<Colour> {
+        match name {
+            "grey" => Some(Colour::Grey),
+            "rgb" => Some(Colour::Rgb),
+            "lab" => Some(Colour::Lab { chroma }),
+            _ => None,
+        }
+    }
+
+    /// The kind's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Colour::Grey => "grey",
+            Colour::Rgb => "rgb",
+            Colour::Lab { .. } => "lab",
+        }
+    }
+
+    /// Checks the chroma weight.
+    pub fn validate(self) -> Result<(), VisionError> {
+        match self {
+            Colour::Lab { chroma } if !(0.0..=MAX_CHROMA).contains(&chroma) => Err(invalid("chroma", chroma, "0 to 8")),
+            _ => Ok(()),
+        }
+    }
+
+    /// How Di Zenzo's tensor weighs the three planes (`None` for grey).
+    pub(crate) fn weights(self) -> Option<ChannelWeights> {
+        match self {
+            Colour::Grey => None,
+            // A grey image (R = G = B) keeps its grey magnitude.
+            Colour::Rgb => Some(ChannelWeights { w: [1.0; 3], divisor: 3.0 }),
+            // The planes' units: 1/2.55 of L*, one of a* and of b*.
+            Colour::Lab { chroma } => {
+                let k = (chroma * LIGHTNESS_SCALE) * (chroma * LIGHTNESS_SCALE);
+                Some(ChannelWeights { w: [1.0, k, k], divisor: 1.0 })
+            }
+        }
+    }
+}
+
+/// The largest chroma weight accepted.
+pub const MAX_CHROMA: f32 = 8.0;
+
+/// Di Zenzo's tensor Σ_c w_c ∇I_c ∇I_cᵀ over three planes; the magnitude is sqrt(λ / divisor).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ChannelWeights {
+    /// Weight of each plane.
+    pub w: [f32; 3],
+    /// Divides the largest eigenvalue before its root.
+    pub divisor: f32,
+}
+
+/// BT.601 luma in 8-bit fixed point: (77 R + 150 G + 29 B + 128) >> 8.
+#[inline]
+pub fn luma(r: u8, g: u8, b: u8) -> u8 {
+    ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
+}
+
+/// Converts an RGB view to grey into `out` (resized to the view's size), rows in parallel.
+pub fn rgb_to_grey(src: &RgbView<'_>, out: &mut Plane<u8>) {
+    out.resize(src.width(), src.height());
+    let w = src.width();
+    out.as_mut_slice().par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (o, px) in row.iter_mut().zip(src.row(y).chunks_exact(3)) {
+            *o = luma(px[0], px[1], px[2]);
+        }
+    });
+}
+
+/// Splits an RGB view into three grey planes, rows in parallel.
+pub fn split_channels(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
+    let (w, h) = (src.width(), src.height());
+    let [r, g, b] = out;
+    for p in [&mut *r, &mut *g, &mut *b] {
+        p.resize(w, h);
+    }
+    r.as_mut_slice()
+        .par_chunks_mut(w)
+        .zip(g.as_mut_slice().par_chunks_mut(w))
+        .zip(b.as_mut_slice().par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, ((r, g), b))| {
+            for (x, px) in src.row(y).chunks_exact(3).enumerate() {
+                (r[x], g[x], b[x]) = (px[0], px[1], px[2]);
+            }
+        });
+}
+
+/// 8-bit L* is L* times this (0 to 255).
+pub const LIGHTNESS_SCALE: f32 = 2.55;
+/// 8-bit a* and b* are a* and b* plus this (sRGB's gamut spans a* -86.2 to 98.3, b* -107.9 to
+/// 94.5).
+pub const CHROMA_OFFSET: f32 = 128.0;
+
+/// sRGB's 8-bit values, linearised (IEC 61966-2-1).
+static LINEAR: LazyLock<[f32; 256]> = LazyLock::new(|| {
+    std::array::from_fn(|v| {
+        let c = v as f64 / 255.0;
+        (if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }) as f32
+    })
+});
+
+/// Linear sRGB to XYZ (D65), each row divided by the white point's value, so white is (1, 1, 1).
+const TO_XYZ_WHITE: [[f32; 3]; 3] = [
+    [0.412_456_4 / 0.950_47, 0.357_576_1 / 0.950_47, 0.180_437_5 / 0.950_47],
+    [0.212_672_9, 0.715_152_2, 0.072_175],
+    [0.019_333_9 / 1.088_83, 0.119_192 / 1.088_83, 0.950_304_1 / 1.088_83],
+];
+
+/// The cube root of x in [(6/29)³, 2], within 2e-6 of it (a hundredth of an 8-bit level): a first guess from the exponent
+/// (within 4%), then two Newton steps, each squaring the relative error; branch-free so that a
+/// block of pixels vectorises.
+#[inline]
+fn cbrt(x: f32) -> f32 {
+    let mut y = f32::from_bits(x.to_bits() / 3 + 0x2a50_8935);
+    for _ in 0..2 {
+        y = (2.0 * y + x / (y * y)) * (1.0 / 3.0);
+    }
+    y
+}
+
+/// CIELAB's f(t): the cube root above (6/29)³, a line below it.
+#[inline]
+fn lab_f(t: f32) -> f32 {
+    const EPSILON: f32 = 216.0 / 24389.0;
+    let line = t * (841.0 / 108.0) + 4.0 / 29.0;
+    // The root of the clamped value: a t of 0 would divide by zero in the Newton step.
+    let root = cbrt(t.max(EPSILON));
+    if t > EPSILON { root } else { line }
+}
+
+/// 8-bit CIELAB of a linear sRGB colour (see [`lab`]).
+#[inline]
+fn lab_of_linear(c: [f32; 3]) -> [u8; 3] {
+    let [fx, fy, fz] = TO_XYZ_WHITE.map(|row| lab_f(row[0] * c[0] + row[1] * c[1] + row[2] * c[2]));
+    let to_u8 = |v: f32| (v + 0.5).clamp(0.0, 255.0) as u8;
+    [to_u8((116.0 * fy - 16.0) * LIGHTNESS_SCALE), to_u8(500.0 * (fx - fy) + CHROMA_OFFSET), to_u8(200.0 * (fy - fz) + CHROMA_OFFSET)]
+}
+
+/// 8-bit CIELAB (D65) of an 8-bit sRGB colour, as image libraries store it: 2.55 L*, a* + 128,
+/// b* + 128, rounded and clamped to 0..=255.
+#[inline]
+pub fn lab(rgb: [u8; 3]) -> [u8; 3] {
+    lab_of_linear(rgb.map(|v| LINEAR[v as usize]))
+}
+
+/// Pixels converted together: the table lookups first, then the arithmetic on whole arrays,
+/// which vectorises where a per-pixel loop with lookups does not.
+const LAB_BLOCK: usize = 64;
+
+/// Converts an RGB view to three 8-bit CIELAB planes (see [`lab`]), rows in parallel.
+pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
+    let (w, h) = (src.width(), src.height());
+    let lin = &*LINEAR;
+    let [l, a, b] = out;
+    for p in [&mut *l, &mut *a, &mut *b] {
+        p.resize(w, h);
+    }
+    l.as_mut_slice()
+        .par_chunks_mut(w)
+        .zip(a.as_mut_slice().par_chunks_mut(w))
+        .zip(b.as_mut_slice().par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, ((l, a), b))| {
+            let mut c = [[0f32; LAB_BLOCK]; 3];
+            let blocks = src.row(y).chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
+            for (((px, l), a), b) in blocks {
+                for (i, px) in px.chunks_exact(3).enumerate() {
+                    (c[0][i], c[1][i], c[2][i]) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
+                }
+                for i in 0..l.len() {
+                    [l[i], a[i], b[i]] = lab_of_linear([c[0][i], c[1][i], c[2][i]]);
+                }
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cube_root_is_within_two_millionths_over_its_range() {
+        let mut x = 216.0f32 / 24389.0;
+        while x <= 2.0 {
+            let exact = (x as f64).cbrt();
+            let got = cbrt(x) as f64;
+            assert!((got - exact).abs() <= 2e-6 * exact, "cbrt({x}) = {got}, exact {exact}");
+            x = f32::from_bits(x.to_bits() + 997);
+        }
+    }
+}
