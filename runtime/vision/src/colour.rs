@@ -106,23 +106,29 @@ pub fn rgb_to_grey(src: &RgbView<'_>, out: &mut Plane<u8>) {
     });
 }
 
+/// Sizes three planes to `src` and fills them a row at a time, rows in parallel:
+/// `fill(y, p, q, r)` writes row y of each.
+fn fill_planes(src: &RgbView<'_>, out: &mut [Plane<u8>; 3], fill: impl Fn(usize, &mut [u8], &mut [u8], &mut [u8]) + Sync) {
+    let (w, h) = (src.width(), src.height());
+    let [p, q, r] = out;
+    for plane in [&mut *p, &mut *q, &mut *r] {
+        plane.resize(w, h);
+    }
+    p.as_mut_slice()
+        .par_chunks_mut(w)
+        .zip(q.as_mut_slice().par_chunks_mut(w))
+        .zip(r.as_mut_slice().par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, ((p, q), r))| fill(y, p, q, r));
+}
+
 /// Splits an RGB view into three grey planes, rows in parallel.
 pub fn split_channels(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
-    let (w, h) = (src.width(), src.height());
-    let [r, g, b] = out;
-    for p in [&mut *r, &mut *g, &mut *b] {
-        p.resize(w, h);
-    }
-    r.as_mut_slice()
-        .par_chunks_mut(w)
-        .zip(g.as_mut_slice().par_chunks_mut(w))
-        .zip(b.as_mut_slice().par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(y, ((r, g), b))| {
-            for (x, px) in src.row(y).chunks_exact(3).enumerate() {
-                (r[x], g[x], b[x]) = (px[0], px[1], px[2]);
-            }
-        });
+    fill_planes(src, out, |y, r, g, b| {
+        for (x, px) in src.row(y).chunks_exact(3).enumerate() {
+            (r[x], g[x], b[x]) = (px[0], px[1], px[2]);
+        }
+    });
 }
 
 /// 8-bit L* is L* times this (0 to 255).
@@ -189,29 +195,19 @@ const LAB_BLOCK: usize = 64;
 
 /// Converts an RGB view to three 8-bit CIELAB planes (see [`lab`]), rows in parallel.
 pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
-    let (w, h) = (src.width(), src.height());
     let lin = &*LINEAR;
-    let [l, a, b] = out;
-    for p in [&mut *l, &mut *a, &mut *b] {
-        p.resize(w, h);
-    }
-    l.as_mut_slice()
-        .par_chunks_mut(w)
-        .zip(a.as_mut_slice().par_chunks_mut(w))
-        .zip(b.as_mut_slice().par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(y, ((l, a), b))| {
-            let mut c = [[0f32; LAB_BLOCK]; 3];
-            let blocks = src.row(y).chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
-            for (((px, l), a), b) in blocks {
-                for (i, px) in px.chunks_exact(3).enumerate() {
-                    (c[0][i], c[1][i], c[2][i]) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
-                }
-                for i in 0..l.len() {
-                    [l[i], a[i], b[i]] = lab_of_linear([c[0][i], c[1][i], c[2][i]]);
-                }
+    fill_planes(src, out, |y, l, a, b| {
+        let mut c = [[0f32; LAB_BLOCK]; 3];
+        let blocks = src.row(y).chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
+        for (((px, l), a), b) in blocks {
+            for (i, px) in px.chunks_exact(3).enumerate() {
+                (c[0][i], c[1][i], c[2][i]) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
             }
-        });
+            for i in 0..l.len() {
+                [l[i], a[i], b[i]] = lab_of_linear([c[0][i], c[1][i], c[2][i]]);
+            }
+        }
+    });
 }
 
 #[cfg(test)]
