@@ -152,9 +152,9 @@ const TO_XYZ_WHITE: [[f32; 3]; 3] = [
     [0.019_333_9 / 1.088_83, 0.119_192 / 1.088_83, 0.950_304_1 / 1.088_83],
 ];
 
-/// The cube root of x in [(6/29)³, 2], within 2e-6 of it (a hundredth of an 8-bit level): a first guess from the exponent
-/// (within 4%), then two Newton steps, each squaring the relative error; branch-free so that a
-/// block of pixels vectorises.
+/// The cube root of x in [(6/29)³, 2], within 2e-6 of it (a hundredth of an 8-bit level): a
+/// first guess from the exponent (within 4%), then two Newton steps, each squaring the relative
+/// error; branch-free so that a block of pixels vectorises.
 #[inline]
 fn cbrt(x: f32) -> f32 {
     let mut y = f32::from_bits(x.to_bits() / 3 + 0x2a50_8935);
@@ -178,7 +178,9 @@ fn lab_f(t: f32) -> f32 {
 #[inline]
 fn lab_of_linear(c: [f32; 3]) -> [u8; 3] {
     let [fx, fy, fz] = TO_XYZ_WHITE.map(|row| lab_f(row[0] * c[0] + row[1] * c[1] + row[2] * c[2]));
-    let to_u8 = |v: f32| (v + 0.5).clamp(0.0, 255.0) as u8;
+    // Rounded by the float adder: 1.5·2^23 leaves the integer nearest to v (ties to even) in the
+    // low bits. Saturating casts do not vectorise; this does.
+    let to_u8 = |v: f32| (v.clamp(0.0, 255.0) + 12_582_912.0).to_bits() as u8;
     [to_u8((116.0 * fy - 16.0) * LIGHTNESS_SCALE), to_u8(500.0 * (fx - fy) + CHROMA_OFFSET), to_u8(200.0 * (fy - fz) + CHROMA_OFFSET)]
 }
 
@@ -197,14 +199,14 @@ const LAB_BLOCK: usize = 64;
 pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
     let lin = &*LINEAR;
     fill_planes(src, out, |y, l, a, b| {
-        let mut c = [[0f32; LAB_BLOCK]; 3];
+        let (mut r, mut g, mut bl) = ([0f32; LAB_BLOCK], [0f32; LAB_BLOCK], [0f32; LAB_BLOCK]);
         let blocks = src.row(y).chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
         for (((px, l), a), b) in blocks {
-            for (i, px) in px.chunks_exact(3).enumerate() {
-                (c[0][i], c[1][i], c[2][i]) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
+            for (((px, r), g), bl) in px.chunks_exact(3).zip(&mut r).zip(&mut g).zip(&mut bl) {
+                (*r, *g, *bl) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
             }
-            for i in 0..l.len() {
-                [l[i], a[i], b[i]] = lab_of_linear([c[0][i], c[1][i], c[2][i]]);
+            for (((l, a), b), ((&r, &g), &bl)) in l.iter_mut().zip(a).zip(b).zip(r.iter().zip(&g).zip(&bl)) {
+                [*l, *a, *b] = lab_of_linear([r, g, bl]);
             }
         }
     });
