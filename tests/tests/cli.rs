@@ -65,6 +65,28 @@ fn directory_run_reports_bad_files_and_processes_the_rest() {
 }
 
 #[test]
+fn colour_options_change_the_map_and_a_bad_chroma_is_refused() {
+    let (d, img) = (scratch("colour"), val_image());
+    let mut maps = Vec::new();
+    for opts in [&[][..], &["--colour", "rgb"], &["--colour", "grey"], &["--chroma", "1"]] {
+        let out = d.join(format!("{}.png", maps.len()));
+        let mut args = vec!["edges", img.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1"];
+        args.extend(opts);
+        let o = ravs(&args);
+        assert!(o.status.success(), "{opts:?}: {:?}", text(&o));
+        maps.push(image::open(&out).unwrap().to_luma8().into_raw());
+    }
+    for i in 0..maps.len() {
+        for j in i + 1..maps.len() {
+            assert_ne!(maps[i], maps[j], "colour options {i} and {j} gave the same map");
+        }
+    }
+    let o = ravs(&["edges", img.to_str().unwrap(), "--out", d.join("x.png").to_str().unwrap(), "--chroma", "9"]);
+    assert!(!o.status.success());
+    assert!(text(&o).1.contains("parameter `chroma` = 9 is invalid: expected 0 to 8"), "{:?}", text(&o));
+}
+
+#[test]
 fn missing_input_and_empty_directory_are_clear_errors() {
     let d = scratch("missing");
     let o = ravs(&["edges", d.join("nope.png").to_str().unwrap(), "--out", d.join("x.png").to_str().unwrap()]);

@@ -42,7 +42,8 @@ impl Tuning {
     /// The colour handling these options ask for, the detector's default where they are silent.
     pub fn colour(&self) -> Colour {
         let chroma = self.chroma.unwrap_or(vision::colour::DEFAULT_CHROMA);
-        self.colour.as_deref().map_or(Colour::Lab { chroma }, |n| Colour::from_name(n, chroma).expect("clap checked the name"))
+        let name = self.colour.as_deref().unwrap_or(Colour::default().name());
+        Colour::from_name(name, chroma).expect("clap checked the name")
     }
 }
 

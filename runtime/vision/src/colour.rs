@@ -191,8 +191,8 @@ pub fn lab(rgb: [u8; 3]) -> [u8; 3] {
     lab_of_linear(rgb.map(|v| LINEAR[v as usize]))
 }
 
-/// Pixels converted together: the table lookups first, then the arithmetic on whole arrays,
-/// which vectorises where a per-pixel loop with lookups does not.
+/// Pixels converted together: the table lookups first, then the arithmetic, free of lookups,
+/// over whole arrays, so that it can vectorise.
 const LAB_BLOCK: usize = 64;
 
 /// Converts an RGB view to three 8-bit CIELAB planes (see [`lab`]), rows in parallel.
