@@ -170,7 +170,7 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
         }
         if delay.0 > 0.0 && rng.random::<f64>() < delay.0 {
             n.delayed += 1;
-            std::thread::sleep(Duration::from_micros(delay.1));
+            hold_until(Instant::now() + Duration::from_micros(delay.1));
         }
         let now_ns = start.elapsed().as_nanos() as u64;
         match chain.process(&mut buf[..len], now_ns) {
@@ -265,5 +265,23 @@ pub fn send_command(path: &std::path::Path, command: &str) -> std::io::Result<St
     match line.strip_prefix("error: ") {
         Some(e) => Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string())),
         None => Ok(line),
+    }
+}
+
+/// Holds a frame until `deadline`: sleeping while more than 2 ms are left, then spinning, so
+/// that the master sees the delay a fault command asked for and not the host's timer slack (on
+/// this VM a 300 µs sleep took 600 µs median and over 1 ms one time in ten).
+fn hold_until(deadline: Instant) {
+    const SPIN: Duration = Duration::from_millis(2);
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return;
+        }
+        if left > SPIN {
+            std::thread::sleep(left - SPIN);
+        } else {
+            std::hint::spin_loop();
+        }
     }
 }
