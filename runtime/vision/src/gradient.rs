@@ -256,19 +256,7 @@ fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
             // The unpacks and packs work within 128-bit lanes, as in 256 bits.
             let (lo, hi) = (_mm512_unpacklo_epi16(ax, ay), _mm512_unpackhi_epi16(ax, ay));
             let mag = match norm {
-                Norm::L2 => {
-                    let one = _mm512_set1_epi32(1);
-                    let root = |pairs| {
-                        let n = _mm512_madd_epi16(pairs, pairs);
-                        let k = _mm512_cvtps_epi32(_mm512_sqrt_ps(_mm512_cvtepi32_ps(n)));
-                        let kk = _mm512_mullo_epi32(k, k);
-                        let k = _mm512_mask_add_epi32(k, _mm512_cmpgt_epi32_mask(n, _mm512_add_epi32(kk, k)), k, one);
-                        let kk = _mm512_mullo_epi32(k, k);
-                        let low = _mm512_cmple_epi32_mask(n, _mm512_sub_epi32(kk, k)) & _mm512_cmpgt_epi32_mask(k, _mm512_setzero_si512());
-                        _mm512_mask_sub_epi32(k, low, k, one)
-                    };
-                    _mm512_packus_epi32(root(lo), root(hi))
-                }
+                Norm::L2 => _mm512_packus_epi32(round_sqrt_512(_mm512_madd_epi16(lo, lo)), round_sqrt_512(_mm512_madd_epi16(hi, hi))),
                 Norm::L1 => _mm512_add_epi16(ax, ay),
             };
             _mm512_storeu_si512(m[x0..x0 + 32].as_mut_ptr().cast(), mag);
@@ -317,20 +305,7 @@ fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
             // and packing lo with hi restores the column order.
             let (lo, hi) = (_mm256_unpacklo_epi16(ax, ay), _mm256_unpackhi_epi16(ax, ay));
             let mag = match norm {
-                Norm::L2 => {
-                    let root = |pairs| {
-                        let n = _mm256_madd_epi16(pairs, pairs);
-                        // Nearest to the f32 root (round to even, as the scalar form), then
-                        // the two exact corrections of `round_sqrt`.
-                        let k = _mm256_cvtps_epi32(_mm256_sqrt_ps(_mm256_cvtepi32_ps(n)));
-                        let kk = _mm256_mullo_epi32(k, k);
-                        let k = _mm256_sub_epi32(k, _mm256_cmpgt_epi32(n, _mm256_add_epi32(kk, k)));
-                        let kk = _mm256_mullo_epi32(k, k);
-                        let low = _mm256_andnot_si256(_mm256_cmpgt_epi32(n, _mm256_sub_epi32(kk, k)), _mm256_cmpgt_epi32(k, _mm256_setzero_si256()));
-                        _mm256_add_epi32(k, low)
-                    };
-                    _mm256_packus_epi32(root(lo), root(hi))
-                }
+                Norm::L2 => _mm256_packus_epi32(round_sqrt_256(_mm256_madd_epi16(lo, lo)), round_sqrt_256(_mm256_madd_epi16(hi, hi))),
                 // |gx| + |gy| <= 32640: no saturation.
                 Norm::L1 => _mm256_add_epi16(ax, ay),
             };
@@ -357,6 +332,56 @@ fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
         }
     }
     end
+}
+
+/// Largest n = gx² + gy² of two Sobel derivatives of smoothed 8-bit values (|g| <= 16320).
+#[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
+const MAX_SQUARED: i32 = 2 * 16320 * 16320;
+
+/// [`round_sqrt`] of 16 lanes, 0 <= n <= [`MAX_SQUARED`]. The square root instruction alone
+/// set the Sobel kernel's pace (one per 16 lanes, about 12 cycles each), so the estimate is
+/// the reciprocal root's (relative error below 2^-14) refined by one Newton step, well within
+/// one of the true root; the two exact corrections of `round_sqrt` then give its integer.
+/// The results never exceed 2^15, so squares are pairs of 16-bit products.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+#[inline]
+fn round_sqrt_512(n: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i {
+    use std::arch::x86_64::*;
+    let f = _mm512_cvtepi32_ps(n);
+    let y = _mm512_rsqrt14_ps(_mm512_max_ps(f, _mm512_set1_ps(1.0)));
+    // s ≈ sqrt(f) (0 for n = 0), then s + (f - s²)·y/2.
+    let s = _mm512_mul_ps(f, y);
+    let s = _mm512_fmadd_ps(_mm512_mul_ps(y, _mm512_set1_ps(0.5)), _mm512_fnmadd_ps(s, s, f), s);
+    let one = _mm512_set1_epi32(1);
+    let k = _mm512_cvtps_epi32(s);
+    let kk = _mm512_madd_epi16(k, k);
+    let k = _mm512_mask_add_epi32(k, _mm512_cmpgt_epi32_mask(n, _mm512_add_epi32(kk, k)), k, one);
+    let kk = _mm512_madd_epi16(k, k);
+    let low = _mm512_cmple_epi32_mask(n, _mm512_sub_epi32(kk, k)) & _mm512_cmpgt_epi32_mask(k, _mm512_setzero_si512());
+    _mm512_mask_sub_epi32(k, low, k, one)
+}
+
+/// [`round_sqrt_512`] on 8 lanes in AVX2 (the reciprocal root's error is below 1.5·2^-12,
+/// still well within one after the Newton step).
+#[cfg(target_feature = "avx2")]
+#[inline]
+fn round_sqrt_256(n: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX2 is enabled at compile time (the cfg); no memory is touched.
+    unsafe {
+        let f = _mm256_cvtepi32_ps(n);
+        let y = _mm256_rsqrt_ps(_mm256_max_ps(f, _mm256_set1_ps(1.0)));
+        let s = _mm256_mul_ps(f, y);
+        let s = _mm256_add_ps(s, _mm256_mul_ps(_mm256_mul_ps(y, _mm256_set1_ps(0.5)), _mm256_sub_ps(f, _mm256_mul_ps(s, s))));
+        let k = _mm256_cvtps_epi32(s);
+        let kk = _mm256_madd_epi16(k, k);
+        // A true compare is -1: subtracting it adds one, adding it takes one.
+        let k = _mm256_sub_epi32(k, _mm256_cmpgt_epi32(n, _mm256_add_epi32(kk, k)));
+        let kk = _mm256_madd_epi16(k, k);
+        let low = _mm256_andnot_si256(_mm256_cmpgt_epi32(n, _mm256_sub_epi32(kk, k)), _mm256_cmpgt_epi32(k, _mm256_setzero_si256()));
+        _mm256_add_epi32(k, low)
+    }
 }
 
 /// Without AVX2 the whole row takes [`sobel_row`] and the scalar magnitude and sector.
@@ -450,4 +475,48 @@ pub(crate) fn colour_gradients_into(s: [&Plane<u16>; 3], cw: ChannelWeights, ban
             colour_row(r, cw, sc, &mut gx[o..o + w], &mut gy[o..o + w], &mut m[o..o + w], &mut d[o..o + w]);
         }
     });
+}
+
+#[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
+mod tests {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    #[test]
+    fn vector_roots_are_the_nearest_integer_for_every_sobel_square() {
+        let wide = crate::avx512();
+        // The nearest root k of n rises with n: k is right while n <= k² + k.
+        let mut k = 0i32;
+        let mut want = [0i32; 16];
+        let (mut got256, mut got512) = ([0i32; 16], [0i32; 16]);
+        for n0 in (0..=MAX_SQUARED).step_by(16) {
+            let lanes: [i32; 16] = std::array::from_fn(|i| (n0 + i as i32).min(MAX_SQUARED));
+            for (w, &n) in want.iter_mut().zip(&lanes) {
+                while n > k * k + k {
+                    k += 1;
+                }
+                *w = k;
+            }
+            // SAFETY: AVX2 is enabled at compile time, AVX-512F/BW checked at run time; the
+            // loads and stores stay inside the 16-lane arrays.
+            unsafe {
+                for h in 0..2 {
+                    let v = _mm256_loadu_si256(lanes[8 * h..].as_ptr().cast());
+                    _mm256_storeu_si256(got256[8 * h..].as_mut_ptr().cast(), round_sqrt_256(v));
+                }
+                if wide {
+                    let v = _mm512_loadu_si512(lanes.as_ptr().cast());
+                    _mm512_storeu_si512(got512.as_mut_ptr().cast(), round_sqrt_512(v));
+                }
+            }
+            assert_eq!(got256, want, "avx2, n from {n0}");
+            if wide {
+                assert_eq!(got512, want, "avx-512, n from {n0}");
+            }
+            if n0 % 4097 == 0 {
+                assert_eq!(round_sqrt(n0), want[0], "scalar, n = {n0}");
+            }
+        }
+        assert_eq!(k, 23080, "the largest root");
+    }
 }
