@@ -282,8 +282,12 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
     assert_eq!(states, [8, 8, 8, 0, 0, 0], "AL states after a lost reply");
     // Back in, reset: configured again, enabled from where the arm stands.
     assert!(bus.inject("plug 4").contains("plugged 6/6"));
+    // The first 40 frames of the reconfiguration lost (a starved host loses them in bursts):
+    // more than one attempt's worth, so the bus comes back on a later one.
+    assert!(bus.inject("lose 40 after 0").starts_with("ok"));
     d.request_reset();
     until_ready(&mut d, 200);
+    assert!(d.recovery_attempts > 1, "the loss did not fail the first attempt");
     assert!(d.fault().is_none());
     // Enabled where each drive stands: the first setpoints are the encoders' positions (the
     // unplugged drives stopped where the cable was pulled, short of the braking setpoints).

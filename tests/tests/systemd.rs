@@ -50,7 +50,18 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     cell.push_str(&rt_config::services_under(&format!("n{}", std::process::id())));
     let config = d.join("cell.toml");
     std::fs::write(&config, cell).unwrap();
-    let mut child = Command::new(ravs_binary().with_file_name("ravs-control"))
+    /// Kills the process if the test fails before it is stopped (it would hold the test's
+    /// output open).
+    struct Reaped(std::process::Child);
+    impl Drop for Reaped {
+        fn drop(&mut self) {
+            if self.0.try_wait().ok().flatten().is_none() {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+            }
+        }
+    }
+    let mut child = Reaped(Command::new(ravs_binary().with_file_name("ravs-control"))
         .arg("--config")
         .arg(&config)
         .env("NOTIFY_SOCKET", &socket)
@@ -58,19 +69,32 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
         .env("RAVS_LOG", "warn")
         .stdout(Stdio::null())
         .spawn()
-        .unwrap();
+        .unwrap());
     let mut seen = String::new();
     let mut buf = [0u8; 4096];
     let deadline = Instant::now() + Duration::from_secs(30);
-    while !(seen.contains("READY=1") && seen.matches("WATCHDOG=1").count() >= 2) {
-        assert!(Instant::now() < deadline, "notifications so far: {seen:?}");
-        if let Ok(n) = listener.recv(&mut buf) {
-            seen.push_str(&String::from_utf8_lossy(&buf[..n]));
-            seen.push('\n');
+    let mut until = |seen: &mut String, done: &dyn Fn(&str) -> bool| {
+        while !done(seen) {
+            assert!(Instant::now() < deadline, "notifications so far: {seen:?}");
+            if let Ok(n) = listener.recv(&mut buf) {
+                seen.push_str(&String::from_utf8_lossy(&buf[..n]));
+                seen.push('\n');
+            }
         }
-    }
-    rustix::process::kill_process(rustix::process::Pid::from_raw(child.id() as i32).unwrap(), rustix::process::Signal::TERM).unwrap();
-    assert!(child.wait().unwrap().success());
+    };
+    until(&mut seen, &|s| s.contains("READY=1") && s.matches("WATCHDOG=1").count() >= 2);
+    // The operator's reset may reconfigure the bus, which holds the cycle: the watchdog is
+    // given the reconfiguration's bound for it, then its own period again.
+    let observer = ipc::Services::open("test-observer", &rt_config::load(&config).unwrap()).unwrap();
+    let commands = observer.commands().unwrap().publisher_builder().create().unwrap();
+    let mut reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
+    reset.sequence = 1;
+    commands.send_copy(reset).unwrap();
+    let allowed = format!("WATCHDOG_USEC={}", ethercat::drives::RECOVERY_BOUND.as_micros());
+    until(&mut seen, &|s| s.split_once(&allowed).is_some_and(|(_, after)| after.contains("WATCHDOG_USEC=200000")));
+    rustix::process::kill_process(rustix::process::Pid::from_raw(child.0.id() as i32).unwrap(), rustix::process::Signal::TERM).unwrap();
+    assert!(child.0.wait().unwrap().success());
+    drop(until);
     while let Ok(n) = listener.recv(&mut buf) {
         seen.push_str(&String::from_utf8_lossy(&buf[..n]));
     }

@@ -277,6 +277,7 @@ fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Inp
     let mut last_fault = None;
     let mut ready = false;
     let mut watchdog = ipc::systemd::Watchdog::from_env();
+    let mut recovering = false;
     let mut periodic = Periodic::new(period_ns, now_ns());
     let mut cycles = 0u64;
     while !shutdown.requested() && !stop.load(Ordering::Relaxed) && cycles_limit.is_none_or(|n| cycles < n) {
@@ -286,6 +287,9 @@ fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Inp
             if c.schema == SCHEMA_VERSION && c.kind == shm_schemas::CommandKind::Reset as u32 {
                 tracing::info!(sequence = c.sequence, "operator reset");
                 drive.reset();
+                // The next drive cycle may configure the bus again, holding the loop meanwhile.
+                watchdog.allow(ethercat::drives::RECOVERY_BOUND);
+                recovering = true;
             }
         }
         let ServoCommand { output: out, arrived_ns, capture_ns, frame_sequence } = *law_out.read();
@@ -302,6 +306,10 @@ fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Inp
         let (limited, _) = limiter.limit(&q, &qd, &target);
         qd = limited;
         let d = drive.cycle(&qd);
+        if recovering {
+            watchdog.restore();
+            recovering = false;
+        }
         q = d.q;
         joints.write(q);
         ready = d.ready;

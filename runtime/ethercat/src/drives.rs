@@ -89,6 +89,8 @@ pub struct Drives {
     resetting: bool,
     /// Cycles whose working counter was wrong, over the whole run.
     pub lost_cycles: u64,
+    /// Attempts the last reconfiguration of the bus took (0 before any).
+    pub recovery_attempts: u32,
     /// Timing of the exchanges.
     pub timing: Timing,
     cycle_ns: u32,
@@ -120,6 +122,7 @@ impl Drives {
             reset: false,
             resetting: false,
             lost_cycles: 0,
+            recovery_attempts: 0,
             timing: Timing::new(),
             cycle_ns,
             mode: mode::CSP,
@@ -292,10 +295,14 @@ impl Drives {
         tracing::info!("operator reset of: {fault}");
         if let Fault::Bus { .. } = fault {
             // The lost slaves came back power-cycled: configure the whole bus again.
-            if let Err(e) = reconfigure(&mut self.master, self.cycle_ns) {
-                tracing::error!("recovery failed: {e}");
-                self.fault = Some(fault);
-                return;
+            match reconfigure(&mut self.master, self.cycle_ns) {
+                Ok(n) => self.recovery_attempts = n,
+                Err(e) => {
+                    self.recovery_attempts = ATTEMPTS;
+                    tracing::error!("recovery failed after {ATTEMPTS} attempts: {e}");
+                    self.fault = Some(fault);
+                    return;
+                }
             }
             self.read_inputs();
         }
@@ -308,29 +315,57 @@ impl Drives {
     }
 }
 
-/// Scans again, checks that the bus holds the same number of drives with the identity
-/// [`bring_up`] accepted (a drive swapped meanwhile is refused), configures and goes to OP.
-fn reconfigure(master: &mut Master, cycle_ns: u32) -> Result<(), BusError> {
-    let before = master.slaves();
-    let first = before.first().ok_or(BusError::SlaveCount { found: 0, expected: AXES })?;
-    let (vendor, product, revision) = (first.vendor, first.product, first.revision);
-    master.scan()?;
-    master.check_identity(before.len(), vendor, product, revision)?;
-    master.configure(cycle_ns)?;
-    master.go_operational(3_000_000)
+/// Tries a bring-up or a reconfiguration gets before its error stands. Each starts from a
+/// fresh scan, so a step that failed on lost replies (a host that starves the bus of CPU
+/// loses one frame in five) is made again from a known state.
+pub const ATTEMPTS: u32 = 3;
+
+/// How long a reconfiguration can block its caller at most: an attempt waits up to 2 s each
+/// for PRE-OP and SAFE-OP and 3 s for OP, and 10 s leaves room for its scan and the pauses.
+pub const RECOVERY_BOUND: std::time::Duration = std::time::Duration::from_secs(10 * ATTEMPTS as u64);
+
+/// Runs `attempt` until it succeeds, at most [`ATTEMPTS`] times, 100 ms and then 200 ms
+/// apart (a stalled host usually has its CPU back by then); returns the attempts made. Each
+/// failure but the last is logged with its number, the last one is returned.
+fn retried(what: &str, mut attempt: impl FnMut() -> Result<(), BusError>) -> Result<u32, BusError> {
+    for n in 1.. {
+        match attempt() {
+            Err(e) if n < ATTEMPTS => {
+                tracing::warn!("{what}, attempt {n} of {ATTEMPTS} failed: {e}; trying again");
+                std::thread::sleep(std::time::Duration::from_millis(100 * n as u64));
+            }
+            r => return r.map(|()| n),
+        }
+    }
+    unreachable!("the loop returns by the last attempt")
 }
 
-/// Opens `interface`, checks that it holds the cell's drives, configures them and brings the
-/// bus to OP; `step` hears each step as it completes.
-pub fn bring_up(interface: &str, identity: (u32, u32, u32), cycle_ns: u32, mut step: impl FnMut(&str)) -> Result<Master, BusError> {
-    let mut m = Master::open(interface)?;
+/// Scans again, checks that the bus holds the same number of drives with the identity
+/// [`bring_up`] accepted (a drive swapped meanwhile is refused), configures and goes to OP;
+/// up to [`ATTEMPTS`] times.
+fn reconfigure(master: &mut Master, cycle_ns: u32) -> Result<u32, BusError> {
+    let before = master.slaves();
+    let first = before.first().ok_or(BusError::SlaveCount { found: 0, expected: AXES })?;
+    let identity = (first.vendor, first.product, first.revision);
+    retried("reconfiguring the bus", || configure_to_op(master, before.len(), identity, cycle_ns, &mut |_| {}))
+}
+
+/// Scan, identity check, configuration and OP, `step` hearing each step as it completes.
+fn configure_to_op(m: &mut Master, count: usize, identity: (u32, u32, u32), cycle_ns: u32, step: &mut dyn FnMut(&str)) -> Result<(), BusError> {
     let found = m.scan()?;
     step(&format!("scan: {} slaves", found.len()));
-    m.check_identity(AXES, identity.0, identity.1, identity.2)?;
+    m.check_identity(count, identity.0, identity.1, identity.2)?;
     step("identity: as configured");
     m.configure(cycle_ns)?;
     step(&format!("PRE-OP, PDOs assigned over CoE, DC SYNC0 every {} µs, SAFE-OP", cycle_ns / 1000));
     m.go_operational(3_000_000)?;
     step("OP");
-    Ok(m)
+    Ok(())
+}
+
+/// Opens `interface`, checks that it holds the cell's drives, configures them and brings the
+/// bus to OP, up to [`ATTEMPTS`] times; `step` hears each step as it completes.
+pub fn bring_up(interface: &str, identity: (u32, u32, u32), cycle_ns: u32, mut step: impl FnMut(&str)) -> Result<Master, BusError> {
+    let mut m = Master::open(interface)?;
+    retried("bringing the bus up", || configure_to_op(&mut m, AXES, identity, cycle_ns, &mut step)).map(|_| m)
 }
