@@ -237,7 +237,6 @@ fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
     let w = b.len();
     // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32.
     let end = 1 + 32 * (w.saturating_sub(2) / 32);
-    let weights = _mm512_set1_epi32((TAN22_Q15 & 0xFFFF) | (-32768i32 << 16));
     for x0 in (1..end).step_by(32) {
         // SAFETY: every load reads 32 values of a bounds-checked slice, every store writes 32
         // values of one.
@@ -260,17 +259,7 @@ fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
                 Norm::L1 => _mm512_add_epi16(ax, ay),
             };
             _mm512_storeu_si512(m[x0..x0 + 32].as_mut_ptr().cast(), mag);
-            // The sector tests of sobel_blocks_256; a sign is the test `< 0`.
-            let tests = |pairs| {
-                let t = _mm512_madd_epi16(pairs, weights);
-                let x16 = _mm512_slli_epi32::<16>(_mm512_and_si512(pairs, _mm512_set1_epi32(0xFFFF)));
-                (_mm512_srai_epi32::<31>(t), _mm512_srai_epi32::<31>(_mm512_add_epi32(t, x16)))
-            };
-            let ((nl, sl), (nh, sh)) = (tests(lo), tests(hi));
-            let (not_flat, steep) = (_mm512_packs_epi32(nl, nh), _mm512_movepi16_mask(_mm512_packs_epi32(sl, sh)));
-            let opposite = _mm512_srai_epi16::<15>(_mm512_xor_si512(gxv, gyv));
-            let diagonal = _mm512_or_si512(_mm512_set1_epi16(1), _mm512_and_si512(opposite, _mm512_set1_epi16(2)));
-            let s = _mm512_and_si512(_mm512_mask_blend_epi16(steep, diagonal, _mm512_set1_epi16(2)), not_flat);
+            let s = sectors_512(gxv, gyv, ax, ay);
             _mm256_storeu_si256(d[x0..x0 + 32].as_mut_ptr().cast(), _mm512_cvtepi16_epi8(s));
         }
     }
@@ -310,23 +299,7 @@ fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
                 Norm::L1 => _mm256_add_epi16(ax, ay),
             };
             _mm256_storeu_si256(m[x0..x0 + 16].as_mut_ptr().cast(), mag);
-            // t = 13573·|gx| - 2^15·|gy|: |gy|·2^15 <= TAN22·|gx| is t >= 0, and
-            // |gy|·2^15 > TAN67·|gx| (TAN67 = 2^16 + 13573) is t + 2^16·|gx| < 0.
-            let weights = _mm256_set1_epi32((TAN22_Q15 & 0xFFFF) | (-32768i32 << 16));
-            let tests = |pairs| {
-                let t = _mm256_madd_epi16(pairs, weights);
-                let x16 = _mm256_slli_epi32::<16>(_mm256_and_si256(pairs, _mm256_set1_epi32(0xFFFF)));
-                let not_flat = _mm256_cmpgt_epi32(_mm256_setzero_si256(), t);
-                let steep = _mm256_cmpgt_epi32(_mm256_setzero_si256(), _mm256_add_epi32(t, x16));
-                (not_flat, steep)
-            };
-            let ((nl, sl), (nh, sh)) = (tests(lo), tests(hi));
-            let (not_flat, steep) = (_mm256_packs_epi32(nl, nh), _mm256_packs_epi32(sl, sh));
-            // Diagonal 1 where gx, gy share a sign, else 3; steep 2; flat 0.
-            let opposite = _mm256_srai_epi16::<15>(_mm256_xor_si256(gxv, gyv));
-            let diagonal = _mm256_or_si256(_mm256_set1_epi16(1), _mm256_and_si256(opposite, _mm256_set1_epi16(2)));
-            let s = _mm256_blendv_epi8(diagonal, _mm256_set1_epi16(2), steep);
-            let s = _mm256_and_si256(s, not_flat);
+            let s = sectors_256(gxv, gyv, ax, ay);
             let bytes = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi16(s, s));
             _mm_storeu_si128(d[x0..x0 + 16].as_mut_ptr().cast(), _mm256_castsi256_si128(bytes));
         }
@@ -334,15 +307,52 @@ fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
     end
 }
 
+/// tan(22.5°) in Q16 for `mulhi`: ⌊|gx|·27146 / 2^16⌋ = ⌊13573·|gx| / 2^15⌋, and an integer
+/// |gy| is above 13573·|gx| / 2^15 exactly when it is above that floor.
+#[cfg(target_feature = "avx2")]
+const TAN22_MULHI: i16 = (2 * TAN22_Q15) as i16;
+
+/// [`sector`] of 32 lanes (gx, gy and their absolute values), in 16-bit lanes: with t =
+/// ⌊13573·|gx| / 2^15⌋, not flat is |gy| > t and steep is |gy| > 2|gx| + t (TAN67 = 2^16 +
+/// 13573), written |gy| - t > 2|gx| so that every value stays below 2^15.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+#[inline]
+fn sectors_512(gx: std::arch::x86_64::__m512i, gy: std::arch::x86_64::__m512i, ax: std::arch::x86_64::__m512i, ay: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i {
+    use std::arch::x86_64::*;
+    let t = _mm512_mulhi_epu16(ax, _mm512_set1_epi16(TAN22_MULHI));
+    let not_flat = _mm512_cmpgt_epi16_mask(ay, t);
+    let steep = _mm512_cmpgt_epi16_mask(_mm512_sub_epi16(ay, t), _mm512_add_epi16(ax, ax));
+    // Diagonal 1 where gx, gy share a sign, else 3; steep 2; flat 0.
+    let opposite = _mm512_srai_epi16::<15>(_mm512_xor_si512(gx, gy));
+    let diagonal = _mm512_or_si512(_mm512_set1_epi16(1), _mm512_and_si512(opposite, _mm512_set1_epi16(2)));
+    _mm512_maskz_mov_epi16(not_flat, _mm512_mask_blend_epi16(steep, diagonal, _mm512_set1_epi16(2)))
+}
+
+/// [`sectors_512`] on 16 lanes in AVX2.
+#[cfg(target_feature = "avx2")]
+#[inline]
+fn sectors_256(gx: std::arch::x86_64::__m256i, gy: std::arch::x86_64::__m256i, ax: std::arch::x86_64::__m256i, ay: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX2 is enabled at compile time (the cfg); no memory is touched.
+    unsafe {
+        let t = _mm256_mulhi_epu16(ax, _mm256_set1_epi16(TAN22_MULHI));
+        let not_flat = _mm256_cmpgt_epi16(ay, t);
+        let steep = _mm256_cmpgt_epi16(_mm256_sub_epi16(ay, t), _mm256_add_epi16(ax, ax));
+        let opposite = _mm256_srai_epi16::<15>(_mm256_xor_si256(gx, gy));
+        let diagonal = _mm256_or_si256(_mm256_set1_epi16(1), _mm256_and_si256(opposite, _mm256_set1_epi16(2)));
+        _mm256_and_si256(_mm256_blendv_epi8(diagonal, _mm256_set1_epi16(2), steep), not_flat)
+    }
+}
+
 /// Largest n = gx² + gy² of two Sobel derivatives of smoothed 8-bit values (|g| <= 16320).
 #[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
 const MAX_SQUARED: i32 = 2 * 16320 * 16320;
 
-/// [`round_sqrt`] of 16 lanes, 0 <= n <= [`MAX_SQUARED`]. The square root instruction alone
-/// set the Sobel kernel's pace (one per 16 lanes, about 12 cycles each), so the estimate is
-/// the reciprocal root's (relative error below 2^-14) refined by one Newton step, well within
-/// one of the true root; the two exact corrections of `round_sqrt` then give its integer.
-/// The results never exceed 2^15, so squares are pairs of 16-bit products.
+/// [`round_sqrt`] of 16 lanes, 0 <= n <= [`MAX_SQUARED`]. The square root instruction is slow
+/// (one per 16 lanes, about 12 cycles each), so the estimate is the reciprocal root's
+/// (relative error below 2^-14) refined by one Newton step, then one exact test gives the
+/// integer. The results never exceed 2^15, so squares are pairs of 16-bit products.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[target_feature(enable = "avx512f,avx512bw")]
 #[inline]
@@ -353,13 +363,11 @@ fn round_sqrt_512(n: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i {
     // s ≈ sqrt(f) (0 for n = 0), then s + (f - s²)·y/2.
     let s = _mm512_mul_ps(f, y);
     let s = _mm512_fmadd_ps(_mm512_mul_ps(y, _mm512_set1_ps(0.5)), _mm512_fnmadd_ps(s, s, f), s);
-    let one = _mm512_set1_epi32(1);
-    let k = _mm512_cvtps_epi32(s);
-    let kk = _mm512_madd_epi16(k, k);
-    let k = _mm512_mask_add_epi32(k, _mm512_cmpgt_epi32_mask(n, _mm512_add_epi32(kk, k)), k, one);
-    let kk = _mm512_madd_epi16(k, k);
-    let low = _mm512_cmple_epi32_mask(n, _mm512_sub_epi32(kk, k)) & _mm512_cmpgt_epi32_mask(k, _mm512_setzero_si512());
-    _mm512_mask_sub_epi32(k, low, k, one)
+    // The estimate is within 0.01 of the root, so m = ⌊s⌋ is the root's floor or next to it;
+    // either way the nearest integer is m + 1 when n > m² + m, else m.
+    let m = _mm512_cvttps_epi32(s);
+    let up = _mm512_cmpgt_epi32_mask(n, _mm512_add_epi32(_mm512_madd_epi16(m, m), m));
+    _mm512_mask_add_epi32(m, up, m, _mm512_set1_epi32(1))
 }
 
 /// [`round_sqrt_512`] on 8 lanes in AVX2 (the reciprocal root's error is below 1.5·2^-12,
@@ -374,13 +382,9 @@ fn round_sqrt_256(n: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
         let y = _mm256_rsqrt_ps(_mm256_max_ps(f, _mm256_set1_ps(1.0)));
         let s = _mm256_mul_ps(f, y);
         let s = _mm256_add_ps(s, _mm256_mul_ps(_mm256_mul_ps(y, _mm256_set1_ps(0.5)), _mm256_sub_ps(f, _mm256_mul_ps(s, s))));
-        let k = _mm256_cvtps_epi32(s);
-        let kk = _mm256_madd_epi16(k, k);
-        // A true compare is -1: subtracting it adds one, adding it takes one.
-        let k = _mm256_sub_epi32(k, _mm256_cmpgt_epi32(n, _mm256_add_epi32(kk, k)));
-        let kk = _mm256_madd_epi16(k, k);
-        let low = _mm256_andnot_si256(_mm256_cmpgt_epi32(n, _mm256_sub_epi32(kk, k)), _mm256_cmpgt_epi32(k, _mm256_setzero_si256()));
-        _mm256_add_epi32(k, low)
+        let m = _mm256_cvttps_epi32(s);
+        // A true compare is -1: subtracting it adds one.
+        _mm256_sub_epi32(m, _mm256_cmpgt_epi32(n, _mm256_add_epi32(_mm256_madd_epi16(m, m), m)))
     }
 }
 
@@ -518,5 +522,36 @@ mod tests {
             }
         }
         assert_eq!(k, 23080, "the largest root");
+    }
+
+    #[test]
+    fn vector_sectors_equal_the_scalar_test_for_every_sobel_gradient() {
+        let wide = crate::avx512();
+        // |gx|, |gy| <= 16320 (Sobel of values up to 4080), every pair, with each quadrant's
+        // signs in turn.
+        for ax in 0..=16320i32 {
+            for y0 in (0..=16320i32).step_by(32) {
+                let (sx, sy) = (if ax & 1 == 0 { 1 } else { -1 }, if (y0 / 32) & 1 == 0 { 1 } else { -1 });
+                let gx = [(sx * ax) as i16; 32];
+                let gy: [i16; 32] = std::array::from_fn(|i| (sy * (y0 + i as i32).min(16320)) as i16);
+                let want: [u16; 32] = std::array::from_fn(|i| sector(gx[i] as i32, gy[i] as i32) as u16);
+                let mut got = [0u16; 32];
+                // SAFETY: AVX2 is enabled at compile time, AVX-512F/BW checked at run time; the
+                // loads and stores stay inside the 32-lane arrays.
+                unsafe {
+                    for h in 0..2 {
+                        let (x, y) = (_mm256_loadu_si256(gx[16 * h..].as_ptr().cast()), _mm256_loadu_si256(gy[16 * h..].as_ptr().cast()));
+                        let s = sectors_256(x, y, _mm256_abs_epi16(x), _mm256_abs_epi16(y));
+                        _mm256_storeu_si256(got[16 * h..].as_mut_ptr().cast(), s);
+                    }
+                    assert_eq!(got, want, "avx2, gx {} gy from {}", gx[0], gy[0]);
+                    if wide {
+                        let (x, y) = (_mm512_loadu_si512(gx.as_ptr().cast()), _mm512_loadu_si512(gy.as_ptr().cast()));
+                        _mm512_storeu_si512(got.as_mut_ptr().cast(), sectors_512(x, y, _mm512_abs_epi16(x), _mm512_abs_epi16(y)));
+                        assert_eq!(got, want, "avx-512, gx {} gy from {}", gx[0], gy[0]);
+                    }
+                }
+            }
+        }
     }
 }
