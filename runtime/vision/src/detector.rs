@@ -315,7 +315,9 @@ impl EdgeDetector {
             }
             let th = choose(params.thresholds, ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total });
             lap(&mut times.thresholds, Some("hysteresis"));
-            hysteresis_into(&ws.nms, th, &bands, &mut ws.queue, &mut ws.edges);
+            // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
+            let segments = colour.is_none().then_some(&ws.segments);
+            hysteresis_into(&ws.nms, th, segments, &bands, &mut ws.queue, &mut ws.edges);
             if params.min_component > 1 {
                 drop_small_components(&mut ws.edges, params.min_component, &mut ws.queue);
             }
@@ -329,8 +331,6 @@ impl EdgeDetector {
             lap(&mut times.chains, Some("corners"));
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
-            // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
-            let segments = colour.is_none().then_some(&ws.segments);
             corners_into(&ws.grad, &params.corners, win, exact_bounds, segments, &bands, &mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             lap(&mut times.corners, None);
             Ok::<_, VisionError>(th)

@@ -6,6 +6,7 @@
 //! result is the set of candidate pixels connected to a strong one, whatever the banding.
 
 use crate::bands::Bands;
+use crate::harris::SEGMENT;
 use crate::image::Plane;
 use crate::thresholds::Thresholds;
 use rayon::prelude::*;
@@ -39,24 +40,13 @@ fn grow(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, low: u16,
     }
 }
 
-fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t: (u16, u16), edges: &mut [u8], queue: &mut [u32]) {
+#[allow(clippy::too_many_arguments)]
+fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t: (u16, u16), bounds: Option<&Plane<u16>>, edges: &mut [u8], queue: &mut [u32]) {
     let (low, high) = t;
     let base = rows.start * w;
     edges.fill(0);
-    let end = rows.end * w;
-    // Seeds are rare: a vectorised maximum over a fixed-size block rules out whole blocks (a
-    // block of run-time length did not vectorise, and scanning took 4x longer).
-    let blocks = nms[base..end].chunks(SEED_BLOCK);
-    for (b, block) in blocks.enumerate() {
-        let peak = match <&[u16; SEED_BLOCK]>::try_from(block) {
-            Ok(full) => full.iter().fold(0, |m, &v| m.max(v)),
-            Err(_) => block.iter().fold(0, |m, &v| m.max(v)),
-        };
-        if peak < high {
-            continue;
-        }
-        let start = base + b * SEED_BLOCK;
-        for p in start..start + block.len() {
+    let mut seeds = |pixels: std::ops::Range<usize>| {
+        for p in pixels {
             if nms[p] >= high && edges[p - base] == 0 {
                 edges[p - base] = EDGE;
                 queue[0] = p as u32;
@@ -64,6 +54,42 @@ fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t:
                 grow(nms, w, h, rows.clone(), low, edges, base, queue, 1);
             }
         }
+    };
+    match bounds {
+        // Only segments whose bound reaches `high` can hold a seed: the scan reads the bounds
+        // (one value per SEGMENT pixels) and the suppressed magnitudes of those segments alone.
+        Some(b) => {
+            for y in rows.clone() {
+                let row = b.row(y);
+                for (c, chunk) in row.chunks(SEED_BLOCK).enumerate() {
+                    if block_max(chunk) < high {
+                        continue;
+                    }
+                    for (i, _) in chunk.iter().enumerate().filter(|(_, m)| **m >= high) {
+                        let x0 = (c * SEED_BLOCK + i) * SEGMENT;
+                        seeds(y * w + x0..y * w + (x0 + SEGMENT).min(w));
+                    }
+                }
+            }
+        }
+        // Seeds are rare: a vectorised maximum over a fixed-size block rules out whole blocks.
+        None => {
+            for (b, block) in nms[base..rows.end * w].chunks(SEED_BLOCK).enumerate() {
+                if block_max(block) >= high {
+                    let start = base + b * SEED_BLOCK;
+                    seeds(start..start + block.len());
+                }
+            }
+        }
+    }
+}
+
+/// The largest value of `block`; a whole block of [`SEED_BLOCK`] vectorises (a block of
+/// run-time length did not, and scanning took 4x longer).
+fn block_max(block: &[u16]) -> u16 {
+    match <&[u16; SEED_BLOCK]>::try_from(block) {
+        Ok(full) => full.iter().fold(0, |m, &v| m.max(v)),
+        Err(_) => block.iter().fold(0, |m, &v| m.max(v)),
     }
 }
 
@@ -81,8 +107,10 @@ pub fn applied(t: Thresholds) -> Option<(u16, u16)> {
 }
 
 /// Marks the edges of `nms` (surviving magnitudes) in `edges` ([`EDGE`] or 0), using `queue`
-/// (at least one slot per pixel) for the search.
-pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bands: &Bands, queue: &mut Vec<u32>, edges: &mut Plane<u8>) {
+/// (at least one slot per pixel) for the search. `bounds`, where given, holds per row the
+/// maximum of each [`SEGMENT`] columns of a plane at least `nms` (the magnitudes before
+/// suppression): segments below the high threshold are not scanned for seeds.
+pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&Plane<u16>>, bands: &Bands, queue: &mut Vec<u32>, edges: &mut Plane<u8>) {
     let (w, h) = (nms.width(), nms.height());
     edges.resize(w, h);
     let Some((low, high)) = applied(t) else {
@@ -96,7 +124,7 @@ pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bands: &Bands, qu
         .par_chunks_mut(bands.rows * w)
         .zip(queue.par_chunks_mut(bands.rows * w))
         .enumerate()
-        .for_each(|(b, (e, q))| band_search(n, w, h, bands.range(b), (low, high), e, q));
+        .for_each(|(b, (e, q))| band_search(n, w, h, bands.range(b), (low, high), bounds, e, q));
     // Seams: an edge pixel on a band's last row may reach candidates in the next band's first
     // row and the other way round; from there the search runs unconfined.
     let e = edges.as_mut_slice();
@@ -127,7 +155,7 @@ pub fn hysteresis(nms: &Plane<u16>, t: Thresholds) -> Plane<u8> {
     let bands = Bands::new(nms.height(), rayon::current_num_threads(), 4);
     let mut queue = Vec::new();
     let mut edges = Plane::new(nms.width(), nms.height());
-    hysteresis_into(nms, t, &bands, &mut queue, &mut edges);
+    hysteresis_into(nms, t, None, &bands, &mut queue, &mut edges);
     edges
 }
 
@@ -193,5 +221,54 @@ pub fn drop_small_components(edges: &mut Plane<u8>, min: usize, queue: &mut [u32
     }
     for &q in &queue[..done] {
         e[q as usize] = EDGE;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::harris::segment_maxima;
+
+    #[test]
+    fn segment_bounds_skip_no_seed_for_any_banding() {
+        let mut rng = ravs_tests::Rng(11);
+        // Wider than one block of bounds (SEED_BLOCK segments), ragged ends, short frames.
+        for (w, h) in [(1100, 40), (77, 90), (16, 16), (2100, 20)] {
+            // Sparse strong pixels in long weak runs; the magnitudes are at least the
+            // survivors, larger where suppression left 0.
+            let (mut nms, mut mag) = (Vec::with_capacity(w * h), Vec::with_capacity(w * h));
+            for _ in 0..w * h {
+                let v = match rng.below(100) {
+                    0..=39 => 0,
+                    40..=97 => 30 + rng.below(40) as u16,
+                    _ => 100 + rng.below(50) as u16,
+                };
+                nms.push(v);
+                mag.push(if v == 0 { rng.below(140) as u16 } else { v });
+            }
+            let nms = Plane::from_vec(w, h, nms).unwrap();
+            let segs = w.div_ceil(SEGMENT);
+            let bounds = |plane: &[u16]| {
+                let mut b = Plane::<u16>::new(segs, h);
+                for y in 0..h {
+                    segment_maxima(&plane[y * w..(y + 1) * w], &mut b.as_mut_slice()[y * segs..(y + 1) * segs]);
+                }
+                b
+            };
+            let (of_nms, of_mag) = (bounds(nms.as_slice()), bounds(&mag));
+            let t = Thresholds { low: 40, high: 100 };
+            for threads in [1, 2, 3] {
+                let bands = Bands::new(h, threads, 4);
+                let run = |b: Option<&Plane<u16>>| {
+                    let (mut queue, mut edges) = (Vec::new(), Plane::new(w, h));
+                    hysteresis_into(&nms, t, b, &bands, &mut queue, &mut edges);
+                    edges
+                };
+                let want = run(None);
+                assert!(want.as_slice().contains(&EDGE), "{w}x{h}: no edges to find");
+                assert_eq!(run(Some(&of_nms)).as_slice(), want.as_slice(), "{w}x{h}, {threads} threads, bounds of nms");
+                assert_eq!(run(Some(&of_mag)).as_slice(), want.as_slice(), "{w}x{h}, {threads} threads, bounds of magnitudes");
+            }
+        }
     }
 }
