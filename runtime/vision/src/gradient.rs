@@ -235,9 +235,9 @@ fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): Ban
 fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> usize {
     use std::arch::x86_64::*;
     let w = b.len();
-    // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32.
-    let end = 1 + 32 * (w.saturating_sub(2) / 32);
-    for x0 in (1..end).step_by(32) {
+    // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32; the last one ends at column w - 2.
+    let (end, last) = crate::bands::blocks_to_edge(w);
+    for x0 in (1..end).step_by(32).chain(last) {
         // SAFETY: every load reads 32 values of a bounds-checked slice, every store writes 32
         // values of one.
         unsafe {
@@ -263,7 +263,7 @@ fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
             _mm256_storeu_si256(d[x0..x0 + 32].as_mut_ptr().cast(), _mm512_cvtepi16_epi8(s));
         }
     }
-    end
+    last.map_or(end, |x0| x0 + 32)
 }
 
 /// [`sobel_blocks`] in AVX2: blocks of 16 columns from column `from` on; returns the column

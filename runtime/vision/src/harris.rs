@@ -472,8 +472,16 @@ pub(crate) const SEGMENT: usize = 16;
 /// The maximum of each [`SEGMENT`] columns of one magnitude row (the last segment may be
 /// shorter).
 pub(crate) fn segment_maxima(mag: &[u16], out: &mut [u16]) {
-    for (o, seg) in out.iter_mut().zip(mag.chunks(SEGMENT)) {
+    // Whole segments as fixed-size arrays, whose maximum vectorises.
+    let whole = mag.chunks_exact(SEGMENT);
+    let rest = whole.remainder();
+    let n = whole.len();
+    for (o, seg) in out.iter_mut().zip(whole) {
+        let seg: &[u16; SEGMENT] = seg.try_into().expect("SEGMENT values");
         *o = seg.iter().fold(0, |a, &v| a.max(v));
+    }
+    if !rest.is_empty() {
+        out[n] = rest.iter().fold(0, |a, &v| a.max(v));
     }
 }
 

@@ -97,9 +97,10 @@ fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: 
 fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
     use std::arch::x86_64::*;
     let w = here.len();
-    // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32.
-    let end = 1 + w.saturating_sub(2) / 32 * 32;
-    for x0 in (1..end).step_by(32) {
+    // Block x0..x0 + 32 reads columns x0 - 1 ..= x0 + 32. The last block ends at column
+    // w - 2, overlapping the one before (same values) rather than leaving a ragged end.
+    let (end, last) = crate::bands::blocks_to_edge(w);
+    for x0 in (1..end).step_by(32).chain(last) {
         // SAFETY: every load reads 32 values of a bounds-checked slice (32 bytes for the
         // sectors), every store writes 32 values of one.
         unsafe {
@@ -115,8 +116,9 @@ fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], o
             _mm512_storeu_si512(out[x0..x0 + 32].as_mut_ptr().cast(), _mm512_maskz_mov_epi16(keep, m));
         }
     }
-    end
+    last.map_or(end, |x0| x0 + 32)
 }
+
 
 /// Without AVX2 every column takes the scalar loop of [`suppress_row`].
 #[cfg(not(target_feature = "avx2"))]
