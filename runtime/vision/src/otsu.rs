@@ -55,68 +55,6 @@ impl Histogram {
     /// only the rare higher bins are scattered.
     #[cfg(target_feature = "avx2")]
     fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
-        #[cfg(target_feature = "fma")]
-        if crate::avx512() {
-            // SAFETY: the CPU has AVX-512F/BW (checked at run time).
-            let done = unsafe { self.add_nonzero_blocks_512(values) };
-            return done + self.add_nonzero_blocks_256(&values[done..]);
-        }
-        self.add_nonzero_blocks_256(values)
-    }
-
-    /// [`Self::add_nonzero_blocks`] with AVX-512: blocks of 32 values, each bin's test a mask
-    /// (zeros masked out of bin 0's test rather than counted and taken back).
-    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-    #[target_feature(enable = "avx512f,avx512bw")]
-    fn add_nonzero_blocks_512(&mut self, values: &[u16]) -> usize {
-        use std::arch::x86_64::*;
-        const FLUSH: usize = 1 << 15;
-        let full = values.len() / 32 * 32;
-        let mut low = [0u32; LOW_BINS];
-        let lane_sum = |v: __m512i| -> u32 {
-            let mut lanes = [0u16; 32];
-            // SAFETY: the store writes the 32 lanes of `lanes`.
-            unsafe { _mm512_storeu_si512(lanes.as_mut_ptr().cast(), v) };
-            lanes.iter().map(|&c| c as u32).sum()
-        };
-        let shift = _mm_cvtsi32_si128(self.shift as i32);
-        let (zero, one, top) = (_mm512_setzero_si512(), _mm512_set1_epi16(1), _mm512_set1_epi16((BINS - 1) as i16));
-        let floor = _mm512_set1_epi16(LOW_BINS as i16 - 1);
-        for part in values[..full].chunks(32 * FLUSH) {
-            let mut low_lanes = [zero; LOW_BINS];
-            for block in part.chunks_exact(32) {
-                // SAFETY: a load of the block's 32 values.
-                let v = unsafe { _mm512_loadu_si512(block.as_ptr().cast()) };
-                let bin = _mm512_min_epu16(_mm512_srl_epi16(v, shift), top);
-                let nonzero = _mm512_test_epi16_mask(v, v);
-                for (k, c) in low_lanes.iter_mut().enumerate() {
-                    let hit = _mm512_mask_cmpeq_epi16_mask(nonzero, bin, _mm512_set1_epi16(k as i16));
-                    *c = _mm512_mask_add_epi16(*c, hit, *c, one);
-                }
-                let mut rare = _mm512_cmpgt_epi16_mask(bin, floor);
-                if rare != 0 {
-                    let mut bins = [0u16; 32];
-                    // SAFETY: the store writes the 32 lanes of `bins`.
-                    unsafe { _mm512_storeu_si512(bins.as_mut_ptr().cast(), bin) };
-                    while rare != 0 {
-                        self.counts[bins[rare.trailing_zeros() as usize] as usize] += 1;
-                        rare &= rare - 1;
-                    }
-                }
-            }
-            for (l, c) in low.iter_mut().zip(low_lanes) {
-                *l += lane_sum(c);
-            }
-        }
-        for (c, l) in self.counts.iter_mut().zip(low) {
-            *c += l;
-        }
-        full
-    }
-
-    /// [`Self::add_nonzero_blocks`] in AVX2: blocks of 16 values.
-    #[cfg(target_feature = "avx2")]
-    fn add_nonzero_blocks_256(&mut self, values: &[u16]) -> usize {
         use std::arch::x86_64::*;
         // Lane counters are u16 and gain at most one per block.
         const FLUSH: usize = 1 << 15;
@@ -409,14 +347,6 @@ mod tests {
         assert_eq!(otsu2(&c), Some(3));
     }
 
-    /// The AVX2 blocks where the build has them, else the portable ones again.
-    fn avx2_blocks(h: &mut Histogram, values: &[u16]) -> usize {
-        #[cfg(target_feature = "avx2")]
-        return h.add_nonzero_blocks_256(values);
-        #[cfg(not(target_feature = "avx2"))]
-        h.add_nonzero_blocks_portable(values)
-    }
-
     #[test]
     fn add_nonzero_counts_like_add_of_each_nonzero_value() {
         let mut rng = ravs_tests::Rng(77);
@@ -438,17 +368,12 @@ mod tests {
         let mut fast = Histogram::new(2);
         fast.add_nonzero(&values);
         assert_eq!(fast.counts(), slow.counts());
-        // Each vectorised form on its own (add_nonzero takes the widest the CPU has).
-        type Blocks = fn(&mut Histogram, &[u16]) -> usize;
-        let forms: [(&str, Blocks); 2] = [("portable", Histogram::add_nonzero_blocks_portable), ("avx2", avx2_blocks)];
-        for (form, blocks) in forms {
-            let mut h = Histogram::new(2);
-            let done = blocks(&mut h, &values);
-            for &v in values[done..].iter().filter(|&&v| v != 0) {
-                h.add(v);
-            }
-            assert_eq!(h.counts(), slow.counts(), "{form}");
+        let mut portable = Histogram::new(2);
+        let done = portable.add_nonzero_blocks_portable(&values);
+        for &v in values[done..].iter().filter(|&&v| v != 0) {
+            portable.add(v);
         }
+        assert_eq!(portable.counts(), slow.counts());
         assert!(slow.counts()[0] > 0, "values below one bin width land in bin 0");
         assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
     }
