@@ -79,7 +79,9 @@ impl DetectorParams {
 
 /// Wall time of each stage of the last frame. On grey frames smoothing, gradients and
 /// suppression are one pass (module `fused`): its wall time is split between the three as
-/// the worker threads' own time in each was.
+/// the worker threads' own time in each was. Chains and corners run at the same time (chain
+/// tracing is serial; the other threads detect corners meanwhile), so their times overlap
+/// and the total is less than the sum of the stages.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
     /// RGB to grey, channels or CIELAB (zero for grey input).
@@ -321,18 +323,33 @@ impl EdgeDetector {
             if params.min_component > 1 {
                 drop_small_components(&mut ws.edges, params.min_component, &mut ws.queue);
             }
-            lap(&mut times.hysteresis, Some("chains"));
-            if params.chains {
-                trace_into(&mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
-            } else {
-                ws.points.clear();
-                ws.chains.clear();
-            }
-            lap(&mut times.chains, Some("corners"));
+            lap(&mut times.hysteresis, None);
+            // Chains and corners need nothing of each other: tracing is serial, so the other
+            // threads detect corners meanwhile (each stage's time is its own wall time; the
+            // two overlap).
+            let timed = |name: &'static str, stage: &mut dyn FnMut()| {
+                let _span = tracing::trace_span!("stage", name).entered();
+                let start = Instant::now();
+                stage();
+                start.elapsed()
+            };
+            let (edges, grad, points, chains) = (&mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
+            let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
-            corners_into(&ws.grad, &params.corners, win, exact_bounds, segments, &bands, &mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
-            lap(&mut times.corners, None);
+            (times.chains, times.corners) = rayon::join(
+                || {
+                    timed("chains", &mut || {
+                        if params.chains {
+                            trace_into(edges, grad, points, chains);
+                        } else {
+                            points.clear();
+                            chains.clear();
+                        }
+                    })
+                },
+                || timed("corners", &mut || corners_into(grad, &params.corners, win, exact_bounds, segments, &bands, corner, resp, corners, merged)),
+            );
             Ok::<_, VisionError>(th)
         })?;
         times.total = t0.elapsed();
