@@ -55,6 +55,84 @@ impl Histogram {
     /// only the rare higher bins are scattered.
     #[cfg(target_feature = "avx2")]
     fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
+        #[cfg(target_feature = "fma")]
+        if crate::avx512() {
+            // SAFETY: the CPU has AVX-512F/BW (checked at run time).
+            let done = unsafe { self.add_nonzero_blocks_512(values) };
+            return done + self.add_nonzero_blocks_256(&values[done..]);
+        }
+        self.add_nonzero_blocks_256(values)
+    }
+
+    /// [`Self::add_nonzero_blocks`] with AVX-512: blocks of 32 values, the [`LOW_BINS`] lowest
+    /// bins counted all at once. Each 32-bit lane holds a 4-bit counter per low bin for each of
+    /// its two 16-bit values: a survivor in bin b adds 1 << 4b, looked up in a table of 16
+    /// (zeros and higher bins look up 0). The counters take 15 blocks, then move into byte
+    /// counters, which take 17 of those. About 13 instructions per 32 values, against 25 per
+    /// 16 for the compare per bin in AVX2.
+    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+    #[target_feature(enable = "avx512f,avx512bw")]
+    fn add_nonzero_blocks_512(&mut self, values: &[u16]) -> usize {
+        use std::arch::x86_64::*;
+        const NIBBLE_BLOCKS: usize = 15;
+        const BYTE_ROUNDS: usize = 17;
+        const _: () = assert!(LOW_BINS == 8, "eight 4-bit counters per 32-bit lane");
+        let full = values.len() / 32 * 32;
+        let mut low = [0u32; LOW_BINS];
+        let shift = _mm_cvtsi32_si128(self.shift as i32);
+        let top = _mm512_set1_epi16((BINS - 1) as i16);
+        let (floor, none) = (_mm512_set1_epi16(LOW_BINS as i16 - 1), _mm512_set1_epi16(LOW_BINS as i16));
+        // Entry b < 8 is bin b's counter increment; entries 8 to 15 add nothing.
+        let increments = _mm512_setr_epi32(1, 1 << 4, 1 << 8, 1 << 12, 1 << 16, 1 << 20, 1 << 24, 1 << 28, 0, 0, 0, 0, 0, 0, 0, 0);
+        let nibbles = _mm512_set1_epi32(0x0F0F_0F0F);
+        for group in values[..full].chunks(32 * NIBBLE_BLOCKS * BYTE_ROUNDS) {
+            // Byte counters: bins 0, 2, 4, 6 and 1, 3, 5, 7 of the even and the odd values.
+            let mut bytes = [_mm512_setzero_si512(); 4];
+            for round in group.chunks(32 * NIBBLE_BLOCKS) {
+                let (mut even, mut odd) = (_mm512_setzero_si512(), _mm512_setzero_si512());
+                for block in round.chunks_exact(32) {
+                    // SAFETY: a load of the block's 32 values.
+                    let v = unsafe { _mm512_loadu_si512(block.as_ptr().cast()) };
+                    let bin = _mm512_min_epu16(_mm512_srl_epi16(v, shift), top);
+                    let counted = _mm512_mask_cmple_epu16_mask(_mm512_test_epi16_mask(v, v), bin, floor);
+                    let index = _mm512_mask_mov_epi16(none, counted, bin);
+                    // The table lookup reads the low 4 bits of each 32-bit lane: the even value's.
+                    even = _mm512_add_epi32(even, _mm512_permutexvar_epi32(index, increments));
+                    odd = _mm512_add_epi32(odd, _mm512_permutexvar_epi32(_mm512_srli_epi32::<16>(index), increments));
+                    let mut rare = _mm512_cmpgt_epi16_mask(bin, floor);
+                    if rare != 0 {
+                        let mut bins = [0u16; 32];
+                        // SAFETY: the store writes the 32 lanes of `bins`.
+                        unsafe { _mm512_storeu_si512(bins.as_mut_ptr().cast(), bin) };
+                        while rare != 0 {
+                            self.counts[bins[rare.trailing_zeros() as usize] as usize] += 1;
+                            rare &= rare - 1;
+                        }
+                    }
+                }
+                for (k, n) in [even, odd].into_iter().enumerate() {
+                    bytes[2 * k] = _mm512_add_epi8(bytes[2 * k], _mm512_and_si512(n, nibbles));
+                    bytes[2 * k + 1] = _mm512_add_epi8(bytes[2 * k + 1], _mm512_and_si512(_mm512_srli_epi32::<4>(n), nibbles));
+                }
+            }
+            // Byte i of a 32-bit lane counts bin 2i (low nibbles) or 2i + 1 (high ones).
+            let (byte, word) = (_mm512_set1_epi32(0x00FF_00FF), _mm512_set1_epi32(0xFFFF));
+            for (k, b) in bytes.into_iter().enumerate() {
+                let (bytes02, bytes13) = (_mm512_and_si512(b, byte), _mm512_and_si512(_mm512_srli_epi32::<8>(b), byte));
+                for (i, v) in [(0, _mm512_and_si512(bytes02, word)), (1, _mm512_and_si512(bytes13, word)), (2, _mm512_srli_epi32::<16>(bytes02)), (3, _mm512_srli_epi32::<16>(bytes13))] {
+                    low[2 * i + k % 2] += _mm512_reduce_add_epi32(v) as u32;
+                }
+            }
+        }
+        for (c, l) in self.counts.iter_mut().zip(low) {
+            *c += l;
+        }
+        full
+    }
+
+    /// [`Self::add_nonzero_blocks`] in AVX2: blocks of 16 values.
+    #[cfg(target_feature = "avx2")]
+    fn add_nonzero_blocks_256(&mut self, values: &[u16]) -> usize {
         use std::arch::x86_64::*;
         // Lane counters are u16 and gain at most one per block.
         const FLUSH: usize = 1 << 15;
@@ -347,6 +425,14 @@ mod tests {
         assert_eq!(otsu2(&c), Some(3));
     }
 
+    /// The AVX2 blocks where the build has them, else the portable ones again.
+    fn avx2_blocks(h: &mut Histogram, values: &[u16]) -> usize {
+        #[cfg(target_feature = "avx2")]
+        return h.add_nonzero_blocks_256(values);
+        #[cfg(not(target_feature = "avx2"))]
+        h.add_nonzero_blocks_portable(values)
+    }
+
     #[test]
     fn add_nonzero_counts_like_add_of_each_nonzero_value() {
         let mut rng = ravs_tests::Rng(77);
@@ -368,14 +454,28 @@ mod tests {
         let mut fast = Histogram::new(2);
         fast.add_nonzero(&values);
         assert_eq!(fast.counts(), slow.counts());
-        let mut portable = Histogram::new(2);
-        let done = portable.add_nonzero_blocks_portable(&values);
-        for &v in values[done..].iter().filter(|&&v| v != 0) {
-            portable.add(v);
+        // Each vectorised form on its own (add_nonzero takes the widest the CPU has).
+        type Blocks = fn(&mut Histogram, &[u16]) -> usize;
+        let forms: [(&str, Blocks); 2] = [("portable", Histogram::add_nonzero_blocks_portable), ("avx2", avx2_blocks)];
+        for (form, blocks) in forms {
+            let mut h = Histogram::new(2);
+            let done = blocks(&mut h, &values);
+            for &v in values[done..].iter().filter(|&&v| v != 0) {
+                h.add(v);
+            }
+            assert_eq!(h.counts(), slow.counts(), "{form}");
         }
-        assert_eq!(portable.counts(), slow.counts());
         assert!(slow.counts()[0] > 0, "values below one bin width land in bin 0");
         assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
+        // Every lane in the same low bin, block after block: each lane counter reaches its
+        // limit before it is moved on.
+        for bin in [0u16, 1, 7] {
+            let same = vec![4 * bin + 1; 32 * 15 * 17 * 3 + 40];
+            let mut h = Histogram::new(2);
+            h.add_nonzero(&same);
+            assert_eq!(h.counts()[bin as usize], same.len() as u32, "all in bin {bin}");
+            assert_eq!(h.total(), same.len() as u64);
+        }
     }
 
     #[test]
