@@ -79,9 +79,9 @@ impl DetectorParams {
 
 /// Wall time of each stage of the last frame. On grey frames smoothing, gradients and
 /// suppression are one pass (module `fused`): its wall time is split between the three as
-/// the worker threads' own time in each was. Chains and corners run at the same time (chain
-/// tracing is serial; the other threads detect corners meanwhile), so their times overlap
-/// and the total is less than the sum of the stages.
+/// the worker threads' own time in each was. The edges (hysteresis, then chains) and the
+/// corners run at the same time (chain tracing is serial; the other threads detect corners
+/// meanwhile), so their times overlap and the total is less than the sum of the stages.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageTimes {
     /// RGB to grey, channels or CIELAB (zero for grey input).
@@ -316,37 +316,39 @@ impl EdgeDetector {
                 times.gradient += rest;
             }
             let th = choose(params.thresholds, ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total });
-            lap(&mut times.thresholds, Some("hysteresis"));
-            // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
-            let segments = colour.is_none().then_some(&ws.segments);
-            hysteresis_into(&ws.nms, th, segments, &bands, &mut ws.queue, &mut ws.edges);
-            if params.min_component > 1 {
-                drop_small_components(&mut ws.edges, params.min_component, &mut ws.queue);
-            }
-            lap(&mut times.hysteresis, None);
-            // Chains and corners need nothing of each other: tracing is serial, so the other
-            // threads detect corners meanwhile (each stage's time is its own wall time; the
-            // two overlap).
+            lap(&mut times.thresholds, None);
+            // The edges (hysteresis, then chains) and the corners need nothing of each other:
+            // they run side by side, so the other threads detect corners while chains are
+            // traced, which is serial (each stage's time is its own wall time; they overlap).
             let timed = |name: &'static str, stage: &mut dyn FnMut()| {
                 let _span = tracing::trace_span!("stage", name).entered();
                 let start = Instant::now();
                 stage();
                 start.elapsed()
             };
-            let (edges, grad, points, chains) = (&mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
+            // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
+            let segments = colour.is_none().then_some(&ws.segments);
+            let (nms, queue, edges, grad, points, chains) = (&ws.nms, &mut ws.queue, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
             let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
-            (times.chains, times.corners) = rayon::join(
+            ((times.hysteresis, times.chains), times.corners) = rayon::join(
                 || {
-                    timed("chains", &mut || {
+                    let hysteresis = timed("hysteresis", &mut || {
+                        hysteresis_into(nms, th, segments, &bands, queue, edges);
+                        if params.min_component > 1 {
+                            drop_small_components(edges, params.min_component, queue);
+                        }
+                    });
+                    let chains = timed("chains", &mut || {
                         if params.chains {
                             trace_into(edges, grad, points, chains);
                         } else {
                             points.clear();
                             chains.clear();
                         }
-                    })
+                    });
+                    (hysteresis, chains)
                 },
                 || timed("corners", &mut || corners_into(grad, &params.corners, win, exact_bounds, segments, &bands, corner, resp, corners, merged)),
             );
