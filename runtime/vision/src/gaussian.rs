@@ -63,25 +63,32 @@ impl GaussianKernel {
     }
 }
 
-/// Per-band scratch: a ring of horizontally filtered rows and one accumulator row.
+/// Per-band scratch: a ring of horizontally filtered rows (each value h as h - 2^15 in 16
+/// bits, [`BIAS`]) and one accumulator row.
 #[derive(Default)]
 pub(crate) struct BlurScratch {
     row: Vec<u16>,
-    ring: Vec<f32>,
+    ring: Vec<u16>,
 }
+
+/// Ring rows hold a horizontal result h (at most 255·256) as the 16-bit signed h - 2^15, which
+/// is h ^ 0x8000: the vertical pass then multiplies signed 16-bit pairs (two taps per
+/// instruction), and the weights' sum of 256 adds 256·2^15 = 2^23 back.
+const BIAS: u16 = 0x8000;
 
 impl BlurScratch {
     /// Room for rows of `width` values, a widened row with `radius` values each side, and a
     /// ring of `slots` rows.
     fn fit(&mut self, width: usize, radius: usize, slots: usize) {
         self.row.resize(width + 2 * radius, 0);
-        self.ring.resize(ring_stride(width) * slots, 0.0);
+        self.ring.resize(ring_stride(width) * slots, 0);
     }
 }
 
-/// Horizontal pass of one row into the f32 ring row `out`, as [`blur_row`] computes it.
+/// Horizontal pass of one row into the ring row `out` (biased, [`BIAS`]), as [`blur_row`]
+/// computes it.
 #[cfg(target_feature = "avx2")]
-fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
+fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
     use std::arch::x86_64::*;
     let n = src.len();
     let r = w.len() / 2;
@@ -101,7 +108,7 @@ fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
     }
     if n < 16 {
         for (x, o) in out.iter_mut().enumerate() {
-            *o = w.iter().enumerate().fold(0u16, |a, (k, &wk)| a + wk * wide[x + k]) as f32;
+            *o = w.iter().enumerate().fold(0u16, |a, (k, &wk)| a + wk * wide[x + k]) ^ BIAS;
         }
         return;
     }
@@ -122,8 +129,7 @@ fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
             for (k, wk) in weights[..r].iter().enumerate() {
                 acc = _mm256_add_epi16(acc, _mm256_mullo_epi16(_mm256_add_epi16(load(k), load(2 * r - k)), *wk));
             }
-            _mm256_storeu_ps(o.add(x0), _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm256_castsi256_si128(acc))));
-            _mm256_storeu_ps(o.add(x0 + 8), _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(_mm256_extracti128_si256::<1>(acc))));
+            _mm256_storeu_si256(o.add(x0).cast(), _mm256_xor_si256(acc, _mm256_set1_epi16(BIAS as i16)));
         }
     }
 }
@@ -132,7 +138,7 @@ fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [f32]) {
 /// (`out.len()` >= 32).
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [f32]) {
+fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [u16]) {
     use std::arch::x86_64::*;
     let n = out.len();
     let r = w.len() / 2;
@@ -149,19 +155,18 @@ fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [f32]) {
             for (k, wk) in weights[..r].iter().enumerate() {
                 acc = _mm512_add_epi16(acc, _mm512_mullo_epi16(_mm512_add_epi16(load(k), load(2 * r - k)), *wk));
             }
-            _mm512_storeu_ps(o.add(x0), _mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm512_castsi512_si256(acc))));
-            _mm512_storeu_ps(o.add(x0 + 16), _mm512_cvtepi32_ps(_mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(acc))));
+            _mm512_storeu_si512(o.add(x0).cast(), _mm512_xor_si512(acc, _mm512_set1_epi16(BIAS as i16)));
         }
     }
 }
 
-/// Horizontal pass of one row into the f32 ring row `out` (portable form).
+/// Horizontal pass of one row into the ring row `out`, biased (portable form).
 #[cfg(not(target_feature = "avx2"))]
-fn horizontal(src: &[u8], w: &[u16], row: &mut [u16], out: &mut [f32]) {
+fn horizontal(src: &[u8], w: &[u16], row: &mut [u16], out: &mut [u16]) {
     let row = &mut row[..src.len()];
     blur_row(src, w, row);
     for (d, &v) in out.iter_mut().zip(row.iter()) {
-        *d = v as f32;
+        *d = v ^ BIAS;
     }
 }
 
@@ -200,7 +205,7 @@ fn blur_row(src: &[u8], w: &[u16], out: &mut [u16]) {
 
 /// Output rows the vertical pass computes from one sweep over the ring: each ring row loaded
 /// serves this many outputs, which cuts the pass's L2 traffic from `taps` rows per output row to
-/// (taps + 7) / 8 (the whole ring, 24 rows of 16 KiB at 4096 columns, does not fit L1). With
+/// (taps + 7) / 8 (the whole ring, 24 rows of 8 KiB at 4096 columns, does not fit L1). With
 /// AVX-512's 32 registers, 8 rows of accumulators fit; 8 rather than 4 made the pass 10-30%
 /// faster at 4096x2160 (alternating runs).
 pub(crate) const GROUP: usize = 8;
@@ -210,38 +215,41 @@ pub(crate) const GROUP: usize = 8;
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 const GROUP_256: usize = 4;
 
-/// Columns of one vertical-pass block: two AVX2 vectors per output row, so `GROUP_256` rows of
-/// accumulators stay in registers.
+/// Columns of one AVX2 vertical-pass block: one vector of 16-bit values per ring row.
 #[cfg_attr(not(all(target_feature = "avx2", target_feature = "fma")), allow(dead_code))]
 const VBLOCK: usize = 16;
 
-/// 256·256 = 2^16 units per grey level in; keep 16 of them: divide by 2^12, rounding. The
-/// floored value is an integer below 2^16; adding 2^23 puts it in the mantissa (a saturating
-/// cast would not vectorise).
+/// 256·256 = 2^16 units per grey level in; keep 16 of them: divide by 2^12, rounding. `acc`
+/// is the biased sum (see [`BIAS`]).
 #[inline]
-fn finish(a: f32) -> u16 {
-    ((((a + 2048.0) * (1.0 / 4096.0)).floor() + 8_388_608.0).to_bits() - 0x4B00_0000) as u16
+fn finish(acc: i32) -> u16 {
+    ((acc + (1 << 23) + 2048) >> 12) as u16
 }
 
 /// Vertical pass of `N` consecutive output rows: `out[j][x] = Σ_k w[k] in[j + k][x]`, where `in`
-/// are the `taps + N - 1` ring rows from the first output's top tap on. Every partial sum is an
-/// integer below 255·256·256 < 2^24, so f32 (with fused multiply-adds) is exact and matches
-/// integer arithmetic bit for bit, while multiplying faster than 32-bit integers.
-fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N]) {
+/// are the `taps + N - 1` ring rows from the first output's top tap on. Integer arithmetic
+/// throughout, so every form gives the same bits.
+fn vertical<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N]) {
     let width = out[0].len();
     #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
     let done = {
-        // SAFETY: the CPU has AVX-512F (checked at run time).
-        let from = if avx512() { unsafe { vertical_blocks_512(rows, w.len(), &padded::<N>(w), out) } } else { 0 };
+        let from = if avx512() {
+            let pp = pairs::<N>(w);
+            // SAFETY: the CPU has AVX-512F/BW, and AVX-512 VNNI for the first (checked at run
+            // time).
+            unsafe { if vnni() { vertical_blocks_vnni(rows, w.len(), &pp, out) } else { vertical_blocks_512(rows, w.len(), &pp, out) } }
+        } else {
+            0
+        };
         if N <= GROUP_256 {
-            vertical_blocks(rows, w.len(), &padded::<N>(w), out, from)
+            vertical_blocks(rows, w.len(), &pairs::<N>(w), out, from)
         } else {
             // Output rows GROUP_256 at a time, each from its own first tap on.
-            let wpad = padded::<GROUP_256>(w);
+            let pp = pairs::<GROUP_256>(w);
             let mut done = from;
             for (k, part) in out.chunks_mut(GROUP_256).enumerate() {
                 let part: &mut [&mut [u16]; GROUP_256] = part.try_into().expect("GROUP a multiple of GROUP_256");
-                done = vertical_blocks(&rows[k * GROUP_256..], w.len(), &wpad, part, from);
+                done = vertical_blocks(&rows[k * GROUP_256..], w.len(), &pp, part, from);
             }
             done
         }
@@ -251,112 +259,119 @@ fn vertical<const N: usize>(rows: &[&[f32]], w: &[f32], out: &mut [&mut [u16]; N
     let done = 0;
     for x in done..width {
         for (j, o) in out.iter_mut().enumerate() {
-            o[x] = finish(w.iter().enumerate().fold(0.0, |a, (k, &wk)| wk.mul_add(rows[j + k][x], a)));
+            o[x] = finish(w.iter().enumerate().map(|(k, &wk)| wk as i32 * rows[j + k][x] as i16 as i32).sum());
         }
     }
 }
 
-/// Weights padded with zeros for the vertical kernels.
+/// Whether the CPU has AVX-512 VNNI (a multiply of 16-bit pairs and its sum in one).
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-type Padded = [f32; MAX_TAPS + 2 * GROUP];
-
-/// `wpad[k + N - 1] = w[k]`, zero outside: input row t feeds output j with weight
-/// `wpad[t + N - 1 - j]`.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn padded<const N: usize>(w: &[f32]) -> Padded {
-    let mut wpad = [0f32; MAX_TAPS + 2 * GROUP];
-    wpad[N - 1..N - 1 + w.len()].copy_from_slice(w);
-    wpad
+fn vnni() -> bool {
+    std::arch::is_x86_feature_detected!("avx512vnni")
 }
 
-/// Calls `step(t, outputs)` for each of the `taps + n - 1` input rows of `n` output rows, with
-/// the outputs that row feeds (t + 1 - taps..=t, those that exist): all `n` in the middle, a
-/// triangle at each end, so that no zero weight is multiplied.
+/// Pairs of weights for the vertical kernels, one per 32-bit lane: `pp[i]` = (wpad[i],
+/// wpad[i + 1]) in its low and high half, where `wpad[k + N - 1] = w[k]` and 0 elsewhere. Ring
+/// rows t and t + 1 feed output j with `pp[t + N - 1 - j]`.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+type Pairs = [i32; MAX_TAPS + 2 * GROUP];
+
+/// [`Pairs`] of the weights `w` for `N` outputs.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+fn pairs<const N: usize>(w: &[u16]) -> Pairs {
+    let mut wpad = [0i32; MAX_TAPS + 2 * GROUP + 1];
+    for (k, &wk) in w.iter().enumerate() {
+        wpad[k + N - 1] = wk as i32;
+    }
+    std::array::from_fn(|i| (wpad[i + 1] << 16) | wpad[i])
+}
+
+/// The AVX-512 vertical pass over whole blocks of 32 columns, `mac(acc, pairs, weights)` adding
+/// each lane's two 16-bit products. Ring rows go in pairs (the last one with itself where the
+/// rows are odd, its weight 0), interleaved so that a lane holds one column of both; every
+/// pair takes every output, the weights 0 where a row is not among its taps. Returns the
+/// columns done.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[inline(always)]
-fn sweep(taps: usize, n: usize, mut step: impl FnMut(usize, std::ops::Range<usize>)) {
-    if taps >= n - 1 {
-        for t in 0..n - 1 {
-            step(t, 0..t + 1);
-        }
-        for t in n - 1..taps {
-            step(t, 0..n);
-        }
-        for t in taps..taps + n - 1 {
-            step(t, t + 1 - taps..n);
-        }
-    } else {
-        // A kernel shorter than the group: every row with every output, through wpad's zeros.
-        for t in 0..taps + n - 1 {
-            step(t, 0..n);
-        }
-    }
-}
-
-/// [`vertical_blocks`] with AVX-512: blocks of twice the columns. Returns the columns done.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f")]
-fn vertical_blocks_512<const N: usize>(rows: &[&[f32]], taps: usize, wpad: &Padded, out: &mut [&mut [u16]; N]) -> usize {
+unsafe fn vertical_blocks_wide<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N], mac: impl Fn(std::arch::x86_64::__m512i, std::arch::x86_64::__m512i, std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i) -> usize {
     use std::arch::x86_64::*;
     const BLOCK: usize = 2 * VBLOCK;
     let full = out[0].len() / BLOCK * BLOCK;
-    let rows = &rows[..taps + N - 1];
-    let (half, scale) = (_mm512_set1_ps(2048.0), _mm512_set1_ps(1.0 / 4096.0));
-    for x0 in (0..full).step_by(BLOCK) {
-        let mut acc = [[_mm512_setzero_ps(); 2]; N];
-        sweep(taps, N, |t, outputs| {
-            let row = &rows[t][x0..x0 + BLOCK];
-            // SAFETY: two loads of 16 values from a slice of 32.
-            let (v0, v1) = unsafe { (_mm512_loadu_ps(row.as_ptr()), _mm512_loadu_ps(row.as_ptr().add(16))) };
-            for j in outputs {
-                let wt = _mm512_set1_ps(wpad[t + N - 1 - j]);
-                acc[j][0] = _mm512_fmadd_ps(wt, v0, acc[j][0]);
-                acc[j][1] = _mm512_fmadd_ps(wt, v1, acc[j][1]);
+    let n = taps + N - 1;
+    let rows = &rows[..n];
+    // SAFETY (the block): the caller's CPU has AVX-512F/BW; every load reads the 32 values of a
+    // bounds-checked slice, every store writes the 32 values of one.
+    unsafe {
+        let round = _mm512_set1_epi32((1 << 23) + 2048);
+        for x0 in (0..full).step_by(BLOCK) {
+            let mut acc = [[_mm512_setzero_si512(); 2]; N];
+            for t in (0..n).step_by(2) {
+                let load = |r: &[u16]| _mm512_loadu_si512(r[x0..x0 + BLOCK].as_ptr().cast());
+                let (a, b) = (load(rows[t]), load(rows[(t + 1).min(n - 1)]));
+                let (lo, hi) = (_mm512_unpacklo_epi16(a, b), _mm512_unpackhi_epi16(a, b));
+                for (j, acc) in acc.iter_mut().enumerate() {
+                    let wv = _mm512_set1_epi32(pp[t + N - 1 - j]);
+                    acc[0] = mac(acc[0], lo, wv);
+                    acc[1] = mac(acc[1], hi, wv);
+                }
             }
-        });
-        // `finish` on 32 lanes, as in vertical_blocks; the values fit 16 bits, so the
-        // narrowing keeps them.
-        for (o, a) in out.iter_mut().zip(&acc) {
-            let o = &mut o[x0..x0 + BLOCK];
-            for (h, v) in a.iter().enumerate() {
-                let q = _mm512_cvtps_epi32(_mm512_roundscale_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(_mm512_mul_ps(_mm512_add_ps(*v, half), scale)));
-                // SAFETY: a store of 16 values into a slice of 32.
-                unsafe { _mm256_storeu_si256(o.as_mut_ptr().add(16 * h).cast(), _mm512_cvtepi32_epi16(q)) };
+            // The unpacks and the pack both work within 128-bit lanes: columns come back in
+            // order.
+            for (o, a) in out.iter_mut().zip(&acc) {
+                let q = a.map(|v| _mm512_srai_epi32::<12>(_mm512_add_epi32(v, round)));
+                _mm512_storeu_si512(o[x0..x0 + BLOCK].as_mut_ptr().cast(), _mm512_packus_epi32(q[0], q[1]));
             }
         }
     }
     full
 }
 
-/// The vectorised part of [`vertical`] for a kernel of `taps` weights, padded as [`padded`]:
-/// whole blocks of [`VBLOCK`] columns from column `from` on, `N` (at most [`GROUP_256`]) rows
-/// of accumulators in registers (LLVM leaves this loop nest scalar). Returns the columns done.
+/// [`vertical_blocks_wide`] with AVX-512 VNNI: one instruction per 32 products.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn vertical_blocks<const N: usize>(rows: &[&[f32]], taps: usize, wpad: &Padded, out: &mut [&mut [u16]; N], from: usize) -> usize {
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+fn vertical_blocks_vnni<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N]) -> usize {
+    use std::arch::x86_64::*;
+    // SAFETY: this function's features are the ones the kernel needs.
+    unsafe { vertical_blocks_wide(rows, taps, pp, out, |acc, p, w| _mm512_dpwssd_epi32(acc, p, w)) }
+}
+
+/// [`vertical_blocks_wide`] with AVX-512BW alone: a multiply of pairs, then an add.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn vertical_blocks_512<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N]) -> usize {
+    use std::arch::x86_64::*;
+    // SAFETY: this function's features are the ones the kernel needs.
+    unsafe { vertical_blocks_wide(rows, taps, pp, out, |acc, p, w| _mm512_add_epi32(acc, _mm512_madd_epi16(p, w))) }
+}
+
+/// [`vertical_blocks_wide`] in AVX2, over whole blocks of [`VBLOCK`] columns from column
+/// `from` on, `N` (at most [`GROUP_256`]) rows of accumulators in registers. Returns the
+/// columns done.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+fn vertical_blocks<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N], from: usize) -> usize {
     use std::arch::x86_64::*;
     let full = out[0].len() / VBLOCK * VBLOCK;
-    let rows = &rows[..taps + N - 1];
-    for x0 in (from..full).step_by(VBLOCK) {
-        // SAFETY: AVX2 and FMA are enabled at compile time (the cfg); every load reads the
-        // VBLOCK values of a bounds-checked slice, every store writes the VBLOCK values of one.
-        unsafe {
-            let mut acc = [[_mm256_setzero_ps(); 2]; N];
-            sweep(taps, N, |t, outputs| {
-                let p = rows[t][x0..x0 + VBLOCK].as_ptr();
-                let (v0, v1) = (_mm256_loadu_ps(p), _mm256_loadu_ps(p.add(8)));
-                for j in outputs {
-                    let wt = _mm256_set1_ps(wpad[t + N - 1 - j]);
-                    acc[j][0] = _mm256_fmadd_ps(wt, v0, acc[j][0]);
-                    acc[j][1] = _mm256_fmadd_ps(wt, v1, acc[j][1]);
+    let n = taps + N - 1;
+    let rows = &rows[..n];
+    // SAFETY: AVX2 is enabled at compile time (the cfg); every load reads the VBLOCK values of
+    // a bounds-checked slice, every store writes the VBLOCK values of one.
+    unsafe {
+        let round = _mm256_set1_epi32((1 << 23) + 2048);
+        for x0 in (from..full).step_by(VBLOCK) {
+            let mut acc = [[_mm256_setzero_si256(); 2]; N];
+            for t in (0..n).step_by(2) {
+                let load = |r: &[u16]| _mm256_loadu_si256(r[x0..x0 + VBLOCK].as_ptr().cast());
+                let (a, b) = (load(rows[t]), load(rows[(t + 1).min(n - 1)]));
+                let (lo, hi) = (_mm256_unpacklo_epi16(a, b), _mm256_unpackhi_epi16(a, b));
+                for (j, acc) in acc.iter_mut().enumerate() {
+                    let wv = _mm256_set1_epi32(pp[t + N - 1 - j]);
+                    acc[0] = _mm256_add_epi32(acc[0], _mm256_madd_epi16(lo, wv));
+                    acc[1] = _mm256_add_epi32(acc[1], _mm256_madd_epi16(hi, wv));
                 }
-            });
-            // `finish` on 16 lanes: the floored values are integers below 2^16, so the
-            // conversion is exact and the unsigned pack never saturates.
-            let (half, scale) = (_mm256_set1_ps(2048.0), _mm256_set1_ps(1.0 / 4096.0));
+            }
             for (o, a) in out.iter_mut().zip(&acc) {
-                let q = a.map(|v| _mm256_cvtps_epi32(_mm256_floor_ps(_mm256_mul_ps(_mm256_add_ps(v, half), scale))));
-                let packed = _mm256_permute4x64_epi64::<0b11_01_10_00>(_mm256_packus_epi32(q[0], q[1]));
-                _mm256_storeu_si256(o[x0..x0 + VBLOCK].as_mut_ptr().cast(), packed);
+                let q = a.map(|v| _mm256_srai_epi32::<12>(_mm256_add_epi32(v, round)));
+                _mm256_storeu_si256(o[x0..x0 + VBLOCK].as_mut_ptr().cast(), _mm256_packus_epi32(q[0], q[1]));
             }
         }
     }
@@ -401,8 +416,7 @@ pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::
     s.fit(w, radius, slots);
     let stride = ring_stride(w);
     let first = rows.start as isize - r;
-    let weights: [f32; MAX_TAPS] = std::array::from_fn(|t| kw.get(t).copied().unwrap_or(0) as f32);
-    let weights = &weights[..taps];
+    let weights = kw;
     let mut next = first;
     let mut y = rows.start;
     while y < rows.end {
@@ -414,7 +428,7 @@ pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::
             horizontal(src.row(clamp_row(next, src.height())), kw, &mut s.row, &mut s.ring[slot * stride..][..w]);
             next += 1;
         }
-        let ring: [&[f32]; MAX_TAPS + GROUP] = std::array::from_fn(|t| {
+        let ring: [&[u16]; MAX_TAPS + GROUP] = std::array::from_fn(|t| {
             let slot = (y as isize - r + t as isize - first).rem_euclid(slots as isize) as usize;
             &s.ring[slot * stride..][..w]
         });
@@ -456,4 +470,51 @@ pub fn gaussian_blur(src: &GreyView<'_>, sigma: f32) -> Result<Plane<u16>, Visio
     let mut out = Plane::new(src.width(), src.height());
     gaussian_blur_into(src, &k, &bands, &mut scratch, &mut out);
     Ok(out)
+}
+
+#[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
+mod tests {
+    use super::*;
+
+    /// Each vector form of the vertical pass against the scalar sum, on every biased value's
+    /// extremes and random ones, for a group, half a group and one row, short and long kernels.
+    #[test]
+    fn vertical_kernels_equal_the_integer_sum() {
+        let mut rng = ravs_tests::Rng(3);
+        let width = 96;
+        for sigma in [3.0, 1.0, 0.2] {
+            let k = GaussianKernel::new(sigma).unwrap();
+            let (w, _) = k.support();
+            let rows: Vec<Vec<u16>> = (0..w.len() + GROUP)
+                .map(|_| (0..width).map(|_| match rng.below(4) { 0 => BIAS, 1 => BIAS ^ 0xFF00, _ => (rng.below(65281) as u16) ^ BIAS }).collect())
+                .collect();
+            let rows: Vec<&[u16]> = rows.iter().map(|r| &r[..]).collect();
+            fn check<const N: usize>(rows: &[&[u16]], w: &[u16], width: usize, sigma: f32) {
+                let want: Vec<Vec<u16>> = (0..N).map(|j| (0..width).map(|x| finish(w.iter().enumerate().map(|(k, &wk)| wk as i32 * rows[j + k][x] as i16 as i32).sum())).collect()).collect();
+                let mut forms: Vec<(&str, Vec<Vec<u16>>)> = Vec::new();
+                let mut run = |name, f: &dyn Fn(&mut [&mut [u16]; N]) -> usize| {
+                    let mut out = vec![vec![0u16; width]; N];
+                    let mut refs: [&mut [u16]; N] = out.iter_mut().map(|o| &mut o[..]).collect::<Vec<_>>().try_into().unwrap();
+                    assert_eq!(f(&mut refs), width, "{name} does every column of {width}");
+                    forms.push((name, out));
+                };
+                if N <= GROUP_256 {
+                    run("avx2", &|o| vertical_blocks(rows, w.len(), &pairs::<N>(w), o, 0));
+                }
+                if avx512() {
+                    // SAFETY: the CPU has AVX-512F/BW (checked), and VNNI for that form.
+                    run("avx-512", &|o| unsafe { vertical_blocks_512(rows, w.len(), &pairs::<N>(w), o) });
+                    if vnni() {
+                        run("vnni", &|o| unsafe { vertical_blocks_vnni(rows, w.len(), &pairs::<N>(w), o) });
+                    }
+                }
+                for (name, got) in forms {
+                    assert_eq!(got, want, "{name}, {N} rows, sigma {sigma}");
+                }
+            }
+            check::<GROUP>(&rows, w, width, sigma);
+            check::<{ GROUP / 2 }>(&rows, w, width, sigma);
+            check::<1>(&rows, w, width, sigma);
+        }
+    }
 }
