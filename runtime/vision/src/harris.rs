@@ -228,6 +228,45 @@ pub(crate) fn warm_scratch(taps: usize) {
     });
 }
 
+/// BLOCK window sums, centre tap first, then the mirrored pairs in order: `tap(k)` gives the
+/// BLOCK values under tap k (0..=2r) of the window `win`.
+#[inline(always)]
+fn window_block<'a>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
+    /// The sum with the radius known at compile time, so that the taps unroll and their
+    /// slices are checked once (a run-time radius left a loop of bounds checks per tap).
+    #[inline(always)]
+    fn sum<'a, const R: usize>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
+        let c = tap(R);
+        let (lo, hi): ([&[f32; BLOCK]; R], [&[f32; BLOCK]; R]) = (std::array::from_fn(&tap), std::array::from_fn(|k| tap(2 * R - k)));
+        let mut a: [f32; BLOCK] = std::array::from_fn(|l| win[R] * c[l]);
+        for k in 0..R {
+            for l in 0..BLOCK {
+                a[l] += win[k] * (lo[k][l] + hi[k][l]);
+            }
+        }
+        a
+    }
+    match win.len() / 2 {
+        1 => sum::<1>(win, tap),
+        2 => sum::<2>(win, tap),
+        3 => sum::<3>(win, tap),
+        4 => sum::<4>(win, tap),
+        5 => sum::<5>(win, tap),
+        6 => sum::<6>(win, tap),
+        r => {
+            let c = tap(r);
+            let mut a: [f32; BLOCK] = std::array::from_fn(|l| win[r] * c[l]);
+            for k in 0..r {
+                let (lo, hi) = (tap(k), tap(2 * r - k));
+                for l in 0..BLOCK {
+                    a[l] += win[k] * (lo[l] + hi[l]);
+                }
+            }
+            a
+        }
+    }
+}
+
 /// Horizontal window sums of the three products for columns x0..x1 of one source row, from
 /// products `p` (3 channels of `pw` values, starting at column `c0`) into `out` (3 x TILE).
 ///
@@ -258,16 +297,9 @@ fn filter_row(p: &[f32], pw: usize, c0: usize, win: &[f32], w: usize, x0: usize,
             // rather than a scalar tail.
             let tail = (n >= BLOCK && full < n).then_some(n - BLOCK);
             for b in (0..full).step_by(BLOCK).chain(tail) {
-                let xl = xi0 + b - c0;
-                let c: &[f32; BLOCK] = p[xl..xl + BLOCK].try_into().unwrap();
-                let mut a: [f32; BLOCK] = std::array::from_fn(|l| win[r] * c[l]);
-                for k in 0..r {
-                    let lo: &[f32; BLOCK] = p[xl - r + k..xl - r + k + BLOCK].try_into().unwrap();
-                    let hi: &[f32; BLOCK] = p[xl + r - k..xl + r - k + BLOCK].try_into().unwrap();
-                    for l in 0..BLOCK {
-                        a[l] += win[k] * (lo[l] + hi[l]);
-                    }
-                }
+                // Tap k of output column xi0 + b + l is product column xi0 + b + l - r + k.
+                let xl = xi0 + b - c0 - r;
+                let a = window_block(win, |k| p[xl + k..xl + k + BLOCK].try_into().unwrap());
                 o[xi0 + b - x0..xi0 + b - x0 + BLOCK].copy_from_slice(&a);
             }
             let scalar_from = if tail.is_some() { xi1 } else { xi0 + full };
@@ -331,7 +363,6 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
         }
         filter_row(&s.products, pw, c0, win, w, x0, x1, &mut s.rows[i * 3 * TILE..(i + 1) * 3 * TILE]);
     }
-    let rr = r;
     let tw = x1 - x0;
     let mut max = f32::MIN;
     for y in 0..y1 - y0 {
@@ -341,15 +372,7 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
         // those of a single pixel.
         let mut acc = [0f32; 3 * TILE];
         for b in (0..3 * TILE).step_by(BLOCK) {
-            let c: &[f32; BLOCK] = row(rr)[b..b + BLOCK].try_into().unwrap();
-            let mut a: [f32; BLOCK] = std::array::from_fn(|l| win[rr] * c[l]);
-            for k in 0..rr {
-                let lo: &[f32; BLOCK] = row(k)[b..b + BLOCK].try_into().unwrap();
-                let hi: &[f32; BLOCK] = row(2 * rr - k)[b..b + BLOCK].try_into().unwrap();
-                for l in 0..BLOCK {
-                    a[l] += win[k] * (lo[l] + hi[l]);
-                }
-            }
+            let a = window_block(win, |k| row(k)[b..b + BLOCK].try_into().unwrap());
             acc[b..b + BLOCK].copy_from_slice(&a);
         }
         // The response of a whole tile row (fixed length, so it vectorises), and the row's
