@@ -332,7 +332,10 @@ impl EdgeDetector {
             let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
-            ((times.hysteresis, times.chains), times.corners) = rayon::join(
+            // Corners, the longer side, start at once on this thread; the edges wait for the
+            // other thread to take them.
+            (times.corners, (times.hysteresis, times.chains)) = rayon::join(
+                || timed("corners", &mut || corners_into(grad, &params.corners, win, exact_bounds, segments, &bands, corner, resp, corners, merged)),
                 || {
                     let hysteresis = timed("hysteresis", &mut || {
                         hysteresis_into(nms, th, segments, &bands, queue, edges);
@@ -350,7 +353,6 @@ impl EdgeDetector {
                     });
                     (hysteresis, chains)
                 },
-                || timed("corners", &mut || corners_into(grad, &params.corners, win, exact_bounds, segments, &bands, corner, resp, corners, merged)),
             );
             Ok::<_, VisionError>(th)
         })?;
