@@ -52,7 +52,7 @@ def vision(args):
         lines.append(f"| {size} | {ts:.2f} ms | {tp:.2f} ms | {ts / tp:.2f}x | {cc:.2f} ms | {ch:.2f} ms | {tp / cc:.2f} | {tp / ch:.2f} |")
     lines += ["", "OpenCV with 1 thread: " + ", ".join(f"{k} Canny {v['canny']['median_ms']:.2f} ms, +Harris {v['canny_harris']['median_ms']:.2f} ms" for k, v in c1.items()), ""]
     stages = list(p[next(iter(p))]["stages"].keys())
-    lines.append("ravs per stage, %d threads (median ms / p99 ms):" % parallel[0]["threads"])
+    lines.append("ravs per stage, %d threads (median ms / p99 ms; corners run beside hysteresis and chains, so the stages add up to more than the total):" % parallel[0]["threads"])
     lines.append("")
     lines.append("| size | " + " | ".join(stages) + " | total |")
     lines.append("|---|" + "---|" * (len(stages) + 1))
