@@ -233,8 +233,8 @@ fn vertical<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N
     let width = out[0].len();
     #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
     let done = {
+        let pp = pairs::<N>(w);
         let from = if avx512() {
-            let pp = pairs::<N>(w);
             // SAFETY: the CPU has AVX-512F/BW, and AVX-512 VNNI for the first (checked at run
             // time).
             unsafe { if vnni() { vertical_blocks_vnni(rows, w.len(), &pp, out) } else { vertical_blocks_512(rows, w.len(), &pp, out) } }
@@ -242,7 +242,7 @@ fn vertical<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N
             0
         };
         if N <= GROUP_256 {
-            vertical_blocks(rows, w.len(), &pairs::<N>(w), out, from)
+            vertical_blocks(rows, w.len(), &pp, out, from)
         } else {
             // Output rows GROUP_256 at a time, each from its own first tap on.
             let pp = pairs::<GROUP_256>(w);
