@@ -230,40 +230,36 @@ pub(crate) fn warm_scratch(taps: usize) {
 
 /// BLOCK window sums, centre tap first, then the mirrored pairs in order: `tap(k)` gives the
 /// BLOCK values under tap k (0..=2r) of the window `win`.
+///
+/// Plain loops, not `std::array::from_fn`: that stays an out-of-line call, which cannot use
+/// the caller's AVX-512 and hands its result over through memory.
 #[inline(always)]
 fn window_block<'a>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
-    /// The sum with the radius known at compile time, so that the taps unroll and their
-    /// slices are checked once (a run-time radius left a loop of bounds checks per tap).
+    /// The sum over radius `r`; inlined with a constant `r`, its taps unroll (a run-time
+    /// radius leaves a loop of bounds checks per tap).
     #[inline(always)]
-    fn sum<'a, const R: usize>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
-        let c = tap(R);
-        let (lo, hi): ([&[f32; BLOCK]; R], [&[f32; BLOCK]; R]) = (std::array::from_fn(&tap), std::array::from_fn(|k| tap(2 * R - k)));
-        let mut a: [f32; BLOCK] = std::array::from_fn(|l| win[R] * c[l]);
-        for k in 0..R {
+    fn sum<'a>(win: &[f32], r: usize, tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
+        let (c, wc) = (tap(r), win[r]);
+        let mut a = [0f32; BLOCK];
+        for l in 0..BLOCK {
+            a[l] = wc * c[l];
+        }
+        for (k, &wk) in win[..r].iter().enumerate() {
+            let (lo, hi) = (tap(k), tap(2 * r - k));
             for l in 0..BLOCK {
-                a[l] += win[k] * (lo[k][l] + hi[k][l]);
+                a[l] += wk * (lo[l] + hi[l]);
             }
         }
         a
     }
     match win.len() / 2 {
-        1 => sum::<1>(win, tap),
-        2 => sum::<2>(win, tap),
-        3 => sum::<3>(win, tap),
-        4 => sum::<4>(win, tap),
-        5 => sum::<5>(win, tap),
-        6 => sum::<6>(win, tap),
-        r => {
-            let c = tap(r);
-            let mut a: [f32; BLOCK] = std::array::from_fn(|l| win[r] * c[l]);
-            for k in 0..r {
-                let (lo, hi) = (tap(k), tap(2 * r - k));
-                for l in 0..BLOCK {
-                    a[l] += win[k] * (lo[l] + hi[l]);
-                }
-            }
-            a
-        }
+        1 => sum(win, 1, tap),
+        2 => sum(win, 2, tap),
+        3 => sum(win, 3, tap),
+        4 => sum(win, 4, tap),
+        5 => sum(win, 5, tap),
+        6 => sum(win, 6, tap),
+        r => sum(win, r, tap),
     }
 }
 
@@ -274,6 +270,7 @@ fn window_block<'a>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f3
 /// at the image border all taps in order over clamped columns. The same operations in the
 /// same order for every pixel, whatever tile or thread computes it.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn filter_row(p: &[f32], pw: usize, c0: usize, win: &[f32], w: usize, x0: usize, x1: usize, out: &mut [f32]) {
     let r = win.len() / 2;
     let (xi0, xi1) = if w > 2 * r { (x0.max(r), x1.min(w - r)) } else { (x1, x1) };
@@ -316,7 +313,7 @@ const PREFETCH: usize = 8;
 
 /// Asks the cache for columns c0..c1 of row `y` of both gradient planes (a hint: no effect on
 /// results).
-#[inline]
+#[inline(always)]
 fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
     #[cfg(target_arch = "x86_64")]
     for plane in [&g.gx, &g.gy] {
@@ -332,6 +329,25 @@ fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
 
 /// Computes tile `t` of the response into `out` (TILE² values); returns its maximum.
 fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    if crate::avx512() {
+        // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+        return unsafe { compute_tile_512(g, win, kind, geo, t, out, s) };
+    }
+    tile(g, win, kind, geo, t, out, s)
+}
+
+/// [`tile`] in 16-lane vectors. The operations and their order per pixel are those of every
+/// other width (no contraction into fused multiply-adds), so the results are the same bits.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn compute_tile_512(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
+    tile(g, win, kind, geo, t, out, s)
+}
+
+/// The body of [`compute_tile`], inlined into each instruction-set form.
+#[inline(always)]
+fn tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
     let (w, h, tiles_x) = geo;
     let r = win.len() / 2;
     let (x0, y0) = ((t % tiles_x) * TILE, (t / tiles_x) * TILE);
@@ -364,8 +380,9 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
         filter_row(&s.products, pw, c0, win, w, x0, x1, &mut s.rows[i * 3 * TILE..(i + 1) * 3 * TILE]);
     }
     let tw = x1 - x0;
-    let mut max = f32::MIN;
-    for y in 0..y1 - y0 {
+    // Column-wise maxima over the tile's rows, reduced once at the end.
+    let mut maxima = [f32::MIN; TILE];
+    for (y, out) in out.chunks_exact_mut(TILE).take(y1 - y0).enumerate() {
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
         let row = |t: usize| &s.rows[(y + t) * 3 * TILE..(y + t + 1) * 3 * TILE];
         // BLOCK values at a time in registers; each value's operations and their order are
@@ -375,22 +392,20 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
             let a = window_block(win, |k| row(k)[b..b + BLOCK].try_into().unwrap());
             acc[b..b + BLOCK].copy_from_slice(&a);
         }
-        // The response of a whole tile row (fixed length, so it vectorises), and the row's
-        // maximum over its real columns in lanes of 8.
+        // The response of a whole tile row (fixed length, so it vectorises); columns past the
+        // image's edge hold f32::MIN, so that they never count as a maximum.
         let (a, rest) = acc.split_at(TILE);
         let (b, c) = rest.split_at(TILE);
-        let row: [f32; TILE] = std::array::from_fn(|x| response(a[x], b[x], c[x], kind));
-        out[y * TILE..y * TILE + tw].copy_from_slice(&row[..tw]);
-        let mut lanes = [f32::MIN; 8];
-        for (i, chunk) in row.chunks_exact(8).enumerate() {
-            for (l, (m, &v)) in lanes.iter_mut().zip(chunk).enumerate() {
-                let v = if i * 8 + l < tw { v } else { f32::MIN };
-                *m = if v > *m { v } else { *m };
-            }
+        let out: &mut [f32; TILE] = out.try_into().expect("TILE values");
+        for x in 0..TILE {
+            out[x] = response(a[x], b[x], c[x], kind);
         }
-        max = lanes.iter().fold(max, |m, &v| if v > m { v } else { m });
+        out[tw..].fill(f32::MIN);
+        for (m, &v) in maxima.iter_mut().zip(out.iter()) {
+            *m = if v > *m { v } else { *m };
+        }
     }
-    max
+    maxima.iter().fold(f32::MIN, |m, &v| if v > m { v } else { m })
 }
 
 /// Whether (x, y) is the unique maximum of its window: strictly above earlier pixels in raster
@@ -628,6 +643,24 @@ pub(crate) fn corners_into(
         // the loop whatever the batch size: so later passes take more tiles at once.
         batch *= 2;
     }
+    if std::env::var_os("RAVS_TILES").is_some() {
+        let t = best.unwrap().1;
+        let geo = (resp.w, resp.h, resp.tiles_x);
+        let mut out = vec![0f32; TILE * TILE];
+        SCRATCH.with(|s| { let s = &mut s.borrow_mut(); compute_tile(g, win, p.response, geo, t, &mut out, s);
+            let t0 = std::time::Instant::now();
+            for _ in 0..400 { compute_tile(g, win, p.response, geo, t, &mut out, s); }
+            eprintln!("hot tile: {:?} per tile", t0.elapsed() / 400); });
+    }
+    if std::env::var_os("RAVS_TILES").is_some() {
+        let t = best.unwrap().1;
+        let geo = (resp.w, resp.h, resp.tiles_x);
+        let mut out = vec![0f32; TILE * TILE];
+        SCRATCH.with(|s| { let s = &mut s.borrow_mut(); compute_tile(g, win, p.response, geo, t, &mut out, s);
+            let t0 = std::time::Instant::now();
+            for _ in 0..400 { compute_tile(g, win, p.response, geo, t, &mut out, s); }
+            eprintln!("hot tile: {:?} per tile", t0.elapsed() / 400); });
+    }
     resp.hint = best.map(|b| b.1);
     let max = best.map_or(f32::MIN, |b| b.0);
     if max <= 0.0 {
@@ -659,5 +692,84 @@ pub(crate) fn corners_into(
         let (x, y) = (c.x as usize, c.y as usize);
         let (ox, oy) = refine(resp, x, y);
         out.push(Corner { x: c.x as f32 + ox, y: c.y as f32 + oy, response: c.response });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The response at every pixel of a tile as the module's doc defines it, one pixel at a
+    /// time: window sums centre first, then mirrored pairs (all taps in order over clamped
+    /// columns at the image's left and right border), rows clamped at the top and bottom.
+    fn reference(g: &Gradients, win: &[f32], kind: CornerResponse, x: usize, y: usize) -> f32 {
+        let (w, h) = (g.gx.width(), g.gx.height());
+        let r = win.len() / 2;
+        let scale = 1.0 / SUBLEVELS as f32;
+        let product = |ch: usize, x: usize, y: usize| {
+            let (a, b) = (g.gx.get(x, y) as f32 * scale, g.gy.get(x, y) as f32 * scale);
+            [a * a, a * b, b * b][ch]
+        };
+        let horizontal = |ch: usize, y: usize| {
+            if x >= r && x + r < w {
+                (0..r).fold(win[r] * product(ch, x, y), |acc, k| acc + win[k] * (product(ch, x - r + k, y) + product(ch, x + r - k, y)))
+            } else {
+                win.iter().enumerate().fold(0.0, |acc, (k, &wk)| acc + wk * product(ch, (x as isize + k as isize - r as isize).clamp(0, w as isize - 1) as usize, y))
+            }
+        };
+        let row = |k: usize| clamp_row(y as isize + k as isize - r as isize, h);
+        let [a, b, c] = std::array::from_fn(|ch| (0..r).fold(win[r] * horizontal(ch, row(r)), |acc, k| acc + win[k] * (horizontal(ch, row(k)) + horizontal(ch, row(2 * r - k)))));
+        response(a, b, c, kind)
+    }
+
+    #[test]
+    fn every_tile_form_computes_the_reference_response_bit_for_bit() {
+        let mut rng = ravs_tests::Rng(0x7a11e5);
+        // Partial tiles on both axes, a frame narrower than the window, and radii 1, 3 and 7
+        // (the last past the unrolled ones).
+        for (w, h, sigma) in [(150, 70, 1.0), (133, 129, 0.3), (200, 90, 2.2), (5, 64, 1.0)] {
+            let mut g = Gradients::default();
+            g.resize(w, h);
+            // Sobel's range at 16 sublevels, and the same sign pattern often enough for
+            // strong responses.
+            for p in [&mut g.gx, &mut g.gy] {
+                for v in p.as_mut_slice() {
+                    *v = rng.below(2 * 16320 + 1) as i16 - 16320;
+                }
+            }
+            let win = window(sigma);
+            let tiles_x = w.div_ceil(TILE);
+            for kind in [CornerResponse::Harris { k: 0.04 }, CornerResponse::ShiTomasi] {
+                for t in 0..tiles_x * h.div_ceil(TILE) {
+                    let (x0, y0) = ((t % tiles_x) * TILE, (t / tiles_x) * TILE);
+                    let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+                    let mut s = TileScratch::default();
+                    s.products.resize(3 * (TILE + win.len()), 0.0);
+                    s.rows.resize((TILE + win.len()) * 3 * TILE, 0.0);
+                    let mut forms = vec![("portable", vec![0f32; TILE * TILE])];
+                    let geo = (w, h, tiles_x);
+                    let max = tile(&g, &win, kind, geo, t, &mut forms[0].1, &mut s);
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+                    if crate::avx512() {
+                        let mut out = vec![0f32; TILE * TILE];
+                        // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+                        assert_eq!(unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) }.to_bits(), max.to_bits());
+                        forms.push(("avx-512", out));
+                    }
+                    let mut want_max = f32::MIN;
+                    for y in y0..y1 {
+                        for x in x0..x1 {
+                            let want = reference(&g, &win, kind, x, y);
+                            want_max = want_max.max(want);
+                            for (name, out) in &forms {
+                                let got = out[(y - y0) * TILE + x - x0];
+                                assert_eq!(got.to_bits(), want.to_bits(), "{name}, {w}x{h}, σ {sigma}, {kind:?}, ({x}, {y}): {got} against {want}");
+                            }
+                        }
+                    }
+                    assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, tile {t}: maximum");
+                }
+            }
+        }
     }
 }
