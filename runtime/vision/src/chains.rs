@@ -2,7 +2,7 @@
 //! magnitude across the edge.
 
 use crate::gradient::Gradients;
-use crate::hysteresis::{next_edge, EDGE};
+use crate::hysteresis::{next_edge, EDGE, SPARSE};
 use crate::image::Plane;
 use crate::nms::SECTOR_STEP;
 
@@ -86,20 +86,42 @@ fn walk(edges: &mut [u8], (w, h): (isize, isize), point: &impl Fn(usize, usize) 
 }
 
 /// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts.
-pub(crate) fn trace_into(edges: &mut Plane<u8>, g: &Gradients, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
-    trace_with(edges, |x, y| point(g, x, y), points, chains);
+/// `listed`, where given, holds every edge pixel once (as `y * width + x`, in any order): it
+/// is sorted in place, and the chains start from it rather than from a scan of the map.
+pub(crate) fn trace_into(edges: &mut Plane<u8>, listed: Option<&mut [u32]>, g: &Gradients, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+    let few = listed.filter(|l| l.len() <= edges.as_slice().len() / SPARSE);
+    match few {
+        Some(list) => {
+            list.sort_unstable();
+            let mut next = 0;
+            // The first listed pixel at or after `from` still untraced: the scan's answer.
+            let starts = |e: &[u8], from: usize| {
+                while next < list.len() && (list[next] < from as u32 || e[list[next] as usize] != EDGE) {
+                    next += 1;
+                }
+                list.get(next).map(|&p| p as usize)
+            };
+            trace_from(edges, starts, |x, y| point(g, x, y), points, chains)
+        }
+        None => trace_with(edges, |x, y| point(g, x, y), points, chains),
+    }
 }
 
 /// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts,
 /// with `point` giving each pixel's sub-pixel point.
 pub fn trace_with(edges: &mut Plane<u8>, point: impl Fn(usize, usize) -> EdgePoint, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+    trace_from(edges, next_edge, point, points, chains)
+}
+
+/// [`trace_with`], with `next(e, from)` giving the first [`EDGE`] pixel at or after `from`.
+fn trace_from(edges: &mut Plane<u8>, mut next: impl FnMut(&[u8], usize) -> Option<usize>, point: impl Fn(usize, usize) -> EdgePoint, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
     points.clear();
     chains.clear();
     let (w, h) = (edges.width(), edges.height());
     let size = (w as isize, h as isize);
     let e = edges.as_mut_slice();
     let mut from = 0;
-    while let Some(p) = next_edge(e, from) {
+    while let Some(p) = next(e, from) {
         from = p + 1;
         let (x, y) = (p % w, p / w);
         let start = points.len();
@@ -119,5 +141,50 @@ pub fn trace_with(edges: &mut Plane<u8>, point: impl Fn(usize, usize) -> EdgePoi
     }
     for pt in points.iter() {
         e[pt.py as usize * w + pt.px as usize] = EDGE;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chains_from_the_list_equal_chains_from_the_scan() {
+        let mut rng = ravs_tests::Rng(21);
+        let (w, h) = (257, 131);
+        let mut g = Gradients::default();
+        g.resize(w, h);
+        for v in g.mag.as_mut_slice() {
+            *v = rng.below(4000) as u16;
+        }
+        for d in g.dir.as_mut_slice() {
+            *d = rng.below(4) as u8;
+        }
+        // Random walks of edge pixels, crossing each other, sparse enough to be listed; inside
+        // the frame's border, as suppression leaves them.
+        let mut edges = Plane::<u8>::new(w, h);
+        for _ in 0..12 {
+            let (mut x, mut y) = (1 + rng.below(w as u64 - 2) as isize, 1 + rng.below(h as u64 - 2) as isize);
+            for _ in 0..60 {
+                edges.set(x as usize, y as usize, EDGE);
+                x = (x + rng.below(3) as isize - 1).clamp(1, w as isize - 2);
+                y = (y + rng.below(3) as isize - 1).clamp(1, h as isize - 2);
+            }
+        }
+        let mut list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
+        assert!(list.len() > 100 && list.len() <= w * h / SPARSE, "{} edge pixels", list.len());
+        // Any order: the list is sorted where it is used.
+        for i in (1..list.len()).rev() {
+            list.swap(i, rng.below(i as u64 + 1) as usize);
+        }
+        let before = edges.as_slice().to_vec();
+        let (mut points, mut chains) = (Vec::new(), Vec::new());
+        trace_into(&mut edges, None, &g, &mut points, &mut chains);
+        let (mut listed_points, mut listed_chains) = (Vec::new(), Vec::new());
+        trace_into(&mut edges, Some(&mut list), &g, &mut listed_points, &mut listed_chains);
+        assert!(chains.len() > 1);
+        assert_eq!(listed_chains, chains);
+        assert_eq!(listed_points, points);
+        assert_eq!(edges.as_slice(), before, "the map is restored");
     }
 }

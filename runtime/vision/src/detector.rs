@@ -8,7 +8,7 @@ use crate::fused::{smooth_gradients_suppress_into, FusedScratch};
 use crate::gradient::{colour_gradients_into, GradientOperator, GradientScratch, Gradients, Norm};
 use crate::colour::{rgb_to_grey, rgb_to_lab, split_channels, ChannelWeights, Colour};
 use crate::harris::{corners_into, warm_scratch, window, Candidate, Corner, CornerParams, CornerScratch, Response};
-use crate::hysteresis::{drop_small_components, hysteresis_into};
+use crate::hysteresis::{drop_small_components, hysteresis_into, EdgeList};
 use crate::image::{Frame, GreyView, Plane};
 use crate::nms::suppress_into;
 use crate::otsu::{Histogram, BIN_SHIFT};
@@ -160,7 +160,7 @@ struct Workspace {
     segments: Plane<u16>,
     edges: Plane<u8>,
     resp: Response,
-    queue: Vec<u32>,
+    edge_list: EdgeList,
     points: Vec<EdgePoint>,
     chains: Vec<Chain>,
     corners: Vec<Corner>,
@@ -222,7 +222,7 @@ impl EdgeDetector {
         ws.grey.resize(width, height);
         ws.nms.resize(width, height);
         ws.edges.resize(width, height);
-        ws.queue.resize(width * height, 0);
+        ws.edge_list.fit(width * height, bands.count);
         let n = width * height;
         ws.points.reserve(n / 8);
         ws.chains.reserve(n / 32);
@@ -328,7 +328,7 @@ impl EdgeDetector {
             };
             // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
             let segments = colour.is_none().then_some(&ws.segments);
-            let (nms, queue, edges, grad, points, chains) = (&ws.nms, &mut ws.queue, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
+            let (nms, list, edges, grad, points, chains) = (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
             let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
@@ -338,14 +338,14 @@ impl EdgeDetector {
                 || timed("corners", &mut || corners_into(grad, &params.corners, win, exact_bounds, segments, &bands, corner, resp, corners, merged)),
                 || {
                     let hysteresis = timed("hysteresis", &mut || {
-                        hysteresis_into(nms, th, segments, &bands, queue, edges);
+                        hysteresis_into(nms, th, segments, &bands, list, edges);
                         if params.min_component > 1 {
-                            drop_small_components(edges, params.min_component, queue);
+                            drop_small_components(edges, params.min_component, list.scratch());
                         }
                     });
                     let chains = timed("chains", &mut || {
                         if params.chains {
-                            trace_into(edges, grad, points, chains);
+                            trace_into(edges, list.pixels(), grad, points, chains);
                         } else {
                             points.clear();
                             chains.clear();

@@ -14,11 +14,11 @@ use rayon::prelude::*;
 /// Value of an edge pixel in the edge map.
 pub const EDGE: u8 = 255;
 
-/// Expands the queued pixels (the first `len`) through 8-neighbours with magnitude >= `low`,
-/// inside `rows`; `edges` starts at pixel index `base`.
+/// Expands the queued pixels from `head` to `len` through 8-neighbours with magnitude >= `low`,
+/// inside `rows`, queueing each pixel it marks; `edges` starts at pixel index `base`. Returns
+/// the queue's new length.
 #[allow(clippy::too_many_arguments)]
-fn grow(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, low: u16, edges: &mut [u8], base: usize, queue: &mut [u32], mut len: usize) {
-    let mut head = 0;
+fn grow(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, low: u16, edges: &mut [u8], base: usize, queue: &mut [u32], mut head: usize, mut len: usize) -> usize {
     while head < len {
         let p = queue[head] as usize;
         head += 1;
@@ -38,20 +38,26 @@ fn grow(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, low: u16,
             }
         }
     }
+    len
 }
 
+/// Marks the edges of band `rows` in `edges` (the band's part, cleared first where `clear`),
+/// queueing every pixel it marks in `queue` (the band's part). Returns how many.
 #[allow(clippy::too_many_arguments)]
-fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t: (u16, u16), bounds: Option<&Plane<u16>>, edges: &mut [u8], queue: &mut [u32]) {
+fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t: (u16, u16), bounds: Option<&Plane<u16>>, clear: bool, edges: &mut [u8], queue: &mut [u32]) -> usize {
     let (low, high) = t;
     let base = rows.start * w;
-    edges.fill(0);
+    if clear {
+        edges.fill(0);
+    }
+    let mut len = 0;
     let mut seeds = |pixels: std::ops::Range<usize>| {
         for p in pixels {
             if nms[p] >= high && edges[p - base] == 0 {
                 edges[p - base] = EDGE;
-                queue[0] = p as u32;
-                // Each search drains the queue, so the next seed starts it afresh.
-                grow(nms, w, h, rows.clone(), low, edges, base, queue, 1);
+                queue[len] = p as u32;
+                // Each search starts where the last one ended, so the queue keeps them all.
+                len = grow(nms, w, h, rows.clone(), low, edges, base, queue, len, len + 1);
             }
         }
     };
@@ -82,6 +88,7 @@ fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t:
             }
         }
     }
+    len
 }
 
 /// The largest value of `block`; a whole block of [`SEED_BLOCK`] vectorises (a block of
@@ -106,29 +113,91 @@ pub fn applied(t: Thresholds) -> Option<(u16, u16)> {
     (t.high != u32::MAX).then(|| (clamp_threshold(t.low.max(1)), clamp_threshold(t.high.max(1))))
 }
 
-/// Marks the edges of `nms` (surviving magnitudes) in `edges` ([`EDGE`] or 0), using `queue`
-/// (at least one slot per pixel) for the search. `bounds`, where given, holds per row the
+/// The edge pixels of the last frame, listed: hysteresis's search queue, which keeps every
+/// pixel it marks (each once, in no particular order).
+///
+/// Edges are sparse (about 0.2% of a 4096x2160 frame): with the list, the next frame clears
+/// just these pixels instead of the whole edge map, and chains start from the list, sorted,
+/// instead of scanning the map.
+#[derive(Default)]
+pub(crate) struct EdgeList {
+    queue: Vec<u32>,
+    counts: Vec<usize>,
+    /// How many of `queue` list the edge map's nonzero pixels, where they are listed.
+    len: Option<usize>,
+}
+
+impl EdgeList {
+    /// Room for frames of `pixels` pixels in `bands` bands; forgets the list (the edge map is
+    /// resized with it).
+    pub(crate) fn fit(&mut self, pixels: usize, bands: usize) {
+        self.queue.resize(pixels, 0);
+        self.counts.resize(bands, 0);
+        self.len = None;
+    }
+
+    /// Every nonzero pixel of the edge map (as `y * width + x`), each once, where the list
+    /// holds them.
+    pub(crate) fn pixels(&mut self) -> Option<&mut [u32]> {
+        self.len.map(|n| &mut self.queue[..n])
+    }
+
+    /// The whole queue as scratch, for a search that no longer keeps the list.
+    pub(crate) fn scratch(&mut self) -> &mut [u32] {
+        self.len = None;
+        &mut self.queue
+    }
+}
+
+/// A list longer than this fraction of the frame is not worth clearing pixel by pixel or
+/// sorting: the whole map is cleared and scanned instead.
+pub(crate) const SPARSE: usize = 32;
+
+/// Marks the edges of `nms` (surviving magnitudes) in `edges` ([`EDGE`] or 0), listing them
+/// in `list` (which also serves as the search queue). `bounds`, where given, holds per row the
 /// maximum of each [`SEGMENT`] columns of a plane at least `nms` (the magnitudes before
 /// suppression): segments below the high threshold are not scanned for seeds.
-pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&Plane<u16>>, bands: &Bands, queue: &mut Vec<u32>, edges: &mut Plane<u8>) {
+pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&Plane<u16>>, bands: &Bands, list: &mut EdgeList, edges: &mut Plane<u8>) {
     let (w, h) = (nms.width(), nms.height());
-    edges.resize(w, h);
+    if (edges.width(), edges.height()) != (w, h) || list.queue.len() != w * h || list.counts.len() < bands.count {
+        edges.resize(w, h);
+        list.fit(w * h, bands.count);
+    }
+    // The last frame's edges, where few and listed, are all that is not 0 yet.
+    let sparse = list.len.filter(|&n| n <= w * h / SPARSE);
+    if let Some(n) = sparse {
+        let e = edges.as_mut_slice();
+        for &p in &list.queue[..n] {
+            e[p as usize] = 0;
+        }
+    }
     let Some((low, high)) = applied(t) else {
-        edges.as_mut_slice().fill(0);
+        if sparse.is_none() {
+            edges.as_mut_slice().fill(0);
+        }
+        list.len = Some(0);
         return;
     };
-    queue.resize(w * h, 0);
     let n = nms.as_slice();
+    let EdgeList { queue, counts, .. } = list;
     edges
         .as_mut_slice()
         .par_chunks_mut(bands.rows * w)
         .zip(queue.par_chunks_mut(bands.rows * w))
+        .zip(counts.par_iter_mut())
         .enumerate()
-        .for_each(|(b, (e, q))| band_search(n, w, h, bands.range(b), (low, high), bounds, e, q));
+        .for_each(|(b, ((e, q), count))| *count = band_search(n, w, h, bands.range(b), (low, high), bounds, sparse.is_none(), e, q));
+    // The bands' lists, one after the other at the queue's start.
+    let mut len = 0;
+    for (b, &count) in counts[..bands.count].iter().enumerate() {
+        let from = b * bands.rows * w;
+        queue.copy_within(from..from + count, len);
+        len += count;
+    }
     // Seams: an edge pixel on a band's last row may reach candidates in the next band's first
     // row and the other way round; from there the search runs unconfined.
     let e = edges.as_mut_slice();
-    let mut len = 0;
+    let head = len;
     for b in 1..bands.count {
         let y = bands.range(b).start;
         for (ya, yb) in [(y - 1, y), (y, y - 1)] {
@@ -147,15 +216,14 @@ pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&P
             }
         }
     }
-    grow(n, w, h, 0..h, low, e, 0, queue, len);
+    list.len = Some(grow(n, w, h, 0..h, low, e, 0, queue, head, len));
 }
 
 /// Hysteresis of one plane of surviving magnitudes: the one-call form, allocating its buffers.
 pub fn hysteresis(nms: &Plane<u16>, t: Thresholds) -> Plane<u8> {
     let bands = Bands::new(nms.height(), rayon::current_num_threads(), 4);
-    let mut queue = Vec::new();
     let mut edges = Plane::new(nms.width(), nms.height());
-    hysteresis_into(nms, t, None, &bands, &mut queue, &mut edges);
+    hysteresis_into(nms, t, None, &bands, &mut EdgeList::default(), &mut edges);
     edges
 }
 
@@ -260,14 +328,48 @@ mod tests {
             for threads in [1, 2, 3] {
                 let bands = Bands::new(h, threads, 4);
                 let run = |b: Option<&Plane<u16>>| {
-                    let (mut queue, mut edges) = (Vec::new(), Plane::new(w, h));
-                    hysteresis_into(&nms, t, b, &bands, &mut queue, &mut edges);
+                    let mut edges = Plane::new(w, h);
+                    hysteresis_into(&nms, t, b, &bands, &mut EdgeList::default(), &mut edges);
                     edges
                 };
                 let want = run(None);
                 assert!(want.as_slice().contains(&EDGE), "{w}x{h}: no edges to find");
                 assert_eq!(run(Some(&of_nms)).as_slice(), want.as_slice(), "{w}x{h}, {threads} threads, bounds of nms");
                 assert_eq!(run(Some(&of_mag)).as_slice(), want.as_slice(), "{w}x{h}, {threads} threads, bounds of magnitudes");
+            }
+        }
+    }
+
+    #[test]
+    fn the_list_holds_each_edge_once_and_the_next_frame_clears_it() {
+        let mut rng = ravs_tests::Rng(5);
+        let (w, h) = (300, 97);
+        // Sparse frames (listed, cleared pixel by pixel), a dense one (cleared whole), one with
+        // no edges at all, in an order that has each follow the others.
+        let frames = [(4, 100), (2, 100), (300, 100), (4, 100), (40, u32::MAX), (4, 100)];
+        for threads in [1, 2, 3] {
+            let bands = Bands::new(h, threads, 4);
+            let (mut list, mut edges) = (EdgeList::default(), Plane::new(w, h));
+            for (i, &(strong, high)) in frames.iter().enumerate() {
+                let nms: Vec<u16> = (0..w * h)
+                    .map(|_| match rng.below(1000) {
+                        p if p < strong => 100 + rng.below(50) as u16,
+                        p if p < strong + 60 => 40 + rng.below(60) as u16,
+                        _ => 0,
+                    })
+                    .collect();
+                let nms = Plane::from_vec(w, h, nms).unwrap();
+                let t = Thresholds { low: 40, high };
+                hysteresis_into(&nms, t, None, &bands, &mut list, &mut edges);
+                let fresh = hysteresis(&nms, t);
+                assert_eq!(edges.as_slice(), fresh.as_slice(), "frame {i}, {threads} threads");
+                let mut listed = list.pixels().expect("listed").to_vec();
+                listed.sort_unstable();
+                let want: Vec<u32> = (0..w * h).filter(|&p| fresh.as_slice()[p] != 0).map(|p| p as u32).collect();
+                assert_eq!(listed, want, "frame {i}, {threads} threads: the list");
+                assert!(high == u32::MAX || !want.is_empty(), "frame {i}: no edges to list");
+                // The sparse frames are the ones cleared pixel by pixel after them.
+                assert_eq!(want.len() <= w * h / SPARSE, strong < 10 || high == u32::MAX, "frame {i}: {} edges", want.len());
             }
         }
     }

@@ -26,6 +26,33 @@ fn results_do_not_depend_on_thread_count() {
 }
 
 #[test]
+fn a_detector_reused_over_changing_frames_gives_each_frame_its_own_result() {
+    // Sparse edges (the next frame clears them pixel by pixel) and dense ones (cleared whole),
+    // moved, gone, and the frame's size changed.
+    let rect = |x0: f64, y0: f64| move |x: f64, y: f64| (x0..x0 + 60.0).contains(&x) && (y0..y0 + 40.0).contains(&y);
+    let diamond = |x: f64, y: f64| (x - 150.0).abs() + (y - 100.0).abs() < 40.0;
+    let frames: Vec<(usize, usize, Vec<u8>)> = vec![
+        (320, 240, render(320, 240, 200.0, 60.0, rect(30.0, 40.0))),
+        (320, 240, render(320, 240, 200.0, 60.0, rect(180.0, 150.0))),
+        (320, 240, scene(320, 240, 3)),
+        (320, 240, render(320, 240, 190.0, 50.0, diamond)),
+        (320, 240, vec![128; 320 * 240]),
+        (320, 240, render(320, 240, 200.0, 60.0, rect(100.0, 90.0))),
+        (240, 320, render(240, 320, 200.0, 60.0, rect(20.0, 200.0))),
+        (320, 240, render(320, 240, 200.0, 60.0, rect(30.0, 40.0))),
+    ];
+    let mut reused = EdgeDetector::new(DetectorParams::default(), 2).unwrap();
+    for (i, (w, h, img)) in frames.iter().enumerate() {
+        let v = GreyView::new(img, *w, *h, *w).unwrap();
+        let f = reused.detect(Frame::Grey(v)).unwrap();
+        let got = (f.edges.as_slice().to_vec(), f.points.to_vec(), f.chains.to_vec(), f.corners.to_vec());
+        let want = run(DetectorParams::default(), 2, Frame::Grey(v));
+        assert!(i == 4 || want.1.len() > 100, "frame {i}: {} edge points", want.1.len());
+        assert_eq!(got, want, "frame {i}");
+    }
+}
+
+#[test]
 fn stride_and_colour_as_grey_give_the_grey_result() {
     let (w, h) = (97, 64);
     let img = scene(w, h, 2);
