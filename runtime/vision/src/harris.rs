@@ -643,24 +643,6 @@ pub(crate) fn corners_into(
         // the loop whatever the batch size: so later passes take more tiles at once.
         batch *= 2;
     }
-    if std::env::var_os("RAVS_TILES").is_some() {
-        let t = best.unwrap().1;
-        let geo = (resp.w, resp.h, resp.tiles_x);
-        let mut out = vec![0f32; TILE * TILE];
-        SCRATCH.with(|s| { let s = &mut s.borrow_mut(); compute_tile(g, win, p.response, geo, t, &mut out, s);
-            let t0 = std::time::Instant::now();
-            for _ in 0..400 { compute_tile(g, win, p.response, geo, t, &mut out, s); }
-            eprintln!("hot tile: {:?} per tile", t0.elapsed() / 400); });
-    }
-    if std::env::var_os("RAVS_TILES").is_some() {
-        let t = best.unwrap().1;
-        let geo = (resp.w, resp.h, resp.tiles_x);
-        let mut out = vec![0f32; TILE * TILE];
-        SCRATCH.with(|s| { let s = &mut s.borrow_mut(); compute_tile(g, win, p.response, geo, t, &mut out, s);
-            let t0 = std::time::Instant::now();
-            for _ in 0..400 { compute_tile(g, win, p.response, geo, t, &mut out, s); }
-            eprintln!("hot tile: {:?} per tile", t0.elapsed() / 400); });
-    }
     resp.hint = best.map(|b| b.1);
     let max = best.map_or(f32::MIN, |b| b.0);
     if max <= 0.0 {
