@@ -294,9 +294,9 @@ pub fn otsu2(counts: &[u32]) -> Option<usize> {
     let (n, s): (f64, f64) = counts.iter().enumerate().fold((0.0, 0.0), |(n, s), (i, &c)| (n + c as f64, s + i as f64 * c as f64));
     let (mut n0, mut s0) = (0.0, 0.0);
     let mut best = (f64::MIN, lo);
-    for t in lo..hi {
-        n0 += counts[t] as f64;
-        s0 += t as f64 * counts[t] as f64;
+    for (t, &c) in counts.iter().enumerate().take(hi).skip(lo) {
+        n0 += c as f64;
+        s0 += t as f64 * c as f64;
         let (n1, s1) = (n - n0, s - s0);
         // Σ ω_k μ_k² up to constants: S0²/N0 + S1²/N1.
         let v = s0 * s0 / n0 + s1 * s1 / n1;
@@ -375,9 +375,9 @@ mod tests {
     fn trimodal() -> Vec<u32> {
         let mut c = vec![0u32; 64];
         for (centre, height) in [(8usize, 900u32), (30, 300), (50, 120)] {
-            for i in 0..64usize {
+            for (i, v) in c.iter_mut().enumerate() {
                 let d = i as f64 - centre as f64;
-                c[i] += (height as f64 * (-d * d / 8.0).exp()) as u32;
+                *v += (height as f64 * (-d * d / 8.0).exp()) as u32;
             }
         }
         c

@@ -156,9 +156,7 @@ fn nms_keeps_exactly_the_maxima_along_each_sector() {
     // vector compares must be unsigned). Widths around one block of 16 (AVX2) and of 32
     // (AVX-512, where the CPU has it).
     for (w, h) in [(16, 4), (17, 5), (18, 3), (33, 4), (34, 5), (40, 6), (67, 3), (100, 7)] {
-        let mut g = Gradients::default();
-        g.mag = Plane::new(w, h);
-        g.dir = Plane::new(w, h);
+        let mut g = Gradients { mag: Plane::new(w, h), dir: Plane::new(w, h), ..Default::default() };
         for v in g.mag.as_mut_slice() {
             *v = [0, 1, 2, 3, 40000, 65535][rng.below(6) as usize];
         }
