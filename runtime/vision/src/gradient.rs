@@ -456,12 +456,26 @@ fn colour_row(rows: [[&[u16]; 3]; 3], cw: ChannelWeights, s: &mut [GradientScrat
         let (vx, vy) = if gxx >= gyy { (lambda - gyy, gxy) } else { (gxy, lambda - gxx) };
         let norm = (vx * vx + vy * vy).sqrt();
         let k = if norm > 0.0 { mag / norm } else { 0.0 };
-        let (ex, ey) = ((vx * k).round() as i32, (vy * k).round() as i32);
+        let (ex, ey) = (round_to_int(vx * k), round_to_int(vy * k));
         gx[x] = ex as i16;
         gy[x] = ey as i16;
-        m[x] = (mag + 0.5) as u16;
+        // SAFETY: 0 <= mag <= MAX_MAGNITUDE, so mag + 0.5 is finite and fits a u16.
+        m[x] = unsafe { (mag + 0.5).to_int_unchecked::<u16>() };
         d[x] = sector(ex, ey);
     }
+}
+
+/// `v.round() as i32` for |v| <= [`MAX_MAGNITUDE`] + 1 (half away from zero), in operations
+/// that vectorise: `round` and the saturating cast each left the loop scalar.
+#[inline(always)]
+fn round_to_int(v: f32) -> i32 {
+    let t = v.trunc();
+    // v - t is exact (both lie within one binade step of each other), so the test is too.
+    let r = if (v - t).abs() >= 0.5 { t + 1f32.copysign(v) } else { t };
+    debug_assert!(r.abs() <= MAX_MAGNITUDE + 1.0);
+    // SAFETY: r is an integer of magnitude at most MAX_MAGNITUDE + 1 (|vx·k|, |vy·k| <= mag
+    // up to rounding), which fits an i32.
+    unsafe { r.to_int_unchecked::<i32>() }
 }
 
 /// sqrt(2)·4·255·16 (the largest Sobel magnitude of an 8-bit image) rounded up: grey and RGB
@@ -552,6 +566,28 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn round_to_int_is_round_half_away_from_zero() {
+        let mut check = |v: f32| assert_eq!(round_to_int(v), v.round() as i32, "{v:e}");
+        // Every half-integer up to the largest magnitude with its neighbours one ulp away, and a
+        // fine grid between them, of both signs.
+        for i in 1..=2 * (MAX_MAGNITUDE as i32 + 1) {
+            let half = i as f32 * 0.5;
+            for v in [half, f32::from_bits(half.to_bits().wrapping_sub(1)), f32::from_bits(half.to_bits() + 1)] {
+                check(v);
+                check(-v);
+            }
+            for k in 1..8 {
+                check(half + k as f32 / 16.0);
+                check(-(half + k as f32 / 16.0));
+            }
+        }
+        for v in [0.0, -0.0, f32::from_bits(1), 0.25, 1e-30] {
+            check(v);
+            check(-v);
         }
     }
 }
