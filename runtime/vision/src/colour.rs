@@ -199,17 +199,36 @@ const LAB_BLOCK: usize = 64;
 pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
     let lin = &*LINEAR;
     fill_planes(src, out, |y, l, a, b| {
-        let (mut r, mut g, mut bl) = ([0f32; LAB_BLOCK], [0f32; LAB_BLOCK], [0f32; LAB_BLOCK]);
-        let blocks = src.row(y).chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
-        for (((px, l), a), b) in blocks {
-            for (((px, r), g), bl) in px.chunks_exact(3).zip(&mut r).zip(&mut g).zip(&mut bl) {
-                (*r, *g, *bl) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
-            }
-            for (((l, a), b), ((&r, &g), &bl)) in l.iter_mut().zip(a).zip(b).zip(r.iter().zip(&g).zip(&bl)) {
-                [*l, *a, *b] = lab_of_linear([r, g, bl]);
-            }
+        #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+        if crate::avx512() {
+            // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+            return unsafe { lab_row_512(lin, src.row(y), l, a, b) };
         }
+        lab_row(lin, src.row(y), l, a, b)
     });
+}
+
+/// [`lab_row`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
+/// width, so the bytes are the same.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn lab_row_512(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
+    lab_row(lin, px, l, a, b)
+}
+
+/// One row of [`rgb_to_lab`]: interleaved 8-bit RGB `px` into the rows of L*, a* and b*.
+#[inline(always)]
+fn lab_row(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
+    let (mut r, mut g, mut bl) = ([0f32; LAB_BLOCK], [0f32; LAB_BLOCK], [0f32; LAB_BLOCK]);
+    let blocks = px.chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
+    for (((px, l), a), b) in blocks {
+        for (((px, r), g), bl) in px.chunks_exact(3).zip(&mut r).zip(&mut g).zip(&mut bl) {
+            (*r, *g, *bl) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);
+        }
+        for (((l, a), b), ((&r, &g), &bl)) in l.iter_mut().zip(a).zip(b).zip(r.iter().zip(&g).zip(&bl)) {
+            [*l, *a, *b] = lab_of_linear([r, g, bl]);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -224,6 +243,21 @@ mod tests {
             let got = cbrt(x) as f64;
             assert!((got - exact).abs() <= 2e-6 * exact, "cbrt({x}) = {got}, exact {exact}");
             x = f32::from_bits(x.to_bits() + 997);
+        }
+    }
+
+    #[test]
+    fn planes_of_a_frame_are_the_lab_of_each_pixel() {
+        let mut rng = ravs_tests::Rng(3);
+        // Rows of whole blocks, a ragged last block, and shorter than one block.
+        for (w, h) in [(128, 16), (201, 17), (17, 16)] {
+            let px: Vec<u8> = (0..3 * w * h).map(|_| rng.below(256) as u8).collect();
+            let mut out: [Plane<u8>; 3] = Default::default();
+            rgb_to_lab(&RgbView::new(&px, w, h, 3 * w).unwrap(), &mut out);
+            for (i, rgb) in px.chunks_exact(3).enumerate() {
+                let got = [0, 1, 2].map(|c| out[c].as_slice()[i]);
+                assert_eq!(got, lab([rgb[0], rgb[1], rgb[2]]), "{w}x{h}, pixel {i}");
+            }
         }
     }
 }

@@ -441,7 +441,29 @@ fn colour_row(rows: [[&[u16]; 3]; 3], cw: ChannelWeights, s: &mut [GradientScrat
         sobel_row(rows[c][0], rows[c][1], rows[c][2], &mut sc.rows, &mut sc.gx, &mut sc.gy);
     }
     let [r, g, b] = s;
-    let (rx, ry, gx_, gy_, bx, by) = (&r.gx[..w], &r.gy[..w], &g.gx[..w], &g.gy[..w], &b.gx[..w], &b.gy[..w]);
+    let channels = [(&r.gx[..w], &r.gy[..w]), (&g.gx[..w], &g.gy[..w]), (&b.gx[..w], &b.gy[..w])];
+    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+    if crate::avx512() {
+        // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+        return unsafe { di_zenzo_512(channels, cw, gx, gy, m, d) };
+    }
+    di_zenzo(channels, cw, gx, gy, m, d)
+}
+
+/// [`di_zenzo`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
+/// width, so the results are the same.
+#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[target_feature(enable = "avx512f,avx512bw")]
+fn di_zenzo_512(channels: [(&[i16], &[i16]); 3], cw: ChannelWeights, gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
+    di_zenzo(channels, cw, gx, gy, m, d)
+}
+
+/// Di Zenzo's magnitude, direction and scaled eigenvector of one row from the three channels'
+/// Sobel rows (see [`colour_row`]).
+#[inline(always)]
+fn di_zenzo(channels: [(&[i16], &[i16]); 3], cw: ChannelWeights, gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
+    let w = gx.len();
+    let [(rx, ry), (gx_, gy_), (bx, by)] = channels;
     let [w0, w1, w2] = cw.w;
     for x in 0..w {
         let (ax, ay) = ([rx[x] as f32, gx_[x] as f32, bx[x] as f32], [ry[x] as f32, gy_[x] as f32, by[x] as f32]);
@@ -588,6 +610,34 @@ mod tests {
         for v in [0.0, -0.0, f32::from_bits(1), 0.25, 1e-30] {
             check(v);
             check(-v);
+        }
+    }
+
+    #[test]
+    fn both_forms_of_di_zenzo_give_the_same_results() {
+        let mut rng = ravs_tests::Rng(8);
+        if !crate::avx512() {
+            return;
+        }
+        let w = 203;
+        for cw in [ChannelWeights { w: [1.0; 3], divisor: 3.0 }, ChannelWeights { w: [1.0, 4.0, 4.0], divisor: 1.0 }] {
+            // Sobel's range, zeros (no direction) and equal channels (ties of the two forms of
+            // the eigenvector) among them.
+            let rows: Vec<Vec<i16>> = (0..6).map(|_| (0..w).map(|x| if x % 7 == 0 { 0 } else { rng.below(2 * 16320 + 1) as i16 - 16320 }).collect()).collect();
+            let channels = [(&rows[0][..], &rows[1][..]), (&rows[2][..], &rows[3][..]), (&rows[4][..], &rows[5][..])];
+            let run = |wide: bool| {
+                let (mut gx, mut gy, mut m, mut d) = (vec![0i16; w], vec![0i16; w], vec![0u16; w], vec![0u8; w]);
+                if wide {
+                    // SAFETY: the CPU has AVX-512 F and BW (checked above).
+                    unsafe { di_zenzo_512(channels, cw, &mut gx, &mut gy, &mut m, &mut d) };
+                } else {
+                    di_zenzo(channels, cw, &mut gx, &mut gy, &mut m, &mut d);
+                }
+                (gx, gy, m, d)
+            };
+            let (narrow, wide) = (run(false), run(true));
+            assert!(narrow.2.iter().any(|&v| v > 1000), "strong gradients");
+            assert_eq!(narrow, wide, "{cw:?}");
         }
     }
 }
