@@ -593,7 +593,7 @@ mod tests {
 
     #[test]
     fn round_to_int_is_round_half_away_from_zero() {
-        let mut check = |v: f32| assert_eq!(round_to_int(v), v.round() as i32, "{v:e}");
+        let check = |v: f32| assert_eq!(round_to_int(v), v.round() as i32, "{v:e}");
         // Every half-integer up to the largest magnitude with its neighbours one ulp away, and a
         // fine grid between them, of both signs.
         for i in 1..=2 * (MAX_MAGNITUDE as i32 + 1) {
