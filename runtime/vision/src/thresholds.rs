@@ -91,8 +91,8 @@ pub struct ThresholdInputs<'a> {
     pub grey: &'a Histogram,
 }
 
-/// Thresholds for one frame. A frame with no structure (fewer than three occupied bins) gets
-/// thresholds above every magnitude, so it has no edges.
+/// Thresholds for one frame. A frame with no structure (no survivor of at least a two-grey-level
+/// step) gets thresholds above every magnitude, so it has no edges.
 pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
     let none = Thresholds { low: u32::MAX, high: u32::MAX };
     match mode {
@@ -109,13 +109,13 @@ pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
         }
         ThresholdMode::Otsu3 { scale: OtsuScale::Linear } => match otsu3(h.survivors.counts()) {
             Some((t1, t2)) => Thresholds { low: h.survivors.bin_start(t1 + 1), high: h.survivors.bin_start(t2 + 1) },
-            None => none,
+            None => few_classes(h.survivors),
         },
         ThresholdMode::Otsu3 { scale: OtsuScale::Log } => {
             let (log, edges) = log_histogram(h.survivors);
             match otsu3(&log) {
                 Some((t1, t2)) => Thresholds { low: edges[t1 + 1], high: edges[t2 + 1] },
-                None => none,
+                None => few_classes(h.survivors),
             }
         }
         ThresholdMode::Otsu3Grey => match otsu3(h.grey.counts()) {
@@ -123,6 +123,19 @@ pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
             Some((t1, t2)) => Thresholds { low: (t1 as u32 + 1) * SUBLEVELS, high: (t2 as u32 + 1) * SUBLEVELS },
             None => none,
         },
+    }
+}
+
+/// Thresholds where the survivors fill too few bins for three classes, as the maxima of a
+/// clean, noiseless image do (a disc's rim has one magnitude all round): with no class of noise
+/// to set apart, they are all edges, the top bin seeding the rest. The lowest bin (under a
+/// step of two grey levels) never counts, so that rounding ripples in a flat frame stay quiet.
+fn few_classes(survivors: &Histogram) -> Thresholds {
+    let counts = survivors.counts();
+    let mut occupied = (1..counts.len()).filter(|&i| counts[i] > 0);
+    match (occupied.next(), occupied.next_back()) {
+        (Some(first), last) => Thresholds { low: survivors.bin_start(first), high: survivors.bin_start(last.unwrap_or(first)) },
+        (None, _) => Thresholds { low: u32::MAX, high: u32::MAX },
     }
 }
 

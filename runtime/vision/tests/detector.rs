@@ -53,6 +53,26 @@ fn a_detector_reused_over_changing_frames_gives_each_frame_its_own_result() {
 }
 
 #[test]
+fn a_clean_disc_has_its_whole_rim_as_one_closed_chain() {
+    // Noiseless, so every maximum on the rim has nearly one magnitude: too few for three
+    // classes, yet all edges. A step of one grey level stays below the floor.
+    for (radius, fg, bg, threads) in [(30.0, 190.0, 50.0, 1), (60.0, 190.0, 50.0, 2), (30.0, 120.0, 100.0, 2)] {
+        let disc = |x: f64, y: f64| (x - 150.0).powi(2) + (y - 120.0).powi(2) < radius * radius;
+        let img = render(320, 240, fg, bg, disc);
+        let (edges, points, chains, _) = run(DetectorParams::default(), threads, Frame::Grey(GreyView::new(&img, 320, 240, 320).unwrap()));
+        let n = edges.iter().filter(|&&e| e != 0).count();
+        // A thin 8-connected digital circle has about 4·sqrt(2)·r pixels, a 4-connected one 8·r.
+        assert!(n as f64 > 5.5 * radius && (n as f64) < 8.5 * radius, "radius {radius}, {fg}/{bg}: {n} edge pixels");
+        assert_eq!(chains.len(), 1, "radius {radius}, {fg}/{bg}");
+        assert!(chains[0].closed && chains[0].len as usize == n);
+        assert!(points.iter().all(|p| ((p.x as f64 + 0.5 - 150.0).hypot(p.y as f64 + 0.5 - 120.0) - radius).abs() < 1.0));
+    }
+    let faint = render(320, 240, 101.0, 100.0, |x, _| x > 160.0);
+    let (edges, ..) = run(DetectorParams::default(), 2, Frame::Grey(GreyView::new(&faint, 320, 240, 320).unwrap()));
+    assert!(edges.iter().all(|&e| e == 0), "a step of one grey level");
+}
+
+#[test]
 fn stride_and_colour_as_grey_give_the_grey_result() {
     let (w, h) = (97, 64);
     let img = scene(w, h, 2);
