@@ -88,7 +88,7 @@ impl BlurScratch {
 /// Horizontal pass of one row into the ring row `out` (biased, [`BIAS`]), as [`blur_row`]
 /// computes it.
 #[cfg(target_feature = "avx2")]
-fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
+fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
     use std::arch::x86_64::*;
     let n = src.len();
     let r = w.len() / 2;
@@ -97,8 +97,17 @@ fn horizontal(src: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
     let wide = &mut wide[..n + 2 * r];
     wide[..r].fill(src[0] as u16);
     wide[r + n..].fill(src[n - 1] as u16);
-    for (d, &v) in wide[r..r + n].iter_mut().zip(src) {
-        *d = v as u16;
+    // A row of a wide frame is a page of its own, where the hardware prefetcher starts afresh,
+    // and this pass waited on each row's first read: the next row is asked for meanwhile, one
+    // line per line widened (a hint: it changes no result).
+    for (i, (d, s)) in wide[r..r + n].chunks_mut(64).zip(src.chunks(64)).enumerate() {
+        if let Some(line) = ahead.get(i * 64) {
+            // SAFETY: a prefetch reads nothing and never faults; the address is in `ahead`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>((line as *const u8).cast()) };
+        }
+        for (d, &v) in d.iter_mut().zip(s) {
+            *d = v as u16;
+        }
     }
     let wide = &*wide;
     #[cfg(target_feature = "fma")]
@@ -162,7 +171,7 @@ fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [u16]) {
 
 /// Horizontal pass of one row into the ring row `out`, biased (portable form).
 #[cfg(not(target_feature = "avx2"))]
-fn horizontal(src: &[u8], w: &[u16], row: &mut [u16], out: &mut [u16]) {
+fn horizontal(src: &[u8], _ahead: &[u8], w: &[u16], row: &mut [u16], out: &mut [u16]) {
     let row = &mut row[..src.len()];
     blur_row(src, w, row);
     for (d, &v) in out.iter_mut().zip(row.iter()) {
@@ -425,7 +434,8 @@ pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::
         // Filter horizontally every source row this group needs that is not in the ring yet.
         while next <= (y + n - 1) as isize + r {
             let slot = (next - first) as usize % slots;
-            horizontal(src.row(clamp_row(next, src.height())), kw, &mut s.row, &mut s.ring[slot * stride..][..w]);
+            let row = |y: isize| src.row(clamp_row(y, src.height()));
+            horizontal(row(next), row(next + 1), kw, &mut s.row, &mut s.ring[slot * stride..][..w]);
             next += 1;
         }
         let ring: [&[u16]; MAX_TAPS + GROUP] = std::array::from_fn(|t| {
