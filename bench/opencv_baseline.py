@@ -15,7 +15,7 @@ def main():
     ap.add_argument("--size", action="append", required=True, help="WxH")
     ap.add_argument("--threads", type=int, required=True)
     ap.add_argument("--frames", type=int, default=30)
-    ap.add_argument("--sigma", type=float, default=2.0)
+    ap.add_argument("--sigma", type=float, required=True, help="Gaussian σ, ravs's")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
     src = cv2.imread(args.image, cv2.IMREAD_GRAYSCALE)

@@ -15,6 +15,8 @@ for s in "${sizes[@]}"; do size_args+=(--size "$s"); done
 threads=$(nproc)
 target/release/ravs bench vision --image "$image" --frames "$frames" --threads 1 --json "${size_args[@]}" >"$out/serial.json"
 target/release/ravs bench vision --image "$image" --frames "$frames" --threads "$threads" --json "${size_args[@]}" >"$out/parallel.json"
-"$venv/bin/python" bench/opencv_baseline.py --image "$image" --frames "$frames" --threads 1 "${size_args[@]}" >"$out/cv1.json"
-"$venv/bin/python" bench/opencv_baseline.py --image "$image" --frames "$frames" --threads "$threads" "${size_args[@]}" >"$out/cvn.json"
+# OpenCV blurs with ravs's default σ (DetectorParams::default), so both smooth alike.
+sigma=3
+"$venv/bin/python" bench/opencv_baseline.py --image "$image" --frames "$frames" --threads 1 --sigma "$sigma" "${size_args[@]}" >"$out/cv1.json"
+"$venv/bin/python" bench/opencv_baseline.py --image "$image" --frames "$frames" --threads "$threads" --sigma "$sigma" "${size_args[@]}" >"$out/cvn.json"
 python3 bench/report.py vision "bench/vision.sh $frames" "$out/serial.json" "$out/parallel.json" "$out/cv1.json" "$out/cvn.json"

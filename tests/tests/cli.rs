@@ -173,6 +173,17 @@ fn bench_vision_json_has_the_documented_shape() {
 }
 
 #[test]
+fn the_opencv_baseline_blurs_with_the_detectors_sigma() {
+    // It blurred with σ 2 against ravs's 3 for a while unnoticed: the comparison must do the
+    // same smoothing on both sides.
+    let script = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../bench/vision.sh")).unwrap();
+    let line = script.lines().find_map(|l| l.strip_prefix("sigma=")).expect("a sigma= line in bench/vision.sh");
+    let sigma: f32 = line.trim().parse().unwrap();
+    assert_eq!(sigma, vision::DetectorParams::default().sigma);
+    assert!(script.matches("--sigma \"$sigma\"").count() == 2, "both baseline runs take it");
+}
+
+#[test]
 fn config_check_accepts_profiles_and_names_the_bad_key() {
     let o = ravs(&["config", "check"]);
     let (stdout, stderr) = text(&o);
