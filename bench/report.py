@@ -303,7 +303,7 @@ def gpu(args):
 
 def main():
     kind, command, *files = sys.argv[1:]
-    body = {"vision": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle, "gpu": gpu}[kind](files)
+    body = {"vision": vision, "vision-native": vision, "bsds": bsds, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle, "gpu": gpu}[kind](files)
     if isinstance(body, tuple):
         body, kind = body
     print(body)
