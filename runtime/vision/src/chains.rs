@@ -2,7 +2,7 @@
 //! magnitude across the edge.
 
 use crate::gradient::Gradients;
-use crate::hysteresis::{next_edge, EDGE, SPARSE};
+use crate::hysteresis::{next_edge, EDGE};
 use crate::image::Plane;
 use crate::nms::SECTOR_STEP;
 
@@ -86,13 +86,11 @@ fn walk(edges: &mut [u8], (w, h): (isize, isize), point: &impl Fn(usize, usize) 
 }
 
 /// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts.
-/// `listed`, where given, holds every edge pixel once (as `y * width + x`, in any order): it
-/// is sorted in place, and the chains start from it rather than from a scan of the map.
-pub(crate) fn trace_into(edges: &mut Plane<u8>, listed: Option<&mut [u32]>, g: &Gradients, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
-    let few = listed.filter(|l| l.len() <= edges.as_slice().len() / SPARSE);
-    match few {
+/// `sorted`, where given, holds every edge pixel once (as `y * width + x`) in raster order:
+/// the chains start from it rather than from a scan of the map.
+pub(crate) fn trace_into(edges: &mut Plane<u8>, sorted: Option<&[u32]>, g: &Gradients, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+    match sorted {
         Some(list) => {
-            list.sort_unstable();
             let mut next = 0;
             // The first listed pixel at or after `from` still untraced: the scan's answer.
             let starts = |e: &[u8], from: usize| {
@@ -171,17 +169,13 @@ mod tests {
                 y = (y + rng.below(3) as isize - 1).clamp(1, h as isize - 2);
             }
         }
-        let mut list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
-        assert!(list.len() > 100 && list.len() <= w * h / SPARSE, "{} edge pixels", list.len());
-        // Any order: the list is sorted where it is used.
-        for i in (1..list.len()).rev() {
-            list.swap(i, rng.below(i as u64 + 1) as usize);
-        }
+        let list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
+        assert!(list.len() > 100 && list.len() < w * h / 16, "{} edge pixels", list.len());
         let before = edges.as_slice().to_vec();
         let (mut points, mut chains) = (Vec::new(), Vec::new());
         trace_into(&mut edges, None, &g, &mut points, &mut chains);
         let (mut listed_points, mut listed_chains) = (Vec::new(), Vec::new());
-        trace_into(&mut edges, Some(&mut list), &g, &mut listed_points, &mut listed_chains);
+        trace_into(&mut edges, Some(&list), &g, &mut listed_points, &mut listed_chains);
         assert!(chains.len() > 1);
         assert_eq!(listed_chains, chains);
         assert_eq!(listed_points, points);

@@ -345,7 +345,7 @@ impl EdgeDetector {
                     });
                     let chains = timed("chains", &mut || {
                         if params.chains {
-                            trace_into(edges, list.pixels(), grad, points, chains);
+                            trace_into(edges, list.sorted(), grad, points, chains);
                         } else {
                             points.clear();
                             chains.clear();

@@ -138,14 +138,52 @@ impl EdgeList {
 
     /// Every nonzero pixel of the edge map (as `y * width + x`), each once, where the list
     /// holds them.
-    pub(crate) fn pixels(&mut self) -> Option<&mut [u32]> {
-        self.len.map(|n| &mut self.queue[..n])
+    #[cfg(test)]
+    fn pixels(&self) -> Option<&[u32]> {
+        self.len.map(|n| &self.queue[..n])
     }
 
     /// The whole queue as scratch, for a search that no longer keeps the list.
     pub(crate) fn scratch(&mut self) -> &mut [u32] {
         self.len = None;
         &mut self.queue
+    }
+
+    /// The list in raster order, where it holds the edge map's pixels and is short (at most a
+    /// [`SPARSE`]th of the frame): sorted in place, the queue's unused part its scratch.
+    pub(crate) fn sorted(&mut self) -> Option<&[u32]> {
+        let n = self.len.filter(|&n| n <= self.queue.len() / SPARSE)?;
+        let bits = u32::BITS - (self.queue.len().max(2) as u32 - 1).leading_zeros();
+        let (list, rest) = self.queue.split_at_mut(n);
+        radix_sort(list, &mut rest[..n], bits);
+        Some(list)
+    }
+}
+
+/// Sorts `keys` (each below 2^bits) by their bytes, least significant first, through
+/// `scratch` (as long as `keys`): linear in their number, where a comparison sort of the
+/// 80,000 edge pixels of a detailed 4096x2160 frame took 2 ms.
+fn radix_sort(keys: &mut [u32], scratch: &mut [u32], bits: u32) {
+    let mut from_keys = true;
+    for shift in (0..bits).step_by(8) {
+        let (src, dst) = if from_keys { (&*keys, &mut *scratch) } else { (&*scratch, &mut *keys) };
+        let mut start = [0usize; 256];
+        for &k in src.iter() {
+            start[(k >> shift) as usize & 255] += 1;
+        }
+        let mut sum = 0;
+        for s in start.iter_mut() {
+            (*s, sum) = (sum, sum + *s);
+        }
+        for &k in src.iter() {
+            let b = &mut start[(k >> shift) as usize & 255];
+            dst[*b] = k;
+            *b += 1;
+        }
+        from_keys = !from_keys;
+    }
+    if !from_keys {
+        keys.copy_from_slice(scratch);
     }
 }
 
@@ -371,6 +409,20 @@ mod tests {
                 // The sparse frames are the ones cleared pixel by pixel after them.
                 assert_eq!(want.len() <= w * h / SPARSE, strong < 10 || high == u32::MAX, "frame {i}: {} edges", want.len());
             }
+        }
+    }
+
+    #[test]
+    fn the_radix_sort_orders_any_keys_below_its_bound() {
+        let mut rng = ravs_tests::Rng(13);
+        // Odd and even numbers of passes, empty and single lists, repeated keys.
+        for (n, bits) in [(0, 8), (1, 24), (1000, 8), (5000, 24), (5000, 27), (777, 13), (3000, 32)] {
+            let mut keys: Vec<u32> = (0..n).map(|i| if i % 5 == 0 { 7 } else { (rng.next_u64() >> (64 - bits)) as u32 }).collect();
+            let mut want = keys.clone();
+            want.sort_unstable();
+            let mut scratch = vec![0; n];
+            radix_sort(&mut keys, &mut scratch, bits);
+            assert_eq!(keys, want, "{n} keys of {bits} bits");
         }
     }
 }
