@@ -440,24 +440,37 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
     s.heap.clear();
     for t in tiles.filter(|&t| resp.state[t] == TileState::Done && resp.tile_max[t] > floor) {
         let (x0, x1, y0, y1) = resp.rect(t);
+        let (xs, xe) = (x0.max(1), x1.min(w - 1));
         for y in y0.max(1)..y1.min(h - 1) {
-            let row = &resp.values[t * TILE * TILE + (y - y0) * TILE..][..x1 - x0];
-            for x in x0.max(1)..x1.min(w - 1) {
-                let v = row[x - x0];
-                if v <= floor || !is_peak(resp, x, y, p.nms_radius) {
+            let row: &[f32; TILE] = resp.values[t * TILE * TILE + (y - y0) * TILE..][..TILE].try_into().expect("TILE values");
+            // Few values pass the floor, even in a tile that holds a corner: a chunk's maximum
+            // (one vector operation) rules most of them out at once. Columns past the frame's
+            // edge hold f32::MIN.
+            for (c, chunk) in row.chunks_exact(PEAK_CHUNK).enumerate() {
+                let chunk: &[f32; PEAK_CHUNK] = chunk.try_into().expect("PEAK_CHUNK values");
+                if chunk.iter().fold(f32::MIN, |m, &v| if v > m { v } else { m }) <= floor {
                     continue;
                 }
-                let c = Candidate { response: v, x: x as u16, y: y as u16 };
-                if s.heap.len() < p.max_corners {
-                    s.heap.push(Reverse(c));
-                } else if s.heap.peek().is_some_and(|Reverse(min)| c > *min) {
-                    s.heap.pop();
-                    s.heap.push(Reverse(c));
+                for x in (x0 + c * PEAK_CHUNK).max(xs)..(x0 + (c + 1) * PEAK_CHUNK).min(xe) {
+                    let v = row[x - x0];
+                    if v <= floor || !is_peak(resp, x, y, p.nms_radius) {
+                        continue;
+                    }
+                    let c = Candidate { response: v, x: x as u16, y: y as u16 };
+                    if s.heap.len() < p.max_corners {
+                        s.heap.push(Reverse(c));
+                    } else if s.heap.peek().is_some_and(|Reverse(min)| c > *min) {
+                        s.heap.pop();
+                        s.heap.push(Reverse(c));
+                    }
                 }
             }
         }
     }
 }
+
+/// Response values the peak search tests together.
+const PEAK_CHUNK: usize = 16;
 
 /// Sub-pixel offset of the response maximum at (x, y) by a 2-D quadratic fit of its 3x3
 /// neighbourhood; each coordinate within ±0.5.
