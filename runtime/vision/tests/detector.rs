@@ -41,14 +41,18 @@ fn a_detector_reused_over_changing_frames_gives_each_frame_its_own_result() {
         (240, 320, render(240, 320, 200.0, 60.0, rect(20.0, 200.0))),
         (320, 240, render(320, 240, 200.0, 60.0, rect(30.0, 40.0))),
     ];
-    let mut reused = EdgeDetector::new(DetectorParams::default(), 2).unwrap();
-    for (i, (w, h, img)) in frames.iter().enumerate() {
-        let v = GreyView::new(img, *w, *h, *w).unwrap();
-        let f = reused.detect(Frame::Grey(v)).unwrap();
-        let got = (f.edges.as_slice().to_vec(), f.points.to_vec(), f.chains.to_vec(), f.corners.to_vec());
-        let want = run(DetectorParams::default(), 2, Frame::Grey(v));
-        assert!(i == 4 || want.1.len() > 100, "frame {i}: {} edge points", want.1.len());
-        assert_eq!(got, want, "frame {i}");
+    // Dropping small components uses the list's queue as scratch: the detector forgets the
+    // list, and the frame after clears the whole map.
+    for params in [DetectorParams::default(), DetectorParams { min_component: 20, ..Default::default() }] {
+        let mut reused = EdgeDetector::new(params, 2).unwrap();
+        for (i, (w, h, img)) in frames.iter().enumerate() {
+            let v = GreyView::new(img, *w, *h, *w).unwrap();
+            let f = reused.detect(Frame::Grey(v)).unwrap();
+            let got = (f.edges.as_slice().to_vec(), f.points.to_vec(), f.chains.to_vec(), f.corners.to_vec());
+            let want = run(params, 2, Frame::Grey(v));
+            assert!(i == 4 || want.1.len() > 100, "frame {i}: {} edge points", want.1.len());
+            assert_eq!(got, want, "frame {i}, min_component {}", params.min_component);
+        }
     }
 }
 
