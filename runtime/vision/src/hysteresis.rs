@@ -149,10 +149,16 @@ impl EdgeList {
         &mut self.queue
     }
 
-    /// The list in raster order, where it holds the edge map's pixels and is short (at most a
-    /// [`SPARSE`]th of the frame): sorted in place, the queue's unused part its scratch.
+    /// The list's length, where it holds the edge map's pixels and is short: at most a
+    /// [`SPARSE`]th of the frame.
+    fn short(&self) -> Option<usize> {
+        self.len.filter(|&n| n <= self.queue.len() / SPARSE)
+    }
+
+    /// The list in raster order, where [`Self::short`]: sorted in place, the queue's unused
+    /// part its scratch.
     pub(crate) fn sorted(&mut self) -> Option<&[u32]> {
-        let n = self.len.filter(|&n| n <= self.queue.len() / SPARSE)?;
+        let n = self.short()?;
         let bits = u32::BITS - (self.queue.len().max(2) as u32 - 1).leading_zeros();
         let (list, rest) = self.queue.split_at_mut(n);
         radix_sort(list, &mut rest[..n], bits);
@@ -202,7 +208,7 @@ pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&P
         list.fit(w * h, bands.count);
     }
     // The last frame's edges, where few and listed, are all that is not 0 yet.
-    let sparse = list.len.filter(|&n| n <= w * h / SPARSE);
+    let sparse = list.short();
     if let Some(n) = sparse {
         let e = edges.as_mut_slice();
         for &p in &list.queue[..n] {
