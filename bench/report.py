@@ -6,6 +6,7 @@ import json
 import os
 import platform
 import re
+import statistics
 import subprocess
 import sys
 
@@ -38,27 +39,46 @@ def write_section(name, command, body):
 
 
 def vision(args):
-    serial, parallel, cv1, cvn = (json.load(open(p)) for p in args)
-    by = lambda rows: {r["size"]: r for r in rows}
-    s, p, c1, cn = by(serial), by(parallel), by(cv1), by(cvn)
+    """Reads the runs of bench/vision-rounds.sh: one serial run of each side, and rounds of
+    parallel runs in which ravs and OpenCV alternate."""
+    (d,) = args
+    load = lambda name: {r["size"]: r for r in json.load(open(os.path.join(d, name)))}
+    rounds = sorted(int(f.split(".")[1]) for f in os.listdir(d) if f.startswith("ravs-n."))
+    if not rounds:
+        raise SystemExit(f"{d}: no parallel rounds (ravs-n.R.json)")
+    s, c1 = load("ravs-1.json"), load("cv-1.json")
+    p = [load(f"ravs-n.{r}.json") for r in rounds]
+    cn = [load(f"cv-n.{r}.json") for r in rounds]
+    threads, cv_threads = next(iter(p[0].values()))["threads"], next(iter(cn[0].values()))["threads"]
+    med = statistics.median
     lines = [
+        f"ravs and OpenCV alternate in {len(rounds)} rounds at {threads} threads; each figure is the median over the rounds "
+        "of the round's median, and each ratio the median of the rounds' own ratios.",
+        "",
         "| size | ravs 1 thread | ravs %d threads | speed-up | OpenCV blur+Canny (%d thr) | + cornerHarris | ravs / Canny | ravs / Canny+Harris |"
-        % (parallel[0]["threads"], cvn[0]["threads"]),
+        % (threads, cv_threads),
         "|---|---|---|---|---|---|---|---|",
     ]
+    per_round = lambda size: [(pr[size]["total"]["median_ms"], cr[size]["canny"]["median_ms"], cr[size]["canny_harris"]["median_ms"]) for pr, cr in zip(p, cn)]
     for size in s:
-        ts, tp = s[size]["total"]["median_ms"], p[size]["total"]["median_ms"]
-        cc, ch = cn[size]["canny"]["median_ms"], cn[size]["canny_harris"]["median_ms"]
-        lines.append(f"| {size} | {ts:.2f} ms | {tp:.2f} ms | {ts / tp:.2f}x | {cc:.2f} ms | {ch:.2f} ms | {tp / cc:.2f} | {tp / ch:.2f} |")
+        ts = s[size]["total"]["median_ms"]
+        rs = per_round(size)
+        tp, cc, ch = (med(r[i] for r in rs) for i in range(3))
+        rc, rh = med(r[0] / r[1] for r in rs), med(r[0] / r[2] for r in rs)
+        lines.append(f"| {size} | {ts:.2f} ms | {tp:.2f} ms | {ts / tp:.2f}x | {cc:.2f} ms | {ch:.2f} ms | {rc:.2f} | {rh:.2f} |")
     lines += ["", "OpenCV with 1 thread: " + ", ".join(f"{k} Canny {v['canny']['median_ms']:.2f} ms, +Harris {v['canny_harris']['median_ms']:.2f} ms" for k, v in c1.items()), ""]
-    stages = list(p[next(iter(p))]["stages"].keys())
-    lines.append("ravs per stage, %d threads (median ms / p99 ms; corners run beside hysteresis and chains, so the stages add up to more than the total):" % parallel[0]["threads"])
-    lines.append("")
+    largest = list(s)[-1]
+    lines += [f"The rounds at {largest}, {threads} threads:", "", "| round | ravs | OpenCV blur+Canny | + cornerHarris | ravs / Canny | ravs / Canny+Harris |", "|---|---|---|---|---|---|"]
+    for r, (tp, cc, ch) in zip(rounds, per_round(largest)):
+        lines.append(f"| {r} | {tp:.2f} ms | {cc:.2f} ms | {ch:.2f} ms | {tp / cc:.2f} | {tp / ch:.2f} |")
+    stages = list(p[0][largest]["stages"].keys())
+    lines += ["", "ravs per stage, %d threads (median over the rounds of each round's median / p99, ms; corners run beside hysteresis and chains, so the stages add up to more than the total):" % threads, ""]
     lines.append("| size | " + " | ".join(stages) + " | total |")
     lines.append("|---|" + "---|" * (len(stages) + 1))
-    for size, r in p.items():
-        cells = [f"{r['stages'][k]['median_ms']:.2f} / {r['stages'][k]['p99_ms']:.2f}" for k in stages]
-        lines.append(f"| {size} | " + " | ".join(cells) + f" | {r['total']['median_ms']:.2f} / {r['total']['p99_ms']:.2f} |")
+    for size in s:
+        cell = lambda get: f"{med(get(pr[size])['median_ms'] for pr in p):.2f} / {med(get(pr[size])['p99_ms'] for pr in p):.2f}"
+        cells = [cell(lambda r, k=k: r["stages"][k]) for k in stages]
+        lines.append(f"| {size} | " + " | ".join(cells) + f" | {cell(lambda r: r['total'])} |")
     return "\n".join(lines)
 
 

@@ -176,13 +176,18 @@ fn bench_vision_json_has_the_documented_shape() {
 fn the_opencv_baseline_blurs_with_the_detectors_sigma() {
     // It blurred with σ 2 against ravs's 3 for a while unnoticed: the comparison must do the
     // same smoothing on both sides.
+    let bench = |name: &str| std::fs::read_to_string(format!("{}/../bench/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let rounds = bench("vision-rounds.sh");
+    let line = rounds.lines().find_map(|l| l.strip_prefix("sigma=")).expect("a sigma= line in bench/vision-rounds.sh");
+    let sigma: f32 = line.trim().parse().unwrap();
+    assert_eq!(sigma, vision::DetectorParams::default().sigma);
+    let runs: Vec<&str> = rounds.lines().filter(|l| l.contains("opencv_baseline.py")).collect();
+    assert!(!runs.is_empty() && runs.iter().all(|l| l.contains("--sigma \"$sigma\"")), "{runs:?}");
+    // Both scripts measure through it, never around it.
     for name in ["vision.sh", "vision-native.sh"] {
-        let script = std::fs::read_to_string(format!("{}/../bench/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
-        let line = script.lines().find_map(|l| l.strip_prefix("sigma=")).unwrap_or_else(|| panic!("a sigma= line in bench/{name}"));
-        let sigma: f32 = line.trim().parse().unwrap();
-        assert_eq!(sigma, vision::DetectorParams::default().sigma, "bench/{name}");
-        let runs: Vec<&str> = script.lines().filter(|l| l.contains("opencv_baseline.py")).collect();
-        assert!(!runs.is_empty() && runs.iter().all(|l| l.contains("--sigma \"$sigma\"")), "bench/{name}: {runs:?}");
+        let script = bench(name);
+        assert!(script.lines().any(|l| l == ". bench/vision-rounds.sh"), "bench/{name} sources bench/vision-rounds.sh");
+        assert!(!script.contains("opencv_baseline.py"), "bench/{name} runs the baseline itself");
     }
 }
 
