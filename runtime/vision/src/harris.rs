@@ -182,7 +182,7 @@ impl Response {
     fn resize(&mut self, w: usize, h: usize) {
         let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
         let n = tx * ty;
-        self.values.resize(n * TILE * TILE, 0.0);
+        crate::image::grow(&mut self.values, n * TILE * TILE, 0.0);
         for v in [&mut self.bound, &mut self.tile_max] {
             v.resize(n, 0.0);
         }

@@ -131,7 +131,7 @@ impl EdgeList {
     /// Room for frames of `pixels` pixels in `bands` bands; forgets the list (the edge map is
     /// resized with it).
     pub(crate) fn fit(&mut self, pixels: usize, bands: usize) {
-        self.queue.resize(pixels, 0);
+        crate::image::grow(&mut self.queue, pixels, 0);
         self.counts.resize(bands, 0);
         self.len = None;
     }

@@ -118,7 +118,7 @@ impl<T: Copy + Default> Plane<T> {
     pub fn resize(&mut self, width: usize, height: usize) {
         self.width = width;
         self.height = height;
-        self.data.resize(width * height, T::default());
+        grow(&mut self.data, width * height, T::default());
     }
 
     /// Width in pixels.
@@ -159,5 +159,78 @@ impl<T: Copy + Default> Plane<T> {
     /// Consumes the plane, giving back its pixels.
     pub fn into_vec(self) -> Vec<T> {
         self.data
+    }
+}
+
+/// Resizes `v` to `n` values like `Vec::resize`, and asks the kernel to back a new allocation
+/// with huge pages. Frame-sized buffers are read in short pieces of many rows (Harris tiles)
+/// and at scattered pixels (hysteresis, chains): with 4 KiB pages each row is a page of its
+/// own, and the walks to translate them stalled those reads.
+pub(crate) fn grow<T: Clone>(v: &mut Vec<T>, n: usize, fill: T) {
+    if n > v.capacity() {
+        v.reserve_exact(n - v.len());
+        advise_huge_pages(v.as_ptr().cast(), v.capacity() * std::mem::size_of::<T>());
+    }
+    v.resize(n, fill);
+}
+
+/// Marks the 2 MiB pages inside `len` bytes from `ptr` for transparent huge pages (a hint:
+/// without them, or elsewhere than Linux, nothing changes).
+fn advise_huge_pages(ptr: *const u8, len: usize) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let start = (ptr as usize).next_multiple_of(HUGE);
+        let end = (ptr as usize + len) / HUGE * HUGE;
+        if end > start {
+            // SAFETY: madvise with MADV_HUGEPAGE changes no contents and no mapping; the range
+            // lies within this allocation. A failure (THP off) only leaves 4 KiB pages.
+            unsafe { libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE) };
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = (ptr, len);
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::grow;
+
+    /// The VmFlags of the mapping of this process that holds `addr`, from /proc/self/smaps.
+    fn vm_flags(addr: usize) -> String {
+        let smaps = std::fs::read_to_string("/proc/self/smaps").unwrap();
+        let mut inside = false;
+        for line in smaps.lines() {
+            // A mapping's line starts with its range, "start-end" in hex; its fields follow.
+            let range = line.split_whitespace().next().and_then(|r| r.split_once('-'));
+            if let Some((a, b)) = range.and_then(|(a, b)| Some((usize::from_str_radix(a, 16).ok()?, usize::from_str_radix(b, 16).ok()?))) {
+                inside = (a..b).contains(&addr);
+            } else if inside && line.starts_with("VmFlags:") {
+                return line.to_string();
+            }
+        }
+        panic!("no mapping holds {addr:#x}");
+    }
+
+    #[test]
+    fn frame_sized_buffers_are_advised_for_huge_pages_and_small_ones_not() {
+        let mut big: Vec<u16> = Vec::new();
+        grow(&mut big, 8 << 20, 7);
+        assert!(big.len() == 8 << 20 && big.iter().all(|&v| v == 7));
+        if !std::path::Path::new("/sys/kernel/mm/transparent_hugepage").exists() {
+            return; // a kernel without transparent huge pages: the advice has nothing to set
+        }
+        // The middle of 16 MiB always lies in an aligned 2 MiB page of it.
+        let middle = big.as_ptr() as usize + (8 << 20);
+        assert!(vm_flags(middle).split_whitespace().any(|f| f == "hg"), "{}", vm_flags(middle));
+        // Growing within the capacity keeps the buffer (and its advice).
+        let ptr = big.as_ptr();
+        big.truncate(1);
+        grow(&mut big, 8 << 20, 3);
+        assert!(big.as_ptr() == ptr && big[1] == 3 && big[0] == 7);
+        // Under 2 MiB no whole huge page fits: nothing is advised.
+        let mut small: Vec<u8> = Vec::new();
+        grow(&mut small, 1 << 20, 0);
+        assert!(!vm_flags(small.as_ptr() as usize + (1 << 19)).split_whitespace().any(|f| f == "hg"));
     }
 }
