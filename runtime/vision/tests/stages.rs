@@ -211,12 +211,14 @@ fn reference_hysteresis(n: &Plane<u16>, t: Thresholds) -> Vec<u8> {
 #[test]
 fn hysteresis_equals_flood_fill_for_any_banding() {
     let mut rng = Rng(5);
-    for (w, h) in [(50, 300), (123, 77), (16, 16)] {
-        // Sparse random magnitudes with long weak runs, so components cross band seams.
+    // Sparse random magnitudes with long weak runs, so components cross band seams; and frames
+    // where every pixel is a candidate, so a band's queue fills to its last slot.
+    for (w, h, dense) in [(50, 300, false), (123, 77, false), (16, 16, false), (37, 41, true), (16, 16, true)] {
         let data: Vec<u16> = (0..w * h)
             .map(|_| match rng.below(10) {
-                0..=3 => 0,
-                4..=8 => 30 + rng.below(40) as u16,
+                0..=3 if !dense => 0,
+                4..=8 if !dense => 30 + rng.below(40) as u16,
+                0..=8 => 40 + rng.below(30) as u16,
                 _ => 70 + rng.below(50) as u16,
             })
             .collect();
