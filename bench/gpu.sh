@@ -12,7 +12,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 frames=${1:-50}
 read -r -a sizes <<<"${RAVS_GPU_SIZES:-256x256 512x512 1024x960 4096x2160}"
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 bin=target/release/ravs
 [ -x "$bin" ] || cargo build --release -q -p ravs
 # What the machine offers a wgpu program, for the record and for diagnosing a missing adapter.

@@ -29,6 +29,22 @@ fn edges_writes_binary_map_corners_and_overlay_of_the_input_size() {
 }
 
 #[test]
+fn a_run_that_looks_for_a_gpu_prints_nothing_when_all_goes_well() {
+    // Mesa's device-selection layer had libwayland print "error: XDG_RUNTIME_DIR is invalid or
+    // not set" twice on every run without that variable (systemd services, ssh sessions).
+    let d = scratch("quiet");
+    let o = std::process::Command::new(ravs_tests::ravs_binary())
+        .args(["edges", val_image().to_str().unwrap(), "--out", d.join("e.png").to_str().unwrap(), "--device", "auto"])
+        .env("RAVS_LOG", "warn")
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{:?}", text(&o));
+    assert_eq!(text(&o).1, "", "stderr of a run without errors");
+}
+
+#[test]
 fn every_detector_runs_and_they_differ() {
     let d = scratch("detectors");
     let mut maps = Vec::new();
@@ -220,7 +236,7 @@ fn edges_device_gpu_matches_cpu_and_auto_falls_back_when_no_adapter_opens() {
     let run = |device: &str, backend: Option<&str>, out: &str| {
         let mut c = std::process::Command::new(ravs_tests::ravs_binary());
         c.args(["edges", img.to_str().unwrap(), "--colour", "grey", "--device", device, "--out", d.join(out).to_str().unwrap(), "--corners", d.join(format!("{out}.csv")).to_str().unwrap()]);
-        c.env("RAVS_LOG", "info").env("XDG_RUNTIME_DIR", std::env::temp_dir());
+        c.env("RAVS_LOG", "info");
         if let Some(b) = backend {
             c.env("WGPU_BACKEND", b);
         }

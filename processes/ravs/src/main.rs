@@ -53,6 +53,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // SAFETY: the first statement of main: no other thread exists yet.
+    unsafe { vision_gpu::skip_display_probe() };
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),

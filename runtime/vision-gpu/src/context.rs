@@ -28,6 +28,22 @@ pub struct Gpu {
     uncaptured: Arc<Mutex<Option<String>>>,
 }
 
+/// Turns off Mesa's device-selection Vulkan layer for this process, unless the user set
+/// `NODEVICE_SELECT` already. The layer orders GPUs by the display they drive, which a
+/// headless pipeline never uses ([`Gpu::open`] ranks adapters by type), and to find that
+/// display it connects to Wayland: under systemd or ssh, without `XDG_RUNTIME_DIR`,
+/// libwayland then prints "error: XDG_RUNTIME_DIR is invalid or not set" on every run that
+/// looks for a GPU, an error that is none.
+///
+/// # Safety
+/// It sets an environment variable: no other thread may be running.
+pub unsafe fn skip_display_probe() {
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        // SAFETY: the caller guarantees that this process has no other thread yet.
+        unsafe { std::env::set_var("NODEVICE_SELECT", "1") };
+    }
+}
+
 /// Bindings one shader stage uses (see pipeline.wgsl).
 pub(crate) const STORAGE_BUFFERS: u32 = 18;
 
