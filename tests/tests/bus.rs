@@ -292,8 +292,8 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
     // Enabled where each drive stands: the first setpoints are the encoders' positions (the
     // unplugged drives stopped where the cable was pulled, short of the braking setpoints).
     let out = d.cycle(&[0.0; AXES]);
-    for i in 0..AXES {
-        assert!((d.setpoints()[i] - out.q[i]).abs() < 2.0 / ax[i].counts_per_rad.abs(), "joint {}: setpoint {} but the drive is at {}", i + 1, d.setpoints()[i], out.q[i]);
+    for (i, axis) in ax.iter().enumerate() {
+        assert!((d.setpoints()[i] - out.q[i]).abs() < 2.0 / axis.counts_per_rad.abs(), "joint {}: setpoint {} but the drive is at {}", i + 1, d.setpoints()[i], out.q[i]);
     }
     let mut guard = NoJump::new(&d);
     for _ in 0..200 {

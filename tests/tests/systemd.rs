@@ -94,7 +94,6 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     until(&mut seen, &|s| s.split_once(&allowed).is_some_and(|(_, after)| after.contains("WATCHDOG_USEC=200000")));
     rustix::process::kill_process(rustix::process::Pid::from_raw(child.0.id() as i32).unwrap(), rustix::process::Signal::TERM).unwrap();
     assert!(child.0.wait().unwrap().success());
-    drop(until);
     while let Ok(n) = listener.recv(&mut buf) {
         seen.push_str(&String::from_utf8_lossy(&buf[..n]));
     }

@@ -47,11 +47,10 @@ impl MockBus {
 
 impl Drop for MockBus {
     fn drop(&mut self) {
-        if let Some(n) = &self.0 {
-            if let Err(e) = mock_slave::bus::down(n) {
+        if let Some(n) = &self.0
+            && let Err(e) = mock_slave::bus::down(n) {
                 eprintln!("warning: taking the mock bus down: {e}");
             }
-        }
     }
 }
 
@@ -141,11 +140,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
 fn stop(children: &mut [(&str, Child)]) -> bool {
     let mut clean = true;
     for (name, child) in children.iter_mut().rev() {
-        if let Ok(None) = child.try_wait() {
-            if let Some(pid) = rustix::process::Pid::from_raw(child.id() as i32) {
+        if let Ok(None) = child.try_wait()
+            && let Some(pid) = rustix::process::Pid::from_raw(child.id() as i32) {
                 let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
             }
-        }
         let deadline = Instant::now() + Duration::from_secs(3);
         let status = loop {
             match child.try_wait() {

@@ -10,6 +10,8 @@ const OFFSETS: [(isize, isize); 8] = [(1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0
 /// Deletion tables for the two subiterations, indexed by the 8-neighbour bit pattern.
 fn tables() -> [[bool; 256]; 2] {
     let mut t = [[false; 256]; 2];
+    // n is the neighbour pattern the entry is for, not only its index.
+    #[allow(clippy::needless_range_loop)]
     for n in 0..256usize {
         let x = |i: usize| (n >> ((i - 1) % 8)) & 1 == 1; // x(1..=9), x9 = x1
         let xh = (1..=4).filter(|&i| !x(2 * i - 1) && (x(2 * i) || x(2 * i + 1))).count();

@@ -139,10 +139,13 @@ fn refind_all(board: &Board, views: &[View<'_>], camera: &PinholeCamera, poses: 
         .collect()
 }
 
+/// The corners of each view.
+pub type Corners = Vec<Vec<Point2<f64>>>;
+
 /// Calibrates from `views`, then `rounds` times re-finds every corner in the board plane of
 /// the last calibration and calibrates again (see the module). Returns the last calibration and
 /// the corners it used.
-pub fn calibrate_in_board_plane(board: &Board, views: &[View<'_>], options: &CalibrationOptions, rounds: usize) -> Result<(Calibration, Vec<Vec<Point2<f64>>>), CalibError> {
+pub fn calibrate_in_board_plane(board: &Board, views: &[View<'_>], options: &CalibrationOptions, rounds: usize) -> Result<(Calibration, Corners), CalibError> {
     check(views)?;
     let mut corners: Vec<Vec<Point2<f64>>> = views.iter().map(|v| v.corners.to_vec()).collect();
     let mut c = calibrate(board, &corners, options)?;

@@ -12,6 +12,7 @@ fn gauss(rng: &mut Rng) -> f64 {
 }
 
 /// Board poses in the camera frame that keep the whole board in a `w` x `h` image.
+#[allow(clippy::too_many_arguments)]
 fn views(camera: &PinholeCamera, board: &Board, w: f64, h: f64, count: usize, noise: f64, rng: &mut Rng, margin: f64) -> (Vec<Isometry3<f64>>, Vec<Vec<Point2<f64>>>) {
     let plane = board.corners();
     let centre = Vector3::new((board.cols - 1) as f64 * board.square / 2.0, (board.rows - 1) as f64 * board.square / 2.0, 0.0);
@@ -276,7 +277,7 @@ fn the_grid_is_found_among_clutter_and_occluders_around_the_board() {
         let (cx, cy) = if x0 > w as f64 / 2.0 { (10usize, 10usize) } else { (w - 4 * cell - 10, h - 4 * cell - 10) };
         for y in 0..4 * cell {
             for x in 0..4 * cell {
-                paint(cx + x, cy + y, if (x / cell + y / cell) % 2 == 0 { 20 } else { 230 });
+                paint(cx + x, cy + y, if (x / cell + y / cell).is_multiple_of(2) { 20 } else { 230 });
             }
         }
         let mid = ((y0 + y1) / 2.0) as usize;

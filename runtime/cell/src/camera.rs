@@ -13,6 +13,8 @@ use shm_schemas::{PixelFormat as ShmFormat, RobotState};
 use std::path::{Path, PathBuf};
 
 /// Where frames come from.
+// One per process, made once: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 enum Source {
     /// The target rendered from the camera pose the robot state gives.
     Synthetic { renderer: Renderer, target: Target, chain: Chain, world_target: Isometry3<f64>, state: LatestSubscriber<RobotState>, q: Joints, grey: Vec<u8> },
@@ -59,11 +61,10 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         let _span = tracing::debug_span!("frame", sequence = publisher.next_sequence()).entered();
         match &mut source {
             Source::Synthetic { renderer, target, chain, world_target, state, q, grey } => {
-                if let Some(s) = newest(state, &mut skipped)? {
-                    if shm_schemas::check_schema(s.schema).is_ok() {
+                if let Some(s) = newest(state, &mut skipped)?
+                    && shm_schemas::check_schema(s.schema).is_ok() {
                         *q = Joints::from_row_slice(&s.joint_positions);
                     }
-                }
                 let c_m_o = chain.forward(q).inverse() * *world_target;
                 let (w, h) = renderer.size();
                 match format {

@@ -337,7 +337,7 @@ fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Inp
             _ if fresh && ready && out.servoing => Mode::Servo,
             _ => Mode::Hold,
         } as u32;
-        if cycles % 1000 == 0 {
+        if cycles.is_multiple_of(1000) {
             let (lost, roundtrip) = drive.bus_figures();
             state.bus_lost_cycles = lost;
             state.bus_roundtrip_p99_ns = roundtrip;

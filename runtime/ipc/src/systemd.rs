@@ -51,11 +51,10 @@ impl Watchdog {
 
     /// Call from the loop whenever it made progress; pings when due.
     pub fn kick(&mut self) {
-        if let Some(every) = self.every {
-            if self.last.elapsed() >= every {
+        if let Some(every) = self.every
+            && self.last.elapsed() >= every {
                 let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
                 self.last = Instant::now();
             }
-        }
     }
 }

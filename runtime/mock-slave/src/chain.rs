@@ -225,7 +225,7 @@ mod tests {
     fn addressing_and_working_counters_follow_the_rules() {
         let mut c = line(3);
         // Auto-increment: slave k (from 0) answers ADP = -k; station addresses set that way.
-        let mut f = frame(&[(cmd::BRD, 0, vec![0, 0]), (cmd::APWR, 0xFFFF | 0x0010 << 16, vec![0x02, 0x10]), (cmd::APRD, 0xFFFE | 0x0000 << 16, vec![0])]);
+        let mut f = frame(&[(cmd::BRD, 0, vec![0, 0]), (cmd::APWR, 0xFFFF | 0x0010 << 16, vec![0x02, 0x10]), (cmd::APRD, 0xFFFE, vec![0])]);
         c.process(&mut f, 0).unwrap();
         assert_eq!(result(&f, 0).1, 3, "a broadcast read counts every slave");
         assert_eq!(result(&f, 1).1, 1);

@@ -36,7 +36,7 @@ const COE_DETAILS: u8 = 0x01 | 0x04;
 
 /// The EEPROM content of one drive, as bytes (little-endian words).
 pub fn image(id: &Identity, name: &str) -> Vec<u8> {
-    let mut w = vec![0u16; 0x40];
+    let mut w = [0u16; 0x40];
     w[0x00] = 0x0C80; // PDI control: no PDI (the mock's application sits behind the registers)
     w[0x08] = id.vendor as u16;
     w[0x09] = (id.vendor >> 16) as u16;

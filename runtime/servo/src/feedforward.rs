@@ -59,7 +59,7 @@ impl TargetMotion {
     pub fn update(&mut self, error: &[Vector2<f64>], camera_rate: &[Vector2<f64>], dt: f64) {
         assert_eq!(error.len(), self.error.len(), "one error per feature");
         let r = self.noise.measurement * self.noise.measurement;
-        if !self.primed || !(dt.is_finite() && dt > 0.0) {
+        if !(self.primed && dt.is_finite() && dt > 0.0) {
             self.error.copy_from_slice(error);
             self.rate.iter_mut().for_each(|x| *x = Vector2::zeros());
             // Unknown rate: a wide prior, so the first frames set it.

@@ -84,9 +84,9 @@ fn the_estimator_finds_a_constant_target_rate_under_noise() {
         let measured: Vec<Vector2<f64>> = e.iter().map(|v| v + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * 2e-4 * 3f64.sqrt() * 2.0).collect();
         m.update(&measured, &camera, dt);
     }
-    for i in 0..2 {
+    for (i, rate) in rate.iter().enumerate() {
         // 1e-3 normalised units per second: under 1 px/s at f = 800 px, against rates of 12 to 18 px/s.
-        assert!((m.rate()[i] - rate[i]).norm() < 1e-3, "estimated {} for {}", m.rate()[i], rate[i]);
+        assert!((m.rate()[i] - rate).norm() < 1e-3, "estimated {} for {}", m.rate()[i], rate);
     }
     m.reset();
     assert!(m.rate().iter().all(|r| r.norm() == 0.0));

@@ -278,7 +278,7 @@ impl GpuDetector {
         let n = w as u64 * h as u64;
         let r = self.params.corners.nms_radius as u64 + 1;
         let cand_cap = (w as u64).div_ceil(r) * (h as u64).div_ceil(r);
-        let max_binding = limits.max_storage_buffer_binding_size as u64;
+        let max_binding = limits.max_storage_buffer_binding_size;
         let edge_cap = n.min(max_binding / (4 * EDGE_WORDS));
         let need = [("a plane of 4-byte pixels", 4 * n), ("the Harris tensor (3 planes)", 12 * n), ("the input frame", src_bytes), ("the corner candidates", cand_cap * CAND_WORDS * 4)];
         if let Some((what, bytes)) = need.into_iter().find(|&(_, bytes)| bytes > max_binding) {
