@@ -6,13 +6,7 @@
 # Usage: bench/vision-native.sh [FRAMES] [ROUNDS]   (default 30 frames, 5 rounds)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-frames=${1:-30}
-rounds=${2:-5}
-image=${RAVS_BENCH_IMAGE:-../shared/data/bsds500/val/images/3096.jpg}
-. bench/opencv-venv.sh
 . bench/vision-rounds.sh
-cargo build --release -q -p ravs
-out=$(mktemp -d)
 "$venv/bin/python" bench/tile_native.py --image "$image" --size 4096x2160 --out "$out/native.png"
 measure "$out/native.png" 4096x2160
 python3 bench/report.py vision-native "bench/vision-native.sh $frames $rounds" "$out"

@@ -5,12 +5,6 @@
 # Usage: bench/vision.sh [FRAMES] [ROUNDS]   (default 30 frames per size, 5 rounds)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-frames=${1:-30}
-rounds=${2:-5}
-image=${RAVS_BENCH_IMAGE:-../shared/data/bsds500/val/images/3096.jpg}
-. bench/opencv-venv.sh
 . bench/vision-rounds.sh
-cargo build --release -q -p ravs
-out=$(mktemp -d)
 measure "$image" 256x256 512x512 1024x960 4096x2160
 python3 bench/report.py vision "bench/vision.sh $frames $rounds" "$out"
