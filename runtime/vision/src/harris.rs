@@ -405,7 +405,14 @@ fn tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, us
             *m = if v > *m { v } else { *m };
         }
     }
-    maxima.iter().fold(f32::MIN, |m, &v| if v > m { v } else { m })
+    largest(&maxima)
+}
+
+/// The largest of `values` (f32::MIN for none), in compares that vectorise (`f32::max` does not,
+/// for its NaN rule).
+#[inline(always)]
+fn largest(values: &[f32]) -> f32 {
+    values.iter().fold(f32::MIN, |m, &v| if v > m { v } else { m })
 }
 
 /// Whether (x, y) is the unique maximum of its window: strictly above earlier pixels in raster
@@ -448,7 +455,7 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
             // edge hold f32::MIN.
             for (c, chunk) in row.chunks_exact(PEAK_CHUNK).enumerate() {
                 let chunk: &[f32; PEAK_CHUNK] = chunk.try_into().expect("PEAK_CHUNK values");
-                if chunk.iter().fold(f32::MIN, |m, &v| if v > m { v } else { m }) <= floor {
+                if largest(chunk) <= floor {
                     continue;
                 }
                 for x in (x0 + c * PEAK_CHUNK).max(xs)..(x0 + (c + 1) * PEAK_CHUNK).min(xe) {

@@ -70,6 +70,9 @@ pub struct Thresholds {
 }
 
 impl Thresholds {
+    /// Above every magnitude: no edges.
+    pub const NONE: Self = Self { low: u32::MAX, high: u32::MAX };
+
     /// Low threshold in Sobel units of grey levels.
     pub fn low_levels(&self) -> f32 {
         self.low as f32 / SUBLEVELS as f32
@@ -94,7 +97,6 @@ pub struct ThresholdInputs<'a> {
 /// Thresholds for one frame. A frame with no structure (no survivor of at least a two-grey-level
 /// step) gets thresholds above every magnitude, so it has no edges.
 pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
-    let none = Thresholds { low: u32::MAX, high: u32::MAX };
     match mode {
         ThresholdMode::Fixed { low, high } => Thresholds {
             low: (low * SUBLEVELS as f32).round() as u32,
@@ -102,7 +104,7 @@ pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
         },
         ThresholdMode::Adaptive { non_edge_fraction, low_ratio } => {
             if h.all.total() == 0 {
-                return none;
+                return Thresholds::NONE;
             }
             let high = h.all.quantile(non_edge_fraction as f64).max(1);
             Thresholds { low: ((high as f32 * low_ratio).round() as u32).max(1), high }
@@ -121,7 +123,7 @@ pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
         ThresholdMode::Otsu3Grey => match otsu3(h.grey.counts()) {
             // Grey bins are whole grey levels; as magnitudes they are Sobel units of grey levels.
             Some((t1, t2)) => Thresholds { low: (t1 as u32 + 1) * SUBLEVELS, high: (t2 as u32 + 1) * SUBLEVELS },
-            None => none,
+            None => Thresholds::NONE,
         },
     }
 }
@@ -135,7 +137,7 @@ fn few_classes(survivors: &Histogram) -> Thresholds {
     let mut occupied = (1..counts.len()).filter(|&i| counts[i] > 0);
     match (occupied.next(), occupied.next_back()) {
         (Some(first), last) => Thresholds { low: survivors.bin_start(first), high: survivors.bin_start(last.unwrap_or(first)) },
-        (None, _) => Thresholds { low: u32::MAX, high: u32::MAX },
+        (None, _) => Thresholds::NONE,
     }
 }
 
