@@ -162,7 +162,18 @@ impl CameraConfig {
 impl Intrinsics {
     /// The camera model.
     pub fn model(&self) -> servo::PinholeCamera {
-        servo::PinholeCamera { fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy, skew: self.skew, k1: self.k1, k2: self.k2, p1: self.p1, p2: self.p2, k3: self.k3 }
+        servo::PinholeCamera {
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            skew: self.skew,
+            k1: self.k1,
+            k2: self.k2,
+            p1: self.p1,
+            p2: self.p2,
+            k3: self.k3,
+        }
     }
 }
 
@@ -211,7 +222,14 @@ fn default_max_corners() -> usize {
 
 impl Default for CornerConfig {
     fn default() -> Self {
-        Self { response: default_response(), harris_k: default_k(), window_sigma: default_window(), nms_radius: default_nms(), quality: default_quality(), max_corners: default_max_corners() }
+        Self {
+            response: default_response(),
+            harris_k: default_k(),
+            window_sigma: default_window(),
+            nms_radius: default_nms(),
+            quality: default_quality(),
+            max_corners: default_max_corners(),
+        }
     }
 }
 
@@ -280,7 +298,11 @@ impl VisionConfig {
         p.colour = vision::Colour::from_name(&self.colour, self.chroma as f32).unwrap_or_default();
         let c = &self.corners;
         p.corners = vision::CornerParams {
-            response: if c.response == "shi-tomasi" { vision::CornerResponse::ShiTomasi } else { vision::CornerResponse::Harris { k: c.harris_k as f32 } },
+            response: if c.response == "shi-tomasi" {
+                vision::CornerResponse::ShiTomasi
+            } else {
+                vision::CornerResponse::Harris { k: c.harris_k as f32 }
+            },
             window_sigma: c.window_sigma as f32,
             nms_radius: c.nms_radius,
             quality: c.quality as f32,
@@ -354,11 +376,21 @@ impl RobotConfig {
     pub fn chain(&self) -> Result<kinematics::Chain, kinematics::KinematicsError> {
         let links = std::array::from_fn(|i| {
             let j = &self.joints[i];
-            kinematics::DhLink { a: j.a_m, alpha: j.alpha_deg.to_radians(), d: j.d_m, offset: j.offset_deg.to_radians() }
+            kinematics::DhLink {
+                a: j.a_m,
+                alpha: j.alpha_deg.to_radians(),
+                d: j.d_m,
+                offset: j.offset_deg.to_radians(),
+            }
         });
         let limits = std::array::from_fn(|i| {
             let j = &self.joints[i];
-            kinematics::JointLimits { min: j.min_deg.to_radians(), max: j.max_deg.to_radians(), velocity: j.velocity_dps.to_radians(), acceleration: j.acceleration_dps2.to_radians() }
+            kinematics::JointLimits {
+                min: j.min_deg.to_radians(),
+                max: j.max_deg.to_radians(),
+                velocity: j.velocity_dps.to_radians(),
+                acceleration: j.acceleration_dps2.to_radians(),
+            }
         });
         kinematics::Chain::new(links, limits, self.base.isometry(), self.hand_eye.isometry())
     }
@@ -422,7 +454,9 @@ impl ServoConfig {
     pub fn gain(&self) -> servo::Gain {
         match self.gain {
             GainConfig::Constant { value } => servo::Gain::Constant(value),
-            GainConfig::Adaptive { at_zero, at_infinity, slope_at_zero } => servo::Gain::Adaptive { at_zero, at_infinity, slope_at_zero },
+            GainConfig::Adaptive { at_zero, at_infinity, slope_at_zero } => {
+                servo::Gain::Adaptive { at_zero, at_infinity, slope_at_zero }
+            }
         }
     }
 

@@ -25,7 +25,8 @@ pub fn parse(text: &str, origin: &str) -> Result<CellConfig, ConfigError> {
 }
 
 fn parse_in(text: &str, origin: &str, dir: &Path) -> Result<CellConfig, ConfigError> {
-    let mut config: CellConfig = toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
+    let mut config: CellConfig =
+        toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
     if let Some(file) = &config.camera.calibration {
         config.camera.intrinsics = camera_file(&dir.join(file), config.camera.width, config.camera.height, origin)?;
     }
@@ -43,10 +44,17 @@ fn camera_file(path: &Path, width: usize, height: usize, origin: &str) -> Result
         intrinsics: Intrinsics,
     }
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io { file: name.clone(), message: format!("camera.calibration of {origin}: {e}") })?;
-    let f: File = toml::from_str(&text).map_err(|e| ConfigError::Parse { file: name.clone(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ConfigError::Io { file: name.clone(), message: format!("camera.calibration of {origin}: {e}") })?;
+    let f: File =
+        toml::from_str(&text).map_err(|e| ConfigError::Parse { file: name.clone(), message: e.to_string() })?;
     if (f.width, f.height) != (width, height) {
-        return Err(ConfigError::Invalid { file: origin.to_string(), key: "camera.calibration".into(), value: format!("{name:?} (for {}x{})", f.width, f.height), expected: format!("a calibration of the configured {width}x{height} image") });
+        return Err(ConfigError::Invalid {
+            file: origin.to_string(),
+            key: "camera.calibration".into(),
+            value: format!("{name:?} (for {}x{})", f.width, f.height),
+            expected: format!("a calibration of the configured {width}x{height} image"),
+        });
     }
     Ok(f.intrinsics)
 }
@@ -60,14 +68,17 @@ impl ConfigError {
 
 /// Reads, parses and validates a configuration file.
 pub fn load(path: &Path) -> Result<CellConfig, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io { file: path.display().to_string(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ConfigError::Io { file: path.display().to_string(), message: e.to_string() })?;
     parse_in(&text, &path.display().to_string(), path.parent().unwrap_or(Path::new(".")))
 }
 
 /// A `[services]` table naming every service under `prefix`, to append to a cell file so
 /// that its processes meet no other cell's (tests, benchmarks beside a running cell).
 pub fn services_under(prefix: &str) -> String {
-    format!("\n[services]\nframes = \"{prefix}/frames\"\nfeatures = \"{prefix}/features\"\nrobot_state = \"{prefix}/state\"\ncommands = \"{prefix}/commands\"\n")
+    format!(
+        "\n[services]\nframes = \"{prefix}/frames\"\nfeatures = \"{prefix}/features\"\nrobot_state = \"{prefix}/state\"\ncommands = \"{prefix}/commands\"\n"
+    )
 }
 
 /// The file at `path` when given, else the demo profile (what every `--config` option means).

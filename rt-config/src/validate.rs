@@ -8,7 +8,11 @@ use crate::cell::*;
 pub type Failure = (String, String, String);
 
 /// A refusal of `value` at `key`.
-pub fn fail<T: std::fmt::Display>(key: impl Into<String>, value: T, expected: impl Into<String>) -> Result<(), Failure> {
+pub fn fail<T: std::fmt::Display>(
+    key: impl Into<String>,
+    value: T,
+    expected: impl Into<String>,
+) -> Result<(), Failure> {
     Err((key.into(), value.to_string(), expected.into()))
 }
 
@@ -29,7 +33,11 @@ pub fn in_range(key: &str, v: f64, lo: f64, hi: f64, what: &str) -> Result<(), F
 
 fn name(key: &str, v: &str, max: usize) -> Result<(), Failure> {
     let ok = !v.is_empty() && v.len() <= max && v.chars().all(|c| c.is_ascii_alphanumeric() || "-_/.".contains(c));
-    if ok { Ok(()) } else { fail(key, format!("{v:?}"), format!("1 to {max} characters of letters, digits, '-', '_', '/', '.'")) }
+    if ok {
+        Ok(())
+    } else {
+        fail(key, format!("{v:?}"), format!("1 to {max} characters of letters, digits, '-', '_', '/', '.'"))
+    }
 }
 
 /// Checks every value of `c`.
@@ -45,16 +53,26 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
     target_pose("control.desired", &c.control.desired)?;
     positive("control.target_square_m", c.control.target_square_m)?;
     bus(&c.bus)?;
-    for (p, s) in [("camera", &c.processes.camera), ("vision", &c.processes.vision), ("control", &c.processes.control)] {
+    for (p, s) in [("camera", &c.processes.camera), ("vision", &c.processes.vision), ("control", &c.processes.control)]
+    {
         if s.priority > 99 {
-            fail(format!("processes.{p}.priority"), s.priority, "0 (normal scheduling) or a SCHED_FIFO priority 1..=99")?;
+            fail(
+                format!("processes.{p}.priority"),
+                s.priority,
+                "0 (normal scheduling) or a SCHED_FIFO priority 1..=99",
+            )?;
         }
         if let Some(cpu) = s.cpus.iter().find(|&&cpu| cpu >= 1024) {
             fail(format!("processes.{p}.cpus"), cpu, "CPU numbers below 1024")?;
         }
     }
     let s = &c.services;
-    for (k, v) in [("services.frames", &s.frames), ("services.features", &s.features), ("services.robot_state", &s.robot_state), ("services.commands", &s.commands)] {
+    for (k, v) in [
+        ("services.frames", &s.frames),
+        ("services.features", &s.features),
+        ("services.robot_state", &s.robot_state),
+        ("services.commands", &s.commands),
+    ] {
         name(k, v, 128)?;
     }
     Ok(())
@@ -126,7 +144,11 @@ fn vision_config(v: &VisionConfig) -> Result<(), Failure> {
 
 fn robot(r: &RobotConfig) -> Result<(), Failure> {
     if r.joints.len() != 6 {
-        fail("robot.joints", format!("{} joints", r.joints.len()), "exactly 6 [[robot.joints]] tables, base to flange")?;
+        fail(
+            "robot.joints",
+            format!("{} joints", r.joints.len()),
+            "exactly 6 [[robot.joints]] tables, base to flange",
+        )?;
     }
     for (i, j) in r.joints.iter().enumerate() {
         let k = |f: &str| format!("robot.joints[{i}].{f}");
@@ -141,7 +163,11 @@ fn robot(r: &RobotConfig) -> Result<(), Failure> {
         positive(&k("acceleration_dps2"), j.acceleration_dps2)?;
         let h = r.home_deg[i];
         if !(h >= j.min_deg && h <= j.max_deg) {
-            fail(format!("robot.home_deg[{i}]"), h, format!("a position within joint {i}'s range [{}, {}]", j.min_deg, j.max_deg))?;
+            fail(
+                format!("robot.home_deg[{i}]"),
+                h,
+                format!("a position within joint {i}'s range [{}, {}]", j.min_deg, j.max_deg),
+            )?;
         }
     }
     pose("robot.base", &r.base)?;

@@ -1,6 +1,6 @@
 //! Profiles load; bad files are refused with the file, the key and the allowed range.
 
-use rt_config::{load, parse, CameraSource, ConfigError, DEMO, KR16};
+use rt_config::{CameraSource, ConfigError, DEMO, KR16, load, parse};
 
 #[test]
 fn shipped_profiles_are_valid_and_complete() {
@@ -24,7 +24,13 @@ fn kr16_profile_is_the_kinematics_kr16() {
     let chain = c.robot.chain().unwrap();
     let reference = kinematics::kr16::chain();
     for (a, b) in chain.links().iter().zip(reference.links()) {
-        assert!((a.a - b.a).abs() < 1e-12 && (a.alpha - b.alpha).abs() < 1e-12 && (a.d - b.d).abs() < 1e-12 && (a.offset - b.offset).abs() < 1e-12, "{a:?} vs {b:?}");
+        assert!(
+            (a.a - b.a).abs() < 1e-12
+                && (a.alpha - b.alpha).abs() < 1e-12
+                && (a.d - b.d).abs() < 1e-12
+                && (a.offset - b.offset).abs() < 1e-12,
+            "{a:?} vs {b:?}"
+        );
     }
     for (a, b) in chain.limits().iter().zip(reference.limits()) {
         for (x, y) in [(a.min, b.min), (a.max, b.max), (a.velocity, b.velocity), (a.acceleration, b.acceleration)] {
@@ -39,7 +45,10 @@ fn kr16_profile_is_the_kinematics_kr16() {
 
 #[test]
 fn vision_section_maps_onto_the_detector() {
-    let text = DEMO.replace("corners = { max_corners = 64, quality = 0.05 }", "corners = { max_corners = 7, response = \"shi-tomasi\" }\ndetector_extra = 1");
+    let text = DEMO.replace(
+        "corners = { max_corners = 64, quality = 0.05 }",
+        "corners = { max_corners = 7, response = \"shi-tomasi\" }\ndetector_extra = 1",
+    );
     // Unknown keys are refused...
     let e = parse(&text, "x.toml").unwrap_err().to_string();
     assert!(e.starts_with("x.toml: ") && e.contains("unknown field `detector_extra`"), "{e}");
@@ -51,7 +60,8 @@ fn vision_section_maps_onto_the_detector() {
     assert_eq!(p.min_component, 12);
     assert_eq!(p.sigma, 1.5);
     assert_eq!(p.colour, vision::Colour::Lab { chroma: 1.5 });
-    let c = parse(&DEMO.replace("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\ncolour = \"rgb\""), "x").unwrap();
+    let c =
+        parse(&DEMO.replace("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\ncolour = \"rgb\""), "x").unwrap();
     assert_eq!(c.vision.detector_params().colour, vision::Colour::Rgb);
 }
 
@@ -62,34 +72,79 @@ fn error(replace: &str, with: &str) -> String {
 
 #[test]
 fn out_of_range_values_name_file_key_and_range() {
-    assert_eq!(error("rate_hz = 60.0", "rate_hz = 0.0"), "cell.toml: `camera.rate_hz` = 0: expected frames per second in [0.1, 1000]");
+    assert_eq!(
+        error("rate_hz = 60.0", "rate_hz = 0.0"),
+        "cell.toml: `camera.rate_hz` = 0: expected frames per second in [0.1, 1000]"
+    );
     assert_eq!(error("width = 640", "width = 9000"), "cell.toml: `camera.width` = 9000: expected 16..=4096 pixels");
-    assert_eq!(error("detector = \"bfs-canny\"", "detector = \"sobel\""), format!("cell.toml: `vision.detector` = \"sobel\": expected one of {}", vision::Preset::names()));
-    assert_eq!(error("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\ncolour = \"hsv\""), "cell.toml: `vision.colour` = \"hsv\": expected one of grey, rgb, lab");
-    assert_eq!(error("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\nchroma = -1.0"), "cell.toml: `vision.chroma` = -1: expected a weight in [0, 8]");
-    assert_eq!(error("min_deg = -155.0", "min_deg = 40.0"), "cell.toml: `robot.joints[1].max_deg` = 35: expected a number above min_deg (40)");
-    assert_eq!(error("home_deg = [0.0, -90.0", "home_deg = [0.0, -170.0"), "cell.toml: `robot.home_deg[1]` = -170: expected a position within joint 1's range [-155, 35]");
-    assert_eq!(error("slope_at_zero = 30.0", "slope_at_zero = -1.0"), "cell.toml: `servo.gain.slope_at_zero` = -1: expected a positive number");
-    assert_eq!(error("interface = \"ravs-bus0\"", "interface = \"a-very-long-interface\""), "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'");
+    assert_eq!(
+        error("detector = \"bfs-canny\"", "detector = \"sobel\""),
+        format!("cell.toml: `vision.detector` = \"sobel\": expected one of {}", vision::Preset::names())
+    );
+    assert_eq!(
+        error("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\ncolour = \"hsv\""),
+        "cell.toml: `vision.colour` = \"hsv\": expected one of grey, rgb, lab"
+    );
+    assert_eq!(
+        error("detector = \"bfs-canny\"", "detector = \"bfs-canny\"\nchroma = -1.0"),
+        "cell.toml: `vision.chroma` = -1: expected a weight in [0, 8]"
+    );
+    assert_eq!(
+        error("min_deg = -155.0", "min_deg = 40.0"),
+        "cell.toml: `robot.joints[1].max_deg` = 35: expected a number above min_deg (40)"
+    );
+    assert_eq!(
+        error("home_deg = [0.0, -90.0", "home_deg = [0.0, -170.0"),
+        "cell.toml: `robot.home_deg[1]` = -170: expected a position within joint 1's range [-155, 35]"
+    );
+    assert_eq!(
+        error("slope_at_zero = 30.0", "slope_at_zero = -1.0"),
+        "cell.toml: `servo.gain.slope_at_zero` = -1: expected a positive number"
+    );
+    assert_eq!(
+        error("interface = \"ravs-bus0\"", "interface = \"a-very-long-interface\""),
+        "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'"
+    );
     assert_eq!(error("cycle_us = 1000", "cycle_us = 50"), "cell.toml: `bus.cycle_us` = 50: expected 125..=10000 µs");
-    assert_eq!(error("mode = \"csp\"", "mode = \"torque\""), "cell.toml: `bus.mode` = torque: expected \"csp\" or \"csv\"");
-    assert_eq!(error("drive = \"ethercat\"", "drive = \"canopen\""), "cell.toml: `bus.drive` = canopen: expected \"simulated\" or \"ethercat\"");
-    assert_eq!(error("control = { cpus = [1], priority = 80 }", "control = { cpus = [1], priority = 120 }"), "cell.toml: `processes.control.priority` = 120: expected 0 (normal scheduling) or a SCHED_FIFO priority 1..=99");
-    assert_eq!(error("cy = 239.5 }", "cy = 239.5, skew = 900.0 }"), "cell.toml: `camera.intrinsics.skew` = 900: expected at most fx in size (pixel axes within 45° of square) in [-800, 800]");
-    assert_eq!(error("source = \"synthetic\"", "source = \"images\""), "cell.toml: `camera.images` = []: expected at least one image file or directory when source = \"images\"");
+    assert_eq!(
+        error("mode = \"csp\"", "mode = \"torque\""),
+        "cell.toml: `bus.mode` = torque: expected \"csp\" or \"csv\""
+    );
+    assert_eq!(
+        error("drive = \"ethercat\"", "drive = \"canopen\""),
+        "cell.toml: `bus.drive` = canopen: expected \"simulated\" or \"ethercat\""
+    );
+    assert_eq!(
+        error("control = { cpus = [1], priority = 80 }", "control = { cpus = [1], priority = 120 }"),
+        "cell.toml: `processes.control.priority` = 120: expected 0 (normal scheduling) or a SCHED_FIFO priority 1..=99"
+    );
+    assert_eq!(
+        error("cy = 239.5 }", "cy = 239.5, skew = 900.0 }"),
+        "cell.toml: `camera.intrinsics.skew` = 900: expected at most fx in size (pixel axes within 45° of square) in [-800, 800]"
+    );
+    assert_eq!(
+        error("source = \"synthetic\"", "source = \"images\""),
+        "cell.toml: `camera.images` = []: expected at least one image file or directory when source = \"images\""
+    );
 }
 
 #[test]
 fn structural_errors_name_the_problem() {
     let e = error("source = \"synthetic\"", "source = \"webcam\"");
-    assert!(e.starts_with("cell.toml: ") && e.contains("webcam") && e.contains("synthetic") && e.contains("images"), "{e}");
+    assert!(
+        e.starts_with("cell.toml: ") && e.contains("webcam") && e.contains("synthetic") && e.contains("images"),
+        "{e}"
+    );
     let e = error("rate_hz = 60.0", "rate_hz = \"fast\"");
     assert!(e.contains("rate_hz") || e.contains("float"), "{e}");
     let e = error("[servo]\n", "[servo]\nspeed = 1\n");
     assert!(e.contains("unknown field `speed`"), "{e}");
     let six = DEMO.rfind("[[robot.joints]]").unwrap();
     let five = format!("{}{}", &DEMO[..six], &DEMO[DEMO[six..].find("\n[robot]").unwrap() + six..]);
-    assert_eq!(parse(&five, "cell.toml").unwrap_err().to_string(), "cell.toml: `robot.joints` = 5 joints: expected exactly 6 [[robot.joints]] tables, base to flange");
+    assert_eq!(
+        parse(&five, "cell.toml").unwrap_err().to_string(),
+        "cell.toml: `robot.joints` = 5 joints: expected exactly 6 [[robot.joints]] tables, base to flange"
+    );
     let missing = std::path::Path::new("/nonexistent/ravs.toml");
     assert!(matches!(load(missing), Err(ConfigError::Io { ref file, .. }) if file == "/nonexistent/ravs.toml"));
 }

@@ -24,7 +24,9 @@ pub const JOINTS: usize = 6;
 #[derive(Debug, Error, Clone, PartialEq, Eq)]
 pub enum SchemaError {
     /// The peer was built against other layouts.
-    #[error("shared-memory schema mismatch: this process speaks version {ours}, the peer version {theirs}; rebuild both from the same ravs")]
+    #[error(
+        "shared-memory schema mismatch: this process speaks version {ours}, the peer version {theirs}; rebuild both from the same ravs"
+    )]
     Version { ours: u32, theirs: u32 },
     /// A field holds a value outside its set.
     #[error("{field} = {value} is not a valid value")]
@@ -104,7 +106,9 @@ impl FrameHeader {
         }
         let needed = stride * (h - 1) + row;
         if payload_len < needed {
-            return bad(format!("payload of {payload_len} bytes is shorter than the {needed} that {w}x{h} at stride {stride} need"));
+            return bad(format!(
+                "payload of {payload_len} bytes is shorter than the {needed} that {w}x{h} at stride {stride} need"
+            ));
         }
         Ok(format)
     }
@@ -355,7 +359,15 @@ pub struct OperatorCommand {
 impl OperatorCommand {
     /// A command of `kind` with no payload (schema filled in, sequence 0).
     pub const fn new(kind: CommandKind) -> Self {
-        Self { schema: SCHEMA_VERSION, kind: kind as u32, sequence: 0, desired_count: 0, reserved: 0, desired: [[0.0; 2]; MAX_DESIRED], desired_pose: [0.0; 7] }
+        Self {
+            schema: SCHEMA_VERSION,
+            kind: kind as u32,
+            sequence: 0,
+            desired_count: 0,
+            reserved: 0,
+            desired: [[0.0; 2]; MAX_DESIRED],
+            desired_pose: [0.0; 7],
+        }
     }
 
     /// The kind, if the field holds a known one.

@@ -9,7 +9,16 @@ use shm_schemas::*;
 fn layouts_are_pinned() {
     assert_eq!((size_of::<FrameHeader>(), align_of::<FrameHeader>()), (40, 8));
     assert_eq!(
-        [offset_of!(FrameHeader, schema), offset_of!(FrameHeader, format), offset_of!(FrameHeader, sequence), offset_of!(FrameHeader, capture_ns), offset_of!(FrameHeader, exposure_us), offset_of!(FrameHeader, width), offset_of!(FrameHeader, height), offset_of!(FrameHeader, stride)],
+        [
+            offset_of!(FrameHeader, schema),
+            offset_of!(FrameHeader, format),
+            offset_of!(FrameHeader, sequence),
+            offset_of!(FrameHeader, capture_ns),
+            offset_of!(FrameHeader, exposure_us),
+            offset_of!(FrameHeader, width),
+            offset_of!(FrameHeader, height),
+            offset_of!(FrameHeader, stride)
+        ],
         [0, 4, 8, 16, 24, 28, 32, 36]
     );
     assert_eq!((size_of::<CornerSample>(), size_of::<EdgePointSample>(), size_of::<StageTimestamps>()), (12, 8, 40));
@@ -30,31 +39,72 @@ fn layouts_are_pinned() {
 }
 
 fn header(format: u32, w: u32, h: u32, stride: u32) -> FrameHeader {
-    FrameHeader { schema: SCHEMA_VERSION, format, sequence: 7, capture_ns: 1, exposure_us: 500, width: w, height: h, stride }
+    FrameHeader {
+        schema: SCHEMA_VERSION,
+        format,
+        sequence: 7,
+        capture_ns: 1,
+        exposure_us: 500,
+        width: w,
+        height: h,
+        stride,
+    }
 }
 
 #[test]
 fn frame_headers_are_checked_against_their_payload() {
     assert_eq!(header(1, 640, 480, 640).validate(640 * 480), Ok(PixelFormat::Grey8));
     assert_eq!(header(3, 640, 480, 2048).validate(2048 * 479 + 1920), Ok(PixelFormat::Rgb8));
-    assert_eq!(header(3, 640, 480, 1000).validate(1 << 20).unwrap_err().to_string(), "frame 7: stride 1000 is smaller than a row of 1920 bytes");
-    assert_eq!(header(1, 640, 480, 640).validate(1000).unwrap_err().to_string(), "frame 7: payload of 1000 bytes is shorter than the 307200 that 640x480 at stride 640 need");
-    assert_eq!(header(2, 640, 480, 640).validate(1 << 20).unwrap_err(), SchemaError::BadValue { field: "frame format", value: 2 });
+    assert_eq!(
+        header(3, 640, 480, 1000).validate(1 << 20).unwrap_err().to_string(),
+        "frame 7: stride 1000 is smaller than a row of 1920 bytes"
+    );
+    assert_eq!(
+        header(1, 640, 480, 640).validate(1000).unwrap_err().to_string(),
+        "frame 7: payload of 1000 bytes is shorter than the 307200 that 640x480 at stride 640 need"
+    );
+    assert_eq!(
+        header(2, 640, 480, 640).validate(1 << 20).unwrap_err(),
+        SchemaError::BadValue { field: "frame format", value: 2 }
+    );
     assert!(header(1, 0, 480, 640).validate(1 << 20).is_err());
     assert!(matches!(FrameHeader::default().validate(1 << 20), Err(SchemaError::Version { theirs: 0, .. })));
     let old = FrameHeader { schema: SCHEMA_VERSION + 1, ..header(1, 16, 16, 16) };
     assert_eq!(
         old.validate(256).unwrap_err().to_string(),
-        format!("shared-memory schema mismatch: this process speaks version {SCHEMA_VERSION}, the peer version {}; rebuild both from the same ravs", SCHEMA_VERSION + 1)
+        format!(
+            "shared-memory schema mismatch: this process speaks version {SCHEMA_VERSION}, the peer version {}; rebuild both from the same ravs",
+            SCHEMA_VERSION + 1
+        )
     );
 }
 
 #[test]
 fn untrusted_enums_are_checked() {
-    let s = RobotState { schema: SCHEMA_VERSION, mode: 9, sequence: 0, time_ns: 0, joint_positions: [0.0; JOINTS], joint_velocities: [0.0; JOINTS], servo_error_px: 0.0, feature_frame_sequence: 0, feature_age_ns: 0, faults: faults::STALE_FEATURES, ..RobotState::holding([0.0; JOINTS]) };
+    let s = RobotState {
+        schema: SCHEMA_VERSION,
+        mode: 9,
+        sequence: 0,
+        time_ns: 0,
+        joint_positions: [0.0; JOINTS],
+        joint_velocities: [0.0; JOINTS],
+        servo_error_px: 0.0,
+        feature_frame_sequence: 0,
+        feature_age_ns: 0,
+        faults: faults::STALE_FEATURES,
+        ..RobotState::holding([0.0; JOINTS])
+    };
     assert_eq!(s.mode().unwrap_err(), SchemaError::BadValue { field: "robot mode", value: 9 });
     assert_eq!(RobotState { mode: 2, ..s }.mode(), Ok(Mode::Servo));
-    let c = OperatorCommand { schema: SCHEMA_VERSION, kind: 6, sequence: 1, desired_count: 0, reserved: 0, desired: [[0.0; 2]; MAX_DESIRED], desired_pose: [0.0; 7] };
+    let c = OperatorCommand {
+        schema: SCHEMA_VERSION,
+        kind: 6,
+        sequence: 1,
+        desired_count: 0,
+        reserved: 0,
+        desired: [[0.0; 2]; MAX_DESIRED],
+        desired_pose: [0.0; 7],
+    };
     assert_eq!(c.kind(), Ok(CommandKind::Reset));
     assert!(OperatorCommand { kind: 0, ..c }.kind().is_err());
 }
@@ -64,7 +114,11 @@ fn feature_sets_and_frames_travel_through_iceoryx2() {
     set_log_level(LogLevel::Error);
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     let name = format!("ravs-test/{}/features", std::process::id());
-    let service = node.service_builder(&name.as_str().try_into().unwrap()).publish_subscribe::<FeatureSet>().open_or_create().unwrap();
+    let service = node
+        .service_builder(&name.as_str().try_into().unwrap())
+        .publish_subscribe::<FeatureSet>()
+        .open_or_create()
+        .unwrap();
     let publisher = service.publisher_builder().create().unwrap();
     let subscriber = service.subscriber_builder().create().unwrap();
     let mut set = FeatureSet {

@@ -104,7 +104,9 @@ pub fn scene(w: usize, h: usize, seed: u64) -> Vec<u8> {
         let (fx, fy) = (x / w as f64, y / h as f64);
         let rect = (0.1..0.45).contains(&fx) && (0.15..0.6).contains(&fy);
         let disc = (fx - 0.7).powi(2) + (fy - 0.35).powi(2) < 0.03;
-        let cheq = (0.55..0.9).contains(&fx) && (0.65..0.9).contains(&fy) && ((x / 9.0).floor() as i64 + (y / 9.0).floor() as i64) % 2 == 0;
+        let cheq = (0.55..0.9).contains(&fx)
+            && (0.65..0.9).contains(&fy)
+            && ((x / 9.0).floor() as i64 + (y / 9.0).floor() as i64) % 2 == 0;
         rect ^ disc ^ cheq
     });
     base.into_iter().map(|v| (v as i64 + rng.below(7) as i64 - 3).clamp(0, 255) as u8).collect()
@@ -136,9 +138,13 @@ impl Rng {
 /// Checks that the process binary `exe` refuses a cell file with a bad value, naming the
 /// file, the key and the range, with a non-zero exit.
 pub fn refuses_a_bad_config(exe: &str) {
-    let dir = scratch(&format!("bad-config-{}", std::path::Path::new(exe).file_name().and_then(|n| n.to_str()).unwrap_or("bin")));
+    let dir = scratch(&format!(
+        "bad-config-{}",
+        std::path::Path::new(exe).file_name().and_then(|n| n.to_str()).unwrap_or("bin")
+    ));
     let file = dir.join("bad.toml");
-    let demo = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../rt-config/profiles/demo.toml")).expect("demo profile");
+    let demo = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../rt-config/profiles/demo.toml"))
+        .expect("demo profile");
     std::fs::write(&file, demo.replace("width = 640", "width = 9000")).expect("write bad config");
     let o = Command::new(exe).arg("--config").arg(&file).output().expect("run the process");
     assert!(!o.status.success());

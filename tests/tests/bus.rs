@@ -3,8 +3,8 @@
 //! Needs CAP_NET_ADMIN and CAP_NET_RAW (CI runs as root). The tests share the two cores with
 //! nothing else, so they run one at a time.
 
-use ethercat::drives::{bring_up, Drives, Fault, AXES};
-use ethercat::{axes, BusError};
+use ethercat::drives::{AXES, Drives, Fault, bring_up};
+use ethercat::{BusError, axes};
 use ravs_tests::{ravs, text};
 use std::sync::Mutex;
 
@@ -80,11 +80,20 @@ struct NoJump {
 
 impl NoJump {
     fn new(d: &Drives) -> Self {
-        Self { last: d.setpoints(), v: [0.0; AXES], following: d.states().map(|s| s == cia402::State::OperationEnabled) }
+        Self {
+            last: d.setpoints(),
+            v: [0.0; AXES],
+            following: d.states().map(|s| s == cia402::State::OperationEnabled),
+        }
     }
 
     /// One cycle with `qd`, checked.
-    fn cycle(&mut self, d: &mut Drives, qd: &[f64; AXES], ax: &[ethercat::axes::Axis; AXES]) -> ethercat::drives::Outcome {
+    fn cycle(
+        &mut self,
+        d: &mut Drives,
+        qd: &[f64; AXES],
+        ax: &[ethercat::axes::Axis; AXES],
+    ) -> ethercat::drives::Outcome {
         let out = d.cycle(qd);
         self.check(d, ax);
         out
@@ -102,7 +111,12 @@ impl NoJump {
                 continue;
             }
             assert!(v.abs() <= ax[i].limits.velocity * (1.0 + 1e-9), "joint {}: {v} rad/s over the limit", i + 1);
-            assert!((v - self.v[i]).abs() <= ax[i].limits.acceleration * dt * (1.0 + 1e-6) + 1e-9, "joint {}: setpoint jumped ({} -> {v} rad/s)", i + 1, self.v[i]);
+            assert!(
+                (v - self.v[i]).abs() <= ax[i].limits.acceleration * dt * (1.0 + 1e-6) + 1e-9,
+                "joint {}: setpoint jumped ({} -> {v} rad/s)",
+                i + 1,
+                self.v[i]
+            );
             self.v[i] = v;
         }
         self.last = s;
@@ -119,7 +133,11 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     let slaves = master.slaves();
     assert_eq!(slaves.len(), 6);
     for s in &slaves {
-        assert_eq!((s.name.as_str(), s.dc, s.output_bytes, s.input_bytes, s.state), (mock_slave::DRIVE_NAME, true, 11, 17, 8), "{s:?}");
+        assert_eq!(
+            (s.name.as_str(), s.dc, s.output_bytes, s.input_bytes, s.state),
+            (mock_slave::DRIVE_NAME, true, 11, 17, 8),
+            "{s:?}"
+        );
     }
     // PDO assignment went over CoE, and DC SYNC0 runs at the cycle time on every drive.
     assert_eq!(master.sdo_read(3, 0x1C12, 1).unwrap(), 0x1600);
@@ -185,7 +203,12 @@ fn in_csv_the_drives_follow_the_velocity() {
         // 1 s at 0.2 v_max after the acceleration ramp: the encoder moved about that far, and
         // tracks the integrated setpoint within the velocity lag.
         let moved = out.q[i] - start[i];
-        assert!((moved - d.setpoints()[i] + start[i]).abs() < 0.01 * ax[i].limits.velocity, "joint {}: moved {moved}, setpoint {}", i + 1, d.setpoints()[i] - start[i]);
+        assert!(
+            (moved - d.setpoints()[i] + start[i]).abs() < 0.01 * ax[i].limits.velocity,
+            "joint {}: moved {moved}, setpoint {}",
+            i + 1,
+            d.setpoints()[i] - start[i]
+        );
         assert!(moved > 0.15 * ax[i].limits.velocity, "joint {}: moved {moved}", i + 1);
     }
 }
@@ -196,7 +219,9 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
     {
         let bus = MockBus::up("id", &["--wrong-identity", "4"]);
         match bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}) {
-            Err(e @ BusError::Identity { position: 4, field: "product code", found: 0x0040_2002, .. }) => assert!(e.to_string().starts_with("slave 4 (ravs mock CiA402 drive): product code"), "{e}"),
+            Err(e @ BusError::Identity { position: 4, field: "product code", found: 0x0040_2002, .. }) => {
+                assert!(e.to_string().starts_with("slave 4 (ravs mock CiA402 drive): product code"), "{e}")
+            }
             other => panic!("{:?}", other.err()),
         }
         // The CLI says the same and fails.
@@ -293,7 +318,13 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
     // unplugged drives stopped where the cable was pulled, short of the braking setpoints).
     let out = d.cycle(&[0.0; AXES]);
     for (i, axis) in ax.iter().enumerate() {
-        assert!((d.setpoints()[i] - out.q[i]).abs() < 2.0 / axis.counts_per_rad.abs(), "joint {}: setpoint {} but the drive is at {}", i + 1, d.setpoints()[i], out.q[i]);
+        assert!(
+            (d.setpoints()[i] - out.q[i]).abs() < 2.0 / axis.counts_per_rad.abs(),
+            "joint {}: setpoint {} but the drive is at {}",
+            i + 1,
+            d.setpoints()[i],
+            out.q[i]
+        );
     }
     let mut guard = NoJump::new(&d);
     for _ in 0..200 {
@@ -309,7 +340,14 @@ fn frames_that_queued_behind_a_stalled_mock_are_left_unanswered() {
     let (bus, mut d) = enabled_drives("stall", 200);
     let stale = || -> u64 {
         let status = bus.inject("status");
-        status.split_whitespace().skip_while(|w| *w != "stale").nth(1).unwrap_or_else(|| panic!("{status}")).trim_end_matches(';').parse().unwrap()
+        status
+            .split_whitespace()
+            .skip_while(|w| *w != "stale")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{status}"))
+            .trim_end_matches(';')
+            .parse()
+            .unwrap()
     };
     let (stale_before, lost_before) = (stale(), d.lost_cycles);
     // The mock stops reading for 50 ms, as when the host takes its CPU away: the master's
@@ -364,7 +402,9 @@ fn a_drive_fault_and_a_safeop_fallback_are_reported_and_reset() {
     bus.inject("safeop 5 0x001b");
     let fault = (0..10).find_map(|_| guard.cycle(&mut d, &qd, &ax).fault).expect("SAFE-OP fallback not seen");
     match &fault {
-        Fault::Bus { slave: 5, al_code: 0x001B, state, .. } => assert!(ethercat::master::al_state_text(*state).contains("SAFE-OP"), "{fault}"),
+        Fault::Bus { slave: 5, al_code: 0x001B, state, .. } => {
+            assert!(ethercat::master::al_state_text(*state).contains("SAFE-OP"), "{fault}")
+        }
         other => panic!("{other}"),
     }
     assert!(fault.to_string().contains("sync manager watchdog"), "{fault}");

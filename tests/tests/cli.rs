@@ -10,7 +10,16 @@ fn val_image() -> std::path::PathBuf {
 fn edges_writes_binary_map_corners_and_overlay_of_the_input_size() {
     let d = scratch("edges");
     let (out, csv, ov) = (d.join("e.png"), d.join("c.csv"), d.join("o.png"));
-    let o = ravs(&["edges", val_image().to_str().unwrap(), "--out", out.to_str().unwrap(), "--corners", csv.to_str().unwrap(), "--overlay", ov.to_str().unwrap()]);
+    let o = ravs(&[
+        "edges",
+        val_image().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--corners",
+        csv.to_str().unwrap(),
+        "--overlay",
+        ov.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     let src = image::open(val_image()).unwrap();
     let e = image::open(&out).unwrap().to_luma8();
@@ -23,7 +32,11 @@ fn edges_writes_binary_map_corners_and_overlay_of_the_input_size() {
     assert_eq!(lines.next(), Some("x,y,response"));
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert!(rows.len() > 10);
-    assert!(rows.iter().all(|r| r.len() == 3 && r[0] >= 0.0 && r[0] < src.width() as f64 && r[1] >= 0.0 && r[1] < src.height() as f64));
+    assert!(rows.iter().all(|r| r.len() == 3
+        && r[0] >= 0.0
+        && r[0] < src.width() as f64
+        && r[1] >= 0.0
+        && r[1] < src.height() as f64));
     assert!(rows.windows(2).all(|w| w[0][2] >= w[1][2]), "strongest first");
     assert_eq!(image::open(&ov).unwrap().width(), src.width());
 }
@@ -50,7 +63,16 @@ fn every_detector_runs_and_they_differ() {
     let mut maps = Vec::new();
     for det in ["bfs-canny", "bfs-canny-linear", "bfs-canny-grey", "ft", "at", "kirsch"] {
         let out = d.join(format!("{det}.png"));
-        let o = ravs(&["edges", val_image().to_str().unwrap(), "--out", out.to_str().unwrap(), "--detector", det, "--threads", "1"]);
+        let o = ravs(&[
+            "edges",
+            val_image().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--detector",
+            det,
+            "--threads",
+            "1",
+        ]);
         assert!(o.status.success(), "{det}: {:?}", text(&o));
         maps.push(image::open(&out).unwrap().to_luma8().into_raw());
     }
@@ -118,12 +140,27 @@ fn eval_of_given_maps_reproduces_the_official_test_case() {
     let c = shared().join("bsds500/conformance");
     let d = scratch("evalpred");
     let json = d.join("r.json");
-    let o = ravs(&["eval", "bsds", "--pred", c.join("png").to_str().unwrap(), "--gt", c.join("groundTruth").to_str().unwrap(), "--nthresh", "5", "--out", json.to_str().unwrap()]);
+    let o = ravs(&[
+        "eval",
+        "bsds",
+        "--pred",
+        c.join("png").to_str().unwrap(),
+        "--gt",
+        c.join("groundTruth").to_str().unwrap(),
+        "--nthresh",
+        "5",
+        "--out",
+        json.to_str().unwrap(),
+    ]);
     let (stdout, stderr) = text(&o);
     assert!(o.status.success(), "{stderr}");
     assert!(stdout.contains("ODS") && stdout.contains("OIS") && stdout.contains("AP"), "{stdout}");
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let expected: Vec<f64> = std::fs::read_to_string(c.join("expected/eval_bdry.txt")).unwrap().split_whitespace().map(|v| v.parse().unwrap()).collect();
+    let expected: Vec<f64> = std::fs::read_to_string(c.join("expected/eval_bdry.txt"))
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
     let s = &r["summary"];
     let got = [&s["ods"]["f"], &s["ois"]["f"], &s["ap"]].map(|v| v.as_f64().unwrap());
     for (g, e) in got.iter().zip([expected[3], expected[6], expected[7]]) {
@@ -137,7 +174,18 @@ fn eval_of_a_detector_on_images_writes_per_image_csv() {
     let c = shared().join("bsds500/conformance");
     let d = scratch("evaldet");
     let csv = d.join("r.csv");
-    let o = ravs(&["eval", "bsds", "--images", c.join("images").to_str().unwrap(), "--gt", c.join("groundTruth").to_str().unwrap(), "--detector", "bfs-canny", "--out", csv.to_str().unwrap()]);
+    let o = ravs(&[
+        "eval",
+        "bsds",
+        "--images",
+        c.join("images").to_str().unwrap(),
+        "--gt",
+        c.join("groundTruth").to_str().unwrap(),
+        "--detector",
+        "bfs-canny",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{:?}", text(&o));
     let body = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = body.lines().collect();
@@ -147,7 +195,8 @@ fn eval_of_a_detector_on_images_writes_per_image_csv() {
         let f: Vec<&str> = l.split(',').collect();
         let fm: f64 = f[4].parse().unwrap();
         assert!(fm > 0.2 && fm < 1.0, "{l}");
-        let (ep, nfcd, ecd): (usize, usize, usize) = (f[5].parse().unwrap(), f[6].parse().unwrap(), f[7].parse().unwrap());
+        let (ep, nfcd, ecd): (usize, usize, usize) =
+            (f[5].parse().unwrap(), f[6].parse().unwrap(), f[7].parse().unwrap());
         assert!(ep > 0 && ecd <= nfcd && nfcd <= ep, "{l}");
     }
 }
@@ -162,7 +211,16 @@ fn eval_names_a_bad_ground_truth_file_and_goes_on() {
         std::fs::copy(c.join(format!("groundTruth/{id}.mat")), gt.join(format!("{id}.mat"))).unwrap();
     }
     std::fs::write(gt.join("8068.mat"), b"MATLAB 5.0 MAT-file, but truncated").unwrap();
-    let o = ravs(&["eval", "bsds", "--pred", c.join("png").to_str().unwrap(), "--gt", gt.to_str().unwrap(), "--nthresh", "5"]);
+    let o = ravs(&[
+        "eval",
+        "bsds",
+        "--pred",
+        c.join("png").to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--nthresh",
+        "5",
+    ]);
     let (stdout, stderr) = text(&o);
     assert!(!o.status.success());
     assert!(stderr.contains("8068.mat: not a MATLAB 5 .mat file"), "{stderr}");
@@ -171,7 +229,8 @@ fn eval_names_a_bad_ground_truth_file_and_goes_on() {
 
 #[test]
 fn bench_vision_json_has_the_documented_shape() {
-    let o = ravs(&["bench", "vision", "--size", "64x48", "--size", "100x80", "--frames", "3", "--threads", "1", "--json"]);
+    let o =
+        ravs(&["bench", "vision", "--size", "64x48", "--size", "100x80", "--frames", "3", "--threads", "1", "--json"]);
     assert!(o.status.success(), "{:?}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let list = v.as_array().unwrap();
@@ -180,7 +239,11 @@ fn bench_vision_json_has_the_documented_shape() {
     assert_eq!(list[0]["threads"], 1);
     for stage in ["gaussian", "gradient", "nms", "thresholds", "hysteresis", "chains", "corners"] {
         let s = &list[1]["stages"][stage];
-        assert!(s["median_ms"].as_f64().unwrap() >= 0.0 && s["p99_ms"].as_f64().unwrap() >= s["median_ms"].as_f64().unwrap(), "{stage}");
+        assert!(
+            s["median_ms"].as_f64().unwrap() >= 0.0
+                && s["p99_ms"].as_f64().unwrap() >= s["median_ms"].as_f64().unwrap(),
+            "{stage}"
+        );
     }
     assert!(list[1]["total"]["median_ms"].as_f64().unwrap() > 0.0);
     let bad = ravs(&["bench", "vision", "--size", "64by48"]);
@@ -192,7 +255,8 @@ fn bench_vision_json_has_the_documented_shape() {
 fn the_opencv_baseline_blurs_with_the_detectors_sigma() {
     // It blurred with σ 2 against ravs's 3 for a while unnoticed: the comparison must do the
     // same smoothing on both sides.
-    let bench = |name: &str| std::fs::read_to_string(format!("{}/../bench/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let bench =
+        |name: &str| std::fs::read_to_string(format!("{}/../bench/{name}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let rounds = bench("vision-rounds.sh");
     let line = rounds.lines().find_map(|l| l.strip_prefix("sigma=")).expect("a sigma= line in bench/vision-rounds.sh");
     let sigma: f32 = line.trim().parse().unwrap();
@@ -235,7 +299,18 @@ fn edges_device_gpu_matches_cpu_and_auto_falls_back_when_no_adapter_opens() {
     let img = val_image();
     let run = |device: &str, backend: Option<&str>, out: &str| {
         let mut c = std::process::Command::new(ravs_tests::ravs_binary());
-        c.args(["edges", img.to_str().unwrap(), "--colour", "grey", "--device", device, "--out", d.join(out).to_str().unwrap(), "--corners", d.join(format!("{out}.csv")).to_str().unwrap()]);
+        c.args([
+            "edges",
+            img.to_str().unwrap(),
+            "--colour",
+            "grey",
+            "--device",
+            device,
+            "--out",
+            d.join(out).to_str().unwrap(),
+            "--corners",
+            d.join(format!("{out}.csv")).to_str().unwrap(),
+        ]);
         c.env("RAVS_LOG", "info");
         if let Some(b) = backend {
             c.env("WGPU_BACKEND", b);

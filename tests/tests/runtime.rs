@@ -1,11 +1,11 @@
 //! The three processes over real shared memory: frames intact at every size, start order,
 //! crashes and restarts, malformed frames.
 
-use ipc::clock::now_ns;
 use iceoryx2::prelude::PortFactory;
+use ipc::clock::now_ns;
 use ipc::{FramePublisher, Services};
-use ravs_tests::{ravs_binary, scratch, Rng};
-use shm_schemas::{faults, FeatureSet, FrameHeader, PixelFormat, RobotState, SCHEMA_VERSION};
+use ravs_tests::{Rng, ravs_binary, scratch};
+use shm_schemas::{FeatureSet, FrameHeader, PixelFormat, RobotState, SCHEMA_VERSION, faults};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -20,7 +20,15 @@ impl Proc {
     fn start(name: &str, config: &Path, log: PathBuf) -> Self {
         let exe = ravs_binary().with_file_name(name);
         let err = std::fs::File::create(&log).unwrap();
-        let child = Command::new(&exe).arg("--config").arg(config).env("RAVS_LOG", "info").stdin(Stdio::null()).stdout(Stdio::null()).stderr(err).spawn().unwrap_or_else(|e| panic!("{}: {e}", exe.display()));
+        let child = Command::new(&exe)
+            .arg("--config")
+            .arg(config)
+            .env("RAVS_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(err)
+            .spawn()
+            .unwrap_or_else(|e| panic!("{}: {e}", exe.display()));
         Self { child, log }
     }
 
@@ -50,7 +58,6 @@ impl Proc {
         self.child.kill().unwrap();
         self.child.wait().unwrap();
     }
-
 }
 
 impl Drop for Proc {
@@ -98,10 +105,18 @@ fn until<T>(what: &str, timeout: Duration, mut f: impl FnMut() -> Option<T>) -> 
 /// A test image with corners: random rectangles on a gradient.
 fn picture(w: usize, h: usize, channels: usize, seed: u64) -> Vec<u8> {
     let mut rng = Rng(seed);
-    let rects: Vec<(usize, usize, usize, usize, u8)> = (0..12).map(|_| {
-        let (x, y) = (rng.below(w as u64) as usize, rng.below(h as u64) as usize);
-        (x, y, x + 1 + rng.below((w / 3).max(2) as u64) as usize, y + 1 + rng.below((h / 3).max(2) as u64) as usize, rng.below(256) as u8)
-    }).collect();
+    let rects: Vec<(usize, usize, usize, usize, u8)> = (0..12)
+        .map(|_| {
+            let (x, y) = (rng.below(w as u64) as usize, rng.below(h as u64) as usize);
+            (
+                x,
+                y,
+                x + 1 + rng.below((w / 3).max(2) as u64) as usize,
+                y + 1 + rng.below((h / 3).max(2) as u64) as usize,
+                rng.below(256) as u8,
+            )
+        })
+        .collect();
     let mut img = vec![0u8; w * h * channels];
     for y in 0..h {
         for x in 0..w {
@@ -129,15 +144,22 @@ fn frames_of_every_size_reach_vision_intact_and_features_match() {
         let colour = if rgb { image::ExtendedColorType::Rgb8 } else { image::ExtendedColorType::L8 };
         image::save_buffer(&file, &pixels, w as u32, h as u32, colour).unwrap();
         let (cx, cy) = (format!("cx = {}", (w as f64 - 1.0) / 2.0), format!("cy = {}", (h as f64 - 1.0) / 2.0));
-        let (path, cell) = config(&d, &format!("f{w}"), &[
-            ("source = \"synthetic\"", &format!("source = \"images\"\nimages = [{:?}]", file.display().to_string())),
-            ("rate_hz = 60.0", "rate_hz = 20.0"),
-            ("width = 640", &format!("width = {w}")),
-            ("height = 480", &format!("height = {h}")),
-            ("format = \"grey\"", if rgb { "format = \"rgb\"" } else { "format = \"grey\"" }),
-            ("cx = 319.5", &cx),
-            ("cy = 239.5", &cy),
-        ]);
+        let (path, cell) = config(
+            &d,
+            &format!("f{w}"),
+            &[
+                (
+                    "source = \"synthetic\"",
+                    &format!("source = \"images\"\nimages = [{:?}]", file.display().to_string()),
+                ),
+                ("rate_hz = 60.0", "rate_hz = 20.0"),
+                ("width = 640", &format!("width = {w}")),
+                ("height = 480", &format!("height = {h}")),
+                ("format = \"grey\"", if rgb { "format = \"rgb\"" } else { "format = \"grey\"" }),
+                ("cx = 319.5", &cx),
+                ("cy = 239.5", &cy),
+            ],
+        );
         let observer = Services::open("test-observer", &cell).unwrap();
         let frames = observer.frames().unwrap().subscriber_builder().create().unwrap();
         let features = observer.features().unwrap().subscriber_builder().create().unwrap();
@@ -146,17 +168,26 @@ fn frames_of_every_size_reach_vision_intact_and_features_match() {
         let sample = until("a frame", Duration::from_secs(60), || frames.receive().unwrap());
         let header: FrameHeader = *sample.user_header();
         let format = if rgb { PixelFormat::Rgb8 } else { PixelFormat::Grey8 };
-        assert_eq!((header.width as usize, header.height as usize, header.stride as usize, header.format), (w, h, w * channels, format as u32));
+        assert_eq!(
+            (header.width as usize, header.height as usize, header.stride as usize, header.format),
+            (w, h, w * channels, format as u32)
+        );
         assert_eq!(header.schema, SCHEMA_VERSION);
         assert!(sample.payload() == &pixels[..], "{w}x{h}: the frame in shared memory differs from the image");
         drop(sample);
-        let set: FeatureSet = until("features", Duration::from_secs(60), || features.receive().unwrap().map(|s| *s.payload()));
+        let set: FeatureSet =
+            until("features", Duration::from_secs(60), || features.receive().unwrap().map(|s| *s.payload()));
         // The same detection here, on the same pixels, must give the same corners.
         let mut det = vision::EdgeDetector::new(cell.vision.detector_params(), 1).unwrap();
-        let input = if rgb { vision::Frame::Rgb(vision::RgbView::new(&pixels, w, h, w * 3).unwrap()) } else { vision::Frame::Grey(vision::GreyView::new(&pixels, w, h, w).unwrap()) };
+        let input = if rgb {
+            vision::Frame::Rgb(vision::RgbView::new(&pixels, w, h, w * 3).unwrap())
+        } else {
+            vision::Frame::Grey(vision::GreyView::new(&pixels, w, h, w).unwrap())
+        };
         let mine = det.detect(input).unwrap();
         let theirs: Vec<(f32, f32)> = set.corners().iter().map(|c| (c.x, c.y)).collect();
-        let expected: Vec<(f32, f32)> = mine.corners.iter().take(shm_schemas::MAX_CORNERS).map(|c| (c.x, c.y)).collect();
+        let expected: Vec<(f32, f32)> =
+            mine.corners.iter().take(shm_schemas::MAX_CORNERS).map(|c| (c.x, c.y)).collect();
         assert_eq!(theirs, expected, "{w}x{h}: corners differ");
         assert_eq!(set.edge_pixel_count as usize, mine.points.len());
         assert!(set.times.capture_ns <= set.times.received_ns && set.times.received_ns <= set.times.published_ns);
@@ -175,7 +206,11 @@ fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow(
     let (path, cell) = config(&d, "crash", &[]);
     let observer = Services::open("test-observer", &cell).unwrap();
     let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
-    let next = |pred: &dyn Fn(&RobotState) -> bool| until("a robot state", Duration::from_secs(60), || states.receive().unwrap().map(|s| *s.payload()).filter(|s| pred(s)));
+    let next = |pred: &dyn Fn(&RobotState) -> bool| {
+        until("a robot state", Duration::from_secs(60), || {
+            states.receive().unwrap().map(|s| *s.payload()).filter(|s| pred(s))
+        })
+    };
     // Consumers first, producer last.
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let mut control = Proc::start("ravs-control", &path, d.join("control.log"));
@@ -188,11 +223,19 @@ fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow(
     vision.kill();
     let killed = now_ns();
     let stale = next(&|s| !fresh(s));
-    assert!(stale.time_ns.saturating_sub(killed) <= 2 * period_ns + 15_000_000, "stale after {} ms", (stale.time_ns - killed) as f64 / 1e6);
+    assert!(
+        stale.time_ns.saturating_sub(killed) <= 2 * period_ns + 15_000_000,
+        "stale after {} ms",
+        (stale.time_ns - killed) as f64 / 1e6
+    );
     assert_eq!(stale.mode, shm_schemas::Mode::Hold as u32);
     // Holding: the joints ramp to rest within their acceleration limits (under 0.5 s here).
     let still = next(&|s| s.joint_velocities.iter().all(|v| *v == 0.0));
-    assert!(!fresh(&still) && still.time_ns - stale.time_ns < 1_000_000_000, "not at rest {} ms after going stale", (still.time_ns - stale.time_ns) / 1_000_000);
+    assert!(
+        !fresh(&still) && still.time_ns - stale.time_ns < 1_000_000_000,
+        "not at rest {} ms after going stale",
+        (still.time_ns - stale.time_ns) / 1_000_000
+    );
     assert!(camera.running() && control.running(), "camera and control keep running");
     let vision = Proc::start("ravs-vision", &path, d.join("vision2.log"));
     let back = next(&fresh);
@@ -218,9 +261,20 @@ fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
     let features = services.features().unwrap().subscriber_builder().create().unwrap();
     let mut camera = FramePublisher::new(&services).unwrap();
     until("vision's frame subscriber and listener", Duration::from_secs(30), || {
-        (services.frames().unwrap().dynamic_config().number_of_subscribers() > 0 && services.frame_events().unwrap().dynamic_config().number_of_listeners() > 0).then_some(())
+        (services.frames().unwrap().dynamic_config().number_of_subscribers() > 0
+            && services.frame_events().unwrap().dynamic_config().number_of_listeners() > 0)
+            .then_some(())
     });
-    let good = FrameHeader { schema: SCHEMA_VERSION, format: PixelFormat::Grey8 as u32, sequence: 0, capture_ns: now_ns(), exposure_us: 100, width: 64, height: 48, stride: 64 };
+    let good = FrameHeader {
+        schema: SCHEMA_VERSION,
+        format: PixelFormat::Grey8 as u32,
+        sequence: 0,
+        capture_ns: now_ns(),
+        exposure_us: 100,
+        width: 64,
+        height: 48,
+        stride: 64,
+    };
     let bad = [
         (FrameHeader { stride: 32, ..good }, 64 * 48, "stride 32 is smaller than a row of 64 bytes"),
         (FrameHeader { height: 480, ..good }, 64 * 48, "shorter than the 30720 that 64x480 at stride 64 need"),
@@ -235,7 +289,9 @@ fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
         until("vision's rejection in its log", Duration::from_secs(30), || (rejected() > k).then_some(()));
     }
     let seq = camera.publish(64, 48, PixelFormat::Grey8, 100, now_ns(), |p| p.copy_from_slice(&picture)).unwrap();
-    let set: FeatureSet = until("features of the good frame", Duration::from_secs(30), || features.receive().unwrap().map(|s| *s.payload()).filter(|s| s.frame_sequence == seq));
+    let set: FeatureSet = until("features of the good frame", Duration::from_secs(30), || {
+        features.receive().unwrap().map(|s| *s.payload()).filter(|s| s.frame_sequence == seq)
+    });
     assert_eq!(set.frames_rejected, 4);
     assert!(set.corner_count > 0);
     let log_file = vision.log.clone();
@@ -252,12 +308,24 @@ fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
 fn ravs_run_starts_all_three_shows_status_and_stops_them() {
     let d = scratch("run");
     let (path, _) = config(&d, "run", &[]);
-    let o = Command::new(ravs_binary()).args(["run", "--seconds", "4", "--config", path.to_str().unwrap()]).env("RAVS_LOG", "warn").output().unwrap();
+    let o = Command::new(ravs_binary())
+        .args(["run", "--seconds", "4", "--config", path.to_str().unwrap()])
+        .env("RAVS_LOG", "warn")
+        .output()
+        .unwrap();
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "{out}\n{err}");
-    assert!(out.lines().any(|l| l.contains(" fps | camera-to-features ") && l.contains("| control ") && l.contains(" px")), "{out}");
+    assert!(
+        out.lines().any(|l| l.contains(" fps | camera-to-features ") && l.contains("| control ") && l.contains(" px")),
+        "{out}"
+    );
     let last = out.lines().last().unwrap();
-    let seen: u64 = last.split(": ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or_else(|| panic!("{last}"));
+    let seen: u64 = last
+        .split(": ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{last}"));
     assert!(seen > 10, "{last}");
 }
 
@@ -272,10 +340,16 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     // VM's host takes them away for up to ~40 ms (cyclictest at SCHED_FIFO 80 under load),
     // and this test is about the loop and a real fault, not the tolerance (tests/bus.rs).
     let (path, cell) = config(&d, "loop", &[("fault_cycles = 10", "fault_cycles = 250")]);
-    let text = std::fs::read_to_string(&path).unwrap().replacen("drive = \"simulated\"", "drive = \"ethercat\"", 1).replacen("interface = \"ravs-bus0\"", &format!("interface = \"ravs-{bus}0\""), 1);
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replacen("drive = \"simulated\"", "drive = \"ethercat\"", 1)
+        .replacen("interface = \"ravs-bus0\"", &format!("interface = \"ravs-{bus}0\""), 1);
     std::fs::write(&path, text).unwrap();
     assert_eq!(cell.control.law, "ibvs");
-    let up = Command::new(ravs_binary()).args(["bus", "up", "--name", &bus, "--config", path.to_str().unwrap()]).output().unwrap();
+    let up = Command::new(ravs_binary())
+        .args(["bus", "up", "--name", &bus, "--config", path.to_str().unwrap()])
+        .output()
+        .unwrap();
     assert!(up.status.success(), "{}", String::from_utf8_lossy(&up.stderr));
     struct Down(String);
     impl Drop for Down {
@@ -329,7 +403,9 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     let mut reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
     reset.sequence = 1;
     commands.send_copy(reset).unwrap();
-    state("servoing after the reset", Duration::from_secs(20), &|s| servo(s) && s.faults & shm_schemas::faults::BUS == 0);
+    state("servoing after the reset", Duration::from_secs(20), &|s| {
+        servo(s) && s.faults & shm_schemas::faults::BUS == 0
+    });
     assert!(camera.terminate().success());
     assert!(vision.terminate().success());
     assert!(control.terminate().success());
@@ -341,8 +417,16 @@ fn ravs_run_reports_a_process_that_dies_and_stops_the_others() {
     // and ends with an error instead of going on (or restarting it) silently.
     let d = scratch("run-fail");
     let missing = d.join("no-such-dir");
-    let (path, _) = config(&d, "runfail", &[("source = \"synthetic\"", &format!("source = \"images\"\nimages = [{:?}]", missing.display().to_string()))]);
-    let o = Command::new(ravs_binary()).args(["run", "--seconds", "30", "--config", path.to_str().unwrap()]).env("RAVS_LOG", "warn").output().unwrap();
+    let (path, _) = config(
+        &d,
+        "runfail",
+        &[("source = \"synthetic\"", &format!("source = \"images\"\nimages = [{:?}]", missing.display().to_string()))],
+    );
+    let o = Command::new(ravs_binary())
+        .args(["run", "--seconds", "30", "--config", path.to_str().unwrap()])
+        .env("RAVS_LOG", "warn")
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success());
     assert!(err.contains("ravs-camera exited on its own") && err.contains("stopping the others"), "{err}");
@@ -371,7 +455,8 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
     }
     let d = scratch("slow-law");
     // The normal scheduler: the test process shares the machine with the other tests.
-    let (_, cell) = config(&d, "slow-law", &[("control = { cpus = [1], priority = 80 }", "control = { cpus = [], priority = 0 }")]);
+    let (_, cell) =
+        config(&d, "slow-law", &[("control = { cpus = [1], priority = 80 }", "control = { cpus = [], priority = 0 }")]);
     let vision = Services::open("test-vision", &cell).unwrap();
     let features = vision.features().unwrap().publisher_builder().create().unwrap();
     let ready = vision.feature_events().unwrap().notifier_builder().create().unwrap();

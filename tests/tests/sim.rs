@@ -9,7 +9,15 @@ fn sim_json_has_the_documented_keys_and_plots_are_written() {
     let (out, err) = text(&o);
     assert!(o.status.success(), "{err}");
     let m: serde_json::Value = serde_json::from_str(&out).unwrap();
-    for key in ["converged", "iterations", "final_error_px", "overshoot_px", "max_path_deviation_px", "min_border_distance_px", "steady_state_rms_px"] {
+    for key in [
+        "converged",
+        "iterations",
+        "final_error_px",
+        "overshoot_px",
+        "max_path_deviation_px",
+        "min_border_distance_px",
+        "steady_state_rms_px",
+    ] {
         assert!(m.get(key).is_some(), "no {key} in {out}");
     }
     assert_eq!(m["converged"], true);
@@ -29,7 +37,9 @@ fn sim_lists_scenarios_and_runs_a_file() {
     }
     let d = scratch("sim-file");
     let f = d.join("mine.toml");
-    let a = sim::Scenario::built_in_text("A").replace("name = \"A\"", "name = \"mine\"").replace("duration_s = 6.0", "duration_s = 0.2");
+    let a = sim::Scenario::built_in_text("A")
+        .replace("name = \"A\"", "name = \"mine\"")
+        .replace("duration_s = 6.0", "duration_s = 0.2");
     std::fs::write(&f, a).unwrap();
     let o = ravs(&["sim", f.to_str().unwrap(), "--ideal-features"]);
     let (out, err) = text(&o);
@@ -46,7 +56,11 @@ fn sim_refuses_unknown_scenarios_and_bad_files() {
     assert!(err.contains("no scenario \"Z\": expected one of A, B, C, visp-4pts, track-line, track-sine"), "{err}");
     let d = scratch("sim-bad");
     let f = d.join("bad.toml");
-    std::fs::write(&f, sim::Scenario::built_in_text("A").replace("vision_hz", "vison_hz").replace("[run]", "[run]\nvison_hz = 3")).unwrap();
+    std::fs::write(
+        &f,
+        sim::Scenario::built_in_text("A").replace("vision_hz", "vison_hz").replace("[run]", "[run]\nvison_hz = 3"),
+    )
+    .unwrap();
     let o = ravs(&["sim", f.to_str().unwrap()]);
     let (_, err) = text(&o);
     assert!(!o.status.success());

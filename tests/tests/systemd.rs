@@ -14,7 +14,12 @@ fn repo() -> &'static Path {
 #[test]
 fn installed_units_pass_systemd_analyze_verify() {
     let root = scratch("systemd-root");
-    let o = Command::new("bash").arg(repo().join("rt-config/systemd/install.sh")).arg("--root").arg(&root).output().unwrap();
+    let o = Command::new("bash")
+        .arg(repo().join("rt-config/systemd/install.sh"))
+        .arg("--root")
+        .arg(&root)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let units = root.join("etc/systemd/system");
     // The units name their final paths; verify them against the tree they were installed in.
@@ -23,19 +28,36 @@ fn installed_units_pass_systemd_analyze_verify() {
     for u in ["ravs-camera.service", "ravs-vision.service", "ravs-control.service", "ravs.target"] {
         let text = std::fs::read_to_string(units.join(u)).unwrap();
         if u.ends_with(".service") {
-            for key in ["Type=notify", "WatchdogSec=", "Restart=on-failure", "User=ravs", "NoNewPrivileges=yes", "ProtectSystem=strict", "LimitRTPRIO=", "LimitMEMLOCK=", "CapabilityBoundingSet="] {
+            for key in [
+                "Type=notify",
+                "WatchdogSec=",
+                "Restart=on-failure",
+                "User=ravs",
+                "NoNewPrivileges=yes",
+                "ProtectSystem=strict",
+                "LimitRTPRIO=",
+                "LimitMEMLOCK=",
+                "CapabilityBoundingSet=",
+            ] {
                 assert!(text.contains(key), "{u} lacks {key}");
             }
         }
-        let text = text.replace("/usr/local/", &format!("{}/usr/local/", root.display())).replace("/etc/ravs", &format!("{}/etc/ravs", root.display()));
+        let text = text
+            .replace("/usr/local/", &format!("{}/usr/local/", root.display()))
+            .replace("/etc/ravs", &format!("{}/etc/ravs", root.display()));
         std::fs::write(check.join(u), text).unwrap();
         files.push(check.join(u));
     }
-    let o = Command::new("systemd-analyze").arg("verify").args(&files).output().expect("systemd-analyze (apt install systemd; .ci/run does)");
+    let o = Command::new("systemd-analyze")
+        .arg("verify")
+        .args(&files)
+        .output()
+        .expect("systemd-analyze (apt install systemd; .ci/run does)");
     let out = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success() && out.trim().is_empty(), "systemd-analyze verify:\n{out}");
     // The installed configuration is the demo profile, and valid.
-    let o = Command::new(ravs_binary()).args(["config", "check"]).arg(root.join("etc/ravs/cell.toml")).output().unwrap();
+    let o =
+        Command::new(ravs_binary()).args(["config", "check"]).arg(root.join("etc/ravs/cell.toml")).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
@@ -61,15 +83,17 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
             }
         }
     }
-    let mut child = Reaped(Command::new(ravs_binary().with_file_name("ravs-control"))
-        .arg("--config")
-        .arg(&config)
-        .env("NOTIFY_SOCKET", &socket)
-        .env("WATCHDOG_USEC", "200000")
-        .env("RAVS_LOG", "warn")
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap());
+    let mut child = Reaped(
+        Command::new(ravs_binary().with_file_name("ravs-control"))
+            .arg("--config")
+            .arg(&config)
+            .env("NOTIFY_SOCKET", &socket)
+            .env("WATCHDOG_USEC", "200000")
+            .env("RAVS_LOG", "warn")
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
     let mut seen = String::new();
     let mut buf = [0u8; 4096];
     let deadline = Instant::now() + Duration::from_secs(30);
@@ -92,7 +116,11 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     commands.send_copy(reset).unwrap();
     let allowed = format!("WATCHDOG_USEC={}", ethercat::drives::RECOVERY_BOUND.as_micros());
     until(&mut seen, &|s| s.split_once(&allowed).is_some_and(|(_, after)| after.contains("WATCHDOG_USEC=200000")));
-    rustix::process::kill_process(rustix::process::Pid::from_raw(child.0.id() as i32).unwrap(), rustix::process::Signal::TERM).unwrap();
+    rustix::process::kill_process(
+        rustix::process::Pid::from_raw(child.0.id() as i32).unwrap(),
+        rustix::process::Signal::TERM,
+    )
+    .unwrap();
     assert!(child.0.wait().unwrap().success());
     while let Ok(n) = listener.recv(&mut buf) {
         seen.push_str(&String::from_utf8_lossy(&buf[..n]));

@@ -4,8 +4,8 @@ use clap::Parser;
 use mock_slave::options::MockOptions;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// A chain of software EtherCAT slaves on a network interface (one end of a veth pair).
 #[derive(Parser)]
@@ -22,7 +22,10 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
     let a = Args::parse();
     let bad = |what: &str| {
         eprintln!("error: {what}");
@@ -38,10 +41,19 @@ fn main() -> ExitCode {
             return bad(&format!("cannot handle signal {sig}: {e}"));
         }
     }
-    realtime::apply("mock slave", &rt_config::Scheduling { cpus: a.options.cpus.clone(), priority: a.options.priority.unwrap_or(0) });
+    realtime::apply(
+        "mock slave",
+        &rt_config::Scheduling { cpus: a.options.cpus.clone(), priority: a.options.priority.unwrap_or(0) },
+    );
     match mock_slave::run(&cfg, &stop) {
         Ok(n) => {
-            tracing::info!(answered = n.answered, dropped = n.dropped, delayed = n.delayed, malformed = n.malformed, "mock slaves stopped");
+            tracing::info!(
+                answered = n.answered,
+                dropped = n.dropped,
+                delayed = n.delayed,
+                malformed = n.malformed,
+                "mock slaves stopped"
+            );
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -4,7 +4,11 @@
 use std::process::Command;
 
 fn run(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_ravs-mock-slave")).args(args).env("RUST_LOG", "error").output().expect("run ravs-mock-slave");
+    let o = Command::new(env!("CARGO_BIN_EXE_ravs-mock-slave"))
+        .args(args)
+        .env("RUST_LOG", "error")
+        .output()
+        .expect("run ravs-mock-slave");
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned())
 }
 

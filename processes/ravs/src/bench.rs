@@ -1,15 +1,15 @@
 //! `ravs bench vision`: per-stage and total frame times of the CPU pipeline.
 
 use crate::detectors::detector_parser;
-use vision::Preset;
 use crate::load::load_image;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
+use vision::Preset;
 use vision::{EdgeDetector, Frame, GreyView};
 
 /// Benchmark subcommands.
@@ -72,14 +72,28 @@ impl ServoLaw {
     fn new() -> Result<Self> {
         use nalgebra::Point2;
         let camera = servo::PinholeCamera::ideal(800.0, 800.0, 319.5, 239.5)?;
-        let square = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(x, y)| Point2::new(319.5 + 100.0 * x, 239.5 + 100.0 * y));
+        let square = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .map(|(x, y)| Point2::new(319.5 + 100.0 * x, 239.5 + 100.0 * y));
         let desired = square.iter().map(|p| servo::PointFeature { n: camera.normalise(*p), z: 0.5 }).collect();
-        let task = servo::Task::new(desired, servo::Gain::Adaptive { at_zero: 4.0, at_infinity: 1.0, slope_at_zero: 30.0 }, servo::InteractionAt::Mean, servo::DepthMode::Current)?;
+        let task = servo::Task::new(
+            desired,
+            servo::Gain::Adaptive { at_zero: 4.0, at_infinity: 1.0, slope_at_zero: 30.0 },
+            servo::InteractionAt::Mean,
+            servo::DepthMode::Current,
+        )?;
         let mut matcher = servo::Correspondence::new(4, 20.0, 64);
         matcher.acquire(&square);
         let mut corners: Vec<Point2<f64>> = square.to_vec();
         corners.extend((0..16).map(|i| Point2::new(40.0 * i as f64, 470.0 - 7.0 * i as f64)));
-        Ok(Self { task, matcher, motion: servo::TargetMotion::new(4, servo::MotionNoise::default()), corners, matched: vec![Point2::origin(); 4], current: vec![servo::PointFeature { n: Point2::origin(), z: 0.5 }; 4], errors: vec![nalgebra::Vector2::zeros(); 4] })
+        Ok(Self {
+            task,
+            matcher,
+            motion: servo::TargetMotion::new(4, servo::MotionNoise::default()),
+            corners,
+            matched: vec![Point2::origin(); 4],
+            current: vec![servo::PointFeature { n: Point2::origin(), z: 0.5 }; 4],
+            errors: vec![nalgebra::Vector2::zeros(); 4],
+        })
     }
 
     /// The twist for frame `k`: the target drifts by a tenth of a pixel a frame.
@@ -92,7 +106,9 @@ impl ServoLaw {
             self.matcher.acquire(&self.corners[..4]);
             return servo::Twist::zeros();
         }
-        for ((c, e), (m, d)) in self.current.iter_mut().zip(self.errors.iter_mut()).zip(self.matched.iter().zip(self.task.desired())) {
+        for ((c, e), (m, d)) in
+            self.current.iter_mut().zip(self.errors.iter_mut()).zip(self.matched.iter().zip(self.task.desired()))
+        {
             c.n = nalgebra::Point2::new((m.x - 319.5) / 800.0, (m.y - 239.5) / 800.0);
             *e = c.n - d.n;
         }
@@ -103,7 +119,7 @@ impl ServoLaw {
 
 fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
     use kinematics::dls::solve_at;
-    use kinematics::{kr16, DlsParams, Joints, Limiter, Twist};
+    use kinematics::{DlsParams, Joints, Limiter, Twist, kr16};
     use std::time::Instant;
     if a.cycles == 0 {
         bail!("--cycles 0: need at least one cycle");
@@ -113,7 +129,12 @@ fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
     let params = DlsParams::default();
     let mut q = Joints::new(0.1, -1.3, 1.5, 0.2, 0.6, 0.0);
     let mut prev = Joints::zeros();
-    let (mut jac, mut dls, mut lim, mut total) = (Vec::with_capacity(a.cycles), Vec::with_capacity(a.cycles), Vec::with_capacity(a.cycles), Vec::with_capacity(a.cycles));
+    let (mut jac, mut dls, mut lim, mut total) = (
+        Vec::with_capacity(a.cycles),
+        Vec::with_capacity(a.cycles),
+        Vec::with_capacity(a.cycles),
+        Vec::with_capacity(a.cycles),
+    );
     let mut law = ServoLaw::new()?;
     let mut servo = Vec::with_capacity(a.cycles / 9 + 1);
     for k in 0..a.cycles {
@@ -141,7 +162,13 @@ fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
         q += qd * 0.001;
         prev = qd;
     }
-    let rows = [("jacobian", micro(jac)), ("dls", micro(dls)), ("limits", micro(lim)), ("total", micro(total)), ("servo_law", micro(servo))];
+    let rows = [
+        ("jacobian", micro(jac)),
+        ("dls", micro(dls)),
+        ("limits", micro(lim)),
+        ("total", micro(total)),
+        ("servo_law", micro(servo)),
+    ];
     if a.json {
         let map: BTreeMap<&str, &MicroStat> = rows.iter().map(|(k, v)| (*k, v)).collect();
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({"cycles": a.cycles, "stages": map}))?);
@@ -267,7 +294,8 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
     if a.frames == 0 {
         bail!("--frames 0: need at least one timed frame");
     }
-    let sizes = if a.sizes.is_empty() { vec![(256, 256), (512, 512), (1024, 960), (4096, 2160)] } else { a.sizes.clone() };
+    let sizes =
+        if a.sizes.is_empty() { vec![(256, 256), (512, 512), (1024, 960), (4096, 2160)] } else { a.sizes.clone() };
     let source = a.image.as_ref().map(|p| load_image(p).map(|i| (p, i))).transpose()?;
     // Grey frames: the colour gradient is CPU-only, and grey is what the camera sends.
     let params = vision::DetectorParams { chains: !a.no_chains, ..a.detector.params() };
@@ -304,7 +332,10 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
             }
         }
         if let (_, _, failed @ 1..) = det.counts() {
-            bail!("{failed} frames failed on the GPU ({}); the timings would mix devices", det.last_error().unwrap_or("?"));
+            bail!(
+                "{failed} frames failed on the GPU ({}); the timings would mix devices",
+                det.last_error().unwrap_or("?")
+            );
         }
         let equal = if let Some(cpu) = &mut cpu {
             let g = det.detect(Frame::Grey(view))?;
@@ -314,7 +345,12 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
             let same_corners = corners.len() == c.corners.len()
                 && corners.iter().zip(c.corners).all(|(a, b)| (a.x - b.x).abs() <= 1e-3 && (a.y - b.y).abs() <= 1e-3);
             if differ > 0 || !same_corners || th != c.thresholds {
-                bail!("{w}x{h}: {device} differs from the CPU path: {differ} edge pixels, corners {} vs {}, thresholds {th:?} vs {:?}", corners.len(), c.corners.len(), c.thresholds);
+                bail!(
+                    "{w}x{h}: {device} differs from the CPU path: {differ} edge pixels, corners {} vs {}, thresholds {th:?} vs {:?}",
+                    corners.len(),
+                    c.corners.len(),
+                    c.thresholds
+                );
             }
             Some(true)
         } else {

@@ -2,9 +2,9 @@
 //! dedicated thread with the control process's scheduling, the joint limiter and the drives'
 //! CSP exchange each cycle, timed into histograms.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
-use ethercat::drives::{bring_up, Drives};
+use ethercat::drives::{Drives, bring_up};
 use ethercat::timing::{Summary, Timing};
 use kinematics::{Joints, Limiter};
 use realtime::Periodic;
@@ -72,7 +72,8 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
     let interface = a.interface.clone().unwrap_or(cell.bus.interface.clone());
     let b = &cell.bus;
     let cycle_ns = b.cycle_us * 1000;
-    let master = bring_up(&interface, (b.vendor, b.product, b.revision), cycle_ns, |s| tracing::info!("bus: {s}")).with_context(|| format!("bringing up the bus on {interface}"))?;
+    let master = bring_up(&interface, (b.vendor, b.product, b.revision), cycle_ns, |s| tracing::info!("bus: {s}"))
+        .with_context(|| format!("bringing up the bus on {interface}"))?;
     let chain = cell.robot.chain()?;
     let limiter = Limiter::new(*chain.limits(), cycle_ns as f64 * 1e-9)?;
     let axes = ethercat::axes::from_cell(&cell)?;
@@ -123,9 +124,16 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
-        println!("{} cycles of {} µs on {interface}, priority {}: {} overruns, {} with a wrong working counter", r.cycles, b.cycle_us, a.priority, r.overruns, r.lost_cycles);
+        println!(
+            "{} cycles of {} µs on {interface}, priority {}: {} overruns, {} with a wrong working counter",
+            r.cycles, b.cycle_us, a.priority, r.overruns, r.lost_cycles
+        );
         println!("{:<18} {:>9} {:>9} {:>9} {:>9}", "µs", "p50", "p99", "p99.9", "max");
-        for (name, p) in [("wake-up latency", &r.wakeup_latency_us), ("bus round trip", &r.bus_roundtrip_us), ("compute", &r.compute_us)] {
+        for (name, p) in [
+            ("wake-up latency", &r.wakeup_latency_us),
+            ("bus round trip", &r.bus_roundtrip_us),
+            ("compute", &r.compute_us),
+        ] {
             println!("{name:<18} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", p.p50, p.p99, p.p999, p.max);
         }
     }

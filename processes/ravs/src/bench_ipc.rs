@@ -3,8 +3,8 @@
 //! copying baseline), in the same run; then camera-to-features latency per stage with the real
 //! camera and vision processes at 4096x2160.
 
-use crate::bench::{micro, MicroStat};
-use anyhow::{bail, Context, Result};
+use crate::bench::{MicroStat, micro};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use ipc::clock::now_ns;
 use ipc::{FramePublisher, FrameReader, Services};
@@ -12,8 +12,8 @@ use serde::Serialize;
 use shm_schemas::{FrameHeader, PixelFormat, SCHEMA_VERSION};
 use std::io::{Read, Write};
 use std::process::{Command, ExitCode, Stdio};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// Arguments of `ravs bench ipc`.
@@ -58,13 +58,25 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
     let (_, cell) = bench_cell("ipc", "rgb", "images", 110.0)?;
     let services = Services::open("bench", &cell)?;
     let mut rows = Vec::new();
-    for (payload, w, h, format, n) in [("64 B", 8, 8, PixelFormat::Grey8, a.messages), ("4096x2160 grey", 4096, 2160, PixelFormat::Grey8, a.frames), ("4096x2160 RGB", 4096, 2160, PixelFormat::Rgb8, a.frames)] {
+    for (payload, w, h, format, n) in [
+        ("64 B", 8, 8, PixelFormat::Grey8, a.messages),
+        ("4096x2160 grey", 4096, 2160, PixelFormat::Grey8, a.frames),
+        ("4096x2160 RGB", 4096, 2160, PixelFormat::Rgb8, a.frames),
+    ] {
         let bytes = w * h * format.bytes_per_pixel();
         let ravs = through_ravs(&cell, &services, w, h, format, n)?;
         let raw = through_iceoryx2(&cell, &services, w, h, format, n, false)?;
         let raw_event = through_iceoryx2(&cell, &services, w, h, format, n, true)?;
         let uds = through_socket(&cell, bytes, n)?;
-        rows.push(Row { payload: payload.into(), bytes, samples: n, ravs: micro(ravs), iceoryx2: micro(raw), iceoryx2_event: micro(raw_event), unix_socket: micro(uds) });
+        rows.push(Row {
+            payload: payload.into(),
+            bytes,
+            samples: n,
+            ravs: micro(ravs),
+            iceoryx2: micro(raw),
+            iceoryx2_event: micro(raw_event),
+            unix_socket: micro(uds),
+        });
     }
     let stages = if a.pipeline_seconds > 0.0 { pipeline(a.pipeline_seconds)? } else { Vec::new() };
     if a.json {
@@ -72,10 +84,21 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     println!("one-way latency, µs (median / p99 / max)");
-    println!("{:<16} {:>10} {:>26} {:>26} {:>26} {:>26}", "payload", "bytes", "ravs", "raw iceoryx2", "raw + event", "unix socket");
+    println!(
+        "{:<16} {:>10} {:>26} {:>26} {:>26} {:>26}",
+        "payload", "bytes", "ravs", "raw iceoryx2", "raw + event", "unix socket"
+    );
     let f = |s: &MicroStat| format!("{:.1} / {:.1} / {:.1}", s.median_us, s.p99_us, s.max_us);
     for r in &rows {
-        println!("{:<16} {:>10} {:>26} {:>26} {:>26} {:>26}", r.payload, r.bytes, f(&r.ravs), f(&r.iceoryx2), f(&r.iceoryx2_event), f(&r.unix_socket));
+        println!(
+            "{:<16} {:>10} {:>26} {:>26} {:>26} {:>26}",
+            r.payload,
+            r.bytes,
+            f(&r.ravs),
+            f(&r.iceoryx2),
+            f(&r.iceoryx2_event),
+            f(&r.unix_socket)
+        );
     }
     if !stages.is_empty() {
         println!("\ncamera-to-features at 4096x2160 grey, ms (median / p99 / max; stored µs read as ms)");
@@ -112,7 +135,12 @@ type Receiver<'a> = Box<dyn FnMut() -> Result<Option<u64>> + 'a>;
 
 /// Runs `send(i)` for each sample once the receiver has taken the previous one; the receiver
 /// thread opens its own node for `cell`, builds its side with `make`, and busy-polls it.
-fn paced<M>(cell: &rt_config::CellConfig, n: usize, mut send: impl FnMut(usize) -> Result<()>, make: M) -> Result<Vec<Duration>>
+fn paced<M>(
+    cell: &rt_config::CellConfig,
+    n: usize,
+    mut send: impl FnMut(usize) -> Result<()>,
+    make: M,
+) -> Result<Vec<Duration>>
 where
     M: for<'s> FnOnce(&'s Services) -> Result<Receiver<'s>> + Send,
 {
@@ -156,7 +184,14 @@ where
     })
 }
 
-fn through_ravs(cell: &rt_config::CellConfig, services: &Services, w: usize, h: usize, format: PixelFormat, n: usize) -> Result<Vec<Duration>> {
+fn through_ravs(
+    cell: &rt_config::CellConfig,
+    services: &Services,
+    w: usize,
+    h: usize,
+    format: PixelFormat,
+    n: usize,
+) -> Result<Vec<Duration>> {
     let mut publisher = FramePublisher::new(services)?;
     paced(
         cell,
@@ -180,11 +215,25 @@ fn through_ravs(cell: &rt_config::CellConfig, services: &Services, w: usize, h: 
 /// Bare iceoryx2 calls on the same service; with `event`, also the wake-up notification the
 /// ravs layer sends (the like-for-like comparison).
 #[allow(clippy::too_many_arguments)]
-fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize, h: usize, format: PixelFormat, n: usize, event: bool) -> Result<Vec<Duration>> {
+fn through_iceoryx2(
+    cell: &rt_config::CellConfig,
+    services: &Services,
+    w: usize,
+    h: usize,
+    format: PixelFormat,
+    n: usize,
+    event: bool,
+) -> Result<Vec<Duration>> {
     let factory = services.frames()?;
     let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("raw iceoryx2: {e:?}");
-    let notifier = if event { Some(services.frame_events()?.notifier_builder().create().map_err(|e| iox(&e))?) } else { None };
-    let publisher = factory.publisher_builder().initial_max_slice_len(services.max_frame_bytes()).max_loaned_samples(2).create().map_err(|e| iox(&e))?;
+    let notifier =
+        if event { Some(services.frame_events()?.notifier_builder().create().map_err(|e| iox(&e))?) } else { None };
+    let publisher = factory
+        .publisher_builder()
+        .initial_max_slice_len(services.max_frame_bytes())
+        .max_loaned_samples(2)
+        .create()
+        .map_err(|e| iox(&e))?;
     let bytes = w * h * format.bytes_per_pixel();
     paced(
         cell,
@@ -192,7 +241,16 @@ fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize,
         |_| {
             let stamp = now_ns();
             let mut sample = publisher.loan_slice_uninit(bytes).map_err(|e| iox(&e))?;
-            *sample.user_header_mut() = FrameHeader { schema: SCHEMA_VERSION, format: format as u32, sequence: 0, capture_ns: stamp, exposure_us: 0, width: w as u32, height: h as u32, stride: (w * format.bytes_per_pixel()) as u32 };
+            *sample.user_header_mut() = FrameHeader {
+                schema: SCHEMA_VERSION,
+                format: format as u32,
+                sequence: 0,
+                capture_ns: stamp,
+                exposure_us: 0,
+                width: w as u32,
+                height: h as u32,
+                stride: (w * format.bytes_per_pixel()) as u32,
+            };
             for b in sample.payload_mut().iter_mut().take(64) {
                 b.write(1);
             }
@@ -206,7 +264,9 @@ fn through_iceoryx2(cell: &rt_config::CellConfig, services: &Services, w: usize,
         |services| {
             let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("raw iceoryx2: {e:?}");
             let subscriber = services.frames()?.subscriber_builder().create().map_err(|e| iox(&e))?;
-            Ok(Box::new(move || Ok(subscriber.receive().map_err(|e| iox(&e))?.map(|s| now_ns() - s.user_header().capture_ns))))
+            Ok(Box::new(move || {
+                Ok(subscriber.receive().map_err(|e| iox(&e))?.map(|s| now_ns() - s.user_header().capture_ns))
+            }))
         },
     )
 }
@@ -245,10 +305,20 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
     let features = services.features()?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let exe = std::env::current_exe()?;
     let bin = exe.parent().context("bin dir")?;
-    let spawn = |name: &str| Command::new(bin.join(name)).arg("--config").arg(&config).env("RAVS_LOG", "warn").stdin(Stdio::null()).stdout(Stdio::null()).spawn().with_context(|| format!("starting {name}"));
+    let spawn = |name: &str| {
+        Command::new(bin.join(name))
+            .arg("--config")
+            .arg(&config)
+            .env("RAVS_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .with_context(|| format!("starting {name}"))
+    };
     let mut vision = spawn("ravs-vision")?;
     let mut camera = spawn("ravs-camera")?;
-    let (mut transport, mut edges, mut corners, mut publish, mut total) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut transport, mut edges, mut corners, mut publish, mut total) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let start = Instant::now();
     while start.elapsed().as_secs_f64() < seconds {
         match features.receive() {
@@ -266,7 +336,10 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
         }
     }
     for c in [&mut camera, &mut vision] {
-        let _ = rustix::process::kill_process(rustix::process::Pid::from_raw(c.id() as i32).expect("pid"), rustix::process::Signal::TERM);
+        let _ = rustix::process::kill_process(
+            rustix::process::Pid::from_raw(c.id() as i32).expect("pid"),
+            rustix::process::Signal::TERM,
+        );
         let _ = c.wait();
     }
     if total.is_empty() {

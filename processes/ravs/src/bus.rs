@@ -1,10 +1,10 @@
 //! `ravs bus`: the mock EtherCAT bus (up, down, fault injection) and what SOEM finds on the
 //! configured interface (scan, optionally through OP and back).
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use ethercat::axes;
-use ethercat::drives::{bring_up, Drives};
+use ethercat::drives::{Drives, bring_up};
 use mock_slave::bus::{self, BusNames};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -88,8 +88,9 @@ fn names(which: &NameArgs) -> Result<BusNames> {
         return Ok(BusNames::new(n)?);
     }
     let cell = cell(&which.config)?;
-    BusNames::for_interface(&cell.bus.interface)
-        .with_context(|| format!("bus.interface {:?} is not a mock bus interface (ravs-NAME0); give --name", cell.bus.interface))
+    BusNames::for_interface(&cell.bus.interface).with_context(|| {
+        format!("bus.interface {:?} is not a mock bus interface (ravs-NAME0); give --name", cell.bus.interface)
+    })
 }
 
 /// Runs a `ravs bus` subcommand.
@@ -110,7 +111,14 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
             let args = mock.to_args();
             let exe = std::env::current_exe()?.parent().context("locating ravs-mock-slave")?.join("ravs-mock-slave");
             bus::up(&n, &exe, &args)?;
-            println!("mock bus up: {} drives behind {} (namespace {}); master interface {}; control {}", mock.slaves, n.slave, n.netns, n.master, n.control.display());
+            println!(
+                "mock bus up: {} drives behind {} (namespace {}); master interface {}; control {}",
+                mock.slaves,
+                n.slave,
+                n.netns,
+                n.master,
+                n.control.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         BusCommand::Down(w) => {
@@ -121,7 +129,8 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
         }
         BusCommand::Fault(a) => {
             let n = names(&a.which)?;
-            let answer = mock_slave::send_command(&n.control, &a.command).with_context(|| format!("mock bus control socket {}", n.control.display()))?;
+            let answer = mock_slave::send_command(&n.control, &a.command)
+                .with_context(|| format!("mock bus control socket {}", n.control.display()))?;
             println!("{answer}");
             Ok(ExitCode::SUCCESS)
         }
@@ -135,9 +144,21 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     let mut m = ethercat::Master::open(&interface)?;
     let found = m.scan()?;
     println!("{} slaves on {interface}:", found.len());
-    println!("{:>3}  {:<26} {:>10} {:>10} {:>10}  {:<10} {:>4}", "pos", "name", "vendor", "product", "revision", "state", "DC");
+    println!(
+        "{:>3}  {:<26} {:>10} {:>10} {:>10}  {:<10} {:>4}",
+        "pos", "name", "vendor", "product", "revision", "state", "DC"
+    );
     for s in &found {
-        println!("{:>3}  {:<26} {:#010x} {:#010x} {:#010x}  {:<10} {:>4}", s.position, s.name, s.vendor, s.product, s.revision, ethercat::master::al_state_text(s.state), if s.dc { "yes" } else { "no" });
+        println!(
+            "{:>3}  {:<26} {:#010x} {:#010x} {:#010x}  {:<10} {:>4}",
+            s.position,
+            s.name,
+            s.vendor,
+            s.product,
+            s.revision,
+            ethercat::master::al_state_text(s.state),
+            if s.dc { "yes" } else { "no" }
+        );
     }
     if !a.op {
         return Ok(ExitCode::SUCCESS);
@@ -167,7 +188,10 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
         periodic.wait(ipc::clock::now_ns());
     }
     let rt = ethercat::timing::Timing::summary(&drives.timing.roundtrip);
-    println!("  {cycles} cycles, {} with a wrong working counter; round trip median {:.0} µs, p99 {:.0} µs", drives.lost_cycles, rt.p50, rt.p99);
+    println!(
+        "  {cycles} cycles, {} with a wrong working counter; round trip median {:.0} µs, p99 {:.0} µs",
+        drives.lost_cycles, rt.p50, rt.p99
+    );
     if enabled_at.is_none() {
         bail!("the drives did not reach operation enabled: {:?}", drives.states());
     }

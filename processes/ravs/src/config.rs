@@ -1,6 +1,6 @@
 //! `ravs config`: check a cell configuration, or print a shipped profile.
 
-use anyhow::{bail, Result};
+use anyhow::{Result, bail};
 use clap::Subcommand;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -29,7 +29,10 @@ pub fn run(c: ConfigCommand) -> Result<ExitCode> {
             let origin = file.map(|f| f.display().to_string()).unwrap_or_else(|| "built-in demo profile".into());
             println!("{origin}: valid");
             println!("  cell       {}", cfg.cell.name);
-            println!("  camera     {:?} {}x{} {:?} at {} Hz", cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.format, cfg.camera.rate_hz);
+            println!(
+                "  camera     {:?} {}x{} {:?} at {} Hz",
+                cfg.camera.source, cfg.camera.width, cfg.camera.height, cfg.camera.format, cfg.camera.rate_hz
+            );
             println!("  vision     {} σ={} on {:?}", cfg.vision.detector, cfg.vision.sigma, cfg.vision.device);
             let home = kinematics::Joints::from_fn(|i, _| cfg.robot.home_deg[i].to_radians());
             let p = chain.forward(&home).translation.vector;

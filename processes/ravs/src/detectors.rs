@@ -5,12 +5,14 @@ use vision::{Colour, DetectorParams, Preset, ThresholdMode};
 
 /// Parses a detector name into its preset (clap lists the possible names).
 pub fn detector_parser() -> impl TypedValueParser<Value = Preset> {
-    PossibleValuesParser::new(Preset::ALL.map(|(_, n)| n)).map(|n| Preset::from_name(&n).expect("clap checked the name"))
+    PossibleValuesParser::new(Preset::ALL.map(|(_, n)| n))
+        .map(|n| Preset::from_name(&n).expect("clap checked the name"))
 }
 
 /// Parses a device name: auto, gpu or cpu.
 pub fn device_parser() -> impl TypedValueParser<Value = vision_gpu::DeviceChoice> {
-    PossibleValuesParser::new(vision_gpu::DeviceChoice::ALL.map(|(_, n)| n)).map(|n| vision_gpu::DeviceChoice::from_name(&n).expect("clap checked the name"))
+    PossibleValuesParser::new(vision_gpu::DeviceChoice::ALL.map(|(_, n)| n))
+        .map(|n| vision_gpu::DeviceChoice::from_name(&n).expect("clap checked the name"))
 }
 
 /// Options that adjust a named detector.

@@ -1,15 +1,15 @@
 //! `ravs edges`: edge maps, corner lists and overlays for images on disk.
 
 use crate::detectors::detector_parser;
-use vision::Preset;
 use crate::load::{image_files, load_image};
 use crate::progress::bar;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use vision::Features;
+use vision::Preset;
 use vision_gpu::{Detector, DeviceChoice};
 
 /// Arguments of `ravs edges`.
@@ -81,7 +81,11 @@ pub fn run(a: EdgesArgs) -> Result<ExitCode> {
     if failed.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
-        eprintln!("{} failed: {}", failed.len(), failed.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+        eprintln!(
+            "{} failed: {}",
+            failed.len(),
+            failed.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
         Ok(ExitCode::FAILURE)
     }
 }
@@ -103,12 +107,15 @@ fn process(det: &mut Detector, input: &Path, outs: &Outputs) -> Result<()> {
 
 fn save_edges(f: &Features<'_>, path: &Path) -> Result<()> {
     let e = f.edges;
-    let img = image::GrayImage::from_raw(e.width() as u32, e.height() as u32, e.as_slice().to_vec()).expect("plane size");
+    let img =
+        image::GrayImage::from_raw(e.width() as u32, e.height() as u32, e.as_slice().to_vec()).expect("plane size");
     img.save(path).with_context(|| format!("{}: cannot write edge map", path.display()))
 }
 
 fn save_corners(f: &Features<'_>, path: &Path) -> Result<()> {
-    let mut out = std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?);
+    let mut out = std::io::BufWriter::new(
+        std::fs::File::create(path).with_context(|| format!("{}: cannot create", path.display()))?,
+    );
     writeln!(out, "x,y,response")?;
     for c in f.corners {
         writeln!(out, "{:.3},{:.3},{}", c.x, c.y, c.response)?;

@@ -1,17 +1,17 @@
 //! `ravs eval bsds`: the BSDS500 boundary benchmark on a detector's output or on given maps.
 
 use crate::detectors::detector_parser;
-use vision::Preset;
 use crate::load::{image_files, load_image};
 use crate::progress::bar;
-use anyhow::{bail, Context, Result};
-use bsds::{collect, evaluate_image, load_ground_truth, ImageCounts, Summary};
+use anyhow::{Context, Result, bail};
+use bsds::{ImageCounts, Summary, collect, evaluate_image, load_ground_truth};
 use clap::{Args, Subcommand};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use vision::metrics::{edge_measures, EdgeMeasures};
+use vision::Preset;
+use vision::metrics::{EdgeMeasures, edge_measures};
 use vision::{EdgeDetector, Plane};
 
 /// Evaluation subcommands.
@@ -162,7 +162,11 @@ fn bsds_eval(a: BsdsArgs) -> Result<ExitCode> {
             ecd: m.ecd,
         })
         .collect();
-    let total = measures.iter().fold(EdgeMeasures::default(), |t, m| EdgeMeasures { ep: t.ep + m.ep, nfcd: t.nfcd + m.nfcd, ecd: t.ecd + m.ecd });
+    let total = measures.iter().fold(EdgeMeasures::default(), |t, m| EdgeMeasures {
+        ep: t.ep + m.ep,
+        nfcd: t.nfcd + m.nfcd,
+        ecd: t.ecd + m.ecd,
+    });
     let report = Report {
         source,
         summary: &s,
@@ -257,7 +261,13 @@ fn evaluate_one(p: &Prediction, a: &BsdsArgs) -> Result<ImageCounts> {
     let gts = load_ground_truth(&gt_path)?;
     let (w, h) = (p.map.width(), p.map.height());
     if (gts[0].width, gts[0].height) != (w, h) {
-        bail!("{}: ground truth is {}x{}, the map of `{}` is {w}x{h}", gt_path.display(), gts[0].width, gts[0].height, p.name);
+        bail!(
+            "{}: ground truth is {}x{}, the map of `{}` is {w}x{h}",
+            gt_path.display(),
+            gts[0].width,
+            gts[0].height,
+            p.name
+        );
     }
     let pb: Vec<f64> = p.map.as_slice().iter().map(|&v| v as f64 / 255.0).collect();
     Ok(evaluate_image(&pb, w, h, &gts, a.nthresh, a.max_dist, !a.no_thin))
@@ -281,7 +291,10 @@ fn write_report(out: &Path, r: &Report<'_>) -> Result<()> {
     } else {
         let mut t = String::from("image,best_threshold,recall,precision,f,ep,nfcd,ecd\n");
         for i in r.images {
-            t += &format!("{},{:.6},{:.6},{:.6},{:.6},{},{},{}\n", i.name, i.best_threshold, i.recall, i.precision, i.f, i.ep, i.nfcd, i.ecd);
+            t += &format!(
+                "{},{:.6},{:.6},{:.6},{:.6},{},{},{}\n",
+                i.name, i.best_threshold, i.recall, i.precision, i.f, i.ep, i.nfcd, i.ecd
+            );
         }
         t
     };

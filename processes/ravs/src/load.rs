@@ -1,8 +1,8 @@
 //! Reading images from disk into frames the detector takes.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
-use vision::{Frame, GreyView, RgbView, MAX_SIDE, MIN_SIDE};
+use vision::{Frame, GreyView, MAX_SIDE, MIN_SIDE, RgbView};
 
 /// A decoded 8-bit image, grey or RGB.
 pub enum Loaded {

@@ -1,9 +1,9 @@
 //! `ravs`: the user-facing command line of the ravs visual-servoing runtime.
 
 mod bench;
-mod bus;
 mod bench_cycle;
 mod bench_ipc;
+mod bus;
 mod calibrate;
 mod config;
 mod detectors;
@@ -57,7 +57,8 @@ fn main() -> ExitCode {
     unsafe { vision_gpu::skip_display_probe() };
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+            tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .with_writer(std::io::stderr)
         .init();

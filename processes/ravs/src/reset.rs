@@ -18,7 +18,8 @@ pub struct ResetArgs {
 pub fn run(a: ResetArgs) -> Result<ExitCode> {
     let cell = rt_config::load_or_demo(a.config.as_deref())?;
     let services = ipc::Services::open("operator", &cell)?;
-    let publisher = services.commands()?.publisher_builder().create().map_err(|e| anyhow::anyhow!("command publisher: {e:?}"))?;
+    let publisher =
+        services.commands()?.publisher_builder().create().map_err(|e| anyhow::anyhow!("command publisher: {e:?}"))?;
     let mut c = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
     c.sequence = ipc::clock::now_ns();
     publisher.send_copy(c).map_err(|e| anyhow::anyhow!("sending the reset: {e:?}"))?;

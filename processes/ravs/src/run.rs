@@ -3,7 +3,7 @@
 //! its own is reported and the others are stopped: nothing restarts silently (that is
 //! systemd's job, with Restart=on-failure).
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use ipc::services::newest;
 use std::io::{IsTerminal, Write};
@@ -36,7 +36,10 @@ impl MockBus {
         if b.drive != "ethercat" || std::path::Path::new("/sys/class/net").join(&b.interface).exists() {
             return Ok(Self(None));
         }
-        let mut mock = mock_slave::options::MockOptions { positions: ethercat::axes::home_counts(cell)?.to_vec(), ..mock_slave::options::MockOptions::defaults() };
+        let mut mock = mock_slave::options::MockOptions {
+            positions: ethercat::axes::home_counts(cell)?.to_vec(),
+            ..mock_slave::options::MockOptions::defaults()
+        };
         crate::bus::place_for(&mut mock, cell);
         mock_slave::bus::up(&names, &dir.join("ravs-mock-slave"), &mock.to_args())
             .context("the cell's drives are on the mock EtherCAT bus, which `ravs run` brings up for you (or set bus.drive = \"simulated\")")?;
@@ -48,9 +51,10 @@ impl MockBus {
 impl Drop for MockBus {
     fn drop(&mut self) {
         if let Some(n) = &self.0
-            && let Err(e) = mock_slave::bus::down(n) {
-                eprintln!("warning: taking the mock bus down: {e}");
-            }
+            && let Err(e) = mock_slave::bus::down(n)
+        {
+            eprintln!("warning: taking the mock bus down: {e}");
+        }
     }
 }
 
@@ -87,13 +91,18 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     let mut failure = None;
     while !shutdown.requested() && a.seconds.is_none_or(|s| started.elapsed().as_secs_f64() < s) {
         std::thread::sleep(Duration::from_millis(20));
-        if let Some((name, code)) = children.iter_mut().find_map(|(n, c)| c.try_wait().ok().flatten().map(|s| (*n, s))) {
+        if let Some((name, code)) = children.iter_mut().find_map(|(n, c)| c.try_wait().ok().flatten().map(|s| (*n, s)))
+        {
             failure = Some(format!("{name} exited on its own ({code}); stopping the others"));
             break;
         }
         let mut skipped = 0;
         while let Some(f) = newest(&features, &mut skipped)? {
-            status.feature(f.times.published_ns.saturating_sub(f.times.capture_ns), f.frames_dropped, f.frames_rejected);
+            status.feature(
+                f.times.published_ns.saturating_sub(f.times.capture_ns),
+                f.frames_dropped,
+                f.frames_rejected,
+            );
         }
         if let Some(s) = newest(&state, &mut skipped)? {
             status.mode = s.mode().map(|m| format!("{m:?}")).unwrap_or_else(|e| e.to_string());
@@ -131,7 +140,13 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     if !clean {
         bail!("not every process stopped cleanly (see above)");
     }
-    println!("stopped after {:.1} s: {} feature sets seen, vision dropped {} frames and rejected {}", started.elapsed().as_secs_f64(), status.total, status.dropped, status.rejected);
+    println!(
+        "stopped after {:.1} s: {} feature sets seen, vision dropped {} frames and rejected {}",
+        started.elapsed().as_secs_f64(),
+        status.total,
+        status.dropped,
+        status.rejected
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -141,9 +156,10 @@ fn stop(children: &mut [(&str, Child)]) -> bool {
     let mut clean = true;
     for (name, child) in children.iter_mut().rev() {
         if let Ok(None) = child.try_wait()
-            && let Some(pid) = rustix::process::Pid::from_raw(child.id() as i32) {
-                let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
-            }
+            && let Some(pid) = rustix::process::Pid::from_raw(child.id() as i32)
+        {
+            let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
+        }
         let deadline = Instant::now() + Duration::from_secs(3);
         let status = loop {
             match child.try_wait() {
@@ -195,7 +211,8 @@ impl Status {
 
     fn line(&mut self, over: Duration) -> String {
         self.latency_ns.sort_unstable();
-        let median = self.latency_ns.get(self.latency_ns.len() / 2).map_or("-".into(), |l| format!("{:.1} ms", *l as f64 / 1e6));
+        let median =
+            self.latency_ns.get(self.latency_ns.len() / 2).map_or("-".into(), |l| format!("{:.1} ms", *l as f64 / 1e6));
         let bus = match &self.bus {
             Some((fault, lost, p99)) => format!(" | bus{fault} lost {lost} round trip p99 {p99:.0} µs"),
             None => String::new(),

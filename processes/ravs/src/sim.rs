@@ -63,7 +63,11 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
     if a.threads == 0 {
         anyhow::bail!("--threads 0: expected at least one vision thread");
     }
-    let options = Options { ideal_features: a.ideal_features, compensation: a.compensation.map(|c| c == Switch::On), threads: a.threads };
+    let options = Options {
+        ideal_features: a.ideal_features,
+        compensation: a.compensation.map(|c| c == Switch::On),
+        threads: a.threads,
+    };
     let trace = sim::simulate(&scenario, &cell, &options)?;
     let metrics = Metrics::of(&trace);
     if a.json {

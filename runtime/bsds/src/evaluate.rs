@@ -31,7 +31,15 @@ pub struct ImageCounts {
 }
 
 /// Evaluates one soft boundary map (values in [0, 1], row-major) against the annotators' maps.
-pub fn evaluate_image(pb: &[f64], width: usize, height: usize, gts: &[BinaryMap], nthresh: usize, max_dist: f64, thin_pb: bool) -> ImageCounts {
+pub fn evaluate_image(
+    pb: &[f64],
+    width: usize,
+    height: usize,
+    gts: &[BinaryMap],
+    nthresh: usize,
+    max_dist: f64,
+    thin_pb: bool,
+) -> ImageCounts {
     let th = thresholds(nthresh);
     let mut out = ImageCounts { thresholds: th.clone(), ..Default::default() };
     let sum_gt: u64 = gts.iter().map(|g| g.count() as u64).sum();
@@ -187,7 +195,9 @@ pub fn collect(images: &[ImageCounts]) -> Summary {
     }
     let r: Vec<f64> = (0..n).map(|k| ratio(cr[k], sr[k])).collect();
     let p: Vec<f64> = (0..n).map(|k| ratio(cp[k], sp[k])).collect();
-    let per_threshold = (0..n).map(|k| ThresholdScore { threshold: t[k], recall: r[k], precision: p[k], f: fmeasure(r[k], p[k]) }).collect();
+    let per_threshold = (0..n)
+        .map(|k| ThresholdScore { threshold: t[k], recall: r[k], precision: p[k], f: fmeasure(r[k], p[k]) })
+        .collect();
     let (ro, po) = (ratio(cr_max, sr_max), ratio(cp_max, sp_max));
     Summary {
         ods: max_f(t, &r, &p),

@@ -9,9 +9,9 @@ pub mod groundtruth;
 pub mod map;
 pub mod thin;
 
-pub use correspond::{correspond, Correspondence};
-pub use evaluate::{collect, evaluate_image, thresholds, ImageCounts, ImageScore, Summary, ThresholdScore};
-pub use groundtruth::{load_ground_truth, GroundTruthError};
+pub use correspond::{Correspondence, correspond};
+pub use evaluate::{ImageCounts, ImageScore, Summary, ThresholdScore, collect, evaluate_image, thresholds};
+pub use groundtruth::{GroundTruthError, load_ground_truth};
 pub use map::BinaryMap;
 
 /// The official matching tolerance: 0.75% of the image diagonal.

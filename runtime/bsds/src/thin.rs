@@ -28,7 +28,8 @@ fn pattern(m: &BinaryMap, x: usize, y: usize) -> usize {
     let mut n = 0;
     for (k, (dx, dy)) in OFFSETS.iter().enumerate() {
         let (nx, ny) = (x as isize + dx, y as isize + dy);
-        if nx >= 0 && ny >= 0 && (nx as usize) < m.width && (ny as usize) < m.height && m.get(nx as usize, ny as usize) {
+        if nx >= 0 && ny >= 0 && (nx as usize) < m.width && (ny as usize) < m.height && m.get(nx as usize, ny as usize)
+        {
             n |= 1 << k;
         }
     }
@@ -67,7 +68,11 @@ mod tests {
 
     fn map(rows: &[&str]) -> BinaryMap {
         let w = rows[0].len();
-        BinaryMap { width: w, height: rows.len(), data: rows.iter().flat_map(|r| r.bytes().map(|b| b == b'#')).collect() }
+        BinaryMap {
+            width: w,
+            height: rows.len(),
+            data: rows.iter().flat_map(|r| r.bytes().map(|b| b == b'#')).collect(),
+        }
     }
 
     fn show(m: &BinaryMap) -> Vec<String> {
@@ -80,7 +85,10 @@ mod tests {
         thin(&mut m);
         let rows = show(&m);
         // Every column of the bar keeps exactly one pixel and the stroke is in the middle row.
-        assert_eq!(rows[2].matches('#').count() + rows[1].matches('#').count() + rows[3].matches('#').count(), m.count());
+        assert_eq!(
+            rows[2].matches('#').count() + rows[1].matches('#').count() + rows[3].matches('#').count(),
+            m.count()
+        );
         assert!(m.count() >= 6 && m.count() <= 8, "{rows:?}");
         assert!(rows[2].contains("######"), "{rows:?}");
     }

@@ -1,7 +1,7 @@
 //! The official benchmark's own test case (`test_2`, nthresh 5): every printed figure within
 //! 0.005, as the data README allows for the original matcher's randomness.
 
-use bsds::{collect, evaluate_image, load_ground_truth, MAX_DIST};
+use bsds::{MAX_DIST, collect, evaluate_image, load_ground_truth};
 use std::path::PathBuf;
 
 fn conformance() -> PathBuf {

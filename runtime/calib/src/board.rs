@@ -28,6 +28,8 @@ impl Board {
 
     /// The inner corners in the board plane (z = 0), row by row.
     pub fn corners(&self) -> Vec<Point2<f64>> {
-        (0..self.rows).flat_map(|r| (0..self.cols).map(move |c| Point2::new(c as f64 * self.square, r as f64 * self.square))).collect()
+        (0..self.rows)
+            .flat_map(|r| (0..self.cols).map(move |c| Point2::new(c as f64 * self.square, r as f64 * self.square)))
+            .collect()
     }
 }

@@ -40,7 +40,18 @@ pub fn find_chessboard(img: &[u8], width: usize, height: usize, board: &Board) -
         let (small, w, h) = shrink(img, width, height, factor);
         if let Ok(coarse) = find_at_one_scale(&small, w, h, board) {
             let centre = (factor as f64 - 1.0) / 2.0;
-            let fine: Vec<Point2<f64>> = coarse.iter().map(|c| refine(img, width, height, Point2::new(c.x * factor as f64 + centre, c.y * factor as f64 + centre), 5)).collect();
+            let fine: Vec<Point2<f64>> = coarse
+                .iter()
+                .map(|c| {
+                    refine(
+                        img,
+                        width,
+                        height,
+                        Point2::new(c.x * factor as f64 + centre, c.y * factor as f64 + centre),
+                        5,
+                    )
+                })
+                .collect();
             // The refined corners must still be X-junctions, distinct, and in the same order.
             let distinct = fine.iter().enumerate().all(|(i, p)| fine[..i].iter().all(|q| (q - p).norm() > 2.0));
             if distinct && fine.iter().all(|&p| is_inner_corner(&sample, p)) {
@@ -78,7 +89,13 @@ fn find_at_one_scale(img: &[u8], width: usize, height: usize, board: &Board) -> 
     let params = DetectorParams {
         sigma: 1.0,
         chains: false,
-        corners: CornerParams { window_sigma: 1.5, nms_radius: 4, quality: 0.01, max_corners: 4 * board.cols * board.rows + 64, ..CornerParams::default() },
+        corners: CornerParams {
+            window_sigma: 1.5,
+            nms_radius: 4,
+            quality: 0.01,
+            max_corners: 4 * board.cols * board.rows + 64,
+            ..CornerParams::default()
+        },
         ..DetectorParams::default()
     };
     let mut det = EdgeDetector::new(params, 1).map_err(|e| CalibError::NotFound(e.to_string()))?;
@@ -95,7 +112,12 @@ fn find_at_one_scale(img: &[u8], width: usize, height: usize, board: &Board) -> 
     }
     let need = board.cols * board.rows;
     if candidates.len() < need {
-        return Err(CalibError::NotFound(format!("{} chessboard corners found, the {}x{} board has {need}", candidates.len(), board.cols, board.rows)));
+        return Err(CalibError::NotFound(format!(
+            "{} chessboard corners found, the {}x{} board has {need}",
+            candidates.len(),
+            board.cols,
+            board.rows
+        )));
     }
     let grid = grow(&candidates)?;
     order(&grid, &candidates, board, &sample)
@@ -108,7 +130,8 @@ pub(crate) fn bilinear<T: Copy + Into<f64>>(img: &[T], w: usize, h: usize, p: Po
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
     let at = |xx: usize, yy: usize| img[yy.min(h - 1) * w + xx.min(w - 1)].into();
-    (at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx) * (1.0 - fy) + (at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx) * fy
+    (at(x0, y0) * (1.0 - fx) + at(x0 + 1, y0) * fx) * (1.0 - fy)
+        + (at(x0, y0 + 1) * (1.0 - fx) + at(x0 + 1, y0 + 1) * fx) * fy
 }
 
 /// An X-junction on both circles the search uses (radii 4 and 7 px).
@@ -119,10 +142,12 @@ fn is_inner_corner(sample: &impl Fn(Point2<f64>) -> f64, p: Point2<f64>) -> bool
 /// Four alternations of dark and light on a circle of radius `r` with enough contrast.
 fn is_x_junction(sample: &impl Fn(Point2<f64>) -> f64, p: Point2<f64>, r: f64) -> bool {
     const N: usize = 32;
-    let v: Vec<f64> = (0..N).map(|k| {
-        let a = std::f64::consts::TAU * k as f64 / N as f64;
-        sample(p + Vector2::new(a.cos(), a.sin()) * r)
-    }).collect();
+    let v: Vec<f64> = (0..N)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / N as f64;
+            sample(p + Vector2::new(a.cos(), a.sin()) * r)
+        })
+        .collect();
     let (lo, hi) = v.iter().fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
     if hi - lo < 20.0 {
         return false;
@@ -197,11 +222,17 @@ pub(crate) fn refine_with(sample: &impl Fn(Point2<f64>) -> f64, start: Point2<f6
 /// Grows a lattice over the candidates: (i, j) -> candidate index.
 fn grow(c: &[Point2<f64>]) -> Result<HashMap<(i32, i32), usize>, CalibError> {
     let centre = c.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / c.len() as f64;
-    let seed = (0..c.len()).min_by(|&a, &b| (c[a].coords - centre).norm().total_cmp(&(c[b].coords - centre).norm())).expect("candidates");
+    let seed = (0..c.len())
+        .min_by(|&a, &b| (c[a].coords - centre).norm().total_cmp(&(c[b].coords - centre).norm()))
+        .expect("candidates");
     let mut near: Vec<usize> = (0..c.len()).filter(|&k| k != seed).collect();
     near.sort_by(|&a, &b| (c[a] - c[seed]).norm().total_cmp(&(c[b] - c[seed]).norm()));
     let u = c[near[0]] - c[seed];
-    let v = near.iter().map(|&k| c[k] - c[seed]).find(|d| (d.normalize().dot(&u.normalize())).abs() < 0.5).ok_or_else(|| CalibError::NotFound("no second lattice direction around the board's centre".into()))?;
+    let v = near
+        .iter()
+        .map(|&k| c[k] - c[seed])
+        .find(|d| (d.normalize().dot(&u.normalize())).abs() < 0.5)
+        .ok_or_else(|| CalibError::NotFound("no second lattice direction around the board's centre".into()))?;
     let mut grid: HashMap<(i32, i32), usize> = HashMap::new();
     let mut used = vec![false; c.len()];
     grid.insert((0, 0), seed);
@@ -221,7 +252,9 @@ fn grow(c: &[Point2<f64>]) -> Result<HashMap<(i32, i32), usize>, CalibError> {
             };
             let predicted = here + step;
             let tolerance = 0.3 * step.norm();
-            let best = (0..c.len()).filter(|&k| !used[k]).min_by(|&a, &b| (c[a] - predicted).norm().total_cmp(&(c[b] - predicted).norm()));
+            let best = (0..c.len())
+                .filter(|&k| !used[k])
+                .min_by(|&a, &b| (c[a] - predicted).norm().total_cmp(&(c[b] - predicted).norm()));
             if let Some(k) = best.filter(|&k| (c[k] - predicted).norm() < tolerance) {
                 grid.insert(key, k);
                 used[k] = true;
@@ -232,13 +265,23 @@ fn grow(c: &[Point2<f64>]) -> Result<HashMap<(i32, i32), usize>, CalibError> {
     Ok(grid)
 }
 
-fn order(grid: &HashMap<(i32, i32), usize>, c: &[Point2<f64>], board: &Board, sample: &impl Fn(Point2<f64>) -> f64) -> Result<Vec<Point2<f64>>, CalibError> {
+fn order(
+    grid: &HashMap<(i32, i32), usize>,
+    c: &[Point2<f64>],
+    board: &Board,
+    sample: &impl Fn(Point2<f64>) -> f64,
+) -> Result<Vec<Point2<f64>>, CalibError> {
     let (imin, imax) = grid.keys().fold((i32::MAX, i32::MIN), |(a, b), k| (a.min(k.0), b.max(k.0)));
     let (jmin, jmax) = grid.keys().fold((i32::MAX, i32::MIN), |(a, b), k| (a.min(k.1), b.max(k.1)));
     let (ni, nj) = ((imax - imin + 1) as usize, (jmax - jmin + 1) as usize);
     let fits = |a: usize, b: usize| (a == board.cols && b == board.rows) || (a == board.rows && b == board.cols);
     if !fits(ni, nj) || grid.len() != ni * nj {
-        return Err(CalibError::NotFound(format!("found a {ni}x{nj} grid of {} corners, the board is {}x{}", grid.len(), board.cols, board.rows)));
+        return Err(CalibError::NotFound(format!(
+            "found a {ni}x{nj} grid of {} corners, the board is {}x{}",
+            grid.len(),
+            board.cols,
+            board.rows
+        )));
     }
     let at = |i: i32, j: i32| c[grid[&(i, j)]];
     // Every way to lay the board's (column, row) onto the lattice: axes swapped or not, each
@@ -250,7 +293,10 @@ fn order(grid: &HashMap<(i32, i32), usize>, c: &[Point2<f64>], board: &Board, sa
         }
         for (sc, sr) in [(1, 1), (-1, 1), (1, -1), (-1, -1)] {
             let key = |col: usize, row: usize| {
-                let (a, b) = (if sc > 0 { col as i32 } else { (ncol - 1 - col) as i32 }, if sr > 0 { row as i32 } else { (nrow - 1 - row) as i32 });
+                let (a, b) = (
+                    if sc > 0 { col as i32 } else { (ncol - 1 - col) as i32 },
+                    if sr > 0 { row as i32 } else { (nrow - 1 - row) as i32 },
+                );
                 if swap { (imin + b, jmin + a) } else { (imin + a, jmin + b) }
             };
             let p = |col, row| {
@@ -267,13 +313,18 @@ fn order(grid: &HashMap<(i32, i32), usize>, c: &[Point2<f64>], board: &Board, sa
             let dark = sample(o - (u + v) * 0.5) + sample(o + (u + v) * 0.5);
             let light = sample(o + (u - v) * 0.5) + sample(o - (u - v) * 0.5);
             if dark < light {
-                return Ok((0..board.rows).flat_map(|row| (0..board.cols).map(move |col| (col, row))).map(|(col, row)| p(col, row)).collect());
+                return Ok((0..board.rows)
+                    .flat_map(|row| (0..board.cols).map(move |col| (col, row)))
+                    .map(|(col, row)| p(col, row))
+                    .collect());
             }
         }
     }
-    Err(CalibError::NotFound("the corner grid has the board's size but no ordering matches its colours (mirrored or not a chessboard)".into()))
+    Err(CalibError::NotFound(
+        "the corner grid has the board's size but no ordering matches its colours (mirrored or not a chessboard)"
+            .into(),
+    ))
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -292,7 +343,8 @@ mod tests {
         let pose = Isometry3::from_parts(Translation3::from(Vector3::new(0.01, -0.01, distance) - rot * centre), rot);
         let lighting = Lighting { gradient: 0.3, noise_sigma: 2.0, seed: 3, ..Lighting::default() };
         let img = render_view(camera, 1280, 960, &board, &pose, lighting, 0.8).unwrap();
-        let truth = board.corners().iter().map(|m| camera.project(&(pose * Point3::new(m.x, m.y, 0.0))).unwrap()).collect();
+        let truth =
+            board.corners().iter().map(|m| camera.project(&(pose * Point3::new(m.x, m.y, 0.0))).unwrap()).collect();
         (img, truth)
     }
 

@@ -3,8 +3,8 @@
 //! `distortion_coefficients`), read and written, so existing calibrations come along.
 
 use crate::error::CalibError;
-use serde::{Deserialize, Serialize};
 use rt_config::Intrinsics;
+use serde::{Deserialize, Serialize};
 use servo::PinholeCamera;
 
 /// A camera calibration file.
@@ -29,7 +29,24 @@ impl CameraFile {
     /// A file for `camera` at `width` x `height`.
     pub fn new(camera: &PinholeCamera, width: usize, height: usize) -> Self {
         let c = camera;
-        Self { width, height, intrinsics: Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, skew: c.skew, k1: c.k1, k2: c.k2, p1: c.p1, p2: c.p2, k3: c.k3 }, rms_px: None, views: None }
+        Self {
+            width,
+            height,
+            intrinsics: Intrinsics {
+                fx: c.fx,
+                fy: c.fy,
+                cx: c.cx,
+                cy: c.cy,
+                skew: c.skew,
+                k1: c.k1,
+                k2: c.k2,
+                p1: c.p1,
+                p2: c.p2,
+                k3: c.k3,
+            },
+            rms_px: None,
+            views: None,
+        }
     }
 
     /// The camera model.
@@ -66,15 +83,29 @@ impl CameraFile {
     pub fn from_opencv_yaml(text: &str, origin: &str) -> Result<Self, CalibError> {
         let bad = |what: String| CalibError::Inconsistent(format!("{origin}: {what}"));
         let scalar = |key: &str| -> Result<usize, CalibError> {
-            let line = text.lines().find(|l| l.trim_start().starts_with(&format!("{key}:"))).ok_or_else(|| bad(format!("no `{key}`")))?;
-            line.split_once(':').map(|(_, v)| v.trim()).and_then(|v| v.parse().ok()).ok_or_else(|| bad(format!("`{key}` is not a whole number")))
+            let line = text
+                .lines()
+                .find(|l| l.trim_start().starts_with(&format!("{key}:")))
+                .ok_or_else(|| bad(format!("no `{key}`")))?;
+            line.split_once(':')
+                .map(|(_, v)| v.trim())
+                .and_then(|v| v.parse().ok())
+                .ok_or_else(|| bad(format!("`{key}` is not a whole number")))
         };
         let matrix = |key: &str| -> Result<Vec<f64>, CalibError> {
             let start = text.find(&format!("{key}:")).ok_or_else(|| bad(format!("no `{key}`")))?;
             let rest = &text[start..];
-            let open = rest.find("data:").and_then(|d| rest[d..].find('[').map(|b| d + b + 1)).ok_or_else(|| bad(format!("`{key}` has no `data: [...]`")))?;
+            let open = rest
+                .find("data:")
+                .and_then(|d| rest[d..].find('[').map(|b| d + b + 1))
+                .ok_or_else(|| bad(format!("`{key}` has no `data: [...]`")))?;
             let close = rest[open..].find(']').ok_or_else(|| bad(format!("`{key}` data is not closed")))?;
-            rest[open..open + close].split(',').map(|v| v.trim().parse::<f64>().map_err(|_| bad(format!("`{key}` holds {:?}, not a number", v.trim())))).collect()
+            rest[open..open + close]
+                .split(',')
+                .map(|v| {
+                    v.trim().parse::<f64>().map_err(|_| bad(format!("`{key}` holds {:?}, not a number", v.trim())))
+                })
+                .collect()
         };
         let k = matrix("camera_matrix")?;
         if k.len() != 9 {
@@ -82,15 +113,33 @@ impl CameraFile {
         }
         let d = matrix("distortion_coefficients")?;
         if d.len() < 4 {
-            return Err(bad(format!("distortion_coefficients has {} values, expected at least 4 (k1 k2 p1 p2 [k3])", d.len())));
+            return Err(bad(format!(
+                "distortion_coefficients has {} values, expected at least 4 (k1 k2 p1 p2 [k3])",
+                d.len()
+            )));
         }
         if [k[3], k[6], k[7]].iter().any(|v| *v != 0.0) || k[8] != 1.0 {
-            return Err(bad(format!("camera_matrix's last row is {:?} and its [1][0] {}, expected [0, 0, 1] and 0", &k[6..], k[3])));
+            return Err(bad(format!(
+                "camera_matrix's last row is {:?} and its [1][0] {}, expected [0, 0, 1] and 0",
+                &k[6..],
+                k[3]
+            )));
         }
         let f = Self {
             width: scalar("image_width")?,
             height: scalar("image_height")?,
-            intrinsics: Intrinsics { fx: k[0], fy: k[4], cx: k[2], cy: k[5], skew: k[1], k1: d[0], k2: d[1], p1: d[2], p2: d[3], k3: d.get(4).copied().unwrap_or(0.0) },
+            intrinsics: Intrinsics {
+                fx: k[0],
+                fy: k[4],
+                cx: k[2],
+                cy: k[5],
+                skew: k[1],
+                k1: d[0],
+                k2: d[1],
+                p1: d[2],
+                p2: d[3],
+                k3: d.get(4).copied().unwrap_or(0.0),
+            },
             rms_px: None,
             views: None,
         };

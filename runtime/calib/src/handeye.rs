@@ -33,7 +33,11 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Solves AX = XB for `flange` poses (bTf) and `board` poses (cTb), one per view.
-pub fn hand_eye(flange: &[Isometry3<f64>], board: &[Isometry3<f64>], method: HandEyeMethod) -> Result<HandEyeResult, CalibError> {
+pub fn hand_eye(
+    flange: &[Isometry3<f64>],
+    board: &[Isometry3<f64>],
+    method: HandEyeMethod,
+) -> Result<HandEyeResult, CalibError> {
     if flange.len() != board.len() {
         return Err(CalibError::Inconsistent(format!("{} flange poses for {} board poses", flange.len(), board.len())));
     }
@@ -51,11 +55,14 @@ pub fn hand_eye(flange: &[Isometry3<f64>], board: &[Isometry3<f64>], method: Han
         }
     }
     // Rotations about one axis leave the translation along it (and more) undetermined.
-    let axes: Vec<Vector3<f64>> = motions.iter().filter_map(|(a, _)| a.rotation.axis().map(|x| x.into_inner())).collect();
+    let axes: Vec<Vector3<f64>> =
+        motions.iter().filter_map(|(a, _)| a.rotation.axis().map(|x| x.into_inner())).collect();
     let m = DMatrix::from_fn(axes.len().max(1), 3, |r, c| axes.get(r).map_or(0.0, |a| a[c]));
     let sv = m.svd(false, false).singular_values;
     if axes.len() < 2 || sv[1] < 0.05 * sv[0] {
-        return Err(CalibError::Degenerate("the flange turns about one axis only (or not at all): turn it about at least two different axes".into()));
+        return Err(CalibError::Degenerate(
+            "the flange turns about one axis only (or not at all): turn it about at least two different axes".into(),
+        ));
     }
     let rotation = match method {
         HandEyeMethod::Tsai => tsai_rotation(&motions)?,
@@ -74,7 +81,11 @@ fn finish(x: Isometry3<f64>, motions: &[(Isometry3<f64>, Isometry3<f64>)]) -> Re
         t2 += e.translation.vector.norm_squared();
     }
     let n = motions.len() as f64;
-    Ok(HandEyeResult { transform: x, rotation_residual_deg: (r2 / n).sqrt().to_degrees(), translation_residual_m: (t2 / n).sqrt() })
+    Ok(HandEyeResult {
+        transform: x,
+        rotation_residual_deg: (r2 / n).sqrt().to_degrees(),
+        translation_residual_m: (t2 / n).sqrt(),
+    })
 }
 
 fn least_squares(a: DMatrix<f64>, b: nalgebra::DVector<f64>) -> Result<Vector3<f64>, CalibError> {
@@ -84,7 +95,8 @@ fn least_squares(a: DMatrix<f64>, b: nalgebra::DVector<f64>) -> Result<Vector3<f
 
 fn tsai_rotation(motions: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<UnitQuaternion<f64>, CalibError> {
     // Modified Rodrigues vectors P = 2 sin(θ/2) n.
-    let p = |q: &UnitQuaternion<f64>| q.axis().map_or(Vector3::zeros(), |n| n.into_inner() * 2.0 * (q.angle() / 2.0).sin());
+    let p =
+        |q: &UnitQuaternion<f64>| q.axis().map_or(Vector3::zeros(), |n| n.into_inner() * 2.0 * (q.angle() / 2.0).sin());
     let mut a = DMatrix::zeros(3 * motions.len(), 3);
     let mut b = nalgebra::DVector::zeros(3 * motions.len());
     for (k, (ma, mb)) in motions.iter().enumerate() {
@@ -95,7 +107,8 @@ fn tsai_rotation(motions: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<UnitQua
     let pp = least_squares(a, b)?;
     let px = pp * 2.0 / (1.0 + pp.norm_squared()).sqrt();
     let n2 = px.norm_squared();
-    let r = Matrix3::identity() * (1.0 - n2 / 2.0) + (px * px.transpose() + skew(&px) * (4.0 - n2).max(0.0).sqrt()) * 0.5;
+    let r =
+        Matrix3::identity() * (1.0 - n2 / 2.0) + (px * px.transpose() + skew(&px) * (4.0 - n2).max(0.0).sqrt()) * 0.5;
     Ok(UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&r)))
 }
 
@@ -109,16 +122,21 @@ fn park_rotation(motions: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<UnitQua
     if e.eigenvalues.min() <= 1e-12 * e.eigenvalues.max() {
         return Err(CalibError::Degenerate("the rotations do not fix the camera's orientation".into()));
     }
-    let inv_sqrt = e.eigenvectors * Matrix3::from_diagonal(&e.eigenvalues.map(|l| 1.0 / l.sqrt())) * e.eigenvectors.transpose();
+    let inv_sqrt =
+        e.eigenvectors * Matrix3::from_diagonal(&e.eigenvalues.map(|l| 1.0 / l.sqrt())) * e.eigenvectors.transpose();
     Ok(UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&(inv_sqrt * m.transpose()))))
 }
 
 /// (R_A − I) t = R_X t_B − t_A, stacked, by least squares.
-fn translation(motions: &[(Isometry3<f64>, Isometry3<f64>)], rx: &UnitQuaternion<f64>) -> Result<Vector3<f64>, CalibError> {
+fn translation(
+    motions: &[(Isometry3<f64>, Isometry3<f64>)],
+    rx: &UnitQuaternion<f64>,
+) -> Result<Vector3<f64>, CalibError> {
     let mut a = DMatrix::zeros(3 * motions.len(), 3);
     let mut b = nalgebra::DVector::zeros(3 * motions.len());
     for (k, (ma, mb)) in motions.iter().enumerate() {
-        a.fixed_view_mut::<3, 3>(3 * k, 0).copy_from(&(ma.rotation.to_rotation_matrix().into_inner() - Matrix3::identity()));
+        a.fixed_view_mut::<3, 3>(3 * k, 0)
+            .copy_from(&(ma.rotation.to_rotation_matrix().into_inner() - Matrix3::identity()));
         b.fixed_rows_mut::<3>(3 * k).copy_from(&(rx * mb.translation.vector - ma.translation.vector));
     }
     least_squares(a, b)
@@ -159,12 +177,18 @@ fn daniilidis(motions: &[(Isometry3<f64>, Isometry3<f64>)]) -> Result<Isometry3<
     } else {
         let d = b * b - 4.0 * a * c;
         if d < 0.0 {
-            return Err(CalibError::Degenerate("no real dual-quaternion solution (noisy or inconsistent poses)".into()));
+            return Err(CalibError::Degenerate(
+                "no real dual-quaternion solution (noisy or inconsistent poses)".into(),
+            ));
         }
         vec![(-b + d.sqrt()) / (2.0 * a), (-b - d.sqrt()) / (2.0 * a)]
     };
     let norm = |s: f64| s * s * u1.dot(&u1) + 2.0 * s * u1.dot(&u2) + u2.dot(&u2);
-    let s_best = roots.into_iter().filter(|s| s.is_finite()).max_by(|x, y| norm(*x).total_cmp(&norm(*y))).ok_or_else(|| CalibError::Degenerate("no dual-quaternion solution".into()))?;
+    let s_best = roots
+        .into_iter()
+        .filter(|s| s.is_finite())
+        .max_by(|x, y| norm(*x).total_cmp(&norm(*y)))
+        .ok_or_else(|| CalibError::Degenerate("no dual-quaternion solution".into()))?;
     let l2 = 1.0 / norm(s_best).sqrt();
     let l1 = s_best * l2;
     let x = v7 * l1 + v8 * l2;

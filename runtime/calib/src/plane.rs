@@ -10,9 +10,9 @@
 //! image through the same calibration, and the camera calibrated again. A few rounds converge.
 
 use crate::board::Board;
-use crate::chessboard::{bilinear, refine_with, MAX_HALF};
+use crate::chessboard::{MAX_HALF, bilinear, refine_with};
 use crate::error::CalibError;
-use crate::zhang::{board_poses, calibrate, Calibration, CalibrationOptions};
+use crate::zhang::{Calibration, CalibrationOptions, board_poses, calibrate};
 use nalgebra::{Isometry3, Point2, Point3};
 use rayon::prelude::*;
 use servo::PinholeCamera;
@@ -48,12 +48,23 @@ pub struct View<'a> {
 /// The corner at board point `m`, re-found in the board plane of `view` as `camera` and
 /// `pose` (cTb) show it; `None` where the resampled patch leaves the image or the refinement
 /// does not settle.
-fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Point2<f64>, step: f64, half: i32, supersample: usize) -> Option<Point2<f64>> {
+fn refind(
+    view: &View<'_>,
+    camera: &PinholeCamera,
+    pose: &Isometry3<f64>,
+    m: Point2<f64>,
+    step: f64,
+    half: i32,
+    supersample: usize,
+) -> Option<Point2<f64>> {
     // The patch spans this window and its margin only.
     let side = 2 * (half.clamp(1, MAX_HALF as i32) as usize + MARGIN) + 1;
     let centre = (side / 2) as f64;
-    let to_image = |u: f64, v: f64| camera.project(&(pose * Point3::new(m.x + (u - centre) * step, m.y + (v - centre) * step, 0.0)));
-    let inside = |p: Point2<f64>| p.x >= 0.0 && p.y >= 0.0 && p.x <= (view.width - 1) as f64 && p.y <= (view.height - 1) as f64;
+    let to_image = |u: f64, v: f64| {
+        camera.project(&(pose * Point3::new(m.x + (u - centre) * step, m.y + (v - centre) * step, 0.0)))
+    };
+    let inside =
+        |p: Point2<f64>| p.x >= 0.0 && p.y >= 0.0 && p.x <= (view.width - 1) as f64 && p.y <= (view.height - 1) as f64;
     // The centre of every resampled pixel, projected; one more row and column for the local
     // steps between them.
     const GRID: usize = SIDE + 1;
@@ -97,7 +108,13 @@ fn refind(view: &View<'_>, camera: &PinholeCamera, pose: &Isometry3<f64>, m: Poi
 /// own check.
 fn check(views: &[View<'_>]) -> Result<(), CalibError> {
     match views.iter().enumerate().find(|(_, v)| v.width < 2 || v.height < 2 || v.pixels.len() != v.width * v.height) {
-        Some((i, v)) => Err(CalibError::Inconsistent(format!("view {}: {} pixels for {}x{} (expected width x height, at least 2x2)", i + 1, v.pixels.len(), v.width, v.height))),
+        Some((i, v)) => Err(CalibError::Inconsistent(format!(
+            "view {}: {} pixels for {}x{} (expected width x height, at least 2x2)",
+            i + 1,
+            v.pixels.len(),
+            v.width,
+            v.height
+        ))),
         None => Ok(()),
     }
 }
@@ -123,7 +140,12 @@ fn square_px(board: &Board, corners: &[Point2<f64>]) -> f64 {
 
 /// Every corner of every view re-found in the board plane that `camera` and `poses` (cTb per
 /// view) give; a corner that cannot be re-found keeps its detected position.
-fn refind_all(board: &Board, views: &[View<'_>], camera: &PinholeCamera, poses: &[Isometry3<f64>]) -> Vec<Vec<Point2<f64>>> {
+fn refind_all(
+    board: &Board,
+    views: &[View<'_>],
+    camera: &PinholeCamera,
+    poses: &[Isometry3<f64>],
+) -> Vec<Vec<Point2<f64>>> {
     let plane = board.corners();
     views
         .par_iter()
@@ -134,7 +156,11 @@ fn refind_all(board: &Board, views: &[View<'_>], camera: &PinholeCamera, poses: 
             let per = (px / 2.0).clamp(PER_SQUARE.0, PER_SQUARE.1);
             let (step, half) = (board.square / per, (per / 3.0).round() as i32);
             let supersample = (px / per).ceil().clamp(1.0, MAX_SUPERSAMPLE as f64) as usize;
-            plane.iter().zip(v.corners).map(|(m, detected)| refind(v, camera, pose, *m, step, half, supersample).unwrap_or(*detected)).collect()
+            plane
+                .iter()
+                .zip(v.corners)
+                .map(|(m, detected)| refind(v, camera, pose, *m, step, half, supersample).unwrap_or(*detected))
+                .collect()
         })
         .collect()
 }
@@ -145,7 +171,12 @@ pub type Corners = Vec<Vec<Point2<f64>>>;
 /// Calibrates from `views`, then `rounds` times re-finds every corner in the board plane of
 /// the last calibration and calibrates again (see the module). Returns the last calibration and
 /// the corners it used.
-pub fn calibrate_in_board_plane(board: &Board, views: &[View<'_>], options: &CalibrationOptions, rounds: usize) -> Result<(Calibration, Corners), CalibError> {
+pub fn calibrate_in_board_plane(
+    board: &Board,
+    views: &[View<'_>],
+    options: &CalibrationOptions,
+    rounds: usize,
+) -> Result<(Calibration, Corners), CalibError> {
     check(views)?;
     let mut corners: Vec<Vec<Point2<f64>>> = views.iter().map(|v| v.corners.to_vec()).collect();
     let mut c = calibrate(board, &corners, options)?;
@@ -158,7 +189,12 @@ pub fn calibrate_in_board_plane(board: &Board, views: &[View<'_>], options: &Cal
 
 /// The board's pose in each view (cTb) through a known `camera`, its corners re-found in the
 /// board plane of the last poses `rounds` times.
-pub fn board_poses_in_board_plane(camera: &PinholeCamera, board: &Board, views: &[View<'_>], rounds: usize) -> Result<Vec<Isometry3<f64>>, CalibError> {
+pub fn board_poses_in_board_plane(
+    camera: &PinholeCamera,
+    board: &Board,
+    views: &[View<'_>],
+    rounds: usize,
+) -> Result<Vec<Isometry3<f64>>, CalibError> {
     check(views)?;
     let detected: Vec<Vec<Point2<f64>>> = views.iter().map(|v| v.corners.to_vec()).collect();
     let mut poses = board_poses(camera, board, &detected)?;

@@ -4,7 +4,10 @@
 
 use crate::board::Board;
 use crate::error::CalibError;
-use nalgebra::{Cholesky, Const, DMatrix, DVector, Dyn, Isometry3, Matrix3, Matrix6, OMatrix, Point2, Point3, Rotation3, SMatrix, SVector, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Cholesky, Const, DMatrix, DVector, Dyn, Isometry3, Matrix3, Matrix6, OMatrix, Point2, Point3, Rotation3, SMatrix,
+    SVector, Translation3, UnitQuaternion, Vector3, Vector6,
+};
 use servo::PinholeCamera;
 
 /// Which distortion terms are estimated (the others stay 0).
@@ -49,7 +52,18 @@ pub struct Calibration {
 pub const INTRINSICS: usize = 10;
 
 fn camera_of(p: &[f64]) -> PinholeCamera {
-    PinholeCamera { fx: p[0], fy: p[1], cx: p[2], cy: p[3], k1: p[4], k2: p[5], p1: p[6], p2: p[7], k3: p[8], skew: p[9] }
+    PinholeCamera {
+        fx: p[0],
+        fy: p[1],
+        cx: p[2],
+        cy: p[3],
+        k1: p[4],
+        k2: p[5],
+        p1: p[6],
+        p2: p[7],
+        k3: p[8],
+        skew: p[9],
+    }
 }
 
 fn parameters_of(c: &PinholeCamera) -> [f64; INTRINSICS] {
@@ -57,10 +71,19 @@ fn parameters_of(c: &PinholeCamera) -> [f64; INTRINSICS] {
 }
 
 fn pose_of(p: &[f64]) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::new(p[3], p[4], p[5]), UnitQuaternion::from_scaled_axis(Vector3::new(p[0], p[1], p[2])))
+    Isometry3::from_parts(
+        Translation3::new(p[3], p[4], p[5]),
+        UnitQuaternion::from_scaled_axis(Vector3::new(p[0], p[1], p[2])),
+    )
 }
 
-fn view_residuals(camera: &PinholeCamera, pose: &Isometry3<f64>, plane: &[Point2<f64>], image: &[Point2<f64>], out: &mut [f64]) {
+fn view_residuals(
+    camera: &PinholeCamera,
+    pose: &Isometry3<f64>,
+    plane: &[Point2<f64>],
+    image: &[Point2<f64>],
+    out: &mut [f64],
+) {
     for (k, (m, q)) in plane.iter().zip(image).enumerate() {
         let c = pose * Point3::new(m.x, m.y, 0.0);
         let p = camera.project(&c).unwrap_or(Point2::new(1e6, 1e6));
@@ -76,13 +99,24 @@ fn homography(plane: &[Point2<f64>], image: &[Point2<f64>]) -> Result<Matrix3<f6
 
 /// Calibrates from `views`: the board's inner corners as seen in each image (px, in
 /// [`Board::corners`] order). At least three views.
-pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &CalibrationOptions) -> Result<Calibration, CalibError> {
+pub fn calibrate(
+    board: &Board,
+    views: &[Vec<Point2<f64>>],
+    options: &CalibrationOptions,
+) -> Result<Calibration, CalibError> {
     if views.len() < 3 {
         return Err(CalibError::TooFew { what: "usable views", got: views.len(), need: 3 });
     }
     let plane = board.corners();
     if let Some((i, v)) = views.iter().enumerate().find(|(_, v)| v.len() != plane.len()) {
-        return Err(CalibError::Inconsistent(format!("view {} has {} corners, the {}x{} board {}", i + 1, v.len(), board.cols, board.rows, plane.len())));
+        return Err(CalibError::Inconsistent(format!(
+            "view {} has {} corners, the {}x{} board {}",
+            i + 1,
+            v.len(),
+            board.cols,
+            board.rows,
+            plane.len()
+        )));
     }
     let hs: Vec<Matrix3<f64>> = views.iter().map(|v| homography(&plane, v)).collect::<Result<_, _>>()?;
     let k = closed_form_intrinsics(&hs, options.skew)?;
@@ -98,7 +132,14 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     for (i, h) in hs.iter().enumerate() {
         let pose = extrinsics(&k_inv, h);
         let r = pose.rotation.scaled_axis();
-        p.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&Vector6::new(r.x, r.y, r.z, pose.translation.x, pose.translation.y, pose.translation.z));
+        p.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&Vector6::new(
+            r.x,
+            r.y,
+            r.z,
+            pose.translation.x,
+            pose.translation.y,
+            pose.translation.z,
+        ));
     }
     let mut free = [true; INTRINSICS];
     free[6] = options.tangential;
@@ -108,9 +149,11 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     let (p, r, cost, iterations) = levenberg_marquardt(p, &free, views, &plane);
     let m = r.len();
     let camera = camera_of(&p.as_slice()[..INTRINSICS]);
-    let poses: Vec<Isometry3<f64>> = (0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect();
+    let poses: Vec<Isometry3<f64>> =
+        (0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect();
     let per = 2 * plane.len();
-    let view_rms: Vec<f64> = (0..views.len()).map(|i| (r.rows(i * per, per).norm_squared() / plane.len() as f64).sqrt()).collect();
+    let view_rms: Vec<f64> =
+        (0..views.len()).map(|i| (r.rows(i * per, per).norm_squared() / plane.len() as f64).sqrt()).collect();
     let rms = (cost / (plane.len() * views.len()) as f64).sqrt();
     // Standard deviations from the covariance s² (JᵀJ)⁻¹ of the free parameters; its
     // intrinsics block is the inverse of the Schur complement of the poses.
@@ -128,7 +171,12 @@ pub fn calibrate(board: &Board, views: &[Vec<Point2<f64>>], options: &Calibratio
     let mut sorted = view_rms.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
-    let outliers = view_rms.iter().enumerate().filter(|(_, e)| **e > options.outlier_factor * median.max(1e-9)).map(|(i, _)| i).collect();
+    let outliers = view_rms
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| **e > options.outlier_factor * median.max(1e-9))
+        .map(|(i, _)| i)
+        .collect();
     Ok(Calibration { camera, poses, rms, view_rms, std_dev, outliers, iterations })
 }
 
@@ -154,7 +202,14 @@ struct Normal {
 
 impl Normal {
     fn of(jac: &Jacobian, r: &DVector<f64>, free: &[bool; INTRINSICS]) -> Self {
-        let mut n = Normal { u: SMatrix::zeros(), w: Vec::new(), v: Vec::new(), gc: SVector::zeros(), gp: Vec::new(), free: *free };
+        let mut n = Normal {
+            u: SMatrix::zeros(),
+            w: Vec::new(),
+            v: Vec::new(),
+            gc: SVector::zeros(),
+            gp: Vec::new(),
+            free: *free,
+        };
         let mut row = 0;
         for (c, p) in &jac.views {
             let ri = r.rows(row, c.nrows());
@@ -173,7 +228,10 @@ impl Normal {
     /// damped poses' factors; `None` if a pose block is singular. Fixed intrinsics get a unit
     /// row, so their step is 0.
     #[allow(clippy::type_complexity)]
-    fn reduced(&self, lambda: f64) -> Option<(SMatrix<f64, INTRINSICS, INTRINSICS>, SVector<f64, INTRINSICS>, Vec<Cholesky<f64, Const<6>>>)> {
+    fn reduced(
+        &self,
+        lambda: f64,
+    ) -> Option<(SMatrix<f64, INTRINSICS, INTRINSICS>, SVector<f64, INTRINSICS>, Vec<Cholesky<f64, Const<6>>>)> {
         let mut s = self.u;
         for d in 0..INTRINSICS {
             s[(d, d)] += lambda * self.u[(d, d)].max(1e-12);
@@ -216,7 +274,12 @@ impl Normal {
 /// Minimises the reprojection error over the free intrinsics and every view's pose.
 /// Levenberg-Marquardt on the block structure: each pose moves only its own view, so the
 /// normal equations reduce to the intrinsics (a Schur complement), linear in the view count.
-fn levenberg_marquardt(mut p: DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>]) -> (DVector<f64>, DVector<f64>, f64, usize) {
+fn levenberg_marquardt(
+    mut p: DVector<f64>,
+    free: &[bool; INTRINSICS],
+    views: &[Vec<Point2<f64>>],
+    plane: &[Point2<f64>],
+) -> (DVector<f64>, DVector<f64>, f64, usize) {
     let m = 2 * plane.len() * views.len();
     let residuals = |p: &DVector<f64>, out: &mut DVector<f64>| {
         let cam = camera_of(&p.as_slice()[..INTRINSICS]);
@@ -266,18 +329,36 @@ fn levenberg_marquardt(mut p: DVector<f64>, free: &[bool; INTRINSICS], views: &[
 
 /// The board's pose in each view for a known camera (intrinsics fixed): normalised-image
 /// homographies give the start, Levenberg-Marquardt the fit.
-pub fn board_poses(camera: &PinholeCamera, board: &Board, views: &[Vec<Point2<f64>>]) -> Result<Vec<Isometry3<f64>>, CalibError> {
+pub fn board_poses(
+    camera: &PinholeCamera,
+    board: &Board,
+    views: &[Vec<Point2<f64>>],
+) -> Result<Vec<Isometry3<f64>>, CalibError> {
     let plane = board.corners();
     let mut p = DVector::<f64>::zeros(INTRINSICS + 6 * views.len());
     p.as_mut_slice()[..INTRINSICS].copy_from_slice(&parameters_of(camera));
     for (i, v) in views.iter().enumerate() {
         if v.len() != plane.len() {
-            return Err(CalibError::Inconsistent(format!("view {} has {} corners, the {}x{} board {}", i + 1, v.len(), board.cols, board.rows, plane.len())));
+            return Err(CalibError::Inconsistent(format!(
+                "view {} has {} corners, the {}x{} board {}",
+                i + 1,
+                v.len(),
+                board.cols,
+                board.rows,
+                plane.len()
+            )));
         }
         let normalised: Vec<Point2<f64>> = v.iter().map(|px| camera.normalise(*px)).collect();
         let pose = extrinsics(&Matrix3::identity(), &homography(&plane, &normalised)?);
         let r = pose.rotation.scaled_axis();
-        p.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&Vector6::new(r.x, r.y, r.z, pose.translation.x, pose.translation.y, pose.translation.z));
+        p.fixed_rows_mut::<6>(INTRINSICS + 6 * i).copy_from(&Vector6::new(
+            r.x,
+            r.y,
+            r.z,
+            pose.translation.x,
+            pose.translation.y,
+            pose.translation.z,
+        ));
     }
     let (p, _, _, _) = levenberg_marquardt(p, &[false; INTRINSICS], views, &plane);
     Ok((0..views.len()).map(|i| pose_of(&p.as_slice()[INTRINSICS + 6 * i..INTRINSICS + 6 * i + 6])).collect())
@@ -285,11 +366,23 @@ pub fn board_poses(camera: &PinholeCamera, board: &Board, views: &[Vec<Point2<f6
 
 impl Jacobian {
     fn new(views: usize, points: usize) -> Self {
-        Self { views: (0..views).map(|_| (OMatrix::zeros_generic(Dyn(2 * points), Const), OMatrix::zeros_generic(Dyn(2 * points), Const))).collect() }
+        Self {
+            views: (0..views)
+                .map(|_| {
+                    (OMatrix::zeros_generic(Dyn(2 * points), Const), OMatrix::zeros_generic(Dyn(2 * points), Const))
+                })
+                .collect(),
+        }
     }
 
     /// Central differences at `p`; fixed intrinsics get zero columns.
-    fn evaluate(&mut self, p: &DVector<f64>, free: &[bool; INTRINSICS], views: &[Vec<Point2<f64>>], plane: &[Point2<f64>]) {
+    fn evaluate(
+        &mut self,
+        p: &DVector<f64>,
+        free: &[bool; INTRINSICS],
+        views: &[Vec<Point2<f64>>],
+        plane: &[Point2<f64>],
+    ) {
         let per = 2 * plane.len();
         let (mut plus, mut minus) = (vec![0.0; per], vec![0.0; per]);
         let intrinsics: [f64; INTRINSICS] = p.as_slice()[..INTRINSICS].try_into().expect("intrinsics");
@@ -329,7 +422,14 @@ impl Jacobian {
 fn closed_form_intrinsics(hs: &[Matrix3<f64>], skew: bool) -> Result<Matrix3<f64>, CalibError> {
     let v = |h: &Matrix3<f64>, i: usize, j: usize| {
         let (a, b) = (h.column(i), h.column(j));
-        [a[0] * b[0], a[0] * b[1] + a[1] * b[0], a[1] * b[1], a[2] * b[0] + a[0] * b[2], a[2] * b[1] + a[1] * b[2], a[2] * b[2]]
+        [
+            a[0] * b[0],
+            a[0] * b[1] + a[1] * b[0],
+            a[1] * b[1],
+            a[2] * b[0] + a[0] * b[2],
+            a[2] * b[1] + a[1] * b[2],
+            a[2] * b[2],
+        ]
     };
     // Zero skew is a third kind of row (B12 = 0), so two views would do; with skew, three.
     let mut a = DMatrix::<f64>::zeros(2 * hs.len() + usize::from(!skew), 6);
@@ -355,8 +455,17 @@ fn closed_form_intrinsics(hs: &[Matrix3<f64>], skew: bool) -> Result<Matrix3<f64
     // B12 is only approximately 0 without skew (one more least-squares row): then γ is 0.
     let gamma = if skew { -b12 * alpha * alpha * beta / lambda } else { 0.0 };
     let u0 = gamma * v0 / beta - b13 * alpha * alpha / lambda;
-    if !(alpha.is_finite() && beta.is_finite() && gamma.is_finite() && u0.is_finite() && v0.is_finite() && alpha > 0.0 && beta > 0.0) {
-        return Err(CalibError::Degenerate("the views do not determine the intrinsics (tilt the board between views)".into()));
+    if !(alpha.is_finite()
+        && beta.is_finite()
+        && gamma.is_finite()
+        && u0.is_finite()
+        && v0.is_finite()
+        && alpha > 0.0
+        && beta > 0.0)
+    {
+        return Err(CalibError::Degenerate(
+            "the views do not determine the intrinsics (tilt the board between views)".into(),
+        ));
     }
     Ok(Matrix3::new(alpha, gamma, u0, 0.0, beta, v0, 0.0, 0.0, 1.0))
 }
@@ -376,5 +485,8 @@ fn extrinsics(k_inv: &Matrix3<f64>, h: &Matrix3<f64>) -> Isometry3<f64> {
     if r.determinant() < 0.0 {
         r = -r;
     }
-    Isometry3::from_parts(Translation3::from(a3 * s), UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)))
+    Isometry3::from_parts(
+        Translation3::from(a3 * s),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+    )
 }

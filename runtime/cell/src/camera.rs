@@ -1,12 +1,12 @@
 //! `ravs-camera`: frames at the configured rate, from the synthetic scene or from images.
 
 use crate::error::CellError;
-use realtime::{apply, sleep_until};
 use ipc::clock::now_ns;
-use ipc::services::{newest, LatestSubscriber};
+use ipc::services::{LatestSubscriber, newest};
 use ipc::{FramePublisher, Services, Shutdown};
 use kinematics::{Chain, Joints};
 use nalgebra::Isometry3;
+use realtime::{apply, sleep_until};
 use rt_config::{CameraSource, CellConfig, PixelFormat};
 use scene::{Lighting, Renderer, Target};
 use shm_schemas::{PixelFormat as ShmFormat, RobotState};
@@ -17,7 +17,15 @@ use std::path::{Path, PathBuf};
 #[allow(clippy::large_enum_variant)]
 enum Source {
     /// The target rendered from the camera pose the robot state gives.
-    Synthetic { renderer: Renderer, target: Target, chain: Chain, world_target: Isometry3<f64>, state: LatestSubscriber<RobotState>, q: Joints, grey: Vec<u8> },
+    Synthetic {
+        renderer: Renderer,
+        target: Target,
+        chain: Chain,
+        world_target: Isometry3<f64>,
+        state: LatestSubscriber<RobotState>,
+        q: Joints,
+        grey: Vec<u8>,
+    },
     /// Decoded images, looped.
     Images { frames: Vec<(usize, usize, Vec<u8>)>, next: usize },
 }
@@ -42,7 +50,11 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
                 target: Target::square(c.synthetic.square_m)?,
                 world_target: chain.forward(&home) * c.synthetic.pose.isometry(),
                 chain,
-                state: services.robot_state()?.subscriber_builder().create().map_err(|e| ipc::IpcError::iceoryx("robot state subscriber", &e))?,
+                state: services
+                    .robot_state()?
+                    .subscriber_builder()
+                    .create()
+                    .map_err(|e| ipc::IpcError::iceoryx("robot state subscriber", &e))?,
                 q: home,
                 grey: vec![0; c.width * c.height],
             }
@@ -62,9 +74,10 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         match &mut source {
             Source::Synthetic { renderer, target, chain, world_target, state, q, grey } => {
                 if let Some(s) = newest(state, &mut skipped)?
-                    && shm_schemas::check_schema(s.schema).is_ok() {
-                        *q = Joints::from_row_slice(&s.joint_positions);
-                    }
+                    && shm_schemas::check_schema(s.schema).is_ok()
+                {
+                    *q = Joints::from_row_slice(&s.joint_positions);
+                }
                 let c_m_o = chain.forward(q).inverse() * *world_target;
                 let (w, h) = renderer.size();
                 match format {
@@ -105,14 +118,23 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
 
 /// Decodes the image files (directories are listed, sorted) into the configured pixel format;
 /// each must fit the configured size.
-pub fn load_images(paths: &[PathBuf], max_w: usize, max_h: usize, format: ShmFormat) -> Result<Vec<(usize, usize, Vec<u8>)>, CellError> {
+pub fn load_images(
+    paths: &[PathBuf],
+    max_w: usize,
+    max_h: usize,
+    format: ShmFormat,
+) -> Result<Vec<(usize, usize, Vec<u8>)>, CellError> {
     let mut files = Vec::new();
     for p in paths {
         if p.is_dir() {
             let mut entries: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|e| CellError::Image { file: p.display().to_string(), message: e.to_string() })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().is_some_and(|x| ["png", "jpg", "jpeg"].contains(&x.to_ascii_lowercase().to_str().unwrap_or(""))))
+                .filter(|f| {
+                    f.extension().is_some_and(|x| {
+                        ["png", "jpg", "jpeg"].contains(&x.to_ascii_lowercase().to_str().unwrap_or(""))
+                    })
+                })
                 .collect();
             entries.sort();
             files.extend(entries);
@@ -121,16 +143,27 @@ pub fn load_images(paths: &[PathBuf], max_w: usize, max_h: usize, format: ShmFor
         }
     }
     if files.is_empty() {
-        return Err(CellError::Image { file: paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "), message: "no PNG or JPEG images there".into() });
+        return Err(CellError::Image {
+            file: paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
+            message: "no PNG or JPEG images there".into(),
+        });
     }
     files.iter().map(|f| load_one(f, max_w, max_h, format)).collect()
 }
 
 fn load_one(f: &Path, max_w: usize, max_h: usize, format: ShmFormat) -> Result<(usize, usize, Vec<u8>), CellError> {
-    let img = image::open(f).map_err(|e| CellError::Image { file: f.display().to_string(), message: format!("cannot decode: {e}") })?;
+    let img = image::open(f)
+        .map_err(|e| CellError::Image { file: f.display().to_string(), message: format!("cannot decode: {e}") })?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w > max_w || h > max_h || w < vision::MIN_SIDE || h < vision::MIN_SIDE {
-        return Err(CellError::Image { file: f.display().to_string(), message: format!("{w}x{h} is outside {}x{}..={max_w}x{max_h} (camera.width/height)", vision::MIN_SIDE, vision::MIN_SIDE) });
+        return Err(CellError::Image {
+            file: f.display().to_string(),
+            message: format!(
+                "{w}x{h} is outside {}x{}..={max_w}x{max_h} (camera.width/height)",
+                vision::MIN_SIDE,
+                vision::MIN_SIDE
+            ),
+        });
     }
     let bytes = match format {
         ShmFormat::Grey8 => img.to_luma8().into_raw(),

@@ -11,13 +11,13 @@
 //! acceleration limits and hold; an operator `Reset` command asks the drive to recover.
 
 use crate::error::CellError;
-use realtime::{apply, Periodic};
 use ipc::clock::now_ns;
 use ipc::services::{newest, wait_event};
 use ipc::{Services, Shutdown};
 use kinematics::{Joints, Limiter};
+use realtime::{Periodic, apply};
 use rt_config::CellConfig;
-use shm_schemas::{faults, FeatureSet, Mode, RobotState, SCHEMA_VERSION};
+use shm_schemas::{FeatureSet, Mode, RobotState, SCHEMA_VERSION, faults};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -36,7 +36,8 @@ pub struct LawOutput {
 
 impl LawOutput {
     /// Stand still, not servoing, no fault.
-    pub const HOLD: Self = Self { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 };
+    pub const HOLD: Self =
+        Self { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 };
 }
 
 /// Turns a feature set into joint velocities (on the servo thread, at the vision rate).
@@ -79,7 +80,13 @@ const FEATURE_WAIT: Duration = Duration::from_millis(100);
 /// The servo thread: waits for each feature set, runs `law` on it with the newest joints,
 /// and hands the command to the cycle, until `stop`. Its own iceoryx2 node (ports stay on the
 /// thread that made them).
-fn servo(cell: &CellConfig, law: &mut dyn Law, joints: &mut triple_buffer::Output<Joints>, commands: &mut triple_buffer::Input<ServoCommand>, stop: &AtomicBool) -> Result<(), CellError> {
+fn servo(
+    cell: &CellConfig,
+    law: &mut dyn Law,
+    joints: &mut triple_buffer::Output<Joints>,
+    commands: &mut triple_buffer::Input<ServoCommand>,
+    stop: &AtomicBool,
+) -> Result<(), CellError> {
     // Just below the cycle, on its CPUs: the law waits for nothing but the cycle (it would
     // wait for camera and vision at the normal scheduler, and the features grow stale).
     let s = &cell.processes.control;
@@ -98,7 +105,12 @@ fn servo(cell: &CellConfig, law: &mut dyn Law, joints: &mut triple_buffer::Outpu
         }
         let arrived_ns = now_ns();
         let output = law.on_features(&f, joints.read());
-        commands.write(ServoCommand { output, arrived_ns, capture_ns: f.times.capture_ns, frame_sequence: f.frame_sequence });
+        commands.write(ServoCommand {
+            output,
+            arrived_ns,
+            capture_ns: f.times.capture_ns,
+            frame_sequence: f.frame_sequence,
+        });
     }
     Ok(())
 }
@@ -161,8 +173,14 @@ impl EthercatDrive {
     /// Brings the cell's bus to OP (identity checked) and takes its drives.
     pub fn open(cell: &CellConfig) -> Result<Self, CellError> {
         let b = &cell.bus;
-        let master = ethercat::drives::bring_up(&b.interface, (b.vendor, b.product, b.revision), b.cycle_us * 1000, |step| tracing::info!(interface = %b.interface, "bus: {step}"))?;
-        let mut drives = ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles)?;
+        let master = ethercat::drives::bring_up(
+            &b.interface,
+            (b.vendor, b.product, b.revision),
+            b.cycle_us * 1000,
+            |step| tracing::info!(interface = %b.interface, "bus: {step}"),
+        )?;
+        let mut drives =
+            ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles)?;
         drives.use_csv(b.mode == "csv");
         Ok(Self { drives })
     }
@@ -223,7 +241,12 @@ impl Freshness {
 
 /// Runs the servo thread and the cycle until a termination signal (or `cycles_limit` cycles);
 /// returns the cycles run. An error of the servo thread ends the run with that error.
-pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_limit: Option<u64>) -> Result<u64, CellError> {
+pub fn run(
+    cell: &CellConfig,
+    shutdown: &Shutdown,
+    law: &mut dyn Law,
+    cycles_limit: Option<u64>,
+) -> Result<u64, CellError> {
     let (mut joints_in, mut joints_out) = triple_buffer::triple_buffer(&Joints::zeros());
     let (mut commands_in, mut commands_out) = triple_buffer::triple_buffer(&ServoCommand::NONE);
     let stop = AtomicBool::new(false);
@@ -246,10 +269,18 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, law: &mut dyn Law, cycles_lim
 
 /// The cycle, on the calling thread, until `shutdown`, `stop` (the servo thread ended) or
 /// `cycles_limit`.
-fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Input<Joints>, law_out: &mut triple_buffer::Output<ServoCommand>, stop: &AtomicBool, cycles_limit: Option<u64>) -> Result<u64, CellError> {
+fn cycle(
+    cell: &CellConfig,
+    shutdown: &Shutdown,
+    joints: &mut triple_buffer::Input<Joints>,
+    law_out: &mut triple_buffer::Output<ServoCommand>,
+    stop: &AtomicBool,
+    cycles_limit: Option<u64>,
+) -> Result<u64, CellError> {
     let services = Services::open("control", cell)?;
     let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
-    let state_out = services.robot_state()?.publisher_builder().create().map_err(|e| iox("robot state publisher")(&e))?;
+    let state_out =
+        services.robot_state()?.publisher_builder().create().map_err(|e| iox("robot state publisher")(&e))?;
     let chain = cell.robot.chain()?;
     let dt = cell.bus.cycle_us as f64 * 1e-6;
     let limiter = Limiter::new(*chain.limits(), dt)?;
@@ -298,7 +329,11 @@ fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Inp
             if fresh {
                 tracing::info!(frame_sequence, "features fresh: servo may act");
             } else {
-                tracing::warn!(frame_sequence, age_ms = now.saturating_sub(capture_ns) as f64 / 1e6, "features stale: holding");
+                tracing::warn!(
+                    frame_sequence,
+                    age_ms = now.saturating_sub(capture_ns) as f64 / 1e6,
+                    "features stale: holding"
+                );
             }
             was_fresh = fresh;
         }
@@ -352,6 +387,13 @@ fn cycle(cell: &CellConfig, shutdown: &Shutdown, joints: &mut triple_buffer::Inp
     let overruns = periodic.overruns;
     ipc::systemd::stopping();
     let w = ethercat::timing::Timing::summary(&wakeup);
-    tracing::info!(cycles, overruns, wakeup_p50_us = w.p50, wakeup_p99_us = w.p99, wakeup_max_us = w.max, "control stopped");
+    tracing::info!(
+        cycles,
+        overruns,
+        wakeup_p50_us = w.p50,
+        wakeup_p99_us = w.p99,
+        wakeup_max_us = w.max,
+        "control stopped"
+    );
     Ok(cycles)
 }

@@ -42,9 +42,13 @@ impl ProcessArgs {
 /// adds its own) under systemd; `RAVS_LOG` sets the filter (default `info`).
 pub fn init_logging() {
     use std::io::IsTerminal;
-    let filter = tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let filter = tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let journald = std::env::var_os("JOURNAL_STREAM").is_some();
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(std::io::stderr().is_terminal());
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal());
     if journald {
         builder.without_time().init();
     } else {
@@ -54,7 +58,11 @@ pub fn init_logging() {
 
 /// The whole `main` of a process: logging, its command line ([`ProcessArgs`]), the signal
 /// flag, then `body`; an error is printed as one readable line and exits non-zero.
-pub fn process_main(name: &'static str, about: &'static str, body: impl FnOnce(&rt_config::CellConfig, &ipc::Shutdown, Option<u64>) -> Result<(), CellError>) -> std::process::ExitCode {
+pub fn process_main(
+    name: &'static str,
+    about: &'static str,
+    body: impl FnOnce(&rt_config::CellConfig, &ipc::Shutdown, Option<u64>) -> Result<(), CellError>,
+) -> std::process::ExitCode {
     use clap::{Args, FromArgMatches};
     init_logging();
     let command = ProcessArgs::augment_args(clap::Command::new(name).about(about).version(env!("CARGO_PKG_VERSION")));

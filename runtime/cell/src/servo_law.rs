@@ -5,11 +5,11 @@
 
 use crate::control::{Law, LawOutput};
 use crate::error::CellError;
-use kinematics::{dls, Chain, DlsParams, Joints};
+use kinematics::{Chain, DlsParams, Joints, dls};
 use nalgebra::{Point2, Point3};
 use rt_config::{CameraSource, CellConfig};
 use servo::{Correspondence, DepthMode, LossGuard, MatchState, PinholeCamera, PointFeature, Task};
-use shm_schemas::{faults, FeatureSet, MAX_CORNERS};
+use shm_schemas::{FeatureSet, MAX_CORNERS, faults};
 
 /// Image-based visual servoing on a square target's four corners.
 pub struct IbvsLaw {
@@ -37,11 +37,28 @@ impl IbvsLaw {
         let h = cell.control.target_square_m / 2.0;
         let model = [(-h, -h), (h, -h), (h, h), (-h, h)].map(|(x, y)| Point3::new(x, y, 0.0));
         let goal = cell.control.desired.isometry();
-        let project = |pose: &nalgebra::Isometry3<f64>| model.iter().map(|p| camera.project(&(pose * p)).unwrap_or(Point2::new(f64::NAN, f64::NAN))).collect::<Vec<_>>();
+        let project = |pose: &nalgebra::Isometry3<f64>| {
+            model
+                .iter()
+                .map(|p| camera.project(&(pose * p)).unwrap_or(Point2::new(f64::NAN, f64::NAN)))
+                .collect::<Vec<_>>()
+        };
         let desired_px = project(&goal);
-        let desired: Vec<PointFeature> = model.iter().zip(&desired_px).map(|(p, px)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
+        let desired: Vec<PointFeature> = model
+            .iter()
+            .zip(&desired_px)
+            .map(|(p, px)| PointFeature { n: camera.normalise(*px), z: (goal * p).z })
+            .collect();
         // No depth sensor: depths are estimated from the image (the target is planar).
-        let task = Task::new(desired.clone(), cell.servo.gain(), cell.servo.interaction_at(), DepthMode::Current).map_err(|e| CellError::Config(rt_config::ConfigError::Invalid { file: "cell".into(), key: "control.desired".into(), value: format!("{:?}", cell.control.desired), expected: format!("a goal where the target is seen: {e}") }))?;
+        let task = Task::new(desired.clone(), cell.servo.gain(), cell.servo.interaction_at(), DepthMode::Current)
+            .map_err(|e| {
+                CellError::Config(rt_config::ConfigError::Invalid {
+                    file: "cell".into(),
+                    key: "control.desired".into(),
+                    value: format!("{:?}", cell.control.desired),
+                    expected: format!("a goal where the target is seen: {e}"),
+                })
+            })?;
         let diagonal = (cell.camera.width as f64).hypot(cell.camera.height as f64);
         let mut matcher = Correspondence::new(4, (0.03 * diagonal).max(8.0), MAX_CORNERS);
         // Where the target is expected first: where the synthetic scene puts it, or (a real

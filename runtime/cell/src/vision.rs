@@ -1,12 +1,12 @@
 //! `ravs-vision`: the pipeline on the newest frame, in place in shared memory.
 
 use crate::error::CellError;
-use realtime::apply;
 use ipc::clock::now_ns;
 use ipc::frames::FrameCounts;
 use ipc::{FrameReader, Services, Shutdown};
+use realtime::apply;
 use rt_config::CellConfig;
-use shm_schemas::{CornerSample, EdgePointSample, FeatureSet, PixelFormat, MAX_CORNERS, MAX_EDGE_POINTS};
+use shm_schemas::{CornerSample, EdgePointSample, FeatureSet, MAX_CORNERS, MAX_EDGE_POINTS, PixelFormat};
 use std::time::Duration;
 use vision::{Frame, GreyView, RgbView};
 use vision_gpu::{Detector, DeviceChoice};
@@ -17,8 +17,16 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     apply("vision", &cell.processes.vision);
     let services = Services::open("vision", cell)?;
     let mut reader = FrameReader::new(&services)?;
-    let publisher = services.features()?.publisher_builder().create().map_err(|e| ipc::IpcError::iceoryx("feature publisher", &e))?;
-    let notifier = services.feature_events()?.notifier_builder().create().map_err(|e| ipc::IpcError::iceoryx("feature notifier", &e))?;
+    let publisher = services
+        .features()?
+        .publisher_builder()
+        .create()
+        .map_err(|e| ipc::IpcError::iceoryx("feature publisher", &e))?;
+    let notifier = services
+        .feature_events()?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ipc::IpcError::iceoryx("feature notifier", &e))?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let device = match cell.vision.device {
         rt_config::Device::Auto => DeviceChoice::Auto,
@@ -87,7 +95,11 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         publisher.send_copy(*set).map_err(|e| ipc::IpcError::iceoryx("feature send", &e))?;
         notifier.notify().map_err(|e| ipc::IpcError::iceoryx("feature notify", &e))?;
         processed += 1;
-        tracing::debug!(latency_us = (set.times.published_ns - set.times.capture_ns) / 1000, corners = set.corner_count, "features published");
+        tracing::debug!(
+            latency_us = (set.times.published_ns - set.times.capture_ns) / 1000,
+            corners = set.corner_count,
+            "features published"
+        );
         if set.times.published_ns - last_report > 10_000_000_000 {
             let c = reader.counts();
             let (gpu, cpu, fallbacks) = detector.counts();

@@ -7,7 +7,7 @@ pub mod pdo;
 pub mod state;
 
 pub use pdo::{RxPdo, TxPdo};
-pub use state::{controlword_towards, transition, Controlword, State};
+pub use state::{Controlword, State, controlword_towards, transition};
 
 /// Modes of operation (0x6060).
 pub mod mode {

@@ -122,7 +122,14 @@ mod tests {
         let mut b = [0u8; RxPdo::SIZE];
         rx.write(&mut b);
         assert_eq!(RxPdo::read(&b), rx);
-        let tx = TxPdo { statusword: 0x0637, mode: 8, position: i32::MIN, velocity: -5, following_error: 9, error_code: 0x8611 };
+        let tx = TxPdo {
+            statusword: 0x0637,
+            mode: 8,
+            position: i32::MIN,
+            velocity: -5,
+            following_error: 9,
+            error_code: 0x8611,
+        };
         let mut b = [0u8; TxPdo::SIZE];
         tx.write(&mut b);
         assert_eq!(TxPdo::read(&b), tx);

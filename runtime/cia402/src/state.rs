@@ -135,16 +135,16 @@ pub fn transition(state: State, cw: u16, prev: u16) -> State {
         State::SwitchOnDisabled => state,
         _ if quick_stop => match state {
             State::OperationEnabled | State::QuickStopActive => State::QuickStopActive, // 11
-            _ => State::SwitchOnDisabled, // 7, 10
+            _ => State::SwitchOnDisabled,                                               // 7, 10
         },
         State::ReadyToSwitchOn if switch_on && enable_op => State::OperationEnabled, // 3 + 4
-        State::ReadyToSwitchOn if switch_on => State::SwitchedOn, // 3
+        State::ReadyToSwitchOn if switch_on => State::SwitchedOn,                    // 3
         State::ReadyToSwitchOn => state,
         State::SwitchedOn if !switch_on => State::ReadyToSwitchOn, // 6
         State::SwitchedOn if enable_op => State::OperationEnabled, // 4
         State::SwitchedOn => state,
         State::OperationEnabled if !switch_on => State::ReadyToSwitchOn, // 8
-        State::OperationEnabled if !enable_op => State::SwitchedOn, // 5
+        State::OperationEnabled if !enable_op => State::SwitchedOn,      // 5
         State::OperationEnabled => state,
         // 16 (back to operation enabled) is optional; ravs's drives stay until disabled.
         State::QuickStopActive => state,
@@ -191,7 +191,11 @@ mod tests {
     fn statusword_round_trips_with_extra_bits() {
         for s in ALL {
             assert_eq!(State::from_statusword(s.statusword()), s);
-            assert_eq!(State::from_statusword(s.statusword() | sw::REMOTE | sw::TARGET_REACHED | sw::WARNING), s, "{s}");
+            assert_eq!(
+                State::from_statusword(s.statusword() | sw::REMOTE | sw::TARGET_REACHED | sw::WARNING),
+                s,
+                "{s}"
+            );
         }
     }
 
@@ -206,7 +210,8 @@ mod tests {
                 s = transition(s, cw, prev);
                 prev = cw;
             }
-            let expect = if start == State::FaultReactionActive { State::FaultReactionActive } else { State::OperationEnabled };
+            let expect =
+                if start == State::FaultReactionActive { State::FaultReactionActive } else { State::OperationEnabled };
             assert_eq!(s, expect, "from {start}");
         }
     }

@@ -39,7 +39,11 @@ pub fn from_cell(cell: &CellConfig) -> Result<[Axis; 6], BusError> {
         let l = limits[i];
         let reach = l.min.abs().max(l.max.abs()) * counts_per_rad.abs();
         if reach > i32::MAX as f64 {
-            return Err(BusError::Config(format!("joint {}: ±{:.0}° is {reach:.0} counts, beyond the drive's 32-bit position", i + 1, l.min.abs().max(l.max.abs()).to_degrees())));
+            return Err(BusError::Config(format!(
+                "joint {}: ±{:.0}° is {reach:.0} counts, beyond the drive's 32-bit position",
+                i + 1,
+                l.min.abs().max(l.max.abs()).to_degrees()
+            )));
         }
         *a = Axis { counts_per_rad, limits: l };
     }
@@ -58,7 +62,10 @@ mod tests {
 
     #[test]
     fn counts_round_trip_within_one_count() {
-        let a = Axis { counts_per_rad: 1_048_576.0 * -121.0 / std::f64::consts::TAU, limits: JointLimits { min: -3.0, max: 3.0, velocity: 1.0, acceleration: 1.0 } };
+        let a = Axis {
+            counts_per_rad: 1_048_576.0 * -121.0 / std::f64::consts::TAU,
+            limits: JointLimits { min: -3.0, max: 3.0, velocity: 1.0, acceleration: 1.0 },
+        };
         for q in [-2.9, -0.1, 0.0, 1e-6, 1.234] {
             let c = a.counts(q);
             assert!((a.radians(c) - q).abs() <= 1.0 / a.counts_per_rad.abs(), "{q}");

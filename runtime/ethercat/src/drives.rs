@@ -6,9 +6,9 @@
 
 use crate::axes::Axis;
 use crate::error::BusError;
-use crate::master::{al_state_text, AlState, Master};
+use crate::master::{AlState, Master, al_state_text};
 use crate::timing::Timing;
-use cia402::{controlword_towards, mode, RxPdo, State, TxPdo};
+use cia402::{RxPdo, State, TxPdo, controlword_towards, mode};
 use kinematics::{Joints, Limiter};
 use std::time::Instant;
 
@@ -37,7 +37,9 @@ impl Fault {
 impl std::fmt::Display for Fault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Fault::Bus { slave: 0, cycles, wkc, expected, .. } => write!(f, "bus: working counter {wkc} instead of {expected} for {cycles} cycles"),
+            Fault::Bus { slave: 0, cycles, wkc, expected, .. } => {
+                write!(f, "bus: working counter {wkc} instead of {expected} for {cycles} cycles")
+            }
             Fault::Bus { slave, cycles, wkc, expected, state, al_code } => {
                 write!(f, "bus: slave {slave} is {}", al_state_text(*state))?;
                 if *al_code != 0 {
@@ -45,7 +47,9 @@ impl std::fmt::Display for Fault {
                 }
                 write!(f, "; working counter {wkc} instead of {expected} for {cycles} cycles")
             }
-            Fault::Drive { slave, code, cycles } => write!(f, "drive {slave}: fault, error code {code:#06x} (0x603F), for {cycles} cycles"),
+            Fault::Drive { slave, code, cycles } => {
+                write!(f, "drive {slave}: fault, error code {code:#06x} (0x603F), for {cycles} cycles")
+            }
         }
     }
 }
@@ -187,7 +191,8 @@ impl Drives {
         // The same limiter as the control loop's, on the setpoints: the last guard that they
         // move within the velocity, acceleration and position limits whoever commands them.
         let want = if moving { Joints::from_row_slice(qd) } else { Joints::zeros() };
-        let (limited, _) = self.limiter.limit(&Joints::from_row_slice(&self.setpoint), &Joints::from_row_slice(&self.velocity), &want);
+        let (limited, _) =
+            self.limiter.limit(&Joints::from_row_slice(&self.setpoint), &Joints::from_row_slice(&self.velocity), &want);
         for i in 0..AXES {
             let a = self.axes[i];
             let mut v = limited[i];
@@ -240,7 +245,12 @@ impl Drives {
 
     /// Writes drive `i`'s RxPDO: `controlword`, the mode, its setpoint and `target_velocity`.
     fn write_outputs(&mut self, i: usize, controlword: u16, target_velocity: i32) {
-        let rx = RxPdo { controlword, mode: self.mode, target_position: self.axes[i].counts(self.setpoint[i]), target_velocity };
+        let rx = RxPdo {
+            controlword,
+            mode: self.mode,
+            target_position: self.axes[i].counts(self.setpoint[i]),
+            target_velocity,
+        };
         let out = self.master.outputs(i + 1);
         if out.len() >= RxPdo::SIZE {
             rx.write(out);
@@ -269,14 +279,24 @@ impl Drives {
             // Only now, once, ask the slaves who is missing (a few frames, outside the steady state).
             self.master.read_states();
             let missing = self.master.slaves().into_iter().find(|s| s.state != AlState::Op as u16);
-            let (slave, state, al_code) = missing.map(|s| (s.position, s.state, s.al_code)).unwrap_or((0, AlState::Op as u16, 0));
-            self.fault = Some(Fault::Bus { slave, cycles: self.bad_wkc, wkc, expected: self.master.expected_wkc(), state, al_code });
+            let (slave, state, al_code) =
+                missing.map(|s| (s.position, s.state, s.al_code)).unwrap_or((0, AlState::Op as u16, 0));
+            self.fault = Some(Fault::Bus {
+                slave,
+                cycles: self.bad_wkc,
+                wkc,
+                expected: self.master.expected_wkc(),
+                state,
+                al_code,
+            });
         } else {
             for i in 0..AXES {
-                let faulted = matches!(self.state[i], State::Fault | State::FaultReactionActive) || (self.enabled_once[i] && self.state[i] != State::OperationEnabled);
+                let faulted = matches!(self.state[i], State::Fault | State::FaultReactionActive)
+                    || (self.enabled_once[i] && self.state[i] != State::OperationEnabled);
                 self.bad_drive[i] = if faulted { self.bad_drive[i] + 1 } else { 0 };
                 if self.bad_drive[i] >= self.tolerance {
-                    self.fault = Some(Fault::Drive { slave: i + 1, code: self.error_code[i], cycles: self.bad_drive[i] });
+                    self.fault =
+                        Some(Fault::Drive { slave: i + 1, code: self.error_code[i], cycles: self.bad_drive[i] });
                     break;
                 }
             }
@@ -351,7 +371,13 @@ fn reconfigure(master: &mut Master, cycle_ns: u32) -> Result<u32, BusError> {
 }
 
 /// Scan, identity check, configuration and OP, `step` hearing each step as it completes.
-fn configure_to_op(m: &mut Master, count: usize, identity: (u32, u32, u32), cycle_ns: u32, step: &mut dyn FnMut(&str)) -> Result<(), BusError> {
+fn configure_to_op(
+    m: &mut Master,
+    count: usize,
+    identity: (u32, u32, u32),
+    cycle_ns: u32,
+    step: &mut dyn FnMut(&str),
+) -> Result<(), BusError> {
     let found = m.scan()?;
     step(&format!("scan: {} slaves", found.len()));
     m.check_identity(count, identity.0, identity.1, identity.2)?;
@@ -365,7 +391,12 @@ fn configure_to_op(m: &mut Master, count: usize, identity: (u32, u32, u32), cycl
 
 /// Opens `interface`, checks that it holds the cell's drives, configures them and brings the
 /// bus to OP, up to [`ATTEMPTS`] times; `step` hears each step as it completes.
-pub fn bring_up(interface: &str, identity: (u32, u32, u32), cycle_ns: u32, mut step: impl FnMut(&str)) -> Result<Master, BusError> {
+pub fn bring_up(
+    interface: &str,
+    identity: (u32, u32, u32),
+    cycle_ns: u32,
+    mut step: impl FnMut(&str),
+) -> Result<Master, BusError> {
     let mut m = Master::open(interface)?;
     retried("bringing the bus up", || configure_to_op(&mut m, AXES, identity, cycle_ns, &mut step)).map(|_| m)
 }

@@ -22,7 +22,9 @@ pub enum BusError {
     #[error("slave {position} ({name}) did not reach {target}: it is in {state}{}", al_code_text(*.code))]
     State { position: usize, name: String, target: &'static str, state: String, code: u16 },
     /// The process data is not what the drives should map.
-    #[error("slave {position} ({name}) maps {outputs} output and {inputs} input bytes, a CiA 402 drive here maps {want_outputs} and {want_inputs}")]
+    #[error(
+        "slave {position} ({name}) maps {outputs} output and {inputs} input bytes, a CiA 402 drive here maps {want_outputs} and {want_inputs}"
+    )]
     Mapping { position: usize, name: String, outputs: usize, inputs: usize, want_outputs: usize, want_inputs: usize },
     /// An SDO transfer failed.
     #[error("slave {position}: SDO {what} {index:#06x}:{sub:02x} failed{}", abort_text(*.abort))]

@@ -6,7 +6,7 @@ use crate::error::BusError;
 use cia402::objects::{RXPDO, SM2_ASSIGN, SM3_ASSIGN, TXPDO};
 use cia402::{RxPdo, TxPdo};
 use ethercat_soem_sys as sys;
-use std::ffi::{c_int, c_void, CStr, CString};
+use std::ffi::{CStr, CString, c_int, c_void};
 use std::mem::MaybeUninit;
 
 /// Slaves SOEM may find (its compile-time EC_MAXSLAVE: it indexes that far whatever the
@@ -126,9 +126,13 @@ unsafe impl Send for Master {}
 impl Master {
     /// Opens `interface` (a raw socket; needs CAP_NET_RAW).
     pub fn open(interface: &str) -> Result<Self, BusError> {
-        let name = CString::new(interface).map_err(|_| BusError::Open { interface: interface.into(), why: "name contains NUL".into() })?;
+        let name = CString::new(interface)
+            .map_err(|_| BusError::Open { interface: interface.into(), why: "name contains NUL".into() })?;
         if if_index(&name) == 0 {
-            return Err(BusError::Open { interface: interface.into(), why: "no such network interface (for the mock bus: `ravs bus up`)".into() });
+            return Err(BusError::Open {
+                interface: interface.into(),
+                why: "no such network interface (for the mock bus: `ravs bus up`)".into(),
+            });
         }
         // SAFETY: Storage is plain C data for which all-zero bytes are valid (null pointers,
         // None hooks, zero counts), as SOEM's own static contexts start.
@@ -188,12 +192,26 @@ impl Master {
         // descriptor fails the checks instead of touching anything.
         unsafe {
             if fd < 0
-                || libc::getsockopt(fd, libc::SOL_SOCKET, libc::SO_DOMAIN, &mut domain as *mut c_int as *mut c_void, &mut len) != 0
-                || libc::getsockopt(fd, libc::SOL_SOCKET, libc::SO_TYPE, &mut kind as *mut c_int as *mut c_void, &mut len) != 0
+                || libc::getsockopt(
+                    fd,
+                    libc::SOL_SOCKET,
+                    libc::SO_DOMAIN,
+                    &mut domain as *mut c_int as *mut c_void,
+                    &mut len,
+                ) != 0
+                || libc::getsockopt(
+                    fd,
+                    libc::SOL_SOCKET,
+                    libc::SO_TYPE,
+                    &mut kind as *mut c_int as *mut c_void,
+                    &mut len,
+                ) != 0
                 || domain != libc::AF_PACKET
                 || kind != libc::SOCK_RAW
             {
-                return Err(format!("SOEM's port holds no raw packet socket (descriptor {fd}): the ethercat-soem-sys layout changed"));
+                return Err(format!(
+                    "SOEM's port holds no raw packet socket (descriptor {fd}): the ethercat-soem-sys layout changed"
+                ));
             }
             let flags = libc::fcntl(fd, libc::F_GETFL);
             if flags < 0 || libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) != 0 {
@@ -256,9 +274,19 @@ impl Master {
     /// Refuses the bus unless it holds exactly `count` slaves of this identity.
     pub fn check_identity(&self, count: usize, vendor: u32, product: u32, revision: u32) -> Result<(), BusError> {
         for s in self.slaves() {
-            for (field, found, expected) in [("vendor ID", s.vendor, vendor), ("product code", s.product, product), ("revision", s.revision, revision)] {
+            for (field, found, expected) in [
+                ("vendor ID", s.vendor, vendor),
+                ("product code", s.product, product),
+                ("revision", s.revision, revision),
+            ] {
                 if found != expected {
-                    return Err(BusError::Identity { position: s.position, name: s.name.clone(), field, found, expected });
+                    return Err(BusError::Identity {
+                        position: s.position,
+                        name: s.name.clone(),
+                        field,
+                        found,
+                        expected,
+                    });
                 }
             }
         }
@@ -302,7 +330,13 @@ impl Master {
 
     fn first_not_in(&self, target: AlState) -> Result<(), BusError> {
         match self.slaves().into_iter().find(|s| s.state != target as u16) {
-            Some(s) => Err(BusError::State { position: s.position, name: s.name, target: target.name(), state: al_state_text(s.state), code: s.al_code }),
+            Some(s) => Err(BusError::State {
+                position: s.position,
+                name: s.name,
+                target: target.name(),
+                state: al_state_text(s.state),
+                code: s.al_code,
+            }),
             None => Ok(()),
         }
     }
@@ -320,14 +354,29 @@ impl Master {
         // SAFETY: the IO map is IOMAP bytes, more than SOEM maps for the drives (checked below).
         let size = unsafe { sys::ecx_config_map_group(ctx, self.s.iomap.as_mut_ptr() as *mut c_void, 0) } as usize;
         if let Some((slave, index, sub)) = self.s.hook_error {
-            return Err(BusError::Sdo { position: slave as usize, what: "download", index, sub, abort: self.pop_abort() });
+            return Err(BusError::Sdo {
+                position: slave as usize,
+                what: "download",
+                index,
+                sub,
+                abort: self.pop_abort(),
+            });
         }
         if size > IOMAP {
-            return Err(BusError::Config(format!("the process image needs {size} bytes, more than the {IOMAP} reserved")));
+            return Err(BusError::Config(format!(
+                "the process image needs {size} bytes, more than the {IOMAP} reserved"
+            )));
         }
         for s in self.slaves() {
             if s.output_bytes != RxPdo::SIZE || s.input_bytes != TxPdo::SIZE {
-                return Err(BusError::Mapping { position: s.position, name: s.name, outputs: s.output_bytes, inputs: s.input_bytes, want_outputs: RxPdo::SIZE, want_inputs: TxPdo::SIZE });
+                return Err(BusError::Mapping {
+                    position: s.position,
+                    name: s.name,
+                    outputs: s.output_bytes,
+                    inputs: s.input_bytes,
+                    want_outputs: RxPdo::SIZE,
+                    want_inputs: TxPdo::SIZE,
+                });
             }
         }
         // SAFETY: as above; DC configuration reads and writes the slaves' DC registers.
@@ -391,7 +440,9 @@ impl Master {
         let mut fds = [libc::pollfd { fd: self.socket(), events: libc::POLLIN, revents: 0 }];
         let zero = libc::timespec { tv_sec: 0, tv_nsec: 0 };
         // SAFETY: ppoll on one valid pollfd; the timeout outlives the call.
-        let poll = |fds: &mut [libc::pollfd; 1], t: &libc::timespec| unsafe { libc::ppoll(fds.as_mut_ptr(), 1, t, std::ptr::null()) };
+        let poll = |fds: &mut [libc::pollfd; 1], t: &libc::timespec| unsafe {
+            libc::ppoll(fds.as_mut_ptr(), 1, t, std::ptr::null())
+        };
         while sent.elapsed() < SPIN {
             if poll(&mut fds, &zero) != 0 {
                 return;
@@ -403,7 +454,8 @@ impl Master {
             if left.is_zero() {
                 return;
             }
-            let t = libc::timespec { tv_sec: left.as_secs() as libc::time_t, tv_nsec: left.subsec_nanos() as libc::c_long };
+            let t =
+                libc::timespec { tv_sec: left.as_secs() as libc::time_t, tv_nsec: left.subsec_nanos() as libc::c_long };
             // EINTR: wait again for what is left.
             if poll(&mut fds, &t) >= 0 || std::io::Error::last_os_error().kind() != std::io::ErrorKind::Interrupted {
                 return;
@@ -437,7 +489,18 @@ impl Master {
         let mut size: c_int = 4;
         let ctx = self.ctx();
         // SAFETY: v is 4 writable bytes and size says so.
-        let wkc = unsafe { sys::ecx_SDOread(ctx, position as u16, index, sub, 0, &mut size, &mut v as *mut u32 as *mut c_void, SDO_TIMEOUT_US) };
+        let wkc = unsafe {
+            sys::ecx_SDOread(
+                ctx,
+                position as u16,
+                index,
+                sub,
+                0,
+                &mut size,
+                &mut v as *mut u32 as *mut c_void,
+                SDO_TIMEOUT_US,
+            )
+        };
         if wkc <= 0 {
             return Err(BusError::Sdo { position, what: "upload", index, sub, abort: self.pop_abort() });
         }
@@ -459,7 +522,10 @@ impl Master {
     pub fn read_register(&mut self, position: usize, register: u16, buf: &mut [u8]) -> bool {
         let station = self.s.slaves[position].configadr;
         // SAFETY: the port is open; buf is writable for its length.
-        unsafe { sys::ecx_FPRD(&mut self.s.port, station, register, buf.len() as u16, buf.as_mut_ptr() as *mut c_void, 2000) > 0 }
+        unsafe {
+            sys::ecx_FPRD(&mut self.s.port, station, register, buf.len() as u16, buf.as_mut_ptr() as *mut c_void, 2000)
+                > 0
+        }
     }
 
     /// The newest SDO abort code in SOEM's error list, if any (the list is emptied).
@@ -486,10 +552,26 @@ impl Master {
             // SAFETY: the union member read matches the error type SOEM set.
             out.push(unsafe {
                 match e.Etype {
-                    sys::ec_err_type_EC_ERR_TYPE_SDO_ERROR => SoemError::SdoAbort { slave, index: e.Index, sub: e.SubIdx, code: e.__bindgen_anon_1.AbortCode as u32 },
-                    sys::ec_err_type_EC_ERR_TYPE_EMERGENCY => SoemError::Emergency { slave, code: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode, register: e.__bindgen_anon_1.__bindgen_anon_1.ErrorReg },
-                    sys::ec_err_type_EC_ERR_TYPE_MBX_ERROR => SoemError::Mailbox { slave, detail: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode },
-                    sys::ec_err_type_EC_ERR_TYPE_PACKET_ERROR => SoemError::Packet { slave, index: e.Index, sub: e.SubIdx, code: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode },
+                    sys::ec_err_type_EC_ERR_TYPE_SDO_ERROR => SoemError::SdoAbort {
+                        slave,
+                        index: e.Index,
+                        sub: e.SubIdx,
+                        code: e.__bindgen_anon_1.AbortCode as u32,
+                    },
+                    sys::ec_err_type_EC_ERR_TYPE_EMERGENCY => SoemError::Emergency {
+                        slave,
+                        code: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode,
+                        register: e.__bindgen_anon_1.__bindgen_anon_1.ErrorReg,
+                    },
+                    sys::ec_err_type_EC_ERR_TYPE_MBX_ERROR => {
+                        SoemError::Mailbox { slave, detail: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode }
+                    }
+                    sys::ec_err_type_EC_ERR_TYPE_PACKET_ERROR => SoemError::Packet {
+                        slave,
+                        index: e.Index,
+                        sub: e.SubIdx,
+                        code: e.__bindgen_anon_1.__bindgen_anon_1.ErrorCode,
+                    },
                     other => SoemError::Other { slave, kind: other },
                 }
             });
@@ -528,10 +610,16 @@ pub enum SoemError {
 impl std::fmt::Display for SoemError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            SoemError::SdoAbort { slave, index, sub, code } => write!(f, "slave {slave}: SDO {index:#06x}:{sub:02x} aborted with {code:#010x}"),
-            SoemError::Emergency { slave, code, register } => write!(f, "slave {slave}: emergency {code:#06x} (error register {register:#04x})"),
+            SoemError::SdoAbort { slave, index, sub, code } => {
+                write!(f, "slave {slave}: SDO {index:#06x}:{sub:02x} aborted with {code:#010x}")
+            }
+            SoemError::Emergency { slave, code, register } => {
+                write!(f, "slave {slave}: emergency {code:#06x} (error register {register:#04x})")
+            }
             SoemError::Mailbox { slave, detail } => write!(f, "slave {slave}: mailbox error {detail:#06x}"),
-            SoemError::Packet { slave, index, sub, code } => write!(f, "slave {slave}: unexpected mailbox packet for {index:#06x}:{sub:02x} (code {code})"),
+            SoemError::Packet { slave, index, sub, code } => {
+                write!(f, "slave {slave}: unexpected mailbox packet for {index:#06x}:{sub:02x} (code {code})")
+            }
             SoemError::Other { slave, kind } => write!(f, "slave {slave}: error of type {kind}"),
         }
     }
@@ -550,7 +638,18 @@ unsafe fn sdo_write(ctx: *mut sys::ecx_contextt, slave: u16, index: u16, sub: u8
     let mut buf = [0u8; 4];
     buf[..bytes.len()].copy_from_slice(bytes);
     // SAFETY: buf holds bytes.len() readable bytes.
-    unsafe { sys::ecx_SDOwrite(ctx, slave, index, sub, 0, bytes.len() as c_int, buf.as_mut_ptr() as *mut c_void, SDO_TIMEOUT_US) > 0 }
+    unsafe {
+        sys::ecx_SDOwrite(
+            ctx,
+            slave,
+            index,
+            sub,
+            0,
+            bytes.len() as c_int,
+            buf.as_mut_ptr() as *mut c_void,
+            SDO_TIMEOUT_US,
+        ) > 0
+    }
 }
 
 /// SOEM's PRE-OP to SAFE-OP hook: assigns the RxPDO and TxPDO ravs maps, in the order

@@ -56,7 +56,12 @@ impl Timing {
             return Summary::default();
         }
         let us = |v: u64| v as f64 / 1000.0;
-        Summary { p50: us(h.value_at_quantile(0.5)), p99: us(h.value_at_quantile(0.99)), p999: us(h.value_at_quantile(0.999)), max: us(h.max()) }
+        Summary {
+            p50: us(h.value_at_quantile(0.5)),
+            p99: us(h.value_at_quantile(0.99)),
+            p999: us(h.value_at_quantile(0.999)),
+            max: us(h.max()),
+        }
     }
 }
 

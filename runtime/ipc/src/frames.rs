@@ -3,9 +3,9 @@
 //! and counts what it dropped, rejected or missed.
 
 use crate::clock::now_ns;
-use crate::error::{iox, IpcError};
+use crate::error::{IpcError, iox};
 use crate::sequence::Gaps;
-use crate::services::{wait_event, EventListener, Services, Svc};
+use crate::services::{EventListener, Services, Svc, wait_event};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -50,7 +50,15 @@ impl FramePublisher {
     /// Publishes a `width` x `height` frame whose pixels `fill` writes, all of them (rows
     /// packed), straight into shared memory; returns its sequence number. A `capture_ns` of 0
     /// stamps the frame when `fill` is done (a rendered frame is "captured" once it exists).
-    pub fn publish(&mut self, width: usize, height: usize, format: PixelFormat, exposure_us: u32, capture_ns: u64, fill: impl FnOnce(&mut [u8])) -> Result<u64, IpcError> {
+    pub fn publish(
+        &mut self,
+        width: usize,
+        height: usize,
+        format: PixelFormat,
+        exposure_us: u32,
+        capture_ns: u64,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<u64, IpcError> {
         let row = width * format.bytes_per_pixel();
         let header = FrameHeader {
             schema: SCHEMA_VERSION,
@@ -67,7 +75,12 @@ impl FramePublisher {
 
     /// Publishes a frame with the header as given (tools and tests; `publish` fills it in).
     /// `fill` must write all `bytes` bytes.
-    pub fn publish_raw(&mut self, mut header: FrameHeader, bytes: usize, fill: impl FnOnce(&mut [u8])) -> Result<u64, IpcError> {
+    pub fn publish_raw(
+        &mut self,
+        mut header: FrameHeader,
+        bytes: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<u64, IpcError> {
         if bytes > self.max_bytes {
             return Err(IpcError::FrameTooLarge { bytes, max: self.max_bytes });
         }

@@ -1,6 +1,6 @@
 //! Nodes and services, created or opened the same way by every process.
 
-use crate::error::{iox, IpcError};
+use crate::error::{IpcError, iox};
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -37,7 +37,11 @@ impl Services {
             .map_err(|e| iox(format!("node ravs-{role}"))(&e))?;
         let cleaned = node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
-            tracing::info!(cleaned = cleaned.cleanups, failed = cleaned.failed_cleanups, "removed resources of dead nodes");
+            tracing::info!(
+                cleaned = cleaned.cleanups,
+                failed = cleaned.failed_cleanups,
+                "removed resources of dead nodes"
+            );
         }
         let bpp = match cell.camera.format {
             PixelFormat::Grey => 1,
@@ -96,7 +100,13 @@ impl Services {
     /// The event `<service>.ready`: one notifier (the publisher), up to `listeners`.
     fn ready_event(&self, service: &str, listeners: usize) -> Result<event::PortFactory<Svc>, IpcError> {
         let n = format!("{service}.ready");
-        self.node.service_builder(&self.name(&n)?).event().max_notifiers(1).max_listeners(listeners).open_or_create().map_err(|e| iox(format!("event service {n:?}"))(&e))
+        self.node
+            .service_builder(&self.name(&n)?)
+            .event()
+            .max_notifiers(1)
+            .max_listeners(listeners)
+            .open_or_create()
+            .map_err(|e| iox(format!("event service {n:?}"))(&e))
     }
 
     /// The robot state control publishes (latest value).
@@ -119,7 +129,10 @@ impl Services {
             .map_err(|e| iox(format!("command service {n:?}"))(&e))
     }
 
-    fn latest<T: std::fmt::Debug + ZeroCopySend + 'static>(&self, n: &str) -> Result<publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
+    fn latest<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        n: &str,
+    ) -> Result<publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
         self.node
             .service_builder(&self.name(n)?)
             .publish_subscribe::<T>()
@@ -153,7 +166,10 @@ pub type LatestSubscriber<T> = Subscriber<Svc, T, ()>;
 
 /// The newest sample waiting on `subscriber` (older ones are dropped), copied out; the count of
 /// samples it skipped goes to `skipped`.
-pub fn newest<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(subscriber: &LatestSubscriber<T>, skipped: &mut u64) -> Result<Option<T>, IpcError> {
+pub fn newest<T: Copy + std::fmt::Debug + ZeroCopySend + 'static>(
+    subscriber: &LatestSubscriber<T>,
+    skipped: &mut u64,
+) -> Result<Option<T>, IpcError> {
     let mut last = None;
     while let Some(sample) = subscriber.receive().map_err(|e| iox("receive")(&e))? {
         if last.is_some() {

@@ -1,8 +1,8 @@
 //! SIGINT and SIGTERM as a flag loops poll: every wait in ravs is bounded (at most 100 ms), so
 //! a process ends within that of a signal, with its ports dropped cleanly.
 
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Set once SIGINT or SIGTERM arrived.
 #[derive(Clone, Debug)]

@@ -36,7 +36,10 @@ impl Watchdog {
     /// pings now and gives systemd that long before the next ping is due.
     pub fn allow(&mut self, bound: Duration) {
         if self.every.is_some() {
-            let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog, sd_notify::NotifyState::WatchdogUsec(usec(bound))]);
+            let _ = sd_notify::notify(&[
+                sd_notify::NotifyState::Watchdog,
+                sd_notify::NotifyState::WatchdogUsec(usec(bound)),
+            ]);
             self.last = Instant::now();
         }
     }
@@ -44,7 +47,10 @@ impl Watchdog {
     /// After such a step: the unit's own period again, from a ping now.
     pub fn restore(&mut self) {
         if let Some(every) = self.every {
-            let _ = sd_notify::notify(&[sd_notify::NotifyState::WatchdogUsec(usec(2 * every)), sd_notify::NotifyState::Watchdog]);
+            let _ = sd_notify::notify(&[
+                sd_notify::NotifyState::WatchdogUsec(usec(2 * every)),
+                sd_notify::NotifyState::Watchdog,
+            ]);
             self.last = Instant::now();
         }
     }
@@ -52,9 +58,10 @@ impl Watchdog {
     /// Call from the loop whenever it made progress; pings when due.
     pub fn kick(&mut self) {
         if let Some(every) = self.every
-            && self.last.elapsed() >= every {
-                let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
-                self.last = Instant::now();
-            }
+            && self.last.elapsed() >= every
+        {
+            let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+            self.last = Instant::now();
+        }
     }
 }

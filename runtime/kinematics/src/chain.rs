@@ -26,7 +26,8 @@ impl DhLink {
     pub fn transform(&self, q: f64) -> Isometry3<f64> {
         let theta = q + self.offset;
         let (st, ct) = theta.sin_cos();
-        let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta) * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha);
+        let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), self.alpha);
         Isometry3::from_parts(Translation3::new(self.a * ct, self.a * st, self.d), rotation)
     }
 }
@@ -42,7 +43,12 @@ pub struct Chain {
 
 impl Chain {
     /// Checks every parameter and limit.
-    pub fn new(links: [DhLink; DOF], limits: [JointLimits; DOF], base: Isometry3<f64>, tool: Isometry3<f64>) -> Result<Self, KinematicsError> {
+    pub fn new(
+        links: [DhLink; DOF],
+        limits: [JointLimits; DOF],
+        base: Isometry3<f64>,
+        tool: Isometry3<f64>,
+    ) -> Result<Self, KinematicsError> {
         for (j, l) in links.iter().enumerate() {
             for (name, value) in [("a", l.a), ("alpha", l.alpha), ("d", l.d), ("offset", l.offset)] {
                 if !value.is_finite() {

@@ -105,7 +105,10 @@ pub fn solve(j: &Matrix6<f64>, twist: &Twist, p: &DlsParams) -> DlsSolution {
     let (scale, state) = if condition <= p.slowdown_condition {
         (1.0, SingularityState::Clear)
     } else if condition < p.stop_condition {
-        (1.0 - (condition - p.slowdown_condition) / (p.stop_condition - p.slowdown_condition), SingularityState::Slowing)
+        (
+            1.0 - (condition - p.slowdown_condition) / (p.stop_condition - p.slowdown_condition),
+            SingularityState::Slowing,
+        )
     } else {
         (0.0, SingularityState::Stopped)
     };
@@ -144,11 +147,7 @@ pub fn solve_at(chain: &crate::Chain, q: &Joints, twist: &Twist, p: &DlsParams) 
     // Probe a small step along the unguarded command (1 ms of it, at least 1e-4 rad).
     let step = 1e-3f64.max(1e-4 / unguarded.qd.amax().max(1e-12));
     let ahead = solve(&chain.jacobian(&(q + unguarded.qd * step)), &Twist::zeros(), &free).condition;
-    if ahead < s.condition {
-        DlsSolution { scale: 1.0, ..unguarded }
-    } else {
-        s
-    }
+    if ahead < s.condition { DlsSolution { scale: 1.0, ..unguarded } } else { s }
 }
 
 /// [`solve_at`] for a twist given in the tool frame (a camera twist from the servo law).

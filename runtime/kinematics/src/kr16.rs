@@ -31,8 +31,20 @@ pub fn links() -> [DhLink; 6] {
 /// The KR 16-2's joint limits in DH joint space (A2's range, asymmetric, maps as is).
 pub fn limits() -> [JointLimits; 6] {
     let deg = |v: f64| v.to_radians();
-    let j = |min: f64, max: f64, speed: f64| JointLimits { min: deg(min), max: deg(max), velocity: deg(speed), acceleration: deg(speed) / 0.5 };
-    [j(-185.0, 185.0, 156.0), j(-155.0, 35.0, 156.0), j(-130.0, 154.0, 156.0), j(-350.0, 350.0, 330.0), j(-130.0, 130.0, 330.0), j(-350.0, 350.0, 615.0)]
+    let j = |min: f64, max: f64, speed: f64| JointLimits {
+        min: deg(min),
+        max: deg(max),
+        velocity: deg(speed),
+        acceleration: deg(speed) / 0.5,
+    };
+    [
+        j(-185.0, 185.0, 156.0),
+        j(-155.0, 35.0, 156.0),
+        j(-130.0, 154.0, 156.0),
+        j(-350.0, 350.0, 330.0),
+        j(-130.0, 130.0, 330.0),
+        j(-350.0, 350.0, 615.0),
+    ]
 }
 
 /// The KR 16-2 on a base at the world origin, no tool.

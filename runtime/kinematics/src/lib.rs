@@ -10,7 +10,7 @@ pub mod error;
 pub mod kr16;
 pub mod limits;
 
-pub use chain::{Chain, DhLink, DOF};
+pub use chain::{Chain, DOF, DhLink};
 pub use dls::{DlsParams, DlsSolution, SingularityState};
 pub use error::KinematicsError;
 pub use limits::{JointLimits, LimitState, Limiter};

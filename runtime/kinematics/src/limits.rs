@@ -1,7 +1,7 @@
 //! Joint limits and their enforcement on velocity commands.
 
 use crate::error::KinematicsError;
-use crate::{Joints, DOF};
+use crate::{DOF, Joints};
 
 /// Limits of one joint.
 #[derive(Clone, Copy, Debug, PartialEq)]

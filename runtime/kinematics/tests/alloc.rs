@@ -1,7 +1,7 @@
 //! One control cycle (Jacobian, DLS with the guard, limits) allocates nothing.
 
 use kinematics::dls::solve_at;
-use kinematics::{kr16, DlsParams, Joints, Limiter, Twist};
+use kinematics::{DlsParams, Joints, Limiter, Twist, kr16};
 
 #[global_allocator]
 static GLOBAL: ravs_tests::Counting = ravs_tests::Counting;

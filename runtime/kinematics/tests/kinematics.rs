@@ -1,7 +1,9 @@
 //! Forward kinematics, Jacobians, damped least squares, the singularity guard and the limits.
 
 use kinematics::dls::{joint_limit_avoidance, solve, solve_at, with_null_space};
-use kinematics::{kr16, Chain, DhLink, DlsParams, JointLimits, Joints, KinematicsError, LimitState, Limiter, SingularityState, Twist};
+use kinematics::{
+    Chain, DhLink, DlsParams, JointLimits, Joints, KinematicsError, LimitState, Limiter, SingularityState, Twist, kr16,
+};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use ravs_tests::Rng;
@@ -121,7 +123,11 @@ fn limiter_never_exceeds_any_limit() {
     let mut seen = [false; 3];
     for step in 0..40000 {
         // Random bursts of large commands, often pushing into a limit.
-        let desired = if step % 500 < 250 { Joints::from_fn(|i, _| (rng.unit() - 0.3) * 3.0 * c.limits()[i].velocity) } else { prev * 1.5 };
+        let desired = if step % 500 < 250 {
+            Joints::from_fn(|i, _| (rng.unit() - 0.3) * 3.0 * c.limits()[i].velocity)
+        } else {
+            prev * 1.5
+        };
         let (qd, state) = lim.limit(&q, &prev, &desired);
         match state {
             LimitState::Velocity { .. } => seen[0] = true,
@@ -135,7 +141,13 @@ fn limiter_never_exceeds_any_limit() {
         }
         q += qd * 0.001;
         for (i, l) in c.limits().iter().enumerate() {
-            assert!(q[i] >= l.min - 1e-9 && q[i] <= l.max + 1e-9, "joint {i} at {} outside [{}, {}]", q[i], l.min, l.max);
+            assert!(
+                q[i] >= l.min - 1e-9 && q[i] <= l.max + 1e-9,
+                "joint {i} at {} outside [{}, {}]",
+                q[i],
+                l.min,
+                l.max
+            );
         }
         prev = qd;
     }
@@ -178,11 +190,13 @@ fn bad_descriptions_are_refused_with_the_joint_named() {
     assert!(e.contains("stop_condition"), "{e}");
 }
 
-
 #[test]
 fn a_tool_frame_twist_is_produced_by_the_tool_solver() {
     use kinematics::dls::solve_tool_at;
-    let chain = kinematics::kr16::chain().with_tool(nalgebra::Isometry3::new(nalgebra::Vector3::new(0.0, 0.0, 0.1), nalgebra::Vector3::new(0.0, 0.2, 0.0)));
+    let chain = kinematics::kr16::chain().with_tool(nalgebra::Isometry3::new(
+        nalgebra::Vector3::new(0.0, 0.0, 0.1),
+        nalgebra::Vector3::new(0.0, 0.2, 0.0),
+    ));
     let q = kinematics::Joints::new(0.2, -1.2, 1.4, 0.3, 0.7, -0.4);
     let twist = kinematics::Twist::new(0.02, -0.01, 0.03, 0.05, -0.02, 0.04);
     let s = solve_tool_at(&chain, &q, &twist, &kinematics::DlsParams::default());

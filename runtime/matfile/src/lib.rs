@@ -9,7 +9,7 @@ mod reader;
 mod value;
 
 pub use error::MatError;
-pub use reader::{parse, read_file, MatFile, MAX_DECOMPRESSED};
+pub use reader::{MAX_DECOMPRESSED, MatFile, parse, read_file};
 pub use value::{Class, NumericArray, StructArray, Value};
 
 #[cfg(test)]

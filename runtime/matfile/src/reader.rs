@@ -81,7 +81,10 @@ impl<'a> Buf<'a> {
             // Small data element: type and length share the first word, data in the second.
             let (ty, n) = (first & 0xffff, (first >> 16) as usize);
             if n > 4 {
-                return Err(MatError::Malformed { offset: self.base + pos, what: format!("small element claims {n} bytes, at most 4 fit") });
+                return Err(MatError::Malformed {
+                    offset: self.base + pos,
+                    what: format!("small element claims {n} bytes, at most 4 fit"),
+                });
             }
             return Ok((Element { ty, data: self.sub(pos + 4, n), offset: self.base + pos }, pos + 8));
         }
@@ -89,7 +92,8 @@ impl<'a> Buf<'a> {
         if n > left - 8 {
             return Err(MatError::Truncated { offset: self.base + pos, needed: n + 8, available: left });
         }
-        let next = if first == MI_COMPRESSED { pos + 8 + n } else { (pos + 8 + n.div_ceil(8) * 8).min(self.bytes.len()) };
+        let next =
+            if first == MI_COMPRESSED { pos + 8 + n } else { (pos + 8 + n.div_ceil(8) * 8).min(self.bytes.len()) };
         Ok((Element { ty: first, data: self.sub(pos + 8, n), offset: self.base + pos }, next))
     }
 }
@@ -120,7 +124,13 @@ pub fn parse(bytes: &[u8]) -> Result<MatFile, MatError> {
                 matrix_element(&el, 0)?
             }
             MI_MATRIX => matrix_element(&el, 0)?,
-            t => return Err(MatError::BadType { offset: el.offset, found: t, context: "a top-level variable must be miMATRIX or miCOMPRESSED" }),
+            t => {
+                return Err(MatError::BadType {
+                    offset: el.offset,
+                    found: t,
+                    context: "a top-level variable must be miMATRIX or miCOMPRESSED",
+                });
+            }
         };
         variables.push((name, value));
         pos = next;
@@ -135,7 +145,10 @@ fn inflate(el: &Element<'_>) -> Result<Vec<u8>, MatError> {
         .read_to_end(&mut out)
         .map_err(|e| MatError::Decompress { offset: el.offset, reason: e.to_string() })?;
     if out.len() > MAX_DECOMPRESSED {
-        return Err(MatError::Decompress { offset: el.offset, reason: format!("inflates to more than {MAX_DECOMPRESSED} bytes") });
+        return Err(MatError::Decompress {
+            offset: el.offset,
+            reason: format!("inflates to more than {MAX_DECOMPRESSED} bytes"),
+        });
     }
     Ok(out)
 }
@@ -161,7 +174,10 @@ fn numbers(el: &Element<'_>) -> Result<Vec<f64>, MatError> {
         t => return Err(MatError::BadType { offset: el.offset, found: t, context: "expected a numeric data type" }),
     };
     if !d.bytes.len().is_multiple_of(size) {
-        return Err(MatError::Malformed { offset: el.offset, what: format!("{} data bytes is not a multiple of the {size}-byte element size", d.bytes.len()) });
+        return Err(MatError::Malformed {
+            offset: el.offset,
+            what: format!("{} data bytes is not a multiple of the {size}-byte element size", d.bytes.len()),
+        });
     }
     let big = d.big;
     Ok(d.bytes
@@ -213,11 +229,17 @@ impl<'a> Parts<'a> {
 fn matrix_element(el: &Element<'_>, depth: usize) -> Result<(String, Value), MatError> {
     expect_type(el, &[MI_MATRIX], "expected miMATRIX")?;
     if depth > MAX_DEPTH {
-        return Err(MatError::Malformed { offset: el.offset, what: format!("cells and structs nested deeper than {MAX_DEPTH}") });
+        return Err(MatError::Malformed {
+            offset: el.offset,
+            what: format!("cells and structs nested deeper than {MAX_DEPTH}"),
+        });
     }
     if el.data.bytes.is_empty() {
         // An empty miMATRIX stands for an empty array, e.g. an unset cell.
-        return Ok((String::new(), Value::Numeric(NumericArray { class: Class::Double, logical: false, dims: vec![0, 0], data: vec![] })));
+        return Ok((
+            String::new(),
+            Value::Numeric(NumericArray { class: Class::Double, logical: false, dims: vec![0, 0], data: vec![] }),
+        ));
     }
     let mut parts = Parts { buf: el.data, pos: 0, owner: el.offset };
     let flags_el = parts.next("array flags")?;
@@ -229,10 +251,16 @@ fn matrix_element(el: &Element<'_>, depth: usize) -> Result<(String, Value), Mat
     let dims_el = parts.next("dimensions")?;
     let dims = ints(&dims_el, "dimensions must be miINT32")?;
     if dims.len() < 2 || dims.iter().any(|&d| d < 0) {
-        return Err(MatError::Malformed { offset: dims_el.offset, what: format!("dimensions {dims:?}: expected at least two non-negative sizes") });
+        return Err(MatError::Malformed {
+            offset: dims_el.offset,
+            what: format!("dimensions {dims:?}: expected at least two non-negative sizes"),
+        });
     }
     let dims: Vec<usize> = dims.into_iter().map(|d| d as usize).collect();
-    let count = dims.iter().try_fold(1usize, |a, &d| a.checked_mul(d)).ok_or_else(|| MatError::Malformed { offset: dims_el.offset, what: format!("dimensions {dims:?} overflow") })?;
+    let count = dims
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| MatError::Malformed { offset: dims_el.offset, what: format!("dimensions {dims:?} overflow") })?;
     let name_el = parts.next("name")?;
     expect_type(&name_el, &[MI_INT8, MI_UINT8, MI_UTF8], "array name must be miINT8")?;
     let name = String::from_utf8_lossy(name_el.data.bytes).into_owned();
@@ -240,7 +268,10 @@ fn matrix_element(el: &Element<'_>, depth: usize) -> Result<(String, Value), Mat
         1 => {
             // Each cell is a whole miMATRIX, so a count beyond the bytes left is a lie.
             if count > parts.buf.bytes.len() / 8 {
-                return Err(MatError::Malformed { offset: el.offset, what: format!("{count} cells cannot fit in {} bytes", parts.buf.bytes.len()) });
+                return Err(MatError::Malformed {
+                    offset: el.offset,
+                    what: format!("{count} cells cannot fit in {} bytes", parts.buf.bytes.len()),
+                });
             }
             let mut items = Vec::with_capacity(count);
             for _ in 0..count {
@@ -255,7 +286,13 @@ fn matrix_element(el: &Element<'_>, depth: usize) -> Result<(String, Value), Mat
             let names_el = parts.next("field names")?;
             expect_type(&names_el, &[MI_INT8, MI_UINT8], "field names must be miINT8")?;
             if len <= 0 || names_el.data.bytes.len() % len as usize != 0 {
-                return Err(MatError::Malformed { offset: names_el.offset, what: format!("{} bytes of field names is not a multiple of the name length {len}", names_el.data.bytes.len()) });
+                return Err(MatError::Malformed {
+                    offset: names_el.offset,
+                    what: format!(
+                        "{} bytes of field names is not a multiple of the name length {len}",
+                        names_el.data.bytes.len()
+                    ),
+                });
             }
             let fields: Vec<String> = names_el
                 .data
@@ -263,10 +300,17 @@ fn matrix_element(el: &Element<'_>, depth: usize) -> Result<(String, Value), Mat
                 .chunks_exact(len as usize)
                 .map(|c| String::from_utf8_lossy(&c[..c.iter().position(|&b| b == 0).unwrap_or(c.len())]).into_owned())
                 .collect();
-            let total = count.checked_mul(fields.len()).filter(|&t| t <= parts.buf.bytes.len() / 8).ok_or_else(|| MatError::Malformed {
-                offset: el.offset,
-                what: format!("{count} elements of {} fields cannot fit in {} bytes", fields.len(), parts.buf.bytes.len()),
-            })?;
+            let total =
+                count.checked_mul(fields.len()).filter(|&t| t <= parts.buf.bytes.len() / 8).ok_or_else(|| {
+                    MatError::Malformed {
+                        offset: el.offset,
+                        what: format!(
+                            "{count} elements of {} fields cannot fit in {} bytes",
+                            fields.len(),
+                            parts.buf.bytes.len()
+                        ),
+                    }
+                })?;
             let mut values = Vec::with_capacity(total);
             for _ in 0..total {
                 let item = parts.next("struct fields")?;
@@ -283,14 +327,21 @@ fn matrix_element(el: &Element<'_>, depth: usize) -> Result<(String, Value), Mat
         3 => return Err(MatError::Unsupported { offset: el.offset, class: 3, name: "object" }),
         5 => return Err(MatError::Unsupported { offset: el.offset, class: 5, name: "sparse" }),
         c => {
-            let class = Class::from_code(c).ok_or(MatError::Unsupported { offset: el.offset, class: c, name: "unknown class" })?;
+            let class = Class::from_code(c).ok_or(MatError::Unsupported {
+                offset: el.offset,
+                class: c,
+                name: "unknown class",
+            })?;
             if complex {
                 return Err(MatError::Unsupported { offset: el.offset, class: c, name: "complex numeric" });
             }
             let real = parts.next("real part")?;
             let data = numbers(&real)?;
             if data.len() != count {
-                return Err(MatError::Malformed { offset: real.offset, what: format!("{} values for dimensions {dims:?} ({count} expected)", data.len()) });
+                return Err(MatError::Malformed {
+                    offset: real.offset,
+                    what: format!("{} values for dimensions {dims:?} ({count} expected)", data.len()),
+                });
             }
             Value::Numeric(NumericArray { class, logical, dims, data })
         }

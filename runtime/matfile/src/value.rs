@@ -139,7 +139,9 @@ impl Value {
     /// A short description such as "uint8 481x321 array" or "1x5 cell", for error messages.
     pub fn describe(&self) -> String {
         match self {
-            Value::Numeric(a) => format!("{}{} {} array", if a.logical { "logical " } else { "" }, a.class.name(), dims_text(&a.dims)),
+            Value::Numeric(a) => {
+                format!("{}{} {} array", if a.logical { "logical " } else { "" }, a.class.name(), dims_text(&a.dims))
+            }
             Value::Char { dims, .. } => format!("{} char array", dims_text(dims)),
             Value::Cell { dims, .. } => format!("{} cell", dims_text(dims)),
             Value::Struct(s) => format!("{} struct with fields {}", dims_text(&s.dims), s.fields.join(", ")),

@@ -14,7 +14,9 @@ pub enum BusSetupError {
     #[error("bus name {0:?}: use 1 to 9 characters from a-z, 0-9 and '-'")]
     Name(String),
     /// Not privileged.
-    #[error("{what} needs CAP_NET_ADMIN and CAP_NET_RAW: run as root (e.g. `sudo ravs bus up`) or grant them (`setcap cap_net_admin,cap_net_raw+ep`)")]
+    #[error(
+        "{what} needs CAP_NET_ADMIN and CAP_NET_RAW: run as root (e.g. `sudo ravs bus up`) or grant them (`setcap cap_net_admin,cap_net_raw+ep`)"
+    )]
     Privilege { what: String },
     /// A command failed.
     #[error("`{command}` failed: {stderr}")]
@@ -56,7 +58,10 @@ impl BusNames {
     /// Names for bus `name`: namespace `ravs-NAME`, interfaces `ravs-NAME0` (master) and
     /// `ravs-NAME1` (slaves).
     pub fn new(name: &str) -> Result<Self, BusSetupError> {
-        if name.is_empty() || name.len() > 9 || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
+        if name.is_empty()
+            || name.len() > 9
+            || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+        {
             return Err(BusSetupError::Name(name.into()));
         }
         let dir = run_dir();
@@ -77,7 +82,11 @@ impl BusNames {
 }
 
 fn ip(args: &[&str]) -> Result<(), BusSetupError> {
-    let out = Command::new("ip").args(args).stdin(Stdio::null()).output().map_err(|source| BusSetupError::Io { what: "running `ip` (package iproute2)".into(), source })?;
+    let out = Command::new("ip")
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|source| BusSetupError::Io { what: "running `ip` (package iproute2)".into(), source })?;
     if out.status.success() {
         return Ok(());
     }
@@ -137,7 +146,11 @@ pub fn up(names: &BusNames, mock_exe: &Path, mock_args: &[String]) -> Result<(),
         let limit = Duration::from_secs(10);
         while crate::send_command(&names.control, "status").is_err() {
             if start.elapsed() > limit {
-                return Err(BusSetupError::NoAnswer { socket: names.control.clone(), seconds: limit.as_secs(), log: names.log.clone() });
+                return Err(BusSetupError::NoAnswer {
+                    socket: names.control.clone(),
+                    seconds: limit.as_secs(),
+                    log: names.log.clone(),
+                });
             }
             std::thread::sleep(Duration::from_millis(20));
         }

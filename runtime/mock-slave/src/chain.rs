@@ -78,12 +78,22 @@ impl Chain {
         let mut at = ETH_HEADER + 2;
         loop {
             if at + DATAGRAM_HEADER > frame.len() || count == spans.len() {
-                return Err(FrameError::Truncated { index: count, offset: at, needed: DATAGRAM_HEADER, have: frame.len().saturating_sub(at) });
+                return Err(FrameError::Truncated {
+                    index: count,
+                    offset: at,
+                    needed: DATAGRAM_HEADER,
+                    have: frame.len().saturating_sub(at),
+                });
             }
             let lenfield = u16::from_le_bytes([frame[at + 6], frame[at + 7]]);
             let len = (lenfield & 0x07FF) as usize;
             if at + DATAGRAM_HEADER + len + 2 > frame.len() {
-                return Err(FrameError::Truncated { index: count, offset: at, needed: DATAGRAM_HEADER + len + 2, have: frame.len() - at });
+                return Err(FrameError::Truncated {
+                    index: count,
+                    offset: at,
+                    needed: DATAGRAM_HEADER + len + 2,
+                    have: frame.len() - at,
+                });
             }
             spans[count] = (at, len);
             count += 1;
@@ -225,7 +235,11 @@ mod tests {
     fn addressing_and_working_counters_follow_the_rules() {
         let mut c = line(3);
         // Auto-increment: slave k (from 0) answers ADP = -k; station addresses set that way.
-        let mut f = frame(&[(cmd::BRD, 0, vec![0, 0]), (cmd::APWR, 0xFFFF | 0x0010 << 16, vec![0x02, 0x10]), (cmd::APRD, 0xFFFE, vec![0])]);
+        let mut f = frame(&[
+            (cmd::BRD, 0, vec![0, 0]),
+            (cmd::APWR, 0xFFFF | 0x0010 << 16, vec![0x02, 0x10]),
+            (cmd::APRD, 0xFFFE, vec![0]),
+        ]);
         c.process(&mut f, 0).unwrap();
         assert_eq!(result(&f, 0).1, 3, "a broadcast read counts every slave");
         assert_eq!(result(&f, 1).1, 1);
@@ -233,7 +247,11 @@ mod tests {
         assert_eq!(c.slaves[1].station(), 0x1002);
         assert_eq!(f[6] & 0x02, 0x02, "processed frames are marked in the source MAC");
         // Configured address: only slave 2 answers; nobody answers an unknown address.
-        let mut f = frame(&[(cmd::FPRD, 0x1002 | 0x0010 << 16, vec![0, 0]), (cmd::FPRD, 0x7777, vec![0, 0]), (cmd::FPRW, 0x1002 | 0x0920 << 16, vec![9, 0, 0, 0])]);
+        let mut f = frame(&[
+            (cmd::FPRD, 0x1002 | 0x0010 << 16, vec![0, 0]),
+            (cmd::FPRD, 0x7777, vec![0, 0]),
+            (cmd::FPRW, 0x1002 | 0x0920 << 16, vec![9, 0, 0, 0]),
+        ]);
         c.process(&mut f, 0).unwrap();
         assert_eq!(result(&f, 0), (vec![0x02, 0x10], 1));
         assert_eq!(result(&f, 1).1, 0);

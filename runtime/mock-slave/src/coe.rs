@@ -114,7 +114,8 @@ impl Dictionary {
                 if !preop {
                     return Err(abort::STATE);
                 }
-                let (list, pdo) = if index == SM2_ASSIGN { (&mut self.rx_assign, RXPDO) } else { (&mut self.tx_assign, TXPDO) };
+                let (list, pdo) =
+                    if index == SM2_ASSIGN { (&mut self.rx_assign, RXPDO) } else { (&mut self.tx_assign, TXPDO) };
                 match sub {
                     0 => {
                         want(1)?;
@@ -141,7 +142,9 @@ impl Dictionary {
                 let m: &[u32] = if index == RXPDO { &RxPdo::MAPPING } else { &TxPdo::MAPPING };
                 let same = match sub {
                     0 => data.len() == 1 && (data[0] == 0 || data[0] as usize == m.len()),
-                    s if (s as usize) <= m.len() => data.len() == 4 && u32::from_le_bytes(data.try_into().unwrap_or_default()) == m[s as usize - 1],
+                    s if (s as usize) <= m.len() => {
+                        data.len() == 4 && u32::from_le_bytes(data.try_into().unwrap_or_default()) == m[s as usize - 1]
+                    }
                     _ => return Err(abort::NO_SUBINDEX),
                 };
                 if same { Ok(()) } else { Err(abort::READ_ONLY) }
@@ -156,7 +159,8 @@ impl Dictionary {
                 drive.set_mode(data[0] as i8);
                 Ok(())
             }
-            DEVICE_TYPE | 0x1018 | SM_COMM_TYPE | STATUSWORD | MODES_DISPLAY | POSITION_ACTUAL | VELOCITY_ACTUAL | FOLLOWING_ERROR | ERROR_CODE => Err(abort::READ_ONLY),
+            DEVICE_TYPE | 0x1018 | SM_COMM_TYPE | STATUSWORD | MODES_DISPLAY | POSITION_ACTUAL | VELOCITY_ACTUAL
+            | FOLLOWING_ERROR | ERROR_CODE => Err(abort::READ_ONLY),
             _ => Err(abort::NO_OBJECT),
         }
     }

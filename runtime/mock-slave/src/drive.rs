@@ -3,7 +3,7 @@
 //! first-order lag, with the following error a real drive watches.
 
 use cia402::state::sw;
-use cia402::{mode, transition, RxPdo, State, TxPdo};
+use cia402::{RxPdo, State, TxPdo, mode, transition};
 
 /// One servo axis.
 #[derive(Clone, Debug)]
@@ -137,7 +137,12 @@ mod tests {
         let mut d = Drive::new(1000, 0.002, 100_000);
         enable(&mut d, 1000);
         assert_eq!(d.state(), State::OperationEnabled);
-        let rx = RxPdo { controlword: Controlword::ENABLE_OPERATION, mode: mode::CSP, target_position: 2000, target_velocity: 0 };
+        let rx = RxPdo {
+            controlword: Controlword::ENABLE_OPERATION,
+            mode: mode::CSP,
+            target_position: 2000,
+            target_velocity: 0,
+        };
         d.step(&rx, 0.001);
         let first = d.tx();
         // One step of a 2 ms lag at 1 ms covers 1 - e^-0.5 of the way.
@@ -153,7 +158,15 @@ mod tests {
     fn a_jump_beyond_the_window_faults_and_a_reset_clears_it() {
         let mut d = Drive::new(0, 0.002, 1000);
         enable(&mut d, 0);
-        d.step(&RxPdo { controlword: Controlword::ENABLE_OPERATION, mode: mode::CSP, target_position: 5000, target_velocity: 0 }, 0.001);
+        d.step(
+            &RxPdo {
+                controlword: Controlword::ENABLE_OPERATION,
+                mode: mode::CSP,
+                target_position: 5000,
+                target_velocity: 0,
+            },
+            0.001,
+        );
         assert_eq!(d.state(), State::Fault);
         assert_eq!(d.tx().error_code, 0x8611);
         assert_ne!(d.tx().statusword & sw::FOLLOWING_ERROR, 0);

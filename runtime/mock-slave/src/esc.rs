@@ -185,7 +185,9 @@ impl Esc {
             self.put(reg::DL_STATUS, &v.to_le_bytes());
         }
         if overlaps(reg::DC_SYSTIME, 8) {
-            let offset = u64::from_le_bytes(self.mem[reg::DC_OFFSET as usize..reg::DC_OFFSET as usize + 8].try_into().unwrap_or_default());
+            let offset = u64::from_le_bytes(
+                self.mem[reg::DC_OFFSET as usize..reg::DC_OFFSET as usize + 8].try_into().unwrap_or_default(),
+            );
             let t = self.local_time(now_ns).wrapping_add(offset);
             self.put(reg::DC_SYSTIME, &t.to_le_bytes());
         }
@@ -365,7 +367,11 @@ impl Esc {
                 let rx = RxPdo::read(&self.mem[PD_OUT as usize..PD_OUT as usize + RxPdo::SIZE]);
                 // A CSP drive steps once per SYNC0 period; without DC, by the time that passed.
                 let cycle = self.u32_at(reg::DC_CYCLE0);
-                let dt = if cycle > 0 { cycle as f64 * 1e-9 } else { (now_ns.saturating_sub(self.last_step_ns)) as f64 * 1e-9 };
+                let dt = if cycle > 0 {
+                    cycle as f64 * 1e-9
+                } else {
+                    (now_ns.saturating_sub(self.last_step_ns)) as f64 * 1e-9
+                };
                 self.last_step_ns = now_ns;
                 self.drive.step(&rx, dt);
             }
@@ -378,7 +384,8 @@ impl Esc {
     fn fmmu(&self, n: u16) -> Option<(u32, u16, u16, bool, bool)> {
         let a = reg::FMMU0 + 16 * n;
         let (kind, active) = (self.mem[a as usize + 11], self.mem[a as usize + 12] & 1);
-        (active == 1 && kind & 3 != 0).then(|| (self.u32_at(a), self.u16_at(a + 4), self.u16_at(a + 8), kind & 1 != 0, kind & 2 != 0))
+        (active == 1 && kind & 3 != 0)
+            .then(|| (self.u32_at(a), self.u16_at(a + 4), self.u16_at(a + 8), kind & 1 != 0, kind & 2 != 0))
     }
 
     /// Copies between the frame and physical memory through the FMMUs for a logical datagram at

@@ -29,7 +29,9 @@ pub enum Command {
 
 /// A command that could not be read.
 #[derive(Debug, Error, PartialEq)]
-#[error("bad fault command {line:?}: {why} (expected drop F | delay F US | lose N after M | stall MS | unplug N | plug N | fault N CODE | safeop N CODE | status)")]
+#[error(
+    "bad fault command {line:?}: {why} (expected drop F | delay F US | lose N after M | stall MS | unplug N | plug N | fault N CODE | safeop N CODE | status)"
+)]
 pub struct CommandError {
     /// The line.
     pub line: String,
@@ -49,17 +51,31 @@ impl Command {
     pub fn parse(line: &str, slaves: usize) -> Result<Self, CommandError> {
         let err = |why: &str| CommandError { line: line.to_string(), why: why.to_string() };
         let w: Vec<&str> = line.split_whitespace().collect();
-        let fraction = |s: &str| s.parse::<f64>().ok().filter(|f| (0.0..=1.0).contains(f)).ok_or_else(|| err("fraction must be in 0..=1"));
-        let slave = |s: &str| number(s).map(|n| n as usize).filter(|n| (1..=slaves).contains(n)).ok_or_else(|| err(&format!("slave must be 1..={slaves}")));
-        let code = |s: &str| number(s).filter(|c| *c <= 0xFFFF).map(|c| c as u16).ok_or_else(|| err("code must be a 16-bit number"));
+        let fraction = |s: &str| {
+            s.parse::<f64>().ok().filter(|f| (0.0..=1.0).contains(f)).ok_or_else(|| err("fraction must be in 0..=1"))
+        };
+        let slave = |s: &str| {
+            number(s)
+                .map(|n| n as usize)
+                .filter(|n| (1..=slaves).contains(n))
+                .ok_or_else(|| err(&format!("slave must be 1..={slaves}")))
+        };
+        let code = |s: &str| {
+            number(s).filter(|c| *c <= 0xFFFF).map(|c| c as u16).ok_or_else(|| err("code must be a 16-bit number"))
+        };
         match w.as_slice() {
             ["drop", f] => Ok(Command::Drop(fraction(f)?)),
-            ["delay", f, us] => Ok(Command::Delay(fraction(f)?, number(us).filter(|u| *u <= 1_000_000).ok_or_else(|| err("delay must be 0..=1000000 µs"))?)),
+            ["delay", f, us] => Ok(Command::Delay(
+                fraction(f)?,
+                number(us).filter(|u| *u <= 1_000_000).ok_or_else(|| err("delay must be 0..=1000000 µs"))?,
+            )),
             ["lose", n, "after", m] => match (number(n), number(m)) {
                 (Some(count), Some(after)) => Ok(Command::Lose { count, after }),
                 _ => Err(err("frame counts must be whole numbers")),
             },
-            ["stall", ms] => Ok(Command::Stall(number(ms).filter(|m| *m <= 10_000).ok_or_else(|| err("stall must be 0..=10000 ms"))?)),
+            ["stall", ms] => Ok(Command::Stall(
+                number(ms).filter(|m| *m <= 10_000).ok_or_else(|| err("stall must be 0..=10000 ms"))?,
+            )),
             ["unplug", n] => Ok(Command::Unplug(slave(n)?)),
             ["plug", n] => Ok(Command::Plug(slave(n)?)),
             ["fault", n, c] => Ok(Command::DriveFault(slave(n)?, code(c)?)),

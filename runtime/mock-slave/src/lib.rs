@@ -22,14 +22,15 @@ use sii::Identity;
 use std::io::{BufRead, BufReader, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
 /// The identity the mock's drives report unless told otherwise.
-pub const DEFAULT_IDENTITY: Identity = Identity { vendor: 0x0000_0A55, product: 0x0040_2001, revision: 0x0001_0000, serial: 0 };
+pub const DEFAULT_IDENTITY: Identity =
+    Identity { vendor: 0x0000_0A55, product: 0x0040_2001, revision: 0x0001_0000, serial: 0 };
 /// The name in their SII strings.
 pub const DRIVE_NAME: &str = "ravs mock CiA402 drive";
 
@@ -217,11 +218,20 @@ fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, injected: &mut 
         Command::SafeOp(s, code) => chain.slaves[s - 1].fall_back(esc::al::SAFEOP, code),
         Command::Stall(_) | Command::Status => {}
     }
-    let mut out = format!("ok plugged {}/{} answered {} dropped {} delayed {} malformed {} stale {}", chain.plugged, cfg.slaves, n.answered, n.dropped, n.delayed, n.malformed, n.stale);
+    let mut out = format!(
+        "ok plugged {}/{} answered {} dropped {} delayed {} malformed {} stale {}",
+        chain.plugged, cfg.slaves, n.answered, n.dropped, n.delayed, n.malformed, n.stale
+    );
     for (i, s) in chain.slaves.iter().enumerate() {
         let (state, code) = s.al();
         let tx = s.drive.tx();
-        out += &format!("; {}: al {state} code {code:#06x} drive {} position {} error {:#06x}", i + 1, s.drive.state(), tx.position, tx.error_code);
+        out += &format!(
+            "; {}: al {state} code {code:#06x} drive {} position {} error {:#06x}",
+            i + 1,
+            s.drive.state(),
+            tx.position,
+            tx.error_code
+        );
     }
     out
 }
@@ -241,7 +251,8 @@ fn serve_control(listener: UnixListener, slaves: usize, tx: mpsc::Sender<Request
                     if tx.send((c, rtx)).is_err() {
                         return Ok(());
                     }
-                    rrx.recv_timeout(Duration::from_secs(2)).unwrap_or_else(|_| "error: the frame loop did not answer".into())
+                    rrx.recv_timeout(Duration::from_secs(2))
+                        .unwrap_or_else(|_| "error: the frame loop did not answer".into())
                 }
                 Err(e) => format!("error: {e}"),
             };

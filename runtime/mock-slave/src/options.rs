@@ -1,7 +1,7 @@
 //! The mock's command-line options, shared by `ravs-mock-slave` and `ravs bus up` (which
 //! forwards them), with their checks.
 
-use crate::{MockConfig, DEFAULT_IDENTITY};
+use crate::{DEFAULT_IDENTITY, MockConfig};
 use std::path::PathBuf;
 
 /// How the mock's drives behave and what faults it injects.
@@ -142,11 +142,30 @@ mod tests {
 
     #[test]
     fn options_survive_the_trip_through_arguments() {
-        let o = Cli::parse_from(["x", "--slaves", "4", "--positions", "-5,7", "--drop", "0.01", "--wrong-identity", "2", "--busy-poll", "--cpus", "0,1", "--priority", "70"]).o;
+        let o = Cli::parse_from([
+            "x",
+            "--slaves",
+            "4",
+            "--positions",
+            "-5,7",
+            "--drop",
+            "0.01",
+            "--wrong-identity",
+            "2",
+            "--busy-poll",
+            "--cpus",
+            "0,1",
+            "--priority",
+            "70",
+        ])
+        .o;
         assert!(o.check().is_ok());
         let back = Cli::parse_from(std::iter::once("x".to_string()).chain(o.to_args())).o;
         assert_eq!(back.to_args(), o.to_args());
-        assert_eq!((back.positions, back.cpus, back.wrong_identity, back.drop), (vec![-5, 7], vec![0, 1], Some(2), 0.01));
+        assert_eq!(
+            (back.positions, back.cpus, back.wrong_identity, back.drop),
+            (vec![-5, 7], vec![0, 1], Some(2), 0.01)
+        );
         assert!(Cli::parse_from(["x", "--slaves", "0"]).o.check().unwrap_err().contains("1..=64"));
         assert_eq!((MockOptions::defaults().slaves, MockOptions::defaults().lag_ms), (6, 2.0));
     }

@@ -15,7 +15,8 @@ pub struct RawSocket {
 impl RawSocket {
     /// Opens `interface`; receives wait at most `timeout`.
     pub fn open(interface: &str, timeout: Duration) -> io::Result<Self> {
-        let name = CString::new(interface).map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "interface name contains NUL"))?;
+        let name = CString::new(interface)
+            .map_err(|_| io::Error::new(io::ErrorKind::InvalidInput, "interface name contains NUL"))?;
         // SAFETY: plain system calls with valid arguments; the fd is owned by the result.
         unsafe {
             let index = libc::if_nametoindex(name.as_ptr());
@@ -25,24 +26,46 @@ impl RawSocket {
             let fd = libc::socket(libc::AF_PACKET, libc::SOCK_RAW, ETHERTYPE_ECAT.to_be() as i32);
             if fd < 0 {
                 let e = io::Error::last_os_error();
-                return Err(io::Error::new(e.kind(), format!("raw socket: {e} (needs CAP_NET_RAW: run as root or grant it)")));
+                return Err(io::Error::new(
+                    e.kind(),
+                    format!("raw socket: {e} (needs CAP_NET_RAW: run as root or grant it)"),
+                ));
             }
             let sock = Self { fd };
             let mut addr: libc::sockaddr_ll = std::mem::zeroed();
             addr.sll_family = libc::AF_PACKET as u16;
             addr.sll_protocol = ETHERTYPE_ECAT.to_be();
             addr.sll_ifindex = index as i32;
-            if libc::bind(fd, &addr as *const _ as *const libc::sockaddr, std::mem::size_of::<libc::sockaddr_ll>() as u32) != 0 {
+            if libc::bind(
+                fd,
+                &addr as *const _ as *const libc::sockaddr,
+                std::mem::size_of::<libc::sockaddr_ll>() as u32,
+            ) != 0
+            {
                 return Err(io::Error::last_os_error());
             }
             let tv = libc::timeval { tv_sec: timeout.as_secs() as i64, tv_usec: timeout.subsec_micros() as i64 };
-            if libc::setsockopt(fd, libc::SOL_SOCKET, libc::SO_RCVTIMEO, &tv as *const _ as *const libc::c_void, std::mem::size_of::<libc::timeval>() as u32) != 0 {
+            if libc::setsockopt(
+                fd,
+                libc::SOL_SOCKET,
+                libc::SO_RCVTIMEO,
+                &tv as *const _ as *const libc::c_void,
+                std::mem::size_of::<libc::timeval>() as u32,
+            ) != 0
+            {
                 return Err(io::Error::last_os_error());
             }
             // The kernel stamps each frame as it arrives (CLOCK_REALTIME: a clock step while a
             // frame waits misjudges that frame only): how long it then waited for us.
             let on: i32 = 1;
-            if libc::setsockopt(fd, libc::SOL_SOCKET, libc::SO_TIMESTAMPNS, &on as *const _ as *const libc::c_void, std::mem::size_of::<i32>() as u32) != 0 {
+            if libc::setsockopt(
+                fd,
+                libc::SOL_SOCKET,
+                libc::SO_TIMESTAMPNS,
+                &on as *const _ as *const libc::c_void,
+                std::mem::size_of::<i32>() as u32,
+            ) != 0
+            {
                 return Err(io::Error::last_os_error());
             }
             Ok(sock)
@@ -80,7 +103,8 @@ impl RawSocket {
                     let stamp = std::ptr::read_unaligned(libc::CMSG_DATA(c) as *const libc::timespec);
                     let mut now: libc::timespec = std::mem::zeroed();
                     libc::clock_gettime(libc::CLOCK_REALTIME, &mut now);
-                    let ns = (now.tv_sec - stamp.tv_sec) as i128 * 1_000_000_000 + (now.tv_nsec - stamp.tv_nsec) as i128;
+                    let ns =
+                        (now.tv_sec - stamp.tv_sec) as i128 * 1_000_000_000 + (now.tv_nsec - stamp.tv_nsec) as i128;
                     queued = Duration::from_nanos(ns.clamp(0, u64::MAX as i128) as u64);
                 }
                 c = libc::CMSG_NXTHDR(&msg, c);

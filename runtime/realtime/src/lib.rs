@@ -19,11 +19,19 @@ pub fn apply(role: &str, s: &Scheduling) {
         // SAFETY: plain system calls on this process/thread with valid arguments.
         unsafe {
             if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
-                tracing::error!(role, "mlockall failed: {} (grant LimitMEMLOCK=infinity or CAP_IPC_LOCK)", std::io::Error::last_os_error());
+                tracing::error!(
+                    role,
+                    "mlockall failed: {} (grant LimitMEMLOCK=infinity or CAP_IPC_LOCK)",
+                    std::io::Error::last_os_error()
+                );
             }
             let param = libc::sched_param { sched_priority: s.priority as i32 };
             if libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) != 0 {
-                tracing::error!(role, priority = s.priority, "cannot switch to SCHED_FIFO (grant LimitRTPRIO=99 or CAP_SYS_NICE); running on the normal scheduler");
+                tracing::error!(
+                    role,
+                    priority = s.priority,
+                    "cannot switch to SCHED_FIFO (grant LimitRTPRIO=99 or CAP_SYS_NICE); running on the normal scheduler"
+                );
             }
         }
     }
@@ -31,8 +39,13 @@ pub fn apply(role: &str, s: &Scheduling) {
 
 /// Sleeps until the absolute CLOCK_MONOTONIC time `deadline_ns`.
 pub fn sleep_until(deadline_ns: u64) {
-    let t = rustix::time::Timespec { tv_sec: (deadline_ns / 1_000_000_000) as i64, tv_nsec: (deadline_ns % 1_000_000_000) as i64 };
-    while let Err(rustix::io::Errno::INTR) = rustix::thread::clock_nanosleep_absolute(rustix::thread::ClockId::Monotonic, &t) {}
+    let t = rustix::time::Timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as i64,
+        tv_nsec: (deadline_ns % 1_000_000_000) as i64,
+    };
+    while let Err(rustix::io::Errno::INTR) =
+        rustix::thread::clock_nanosleep_absolute(rustix::thread::ClockId::Monotonic, &t)
+    {}
 }
 
 /// A periodic cycle on CLOCK_MONOTONIC with absolute deadlines, so that the period does not

@@ -2,7 +2,7 @@
 //! target plane. The plane is intersected at every pixel corner (rays are precomputed once per
 //! camera); pixels whose four corners agree are flat, the few on an edge are supersampled 16x16 (edges placed to 1/32 px).
 
-use crate::target::{bad, SceneError, Target};
+use crate::target::{SceneError, Target, bad};
 use nalgebra::{Isometry3, Point2, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -63,7 +63,10 @@ impl Renderer {
             return Err(bad("gradient", lighting.gradient, "a fraction in [-1, 1]"));
         }
         let sigma_ok = lighting.noise_sigma.is_finite() && lighting.noise_sigma >= 0.0;
-        let noise = Normal::new(0.0, lighting.noise_sigma).ok().filter(|_| sigma_ok).ok_or_else(|| bad("noise_sigma", lighting.noise_sigma, "a standard deviation >= 0 in grey levels"))?;
+        let noise = Normal::new(0.0, lighting.noise_sigma)
+            .ok()
+            .filter(|_| sigma_ok)
+            .ok_or_else(|| bad("noise_sigma", lighting.noise_sigma, "a standard deviation >= 0 in grey levels"))?;
         // Pixel centres sit at integer coordinates (as in the detector and OpenCV): pixel i
         // covers [i − ½, i + ½].
         let mut rays = Vec::with_capacity((width + 1) * (height + 1));
@@ -105,26 +108,30 @@ impl Renderer {
         let w = self.width;
         let stride = w + 1;
         let rays = &self.rays;
-        self.hits.par_chunks_mut(stride).zip(self.class.par_chunks_mut(stride)).enumerate().for_each(|(v, (hits, class))| {
-            for (u, (hit, class)) in hits.iter_mut().zip(class.iter_mut()).enumerate() {
-                let ray = &rays[v * stride + u];
-                let nd = normal.dot(ray);
-                if nd.abs() > 1e-12 && np / nd > 0.0 {
-                    let p = Point2::new(m0.dot(ray) / nd, m1.dot(ray) / nd);
-                    *hit = p;
-                    *class = if target.inked(p.x, p.y) { INK } else { PAPER };
-                } else {
-                    *class = MISS;
+        self.hits.par_chunks_mut(stride).zip(self.class.par_chunks_mut(stride)).enumerate().for_each(
+            |(v, (hits, class))| {
+                for (u, (hit, class)) in hits.iter_mut().zip(class.iter_mut()).enumerate() {
+                    let ray = &rays[v * stride + u];
+                    let nd = normal.dot(ray);
+                    if nd.abs() > 1e-12 && np / nd > 0.0 {
+                        let p = Point2::new(m0.dot(ray) / nd, m1.dot(ray) / nd);
+                        *hit = p;
+                        *class = if target.inked(p.x, p.y) { INK } else { PAPER };
+                    } else {
+                        *class = MISS;
+                    }
                 }
-            }
-        });
+            },
+        );
         let lighting = self.lighting;
         let (ink, paper) = (target.ink as f64, target.paper as f64);
         let (hits, class, noise) = (&self.hits, &self.class, self.noise);
         let frame = self.frame;
         self.frame += 1;
         out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-            let mut rng = (lighting.noise_sigma > 0.0).then(|| ChaCha8Rng::seed_from_u64(lighting.seed ^ (frame << 20 | y as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)));
+            let mut rng = (lighting.noise_sigma > 0.0).then(|| {
+                ChaCha8Rng::seed_from_u64(lighting.seed ^ (frame << 20 | y as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+            });
             let (top, bottom) = (y * stride, (y + 1) * stride);
             for (x, px) in row.iter_mut().enumerate() {
                 let c = [class[top + x], class[top + x + 1], class[bottom + x], class[bottom + x + 1]];
@@ -133,7 +140,9 @@ impl Renderer {
                 } else if c == [c[0]; 4] {
                     if c[0] == INK { ink } else { paper }
                 } else {
-                    paper + (ink - paper) * coverage(target, hits[top + x], hits[top + x + 1], hits[bottom + x], hits[bottom + x + 1])
+                    paper
+                        + (ink - paper)
+                            * coverage(target, hits[top + x], hits[top + x + 1], hits[bottom + x], hits[bottom + x + 1])
                 };
                 let shade = 1.0 + lighting.gradient * (x as f64 / w as f64 - 0.5);
                 let n = rng.as_mut().map_or(0.0, |r| noise.sample(r));

@@ -55,18 +55,37 @@ impl Target {
                 return Err(bad(format!("polygon {}", i + 1), format!("{} vertices", p.len()), "at least 3 vertices"));
             }
             if let Some(v) = p.iter().find(|v| !(v.x.is_finite() && v.y.is_finite())) {
-                return Err(bad(format!("polygon {} vertex", i + 1), format!("({}, {})", v.x, v.y), "finite coordinates"));
+                return Err(bad(
+                    format!("polygon {} vertex", i + 1),
+                    format!("({}, {})", v.x, v.y),
+                    "finite coordinates",
+                ));
             }
             if signed_area(p).abs() < 1e-12 {
-                return Err(bad(format!("polygon {} area", i + 1), signed_area(p).abs(), "a polygon with a non-zero area"));
+                return Err(bad(
+                    format!("polygon {} area", i + 1),
+                    signed_area(p).abs(),
+                    "a polygon with a non-zero area",
+                ));
             }
             for (a, va) in p.iter().enumerate() {
                 if p[a + 1..].iter().any(|vb| (va - vb).norm() < 1e-9) {
-                    return Err(bad(format!("polygon {} vertex {}", i + 1, a + 1), format!("({}, {})", va.x, va.y), "distinct vertices"));
+                    return Err(bad(
+                        format!("polygon {} vertex {}", i + 1, a + 1),
+                        format!("({}, {})", va.x, va.y),
+                        "distinct vertices",
+                    ));
                 }
             }
         }
-        let boxes = polygons.iter().map(|p| p.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, v| [b[0].min(v.x), b[1].min(v.y), b[2].max(v.x), b[3].max(v.y)])).collect();
+        let boxes = polygons
+            .iter()
+            .map(|p| {
+                p.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, v| {
+                    [b[0].min(v.x), b[1].min(v.y), b[2].max(v.x), b[3].max(v.y)]
+                })
+            })
+            .collect();
         Ok(Self { polygons, boxes, ink: 30, paper: 210 })
     }
 
@@ -82,7 +101,9 @@ impl Target {
 
     /// Whether the plane point (x, y) is inked (even-odd rule over all polygons).
     pub fn inked(&self, x: f64, y: f64) -> bool {
-        self.polygons.iter().zip(&self.boxes).fold(false, |inside, (p, b)| inside ^ (x >= b[0] && y >= b[1] && x <= b[2] && y <= b[3] && contains(p, x, y)))
+        self.polygons.iter().zip(&self.boxes).fold(false, |inside, (p, b)| {
+            inside ^ (x >= b[0] && y >= b[1] && x <= b[2] && y <= b[3] && contains(p, x, y))
+        })
     }
 }
 

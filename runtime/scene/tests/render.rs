@@ -31,7 +31,12 @@ fn ink_area_and_centroid_match_the_projection() {
     let side = 0.1 / 0.5 * 800.0;
     // Edge pixels are sampled 16x16 and grey levels rounded: each pixel's coverage is known to 1/180 (= 1/(paper − ink)).
     assert!((area - side * side).abs() < 0.002 * side * side, "ink area {area} vs {}", side * side);
-    assert!((cx / area - (319.5 + 40.3)).abs() < 0.04 && (cy / area - (239.5 - 23.1)).abs() < 0.04, "centroid ({}, {})", cx / area, cy / area);
+    assert!(
+        (cx / area - (319.5 + 40.3)).abs() < 0.04 && (cy / area - (239.5 - 23.1)).abs() < 0.04,
+        "centroid ({}, {})",
+        cx / area,
+        cy / area
+    );
 }
 
 #[test]
@@ -43,7 +48,9 @@ fn detected_corners_of_a_centred_square_average_to_its_projected_centre() {
     let mut img = vec![0u8; 640 * 480];
     let pose = Isometry3::translation(40.3 / 1600.0, -23.1 / 1600.0, 0.5);
     r.render(&target, &pose, &mut img);
-    let mut d = vision::EdgeDetector::new(vision::DetectorParams { sigma: 1.5, ..vision::DetectorParams::default() }, 1).unwrap();
+    let mut d =
+        vision::EdgeDetector::new(vision::DetectorParams { sigma: 1.5, ..vision::DetectorParams::default() }, 1)
+            .unwrap();
     let f = d.detect(vision::Frame::Grey(vision::GreyView::new(&img, 640, 480, 640).unwrap())).unwrap();
     assert_eq!(f.corners.len(), 4);
     let (mx, my) = f.corners.iter().fold((0.0, 0.0), |(x, y), c| (x + c.x as f64 / 4.0, y + c.y as f64 / 4.0));
@@ -52,7 +59,13 @@ fn detected_corners_of_a_centred_square_average_to_its_projected_centre() {
 
 #[test]
 fn vision_finds_the_vertices_where_the_camera_projects_them() {
-    let target = Target::polygon(vec![Point2::new(-0.05, -0.04), Point2::new(0.06, -0.05), Point2::new(0.05, 0.05), Point2::new(-0.04, 0.03)]).unwrap();
+    let target = Target::polygon(vec![
+        Point2::new(-0.05, -0.04),
+        Point2::new(0.06, -0.05),
+        Point2::new(0.05, 0.05),
+        Point2::new(-0.04, 0.03),
+    ])
+    .unwrap();
     let cam = camera();
     let mut r = Renderer::new(cam, 640, 480, Lighting::default()).unwrap();
     let mut img = vec![0u8; 640 * 480];
@@ -84,7 +97,9 @@ fn distortion_bends_straight_edges_as_the_camera_model_says() {
         let px = cam.project(&(pose * Point3::new(x, -0.15, 0.0))).unwrap();
         let col = px.x.round() as usize;
         // Ink fraction down the column crosses one half at the edge.
-        let f: Vec<f64> = (0..480).map(|y| (target.paper as f64 - img[y * 640 + col] as f64) / (target.paper as f64 - target.ink as f64)).collect();
+        let f: Vec<f64> = (0..480)
+            .map(|y| (target.paper as f64 - img[y * 640 + col] as f64) / (target.paper as f64 - target.ink as f64))
+            .collect();
         let y = (1..480).find(|&y| f[y - 1] < 0.5 && f[y] >= 0.5).unwrap();
         let edge = y as f64 - 1.0 + (0.5 - f[y - 1]) / (f[y] - f[y - 1]) + 0.5 - 0.5;
         assert!((edge - px.y).abs() < 0.6, "edge at column {col}: row {edge:.2}, model {:.2}", px.y);
@@ -113,7 +128,8 @@ fn noise_is_seeded_independent_of_threads_and_of_the_requested_spread() {
     assert_eq!(b1, b2);
     assert_ne!(a1, b1, "each frame has fresh noise");
     // Paper corners of the image (far from the square): noise around the paper level.
-    let paper: Vec<f64> = (0..40).flat_map(|y| (0..40).map(move |x| (y, x))).map(|(y, x)| a1[y * 320 + x] as f64).collect();
+    let paper: Vec<f64> =
+        (0..40).flat_map(|y| (0..40).map(move |x| (y, x))).map(|(y, x)| a1[y * 320 + x] as f64).collect();
     let mean = paper.iter().sum::<f64>() / paper.len() as f64;
     let sd = (paper.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (paper.len() - 1) as f64).sqrt();
     assert!((mean - target.paper as f64).abs() < 0.2, "mean {mean}");
@@ -130,7 +146,11 @@ fn rays_that_miss_the_plane_see_the_sky() {
     r.render(&target, &Isometry3::new(Vector3::new(0.0, 0.0, -0.5), Vector3::zeros()), &mut img);
     assert!(img.iter().all(|&v| v == 77));
     // Tilted 89.5° about x: the horizon (0.5° off the axis, inside the ±1.7° of view) crosses the image, sky above it, plane below.
-    r.render(&target, &Isometry3::new(Vector3::new(0.0, 0.0, 0.5), Vector3::new(89.5f64.to_radians(), 0.0, 0.0)), &mut img);
+    r.render(
+        &target,
+        &Isometry3::new(Vector3::new(0.0, 0.0, 0.5), Vector3::new(89.5f64.to_radians(), 0.0, 0.0)),
+        &mut img,
+    );
     // Below the horizon row (23.5 + 800 · cot 89.5° ≈ 30.5) the rays point away from the plane.
     assert!(img[..30 * 64].iter().all(|&v| v != 77) && img[31 * 64..].iter().all(|&v| v == 77));
 }
@@ -139,9 +159,23 @@ fn rays_that_miss_the_plane_see_the_sky() {
 fn bad_targets_and_renderers_are_refused_with_the_reason() {
     let err = |r: Result<Target, scene::SceneError>| r.unwrap_err().to_string();
     assert!(err(Target::polygon(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)])).contains("at least 3 vertices"));
-    assert!(err(Target::polygon(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0), Point2::new(2.0, 0.0)])).contains("non-zero area"));
-    assert!(err(Target::polygon(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0), Point2::new(1.0, 0.0), Point2::new(0.0, 1.0)])).contains("distinct vertices"));
-    assert!(err(Target::polygon(vec![Point2::new(f64::NAN, 0.0), Point2::new(1.0, 0.0), Point2::new(0.0, 1.0)])).contains("finite"));
+    assert!(
+        err(Target::polygon(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 0.0), Point2::new(2.0, 0.0)]))
+            .contains("non-zero area")
+    );
+    assert!(
+        err(Target::polygon(vec![
+            Point2::new(0.0, 0.0),
+            Point2::new(1.0, 0.0),
+            Point2::new(1.0, 0.0),
+            Point2::new(0.0, 1.0)
+        ]))
+        .contains("distinct vertices")
+    );
+    assert!(
+        err(Target::polygon(vec![Point2::new(f64::NAN, 0.0), Point2::new(1.0, 0.0), Point2::new(0.0, 1.0)]))
+            .contains("finite")
+    );
     assert!(err(Target::square(-1.0)).contains("`side` = -1"));
     let bad = |w, h, l| Renderer::new(camera(), w, h, l).err().unwrap().to_string();
     assert!(bad(0, 10, Lighting::default()).contains("0x10"));

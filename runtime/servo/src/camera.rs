@@ -1,7 +1,7 @@
 //! The pinhole camera with radial and tangential distortion (the Brown-Conrady model OpenCV
 //! uses: k1, k2, k3 radial, p1, p2 tangential).
 
-use crate::error::{bad, ServoError};
+use crate::error::{ServoError, bad};
 use nalgebra::{Point2, Point3};
 
 /// Intrinsics and distortion of a camera.
@@ -44,7 +44,16 @@ impl PinholeCamera {
                 return Err(bad(name, v, "a positive focal length in pixels"));
             }
         }
-        for (name, v) in [("cx", self.cx), ("cy", self.cy), ("skew", self.skew), ("k1", self.k1), ("k2", self.k2), ("p1", self.p1), ("p2", self.p2), ("k3", self.k3)] {
+        for (name, v) in [
+            ("cx", self.cx),
+            ("cy", self.cy),
+            ("skew", self.skew),
+            ("k1", self.k1),
+            ("k2", self.k2),
+            ("p1", self.p1),
+            ("p2", self.p2),
+            ("k3", self.k3),
+        ] {
             if !v.is_finite() {
                 return Err(bad(name, v, "a finite number"));
             }

@@ -6,7 +6,7 @@
 //! ([`crate::homography`]), μ = ‖h1‖ (= ‖h2‖ for a rotation), its sign puts the target in
 //! front of the camera, and the depth of point i is the third row of (H/μ)·(X, Y, 1).
 
-use crate::error::{bad, ServoError};
+use crate::error::{ServoError, bad};
 use crate::homography::homography;
 use nalgebra::Point2;
 

@@ -40,7 +40,13 @@ pub struct TargetMotion {
 impl TargetMotion {
     /// An estimator for `points` point features.
     pub fn new(points: usize, noise: MotionNoise) -> Self {
-        Self { noise, error: vec![Vector2::zeros(); points], rate: vec![Vector2::zeros(); points], covariance: Matrix2::zeros(), primed: false }
+        Self {
+            noise,
+            error: vec![Vector2::zeros(); points],
+            rate: vec![Vector2::zeros(); points],
+            covariance: Matrix2::zeros(),
+            primed: false,
+        }
     }
 
     /// Forgets everything (after a feature loss: the rate before it says nothing now).

@@ -5,7 +5,7 @@
 //! a high gain near it shortens the slow exponential tail. λ0 < λ∞ (fast far away, gentle at
 //! the goal) is accepted too.
 
-use crate::error::{bad, ServoError};
+use crate::error::{ServoError, bad};
 
 /// The gain λ of the control law.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,7 +22,11 @@ impl Gain {
         match *self {
             Gain::Constant(l) if !(l.is_finite() && l > 0.0) => Err(bad("gain", l, "a positive number")),
             Gain::Adaptive { at_zero, at_infinity, slope_at_zero } => {
-                for (name, v) in [("gain.at_zero", at_zero), ("gain.at_infinity", at_infinity), ("gain.slope_at_zero", slope_at_zero)] {
+                for (name, v) in [
+                    ("gain.at_zero", at_zero),
+                    ("gain.at_infinity", at_infinity),
+                    ("gain.slope_at_zero", slope_at_zero),
+                ] {
                     if !(v.is_finite() && v > 0.0) {
                         return Err(bad(name, v, "a positive number"));
                     }

@@ -3,7 +3,7 @@
 //! constraints is taken from their 9x9 normal matrix (any number of points, no allocation),
 //! and the normalisations are undone.
 
-use crate::error::{bad, ServoError};
+use crate::error::{ServoError, bad};
 use nalgebra::{Matrix3, Point2, SMatrix, SVector, Vector2};
 
 fn normaliser(p: &[Point2<f64>]) -> Matrix3<f64> {
@@ -37,7 +37,11 @@ pub fn homography(plane: &[Point2<f64>], image: &[Point2<f64>]) -> Result<Matrix
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
     // A second null direction: the points do not fix a homography (collinear, repeated).
     if eig.eigenvalues[order[1]] <= 1e-12 * eig.eigenvalues[order[8]] {
-        return Err(bad("homography points", plane.len() as f64, "points that fix a homography (not three on one line)"));
+        return Err(bad(
+            "homography points",
+            plane.len() as f64,
+            "points that fix a homography (not three on one line)",
+        ));
     }
     let h = eig.eigenvectors.column(order[0]);
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);

@@ -1,10 +1,10 @@
 //! The visual-servoing task: desired features, how the interaction matrix is formed, the gain,
 //! and the control law v = −λ L⁺ e.
 
-use crate::error::{ServoError, bad};
-use crate::feature::{interaction_matrix, PointFeature};
-use crate::gain::Gain;
 use crate::Twist;
+use crate::error::{ServoError, bad};
+use crate::feature::{PointFeature, interaction_matrix};
+use crate::gain::Gain;
 use nalgebra::{Matrix6, Vector2, Vector6};
 
 /// Where the interaction matrix is evaluated.
@@ -55,7 +55,12 @@ pub struct Task {
 
 impl Task {
     /// A task towards `desired` (at least three points for a full-rank 6-DOF task).
-    pub fn new(desired: Vec<PointFeature>, gain: Gain, at: InteractionAt, depth: DepthMode) -> Result<Self, ServoError> {
+    pub fn new(
+        desired: Vec<PointFeature>,
+        gain: Gain,
+        at: InteractionAt,
+        depth: DepthMode,
+    ) -> Result<Self, ServoError> {
         gain.validate()?;
         if desired.len() < 3 {
             return Err(bad("desired features", desired.len() as f64, "at least 3 points"));
@@ -80,7 +85,11 @@ impl Task {
 
     /// Like [`Task::compute`], adding −L⁺ ∂e/∂t for the target-induced error rate of each
     /// feature (normalised units per second; see [`crate::feedforward`]).
-    pub fn compute_with_feedforward(&self, current: &[PointFeature], rate: Option<&[Vector2<f64>]>) -> Result<TaskOutput, ServoError> {
+    pub fn compute_with_feedforward(
+        &self,
+        current: &[PointFeature],
+        rate: Option<&[Vector2<f64>]>,
+    ) -> Result<TaskOutput, ServoError> {
         if current.len() != self.desired.len() {
             return Err(ServoError::FeatureCount { current: current.len(), desired: self.desired.len() });
         }
@@ -103,7 +112,9 @@ impl Task {
             let l = match self.at {
                 InteractionAt::Current => interaction_matrix(c.n.x, c.n.y, zc),
                 InteractionAt::Desired => interaction_matrix(d.n.x, d.n.y, d.z),
-                InteractionAt::Mean => (interaction_matrix(c.n.x, c.n.y, zc) + interaction_matrix(d.n.x, d.n.y, d.z)) * 0.5,
+                InteractionAt::Mean => {
+                    (interaction_matrix(c.n.x, c.n.y, zc) + interaction_matrix(d.n.x, d.n.y, d.z)) * 0.5
+                }
             };
             let e = c.n - d.n;
             inf = inf.max(e.x.abs()).max(e.y.abs());
@@ -116,7 +127,9 @@ impl Task {
         }
         let svd = ltl.svd(true, true);
         let rank = svd.singular_values.iter().filter(|&&s| s > 1e-12 * svd.singular_values.max()).count();
-        let pinv = svd.pseudo_inverse(1e-12 * svd.singular_values.max().max(f64::MIN_POSITIVE)).expect("u and v were computed");
+        let pinv = svd
+            .pseudo_inverse(1e-12 * svd.singular_values.max().max(f64::MIN_POSITIVE))
+            .expect("u and v were computed");
         let gain = self.gain.value(inf);
         Ok(TaskOutput { twist: -(pinv * (lte * gain + ltf)), gain, error_inf: inf, error_norm: sq.sqrt(), rank })
     }

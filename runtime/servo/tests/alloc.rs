@@ -8,9 +8,18 @@ static GLOBAL: ravs_tests::Counting = ravs_tests::Counting;
 
 #[test]
 fn the_per_frame_servo_work_allocates_nothing() {
-    let desired: Vec<PointFeature> = (0..8).map(|i| PointFeature { n: Point2::new(0.1 * (i % 4) as f64 - 0.15, 0.1 * (i / 4) as f64), z: 0.8 }).collect();
-    let current: Vec<PointFeature> = desired.iter().map(|f| PointFeature { n: f.n + nalgebra::Vector2::new(0.02, -0.01), z: 0.9 }).collect();
-    let task = Task::new(desired, Gain::Adaptive { at_zero: 2.0, at_infinity: 0.4, slope_at_zero: 30.0 }, InteractionAt::Mean, DepthMode::Current).unwrap();
+    let desired: Vec<PointFeature> = (0..8)
+        .map(|i| PointFeature { n: Point2::new(0.1 * (i % 4) as f64 - 0.15, 0.1 * (i / 4) as f64), z: 0.8 })
+        .collect();
+    let current: Vec<PointFeature> =
+        desired.iter().map(|f| PointFeature { n: f.n + nalgebra::Vector2::new(0.02, -0.01), z: 0.9 }).collect();
+    let task = Task::new(
+        desired,
+        Gain::Adaptive { at_zero: 2.0, at_infinity: 0.4, slope_at_zero: 30.0 },
+        InteractionAt::Mean,
+        DepthMode::Current,
+    )
+    .unwrap();
     // The counter sees an allocation on this thread.
     let probe = ravs_tests::thread_allocations();
     drop(std::hint::black_box(Vec::<u8>::with_capacity(8)));
@@ -28,7 +37,8 @@ fn the_per_frame_servo_work_allocates_nothing() {
 // Not a #[test] of its own: the allocation counter is global, so the two checks run in turn.
 fn correspondence_and_target_motion_allocate_nothing() {
     use nalgebra::Vector2;
-    let square: Vec<Point2<f64>> = [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)].iter().map(|&(x, y)| Point2::new(x, y)).collect();
+    let square: Vec<Point2<f64>> =
+        [(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)].iter().map(|&(x, y)| Point2::new(x, y)).collect();
     let mut c = servo::Correspondence::new(4, 10.0, 32);
     c.acquire(&square);
     let mut m = servo::TargetMotion::new(4, servo::MotionNoise::default());

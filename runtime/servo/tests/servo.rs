@@ -1,7 +1,7 @@
 //! Camera model, interaction matrix, gain and the closed loop on ideal features.
 
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
-use servo::{interaction_matrix, DepthMode, Gain, InteractionAt, PinholeCamera, PointFeature, ServoError, Task, Twist};
+use servo::{DepthMode, Gain, InteractionAt, PinholeCamera, PointFeature, ServoError, Task, Twist, interaction_matrix};
 
 use ravs_tests::Rng;
 
@@ -44,7 +44,18 @@ fn interaction_matrix_equals_finite_differences_of_the_projection() {
 
 #[test]
 fn camera_distortion_round_trips() {
-    let cam = PinholeCamera { fx: 900.0, fy: 905.0, cx: 640.5, cy: 360.2, skew: 1.5, k1: -0.21, k2: 0.08, p1: 0.001, p2: -0.0007, k3: -0.01 };
+    let cam = PinholeCamera {
+        fx: 900.0,
+        fy: 905.0,
+        cx: 640.5,
+        cy: 360.2,
+        skew: 1.5,
+        k1: -0.21,
+        k2: 0.08,
+        p1: 0.001,
+        p2: -0.0007,
+        k3: -0.01,
+    };
     let mut rng = Rng(8);
     for _ in 0..1000 {
         let n = Point2::new(rng.unit() - 0.5, (rng.unit() - 0.5) * 0.6);
@@ -76,7 +87,12 @@ fn adaptive_gain_has_its_end_values_and_slope() {
 /// ViSP's four-point case: a 0.2 m square, from cMo = (0.15, -0.1, 1.0) with θu = (10°, -10°,
 /// 50°) to (0, 0, 0.75) unrotated.
 fn visp_4pts() -> (Vec<Point3<f64>>, Isometry3<f64>, Isometry3<f64>) {
-    let model = vec![Point3::new(-0.1, -0.1, 0.0), Point3::new(0.1, -0.1, 0.0), Point3::new(0.1, 0.1, 0.0), Point3::new(-0.1, 0.1, 0.0)];
+    let model = vec![
+        Point3::new(-0.1, -0.1, 0.0),
+        Point3::new(0.1, -0.1, 0.0),
+        Point3::new(0.1, 0.1, 0.0),
+        Point3::new(-0.1, 0.1, 0.0),
+    ];
     let start = Isometry3::from_parts(
         Translation3::new(0.15, -0.1, 1.0),
         UnitQuaternion::from_scaled_axis(Vector3::new(10f64, -10.0, 50.0).map(f64::to_radians)),
@@ -110,14 +126,18 @@ fn four_points_converge_and_the_error_never_exceeds_its_start() {
         }
         assert!(last < 0.01, "{at:?}: {last} px left");
         let final_pose = pose * goal.inverse();
-        assert!(final_pose.translation.vector.norm() < 1e-4 && final_pose.rotation.angle() < 1e-4, "{at:?}: pose off by {final_pose}");
+        assert!(
+            final_pose.translation.vector.norm() < 1e-4 && final_pose.rotation.angle() < 1e-4,
+            "{at:?}: pose off by {final_pose}"
+        );
     }
 }
 
 #[test]
 fn near_the_goal_the_error_decays_exponentially_at_the_gain() {
     let (model, start, goal) = visp_4pts();
-    let task = Task::new(features(&goal, &model), Gain::Constant(0.8), InteractionAt::Mean, DepthMode::Current).unwrap();
+    let task =
+        Task::new(features(&goal, &model), Gain::Constant(0.8), InteractionAt::Mean, DepthMode::Current).unwrap();
     let (mut pose, dt) = (start, 0.001);
     let mut prev = f64::MAX;
     for k in 0..20000 {

@@ -2,11 +2,17 @@
 
 use nalgebra::{Point2, Rotation2, Vector2};
 use ravs_tests::Rng;
-use servo::{interaction_matrix, Correspondence, DepthMode, Gain, InteractionAt, MatchState, MotionNoise, PointFeature, TargetMotion, Task};
+use servo::{
+    Correspondence, DepthMode, Gain, InteractionAt, MatchState, MotionNoise, PointFeature, TargetMotion, Task,
+    interaction_matrix,
+};
 
 fn square(centre: Point2<f64>, half: f64, angle: f64) -> Vec<Point2<f64>> {
     let r = Rotation2::new(angle);
-    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].iter().map(|&(x, y)| centre + r * Vector2::new(x, y) * half).collect()
+    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .map(|&(x, y)| centre + r * Vector2::new(x, y) * half)
+        .collect()
 }
 
 #[test]
@@ -19,7 +25,8 @@ fn tracks_keep_their_identity_through_a_full_turn_among_outliers() {
     // anywhere, and the corners in shuffled order.
     for k in 1..=120 {
         let truth = square(Point2::new(320.0 + k as f64 * 0.5, 240.0), 80.0, (3.0 * k as f64).to_radians());
-        let mut corners: Vec<Point2<f64>> = truth.iter().map(|p| p + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * 0.4).collect();
+        let mut corners: Vec<Point2<f64>> =
+            truth.iter().map(|p| p + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * 0.4).collect();
         for _ in 0..10 {
             // Outliers keep out of every gate, as real ones far from the target do.
             loop {
@@ -64,8 +71,14 @@ fn a_mirrored_assignment_is_refused() {
     let mut c = Correspondence::new(3, 50.0, 16);
     c.acquire(&[Point2::new(0.0, 0.0), Point2::new(10.0, 0.0), Point2::new(0.0, 10.0)]);
     let mut out = vec![Point2::origin(); 3];
-    assert_eq!(c.update(&[Point2::new(0.0, 0.0), Point2::new(10.0, 0.0), Point2::new(0.0, -10.0)], &mut out), MatchState::Flipped);
-    assert_eq!(c.update(&[Point2::new(0.5, 0.0), Point2::new(10.0, 0.5), Point2::new(0.0, 9.0)], &mut out), MatchState::Matched);
+    assert_eq!(
+        c.update(&[Point2::new(0.0, 0.0), Point2::new(10.0, 0.0), Point2::new(0.0, -10.0)], &mut out),
+        MatchState::Flipped
+    );
+    assert_eq!(
+        c.update(&[Point2::new(0.5, 0.0), Point2::new(10.0, 0.5), Point2::new(0.0, 9.0)], &mut out),
+        MatchState::Matched
+    );
 }
 
 #[test]
@@ -81,7 +94,8 @@ fn the_estimator_finds_a_constant_target_rate_under_noise() {
         for i in 0..2 {
             e[i] += (rate[i] + camera[i]) * dt;
         }
-        let measured: Vec<Vector2<f64>> = e.iter().map(|v| v + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * 2e-4 * 3f64.sqrt() * 2.0).collect();
+        let measured: Vec<Vector2<f64>> =
+            e.iter().map(|v| v + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * 2e-4 * 3f64.sqrt() * 2.0).collect();
         m.update(&measured, &camera, dt);
     }
     for (i, rate) in rate.iter().enumerate() {
@@ -94,11 +108,15 @@ fn the_estimator_finds_a_constant_target_rate_under_noise() {
 
 #[test]
 fn the_feedforward_term_cancels_the_target_rate_in_the_error_dynamics() {
-    let desired: Vec<PointFeature> = [(-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1)].iter().map(|&(x, y)| PointFeature { n: Point2::new(x, y), z: 0.5 }).collect();
+    let desired: Vec<PointFeature> = [(-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1)]
+        .iter()
+        .map(|&(x, y)| PointFeature { n: Point2::new(x, y), z: 0.5 })
+        .collect();
     let task = Task::new(desired.clone(), Gain::Constant(1.0), InteractionAt::Current, DepthMode::Current).unwrap();
     // At the goal (no error), a target translating sideways: ∂e/∂t of each point.
     let target_twist = nalgebra::Vector6::new(0.02, -0.01, 0.0, 0.0, 0.0, 0.0);
-    let rates: Vec<Vector2<f64>> = desired.iter().map(|f| -interaction_matrix(f.n.x, f.n.y, f.z) * target_twist).collect();
+    let rates: Vec<Vector2<f64>> =
+        desired.iter().map(|f| -interaction_matrix(f.n.x, f.n.y, f.z) * target_twist).collect();
     let out = task.compute_with_feedforward(&desired, Some(&rates)).unwrap();
     for (f, r) in desired.iter().zip(&rates) {
         let de = interaction_matrix(f.n.x, f.n.y, f.z) * out.twist + r;
@@ -112,28 +130,43 @@ fn the_feedforward_term_cancels_the_target_rate_in_the_error_dynamics() {
 fn planar_depths_match_the_pose_and_degrade_gently_with_noise() {
     use nalgebra::{Isometry3, Vector3};
     let mut rng = Rng(21);
-    let model = [Point2::new(-0.05, -0.05), Point2::new(0.05, -0.05), Point2::new(0.05, 0.05), Point2::new(-0.05, 0.05), Point2::new(0.0, 0.02)];
+    let model = [
+        Point2::new(-0.05, -0.05),
+        Point2::new(0.05, -0.05),
+        Point2::new(0.05, 0.05),
+        Point2::new(-0.05, 0.05),
+        Point2::new(0.0, 0.02),
+    ];
     let mut depth = [0.0; 5];
     for trial in 0..200 {
-        let pose = Isometry3::new(Vector3::new(rng.unit() * 0.2 - 0.1, rng.unit() * 0.2 - 0.1, 0.3 + rng.unit()), Vector3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() * 6.0 - 3.0) * 0.8);
+        let pose = Isometry3::new(
+            Vector3::new(rng.unit() * 0.2 - 0.1, rng.unit() * 0.2 - 0.1, 0.3 + rng.unit()),
+            Vector3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() * 6.0 - 3.0) * 0.8,
+        );
         let n = if trial % 2 == 0 { 4 } else { 5 };
         let truth: Vec<f64> = model[..n].iter().map(|m| (pose * nalgebra::Point3::new(m.x, m.y, 0.0)).z).collect();
-        let image: Vec<Point2<f64>> = model[..n].iter().map(|m| {
-            let c = pose * nalgebra::Point3::new(m.x, m.y, 0.0);
-            Point2::new(c.x / c.z, c.y / c.z)
-        }).collect();
+        let image: Vec<Point2<f64>> = model[..n]
+            .iter()
+            .map(|m| {
+                let c = pose * nalgebra::Point3::new(m.x, m.y, 0.0);
+                Point2::new(c.x / c.z, c.y / c.z)
+            })
+            .collect();
         servo::planar_depths(&model[..n], &image, &mut depth[..n]).unwrap();
         for (d, t) in depth[..n].iter().zip(&truth) {
             assert!((d - t).abs() < 1e-9 * t, "trial {trial}: {d} for {t}");
         }
         // 0.1 px of noise at f = 800: within 2% of the depth.
-        let noisy: Vec<Point2<f64>> = image.iter().map(|p| p + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * (0.2 / 800.0)).collect();
+        let noisy: Vec<Point2<f64>> =
+            image.iter().map(|p| p + Vector2::new(rng.unit() - 0.5, rng.unit() - 0.5) * (0.2 / 800.0)).collect();
         servo::planar_depths(&model[..n], &noisy, &mut depth[..n]).unwrap();
         for (d, t) in depth[..n].iter().zip(&truth) {
             assert!((d - t).abs() < 0.02 * t, "trial {trial} with noise: {d} for {t}");
         }
     }
     let line = [Point2::new(0.0, 0.0), Point2::new(0.1, 0.0), Point2::new(0.2, 0.0), Point2::new(0.3, 0.0)];
-    assert!(servo::planar_depths(&line, &line, &mut [0.0; 4]).unwrap_err().to_string().contains("not three on one line"));
+    assert!(
+        servo::planar_depths(&line, &line, &mut [0.0; 4]).unwrap_err().to_string().contains("not three on one line")
+    );
     assert!(servo::planar_depths(&line[..3], &line[..3], &mut [0.0; 3]).is_err());
 }

@@ -10,5 +10,5 @@ pub mod run;
 pub mod scenario;
 
 pub use metrics::Metrics;
-pub use run::{simulate, Options, Sample, SimError, Trace};
-pub use scenario::{Motion, Scenario, BUILT_IN};
+pub use run::{Options, Sample, SimError, Trace, simulate};
+pub use scenario::{BUILT_IN, Motion, Scenario};

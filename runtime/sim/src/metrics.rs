@@ -52,7 +52,8 @@ impl Metrics {
     pub fn of(trace: &Trace) -> Self {
         let s = &trace.samples;
         let below = |e: f64| e.is_finite() && e < trace.converged_px;
-        let first_stay = s.iter().rposition(|x| !below(x.error_px)).map_or(Some(0), |i| (i + 1 < s.len()).then_some(i + 1));
+        let first_stay =
+            s.iter().rposition(|x| !below(x.error_px)).map_or(Some(0), |i| (i + 1 < s.len()).then_some(i + 1));
         let converged = first_stay.is_some() && !s.is_empty();
         let last = s.last();
         let (w, h) = trace.size;
@@ -112,13 +113,24 @@ impl Metrics {
     pub fn table(&self) -> String {
         let opt = |v: Option<f64>, unit: &str| v.map_or("never".to_string(), |v| format!("{v:.3} {unit}"));
         let rows: Vec<(&str, String)> = vec![
-            ("scenario", format!("{} ({} features, compensation {})", self.scenario, if self.ideal_features { "ideal" } else { "detected" }, if self.compensation { "on" } else { "off" })),
+            (
+                "scenario",
+                format!(
+                    "{} ({} features, compensation {})",
+                    self.scenario,
+                    if self.ideal_features { "ideal" } else { "detected" },
+                    if self.compensation { "on" } else { "off" }
+                ),
+            ),
             ("converged", self.converged.to_string()),
             ("time to converge", opt(self.time_to_converge_s, "s")),
             ("iterations", self.iterations.map_or("-".into(), |i| i.to_string())),
             ("final error (servo)", format!("{:.3} px", self.final_error_px)),
             ("final error (exact)", format!("{:.3} px", self.final_true_error_px)),
-            ("final pose error", format!("{:.2} mm, {:.3} deg", self.final_translation_error_mm, self.final_rotation_error_deg)),
+            (
+                "final pose error",
+                format!("{:.2} mm, {:.3} deg", self.final_translation_error_mm, self.final_rotation_error_deg),
+            ),
             ("overshoot", format!("{:.3} px", self.overshoot_px)),
             ("max path deviation", format!("{:.2} px", self.max_path_deviation_px)),
             ("min border distance", format!("{:.1} px", self.min_border_distance_px)),

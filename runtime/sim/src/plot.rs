@@ -20,11 +20,19 @@ pub enum PlotError {
 }
 
 const SIZE: (u32, u32) = (1000, 600);
-const COLOURS: [RGBColor; 6] = [RGBColor(31, 119, 180), RGBColor(255, 127, 14), RGBColor(44, 160, 44), RGBColor(214, 39, 40), RGBColor(148, 103, 189), RGBColor(140, 86, 75)];
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
 
 /// Writes `error.png`, `joints.png`, `paths.png` and `velocity.png` into `dir`; returns them.
 pub fn write_all(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|e| PlotError::Write { file: dir.display().to_string(), message: e.to_string() })?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PlotError::Write { file: dir.display().to_string(), message: e.to_string() })?;
     let fonts = fonts();
     let mut written = Vec::new();
     let t: Vec<f64> = trace.samples.iter().map(|s| s.t).collect();
@@ -33,21 +41,77 @@ pub fn write_all(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let errors: Vec<Series> = (0..n)
         .map(|i| Series {
             label: format!("point {}", i + 1),
-            points: trace.samples.iter().filter(|s| s.matched).map(|s| (s.t, (s.measured[i] - trace.desired[i]).norm())).collect(),
+            points: trace
+                .samples
+                .iter()
+                .filter(|s| s.matched)
+                .map(|s| (s.t, (s.measured[i] - trace.desired[i]).norm()))
+                .collect(),
         })
         .collect();
-    written.push(save(&fonts, dir, "error.png", &format!("{}: feature error", trace.scenario), "time (s)", "error (px)", &errors, false)?);
+    written.push(save(
+        &fonts,
+        dir,
+        "error.png",
+        &format!("{}: feature error", trace.scenario),
+        "time (s)",
+        "error (px)",
+        &errors,
+        false,
+    )?);
 
-    let joints: Vec<Series> = (0..6).map(|j| Series { label: format!("q{}", j + 1), points: t.iter().zip(&trace.samples).map(|(t, s)| (*t, s.q[j].to_degrees())).collect() }).collect();
-    written.push(save(&fonts, dir, "joints.png", &format!("{}: joint angles", trace.scenario), "time (s)", "angle (deg)", &joints, false)?);
+    let joints: Vec<Series> = (0..6)
+        .map(|j| Series {
+            label: format!("q{}", j + 1),
+            points: t.iter().zip(&trace.samples).map(|(t, s)| (*t, s.q[j].to_degrees())).collect(),
+        })
+        .collect();
+    written.push(save(
+        &fonts,
+        dir,
+        "joints.png",
+        &format!("{}: joint angles", trace.scenario),
+        "time (s)",
+        "angle (deg)",
+        &joints,
+        false,
+    )?);
 
-    let mut paths: Vec<Series> = (0..n).map(|i| Series { label: format!("point {}", i + 1), points: trace.samples.iter().map(|s| (s.truth[i].x, s.truth[i].y)).collect() }).collect();
+    let mut paths: Vec<Series> = (0..n)
+        .map(|i| Series {
+            label: format!("point {}", i + 1),
+            points: trace.samples.iter().map(|s| (s.truth[i].x, s.truth[i].y)).collect(),
+        })
+        .collect();
     paths.push(Series { label: "desired".into(), points: trace.desired_truth.iter().map(|p| (p.x, p.y)).collect() });
-    written.push(save(&fonts, dir, "paths.png", &format!("{}: feature paths in the image", trace.scenario), "u (px)", "v (px)", &paths, true)?);
+    written.push(save(
+        &fonts,
+        dir,
+        "paths.png",
+        &format!("{}: feature paths in the image", trace.scenario),
+        "u (px)",
+        "v (px)",
+        &paths,
+        true,
+    )?);
 
     let names = ["vx (m/s)", "vy (m/s)", "vz (m/s)", "wx (rad/s)", "wy (rad/s)", "wz (rad/s)"];
-    let velocity: Vec<Series> = (0..6).map(|k| Series { label: names[k].into(), points: t.iter().zip(&trace.samples).map(|(t, s)| (*t, s.twist[k])).collect() }).collect();
-    written.push(save(&fonts, dir, "velocity.png", &format!("{}: camera velocity", trace.scenario), "time (s)", "velocity", &velocity, false)?);
+    let velocity: Vec<Series> = (0..6)
+        .map(|k| Series {
+            label: names[k].into(),
+            points: t.iter().zip(&trace.samples).map(|(t, s)| (*t, s.twist[k])).collect(),
+        })
+        .collect();
+    written.push(save(
+        &fonts,
+        dir,
+        "velocity.png",
+        &format!("{}: camera velocity", trace.scenario),
+        "time (s)",
+        "velocity",
+        &velocity,
+        false,
+    )?);
     Ok(written)
 }
 
@@ -74,7 +138,16 @@ fn fonts() -> std::sync::Arc<usvg::fontdb::Database> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn save(fonts: &std::sync::Arc<usvg::fontdb::Database>, dir: &Path, name: &str, title: &str, x_label: &str, y_label: &str, series: &[Series], image: bool) -> Result<PathBuf, PlotError> {
+fn save(
+    fonts: &std::sync::Arc<usvg::fontdb::Database>,
+    dir: &Path,
+    name: &str,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    image: bool,
+) -> Result<PathBuf, PlotError> {
     let path = dir.join(name);
     let file = path.display().to_string();
     let draw = |e: &dyn std::fmt::Display| PlotError::Draw { file: file.clone(), message: e.to_string() };
@@ -83,7 +156,10 @@ fn save(fonts: &std::sync::Arc<usvg::fontdb::Database>, dir: &Path, name: &str, 
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| draw(&e))?;
         let all = || series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && p.1.is_finite());
-        let (mut x0, mut x1, mut y0, mut y1) = all().fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), p| (a.min(p.0), b.max(p.0), c.min(p.1), d.max(p.1)));
+        let (mut x0, mut x1, mut y0, mut y1) = all()
+            .fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), p| {
+                (a.min(p.0), b.max(p.0), c.min(p.1), d.max(p.1))
+            });
         if x0 > x1 {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
         }
@@ -99,19 +175,33 @@ fn save(fonts: &std::sync::Arc<usvg::fontdb::Database>, dir: &Path, name: &str, 
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, if image { y1..y0 } else { y0..y1 })
             .map_err(|e| draw(&e))?;
-        chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 15)).draw().map_err(|e| draw(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|e| draw(&e))?;
         for (i, s) in series.iter().enumerate() {
             let colour = if image && i + 1 == series.len() { BLACK } else { COLOURS[i % COLOURS.len()] };
             let style = colour.stroke_width(2);
             if image && i + 1 == series.len() {
                 chart.draw_series(s.points.iter().map(|&p| Cross::new(p, 8, style))).map_err(|e| draw(&e))?
             } else {
-                chart.draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1.is_finite()), style)).map_err(|e| draw(&e))?
+                chart
+                    .draw_series(LineSeries::new(s.points.iter().copied().filter(|p| p.1.is_finite()), style))
+                    .map_err(|e| draw(&e))?
             }
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(|e| draw(&e))?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(|e| draw(&e))?;
         root.present().map_err(|e| draw(&e))?;
     }
     let options = usvg::Options { fontdb: fonts.clone(), ..usvg::Options::default() };

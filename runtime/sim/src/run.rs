@@ -1,11 +1,14 @@
 //! The simulation loop.
 
 use crate::scenario::Scenario;
-use kinematics::{dls, DlsParams, Joints, Limiter};
+use kinematics::{DlsParams, Joints, Limiter, dls};
 use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector6};
 use rt_config::{CellConfig, ConfigError};
 use scene::{Lighting, Renderer, Target};
-use servo::{interaction_matrix, Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, TargetMotion, Task, Twist};
+use servo::{
+    Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, TargetMotion, Task,
+    Twist, interaction_matrix,
+};
 use std::time::Instant;
 use thiserror::Error;
 use vision::{EdgeDetector, Frame, GreyView};
@@ -123,7 +126,12 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
     let target = Target::polygon(scenario.target_polygon())?;
     let model = target.points();
     let n = model.len();
-    let lighting = Lighting { gradient: scenario.target.gradient, noise_sigma: scenario.target.noise_sigma, seed: scenario.run.seed, ..Lighting::default() };
+    let lighting = Lighting {
+        gradient: scenario.target.gradient,
+        noise_sigma: scenario.target.noise_sigma,
+        seed: scenario.run.seed,
+        ..Lighting::default()
+    };
     let mut eyes = Eyes::new(camera, width, height, lighting, cell, options, n)?;
 
     let mut q = Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
@@ -142,13 +150,20 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
         pose: "goal",
         what: format!("vision does not find all {n} corners of the target"),
     })?;
-    let desired_features: Vec<PointFeature> = desired.iter().zip(&model).map(|(px, p)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
+    let desired_features: Vec<PointFeature> =
+        desired.iter().zip(&model).map(|(px, p)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
     let task = Task::new(desired_features.clone(), servo_config.gain(), servo_config.interaction_at(), depth_mode)?;
     // The operator's hint for acquisition: where the target appears at the start.
     eyes.acquire(&project_all(&camera, &c0_m_o, &model));
 
     let dls_params = DlsParams::default();
-    let mut motion = TargetMotion::new(n, MotionNoise { measurement: scenario.run.measurement_px / camera.fx, rate_change: scenario.run.rate_change_px / camera.fx });
+    let mut motion = TargetMotion::new(
+        n,
+        MotionNoise {
+            measurement: scenario.run.measurement_px / camera.fx,
+            rate_change: scenario.run.rate_change_px / camera.fx,
+        },
+    );
     let cycles = (scenario.run.duration_s * scenario.run.cycle_hz).round() as u64;
     let frame_period = 1.0 / scenario.run.vision_hz;
     let dt = limiter.dt();
@@ -264,7 +279,15 @@ struct Eyes {
 }
 
 impl Eyes {
-    fn new(camera: PinholeCamera, width: usize, height: usize, lighting: Lighting, cell: &CellConfig, options: &Options, points: usize) -> Result<Self, SimError> {
+    fn new(
+        camera: PinholeCamera,
+        width: usize,
+        height: usize,
+        lighting: Lighting,
+        cell: &CellConfig,
+        options: &Options,
+        points: usize,
+    ) -> Result<Self, SimError> {
         let renderer = Renderer::new(camera, width, height, lighting)?;
         let params = cell.vision.detector_params();
         let max_corners = params.corners.max_corners;
@@ -294,7 +317,13 @@ impl Eyes {
     }
 
     /// The features at pose `c_m_o`, or None when not all are seen.
-    fn see(&mut self, target: &Target, c_m_o: &Isometry3<f64>, model: &[Point3<f64>], truth: &[Point2<f64>]) -> Option<Vec<Point2<f64>>> {
+    fn see(
+        &mut self,
+        target: &Target,
+        c_m_o: &Isometry3<f64>,
+        model: &[Point3<f64>],
+        truth: &[Point2<f64>],
+    ) -> Option<Vec<Point2<f64>>> {
         let (w, h) = self.size;
         let inside = |p: &Point2<f64>| in_image(p, w, h);
         let in_front = model.iter().all(|p| (c_m_o * p).z > 0.0);
@@ -329,13 +358,24 @@ fn in_image(p: &Point2<f64>, w: usize, h: usize) -> bool {
     p.x >= 0.0 && p.y >= 0.0 && p.x <= (w - 1) as f64 && p.y <= (h - 1) as f64
 }
 
-fn check_inside(px: &[Point2<f64>], w: usize, h: usize, scenario: &Scenario, pose: &'static str) -> Result<(), SimError> {
+fn check_inside(
+    px: &[Point2<f64>],
+    w: usize,
+    h: usize,
+    scenario: &Scenario,
+    pose: &'static str,
+) -> Result<(), SimError> {
     match px.iter().position(|p| !in_image(p, w, h)) {
         None => Ok(()),
         Some(i) => Err(SimError::NotSeen {
             scenario: scenario.name.clone(),
             pose,
-            what: format!("target point {} projects to ({:.1}, {:.1}) px, outside the {w}x{h} image", i + 1, px[i].x, px[i].y),
+            what: format!(
+                "target point {} projects to ({:.1}, {:.1}) px, outside the {w}x{h} image",
+                i + 1,
+                px[i].x,
+                px[i].y
+            ),
         }),
     }
 }

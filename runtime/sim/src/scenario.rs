@@ -2,7 +2,7 @@
 //! camera frame, the target's motion, the servo settings and the run's length, in TOML.
 
 use nalgebra::{Isometry3, Point2, Translation3, Vector3};
-use rt_config::validate::{self, fail, in_range, positive, Failure};
+use rt_config::validate::{self, Failure, fail, in_range, positive};
 use rt_config::{ConfigError, Intrinsics, Pose, ServoConfig};
 use serde::Deserialize;
 use std::path::Path;
@@ -178,7 +178,9 @@ impl Motion {
     pub fn displacement(&self, t: f64) -> Vector3<f64> {
         match *self {
             Motion::Line { velocity_mps, start_s } => Vector3::from(velocity_mps) * (t - start_s).max(0.0),
-            Motion::Sine { amplitude_m, period_s, start_s } => Vector3::from(amplitude_m) * (std::f64::consts::TAU * (t - start_s).max(0.0) / period_s).sin(),
+            Motion::Sine { amplitude_m, period_s, start_s } => {
+                Vector3::from(amplitude_m) * (std::f64::consts::TAU * (t - start_s).max(0.0) / period_s).sin()
+            }
         }
     }
 }
@@ -186,20 +188,24 @@ impl Motion {
 impl Scenario {
     /// Parses and checks a scenario; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
+        let s: Scenario = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
         s.check().map_err(|f| ConfigError::invalid(origin, f))?;
         Ok(s)
     }
 
     /// Reads a scenario file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io { file: path.display().to_string(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Io { file: path.display().to_string(), message: e.to_string() })?;
         Self::parse(&text, &path.display().to_string())
     }
 
     /// A built-in scenario by name.
     pub fn built_in(name: &str) -> Option<Self> {
-        BUILT_IN.iter().find(|(n, _)| *n == name).map(|(n, text)| Self::parse(text, &format!("built-in scenario {n}")).expect("built-in scenarios are valid"))
+        BUILT_IN.iter().find(|(n, _)| *n == name).map(|(n, text)| {
+            Self::parse(text, &format!("built-in scenario {n}")).expect("built-in scenarios are valid")
+        })
     }
 
     /// The TOML of a built-in scenario (to start a variant from).
@@ -266,7 +272,11 @@ impl Scenario {
         }
         let t = &self.target;
         match (t.square_m, &t.polygon_m) {
-            (Some(_), Some(_)) | (None, None) => fail("target", "a square and a polygon, or neither", "exactly one of target.square_m and target.polygon_m")?,
+            (Some(_), Some(_)) | (None, None) => fail(
+                "target",
+                "a square and a polygon, or neither",
+                "exactly one of target.square_m and target.polygon_m",
+            )?,
             (Some(side), None) => positive("target.square_m", side)?,
             (None, Some(p)) => {
                 if let Err(e) = scene::Target::polygon(p.iter().map(|v| Point2::new(v[0], v[1])).collect()) {

@@ -1,10 +1,12 @@
 //! The paper's scenarios in closed loop, with exact and with detected features.
 
-use sim::{simulate, Metrics, Options, Scenario};
+use sim::{Metrics, Options, Scenario, simulate};
 
 fn run(name: &str, ideal: bool, compensation: Option<bool>) -> Metrics {
     let s = Scenario::built_in(name).unwrap();
-    Metrics::of(&simulate(&s, &rt_config::demo(), &Options { ideal_features: ideal, compensation, threads: 1 }).unwrap())
+    Metrics::of(
+        &simulate(&s, &rt_config::demo(), &Options { ideal_features: ideal, compensation, threads: 1 }).unwrap(),
+    )
 }
 
 fn converges(m: &Metrics, limit: f64) {
@@ -67,7 +69,8 @@ fn feedforward_removes_at_least_95_percent_of_the_tracking_error() {
 #[test]
 fn losing_the_features_ramps_the_arm_to_a_stop_and_holds() {
     // The target runs sideways faster than the law can follow and leaves the image.
-    let text = Scenario::built_in_text("track-line").replace("velocity_mps = [0.02, 0.01, 0.0]", "velocity_mps = [0.6, 0.0, 0.0]");
+    let text = Scenario::built_in_text("track-line")
+        .replace("velocity_mps = [0.02, 0.01, 0.0]", "velocity_mps = [0.6, 0.0, 0.0]");
     let s = Scenario::parse(&text, "fast.toml").unwrap();
     let cell = rt_config::demo();
     let trace = simulate(&s, &cell, &Options { ideal_features: true, compensation: Some(false), threads: 1 }).unwrap();
@@ -87,7 +90,14 @@ fn losing_the_features_ramps_the_arm_to_a_stop_and_holds() {
         let (h0, h1) = (w[k].t - w[k - 1].t, w[k + 1].t - w[k].t);
         let acc = ((w[k + 1].q - w[k].q) / h1 - (w[k].q - w[k - 1].q) / h0) * (2.0 / (h0 + h1));
         for (j, l) in chain.limits().iter().enumerate() {
-            assert!(acc[j].abs() <= 1.02 * l.acceleration, "joint {} at {:.3} s: {:.2} rad/s² over {:.2}", j + 1, w[k].t, acc[j], l.acceleration);
+            assert!(
+                acc[j].abs() <= 1.02 * l.acceleration,
+                "joint {} at {:.3} s: {:.2} rad/s² over {:.2}",
+                j + 1,
+                w[k].t,
+                acc[j],
+                l.acceleration
+            );
         }
     }
     // And then hold: the last second does not move.
@@ -109,7 +119,12 @@ fn runs_are_deterministic() {
 #[test]
 fn plots_are_written_as_png() {
     let text = Scenario::built_in_text("A").replace("duration_s = 6.0", "duration_s = 0.5");
-    let trace = simulate(&Scenario::parse(&text, "short.toml").unwrap(), &rt_config::demo(), &Options { ideal_features: true, ..Options::default() }).unwrap();
+    let trace = simulate(
+        &Scenario::parse(&text, "short.toml").unwrap(),
+        &rt_config::demo(),
+        &Options { ideal_features: true, ..Options::default() },
+    )
+    .unwrap();
     let dir = ravs_tests::scratch("sim-plots");
     let files = sim::plot::write_all(&trace, &dir).unwrap();
     let names: Vec<String> = files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
@@ -126,20 +141,39 @@ fn plots_are_written_as_png() {
 fn bad_scenarios_get_precise_errors() {
     let a = Scenario::built_in_text("A");
     let err = |text: String| Scenario::parse(&text, "bad.toml").unwrap_err().to_string();
-    assert!(err(a.replace("duration_s = 6.0", "duration_s = -1.0")).contains("bad.toml: `run.duration_s` = -1: expected seconds in [0.01, 3600]"));
-    assert!(err(a.replace("square_m = 0.08", "square_m = 0.08\npolygon_m = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]")).contains("exactly one of target.square_m and target.polygon_m"));
+    assert!(
+        err(a.replace("duration_s = 6.0", "duration_s = -1.0"))
+            .contains("bad.toml: `run.duration_s` = -1: expected seconds in [0.01, 3600]")
+    );
+    assert!(
+        err(a.replace("square_m = 0.08", "square_m = 0.08\npolygon_m = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]"))
+            .contains("exactly one of target.square_m and target.polygon_m")
+    );
     assert!(err(a.replace("square_m = 0.08", "polygon_m = [[0.0, 0.0], [1.0, 0.0]]")).contains("at least 3 vertices"));
-    assert!(err(a.replace("translation_m = [0.0, 0.0, 0.2]", "translation_m = [0.0, 0.0, -0.2]")).contains("`goal.translation_m[2]` = -0.2: expected a target in front of the camera"));
-    assert!(err(a.replace("noise_sigma = 1.0", "noise_sigma = 1.0\nshininess = 3")).contains("unknown field `shininess`"));
-    assert!(err(a.replace("at_zero = 4.0", "at_zero = 0.0")).contains("`servo.gain.at_zero` = 0: expected a positive number"));
+    assert!(
+        err(a.replace("translation_m = [0.0, 0.0, 0.2]", "translation_m = [0.0, 0.0, -0.2]"))
+            .contains("`goal.translation_m[2]` = -0.2: expected a target in front of the camera")
+    );
+    assert!(
+        err(a.replace("noise_sigma = 1.0", "noise_sigma = 1.0\nshininess = 3")).contains("unknown field `shininess`")
+    );
+    assert!(
+        err(a.replace("at_zero = 4.0", "at_zero = 0.0"))
+            .contains("`servo.gain.at_zero` = 0: expected a positive number")
+    );
     assert!(err(a.replace("cx = 319.5", "cx = 900.0")).contains("`camera.intrinsics.cx` = 900"));
     assert!(err(a.replace("[goal]", "[motion]\nkind = \"spiral\"\n\n[goal]")).contains("spiral"));
     let missing = Scenario::load(std::path::Path::new("/nonexistent/scenario.toml")).unwrap_err().to_string();
     assert!(missing.starts_with("/nonexistent/scenario.toml: cannot read"), "{missing}");
     // A goal the camera cannot see is refused before the run.
-    let unseen = Scenario::parse(&a.replace("translation_m = [0.0, 0.0, 0.2]", "translation_m = [0.5, 0.0, 0.2]"), "bad.toml").unwrap();
+    let unseen =
+        Scenario::parse(&a.replace("translation_m = [0.0, 0.0, 0.2]", "translation_m = [0.5, 0.0, 0.2]"), "bad.toml")
+            .unwrap();
     let e = simulate(&unseen, &rt_config::demo(), &Options::default()).unwrap_err().to_string();
-    assert!(e.contains("at the goal pose target point 1 projects to") && e.contains("outside the 640x480 image"), "{e}");
+    assert!(
+        e.contains("at the goal pose target point 1 projects to") && e.contains("outside the 640x480 image"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -147,9 +181,13 @@ fn depth_estimated_from_the_image_converges_like_known_depth() {
     for name in ["A", "visp-4pts"] {
         let text = Scenario::built_in_text(name).replace("[run]", "[run]\ndepth = \"estimated\"");
         let s = Scenario::parse(&text, "estimated.toml").unwrap();
-        let m = Metrics::of(&simulate(&s, &rt_config::demo(), &Options { ideal_features: true, ..Options::default() }).unwrap());
+        let m = Metrics::of(
+            &simulate(&s, &rt_config::demo(), &Options { ideal_features: true, ..Options::default() }).unwrap(),
+        );
         converges(&m, 0.1);
     }
-    let bad = Scenario::parse(&Scenario::built_in_text("A").replace("[run]", "[run]\ndepth = \"guessed\""), "bad.toml").unwrap_err().to_string();
+    let bad = Scenario::parse(&Scenario::built_in_text("A").replace("[run]", "[run]\ndepth = \"guessed\""), "bad.toml")
+        .unwrap_err()
+        .to_string();
     assert!(bad.contains("`run.depth` = \"guessed\": expected \"current\", \"estimated\" or \"desired\""), "{bad}");
 }

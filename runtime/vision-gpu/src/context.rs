@@ -69,7 +69,8 @@ impl Gpu {
             .filter(|a| {
                 let i = a.get_info();
                 let hardware = matches!(i.device_type, wgpu::DeviceType::DiscreteGpu | wgpu::DeviceType::IntegratedGpu);
-                (kind == AdapterKind::Any || hardware) && wanted.as_ref().is_none_or(|w| i.name.to_lowercase().contains(w))
+                (kind == AdapterKind::Any || hardware)
+                    && wanted.as_ref().is_none_or(|w| i.name.to_lowercase().contains(w))
             })
             .min_by_key(|a| rank(a.get_info().device_type))
             .ok_or_else(|| {
@@ -148,6 +149,7 @@ impl Gpu {
 }
 
 fn describe(i: &wgpu::AdapterInfo) -> String {
-    let driver = [i.driver.as_str(), i.driver_info.as_str()].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join(" ");
+    let driver =
+        [i.driver.as_str(), i.driver_info.as_str()].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join(" ");
     format!("{} ({:?}, {:?}, {driver})", i.name, i.device_type, i.backend)
 }

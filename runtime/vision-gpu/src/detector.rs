@@ -5,11 +5,14 @@ use crate::context::Gpu;
 use crate::error::GpuError;
 use std::time::{Duration, Instant};
 use vision::chains::{edge_point, trace_with};
-use vision::harris::{refine_peak, window, Candidate};
+use vision::harris::{Candidate, refine_peak, window};
 use vision::hysteresis::{applied, drop_small_components};
-use vision::otsu::{Histogram, BIN_SHIFT, BINS};
-use vision::thresholds::{choose, ThresholdInputs};
-use vision::{Chain, Corner, CornerResponse, DetectorParams, EdgePoint, Features, Frame, GradientOperator, Norm, Plane, StageTimes, ThresholdMode, Thresholds};
+use vision::otsu::{BIN_SHIFT, BINS, Histogram};
+use vision::thresholds::{ThresholdInputs, choose};
+use vision::{
+    Chain, Corner, CornerResponse, DetectorParams, EdgePoint, Features, Frame, GradientOperator, Norm, Plane,
+    StageTimes, ThresholdMode, Thresholds,
+};
 use wgpu::util::DeviceExt;
 
 const SHADER: &str = include_str!("pipeline.wgsl");
@@ -140,7 +143,10 @@ impl GpuDetector {
         let win = window(params.corners.window_sigma);
         let d = &gpu.device;
         let scope = d.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("pipeline.wgsl"), source: wgpu::ShaderSource::Wgsl(SHADER.into()) });
+        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("pipeline.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
         let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
@@ -154,13 +160,22 @@ impl GpuDetector {
                 _ => entry(b, wgpu::BufferBindingType::Storage { read_only: false }),
             })
             .collect();
-        let bgl = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("pipeline"), entries: &entries });
+        let bgl =
+            d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("pipeline"), entries: &entries });
         let bgl_args = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("hysteresis args"),
             entries: &[entry(0, wgpu::BufferBindingType::Storage { read_only: false })],
         });
-        let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: None, bind_group_layouts: &[Some(&bgl)], immediate_size: 0 });
-        let layout_args = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: None, bind_group_layouts: &[Some(&bgl), Some(&bgl_args)], immediate_size: 0 });
+        let layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: None,
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let layout_args = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: None,
+            bind_group_layouts: &[Some(&bgl), Some(&bgl_args)],
+            immediate_size: 0,
+        });
         let pipe = |name: &str, l: &wgpu::PipelineLayout| {
             d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(name),
@@ -189,8 +204,16 @@ impl GpuDetector {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Dispatch { stage: "pipeline creation", reason: e.to_string() });
         }
-        let gauss_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("gauss"), contents: bytemuck::cast_slice(&weights), usage: wgpu::BufferUsages::STORAGE });
-        let win_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some("window"), contents: bytemuck::cast_slice(&win), usage: wgpu::BufferUsages::STORAGE });
+        let gauss_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("gauss"),
+            contents: bytemuck::cast_slice(&weights),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let win_buf = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("window"),
+            contents: bytemuck::cast_slice(&win),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
         Ok(Self {
             gpu,
             params,
@@ -280,22 +303,42 @@ impl GpuDetector {
         let cand_cap = (w as u64).div_ceil(r) * (h as u64).div_ceil(r);
         let max_binding = limits.max_storage_buffer_binding_size;
         let edge_cap = n.min(max_binding / (4 * EDGE_WORDS));
-        let need = [("a plane of 4-byte pixels", 4 * n), ("the Harris tensor (3 planes)", 12 * n), ("the input frame", src_bytes), ("the corner candidates", cand_cap * CAND_WORDS * 4)];
+        let need = [
+            ("a plane of 4-byte pixels", 4 * n),
+            ("the Harris tensor (3 planes)", 12 * n),
+            ("the input frame", src_bytes),
+            ("the corner candidates", cand_cap * CAND_WORDS * 4),
+        ];
         if let Some((what, bytes)) = need.into_iter().find(|&(_, bytes)| bytes > max_binding) {
             return Err(GpuError::Unsupported {
                 what: format!("{width}x{height} frames"),
-                why: format!("{what} needs {bytes} bytes, more than the device's largest storage binding ({max_binding} bytes)"),
+                why: format!(
+                    "{what} needs {bytes} bytes, more than the device's largest storage binding ({max_binding} bytes)"
+                ),
             });
         }
         let scope = d.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let storage = wgpu::BufferUsages::STORAGE;
-        let buf = |label: &str, size: u64, usage: wgpu::BufferUsages| d.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: size.max(4), usage, mapped_at_creation: false });
+        let buf = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(4),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
         let copy_src = storage | wgpu::BufferUsages::COPY_SRC;
-        let read = |label: &str, size: u64| buf(label, size, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
-        let params = buf("params", std::mem::size_of::<Params>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
+        let read =
+            |label: &str, size: u64| buf(label, size, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+        let params = buf(
+            "params",
+            std::mem::size_of::<Params>() as u64,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
         let src = buf("src", src_bytes, storage | wgpu::BufferUsages::COPY_DST);
         let plane = |label: &str| buf(label, 4 * n, storage);
-        let (hbuf, smooth, grad, magdir, nms, state) = (plane("hbuf"), plane("smooth"), plane("grad"), plane("magdir"), plane("nms"), plane("state"));
+        let (hbuf, smooth, grad, magdir, nms, state) =
+            (plane("hbuf"), plane("smooth"), plane("grad"), plane("magdir"), plane("nms"), plane("state"));
         let hist = buf("hist", 3 * BINS as u64 * 4, copy_src | wgpu::BufferUsages::COPY_DST);
         let tiles = (w.div_ceil(TILE) * h.div_ceil(TILE)) as u64;
         let tflags = buf("tile flags", 2 * tiles * 4, storage | wgpu::BufferUsages::COPY_DST);
@@ -308,17 +351,50 @@ impl GpuDetector {
         let cands = buf("candidates", cand_cap * CAND_WORDS * 4, copy_src);
         let ctrl = buf("thresholds", 8, storage | wgpu::BufferUsages::COPY_DST);
         let args = buf("hysteresis args", 12, storage | wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST);
-        let bufs: [&wgpu::Buffer; 19] = [&params, &self.gauss_buf, &self.win_buf, &src, &hbuf, &smooth, &grad, &magdir, &nms, &hist, &state, &tflags, &counters, &edgemap, &edgelist, &tensor, &resp, &cands, &ctrl];
-        let entries: Vec<_> = bufs.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
-        let group = d.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("pipeline"), layout: &self.pipes.bgl, entries: &entries });
+        let bufs: [&wgpu::Buffer; 19] = [
+            &params,
+            &self.gauss_buf,
+            &self.win_buf,
+            &src,
+            &hbuf,
+            &smooth,
+            &grad,
+            &magdir,
+            &nms,
+            &hist,
+            &state,
+            &tflags,
+            &counters,
+            &edgemap,
+            &edgelist,
+            &tensor,
+            &resp,
+            &cands,
+            &ctrl,
+        ];
+        let entries: Vec<_> = bufs
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .collect();
+        let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("pipeline"),
+            layout: &self.pipes.bgl,
+            entries: &entries,
+        });
         let group_args = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("hysteresis args"),
             layout: &self.pipes.bgl_args,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: args.as_entire_binding() }],
         });
         let timing = self.gpu.timestamps.then(|| {
-            let set = d.create_query_set(&wgpu::QuerySetDescriptor { label: Some("stages"), ty: wgpu::QueryType::Timestamp, count: 2 * STAGES });
-            let resolve = buf("timestamps", 16 * STAGES as u64, wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC);
+            let set = d.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("stages"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2 * STAGES,
+            });
+            let resolve =
+                buf("timestamps", 16 * STAGES as u64, wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC);
             (set, resolve, read("read timestamps", 16 * STAGES as u64))
         });
         let sized = Sized {
@@ -434,7 +510,11 @@ impl GpuDetector {
             q.write_buffer(&s.src, whole as u64, &tail);
         }
         let ts = |i: u32| {
-            s.timing.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites { query_set: set, beginning_of_pass_write_index: Some(2 * i), end_of_pass_write_index: Some(2 * i + 1) })
+            s.timing.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+                query_set: set,
+                beginning_of_pass_write_index: Some(2 * i),
+                end_of_pass_write_index: Some(2 * i + 1),
+            })
         };
         let pp = &self.pipes;
         let grid = (w.div_ceil(16), h.div_ceil(16));
@@ -443,7 +523,8 @@ impl GpuDetector {
         enc.clear_buffer(&s.hist, 0, None);
         enc.clear_buffer(&s.counters, 0, None);
         {
-            let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gaussian"), timestamp_writes: ts(0) });
+            let mut c = enc
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("gaussian"), timestamp_writes: ts(0) });
             c.set_bind_group(0, &s.group, &[]);
             c.set_pipeline(&pp.gauss_h);
             c.dispatch_workgroups(w.div_ceil(ROW), h, 1);
@@ -451,7 +532,8 @@ impl GpuDetector {
             c.dispatch_workgroups(grid.0, grid.1, 1);
         }
         for (i, name, pipe) in [(1, "gradient", &pp.gradient), (2, "nms", &pp.suppress)] {
-            let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(name), timestamp_writes: ts(i) });
+            let mut c =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(name), timestamp_writes: ts(i) });
             c.set_bind_group(0, &s.group, &[]);
             c.set_pipeline(pipe);
             c.dispatch_workgroups(grid.0, grid.1, 1);
@@ -465,7 +547,8 @@ impl GpuDetector {
         let corners = p.corners.max_corners > 0;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         if corners {
-            let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("corners"), timestamp_writes: ts(3) });
+            let mut c = enc
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("corners"), timestamp_writes: ts(3) });
             c.set_bind_group(0, &s.group, &[]);
             c.set_pipeline(&pp.harris_h);
             c.dispatch_workgroups(w.div_ceil(ROW), h, 1);
@@ -483,7 +566,10 @@ impl GpuDetector {
                 hist.counts_mut().copy_from_slice(&raw[k * BINS..(k + 1) * BINS]);
             }
         }
-        self.thresholds = choose(p.thresholds, ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] });
+        self.thresholds = choose(
+            p.thresholds,
+            ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] },
+        );
         // No magnitude reaches u32::MAX, so "no edges" needs no case of its own in the shader.
         let ctrl: [u32; 2] = applied(self.thresholds).map_or([u32::MAX; 2], |(low, high)| [low as u32, high as u32]);
         let threshold_time = t_thresholds.elapsed();
@@ -496,8 +582,13 @@ impl GpuDetector {
         let counters = loop {
             let mut enc = self.gpu.device.create_command_encoder(&Default::default());
             {
-                let start = ts(4).filter(|_| passes_run == 0).map(|t| wgpu::ComputePassTimestampWrites { end_of_pass_write_index: None, ..t });
-                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("hysteresis"), timestamp_writes: start });
+                let start = ts(4)
+                    .filter(|_| passes_run == 0)
+                    .map(|t| wgpu::ComputePassTimestampWrites { end_of_pass_write_index: None, ..t });
+                let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("hysteresis"),
+                    timestamp_writes: start,
+                });
                 c.set_bind_group(0, &s.group, &[]);
                 if passes_run == 0 {
                     c.set_pipeline(&pp.hyst_init);
@@ -530,7 +621,8 @@ impl GpuDetector {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         {
             let end = ts(4).map(|t| wgpu::ComputePassTimestampWrites { beginning_of_pass_write_index: None, ..t });
-            let mut c = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("edge list"), timestamp_writes: end });
+            let mut c = enc
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("edge list"), timestamp_writes: end });
             c.set_bind_group(0, &s.group, &[]);
             c.set_pipeline(&pp.hyst_finish);
             let words = (w as u64 * h as u64).div_ceil(4).div_ceil(ROW as u64);
@@ -563,7 +655,10 @@ impl GpuDetector {
         if p.chains && n_edges > s.edge_cap {
             return Err(GpuError::Unsupported {
                 what: format!("{n_edges} edge pixels"),
-                why: format!("the edge list holds {} of them, as many as the device's largest storage binding allows", s.edge_cap),
+                why: format!(
+                    "the edge list holds {} of them, as many as the device's largest storage binding allows",
+                    s.edge_cap
+                ),
             });
         }
         let more_cands = corners && n_cands * CAND_WORDS > cand_words;
@@ -571,10 +666,22 @@ impl GpuDetector {
         if more_cands || more_edges {
             let mut enc = self.gpu.device.create_command_encoder(&Default::default());
             if more_cands {
-                enc.copy_buffer_to_buffer(&s.cands, cand_words * 4, &s.read_cands, cand_words * 4, (n_cands * CAND_WORDS - cand_words) * 4);
+                enc.copy_buffer_to_buffer(
+                    &s.cands,
+                    cand_words * 4,
+                    &s.read_cands,
+                    cand_words * 4,
+                    (n_cands * CAND_WORDS - cand_words) * 4,
+                );
             }
             if more_edges {
-                enc.copy_buffer_to_buffer(&s.edgelist, list_words * 4, &s.read_list, list_words * 4, (n_edges * EDGE_WORDS - list_words) * 4);
+                enc.copy_buffer_to_buffer(
+                    &s.edgelist,
+                    list_words * 4,
+                    &s.read_list,
+                    list_words * 4,
+                    (n_edges * EDGE_WORDS - list_words) * 4,
+                );
             }
             q.submit([enc.finish()]);
         }
@@ -584,7 +691,11 @@ impl GpuDetector {
         if corners && n_cands > 0 {
             let raw = map_read(&self.gpu, &s.read_cands, n_cands * CAND_WORDS * 4, None)?;
             let entries: &[[u32; CAND_WORDS as usize]] = bytemuck::cast_slice(&raw.view[..]);
-            let cand = |e: &[u32; CAND_WORDS as usize]| Candidate { response: f32::from_bits(e[1 + 4]), x: (e[0] & 0xffff) as u16, y: (e[0] >> 16) as u16 };
+            let cand = |e: &[u32; CAND_WORDS as usize]| Candidate {
+                response: f32::from_bits(e[1 + 4]),
+                x: (e[0] & 0xffff) as u16,
+                y: (e[0] >> 16) as u16,
+            };
             // Ranked on the host, so the order is that of the CPU path whatever the atomics did.
             self.order.clear();
             self.order.extend(0..entries.len() as u32);
@@ -592,7 +703,8 @@ impl GpuDetector {
             for &i in self.order.iter().take(p.corners.max_corners) {
                 let e = &entries[i as usize];
                 let c = cand(e);
-                let (ox, oy) = refine_peak(std::array::from_fn(|j| std::array::from_fn(|i| f32::from_bits(e[1 + 3 * j + i]))));
+                let (ox, oy) =
+                    refine_peak(std::array::from_fn(|j| std::array::from_fn(|i| f32::from_bits(e[1 + 3 * j + i]))));
                 self.corners.push(Corner { x: c.x as f32 + ox, y: c.y as f32 + oy, response: c.response });
             }
         }
@@ -629,7 +741,9 @@ impl GpuDetector {
                 let raw = map_read(&self.gpu, read, 16 * STAGES as u64, None)?;
                 let ticks: &[u64] = bytemuck::cast_slice(&raw.view[..]);
                 let period = self.gpu.queue.get_timestamp_period() as f64;
-                let d = |i: usize| Duration::from_nanos((ticks[2 * i + 1].saturating_sub(ticks[2 * i]) as f64 * period) as u64);
+                let d = |i: usize| {
+                    Duration::from_nanos((ticks[2 * i + 1].saturating_sub(ticks[2 * i]) as f64 * period) as u64)
+                };
                 Some(std::array::from_fn(|i| if i == 3 && !corners { Duration::ZERO } else { d(i) }))
             }
             None => None,
@@ -665,7 +779,12 @@ impl Drop for Mapped<'_> {
 }
 
 /// Maps the first `bytes` of `buffer` for reading, waiting for `after` (or everything queued).
-fn map_read<'a>(gpu: &Gpu, buffer: &'a wgpu::Buffer, bytes: u64, after: Option<wgpu::SubmissionIndex>) -> Result<Mapped<'a>, GpuError> {
+fn map_read<'a>(
+    gpu: &Gpu,
+    buffer: &'a wgpu::Buffer,
+    bytes: u64,
+    after: Option<wgpu::SubmissionIndex>,
+) -> Result<Mapped<'a>, GpuError> {
     let (tx, rx) = std::sync::mpsc::channel();
     let slice = buffer.slice(..bytes);
     slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -677,7 +796,12 @@ fn map_read<'a>(gpu: &Gpu, buffer: &'a wgpu::Buffer, bytes: u64, after: Option<w
     match rx.try_recv() {
         Ok(Ok(())) => {}
         Ok(Err(e)) => return Err(GpuError::Dispatch { stage: "readback", reason: e.to_string() }),
-        Err(_) => return Err(GpuError::Dispatch { stage: "readback", reason: "the buffer was not mapped after the wait".into() }),
+        Err(_) => {
+            return Err(GpuError::Dispatch {
+                stage: "readback",
+                reason: "the buffer was not mapped after the wait".into(),
+            });
+        }
     }
     let view = slice.get_mapped_range().map_err(|e| GpuError::Dispatch { stage: "readback", reason: e.to_string() })?;
     Ok(Mapped { buffer, view: std::mem::ManuallyDrop::new(view) })

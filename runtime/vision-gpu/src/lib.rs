@@ -14,7 +14,7 @@ pub mod detector;
 pub mod error;
 pub mod select;
 
-pub use context::{skip_display_probe, AdapterKind, Gpu};
+pub use context::{AdapterKind, Gpu, skip_display_probe};
 pub use detector::GpuDetector;
 pub use error::GpuError;
 pub use select::{Detector, DeviceChoice};

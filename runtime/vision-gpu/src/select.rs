@@ -19,7 +19,8 @@ pub enum DeviceChoice {
 
 impl DeviceChoice {
     /// Every choice with its name, as users spell it.
-    pub const ALL: [(DeviceChoice, &'static str); 3] = [(DeviceChoice::Auto, "auto"), (DeviceChoice::Gpu, "gpu"), (DeviceChoice::Cpu, "cpu")];
+    pub const ALL: [(DeviceChoice, &'static str); 3] =
+        [(DeviceChoice::Auto, "auto"), (DeviceChoice::Gpu, "gpu"), (DeviceChoice::Cpu, "cpu")];
 
     /// The choice called `name`.
     pub fn from_name(name: &str) -> Option<Self> {

@@ -14,7 +14,13 @@ fn same(what: &str, c: &Features<'_>, g: &Features<'_>) -> f32 {
     assert_eq!(c.thresholds, g.thresholds, "{what}: thresholds");
     let (ce, ge) = (c.edges.as_slice(), g.edges.as_slice());
     let differ = ce.iter().zip(ge).filter(|(a, b)| a != b).count();
-    assert_eq!(differ, 0, "{what}: {differ} edge pixels differ ({} CPU, {} GPU edge pixels)", ce.iter().filter(|&&v| v > 0).count(), ge.iter().filter(|&&v| v > 0).count());
+    assert_eq!(
+        differ,
+        0,
+        "{what}: {differ} edge pixels differ ({} CPU, {} GPU edge pixels)",
+        ce.iter().filter(|&&v| v > 0).count(),
+        ge.iter().filter(|&&v| v > 0).count()
+    );
     assert_eq!(c.chains, g.chains, "{what}: chains");
     assert_eq!(c.points.len(), g.points.len(), "{what}: chain points");
     for (a, b) in c.points.iter().zip(g.points) {
@@ -41,7 +47,11 @@ fn check(what: &str, params: DetectorParams, cpu: &mut EdgeDetector, gpu: &mut G
 
 fn bsds_images() -> Vec<std::path::PathBuf> {
     let dir = ravs_tests::shared().join("bsds500/val/images");
-    let mut v: Vec<_> = std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())).map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "jpg")).collect();
+    let mut v: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "jpg"))
+        .collect();
     v.sort();
     v
 }
@@ -69,7 +79,9 @@ fn benchmark_sizes_odd_and_tiny_frames_are_equal() {
     let params = DetectorParams::default();
     let mut cpu = EdgeDetector::new(params, 2).unwrap();
     let mut g = gpu(params);
-    for (i, &(w, h)) in [(16, 16), (17, 31), (256, 256), (512, 512), (1023, 769), (1024, 960), (4096, 2160)].iter().enumerate() {
+    for (i, &(w, h)) in
+        [(16, 16), (17, 31), (256, 256), (512, 512), (1023, 769), (1024, 960), (4096, 2160)].iter().enumerate()
+    {
         let img = ravs_tests::scene(w, h, 40 + i as u64);
         let frame = Frame::Grey(GreyView::new(&img, w, h, w).unwrap());
         check(&format!("{w}x{h}"), params, &mut cpu, &mut g, frame);
@@ -87,18 +99,43 @@ fn every_preset_and_option_is_equal() {
         padded[y * stride..y * stride + w].copy_from_slice(&img[y * w..(y + 1) * w]);
     }
     let rgb: Vec<u8> = img.iter().enumerate().flat_map(|(i, &v)| [v, v.wrapping_add((i % 7) as u8), 255 - v]).collect();
-    let mut variants: Vec<(String, DetectorParams)> = Preset::ALL.iter().map(|(p, n)| (n.to_string(), DetectorParams { colour: Colour::Grey, ..p.params() })).collect();
+    let mut variants: Vec<(String, DetectorParams)> = Preset::ALL
+        .iter()
+        .map(|(p, n)| (n.to_string(), DetectorParams { colour: Colour::Grey, ..p.params() }))
+        .collect();
     let base = DetectorParams { colour: Colour::Grey, ..DetectorParams::default() };
     variants.push(("L1".into(), DetectorParams { norm: Norm::L1, ..base }));
-    variants.push(("shi-tomasi".into(), DetectorParams { corners: vision::CornerParams { response: CornerResponse::ShiTomasi, ..base.corners }, ..base }));
-    variants.push(("sigma 1.2, window 2, radius 5".into(), DetectorParams { sigma: 1.2, corners: vision::CornerParams { window_sigma: 2.0, nms_radius: 5, max_corners: 40, ..base.corners }, ..base }));
+    variants.push((
+        "shi-tomasi".into(),
+        DetectorParams {
+            corners: vision::CornerParams { response: CornerResponse::ShiTomasi, ..base.corners },
+            ..base
+        },
+    ));
+    variants.push((
+        "sigma 1.2, window 2, radius 5".into(),
+        DetectorParams {
+            sigma: 1.2,
+            corners: vision::CornerParams { window_sigma: 2.0, nms_radius: 5, max_corners: 40, ..base.corners },
+            ..base
+        },
+    ));
     variants.push(("min_component 20, no chains".into(), DetectorParams { min_component: 20, chains: false, ..base }));
-    variants.push(("no corners".into(), DetectorParams { corners: vision::CornerParams { max_corners: 0, ..base.corners }, ..base }));
+    variants.push((
+        "no corners".into(),
+        DetectorParams { corners: vision::CornerParams { max_corners: 0, ..base.corners }, ..base },
+    ));
     for (name, params) in variants {
         let mut cpu = EdgeDetector::new(params, 2).unwrap();
         let mut g = gpu(params);
         check(&format!("{name}, grey"), params, &mut cpu, &mut g, Frame::Grey(GreyView::new(&img, w, h, w).unwrap()));
-        check(&format!("{name}, stride {stride}"), params, &mut cpu, &mut g, Frame::Grey(GreyView::new(&padded, w, h, stride).unwrap()));
+        check(
+            &format!("{name}, stride {stride}"),
+            params,
+            &mut cpu,
+            &mut g,
+            Frame::Grey(GreyView::new(&padded, w, h, stride).unwrap()),
+        );
         check(&format!("{name}, rgb"), params, &mut cpu, &mut g, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap()));
     }
 }

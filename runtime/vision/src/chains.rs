@@ -2,7 +2,7 @@
 //! magnitude across the edge.
 
 use crate::gradient::Gradients;
-use crate::hysteresis::{next_edge, EDGE};
+use crate::hysteresis::{EDGE, next_edge};
 use crate::image::Plane;
 use crate::nms::SECTOR_STEP;
 
@@ -66,7 +66,13 @@ pub fn edge_point(x: usize, y: usize, sector: u8, m: [u16; 3]) -> EdgePoint {
 }
 
 /// Follows untraced edge pixels from (x, y), appending them to `points`.
-fn walk(edges: &mut [u8], (w, h): (isize, isize), point: &impl Fn(usize, usize) -> EdgePoint, (mut x, mut y): (usize, usize), points: &mut Vec<EdgePoint>) {
+fn walk(
+    edges: &mut [u8],
+    (w, h): (isize, isize),
+    point: &impl Fn(usize, usize) -> EdgePoint,
+    (mut x, mut y): (usize, usize),
+    points: &mut Vec<EdgePoint>,
+) {
     'outer: loop {
         for (dx, dy) in NEIGHBOURS {
             let (nx, ny) = (x as isize + dx, y as isize + dy);
@@ -88,7 +94,13 @@ fn walk(edges: &mut [u8], (w, h): (isize, isize), point: &impl Fn(usize, usize) 
 /// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts.
 /// `sorted`, where given, holds every edge pixel once (as `y * width + x`) in raster order:
 /// the chains start from it rather than from a scan of the map.
-pub(crate) fn trace_into(edges: &mut Plane<u8>, sorted: Option<&[u32]>, g: &Gradients, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+pub(crate) fn trace_into(
+    edges: &mut Plane<u8>,
+    sorted: Option<&[u32]>,
+    g: &Gradients,
+    points: &mut Vec<EdgePoint>,
+    chains: &mut Vec<Chain>,
+) {
     match sorted {
         Some(list) => {
             let mut next = 0;
@@ -107,12 +119,23 @@ pub(crate) fn trace_into(edges: &mut Plane<u8>, sorted: Option<&[u32]>, g: &Grad
 
 /// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts,
 /// with `point` giving each pixel's sub-pixel point.
-pub fn trace_with(edges: &mut Plane<u8>, point: impl Fn(usize, usize) -> EdgePoint, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+pub fn trace_with(
+    edges: &mut Plane<u8>,
+    point: impl Fn(usize, usize) -> EdgePoint,
+    points: &mut Vec<EdgePoint>,
+    chains: &mut Vec<Chain>,
+) {
     trace_from(edges, next_edge, point, points, chains)
 }
 
 /// [`trace_with`], with `next(e, from)` giving the first [`EDGE`] pixel at or after `from`.
-fn trace_from(edges: &mut Plane<u8>, mut next: impl FnMut(&[u8], usize) -> Option<usize>, point: impl Fn(usize, usize) -> EdgePoint, points: &mut Vec<EdgePoint>, chains: &mut Vec<Chain>) {
+fn trace_from(
+    edges: &mut Plane<u8>,
+    mut next: impl FnMut(&[u8], usize) -> Option<usize>,
+    point: impl Fn(usize, usize) -> EdgePoint,
+    points: &mut Vec<EdgePoint>,
+    chains: &mut Vec<Chain>,
+) {
     points.clear();
     chains.clear();
     let (w, h) = (edges.width(), edges.height());

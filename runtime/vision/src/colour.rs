@@ -1,7 +1,7 @@
 //! What the gradient of a colour frame is taken on, and the conversions that give its planes:
 //! BT.601 luma, the R, G, B channels, or CIELAB.
 
-use crate::error::{invalid, VisionError};
+use crate::error::{VisionError, invalid};
 use crate::image::{Plane, RgbView};
 use rayon::prelude::*;
 use std::sync::LazyLock;
@@ -108,7 +108,11 @@ pub fn rgb_to_grey(src: &RgbView<'_>, out: &mut Plane<u8>) {
 
 /// Sizes three planes to `src` and fills them a row at a time, rows in parallel:
 /// `fill(y, p, q, r)` writes row y of each.
-fn fill_planes(src: &RgbView<'_>, out: &mut [Plane<u8>; 3], fill: impl Fn(usize, &mut [u8], &mut [u8], &mut [u8]) + Sync) {
+fn fill_planes(
+    src: &RgbView<'_>,
+    out: &mut [Plane<u8>; 3],
+    fill: impl Fn(usize, &mut [u8], &mut [u8], &mut [u8]) + Sync,
+) {
     let (w, h) = (src.width(), src.height());
     let [p, q, r] = out;
     for plane in [&mut *p, &mut *q, &mut *r] {
@@ -181,7 +185,11 @@ fn lab_of_linear(c: [f32; 3]) -> [u8; 3] {
     // Rounded by the float adder: 1.5·2^23 leaves the integer nearest to v (ties to even) in the
     // low bits. Saturating casts do not vectorise; this does.
     let to_u8 = |v: f32| (v.clamp(0.0, 255.0) + 12_582_912.0).to_bits() as u8;
-    [to_u8((116.0 * fy - 16.0) * LIGHTNESS_SCALE), to_u8(500.0 * (fx - fy) + CHROMA_OFFSET), to_u8(200.0 * (fy - fz) + CHROMA_OFFSET)]
+    [
+        to_u8((116.0 * fy - 16.0) * LIGHTNESS_SCALE),
+        to_u8(500.0 * (fx - fy) + CHROMA_OFFSET),
+        to_u8(200.0 * (fy - fz) + CHROMA_OFFSET),
+    ]
 }
 
 /// 8-bit CIELAB (D65) of an 8-bit sRGB colour, as image libraries store it: 2.55 L*, a* + 128,
@@ -220,7 +228,8 @@ fn lab_row_512(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut 
 #[inline(always)]
 fn lab_row(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
     let (mut r, mut g, mut bl) = ([0f32; LAB_BLOCK], [0f32; LAB_BLOCK], [0f32; LAB_BLOCK]);
-    let blocks = px.chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
+    let blocks =
+        px.chunks(3 * LAB_BLOCK).zip(l.chunks_mut(LAB_BLOCK)).zip(a.chunks_mut(LAB_BLOCK)).zip(b.chunks_mut(LAB_BLOCK));
     for (((px, l), a), b) in blocks {
         for (((px, r), g), bl) in px.chunks_exact(3).zip(&mut r).zip(&mut g).zip(&mut bl) {
             (*r, *g, *bl) = (lin[px[0] as usize], lin[px[1] as usize], lin[px[2] as usize]);

@@ -1,18 +1,18 @@
 //! The reusable edge and corner detector with its preallocated workspace.
 
 use crate::bands::Bands;
-use crate::chains::{trace_into, Chain, EdgePoint};
-use crate::error::{invalid, VisionError};
-use crate::gaussian::{gaussian_blur_into, BlurScratch, GaussianKernel};
-use crate::fused::{smooth_gradients_suppress_into, FusedScratch};
-use crate::gradient::{colour_gradients_into, GradientOperator, GradientScratch, Gradients, Norm};
-use crate::colour::{rgb_to_grey, rgb_to_lab, split_channels, ChannelWeights, Colour};
-use crate::harris::{corners_into, warm_scratch, window, Candidate, Corner, CornerParams, CornerScratch, Response};
-use crate::hysteresis::{drop_small_components, hysteresis_into, EdgeList};
+use crate::chains::{Chain, EdgePoint, trace_into};
+use crate::colour::{ChannelWeights, Colour, rgb_to_grey, rgb_to_lab, split_channels};
+use crate::error::{VisionError, invalid};
+use crate::fused::{FusedScratch, smooth_gradients_suppress_into};
+use crate::gaussian::{BlurScratch, GaussianKernel, gaussian_blur_into};
+use crate::gradient::{GradientOperator, GradientScratch, Gradients, Norm, colour_gradients_into};
+use crate::harris::{Candidate, Corner, CornerParams, CornerScratch, Response, corners_into, warm_scratch, window};
+use crate::hysteresis::{EdgeList, drop_small_components, hysteresis_into};
 use crate::image::{Frame, GreyView, Plane};
 use crate::nms::suppress_into;
-use crate::otsu::{Histogram, BIN_SHIFT};
-use crate::thresholds::{choose, ThresholdInputs, ThresholdMode, Thresholds};
+use crate::otsu::{BIN_SHIFT, Histogram};
+use crate::thresholds::{ThresholdInputs, ThresholdMode, Thresholds, choose};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -197,7 +197,14 @@ impl EdgeDetector {
             .build()
             .map_err(|e| VisionError::ThreadPool { threads, reason: e.to_string() })?;
         let threads = pool.current_num_threads();
-        Ok(Self { window: window(params.corners.window_sigma), params, kernel, pool, threads, ws: Workspace::default() })
+        Ok(Self {
+            window: window(params.corners.window_sigma),
+            params,
+            kernel,
+            pool,
+            threads,
+            ws: Workspace::default(),
+        })
     }
 
     /// The parameters this detector was built with.
@@ -293,13 +300,25 @@ impl EdgeDetector {
                 };
                 lap(&mut times.grey, Some("gaussian"));
                 let grey_otsu = params.thresholds == ThresholdMode::Otsu3Grey;
-                smooth_gradients_suppress_into(&grey, kernel, params.operator, params.norm, grey_otsu, &bands, &mut ws.fused, &mut ws.grad, &mut ws.nms, &mut ws.segments);
+                smooth_gradients_suppress_into(
+                    &grey,
+                    kernel,
+                    params.operator,
+                    params.norm,
+                    grey_otsu,
+                    &bands,
+                    &mut ws.fused,
+                    &mut ws.grad,
+                    &mut ws.nms,
+                    &mut ws.segments,
+                );
                 // One fused pass (its span is "gaussian"): its wall time is split between the
                 // three stages as the bands' own time was.
                 let mut wall = Duration::ZERO;
                 lap(&mut wall, Some("gradient"));
                 let fused = &ws.fused[..bands.count];
-                let total = |part: fn(&FusedScratch) -> Duration| fused.iter().map(part).sum::<Duration>().as_secs_f64();
+                let total =
+                    |part: fn(&FusedScratch) -> Duration| fused.iter().map(part).sum::<Duration>().as_secs_f64();
                 let (blur, grad, nms) = (total(|s| s.time.blur), total(|s| s.time.gradient), total(|s| s.time.nms));
                 let share = |part: f64| wall.mul_f64(part / (blur + grad + nms).max(1e-12));
                 (times.gaussian, times.gradient) = (share(blur), share(grad));
@@ -315,7 +334,10 @@ impl EdgeDetector {
                 lap(&mut rest, Some("thresholds"));
                 times.gradient += rest;
             }
-            let th = choose(params.thresholds, ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total });
+            let th = choose(
+                params.thresholds,
+                ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total },
+            );
             lap(&mut times.thresholds, None);
             // The edges (hysteresis, then chains) and the corners need nothing of each other:
             // they run side by side, so the other threads detect corners while chains are
@@ -328,14 +350,30 @@ impl EdgeDetector {
             };
             // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
             let segments = colour.is_none().then_some(&ws.segments);
-            let (nms, list, edges, grad, points, chains) = (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
+            let (nms, list, edges, grad, points, chains) =
+                (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
             let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
             let exact_bounds = params.operator == GradientOperator::Sobel;
             // Corners, the longer side, start at once on this thread; the edges wait for the
             // other thread to take them.
             (times.corners, (times.hysteresis, times.chains)) = rayon::join(
-                || timed("corners", &mut || corners_into(grad, &params.corners, win, exact_bounds, segments, &bands, corner, resp, corners, merged)),
+                || {
+                    timed("corners", &mut || {
+                        corners_into(
+                            grad,
+                            &params.corners,
+                            win,
+                            exact_bounds,
+                            segments,
+                            &bands,
+                            corner,
+                            resp,
+                            corners,
+                            merged,
+                        )
+                    })
+                },
                 || {
                     let hysteresis = timed("hysteresis", &mut || {
                         hysteresis_into(nms, th, segments, &bands, list, edges);

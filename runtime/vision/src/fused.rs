@@ -7,10 +7,10 @@
 //! cache: a smoothed row is made, the gradient row above it follows, then the suppressed row
 //! above that. The results are those of the stages one by one, bit for bit.
 
-use crate::bands::{clamp_row, Bands};
-use crate::gaussian::{blur_rows, BlurScratch, GaussianKernel, RowSink, GROUP};
-use crate::harris::{segment_maxima, SEGMENT};
-use crate::gradient::{for_each_band, gradient_row, GradientOperator, GradientScratch, Gradients, Norm, Sector};
+use crate::bands::{Bands, clamp_row};
+use crate::gaussian::{BlurScratch, GROUP, GaussianKernel, RowSink, blur_rows};
+use crate::gradient::{GradientOperator, GradientScratch, Gradients, Norm, Sector, for_each_band, gradient_row};
+use crate::harris::{SEGMENT, segment_maxima};
 use crate::image::{GreyView, Plane};
 use crate::nms::suppress_row;
 use crate::otsu::Histogram;
@@ -152,7 +152,9 @@ impl Sink<'_> {
 impl RowSink for Sink<'_> {
     fn rows<const N: usize>(&mut self, y: usize) -> [&mut [u16]; N] {
         let w = self.w;
-        self.ring.get_disjoint_mut(std::array::from_fn(|j| ((y + j) % RING) * w..((y + j) % RING + 1) * w)).expect("distinct ring slots")
+        self.ring
+            .get_disjoint_mut(std::array::from_fn(|j| ((y + j) % RING) * w..((y + j) % RING + 1) * w))
+            .expect("distinct ring slots")
     }
 
     fn filled(&mut self, y: usize, n: usize) {
@@ -215,7 +217,11 @@ pub(crate) fn smooth_gradients_suppress_into(
     nms.resize(w, h);
     let segs = w.div_ceil(SEGMENT);
     segments.resize(segs, h);
-    let extra = nms.as_mut_slice().par_chunks_mut(bands.rows * w).zip(segments.as_mut_slice().par_chunks_mut(bands.rows * segs)).zip(scratch[..bands.count].par_iter_mut());
+    let extra = nms
+        .as_mut_slice()
+        .par_chunks_mut(bands.rows * w)
+        .zip(segments.as_mut_slice().par_chunks_mut(bands.rows * segs))
+        .zip(scratch[..bands.count].par_iter_mut());
     for_each_band(g, w, h, bands, extra, |rows, (gx, gy, mag, dir), ((nms, segments), sc)| {
         let t = Instant::now();
         sc.ring.resize(RING * w, 0);

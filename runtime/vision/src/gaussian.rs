@@ -5,10 +5,10 @@
 //! 1/16 grey level ([`crate::SUBLEVELS`]). Borders replicate the edge pixel. Integer arithmetic
 //! makes the result independent of the order of additions, hence of threads and devices.
 
-use crate::bands::{clamp_row, ring_stride, Bands, MAX_TAPS};
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 use crate::avx512;
-use crate::error::{invalid, VisionError};
+use crate::bands::{Bands, MAX_TAPS, clamp_row, ring_stride};
+use crate::error::{VisionError, invalid};
 use crate::image::{GreyView, Plane};
 use rayon::prelude::*;
 
@@ -128,7 +128,8 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [
     // wide[x + r] filtered, its taps wide[x..=x + 2r]: for x0 <= n - 16 every load of 16 lanes
     // from x0 + t (t <= 2r) ends by n + 2r = wide.len(), every store of 8 by n = out.len().
     unsafe {
-        let weights: [__m256i; MAX_TAPS / 2 + 1] = std::array::from_fn(|k| _mm256_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
+        let weights: [__m256i; MAX_TAPS / 2 + 1] =
+            std::array::from_fn(|k| _mm256_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
         let (p, o) = (wide.as_ptr(), out.as_mut_ptr());
         assert!(wide.len() == n + 2 * r && out.len() == n);
         for x0 in (0..last).step_by(16).chain([last]) {
@@ -153,7 +154,8 @@ fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [u16]) {
     let r = w.len() / 2;
     assert!(n >= 32 && wide.len() == n + 2 * r);
     let last = n - 32;
-    let weights: [__m512i; MAX_TAPS / 2 + 1] = std::array::from_fn(|k| _mm512_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
+    let weights: [__m512i; MAX_TAPS / 2 + 1] =
+        std::array::from_fn(|k| _mm512_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
     let (p, o) = (wide.as_ptr(), out.as_mut_ptr());
     for x0 in (0..last).step_by(32).chain([last]) {
         // SAFETY: as in `horizontal`, with 32 lanes: for x0 <= n - 32 every load from x0 + t
@@ -246,7 +248,13 @@ fn vertical<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N
         let from = if avx512() {
             // SAFETY: the CPU has AVX-512F/BW, and AVX-512 VNNI for the first (checked at run
             // time).
-            unsafe { if vnni() { vertical_blocks_vnni(rows, w.len(), &pp, out) } else { vertical_blocks_512(rows, w.len(), &pp, out) } }
+            unsafe {
+                if vnni() {
+                    vertical_blocks_vnni(rows, w.len(), &pp, out)
+                } else {
+                    vertical_blocks_512(rows, w.len(), &pp, out)
+                }
+            }
         } else {
             0
         };
@@ -302,7 +310,17 @@ fn pairs<const N: usize>(w: &[u16]) -> Pairs {
 /// columns done.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[inline(always)]
-unsafe fn vertical_blocks_wide<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N], mac: impl Fn(std::arch::x86_64::__m512i, std::arch::x86_64::__m512i, std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i) -> usize {
+unsafe fn vertical_blocks_wide<const N: usize>(
+    rows: &[&[u16]],
+    taps: usize,
+    pp: &Pairs,
+    out: &mut [&mut [u16]; N],
+    mac: impl Fn(
+        std::arch::x86_64::__m512i,
+        std::arch::x86_64::__m512i,
+        std::arch::x86_64::__m512i,
+    ) -> std::arch::x86_64::__m512i,
+) -> usize {
     use std::arch::x86_64::*;
     const BLOCK: usize = 2 * VBLOCK;
     let full = out[0].len() / BLOCK * BLOCK;
@@ -357,7 +375,13 @@ fn vertical_blocks_512<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs,
 /// `from` on, `N` (at most [`GROUP_256`]) rows of accumulators in registers. Returns the
 /// columns done.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-fn vertical_blocks<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N], from: usize) -> usize {
+fn vertical_blocks<const N: usize>(
+    rows: &[&[u16]],
+    taps: usize,
+    pp: &Pairs,
+    out: &mut [&mut [u16]; N],
+    from: usize,
+) -> usize {
     use std::arch::x86_64::*;
     let full = out[0].len() / VBLOCK * VBLOCK;
     let n = taps + N - 1;
@@ -415,7 +439,13 @@ impl RowSink for BandSink<'_> {
 
 /// Smooths rows `rows` of `src` (borders replicated) and hands them to `sink` in order, in
 /// groups of [`GROUP`] rows while a whole group remains, then of half that, then one by one.
-pub(crate) fn blur_rows(src: &GreyView<'_>, k: &GaussianKernel, rows: std::ops::Range<usize>, s: &mut BlurScratch, sink: &mut impl RowSink) {
+pub(crate) fn blur_rows(
+    src: &GreyView<'_>,
+    k: &GaussianKernel,
+    rows: std::ops::Range<usize>,
+    s: &mut BlurScratch,
+    sink: &mut impl RowSink,
+) {
     let w = src.width();
     let (kw, radius) = k.support();
     let r = radius as isize;
@@ -462,14 +492,12 @@ pub(crate) fn gaussian_blur_into(
 ) {
     let w = src.width();
     out.resize(w, src.height());
-    out.as_mut_slice()
-        .par_chunks_mut(bands.rows * w)
-        .zip(scratch[..bands.count].par_iter_mut())
-        .enumerate()
-        .for_each(|(b, (band, s))| {
+    out.as_mut_slice().par_chunks_mut(bands.rows * w).zip(scratch[..bands.count].par_iter_mut()).enumerate().for_each(
+        |(b, (band, s))| {
             let rows = bands.range(b);
             blur_rows(src, k, rows.clone(), s, &mut BandSink { band, start: rows.start, w });
-        });
+        },
+    );
 }
 
 /// Smooths `src` with a Gaussian of `sigma`: the one-call form, allocating its own buffers.
@@ -496,15 +524,34 @@ mod tests {
             let k = GaussianKernel::new(sigma).unwrap();
             let (w, _) = k.support();
             let rows: Vec<Vec<u16>> = (0..w.len() + GROUP)
-                .map(|_| (0..width).map(|_| match rng.below(4) { 0 => BIAS, 1 => BIAS ^ 0xFF00, _ => (rng.below(65281) as u16) ^ BIAS }).collect())
+                .map(|_| {
+                    (0..width)
+                        .map(|_| match rng.below(4) {
+                            0 => BIAS,
+                            1 => BIAS ^ 0xFF00,
+                            _ => (rng.below(65281) as u16) ^ BIAS,
+                        })
+                        .collect()
+                })
                 .collect();
             let rows: Vec<&[u16]> = rows.iter().map(|r| &r[..]).collect();
             fn check<const N: usize>(rows: &[&[u16]], w: &[u16], width: usize, sigma: f32) {
-                let want: Vec<Vec<u16>> = (0..N).map(|j| (0..width).map(|x| finish(w.iter().enumerate().map(|(k, &wk)| wk as i32 * rows[j + k][x] as i16 as i32).sum())).collect()).collect();
+                let want: Vec<Vec<u16>> = (0..N)
+                    .map(|j| {
+                        (0..width)
+                            .map(|x| {
+                                finish(
+                                    w.iter().enumerate().map(|(k, &wk)| wk as i32 * rows[j + k][x] as i16 as i32).sum(),
+                                )
+                            })
+                            .collect()
+                    })
+                    .collect();
                 let mut forms: Vec<(&str, Vec<Vec<u16>>)> = Vec::new();
                 let mut run = |name, f: &dyn Fn(&mut [&mut [u16]; N]) -> usize| {
                     let mut out = vec![vec![0u16; width]; N];
-                    let mut refs: [&mut [u16]; N] = out.iter_mut().map(|o| &mut o[..]).collect::<Vec<_>>().try_into().unwrap();
+                    let mut refs: [&mut [u16]; N] =
+                        out.iter_mut().map(|o| &mut o[..]).collect::<Vec<_>>().try_into().unwrap();
                     assert_eq!(f(&mut refs), width, "{name} does every column of {width}");
                     forms.push((name, out));
                 };

@@ -4,7 +4,7 @@
 //! Units: 1/16 grey level times the operator's gain (Sobel: a step of h grey levels gives 4h).
 //! Kirsch's step response (15h) is rescaled by 4/15 so both operators share one threshold scale.
 
-use crate::bands::{clamp_row, Bands};
+use crate::bands::{Bands, clamp_row};
 use crate::colour::ChannelWeights;
 use crate::image::Plane;
 use rayon::prelude::*;
@@ -95,10 +95,8 @@ impl Gradients {
 #[inline]
 fn kirsch(a: &[u16], b: &[u16], c: &[u16], x: usize, xl: usize, xr: usize) -> (i32, Sector) {
     // Ring of the 8 neighbours, clockwise from the top-left.
-    let n = [
-        a[xl] as i32, a[x] as i32, a[xr] as i32, b[xr] as i32,
-        c[xr] as i32, c[x] as i32, c[xl] as i32, b[xl] as i32,
-    ];
+    let n =
+        [a[xl] as i32, a[x] as i32, a[xr] as i32, b[xr] as i32, c[xr] as i32, c[x] as i32, c[xl] as i32, b[xl] as i32];
     let total: i32 = n.iter().sum();
     let mut best = i32::MIN;
     let mut best_c = 0usize;
@@ -171,13 +169,29 @@ fn gradient_band(
     for y in rows.clone() {
         let (a, b, c) = (s.row(clamp_row(y as isize - 1, h)), s.row(y), s.row(clamp_row(y as isize + 1, h)));
         let o = (y - rows.start) * w;
-        gradient_row(a, b, c, op, norm, (&mut gxo[o..o + w], &mut gyo[o..o + w], &mut mo[o..o + w], &mut dirs[o..o + w]), scratch);
+        gradient_row(
+            a,
+            b,
+            c,
+            op,
+            norm,
+            (&mut gxo[o..o + w], &mut gyo[o..o + w], &mut mo[o..o + w], &mut dirs[o..o + w]),
+            scratch,
+        );
     }
 }
 
 /// All four gradient planes of one row from the smoothed rows above (`a`), at (`b`) and
 /// below (`c`) it.
-pub(crate) fn gradient_row(a: &[u16], b: &[u16], c: &[u16], op: GradientOperator, norm: Norm, (gx, gy, m, d): BandPlanes<'_>, scratch: &mut GradientScratch) {
+pub(crate) fn gradient_row(
+    a: &[u16],
+    b: &[u16],
+    c: &[u16],
+    op: GradientOperator,
+    norm: Norm,
+    (gx, gy, m, d): BandPlanes<'_>,
+    scratch: &mut GradientScratch,
+) {
     let w = b.len();
     match op {
         GradientOperator::Sobel => {
@@ -221,7 +235,11 @@ fn magnitude_and_sector(norm: Norm, xs: impl Iterator<Item = usize>, (gx, gy, m,
 fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> std::ops::Range<usize> {
     #[cfg(target_feature = "fma")]
     // SAFETY: the CPU has AVX-512F/BW (checked at run time).
-    let from = if crate::avx512() { unsafe { sobel_blocks_512(a, b, c, norm, (&mut *gx, &mut *gy, &mut *m, &mut *d)) } } else { 1 };
+    let from = if crate::avx512() {
+        unsafe { sobel_blocks_512(a, b, c, norm, (&mut *gx, &mut *gy, &mut *m, &mut *d)) }
+    } else {
+        1
+    };
     #[cfg(not(target_feature = "fma"))]
     let from = 1;
     let end = sobel_blocks_256(a, b, c, norm, (gx, gy, m, d), from);
@@ -255,7 +273,10 @@ fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
             // The unpacks and packs work within 128-bit lanes, as in 256 bits.
             let (lo, hi) = (_mm512_unpacklo_epi16(ax, ay), _mm512_unpackhi_epi16(ax, ay));
             let mag = match norm {
-                Norm::L2 => _mm512_packus_epi32(round_sqrt_512(_mm512_madd_epi16(lo, lo)), round_sqrt_512(_mm512_madd_epi16(hi, hi))),
+                Norm::L2 => _mm512_packus_epi32(
+                    round_sqrt_512(_mm512_madd_epi16(lo, lo)),
+                    round_sqrt_512(_mm512_madd_epi16(hi, hi)),
+                ),
                 Norm::L1 => _mm512_add_epi16(ax, ay),
             };
             _mm512_storeu_si512(m[x0..x0 + 32].as_mut_ptr().cast(), mag);
@@ -294,7 +315,10 @@ fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
             // and packing lo with hi restores the column order.
             let (lo, hi) = (_mm256_unpacklo_epi16(ax, ay), _mm256_unpackhi_epi16(ax, ay));
             let mag = match norm {
-                Norm::L2 => _mm256_packus_epi32(round_sqrt_256(_mm256_madd_epi16(lo, lo)), round_sqrt_256(_mm256_madd_epi16(hi, hi))),
+                Norm::L2 => _mm256_packus_epi32(
+                    round_sqrt_256(_mm256_madd_epi16(lo, lo)),
+                    round_sqrt_256(_mm256_madd_epi16(hi, hi)),
+                ),
                 // |gx| + |gy| <= 32640: no saturation.
                 Norm::L1 => _mm256_add_epi16(ax, ay),
             };
@@ -318,7 +342,12 @@ const TAN22_MULHI: i16 = (2 * TAN22_Q15) as i16;
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[target_feature(enable = "avx512f,avx512bw")]
 #[inline]
-fn sectors_512(gx: std::arch::x86_64::__m512i, gy: std::arch::x86_64::__m512i, ax: std::arch::x86_64::__m512i, ay: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i {
+fn sectors_512(
+    gx: std::arch::x86_64::__m512i,
+    gy: std::arch::x86_64::__m512i,
+    ax: std::arch::x86_64::__m512i,
+    ay: std::arch::x86_64::__m512i,
+) -> std::arch::x86_64::__m512i {
     use std::arch::x86_64::*;
     let t = _mm512_mulhi_epu16(ax, _mm512_set1_epi16(TAN22_MULHI));
     let not_flat = _mm512_cmpgt_epi16_mask(ay, t);
@@ -332,7 +361,12 @@ fn sectors_512(gx: std::arch::x86_64::__m512i, gy: std::arch::x86_64::__m512i, a
 /// [`sectors_512`] on 16 lanes in AVX2.
 #[cfg(target_feature = "avx2")]
 #[inline]
-fn sectors_256(gx: std::arch::x86_64::__m256i, gy: std::arch::x86_64::__m256i, ax: std::arch::x86_64::__m256i, ay: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
+fn sectors_256(
+    gx: std::arch::x86_64::__m256i,
+    gy: std::arch::x86_64::__m256i,
+    ax: std::arch::x86_64::__m256i,
+    ay: std::arch::x86_64::__m256i,
+) -> std::arch::x86_64::__m256i {
     use std::arch::x86_64::*;
     // SAFETY: AVX2 is enabled at compile time (the cfg); no memory is touched.
     unsafe {
@@ -381,7 +415,10 @@ fn round_sqrt_256(n: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
         let f = _mm256_cvtepi32_ps(n);
         let y = _mm256_rsqrt_ps(_mm256_max_ps(f, _mm256_set1_ps(1.0)));
         let s = _mm256_mul_ps(f, y);
-        let s = _mm256_add_ps(s, _mm256_mul_ps(_mm256_mul_ps(y, _mm256_set1_ps(0.5)), _mm256_sub_ps(f, _mm256_mul_ps(s, s))));
+        let s = _mm256_add_ps(
+            s,
+            _mm256_mul_ps(_mm256_mul_ps(y, _mm256_set1_ps(0.5)), _mm256_sub_ps(f, _mm256_mul_ps(s, s))),
+        );
         let m = _mm256_cvttps_epi32(s);
         // A true compare is -1: subtracting it adds one.
         _mm256_sub_epi32(m, _mm256_cmpgt_epi32(n, _mm256_add_epi32(_mm256_madd_epi16(m, m), m)))
@@ -399,8 +436,14 @@ pub(crate) type BandPlanes<'a> = (&'a mut [i16], &'a mut [i16], &'a mut [u16], &
 
 /// Sizes `g` to `w` x `h` and runs `f` on every band of rows in parallel, with the band's
 /// part of each plane and its item of `extra` (one per band: its scratch, other planes' rows).
-pub(crate) fn for_each_band<E>(g: &mut Gradients, w: usize, h: usize, bands: &Bands, extra: E, f: impl Fn(std::ops::Range<usize>, BandPlanes<'_>, E::Item) + Sync)
-where
+pub(crate) fn for_each_band<E>(
+    g: &mut Gradients,
+    w: usize,
+    h: usize,
+    bands: &Bands,
+    extra: E,
+    f: impl Fn(std::ops::Range<usize>, BandPlanes<'_>, E::Item) + Sync,
+) where
     E: IndexedParallelIterator,
 {
     g.resize(w, h);
@@ -416,8 +459,17 @@ where
 }
 
 /// Computes all gradient planes of the smoothed image `s`.
-pub(crate) fn gradients_into(s: &Plane<u16>, op: GradientOperator, norm: Norm, bands: &Bands, scratch: &mut [GradientScratch], g: &mut Gradients) {
-    for_each_band(g, s.width(), s.height(), bands, scratch[..bands.count].par_iter_mut(), |rows, planes, sc| gradient_band(s, op, norm, rows, planes, sc));
+pub(crate) fn gradients_into(
+    s: &Plane<u16>,
+    op: GradientOperator,
+    norm: Norm,
+    bands: &Bands,
+    scratch: &mut [GradientScratch],
+    g: &mut Gradients,
+) {
+    for_each_band(g, s.width(), s.height(), bands, scratch[..bands.count].par_iter_mut(), |rows, planes, sc| {
+        gradient_band(s, op, norm, rows, planes, sc)
+    });
 }
 
 /// Gradients of a smoothed image: the one-call form, allocating its own buffers.
@@ -433,7 +485,15 @@ pub fn gradients(s: &Plane<u16>, op: GradientOperator, norm: Norm) -> Gradients 
 /// λ of Σ_c w_c (∇I_c)(∇I_c)ᵀ gives the magnitude sqrt(λ / divisor), at most the largest grey
 /// magnitude, and its eigenvector the direction; gx, gy are that eigenvector scaled to the
 /// magnitude, the gradient Harris then uses.
-fn colour_row(rows: [[&[u16]; 3]; 3], cw: ChannelWeights, s: &mut [GradientScratch; 3], gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
+fn colour_row(
+    rows: [[&[u16]; 3]; 3],
+    cw: ChannelWeights,
+    s: &mut [GradientScratch; 3],
+    gx: &mut [i16],
+    gy: &mut [i16],
+    m: &mut [u16],
+    d: &mut [Sector],
+) {
     let w = gx.len();
     for (c, sc) in s.iter_mut().enumerate() {
         sc.gx.resize(w, 0);
@@ -454,14 +514,28 @@ fn colour_row(rows: [[&[u16]; 3]; 3], cw: ChannelWeights, s: &mut [GradientScrat
 /// width, so the results are the same.
 #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn di_zenzo_512(channels: [(&[i16], &[i16]); 3], cw: ChannelWeights, gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
+fn di_zenzo_512(
+    channels: [(&[i16], &[i16]); 3],
+    cw: ChannelWeights,
+    gx: &mut [i16],
+    gy: &mut [i16],
+    m: &mut [u16],
+    d: &mut [Sector],
+) {
     di_zenzo(channels, cw, gx, gy, m, d)
 }
 
 /// Di Zenzo's magnitude, direction and scaled eigenvector of one row from the three channels'
 /// Sobel rows (see [`colour_row`]).
 #[inline(always)]
-fn di_zenzo(channels: [(&[i16], &[i16]); 3], cw: ChannelWeights, gx: &mut [i16], gy: &mut [i16], m: &mut [u16], d: &mut [Sector]) {
+fn di_zenzo(
+    channels: [(&[i16], &[i16]); 3],
+    cw: ChannelWeights,
+    gx: &mut [i16],
+    gy: &mut [i16],
+    m: &mut [u16],
+    d: &mut [Sector],
+) {
     let w = gx.len();
     let [(rx, ry), (gx_, gy_), (bx, by)] = channels;
     let [w0, w1, w2] = cw.w;
@@ -505,7 +579,13 @@ fn round_to_int(v: f32) -> i32 {
 const MAX_MAGNITUDE: f32 = 23_080.0;
 
 /// Colour gradients of three smoothed channels (Sobel per channel, combined after Di Zenzo).
-pub(crate) fn colour_gradients_into(s: [&Plane<u16>; 3], cw: ChannelWeights, bands: &Bands, scratch: &mut [[GradientScratch; 3]], g: &mut Gradients) {
+pub(crate) fn colour_gradients_into(
+    s: [&Plane<u16>; 3],
+    cw: ChannelWeights,
+    bands: &Bands,
+    scratch: &mut [[GradientScratch; 3]],
+    g: &mut Gradients,
+) {
     let (w, h) = (s[0].width(), s[0].height());
     for_each_band(g, w, h, bands, scratch[..bands.count].par_iter_mut(), |rows, (gx, gy, m, d), sc| {
         for y in rows.clone() {
@@ -576,14 +656,20 @@ mod tests {
                 // loads and stores stay inside the 32-lane arrays.
                 unsafe {
                     for h in 0..2 {
-                        let (x, y) = (_mm256_loadu_si256(gx[16 * h..].as_ptr().cast()), _mm256_loadu_si256(gy[16 * h..].as_ptr().cast()));
+                        let (x, y) = (
+                            _mm256_loadu_si256(gx[16 * h..].as_ptr().cast()),
+                            _mm256_loadu_si256(gy[16 * h..].as_ptr().cast()),
+                        );
                         let s = sectors_256(x, y, _mm256_abs_epi16(x), _mm256_abs_epi16(y));
                         _mm256_storeu_si256(got[16 * h..].as_mut_ptr().cast(), s);
                     }
                     assert_eq!(got, want, "avx2, gx {} gy from {}", gx[0], gy[0]);
                     if wide {
                         let (x, y) = (_mm512_loadu_si512(gx.as_ptr().cast()), _mm512_loadu_si512(gy.as_ptr().cast()));
-                        _mm512_storeu_si512(got.as_mut_ptr().cast(), sectors_512(x, y, _mm512_abs_epi16(x), _mm512_abs_epi16(y)));
+                        _mm512_storeu_si512(
+                            got.as_mut_ptr().cast(),
+                            sectors_512(x, y, _mm512_abs_epi16(x), _mm512_abs_epi16(y)),
+                        );
                         assert_eq!(got, want, "avx-512, gx {} gy from {}", gx[0], gy[0]);
                     }
                 }
@@ -623,7 +709,9 @@ mod tests {
         for cw in [ChannelWeights { w: [1.0; 3], divisor: 3.0 }, ChannelWeights { w: [1.0, 4.0, 4.0], divisor: 1.0 }] {
             // Sobel's range, zeros (no direction) and equal channels (ties of the two forms of
             // the eigenvector) among them.
-            let rows: Vec<Vec<i16>> = (0..6).map(|_| (0..w).map(|x| if x % 7 == 0 { 0 } else { rng.below(2 * 16320 + 1) as i16 - 16320 }).collect()).collect();
+            let rows: Vec<Vec<i16>> = (0..6)
+                .map(|_| (0..w).map(|x| if x % 7 == 0 { 0 } else { rng.below(2 * 16320 + 1) as i16 - 16320 }).collect())
+                .collect();
             let channels = [(&rows[0][..], &rows[1][..]), (&rows[2][..], &rows[3][..]), (&rows[4][..], &rows[5][..])];
             let run = |wide: bool| {
                 let (mut gx, mut gy, mut m, mut d) = (vec![0i16; w], vec![0i16; w], vec![0u16; w], vec![0u8; w]);

@@ -9,12 +9,12 @@
 //! the maximum. Every pixel's response is computed by the same operations in the same order,
 //! whichever tile or thread computes it, so results are identical with or without pruning.
 
-use crate::bands::{clamp_row, Bands, BLOCK};
-use crate::error::{invalid, VisionError};
+use crate::SUBLEVELS;
+use crate::bands::{BLOCK, Bands, clamp_row};
+use crate::error::{VisionError, invalid};
 use crate::gaussian::MAX_SIGMA;
 use crate::gradient::Gradients;
 use crate::image::Plane;
-use crate::SUBLEVELS;
 use rayon::prelude::*;
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
@@ -48,7 +48,14 @@ pub struct CornerParams {
 
 impl Default for CornerParams {
     fn default() -> Self {
-        Self { response: CornerResponse::Harris { k: 0.04 }, window_sigma: 1.0, nms_radius: 3, quality: 0.01, max_corners: 500, prune: true }
+        Self {
+            response: CornerResponse::Harris { k: 0.04 },
+            window_sigma: 1.0,
+            nms_radius: 3,
+            quality: 0.01,
+            max_corners: 500,
+            prune: true,
+        }
     }
 }
 
@@ -56,9 +63,10 @@ impl CornerParams {
     /// Checks every parameter's range.
     pub fn validate(&self) -> Result<(), VisionError> {
         if let CornerResponse::Harris { k } = self.response
-            && !(0.0..=0.25).contains(&k) {
-                return Err(invalid("harris_k", k, "a number in [0, 0.25]"));
-            }
+            && !(0.0..=0.25).contains(&k)
+        {
+            return Err(invalid("harris_k", k, "a number in [0, 0.25]"));
+        }
         if !(self.window_sigma.is_finite() && self.window_sigma > 0.0 && self.window_sigma <= MAX_SIGMA) {
             return Err(invalid("window_sigma", self.window_sigma, "a number in (0, 10]"));
         }
@@ -111,8 +119,6 @@ impl PartialOrd for Candidate {
         Some(self.cmp(o))
     }
 }
-
-
 
 /// Normalised Gaussian window weights (f32, summing to 1 up to rounding), radius ceil(3σ).
 pub fn window(sigma: f32) -> Vec<f32> {
@@ -197,7 +203,11 @@ impl Response {
     /// The response at (x, y); f32::MIN where its tile was not computed.
     fn at(&self, x: usize, y: usize) -> f32 {
         let t = (y / TILE) * self.tiles_x + x / TILE;
-        if self.state[t] == TileState::Done { self.values[t * TILE * TILE + (y % TILE) * TILE + x % TILE] } else { f32::MIN }
+        if self.state[t] == TileState::Done {
+            self.values[t * TILE * TILE + (y % TILE) * TILE + x % TILE]
+        } else {
+            f32::MIN
+        }
     }
 
     fn rect(&self, t: usize) -> (usize, usize, usize, usize) {
@@ -328,7 +338,15 @@ fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
 }
 
 /// Computes tile `t` of the response into `out` (TILE² values); returns its maximum.
-fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
+fn compute_tile(
+    g: &Gradients,
+    win: &[f32],
+    kind: CornerResponse,
+    geo: (usize, usize, usize),
+    t: usize,
+    out: &mut [f32],
+    s: &mut TileScratch,
+) -> f32 {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
     if crate::avx512() {
         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
@@ -341,13 +359,29 @@ fn compute_tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, u
 /// other width (no contraction into fused multiply-adds), so the results are the same bits.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn compute_tile_512(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
+fn compute_tile_512(
+    g: &Gradients,
+    win: &[f32],
+    kind: CornerResponse,
+    geo: (usize, usize, usize),
+    t: usize,
+    out: &mut [f32],
+    s: &mut TileScratch,
+) -> f32 {
     tile(g, win, kind, geo, t, out, s)
 }
 
 /// The body of [`compute_tile`], inlined into each instruction-set form.
 #[inline(always)]
-fn tile(g: &Gradients, win: &[f32], kind: CornerResponse, geo: (usize, usize, usize), t: usize, out: &mut [f32], s: &mut TileScratch) -> f32 {
+fn tile(
+    g: &Gradients,
+    win: &[f32],
+    kind: CornerResponse,
+    geo: (usize, usize, usize),
+    t: usize,
+    out: &mut [f32],
+    s: &mut TileScratch,
+) -> f32 {
     let (w, h, tiles_x) = geo;
     let r = win.len() / 2;
     let (x0, y0) = ((t % tiles_x) * TILE, (t / tiles_x) * TILE);
@@ -449,7 +483,8 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
         let (x0, x1, y0, y1) = resp.rect(t);
         let (xs, xe) = (x0.max(1), x1.min(w - 1));
         for y in y0.max(1)..y1.min(h - 1) {
-            let row: &[f32; TILE] = resp.values[t * TILE * TILE + (y - y0) * TILE..][..TILE].try_into().expect("TILE values");
+            let row: &[f32; TILE] =
+                resp.values[t * TILE * TILE + (y - y0) * TILE..][..TILE].try_into().expect("TILE values");
             // Few values pass the floor, even in a tile that holds a corner: a chunk's maximum
             // (one vector operation) rules most of them out at once. Columns past the frame's
             // edge hold f32::MIN.
@@ -549,7 +584,14 @@ pub(crate) fn segment_maxima(mag: &[u16], out: &mut [u16]) {
 /// sum to one). `segments` holds the segment maxima of every magnitude row (the fused pass
 /// makes them); without it they are computed here. Without `exact` (the magnitudes do not
 /// bound the Sobel gradients, Kirsch) every tile is computed.
-fn bounds(g: &Gradients, kind: CornerResponse, exact: bool, r: usize, segments: Option<&Plane<u16>>, resp: &mut Response) {
+fn bounds(
+    g: &Gradients,
+    kind: CornerResponse,
+    exact: bool,
+    r: usize,
+    segments: Option<&Plane<u16>>,
+    resp: &mut Response,
+) {
     let (tx, ty) = (resp.tiles_x, resp.h.div_ceil(TILE));
     if !exact {
         resp.bound.fill(f32::INFINITY);
@@ -561,7 +603,11 @@ fn bounds(g: &Gradients, kind: CornerResponse, exact: bool, r: usize, segments: 
         Some(s) => s,
         None => {
             resp.segments.resize(segs, h);
-            resp.segments.as_mut_slice().par_chunks_mut(segs).enumerate().for_each(|(y, out)| segment_maxima(g.mag.row(y), out));
+            resp.segments
+                .as_mut_slice()
+                .par_chunks_mut(segs)
+                .enumerate()
+                .for_each(|(y, out)| segment_maxima(g.mag.row(y), out));
             &resp.segments
         }
     };
@@ -671,7 +717,10 @@ pub(crate) fn corners_into(
     let floor = p.quality * max;
     let slots = scratch.len().min(bands.count).max(1);
     let resp_ref = &*resp;
-    scratch[..slots].par_iter_mut().enumerate().for_each(|(s, sc)| peaks_tiles(resp_ref, p, floor, s * n / slots..(s + 1) * n / slots, sc));
+    scratch[..slots]
+        .par_iter_mut()
+        .enumerate()
+        .for_each(|(s, sc)| peaks_tiles(resp_ref, p, floor, s * n / slots..(s + 1) * n / slots, sc));
     for s in scratch[..slots].iter_mut() {
         merged.extend(s.heap.drain().map(|Reverse(c)| c));
     }
@@ -714,13 +763,21 @@ mod tests {
         };
         let horizontal = |ch: usize, y: usize| {
             if x >= r && x + r < w {
-                (0..r).fold(win[r] * product(ch, x, y), |acc, k| acc + win[k] * (product(ch, x - r + k, y) + product(ch, x + r - k, y)))
+                (0..r).fold(win[r] * product(ch, x, y), |acc, k| {
+                    acc + win[k] * (product(ch, x - r + k, y) + product(ch, x + r - k, y))
+                })
             } else {
-                win.iter().enumerate().fold(0.0, |acc, (k, &wk)| acc + wk * product(ch, (x as isize + k as isize - r as isize).clamp(0, w as isize - 1) as usize, y))
+                win.iter().enumerate().fold(0.0, |acc, (k, &wk)| {
+                    acc + wk * product(ch, (x as isize + k as isize - r as isize).clamp(0, w as isize - 1) as usize, y)
+                })
             }
         };
         let row = |k: usize| clamp_row(y as isize + k as isize - r as isize, h);
-        let [a, b, c] = std::array::from_fn(|ch| (0..r).fold(win[r] * horizontal(ch, row(r)), |acc, k| acc + win[k] * (horizontal(ch, row(k)) + horizontal(ch, row(2 * r - k)))));
+        let [a, b, c] = std::array::from_fn(|ch| {
+            (0..r).fold(win[r] * horizontal(ch, row(r)), |acc, k| {
+                acc + win[k] * (horizontal(ch, row(k)) + horizontal(ch, row(2 * r - k)))
+            })
+        });
         response(a, b, c, kind)
     }
 
@@ -755,7 +812,10 @@ mod tests {
                     if crate::avx512() {
                         let mut out = vec![0f32; TILE * TILE];
                         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
-                        assert_eq!(unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) }.to_bits(), max.to_bits());
+                        assert_eq!(
+                            unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) }.to_bits(),
+                            max.to_bits()
+                        );
                         forms.push(("avx-512", out));
                     }
                     let mut want_max = f32::MIN;
@@ -765,7 +825,11 @@ mod tests {
                             want_max = want_max.max(want);
                             for (name, out) in &forms {
                                 let got = out[(y - y0) * TILE + x - x0];
-                                assert_eq!(got.to_bits(), want.to_bits(), "{name}, {w}x{h}, σ {sigma}, {kind:?}, ({x}, {y}): {got} against {want}");
+                                assert_eq!(
+                                    got.to_bits(),
+                                    want.to_bits(),
+                                    "{name}, {w}x{h}, σ {sigma}, {kind:?}, ({x}, {y}): {got} against {want}"
+                                );
                             }
                         }
                     }

@@ -18,7 +18,18 @@ pub const EDGE: u8 = 255;
 /// inside `rows`, queueing each pixel it marks; `edges` starts at pixel index `base`. Returns
 /// the queue's new length.
 #[allow(clippy::too_many_arguments)]
-fn grow(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, low: u16, edges: &mut [u8], base: usize, queue: &mut [u32], mut head: usize, mut len: usize) -> usize {
+fn grow(
+    nms: &[u16],
+    w: usize,
+    h: usize,
+    rows: std::ops::Range<usize>,
+    low: u16,
+    edges: &mut [u8],
+    base: usize,
+    queue: &mut [u32],
+    mut head: usize,
+    mut len: usize,
+) -> usize {
     while head < len {
         let p = queue[head] as usize;
         head += 1;
@@ -44,7 +55,17 @@ fn grow(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, low: u16,
 /// Marks the edges of band `rows` in `edges` (the band's part, cleared first where `clear`),
 /// queueing every pixel it marks in `queue` (the band's part). Returns how many.
 #[allow(clippy::too_many_arguments)]
-fn band_search(nms: &[u16], w: usize, h: usize, rows: std::ops::Range<usize>, t: (u16, u16), bounds: Option<&Plane<u16>>, clear: bool, edges: &mut [u8], queue: &mut [u32]) -> usize {
+fn band_search(
+    nms: &[u16],
+    w: usize,
+    h: usize,
+    rows: std::ops::Range<usize>,
+    t: (u16, u16),
+    bounds: Option<&Plane<u16>>,
+    clear: bool,
+    edges: &mut [u8],
+    queue: &mut [u32],
+) -> usize {
     let (low, high) = t;
     let base = rows.start * w;
     if clear {
@@ -201,7 +222,14 @@ pub(crate) const SPARSE: usize = 32;
 /// in `list` (which also serves as the search queue). `bounds`, where given, holds per row the
 /// maximum of each [`SEGMENT`] columns of a plane at least `nms` (the magnitudes before
 /// suppression): segments below the high threshold are not scanned for seeds.
-pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&Plane<u16>>, bands: &Bands, list: &mut EdgeList, edges: &mut Plane<u8>) {
+pub(crate) fn hysteresis_into(
+    nms: &Plane<u16>,
+    t: Thresholds,
+    bounds: Option<&Plane<u16>>,
+    bands: &Bands,
+    list: &mut EdgeList,
+    edges: &mut Plane<u8>,
+) {
     let (w, h) = (nms.width(), nms.height());
     if (edges.width(), edges.height()) != (w, h) || list.queue.len() != w * h || list.counts.len() < bands.count {
         edges.resize(w, h);
@@ -230,7 +258,9 @@ pub(crate) fn hysteresis_into(nms: &Plane<u16>, t: Thresholds, bounds: Option<&P
         .zip(queue.par_chunks_mut(bands.rows * w))
         .zip(counts.par_iter_mut())
         .enumerate()
-        .for_each(|(b, ((e, q), count))| *count = band_search(n, w, h, bands.range(b), (low, high), bounds, sparse.is_none(), e, q));
+        .for_each(|(b, ((e, q), count))| {
+            *count = band_search(n, w, h, bands.range(b), (low, high), bounds, sparse.is_none(), e, q)
+        });
     // The bands' lists, one after the other at the queue's start.
     let mut len = 0;
     for (b, &count) in counts[..bands.count].iter().enumerate() {
@@ -379,7 +409,11 @@ mod tests {
                 let want = run(None);
                 assert!(want.as_slice().contains(&EDGE), "{w}x{h}: no edges to find");
                 assert_eq!(run(Some(&of_nms)).as_slice(), want.as_slice(), "{w}x{h}, {threads} threads, bounds of nms");
-                assert_eq!(run(Some(&of_mag)).as_slice(), want.as_slice(), "{w}x{h}, {threads} threads, bounds of magnitudes");
+                assert_eq!(
+                    run(Some(&of_mag)).as_slice(),
+                    want.as_slice(),
+                    "{w}x{h}, {threads} threads, bounds of magnitudes"
+                );
             }
         }
     }
@@ -413,7 +447,12 @@ mod tests {
                 assert_eq!(listed, want, "frame {i}, {threads} threads: the list");
                 assert!(high == u32::MAX || !want.is_empty(), "frame {i}: no edges to list");
                 // The sparse frames are the ones cleared pixel by pixel after them.
-                assert_eq!(want.len() <= w * h / SPARSE, strong < 10 || high == u32::MAX, "frame {i}: {} edges", want.len());
+                assert_eq!(
+                    want.len() <= w * h / SPARSE,
+                    strong < 10 || high == u32::MAX,
+                    "frame {i}: {} edges",
+                    want.len()
+                );
             }
         }
     }
@@ -423,7 +462,8 @@ mod tests {
         let mut rng = ravs_tests::Rng(13);
         // Odd and even numbers of passes, empty and single lists, repeated keys.
         for (n, bits) in [(0, 8), (1, 24), (1000, 8), (5000, 24), (5000, 27), (777, 13), (3000, 32)] {
-            let mut keys: Vec<u32> = (0..n).map(|i| if i % 5 == 0 { 7 } else { (rng.next_u64() >> (64 - bits)) as u32 }).collect();
+            let mut keys: Vec<u32> =
+                (0..n).map(|i| if i % 5 == 0 { 7 } else { (rng.next_u64() >> (64 - bits)) as u32 }).collect();
             let mut want = keys.clone();
             want.sort_unstable();
             let mut scratch = vec![0; n];

@@ -203,7 +203,9 @@ mod tests {
         for line in smaps.lines() {
             // A mapping's line starts with its range, "start-end" in hex; its fields follow.
             let range = line.split_whitespace().next().and_then(|r| r.split_once('-'));
-            if let Some((a, b)) = range.and_then(|(a, b)| Some((usize::from_str_radix(a, 16).ok()?, usize::from_str_radix(b, 16).ok()?))) {
+            if let Some((a, b)) =
+                range.and_then(|(a, b)| Some((usize::from_str_radix(a, 16).ok()?, usize::from_str_radix(b, 16).ok()?)))
+            {
                 inside = (a..b).contains(&addr);
             } else if inside && line.starts_with("VmFlags:") {
                 return line.to_string();

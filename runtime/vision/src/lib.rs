@@ -35,7 +35,7 @@ pub use detector::{DetectorParams, EdgeDetector, Features, StageTimes};
 pub use error::VisionError;
 pub use gradient::{GradientOperator, Norm};
 pub use harris::{Corner, CornerParams, CornerResponse};
-pub use image::{Frame, GreyView, Plane, RgbView, View, MAX_SIDE, MIN_SIDE};
+pub use image::{Frame, GreyView, MAX_SIDE, MIN_SIDE, Plane, RgbView, View};
 pub use preset::Preset;
 pub use thresholds::{OtsuScale, ThresholdMode, Thresholds};
 

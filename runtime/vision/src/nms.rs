@@ -76,7 +76,8 @@ fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: 
             let is = |k: i16| _mm256_cmpeq_epi16(sector, _mm256_set1_epi16(k));
             let (s1, s2, s3) = (is(1), is(2), is(3));
             // Sector 0 by default, then 1, 2, 3 where they apply (steps as SECTOR_STEP).
-            let pick = |d0, d1, d2, d3| _mm256_blendv_epi8(_mm256_blendv_epi8(_mm256_blendv_epi8(d0, d1, s1), d2, s2), d3, s3);
+            let pick =
+                |d0, d1, d2, d3| _mm256_blendv_epi8(_mm256_blendv_epi8(_mm256_blendv_epi8(d0, d1, s1), d2, s2), d3, s3);
             let ahead = pick(load(here, x0 + 1), load(below, x0 + 1), load(below, x0), load(above, x0 + 1));
             let behind = pick(load(here, x0 - 1), load(above, x0 - 1), load(above, x0), load(below, x0 - 1));
             let m = load(here, x0);
@@ -108,7 +109,9 @@ fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], o
             let sector = _mm512_cvtepu8_epi16(_mm256_loadu_si256(dir[x0..x0 + 32].as_ptr().cast()));
             let is = |k: i16| _mm512_cmpeq_epi16_mask(sector, _mm512_set1_epi16(k));
             let (s1, s2, s3) = (is(1), is(2), is(3));
-            let pick = |d0, d1, d2, d3| _mm512_mask_blend_epi16(s3, _mm512_mask_blend_epi16(s2, _mm512_mask_blend_epi16(s1, d0, d1), d2), d3);
+            let pick = |d0, d1, d2, d3| {
+                _mm512_mask_blend_epi16(s3, _mm512_mask_blend_epi16(s2, _mm512_mask_blend_epi16(s1, d0, d1), d2), d3)
+            };
             let ahead = pick(load(here, x0 + 1), load(below, x0 + 1), load(below, x0), load(above, x0 + 1));
             let behind = pick(load(here, x0 - 1), load(above, x0 - 1), load(above, x0), load(below, x0 - 1));
             let m = load(here, x0);
@@ -119,7 +122,6 @@ fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], o
     last.map_or(end, |x0| x0 + 32)
 }
 
-
 /// Without AVX2 every column takes the scalar loop of [`suppress_row`].
 #[cfg(not(target_feature = "avx2"))]
 fn suppress_blocks(_: &[u16], _: &[u16], _: &[u16], _: &[u8], _: &mut [u16]) -> usize {
@@ -127,7 +129,13 @@ fn suppress_blocks(_: &[u16], _: &[u16], _: &[u16], _: &[u8], _: &mut [u16]) -> 
 }
 
 /// Writes the surviving magnitudes (0 elsewhere) to `out` and their histogram to `total`.
-pub(crate) fn suppress_into(g: &Gradients, bands: &Bands, hists: &mut [Histogram], out: &mut Plane<u16>, total: &mut Histogram) {
+pub(crate) fn suppress_into(
+    g: &Gradients,
+    bands: &Bands,
+    hists: &mut [Histogram],
+    out: &mut Plane<u16>,
+    total: &mut Histogram,
+) {
     let w = g.mag.width();
     out.resize(w, g.mag.height());
     out.as_mut_slice()

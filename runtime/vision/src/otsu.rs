@@ -83,7 +83,8 @@ impl Histogram {
         let top = _mm512_set1_epi16((BINS - 1) as i16);
         let (floor, none) = (_mm512_set1_epi16(LOW_BINS as i16 - 1), _mm512_set1_epi16(LOW_BINS as i16));
         // Entry b < 8 is bin b's counter increment; entries 8 to 15 add nothing.
-        let increments = _mm512_setr_epi32(1, 1 << 4, 1 << 8, 1 << 12, 1 << 16, 1 << 20, 1 << 24, 1 << 28, 0, 0, 0, 0, 0, 0, 0, 0);
+        let increments =
+            _mm512_setr_epi32(1, 1 << 4, 1 << 8, 1 << 12, 1 << 16, 1 << 20, 1 << 24, 1 << 28, 0, 0, 0, 0, 0, 0, 0, 0);
         let nibbles = _mm512_set1_epi32(0x0F0F_0F0F);
         for group in values[..full].chunks(32 * NIBBLE_BLOCKS * BYTE_ROUNDS) {
             // Byte counters: bins 0, 2, 4, 6 and 1, 3, 5, 7 of the even and the odd values.
@@ -112,14 +113,20 @@ impl Histogram {
                 }
                 for (k, n) in [even, odd].into_iter().enumerate() {
                     bytes[2 * k] = _mm512_add_epi8(bytes[2 * k], _mm512_and_si512(n, nibbles));
-                    bytes[2 * k + 1] = _mm512_add_epi8(bytes[2 * k + 1], _mm512_and_si512(_mm512_srli_epi32::<4>(n), nibbles));
+                    bytes[2 * k + 1] =
+                        _mm512_add_epi8(bytes[2 * k + 1], _mm512_and_si512(_mm512_srli_epi32::<4>(n), nibbles));
                 }
             }
             // Byte i of a 32-bit lane counts bin 2i (low nibbles) or 2i + 1 (high ones).
             let (byte, word) = (_mm512_set1_epi32(0x00FF_00FF), _mm512_set1_epi32(0xFFFF));
             for (k, b) in bytes.into_iter().enumerate() {
                 let (bytes02, bytes13) = (_mm512_and_si512(b, byte), _mm512_and_si512(_mm512_srli_epi32::<8>(b), byte));
-                for (i, v) in [(0, _mm512_and_si512(bytes02, word)), (1, _mm512_and_si512(bytes13, word)), (2, _mm512_srli_epi32::<16>(bytes02)), (3, _mm512_srli_epi32::<16>(bytes13))] {
+                for (i, v) in [
+                    (0, _mm512_and_si512(bytes02, word)),
+                    (1, _mm512_and_si512(bytes13, word)),
+                    (2, _mm512_srli_epi32::<16>(bytes02)),
+                    (3, _mm512_srli_epi32::<16>(bytes13)),
+                ] {
                     low[2 * i + k % 2] += _mm512_reduce_add_epi32(v) as u32;
                 }
             }
@@ -291,7 +298,8 @@ pub fn otsu2(counts: &[u32]) -> Option<usize> {
     if lo == hi {
         return None;
     }
-    let (n, s): (f64, f64) = counts.iter().enumerate().fold((0.0, 0.0), |(n, s), (i, &c)| (n + c as f64, s + i as f64 * c as f64));
+    let (n, s): (f64, f64) =
+        counts.iter().enumerate().fold((0.0, 0.0), |(n, s), (i, &c)| (n + c as f64, s + i as f64 * c as f64));
     let (mut n0, mut s0) = (0.0, 0.0);
     let mut best = (f64::MIN, lo);
     for (t, &c) in counts.iter().enumerate().take(hi).skip(lo) {

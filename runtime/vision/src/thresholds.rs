@@ -1,8 +1,8 @@
 //! The dual thresholds of hysteresis: fixed (FT), adaptive (AT) or from Otsu's three classes.
 
-use crate::error::{invalid, VisionError};
-use crate::otsu::{otsu3, Histogram, BINS};
 use crate::SUBLEVELS;
+use crate::error::{VisionError, invalid};
+use crate::otsu::{BINS, Histogram, otsu3};
 
 /// How the low and high hysteresis thresholds are chosen for each frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,10 +98,9 @@ pub struct ThresholdInputs<'a> {
 /// step) gets thresholds above every magnitude, so it has no edges.
 pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
     match mode {
-        ThresholdMode::Fixed { low, high } => Thresholds {
-            low: (low * SUBLEVELS as f32).round() as u32,
-            high: (high * SUBLEVELS as f32).round() as u32,
-        },
+        ThresholdMode::Fixed { low, high } => {
+            Thresholds { low: (low * SUBLEVELS as f32).round() as u32, high: (high * SUBLEVELS as f32).round() as u32 }
+        }
         ThresholdMode::Adaptive { non_edge_fraction, low_ratio } => {
             if h.all.total() == 0 {
                 return Thresholds::NONE;
@@ -136,7 +135,9 @@ fn few_classes(survivors: &Histogram) -> Thresholds {
     let counts = survivors.counts();
     let mut occupied = (1..counts.len()).filter(|&i| counts[i] > 0);
     match (occupied.next(), occupied.next_back()) {
-        (Some(first), last) => Thresholds { low: survivors.bin_start(first), high: survivors.bin_start(last.unwrap_or(first)) },
+        (Some(first), last) => {
+            Thresholds { low: survivors.bin_start(first), high: survivors.bin_start(last.unwrap_or(first)) }
+        }
         (None, _) => Thresholds::NONE,
     }
 }

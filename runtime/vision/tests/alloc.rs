@@ -10,7 +10,12 @@ fn no_allocation_per_frame_after_the_first() {
     let (w, h) = (640, 480);
     let img = ravs_tests::scene(w, h, 8);
     let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v / 2, 255 - v]).collect();
-    let modes = [ThresholdMode::Otsu3 { scale: OtsuScale::Log }, ThresholdMode::Otsu3 { scale: OtsuScale::Linear }, ThresholdMode::Otsu3Grey, ThresholdMode::Adaptive { non_edge_fraction: 0.7, low_ratio: 0.4 }];
+    let modes = [
+        ThresholdMode::Otsu3 { scale: OtsuScale::Log },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Linear },
+        ThresholdMode::Otsu3Grey,
+        ThresholdMode::Adaptive { non_edge_fraction: 0.7, low_ratio: 0.4 },
+    ];
     for threads in [1, 2] {
         for (thresholds, colour) in modes.into_iter().flat_map(|t| [(t, Colour::default()), (t, Colour::Rgb)]) {
             let params = DetectorParams { thresholds, colour, min_component: 10, ..Default::default() };
@@ -28,7 +33,12 @@ fn no_allocation_per_frame_after_the_first() {
             }
             let after = ravs_tests::allocations();
             assert!(edges > 0);
-            assert_eq!(after - before, 0, "{threads} threads, {thresholds:?}, {colour:?}: {} allocations in 4 frames", after - before);
+            assert_eq!(
+                after - before,
+                0,
+                "{threads} threads, {thresholds:?}, {colour:?}: {} allocations in 4 frames",
+                after - before
+            );
         }
     }
 }

@@ -1,8 +1,8 @@
 //! The 8-bit CIELAB conversion against `palette`'s (f64, D65).
 
-use palette::{white_point::D65, IntoColor, Lab, Srgb};
+use palette::{IntoColor, Lab, Srgb, white_point::D65};
 use ravs_tests::Rng;
-use vision::colour::{lab, CHROMA_OFFSET, LIGHTNESS_SCALE};
+use vision::colour::{CHROMA_OFFSET, LIGHTNESS_SCALE, lab};
 
 fn reference(rgb: [u8; 3]) -> [f64; 3] {
     let [r, g, b] = rgb.map(|v| v as f64 / 255.0);

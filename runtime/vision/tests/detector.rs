@@ -1,12 +1,16 @@
 //! The whole detector: determinism across threads and layouts, chains, corners, bad input.
 
-use ravs_tests::{render, scene, Rng};
+use ravs_tests::{Rng, render, scene};
+use vision::colour::lab;
 use vision::harris::CornerResponse;
 use vision::metrics::edge_measures;
-use vision::colour::lab;
 use vision::{Colour, DetectorParams, EdgeDetector, Frame, GreyView, OtsuScale, RgbView, ThresholdMode, VisionError};
 
-fn run(params: DetectorParams, threads: usize, frame: Frame<'_>) -> (Vec<u8>, Vec<vision::EdgePoint>, Vec<vision::Chain>, Vec<vision::Corner>) {
+fn run(
+    params: DetectorParams,
+    threads: usize,
+    frame: Frame<'_>,
+) -> (Vec<u8>, Vec<vision::EdgePoint>, Vec<vision::Chain>, Vec<vision::Corner>) {
     let mut d = EdgeDetector::new(params, threads).unwrap();
     let f = d.detect(frame).unwrap();
     (f.edges.as_slice().to_vec(), f.points.to_vec(), f.chains.to_vec(), f.corners.to_vec())
@@ -63,13 +67,16 @@ fn a_clean_disc_has_its_whole_rim_as_one_closed_chain() {
     for (radius, fg, bg, threads) in [(30.0, 190.0, 50.0, 1), (60.0, 190.0, 50.0, 2), (30.0, 120.0, 100.0, 2)] {
         let disc = |x: f64, y: f64| (x - 150.0).powi(2) + (y - 120.0).powi(2) < radius * radius;
         let img = render(320, 240, fg, bg, disc);
-        let (edges, points, chains, _) = run(DetectorParams::default(), threads, Frame::Grey(GreyView::new(&img, 320, 240, 320).unwrap()));
+        let (edges, points, chains, _) =
+            run(DetectorParams::default(), threads, Frame::Grey(GreyView::new(&img, 320, 240, 320).unwrap()));
         let n = edges.iter().filter(|&&e| e != 0).count();
         // A thin 8-connected digital circle has about 4·sqrt(2)·r pixels, a 4-connected one 8·r.
         assert!(n as f64 > 5.5 * radius && (n as f64) < 8.5 * radius, "radius {radius}, {fg}/{bg}: {n} edge pixels");
         assert_eq!(chains.len(), 1, "radius {radius}, {fg}/{bg}");
         assert!(chains[0].closed && chains[0].len as usize == n);
-        assert!(points.iter().all(|p| ((p.x as f64 + 0.5 - 150.0).hypot(p.y as f64 + 0.5 - 120.0) - radius).abs() < 1.0));
+        assert!(
+            points.iter().all(|p| ((p.x as f64 + 0.5 - 150.0).hypot(p.y as f64 + 0.5 - 120.0) - radius).abs() < 1.0)
+        );
     }
     let faint = render(320, 240, 101.0, 100.0, |x, _| x > 160.0);
     let (edges, ..) = run(DetectorParams::default(), 2, Frame::Grey(GreyView::new(&faint, 320, 240, 320).unwrap()));
@@ -114,9 +121,17 @@ fn lab_of_a_grey_image_is_the_grey_result_of_its_lightness() {
     // Fixed thresholds, so that a wrong weight or divisor (a scaled magnitude) shows.
     let fixed = ThresholdMode::Fixed { low: 20.0, high: 50.0 };
     let lightness: Vec<u8> = img.iter().map(|&v| lab([v; 3])[0]).collect();
-    let want = run(DetectorParams { colour: Colour::Grey, thresholds: fixed, ..Default::default() }, 2, Frame::Grey(GreyView::new(&lightness, w, h, w).unwrap()));
+    let want = run(
+        DetectorParams { colour: Colour::Grey, thresholds: fixed, ..Default::default() },
+        2,
+        Frame::Grey(GreyView::new(&lightness, w, h, w).unwrap()),
+    );
     assert!(want.0.iter().filter(|&&e| e != 0).count() > 100);
-    let got = run(DetectorParams { thresholds: fixed, ..Default::default() }, 2, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap()));
+    let got = run(
+        DetectorParams { thresholds: fixed, ..Default::default() },
+        2,
+        Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap()),
+    );
     let same = got.0.iter().zip(&want.0).filter(|(a, b)| a == b).count();
     assert!(same as f64 >= 0.995 * want.0.len() as f64, "{same} of {} pixels agree", want.0.len());
 }
@@ -139,13 +154,18 @@ fn colour_gradient_sees_an_isoluminant_boundary() {
     let rgb: Vec<u8> = (0..w * h).flat_map(|i| if i % w < 40 { a } else { b }).collect();
     let frame = Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap());
     let fixed = ThresholdMode::Fixed { low: 10.0, high: 30.0 };
-    let edges = |colour| run(DetectorParams { colour, thresholds: fixed, ..Default::default() }, 1, frame).0.iter().filter(|&&e| e != 0).count();
+    let edges = |colour| {
+        run(DetectorParams { colour, thresholds: fixed, ..Default::default() }, 1, frame)
+            .0
+            .iter()
+            .filter(|&&e| e != 0)
+            .count()
+    };
     for colour in [Colour::Rgb, Colour::Lab { chroma: 1.0 }, Colour::default()] {
         assert!(edges(colour) >= h - 2, "{colour:?}: {} edge pixels", edges(colour));
     }
     assert_eq!(edges(Colour::Grey), 0);
 }
-
 
 #[test]
 fn chains_cover_every_edge_pixel_once_in_connected_order() {
@@ -234,7 +254,8 @@ fn chequerboard_saddles_are_found_to_a_tenth_of_a_pixel() {
     for i in 1..7 {
         for j in 1..5 {
             let (tx, ty) = (ox + i as f64 * sq, oy + j as f64 * sq);
-            let best = f.corners.iter().map(|c| (c.x as f64 + 0.5 - tx).hypot(c.y as f64 + 0.5 - ty)).fold(f64::MAX, f64::min);
+            let best =
+                f.corners.iter().map(|c| (c.x as f64 + 0.5 - tx).hypot(c.y as f64 + 0.5 - ty)).fold(f64::MAX, f64::min);
             worst = worst.max(best);
         }
     }
@@ -246,8 +267,15 @@ fn chequerboard_saddles_are_found_to_a_tenth_of_a_pixel() {
 fn thresholds_are_ordered_and_respected() {
     let (w, h) = (160, 120);
     let img = scene(w, h, 4);
-    for mode in [ThresholdMode::Otsu3 { scale: OtsuScale::Log }, ThresholdMode::Otsu3 { scale: OtsuScale::Linear }, ThresholdMode::Otsu3Grey, ThresholdMode::Adaptive { non_edge_fraction: 0.8, low_ratio: 0.4 }, ThresholdMode::Fixed { low: 10.0, high: 30.0 }] {
-        let mut d = EdgeDetector::new(DetectorParams { thresholds: mode, sigma: 2.0, ..Default::default() }, 2).unwrap();
+    for mode in [
+        ThresholdMode::Otsu3 { scale: OtsuScale::Log },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Linear },
+        ThresholdMode::Otsu3Grey,
+        ThresholdMode::Adaptive { non_edge_fraction: 0.8, low_ratio: 0.4 },
+        ThresholdMode::Fixed { low: 10.0, high: 30.0 },
+    ] {
+        let mut d =
+            EdgeDetector::new(DetectorParams { thresholds: mode, sigma: 2.0, ..Default::default() }, 2).unwrap();
         let f = d.detect(Frame::Grey(GreyView::new(&img, w, h, w).unwrap())).unwrap();
         let t = f.thresholds;
         assert!(t.low > 0 && t.low <= t.high, "{mode:?}: {t:?}");
@@ -294,7 +322,10 @@ fn flat_and_tiny_frames_are_handled() {
 #[test]
 fn bad_layouts_and_parameters_are_refused_precisely() {
     let buf = vec![0u8; 100 * 100];
-    assert_eq!(GreyView::new(&buf, 15, 16, 15).unwrap_err(), VisionError::SizeOutOfRange { width: 15, height: 16, min: 16, max: 8192 });
+    assert_eq!(
+        GreyView::new(&buf, 15, 16, 15).unwrap_err(),
+        VisionError::SizeOutOfRange { width: 15, height: 16, min: 16, max: 8192 }
+    );
     assert!(matches!(GreyView::new(&buf, 8193, 1, 8193), Err(VisionError::SizeOutOfRange { .. })));
     assert_eq!(GreyView::new(&buf, 50, 20, 40).unwrap_err(), VisionError::StrideTooSmall { stride: 40, row_bytes: 50 });
     let e = GreyView::new(&buf, 100, 100, 101).unwrap_err();
@@ -302,7 +333,10 @@ fn bad_layouts_and_parameters_are_refused_precisely() {
     assert!(matches!(RgbView::new(&buf, 50, 50, 100), Err(VisionError::StrideTooSmall { .. })));
     let bad = |p: DetectorParams| EdgeDetector::new(p, 1).err().map(|e| e.to_string()).unwrap_or_default();
     assert!(bad(DetectorParams { sigma: 0.0, ..Default::default() }).contains("`sigma` = 0"));
-    assert!(bad(DetectorParams { thresholds: ThresholdMode::Fixed { low: 5.0, high: 1.0 }, ..Default::default() }).contains("0 <= low <= high"));
+    assert!(
+        bad(DetectorParams { thresholds: ThresholdMode::Fixed { low: 5.0, high: 1.0 }, ..Default::default() })
+            .contains("0 <= low <= high")
+    );
     let mut p = DetectorParams::default();
     p.corners.quality = 1.5;
     assert!(bad(p).contains("`quality` = 1.5"));
@@ -321,7 +355,11 @@ fn pruning_tiles_never_changes_the_corners() {
                 p.corners.quality = quality;
                 let frame = Frame::Grey(GreyView::new(img, *w, *h, *w).unwrap());
                 let mut pruned = EdgeDetector::new(p, 2).unwrap();
-                let mut full = EdgeDetector::new(DetectorParams { corners: vision::CornerParams { prune: false, ..p.corners }, ..p }, 2).unwrap();
+                let mut full = EdgeDetector::new(
+                    DetectorParams { corners: vision::CornerParams { prune: false, ..p.corners }, ..p },
+                    2,
+                )
+                .unwrap();
                 // Twice: the second frame starts from the previous frame's best tile.
                 for _ in 0..2 {
                     let a = pruned.detect(frame).unwrap().corners.to_vec();
@@ -337,20 +375,28 @@ fn pruning_tiles_never_changes_the_corners() {
 #[test]
 fn the_fused_pass_equals_smoothing_gradients_and_suppression_one_by_one() {
     use vision::gaussian::gaussian_blur;
-    use vision::gradient::{gradients, GradientOperator, Norm};
+    use vision::gradient::{GradientOperator, Norm, gradients};
     use vision::nms::suppress;
     let mut rng = Rng(21);
     // Heights that split into bands of uneven size, and thread counts that move the seams.
     for (w, h) in [(40, 16), (67, 53), (130, 97)] {
         let img: Vec<u8> = (0..w * h).map(|i| ((i % w) * 3 + (i / w) * 5) as u8 ^ rng.below(40) as u8).collect();
         let view = GreyView::new(&img, w, h, w).unwrap();
-        for (operator, norm, sigma) in [(GradientOperator::Sobel, Norm::L2, 1.5), (GradientOperator::Sobel, Norm::L1, 0.8), (GradientOperator::Kirsch, Norm::L2, 2.0)] {
+        for (operator, norm, sigma) in [
+            (GradientOperator::Sobel, Norm::L2, 1.5),
+            (GradientOperator::Sobel, Norm::L1, 0.8),
+            (GradientOperator::Kirsch, Norm::L2, 2.0),
+        ] {
             let want = suppress(&gradients(&gaussian_blur(&view, sigma).unwrap(), operator, norm));
             for threads in [1, 2, 3] {
                 let params = DetectorParams { operator, norm, sigma, ..DetectorParams::default() };
                 let mut d = EdgeDetector::new(params, threads).unwrap();
                 let f = d.detect(Frame::Grey(view)).unwrap();
-                assert_eq!(f.suppressed.unwrap().as_slice(), want.as_slice(), "{w}x{h} {operator:?} {norm:?} on {threads} threads");
+                assert_eq!(
+                    f.suppressed.unwrap().as_slice(),
+                    want.as_slice(),
+                    "{w}x{h} {operator:?} {norm:?} on {threads} threads"
+                );
             }
         }
     }

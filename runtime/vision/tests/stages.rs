@@ -1,9 +1,9 @@
 //! Each stage of the pipeline against a reference or a known answer.
 
-use ravs_tests::{render, Rng};
-use vision::gaussian::{gaussian_blur, GaussianKernel};
-use vision::gradient::{gradients, GradientOperator, Norm};
-use vision::hysteresis::{hysteresis, EDGE};
+use ravs_tests::{Rng, render};
+use vision::gaussian::{GaussianKernel, gaussian_blur};
+use vision::gradient::{GradientOperator, Norm, gradients};
+use vision::hysteresis::{EDGE, hysteresis};
 use vision::nms::suppress;
 use vision::{GreyView, Plane, Thresholds, VisionError};
 
@@ -15,7 +15,8 @@ fn reference_blur(img: &[u8], w: usize, h: usize, k: &GaussianKernel) -> Vec<u16
     let mut hor = vec![0u32; w * h];
     for y in 0..h {
         for x in 0..w {
-            hor[y * w + x] = (0..wt.len()).map(|t| wt[t] as u32 * img[y * w + clamp(x as isize + t as isize - r, w)] as u32).sum();
+            hor[y * w + x] =
+                (0..wt.len()).map(|t| wt[t] as u32 * img[y * w + clamp(x as isize + t as isize - r, w)] as u32).sum();
         }
     }
     let mut out = vec![0u16; w * h];
@@ -33,7 +34,9 @@ fn gaussian_equals_direct_convolution() {
     let mut rng = Rng(11);
     // σ 3 rounds its outermost weights to 0 and σ 0.2 all but the centre one: the passes
     // leave zero end weights out, down to a kernel shorter than a group of output rows.
-    for (w, h, sigma) in [(37, 23, 0.8), (64, 16, 1.4), (16, 40, 2.5), (101, 77, 4.0), (70, 45, 3.0), (50, 19, 0.2), (48, 21, 0.4)] {
+    for (w, h, sigma) in
+        [(37, 23, 0.8), (64, 16, 1.4), (16, 40, 2.5), (101, 77, 4.0), (70, 45, 3.0), (50, 19, 0.2), (48, 21, 0.4)]
+    {
         let img: Vec<u8> = (0..w * h).map(|_| rng.below(256) as u8).collect();
         let v = GreyView::new(&img, w, h, w).unwrap();
         let got = gaussian_blur(&v, sigma).unwrap();
@@ -101,13 +104,20 @@ fn sobel_magnitude_and_sector_equal_the_per_pixel_formulas() {
                 _ => rng.below(4081) as u16,
             };
         }
-        let at = |x: isize, y: isize| s.get(x.clamp(0, w as isize - 1) as usize, y.clamp(0, h as isize - 1) as usize) as i32;
+        let at =
+            |x: isize, y: isize| s.get(x.clamp(0, w as isize - 1) as usize, y.clamp(0, h as isize - 1) as usize) as i32;
         for norm in [Norm::L2, Norm::L1] {
             let g = gradients(&s, GradientOperator::Sobel, norm);
             for y in 0..h as isize {
                 for x in 0..w as isize {
-                    let gx = at(x + 1, y - 1) + 2 * at(x + 1, y) + at(x + 1, y + 1) - at(x - 1, y - 1) - 2 * at(x - 1, y) - at(x - 1, y + 1);
-                    let gy = at(x - 1, y + 1) + 2 * at(x, y + 1) + at(x + 1, y + 1) - at(x - 1, y - 1) - 2 * at(x, y - 1) - at(x + 1, y - 1);
+                    let gx = at(x + 1, y - 1) + 2 * at(x + 1, y) + at(x + 1, y + 1)
+                        - at(x - 1, y - 1)
+                        - 2 * at(x - 1, y)
+                        - at(x - 1, y + 1);
+                    let gy = at(x - 1, y + 1) + 2 * at(x, y + 1) + at(x + 1, y + 1)
+                        - at(x - 1, y - 1)
+                        - 2 * at(x, y - 1)
+                        - at(x + 1, y - 1);
                     let (ux, uy) = (x as usize, y as usize);
                     assert_eq!((g.gx.get(ux, uy) as i32, g.gy.get(ux, uy) as i32), (gx, gy), "{w}x{h} at {x},{y}");
                     assert_eq!(g.mag.get(ux, uy), magnitude(gx, gy, norm), "{norm:?} {w}x{h} at {x},{y}");
@@ -121,8 +131,24 @@ fn sobel_magnitude_and_sector_equal_the_per_pixel_formulas() {
 #[test]
 fn sectors_follow_the_gradient_angle() {
     use vision::gradient::sector;
-    for (deg, want) in [(0.0f64, 0), (20.0, 0), (25.0, 1), (45.0, 1), (65.0, 1), (70.0, 2), (90.0, 2), (115.0, 3), (135.0, 3), (150.0, 3), (160.0, 0), (180.0, 0), (225.0, 1), (315.0, 3)] {
-        let (gx, gy) = ((deg.to_radians().cos() * 1000.0).round() as i32, (deg.to_radians().sin() * 1000.0).round() as i32);
+    for (deg, want) in [
+        (0.0f64, 0),
+        (20.0, 0),
+        (25.0, 1),
+        (45.0, 1),
+        (65.0, 1),
+        (70.0, 2),
+        (90.0, 2),
+        (115.0, 3),
+        (135.0, 3),
+        (150.0, 3),
+        (160.0, 0),
+        (180.0, 0),
+        (225.0, 1),
+        (315.0, 3),
+    ] {
+        let (gx, gy) =
+            ((deg.to_radians().cos() * 1000.0).round() as i32, (deg.to_radians().sin() * 1000.0).round() as i32);
         assert_eq!(sector(gx, gy), want, "{deg} degrees");
     }
 }
