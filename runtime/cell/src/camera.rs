@@ -69,6 +69,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     let mut next = now_ns();
     let mut published = 0u64;
     let mut skipped = 0u64;
+    let mut behind = spells::Spell::new("camera behind its rate", 2_000_000_000);
     while !shutdown.requested() && frames_limit.is_none_or(|n| published < n) {
         let _span = tracing::debug_span!("frame", sequence = publisher.next_sequence()).entered();
         match &mut source {
@@ -105,10 +106,16 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         watchdog.kick();
         next += period_ns;
         let now = now_ns();
-        if next < now {
+        let late = next < now;
+        if late {
             // Late by more than a period: start again from now rather than burst.
             next = now;
         }
+        let t = behind.observe(late, now);
+        behind.log(
+            t,
+            format_args!("frames take longer than the {:.1} ms period of {} Hz", period_ns as f64 / 1e6, c.rate_hz),
+        );
         sleep_until(next);
     }
     ipc::systemd::stopping();

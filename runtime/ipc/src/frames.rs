@@ -149,6 +149,8 @@ pub struct FrameReader {
     listener: EventListener,
     gaps: Gaps,
     counts: FrameCounts,
+    /// Frames superseded before they were taken, logged as spells.
+    lost: spells::Spell,
 }
 
 impl FrameReader {
@@ -156,7 +158,13 @@ impl FrameReader {
     pub fn new(services: &Services) -> Result<Self, IpcError> {
         let subscriber = services.frames()?.subscriber_builder().create().map_err(|e| iox("frame subscriber")(&e))?;
         let listener = services.frame_events()?.listener_builder().create().map_err(|e| iox("frame listener")(&e))?;
-        Ok(Self { subscriber, listener, gaps: Gaps::default(), counts: FrameCounts::default() })
+        Ok(Self {
+            subscriber,
+            listener,
+            gaps: Gaps::default(),
+            counts: FrameCounts::default(),
+            lost: spells::Spell::new("frames lost", 5_000_000_000),
+        })
     }
 
     /// Waits up to `timeout` for the camera's signal (true when it came).
@@ -175,9 +183,8 @@ impl FrameReader {
             let missed = self.gaps.record(header.sequence);
             self.counts.dropped = self.gaps.missed;
             self.counts.restarts = self.gaps.restarts;
-            if missed > 0 {
-                tracing::debug!(sequence = header.sequence, missed, "frames superseded before vision took them");
-            }
+            let t = if missed > 0 { self.lost.event(received_ns) } else { self.lost.settle(received_ns) };
+            self.lost.log(t, format_args!("a newer frame replaced {missed} before vision took them (vision slower than the camera); {} so far", self.gaps.missed));
             match header.validate(sample.payload().len()) {
                 Ok(format) => {
                     self.counts.accepted += 1;
