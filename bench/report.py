@@ -150,7 +150,8 @@ def ipc(args):
                   "The camera's rendering shares the two cores with vision.", "",
                   "| stage | ms |", "|---|---|"]
         for st in r["pipeline"]:
-            lines.append(f"| {st['stage']} | {f(st['ms'])} |")
+            ms = st["ms"]
+            lines.append(f"| {st['stage']} | {ms['median_ms']:.1f} / {ms['p99_ms']:.1f} / {ms['max_ms']:.1f} |")
     return "\n".join(lines)
 
 

@@ -22,12 +22,60 @@ pub fn shared() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data")
 }
 
-/// A fresh empty scratch directory for one test.
-pub fn scratch(name: &str) -> PathBuf {
+/// A fresh empty scratch directory for one test: removed when it is dropped, unless the
+/// thread is panicking (a failing test), when it is kept and its path printed, so that what
+/// the test left there can be read.
+pub fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("ravs-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("scratch directory");
-    d
+    Scratch(d)
+}
+
+/// A test's scratch directory (see [`scratch`]); derefs to its path.
+#[derive(Debug)]
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("test files kept in {}", self.0.display());
+        } else if let Err(e) = std::fs::remove_dir_all(&self.0) {
+            eprintln!("warning: removing {}: {e}", self.0.display());
+        }
+    }
+}
+
+/// A test's mock bus is down: its log goes with it when the test passed, and is kept, its path
+/// printed, when it failed. The run folder goes too once it is empty (other buses' files keep it).
+pub fn bus_log_done(log: &std::path::Path) {
+    if std::thread::panicking() {
+        eprintln!("the mock bus's log is kept in {}", log.display());
+        return;
+    }
+    let _ = std::fs::remove_file(log);
+    if let Some(dir) = log.parent() {
+        let _ = std::fs::remove_dir(dir);
+    }
 }
 
 /// Standard output and error as text.

@@ -43,6 +43,7 @@ impl Drop for MockBus {
     fn drop(&mut self) {
         let o = ravs(&["bus", "down", "--name", &self.name]);
         assert!(o.status.success() || std::thread::panicking(), "bus down: {:?}", text(&o));
+        ravs_tests::bus_log_done(&mock_slave::bus::BusNames::new(&self.name).unwrap().log);
     }
 }
 
@@ -438,4 +439,5 @@ fn the_cli_scans_runs_op_and_injects_faults() {
     let err = text(&o).1;
     assert!(!o.status.success() && err.contains("CAP_NET_ADMIN"), "{err}");
     let _ = ravs(&["bus", "down", "--name", "nopriv"]);
+    ravs_tests::bus_log_done(&mock_slave::bus::BusNames::new("nopriv").unwrap().log);
 }

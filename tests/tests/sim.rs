@@ -41,11 +41,16 @@ fn sim_lists_scenarios_and_runs_a_file() {
         .replace("name = \"A\"", "name = \"mine\"")
         .replace("duration_s = 6.0", "duration_s = 0.2");
     std::fs::write(&f, a).unwrap();
-    let o = ravs(&["sim", f.to_str().unwrap(), "--ideal-features"]);
-    let (out, err) = text(&o);
-    assert!(o.status.success(), "{err}");
-    assert!(out.starts_with("scenario               mine (ideal features, compensation off)"), "{out}");
-    assert!(out.contains("converged              false"), "0.2 s is too short to converge: {out}");
+    // The positional form and the flag name the same scenario.
+    for args in [vec!["sim", f.to_str().unwrap()], vec!["sim", "--scenario", f.to_str().unwrap()]] {
+        let o = ravs(&[&args[..], &["--ideal-features"]].concat());
+        let (out, err) = text(&o);
+        assert!(o.status.success(), "{args:?}: {err}");
+        assert!(out.starts_with("scenario               mine (ideal features, compensation off)"), "{out}");
+        assert!(out.contains("converged              false"), "0.2 s is too short to converge: {out}");
+    }
+    let o = ravs(&["sim", "A", "--scenario", "B"]);
+    assert!(!o.status.success(), "two scenarios at once must be refused");
 }
 
 #[test]

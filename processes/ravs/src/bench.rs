@@ -2,6 +2,7 @@
 
 use crate::detectors::detector_parser;
 use crate::load::load_image;
+use crate::stats::{MicroStat, micro, percentiles};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use serde::Serialize;
@@ -34,26 +35,6 @@ pub struct KinematicsArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Microsecond statistics of one part of the cycle.
-#[derive(Serialize)]
-pub(crate) struct MicroStat {
-    pub(crate) median_us: f64,
-    pub(crate) p99_us: f64,
-    pub(crate) max_us: f64,
-}
-
-pub(crate) fn micro(v: Vec<Duration>) -> MicroStat {
-    let [median, p99, max] = percentiles(v).map(|d| d.as_secs_f64() * 1e6);
-    MicroStat { median_us: median, p99_us: p99, max_us: max }
-}
-
-/// Median, 99th percentile (nearest rank) and maximum of a non-empty set of durations.
-fn percentiles(mut v: Vec<Duration>) -> [Duration; 3] {
-    v.sort();
-    let rank = ((0.99 * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
-    [v[v.len() / 2], v[rank], v[v.len() - 1]]
 }
 
 /// One vision frame's servo work on four points: correspondence of 20 corners (4 of the target,

@@ -3,7 +3,7 @@
 //! copying baseline), in the same run; then camera-to-features latency per stage with the real
 //! camera and vision processes at 4096x2160.
 
-use crate::bench::{MicroStat, micro};
+use crate::stats::{MicroStat, MilliStat, micro, milli};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use ipc::clock::now_ns;
@@ -47,7 +47,7 @@ struct Row {
 #[derive(Serialize)]
 struct Stage {
     stage: &'static str,
-    ms: MicroStat,
+    ms: MilliStat,
 }
 
 /// Runs the benchmark.
@@ -101,9 +101,9 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
         );
     }
     if !stages.is_empty() {
-        println!("\ncamera-to-features at 4096x2160 grey, ms (median / p99 / max; stored µs read as ms)");
+        println!("\ncamera-to-features at 4096x2160 grey, ms (median / p99 / max)");
         for s in &stages {
-            println!("{:<22} {:.2} / {:.2} / {:.2}", s.stage, s.ms.median_us, s.ms.p99_us, s.ms.max_us);
+            println!("{:<22} {:.2} / {:.2} / {:.2}", s.stage, s.ms.median_ms, s.ms.p99_ms, s.ms.max_ms);
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -324,13 +324,12 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
         match features.receive() {
             Ok(Some(s)) => {
                 let t = s.payload().times;
-                let ms = |a: u64, b: u64| Duration::from_nanos(b.saturating_sub(a) * 1000);
-                // Durations are stored as µs-for-ms so that micro() reports milliseconds.
-                transport.push(ms(t.capture_ns, t.received_ns) / 1_000_000);
-                edges.push(ms(t.received_ns, t.edges_ns) / 1_000_000);
-                corners.push(ms(t.edges_ns, t.corners_ns) / 1_000_000);
-                publish.push(ms(t.corners_ns, t.published_ns) / 1_000_000);
-                total.push(ms(t.capture_ns, t.published_ns) / 1_000_000);
+                let span = |a: u64, b: u64| Duration::from_nanos(b.saturating_sub(a));
+                transport.push(span(t.capture_ns, t.received_ns));
+                edges.push(span(t.received_ns, t.edges_ns));
+                corners.push(span(t.edges_ns, t.corners_ns));
+                publish.push(span(t.corners_ns, t.published_ns));
+                total.push(span(t.capture_ns, t.published_ns));
             }
             _ => std::thread::sleep(Duration::from_micros(200)),
         }
@@ -342,14 +341,15 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
         );
         let _ = c.wait();
     }
+    let _ = std::fs::remove_dir_all(&dir);
     if total.is_empty() {
         bail!("no features within {seconds} s from ravs-camera and ravs-vision");
     }
     Ok(vec![
-        Stage { stage: "capture -> received", ms: micro(transport) },
-        Stage { stage: "received -> edges", ms: micro(edges) },
-        Stage { stage: "edges -> corners", ms: micro(corners) },
-        Stage { stage: "corners -> published", ms: micro(publish) },
-        Stage { stage: "capture -> published", ms: micro(total) },
+        Stage { stage: "capture -> received", ms: milli(transport) },
+        Stage { stage: "received -> edges", ms: milli(edges) },
+        Stage { stage: "edges -> corners", ms: milli(corners) },
+        Stage { stage: "corners -> published", ms: milli(publish) },
+        Stage { stage: "capture -> published", ms: milli(total) },
     ])
 }

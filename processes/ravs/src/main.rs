@@ -14,6 +14,7 @@ mod progress;
 mod reset;
 mod run;
 mod sim;
+mod stats;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

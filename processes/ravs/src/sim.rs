@@ -19,8 +19,11 @@ pub enum Switch {
 #[derive(Args)]
 pub struct SimArgs {
     /// A built-in scenario (A, B, C, visp-4pts, track-line, track-sine) or a scenario TOML file.
-    #[arg(required_unless_present = "list")]
+    #[arg(required_unless_present_any = ["list", "scenario_flag"], conflicts_with = "scenario_flag")]
     scenario: Option<String>,
+    /// The scenario, as a flag: `ravs sim --scenario A` is `ravs sim A`.
+    #[arg(long = "scenario", value_name = "SCENARIO")]
+    scenario_flag: Option<String>,
     /// List the built-in scenarios.
     #[arg(long)]
     list: bool,
@@ -53,7 +56,7 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let name = a.scenario.expect("required unless --list");
+    let name = a.scenario.or(a.scenario_flag).expect("required unless --list");
     let scenario = match Scenario::built_in(&name) {
         Some(s) => s,
         None if name.ends_with(".toml") || std::path::Path::new(&name).exists() => Scenario::load(name.as_ref())?,
