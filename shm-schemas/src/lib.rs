@@ -10,7 +10,7 @@ use iceoryx2::prelude::*;
 use thiserror::Error;
 
 /// Version of these layouts; bump on any change of a type below.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 /// Most corners one feature set carries.
 pub const MAX_CORNERS: usize = 256;
 /// Most edge points one feature set carries (a subsample of the chains when there are more).
@@ -180,6 +180,9 @@ pub struct FeatureSet {
     pub frames_dropped: u32,
     /// Frames vision refused so far (header disagreeing with payload, or another schema).
     pub frames_rejected: u32,
+    /// Frames vision processed so far, this one included: its own rate is the change of this
+    /// over the change of `times.published_ns` (the camera's is `frame_sequence`'s).
+    pub frames_processed: u64,
     /// Corners, strongest first.
     pub corners: [CornerSample; MAX_CORNERS],
     /// Edge points, chain by chain (evenly subsampled when the chains hold more).
@@ -202,6 +205,7 @@ impl FeatureSet {
             edge_point_count: 0,
             frames_dropped: 0,
             frames_rejected: 0,
+            frames_processed: 0,
             corners: [CornerSample { x: 0.0, y: 0.0, response: 0.0 }; MAX_CORNERS],
             edge_points: [EdgePointSample { x: 0.0, y: 0.0 }; MAX_EDGE_POINTS],
         }
@@ -276,12 +280,14 @@ pub struct RobotState {
     pub fault_slave: u32,
     /// Cycles that ended after the next should have begun.
     pub cycle_overruns: u64,
-    /// Cycles whose working counter was wrong, since start.
+    /// Cycles whose working counter was wrong since the drives were first enabled.
     pub bus_lost_cycles: u64,
     /// 99th percentile of the cycle's wake-up latency, ns (updated every 1000 cycles).
     pub wakeup_latency_p99_ns: u64,
     /// 99th percentile of the bus round trip, ns (0 without a bus; every 1000 cycles).
     pub bus_roundtrip_p99_ns: u64,
+    /// Cycles whose working counter was wrong before the drives were first all enabled.
+    pub bus_startup_lost_cycles: u64,
 }
 
 impl RobotState {
@@ -303,6 +309,7 @@ impl RobotState {
             bus_lost_cycles: 0,
             wakeup_latency_p99_ns: 0,
             bus_roundtrip_p99_ns: 0,
+            bus_startup_lost_cycles: 0,
         }
     }
 

@@ -26,13 +26,14 @@ fn layouts_are_pinned() {
     assert_eq!(offset_of!(FeatureSet, times), 16);
     assert_eq!(offset_of!(FeatureSet, threshold_low), 56);
     assert_eq!(offset_of!(FeatureSet, frames_dropped), 80);
-    assert_eq!(offset_of!(FeatureSet, corners), 88);
-    assert_eq!(offset_of!(FeatureSet, edge_points), 88 + 12 * MAX_CORNERS);
-    assert_eq!(size_of::<FeatureSet>(), 88 + 12 * MAX_CORNERS + 8 * MAX_EDGE_POINTS);
+    assert_eq!(offset_of!(FeatureSet, frames_processed), 88);
+    assert_eq!(offset_of!(FeatureSet, corners), 96);
+    assert_eq!(offset_of!(FeatureSet, edge_points), 96 + 12 * MAX_CORNERS);
+    assert_eq!(size_of::<FeatureSet>(), 96 + 12 * MAX_CORNERS + 8 * MAX_EDGE_POINTS);
     assert_eq!(offset_of!(RobotState, joint_positions), 24);
     assert_eq!(offset_of!(RobotState, servo_error_px), 24 + 96);
     assert_eq!(offset_of!(RobotState, cycle_overruns), 152);
-    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (184, 8));
+    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (192, 8));
     assert_eq!(offset_of!(OperatorCommand, desired), 24);
     assert_eq!(offset_of!(OperatorCommand, desired_pose), 24 + 8 * MAX_DESIRED);
     assert_eq!(size_of::<OperatorCommand>(), 24 + 8 * MAX_DESIRED + 56);
@@ -134,6 +135,7 @@ fn feature_sets_and_frames_travel_through_iceoryx2() {
         edge_point_count: 2,
         frames_dropped: 0,
         frames_rejected: 0,
+        frames_processed: 7,
         corners: [CornerSample::default(); MAX_CORNERS],
         edge_points: [EdgePointSample::default(); MAX_EDGE_POINTS],
     };

@@ -309,24 +309,34 @@ fn ravs_run_starts_all_three_shows_status_and_stops_them() {
     let d = scratch("run");
     let (path, _) = config(&d, "run", &[]);
     let o = Command::new(ravs_binary())
-        .args(["run", "--seconds", "4", "--config", path.to_str().unwrap()])
-        .env("RAVS_LOG", "warn")
+        .args(["run", "--seconds", "6", "--config", path.to_str().unwrap()])
+        .env("RAVS_LOG", "info")
         .output()
         .unwrap();
     let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "{out}\n{err}");
     assert!(
-        out.lines().any(|l| l.contains(" fps | camera-to-features ") && l.contains("| control ") && l.contains(" px")),
+        out.lines().any(|l| l.starts_with("camera ")
+            && l.contains(" fps, vision ")
+            && l.contains(" fps | camera-to-features ")
+            && l.contains("| control ")
+            && l.contains(" px")),
         "{out}"
     );
+    // The summary's counts are the processes' own (from the last feature set), not what the
+    // launcher's sampling saw: they agree with what camera and vision log as they stop, within
+    // 1% (at least 3 frames: those published between the last sample and the stop).
+    let number_after = |text: &str, key: &str| -> u64 {
+        let at = text.rfind(key).unwrap_or_else(|| panic!("no {key:?} in {text}")) + key.len();
+        text[at..].split(|c: char| !c.is_ascii_digit()).next().and_then(|n| n.parse().ok()).unwrap()
+    };
     let last = out.lines().last().unwrap();
-    let seen: u64 = last
-        .split(": ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("{last}"));
-    assert!(seen > 10, "{last}");
+    let (camera, vision) = (number_after(last, "the camera published "), number_after(last, "vision processed "));
+    let (published, processed) = (number_after(&err, "published="), number_after(&err, "processed="));
+    assert!(camera > 100 && vision > 50, "{last}");
+    let close = |a: u64, b: u64| a.abs_diff(b) as f64 <= (0.01 * b as f64).max(3.0);
+    assert!(close(camera, published), "summary {camera} against the camera's own {published}: {last}\n{err}");
+    assert!(close(vision, processed), "summary {vision} against vision's own {processed}: {last}\n{err}");
 }
 
 #[test]
@@ -355,6 +365,7 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     impl Drop for Down {
         fn drop(&mut self) {
             let _ = Command::new(ravs_binary()).args(["bus", "down", "--name", &self.0]).output();
+            ravs_tests::bus_log_done(&mock_slave::bus::BusNames::new(&self.0).unwrap().log);
         }
     }
     let _down = Down(bus.clone());

@@ -22,7 +22,10 @@ pub struct RunArgs {
     seconds: Option<f64>,
 }
 
-const PROCESSES: [&str; 3] = ["ravs-control", "ravs-vision", "ravs-camera"];
+/// The process that runs the cycle and the bus.
+const CONTROL: &str = "ravs-control";
+/// Control starts when the first features arrive, or after this long without them.
+const CONTROL_AFTER: Duration = Duration::from_secs(10);
 
 /// The mock bus `ravs run` brought up for a cell whose drives are on it, taken down at the end.
 struct MockBus(Option<mock_slave::bus::BusNames>);
@@ -65,18 +68,27 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     let dir = std::env::current_exe()?.parent().map(PathBuf::from).context("locating the ravs executables")?;
     let _bus = MockBus::if_needed(&cell, &dir)?;
     let shutdown = ipc::Shutdown::install()?;
-    let mut children: Vec<(&str, Child)> = Vec::new();
-    for name in PROCESSES {
+    let spawn = |name: &str| -> Result<Child> {
         let exe = dir.join(name);
         let mut cmd = Command::new(&exe);
         if let Some(c) = &a.config {
             cmd.arg("--config").arg(c);
         }
-        match cmd.stdin(Stdio::null()).spawn() {
+        cmd.stdin(Stdio::null()).spawn().with_context(|| {
+            format!("cannot start {} (build it with `cargo build --release --workspace`)", exe.display())
+        })
+    };
+    // Vision and the camera first; control, which brings the bus up, once features flow: their
+    // start-up (pages touched, buffers sized, the scene built) then no longer shares the cores
+    // with the bus's first cycles, and the drives are never enabled before there is anything
+    // to servo on.
+    let mut children: Vec<(&str, Child)> = Vec::new();
+    for name in ["ravs-vision", "ravs-camera"] {
+        match spawn(name) {
             Ok(child) => children.push((name, child)),
             Err(e) => {
                 stop(&mut children);
-                bail!("cannot start {}: {e} (build it with `cargo build --release --workspace`)", exe.display());
+                return Err(e);
             }
         }
     }
@@ -98,11 +110,19 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         }
         let mut skipped = 0;
         while let Some(f) = newest(&features, &mut skipped)? {
-            status.feature(
-                f.times.published_ns.saturating_sub(f.times.capture_ns),
-                f.frames_dropped,
-                f.frames_rejected,
-            );
+            status.feature(&f);
+        }
+        if !children.iter().any(|(n, _)| *n == CONTROL) && (status.last.is_some() || started.elapsed() > CONTROL_AFTER)
+        {
+            match spawn(CONTROL) {
+                // First in the list: stopped last, after the camera and vision, so that it
+                // holds the arm still on stale features before it exits.
+                Ok(child) => children.insert(0, (CONTROL, child)),
+                Err(e) => {
+                    stop(&mut children);
+                    return Err(e);
+                }
+            }
         }
         if let Some(s) = newest(&state, &mut skipped)? {
             status.mode = s.mode().map(|m| format!("{m:?}")).unwrap_or_else(|e| e.to_string());
@@ -115,12 +135,17 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
                     (_, slave) if f & shm_schemas::faults::BUS != 0 => format!(" BUS FAULT (slave {slave})"),
                     (_, slave) => format!(" DRIVE FAULT (slave {slave})"),
                 };
-                status.bus = Some((fault, s.bus_lost_cycles, s.bus_roundtrip_p99_ns as f64 / 1e3));
+                status.bus = Some(BusLine {
+                    fault,
+                    lost: s.bus_lost_cycles,
+                    startup_lost: s.bus_startup_lost_cycles,
+                    roundtrip_p99_us: s.bus_roundtrip_p99_ns as f64 / 1e3,
+                });
             }
         }
         let every = if terminal { Duration::from_millis(500) } else { Duration::from_secs(2) };
         if last_print.elapsed() >= every {
-            let line = status.line(last_print.elapsed());
+            let line = status.line();
             if terminal {
                 print!("\r\x1b[K{line}");
             } else {
@@ -140,10 +165,10 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     if !clean {
         bail!("not every process stopped cleanly (see above)");
     }
+    let (camera, processed) = status.last.map_or((0, 0), |l| (l.frame, l.processed));
     println!(
-        "stopped after {:.1} s: {} feature sets seen, vision dropped {} frames and rejected {}",
+        "stopped after {:.1} s: the camera published {camera} frames, vision processed {processed}, dropped {} and rejected {}",
         started.elapsed().as_secs_f64(),
-        status.total,
         status.dropped,
         status.rejected
     );
@@ -185,49 +210,161 @@ fn stop(children: &mut [(&str, Child)]) -> bool {
     clean
 }
 
+/// One feature set's counters, as the status line compares them.
+#[derive(Clone, Copy)]
+struct Counters {
+    /// The camera's frame counter (the frame these features come from).
+    frame: u64,
+    /// When that frame was captured, ns.
+    capture_ns: u64,
+    /// Vision's count of frames processed.
+    processed: u64,
+    /// When vision published the set, ns.
+    published_ns: u64,
+}
+
+impl Counters {
+    fn of(f: &shm_schemas::FeatureSet) -> Self {
+        Self {
+            frame: f.frame_sequence,
+            capture_ns: f.times.capture_ns,
+            processed: f.frames_processed,
+            published_ns: f.times.published_ns,
+        }
+    }
+}
+
+/// Events per second from count `a` to count `b` at times `from_ns` to `to_ns`; None over no
+/// time or when the count went back (a restarted process).
+fn rate(a: u64, b: u64, from_ns: u64, to_ns: u64) -> Option<f64> {
+    (to_ns > from_ns && b >= a).then(|| (b - a) as f64 * 1e9 / (to_ns - from_ns) as f64)
+}
+
+/// The bus's part of the status line.
+struct BusLine {
+    /// " BUS FAULT (slave N)", " DRIVE FAULT (slave N)" or empty.
+    fault: String,
+    /// Cycles lost since the drives were first enabled.
+    lost: u64,
+    /// Cycles lost before that (the start-up, counted apart).
+    startup_lost: u64,
+    /// Round trip p99, µs.
+    roundtrip_p99_us: f64,
+}
+
 /// The figures of the status line.
 #[derive(Default)]
 struct Status {
-    window: u64,
-    total: u64,
+    /// The first feature set of the window (the newest of the window before).
+    first: Option<Counters>,
+    /// The newest feature set.
+    last: Option<Counters>,
     dropped: u64,
     rejected: u64,
     latency_ns: Vec<u64>,
     mode: String,
     stale: bool,
     error_px: f64,
-    /// Bus: fault text, lost cycles, round trip p99 (µs); None without figures yet.
-    bus: Option<(String, u64, f64)>,
+    /// Bus figures; None without figures yet.
+    bus: Option<BusLine>,
 }
 
 impl Status {
-    fn feature(&mut self, latency_ns: u64, dropped: u32, rejected: u32) {
-        self.dropped = dropped as u64;
-        self.rejected = rejected as u64;
-        self.window += 1;
-        self.total += 1;
-        self.latency_ns.push(latency_ns);
+    fn feature(&mut self, f: &shm_schemas::FeatureSet) {
+        self.dropped = f.frames_dropped as u64;
+        self.rejected = f.frames_rejected as u64;
+        let c = Counters::of(f);
+        // A restarted camera or vision counts from the start again: the window starts anew.
+        if self.last.is_some_and(|l| c.frame < l.frame || c.processed < l.processed) {
+            self.first = None;
+        }
+        self.first.get_or_insert(c);
+        self.last = Some(c);
+        self.latency_ns.push(f.times.published_ns.saturating_sub(f.times.capture_ns));
     }
 
-    fn line(&mut self, over: Duration) -> String {
+    /// The camera's and vision's own rates over the window: the change of their counters over
+    /// the time between their timestamps, not how many sets this sampling happened to see.
+    fn rates(&self) -> (Option<f64>, Option<f64>) {
+        match (self.first, self.last) {
+            (Some(a), Some(b)) => (
+                rate(a.frame, b.frame, a.capture_ns, b.capture_ns),
+                rate(a.processed, b.processed, a.published_ns, b.published_ns),
+            ),
+            _ => (None, None),
+        }
+    }
+
+    fn line(&mut self) -> String {
         self.latency_ns.sort_unstable();
         let median =
             self.latency_ns.get(self.latency_ns.len() / 2).map_or("-".into(), |l| format!("{:.1} ms", *l as f64 / 1e6));
         let bus = match &self.bus {
-            Some((fault, lost, p99)) => format!(" | bus{fault} lost {lost} round trip p99 {p99:.0} µs"),
+            Some(b) => {
+                let startup =
+                    if b.startup_lost > 0 { format!(" (+{} at start-up)", b.startup_lost) } else { String::new() };
+                format!(" | bus{} lost {}{startup} round trip p99 {:.0} µs", b.fault, b.lost, b.roundtrip_p99_us)
+            }
             None => String::new(),
         };
+        let fps = |r: Option<f64>| r.map_or("-".into(), |r| format!("{r:.1}"));
+        let (camera, vision) = self.rates();
+        // While the features are stale there is no feature error to show.
+        let error = if self.stale { "-".into() } else { format!("{:.2} px", self.error_px) };
         let line = format!(
-            "{:.1} fps | camera-to-features {median} | dropped {} rejected {} | control {}{} | error {:.2} px{bus}",
-            self.window as f64 / over.as_secs_f64(),
+            "camera {} fps, vision {} fps | camera-to-features {median} | dropped {} rejected {} | control {}{} | error {error}{bus}",
+            fps(camera),
+            fps(vision),
             self.dropped,
             self.rejected,
             if self.mode.is_empty() { "-" } else { &self.mode },
             if self.stale { " (stale features)" } else { "" },
-            self.error_px,
         );
-        self.window = 0;
+        // The next window starts where this one ended.
+        self.first = self.last;
         self.latency_ns.clear();
         line
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(frame: u64, capture_ms: u64, processed: u64, published_ms: u64) -> shm_schemas::FeatureSet {
+        let mut f = shm_schemas::FeatureSet::empty();
+        f.frame_sequence = frame;
+        f.times.capture_ns = capture_ms * 1_000_000;
+        f.frames_processed = processed;
+        f.times.published_ns = published_ms * 1_000_000;
+        f
+    }
+
+    #[test]
+    fn the_rates_are_the_processes_counters_not_the_sets_sampled() {
+        let mut s = Status::default();
+        // A 60 Hz camera, vision processing 5 of every 6 frames, sampled only now and then.
+        s.feature(&set(600, 10_000, 500, 10_005));
+        s.feature(&set(660, 11_000, 550, 11_005));
+        s.feature(&set(720, 12_000, 600, 12_005));
+        let (camera, vision) = s.rates();
+        assert!((camera.unwrap() - 60.0).abs() < 1e-9, "{camera:?}");
+        assert!((vision.unwrap() - 50.0).abs() < 1e-9, "{vision:?}");
+        assert!(s.line().starts_with("camera 60.0 fps, vision 50.0 fps |"));
+        // The next window starts at the newest set; one more second at the same rates.
+        s.feature(&set(780, 13_000, 650, 13_005));
+        assert!(s.line().starts_with("camera 60.0 fps, vision 50.0 fps |"));
+        // A restarted camera counts from 1 again: no rate until two sets of the new run.
+        s.feature(&set(1, 14_000, 700, 14_005));
+        assert_eq!(s.rates().0, None);
+    }
+
+    #[test]
+    fn stale_features_show_no_error() {
+        let mut s = Status { stale: true, error_px: 12.5, ..Status::default() };
+        let line = s.line();
+        assert!(line.ends_with("(stale features) | error -") && !line.contains("12.5"), "{line}");
+        s.stale = false;
+        assert!(s.line().contains("error 12.50 px"));
     }
 }

@@ -137,11 +137,30 @@ pub trait Drive {
     fn fault_text(&self) -> Option<String> {
         None
     }
-    /// Bus figures for the robot state: cycles with a lost working counter, round trip p99 in ns.
-    fn bus_figures(&mut self) -> (u64, u64) {
-        (0, 0)
+    /// Bus figures for the robot state: cycles with a lost working counter (after the start-up,
+    /// during it), round trip p99 in ns.
+    fn bus_figures(&mut self) -> BusFigures {
+        BusFigures::default()
+    }
+    /// Cycles with a lost working counter since start (cheap: read every cycle).
+    fn lost_cycles(&self) -> u64 {
+        0
     }
 }
+
+/// The bus's figures for the robot state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BusFigures {
+    /// Cycles with a wrong working counter since the drives were first enabled.
+    pub lost_cycles: u64,
+    /// Cycles with a wrong working counter before that.
+    pub startup_lost_cycles: u64,
+    /// 99th percentile of the round trip, ns.
+    pub roundtrip_p99_ns: u64,
+}
+
+/// How long a repeated condition must be gone before its spell is logged as over.
+const SPELL_SETTLE_NS: u64 = 2_000_000_000;
 
 /// An ideal arm: positions integrate the commanded velocity.
 #[derive(Clone, Debug)]
@@ -212,8 +231,16 @@ impl Drive for EthercatDrive {
         self.drives.fault().map(|f| f.to_string())
     }
 
-    fn bus_figures(&mut self) -> (u64, u64) {
-        (self.drives.lost_cycles, self.drives.timing.roundtrip.value_at_quantile(0.99))
+    fn bus_figures(&mut self) -> BusFigures {
+        BusFigures {
+            lost_cycles: self.drives.lost_cycles,
+            startup_lost_cycles: self.drives.startup_lost_cycles,
+            roundtrip_p99_ns: self.drives.timing.roundtrip.value_at_quantile(0.99),
+        }
+    }
+
+    fn lost_cycles(&self) -> u64 {
+        self.drives.lost_cycles
     }
 }
 
@@ -298,7 +325,10 @@ fn cycle(
     let mut state = RobotState::holding(home.into());
     let (mut q, mut qd) = (home, Joints::zeros());
     joints.write(q);
-    let mut was_fresh = false;
+    let mut fresh_once = false;
+    let mut stale = spells::Spell::new("features stale", SPELL_SETTLE_NS);
+    let mut lost = spells::Spell::new("bus cycles lost", SPELL_SETTLE_NS);
+    let mut lost_before = 0;
     let period_ns = cell.bus.cycle_us as u64 * 1000;
     // The cycle runs on this thread, with the configured scheduling.
     apply("control", &cell.processes.control);
@@ -325,22 +355,25 @@ fn cycle(
         }
         let ServoCommand { output: out, arrived_ns, capture_ns, frame_sequence } = *law_out.read();
         let fresh = arrived_ns > 0 && freshness.fresh(now, arrived_ns, capture_ns);
-        if fresh != was_fresh {
-            if fresh {
-                tracing::info!(frame_sequence, "features fresh: servo may act");
-            } else {
-                tracing::warn!(
-                    frame_sequence,
-                    age_ms = now.saturating_sub(capture_ns) as f64 / 1e6,
-                    "features stale: holding"
-                );
-            }
-            was_fresh = fresh;
+        if fresh && !fresh_once {
+            tracing::info!(frame_sequence, "features fresh: servo may act");
+            fresh_once = true;
         }
+        // Stale before the first features is the start, not a spell; a camera slower than
+        // its configured rate flickers between fresh and stale, and that is one spell.
+        let t = stale.observe(fresh_once && !fresh, now);
+        stale.log(
+            t,
+            format_args!("holding (frame {frame_sequence}, {:.1} ms old)", now.saturating_sub(capture_ns) as f64 / 1e6),
+        );
         let target = if fresh && ready && out.servoing { out.velocity } else { Joints::zeros() };
         let (limited, _) = limiter.limit(&q, &qd, &target);
         qd = limited;
         let d = drive.cycle(&qd);
+        let lost_now = drive.lost_cycles();
+        let t = if lost_now > lost_before { lost.event(now) } else { lost.settle(now) };
+        lost.log(t, format_args!("working counter wrong ({lost_now} cycles since start)"));
+        lost_before = lost_now;
         if recovering {
             watchdog.restore();
             recovering = false;
@@ -373,9 +406,10 @@ fn cycle(
             _ => Mode::Hold,
         } as u32;
         if cycles.is_multiple_of(1000) {
-            let (lost, roundtrip) = drive.bus_figures();
-            state.bus_lost_cycles = lost;
-            state.bus_roundtrip_p99_ns = roundtrip;
+            let bus = drive.bus_figures();
+            state.bus_lost_cycles = bus.lost_cycles;
+            state.bus_startup_lost_cycles = bus.startup_lost_cycles;
+            state.bus_roundtrip_p99_ns = bus.roundtrip_p99_ns;
             state.wakeup_latency_p99_ns = wakeup.value_at_quantile(0.99);
         }
         state.cycle_overruns = periodic.overruns;

@@ -35,7 +35,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     };
     let mut detector = Detector::new(cell.vision.detector_params(), threads, device)?;
     detector.prepare(cell.camera.width, cell.camera.height);
-    // Boxed: 70 kB is better off the stack; filled in place every frame.
+    // Boxed: 36 kB is better off the stack; filled in place every frame.
     let mut set = Box::new(FeatureSet::empty());
     ipc::systemd::ready("waiting for frames");
     tracing::info!(detector = %cell.vision.detector, threads, device = %detector.device(), "vision waiting for frames");
@@ -90,6 +90,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         let counts = reader.counts();
         set.frames_dropped = counts.dropped.min(u32::MAX as u64) as u32;
         set.frames_rejected = counts.rejected.min(u32::MAX as u64) as u32;
+        set.frames_processed = processed + 1;
         drop(frame);
         set.times.published_ns = now_ns();
         publisher.send_copy(*set).map_err(|e| ipc::IpcError::iceoryx("feature send", &e))?;

@@ -91,8 +91,12 @@ pub struct Drives {
     reset: bool,
     /// The operator's reset is being carried out: faulted drives get a fault reset.
     resetting: bool,
-    /// Cycles whose working counter was wrong, over the whole run.
+    /// Cycles whose working counter was wrong since every drive was first enabled.
     pub lost_cycles: u64,
+    /// Cycles whose working counter was wrong before that: the start-up, while the drives
+    /// enable and the other processes of the cell start beside the bus, counted apart so
+    /// that a healthy cell's lost count is 0.
+    pub startup_lost_cycles: u64,
     /// Attempts the last reconfiguration of the bus took (0 before any).
     pub recovery_attempts: u32,
     /// Timing of the exchanges.
@@ -126,6 +130,7 @@ impl Drives {
             reset: false,
             resetting: false,
             lost_cycles: 0,
+            startup_lost_cycles: 0,
             recovery_attempts: 0,
             timing: Timing::new(),
             cycle_ns,
@@ -230,7 +235,11 @@ impl Drives {
             }
         } else {
             self.bad_wkc += 1;
-            self.lost_cycles += 1;
+            if self.enabled_once.iter().all(|e| *e) {
+                self.lost_cycles += 1;
+            } else {
+                self.startup_lost_cycles += 1;
+            }
         }
         if self.fault.is_none() {
             self.detect(wkc);
