@@ -410,9 +410,13 @@ pub enum GainConfig {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ControlConfig {
-    /// `hold` (keep the arm still) or `ibvs` (servo on the target's corners).
-    #[serde(default = "default_law")]
-    pub law: String,
+    /// What drives the arm in Servo mode.
+    #[serde(default)]
+    pub law: LawKind,
+    /// What control does when it starts (also after a restart): stay disabled, or enable the
+    /// drives and hold. It never servoes without an operator's start.
+    #[serde(default)]
+    pub start: StartMode,
     /// The goal: the target in the camera frame (c*Mo).
     #[serde(default = "default_desired")]
     pub desired: Pose,
@@ -423,13 +427,46 @@ pub struct ControlConfig {
 
 impl Default for ControlConfig {
     fn default() -> Self {
-        Self { law: default_law(), desired: default_desired(), target_square_m: default_square() }
+        Self {
+            law: LawKind::default(),
+            start: StartMode::default(),
+            desired: default_desired(),
+            target_square_m: default_square(),
+        }
     }
 }
 
-fn default_law() -> String {
-    "hold".into()
+/// The control law (`control.law`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LawKind {
+    /// Keep the arm still.
+    #[default]
+    Hold,
+    /// Image-based visual servoing on the target's corners.
+    Ibvs,
 }
+
+impl std::fmt::Display for LawKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LawKind::Hold => "hold",
+            LawKind::Ibvs => "ibvs",
+        })
+    }
+}
+
+/// What control does at start (`control.start`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum StartMode {
+    /// Stay disabled until an operator enables the drives.
+    #[default]
+    Disabled,
+    /// Enable the drives and hold (never servo) at start.
+    Hold,
+}
+
 fn default_desired() -> Pose {
     Pose { translation_m: [0.0, 0.0, 0.4], theta_u_deg: [0.0, 0.0, 0.0] }
 }

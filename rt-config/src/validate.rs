@@ -47,9 +47,6 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
     vision_config(&c.vision)?;
     robot(&c.robot)?;
     servo_config(&c.servo)?;
-    if !matches!(c.control.law.as_str(), "hold" | "ibvs") {
-        fail("control.law", format!("{:?}", c.control.law), "\"hold\" or \"ibvs\"")?;
-    }
     target_pose("control.desired", &c.control.desired)?;
     positive("control.target_square_m", c.control.target_square_m)?;
     bus(&c.bus)?;

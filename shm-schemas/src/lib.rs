@@ -222,18 +222,51 @@ impl FeatureSet {
     }
 }
 
-/// What control is doing.
+/// What control is doing: one explicit state machine (see `docs/control.md`). Control
+/// starts in [`Mode::Disabled`], after a restart and after a fault reset too; only an
+/// operator's command moves the arm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Mode {
-    /// Holding position (waiting, or after a stop).
-    Hold = 1,
-    /// Servoing on the features.
-    Servo = 2,
-    /// Decelerating to zero after a fault.
-    QuickStop = 3,
-    /// Stopped on a fault, waiting for a reset.
-    Fault = 4,
+    /// Drives not in Operation enabled: nothing can move.
+    Disabled = 1,
+    /// Drives enabled, zero velocity (also while ramping down from Servo or Jog).
+    Hold = 2,
+    /// The IBVS law drives the arm.
+    Servo = 3,
+    /// The operator's jog drives the arm, as long as it is renewed (the deadman).
+    Jog = 4,
+    /// Decelerating to zero within the limits: an operator's stop, or a fault.
+    QuickStop = 5,
+    /// At rest on a fault, waiting for a reset.
+    Fault = 6,
+}
+
+impl Mode {
+    /// The mode of an integer field.
+    pub fn from_u32(value: u32) -> Result<Self, SchemaError> {
+        Ok(match value {
+            1 => Mode::Disabled,
+            2 => Mode::Hold,
+            3 => Mode::Servo,
+            4 => Mode::Jog,
+            5 => Mode::QuickStop,
+            6 => Mode::Fault,
+            value => return Err(SchemaError::BadValue { field: "robot mode", value }),
+        })
+    }
+
+    /// The mode as an operator reads it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Disabled => "disabled",
+            Mode::Hold => "hold",
+            Mode::Servo => "servo",
+            Mode::Jog => "jog",
+            Mode::QuickStop => "quick stop",
+            Mode::Fault => "fault",
+        }
+    }
 }
 
 /// Fault bits of [`RobotState::faults`].
@@ -286,16 +319,22 @@ pub struct RobotState {
     pub wakeup_latency_p99_ns: u64,
     /// 99th percentile of the bus round trip, ns (0 without a bus; every 1000 cycles).
     pub bus_roundtrip_p99_ns: u64,
-    /// Cycles whose working counter was wrong before the drives were first all enabled.
+    /// Cycles whose working counter was wrong in the bus's first second (its start-up).
     pub bus_startup_lost_cycles: u64,
+    /// Each drive's CiA 402 state (`cia402::State` as its integer value; 0 without a bus).
+    pub drive_states: [u16; JOINTS],
+    /// Each drive's last error code (0x603F; 0 for none).
+    pub drive_error_codes: [u16; JOINTS],
+    /// The result of the last operator command control took.
+    pub last_command: CommandResult,
 }
 
 impl RobotState {
-    /// A holding state at rest at `q` (schema filled in).
-    pub const fn holding(q: [f64; JOINTS]) -> Self {
+    /// A disabled state at rest at `q` (schema filled in).
+    pub const fn disabled(q: [f64; JOINTS]) -> Self {
         Self {
             schema: SCHEMA_VERSION,
-            mode: Mode::Hold as u32,
+            mode: Mode::Disabled as u32,
             sequence: 0,
             time_ns: 0,
             joint_positions: q,
@@ -310,18 +349,15 @@ impl RobotState {
             wakeup_latency_p99_ns: 0,
             bus_roundtrip_p99_ns: 0,
             bus_startup_lost_cycles: 0,
+            drive_states: [0; JOINTS],
+            drive_error_codes: [0; JOINTS],
+            last_command: CommandResult::NONE,
         }
     }
 
     /// The mode, if the field holds a known one.
     pub fn mode(&self) -> Result<Mode, SchemaError> {
-        match self.mode {
-            1 => Ok(Mode::Hold),
-            2 => Ok(Mode::Servo),
-            3 => Ok(Mode::QuickStop),
-            4 => Ok(Mode::Fault),
-            value => Err(SchemaError::BadValue { field: "robot mode", value }),
-        }
+        Mode::from_u32(self.mode)
     }
 }
 
@@ -329,18 +365,84 @@ impl RobotState {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
 pub enum CommandKind {
-    /// Start servoing.
-    Start = 1,
-    /// Ramp to zero and hold.
-    Stop = 2,
-    /// Hold where you are.
-    Hold = 3,
-    /// Replace the desired features.
-    SetDesiredFeatures = 4,
-    /// Replace the desired camera pose relative to the target.
-    SetDesiredPose = 5,
-    /// Clear a fault and re-enable.
+    /// Enable the drives: Disabled -> Hold.
+    Enable = 1,
+    /// Ramp to zero, then disable the drives: -> Disabled.
+    Disable = 2,
+    /// Servo on the features: Hold -> Servo.
+    Start = 3,
+    /// Ramp to zero and hold: Servo or Jog -> Hold.
+    Hold = 4,
+    /// Quick stop: decelerate to zero within the limits, then disable: -> QuickStop -> Disabled.
+    Stop = 5,
+    /// Clear a fault: Fault -> Disabled (the drives are not enabled again).
     Reset = 6,
+    /// The current features become the desired ones.
+    Teach = 7,
+    /// The desired features from the target's pose in the camera frame (`pose`).
+    SetDesiredPose = 8,
+    /// The desired features in pixels (`desired`, `desired_count`).
+    SetDesiredFeatures = 9,
+    /// A constant gain λ (`values[0]`).
+    SetGain = 10,
+    /// Jog at `values` (joint rad/s, or camera twist m/s and rad/s by `jog_frame`) for
+    /// [`JOG_VALID_NS`]; a jog not renewed in time ramps to zero.
+    Jog = 11,
+}
+
+impl CommandKind {
+    /// Every kind, in the order of their values.
+    pub const ALL: [CommandKind; 11] = [
+        CommandKind::Enable,
+        CommandKind::Disable,
+        CommandKind::Start,
+        CommandKind::Hold,
+        CommandKind::Stop,
+        CommandKind::Reset,
+        CommandKind::Teach,
+        CommandKind::SetDesiredPose,
+        CommandKind::SetDesiredFeatures,
+        CommandKind::SetGain,
+        CommandKind::Jog,
+    ];
+
+    /// The kind of an integer field.
+    pub fn from_u32(value: u32) -> Result<Self, SchemaError> {
+        Self::ALL
+            .get((value as usize).wrapping_sub(1))
+            .copied()
+            .ok_or(SchemaError::BadValue { field: "command kind", value })
+    }
+
+    /// The command as `ravs cmd` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            CommandKind::Enable => "enable",
+            CommandKind::Disable => "disable",
+            CommandKind::Start => "start",
+            CommandKind::Hold => "hold",
+            CommandKind::Stop => "stop",
+            CommandKind::Reset => "reset",
+            CommandKind::Teach => "teach",
+            CommandKind::SetDesiredPose => "target",
+            CommandKind::SetDesiredFeatures => "features",
+            CommandKind::SetGain => "gain",
+            CommandKind::Jog => "jog",
+        }
+    }
+}
+
+/// How long one jog command moves the arm, ns: the deadman's period.
+pub const JOG_VALID_NS: u64 = 100_000_000;
+
+/// The frame of a jog's velocities.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum JogFrame {
+    /// Joint velocities, rad/s.
+    Joint = 0,
+    /// The camera's twist in its own frame: vx, vy, vz (m/s), wx, wy, wz (rad/s).
+    Camera = 1,
 }
 
 /// An operator command.
@@ -351,42 +453,170 @@ pub struct OperatorCommand {
     pub schema: u32,
     /// [`CommandKind`] as its integer value.
     pub kind: u32,
-    /// Counter of commands from this operator.
+    /// Identifies the command: its result carries the same number (unique per sender; see
+    /// [`OperatorCommand::new`]).
     pub sequence: u64,
     /// Desired features in use, for `SetDesiredFeatures`.
     pub desired_count: u32,
-    /// Padding kept zero, so the layout has no implicit holes.
-    pub reserved: u32,
+    /// [`JogFrame`] of a jog, as its integer value.
+    pub jog_frame: u32,
     /// Desired features, pixels (x, y).
     pub desired: [[f32; 2]; MAX_DESIRED],
-    /// Desired camera pose for `SetDesiredPose`: translation (m) then unit quaternion (x, y, z, w).
-    pub desired_pose: [f64; 7],
+    /// The target's pose in the camera frame for `SetDesiredPose`: translation (m), then the
+    /// rotation as θu (rad).
+    pub pose: [f64; 6],
+    /// `SetGain`: λ in `values[0]`; `Jog`: the six velocities.
+    pub values: [f64; 6],
 }
 
 impl OperatorCommand {
-    /// A command of `kind` with no payload (schema filled in, sequence 0).
-    pub const fn new(kind: CommandKind) -> Self {
+    /// A command of `kind` with no payload (schema filled in) and `sequence`.
+    pub const fn new(kind: CommandKind, sequence: u64) -> Self {
         Self {
             schema: SCHEMA_VERSION,
             kind: kind as u32,
-            sequence: 0,
+            sequence,
             desired_count: 0,
-            reserved: 0,
+            jog_frame: JogFrame::Joint as u32,
             desired: [[0.0; 2]; MAX_DESIRED],
-            desired_pose: [0.0; 7],
+            pose: [0.0; 6],
+            values: [0.0; 6],
         }
     }
 
     /// The kind, if the field holds a known one.
     pub fn kind(&self) -> Result<CommandKind, SchemaError> {
-        match self.kind {
-            1 => Ok(CommandKind::Start),
-            2 => Ok(CommandKind::Stop),
-            3 => Ok(CommandKind::Hold),
-            4 => Ok(CommandKind::SetDesiredFeatures),
-            5 => Ok(CommandKind::SetDesiredPose),
-            6 => Ok(CommandKind::Reset),
-            value => Err(SchemaError::BadValue { field: "command kind", value }),
+        CommandKind::from_u32(self.kind)
+    }
+
+    /// The jog frame, if the field holds a known one.
+    pub fn jog_frame(&self) -> Result<JogFrame, SchemaError> {
+        match self.jog_frame {
+            0 => Ok(JogFrame::Joint),
+            1 => Ok(JogFrame::Camera),
+            value => Err(SchemaError::BadValue { field: "jog frame", value }),
         }
+    }
+}
+
+/// Why control refused a command (0 in [`CommandResult::outcome`] is accepted).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Refusal {
+    /// The drives are not enabled (send enable first).
+    NotEnabled = 1,
+    /// A fault is active (reset first).
+    FaultActive = 2,
+    /// There are no fresh features (camera or vision not running, or the target not seen).
+    NoFeatures = 3,
+    /// A point of the target would be behind the camera.
+    BehindCamera = 4,
+    /// A point of the target would be outside the image.
+    OutsideImage = 5,
+    /// A jog beyond a joint's limits (its speed, or towards a limit it stands at).
+    BeyondLimits = 6,
+    /// A value is not a number (NaN or infinite).
+    NotANumber = 7,
+    /// A value is out of its range.
+    OutOfRange = 8,
+    /// Not in this mode (the reason says which one is needed).
+    WrongMode = 9,
+    /// The command is not one control knows, or not of this schema.
+    Malformed = 10,
+    /// The law has no such option (e.g. the hold law cannot be taught).
+    Unsupported = 11,
+}
+
+impl Refusal {
+    /// The refusal of an integer field (None for 0, accepted, or an unknown value).
+    pub fn from_u32(value: u32) -> Option<Self> {
+        use Refusal::*;
+        [
+            NotEnabled,
+            FaultActive,
+            NoFeatures,
+            BehindCamera,
+            OutsideImage,
+            BeyondLimits,
+            NotANumber,
+            OutOfRange,
+            WrongMode,
+            Malformed,
+            Unsupported,
+        ]
+        .get((value as usize).wrapping_sub(1))
+        .copied()
+    }
+}
+
+/// Bytes of a result's reason text (UTF-8, zero padded).
+pub const REASON_BYTES: usize = 112;
+
+/// What control did with one operator command.
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct CommandResult {
+    /// [`SCHEMA_VERSION`] of the writer.
+    pub schema: u32,
+    /// [`CommandKind`] of the command, as its integer value (0: no command yet).
+    pub kind: u32,
+    /// The command's sequence.
+    pub sequence: u64,
+    /// 0 accepted, else a [`Refusal`] as its integer value.
+    pub outcome: u32,
+    /// Bytes of `reason` in use.
+    pub reason_len: u32,
+    /// Why it was refused (or what accepting it does), UTF-8.
+    pub reason: [u8; REASON_BYTES],
+}
+
+impl CommandResult {
+    /// No command taken yet.
+    pub const NONE: Self =
+        Self { schema: SCHEMA_VERSION, kind: 0, sequence: 0, outcome: 0, reason_len: 0, reason: [0; REASON_BYTES] };
+
+    /// The result `outcome` of command `kind` number `sequence`, with `reason` written in place
+    /// (nothing allocated: control writes it on its cycle), cut at a character boundary to fit.
+    pub fn new(kind: u32, sequence: u64, outcome: Option<Refusal>, reason: std::fmt::Arguments<'_>) -> Self {
+        /// Writes into the reason bytes, dropping what does not fit.
+        struct Fill<'a>(&'a mut [u8; REASON_BYTES], usize);
+        impl std::fmt::Write for Fill<'_> {
+            fn write_str(&mut self, s: &str) -> std::fmt::Result {
+                let room = REASON_BYTES - self.1;
+                let mut n = s.len().min(room);
+                while !s.is_char_boundary(n) {
+                    n -= 1;
+                }
+                self.0[self.1..self.1 + n].copy_from_slice(&s.as_bytes()[..n]);
+                self.1 += n;
+                Ok(())
+            }
+        }
+        let mut r = Self { kind, sequence, outcome: outcome.map_or(0, |o| o as u32), ..Self::NONE };
+        let mut fill = Fill(&mut r.reason, 0);
+        let _ = std::fmt::Write::write_fmt(&mut fill, reason);
+        r.reason_len = fill.1 as u32;
+        r
+    }
+
+    /// The command's kind, if the field holds a known one.
+    pub fn kind(&self) -> Result<CommandKind, SchemaError> {
+        CommandKind::from_u32(self.kind)
+    }
+
+    /// Why it was refused (None when accepted or unknown).
+    pub fn refusal(&self) -> Option<Refusal> {
+        Refusal::from_u32(self.outcome)
+    }
+
+    /// Whether the command was accepted.
+    pub fn accepted(&self) -> bool {
+        self.outcome == 0
+    }
+
+    /// The reason text (empty when it is not valid UTF-8).
+    pub fn reason(&self) -> &str {
+        let n = (self.reason_len as usize).min(REASON_BYTES);
+        std::str::from_utf8(&self.reason[..n]).unwrap_or("")
     }
 }

@@ -33,10 +33,16 @@ fn layouts_are_pinned() {
     assert_eq!(offset_of!(RobotState, joint_positions), 24);
     assert_eq!(offset_of!(RobotState, servo_error_px), 24 + 96);
     assert_eq!(offset_of!(RobotState, cycle_overruns), 152);
-    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (192, 8));
+    assert_eq!(offset_of!(RobotState, bus_startup_lost_cycles), 184);
+    assert_eq!(offset_of!(RobotState, drive_states), 192);
+    assert_eq!(offset_of!(RobotState, drive_error_codes), 204);
+    assert_eq!(offset_of!(RobotState, last_command), 216);
+    assert_eq!((size_of::<CommandResult>(), align_of::<CommandResult>()), (24 + REASON_BYTES, 8));
+    assert_eq!((size_of::<RobotState>(), align_of::<RobotState>()), (216 + 24 + REASON_BYTES, 8));
     assert_eq!(offset_of!(OperatorCommand, desired), 24);
-    assert_eq!(offset_of!(OperatorCommand, desired_pose), 24 + 8 * MAX_DESIRED);
-    assert_eq!(size_of::<OperatorCommand>(), 24 + 8 * MAX_DESIRED + 56);
+    assert_eq!(offset_of!(OperatorCommand, pose), 24 + 8 * MAX_DESIRED);
+    assert_eq!(offset_of!(OperatorCommand, values), 24 + 8 * MAX_DESIRED + 48);
+    assert_eq!(size_of::<OperatorCommand>(), 24 + 8 * MAX_DESIRED + 96);
 }
 
 fn header(format: u32, w: u32, h: u32, stride: u32) -> FrameHeader {
@@ -93,21 +99,50 @@ fn untrusted_enums_are_checked() {
         feature_frame_sequence: 0,
         feature_age_ns: 0,
         faults: faults::STALE_FEATURES,
-        ..RobotState::holding([0.0; JOINTS])
+        ..RobotState::disabled([0.0; JOINTS])
     };
     assert_eq!(s.mode().unwrap_err(), SchemaError::BadValue { field: "robot mode", value: 9 });
-    assert_eq!(RobotState { mode: 2, ..s }.mode(), Ok(Mode::Servo));
-    let c = OperatorCommand {
-        schema: SCHEMA_VERSION,
-        kind: 6,
-        sequence: 1,
-        desired_count: 0,
-        reserved: 0,
-        desired: [[0.0; 2]; MAX_DESIRED],
-        desired_pose: [0.0; 7],
-    };
+    assert_eq!(RobotState { mode: 3, ..s }.mode(), Ok(Mode::Servo));
+    assert_eq!(RobotState::disabled([0.0; JOINTS]).mode(), Ok(Mode::Disabled));
+    for m in 1..=6 {
+        assert_eq!(Mode::from_u32(m).unwrap() as u32, m);
+    }
+    assert!(Mode::from_u32(0).is_err() && Mode::from_u32(7).is_err());
+    let c = OperatorCommand { kind: 6, ..OperatorCommand::new(CommandKind::Enable, 1) };
     assert_eq!(c.kind(), Ok(CommandKind::Reset));
     assert!(OperatorCommand { kind: 0, ..c }.kind().is_err());
+    assert!(OperatorCommand { kind: 12, ..c }.kind().is_err());
+    for (i, k) in CommandKind::ALL.iter().enumerate() {
+        assert_eq!(*k as usize, i + 1, "{k:?}");
+        assert_eq!(CommandKind::from_u32(*k as u32), Ok(*k));
+    }
+    assert_eq!(
+        OperatorCommand { jog_frame: 2, ..c }.jog_frame().unwrap_err().to_string(),
+        "jog frame = 2 is not a valid value"
+    );
+    for v in 1..=11 {
+        assert_eq!(Refusal::from_u32(v).unwrap() as u32, v);
+    }
+    assert_eq!(Refusal::from_u32(0), None);
+}
+
+#[test]
+fn command_results_carry_their_reason_cut_to_fit() {
+    let r = CommandResult::new(3, 42, Some(Refusal::NotEnabled), format_args!("not enabled: send {} first", "enable"));
+    assert!(!r.accepted());
+    assert_eq!((r.kind, r.sequence, r.reason()), (3, 42, "not enabled: send enable first"));
+    let ok = CommandResult::new(1, 7, None, format_args!(""));
+    assert!(ok.accepted() && ok.reason().is_empty());
+    // A reason longer than the field is cut at a character boundary, never mid-character.
+    let long = "é".repeat(REASON_BYTES);
+    let r = CommandResult::new(1, 1, Some(Refusal::OutOfRange), format_args!("{long}"));
+    assert_eq!(r.reason().len(), REASON_BYTES);
+    assert_eq!(r.reason(), &long[..REASON_BYTES]);
+    let r = CommandResult::new(1, 1, Some(Refusal::OutOfRange), format_args!("x{long}"));
+    assert_eq!(r.reason().len(), REASON_BYTES - 1, "a 2-byte character does not fit in the last byte");
+    // A garbled length from a peer is clamped, and bad UTF-8 reads as empty.
+    let bad = CommandResult { reason_len: 9999, reason: [0xff; REASON_BYTES], ..r };
+    assert_eq!(bad.reason(), "");
 }
 
 #[test]

@@ -56,6 +56,7 @@ fn enabled_drives(tag: &str, tolerance: u32) -> (MockBus, Drives) {
     let bus = MockBus::up(tag, &[]);
     let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
     let mut d = Drives::new(master, demo_axes(), CYCLE_NS, tolerance).unwrap();
+    d.set_enabled(true);
     until_ready(&mut d, 50);
     (bus, d)
 }
@@ -151,6 +152,12 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     }
     let ax = demo_axes();
     let mut d = Drives::new(master, ax, CYCLE_NS, 20).unwrap();
+    // A new Drives enables nothing on its own.
+    for _ in 0..20 {
+        assert!(!d.cycle(&[0.0; AXES]).ready);
+    }
+    assert!(d.states().iter().all(|s| *s != cia402::State::OperationEnabled), "{:?}", d.states());
+    d.set_enabled(true);
     let start = d.setpoints();
     let enabling = until_ready(&mut d, 50);
     assert!(enabling <= 6, "CiA 402 enabling took {enabling} cycles");
@@ -182,7 +189,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
         assert!(worst[i] < 0.5 * window, "joint {}: following error {} rad (window {window})", i + 1, worst[i]);
         assert!(worst[i] > 0.0, "joint {}: encoder never differed from the setpoint: is it read?", i + 1);
     }
-    assert!(d.lost_cycles < 20, "{} cycles lost on an idle bus", d.lost_cycles);
+    assert!(d.all_lost_cycles() < 20, "{} cycles lost on an idle bus", d.all_lost_cycles());
 }
 
 #[test]
@@ -237,35 +244,84 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
     }
 }
 
+/// Runs `phase` until one attempt passes, at most [`ATTEMPTS`]: the software slave shares
+/// two cores with everything else, and a host stall of a few ms (no frame answered, then
+/// several at once) is as many bad cycles in a row as the tolerance, a fault that the
+/// implementation under test did not cause. A phase that fails every time fails the test
+/// with each attempt's reason; between attempts the drives are reset and enabled again.
+fn with_attempts<T>(d: &mut Drives, what: &str, mut phase: impl FnMut(&mut Drives) -> Result<T, String>) -> T {
+    let mut failed = Vec::new();
+    loop {
+        match phase(d) {
+            Ok(v) => {
+                if !failed.is_empty() {
+                    eprintln!("{what}: passed on attempt {} after {failed:?}", failed.len() + 1);
+                }
+                return v;
+            }
+            Err(e) => failed.push(e),
+        }
+        assert!(failed.len() < ATTEMPTS, "{what}: failed {ATTEMPTS} attempts: {failed:?}");
+        d.request_reset();
+        until_ready(d, 2000);
+    }
+}
+
+/// Attempts of a phase that a host stall can spoil (see [`with_attempts`]).
+const ATTEMPTS: usize = 3;
+
+/// A counter of the mock's status line.
+fn mock_count(bus: &MockBus, key: &str) -> u64 {
+    let status = bus.inject("status");
+    status
+        .split_whitespace()
+        .skip_while(|w| *w != key)
+        .nth(1)
+        .and_then(|n| n.trim_end_matches(';').parse().ok())
+        .unwrap_or_else(|| panic!("no {key} in {status}"))
+}
+
 #[test]
 fn one_percent_frame_loss_is_counted_without_a_fault_reaction_and_late_frames_are_lost() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let (bus, mut d) = enabled_drives("loss", 3);
     assert!(bus.inject("drop 0.01").starts_with("ok"));
-    for _ in 0..3000 {
-        let out = d.cycle(&[0.05; AXES]);
-        assert!(out.fault.is_none(), "a fault on 1% loss: {:?}", out.fault);
-    }
-    let status = bus.inject("status");
-    let dropped: u64 = status.split_whitespace().skip_while(|w| *w != "dropped").nth(1).unwrap().parse().unwrap();
-    assert!((10..=70).contains(&dropped), "{status}");
-    assert!(d.lost_cycles >= dropped && d.lost_cycles <= dropped + 10, "lost {} for {dropped} dropped", d.lost_cycles);
+    with_attempts(&mut d, "1% loss", |d| {
+        let (dropped_before, lost_before) = (mock_count(&bus, "dropped"), d.all_lost_cycles());
+        for _ in 0..3000 {
+            let out = d.cycle(&[0.05; AXES]);
+            if let Some(f) = out.fault {
+                return Err(format!("a fault on 1% loss: {f}"));
+            }
+        }
+        let dropped = mock_count(&bus, "dropped") - dropped_before;
+        let lost = d.all_lost_cycles() - lost_before;
+        assert!((10..=70).contains(&dropped), "{dropped} of 3000 dropped at 1%");
+        // Every dropped frame is a lost cycle; a few more are the host's.
+        assert!(lost >= dropped && lost <= dropped + 10, "lost {lost} for {dropped} dropped");
+        Ok(())
+    });
     // Late answers: 100 µs late is still in time; 1.5 ms late is past the 750 µs timeout and
     // lost (a blocking recv would wait out a jiffy, 4 ms at HZ=250, and take it). 100 µs falls
-    // in the master's spin: an answer after the spin wakes it from ppoll, and on this VM that
+    // in the master's spin: an answer after the spin wakes it from ppoll, and on a VM that
     // wake-up alone can take longer than the timeout (a 300 µs sleep took 600 µs median and
-    // over 1 ms one time in ten), so three in a row were a fault in some runs.
+    // over 1 ms one time in ten), so three in a row are a fault now and then.
     assert!(bus.inject("drop 0").starts_with("ok") && bus.inject("delay 1 100").starts_with("ok"));
-    let mut in_time = 0;
-    for _ in 0..100 {
-        let out = d.cycle(&[0.0; AXES]);
-        assert!(out.fault.is_none(), "{out:?}");
-        if out.wkc_ok {
-            assert!(out.roundtrip_ns >= 100_000, "{out:?}");
-            in_time += 1;
+    let in_time = with_attempts(&mut d, "100 µs late", |d| {
+        let mut in_time = 0;
+        for _ in 0..100 {
+            let out = d.cycle(&[0.0; AXES]);
+            if let Some(f) = out.fault {
+                return Err(format!("a fault on answers 100 µs late: {f}"));
+            }
+            if out.wkc_ok {
+                assert!(out.roundtrip_ns >= 100_000, "{out:?}");
+                in_time += 1;
+            }
         }
-    }
-    // This VM stalls now and then: a frame may still be lost on the way.
+        Ok(in_time)
+    });
+    // A frame may still be lost on the way when the host stalls.
     assert!(in_time >= 95, "{in_time} of 100 delayed frames in time");
     assert!(bus.inject("delay 1 1500").starts_with("ok"));
     let fault = (0..20).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("late frames made no fault");
@@ -350,7 +406,7 @@ fn frames_that_queued_behind_a_stalled_mock_are_left_unanswered() {
             .parse()
             .unwrap()
     };
-    let (stale_before, lost_before) = (stale(), d.lost_cycles);
+    let (stale_before, lost_before) = (stale(), d.all_lost_cycles());
     // The mock stops reading for 50 ms, as when the host takes its CPU away: the master's
     // frames queue in its socket, and each cycle waits out its 750 µs.
     assert!(bus.inject("stall 50").starts_with("ok"));
@@ -359,14 +415,14 @@ fn frames_that_queued_behind_a_stalled_mock_are_left_unanswered() {
         let out = d.cycle(&[0.0; AXES]);
         assert!(out.fault.is_none(), "{:?}", out.fault);
         good_in_a_row = if out.wkc_ok { good_in_a_row + 1 } else { 0 };
-        if good_in_a_row == 50 && d.lost_cycles > lost_before {
+        if good_in_a_row == 50 && d.all_lost_cycles() > lost_before {
             break;
         }
     }
     assert_eq!(good_in_a_row, 50, "the bus did not come back after the stall");
     // Every frame older than 2 ms when the mock came back went unanswered: only the last few
     // of the stall (and none of those after it) were answered, too late for their cycles.
-    let (stale, lost) = (stale() - stale_before, d.lost_cycles - lost_before);
+    let (stale, lost) = (stale() - stale_before, d.all_lost_cycles() - lost_before);
     assert!(lost >= 20, "only {lost} cycles lost in a 50 ms stall");
     assert!(stale <= lost && stale + 5 >= lost, "{stale} frames left unanswered of {lost} lost");
 }

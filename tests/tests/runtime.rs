@@ -196,6 +196,13 @@ fn frames_of_every_size_reach_vision_intact_and_features_match() {
     }
 }
 
+/// Sends `kind` to the running cell and wants it accepted.
+fn operate(op: &mut ipc::Operator, kind: shm_schemas::CommandKind) {
+    let c = op.command(kind);
+    let r = op.send(c, Duration::from_secs(10)).unwrap();
+    assert!(r.accepted(), "{kind:?} refused: {}", r.reason());
+}
+
 fn fresh(s: &RobotState) -> bool {
     s.faults & faults::STALE_FEATURES == 0
 }
@@ -217,6 +224,13 @@ fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow(
     let mut camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
     let first = next(&fresh);
     assert_eq!(first.schema, SCHEMA_VERSION);
+    assert_eq!(first.mode, shm_schemas::Mode::Disabled as u32, "control starts disabled");
+    // The operator enables the drives and starts the servo.
+    let mut op = ipc::Operator::new(&observer).unwrap();
+    operate(&mut op, shm_schemas::CommandKind::Enable);
+    next(&|s| s.mode == shm_schemas::Mode::Hold as u32);
+    operate(&mut op, shm_schemas::CommandKind::Start);
+    next(&|s| s.mode == shm_schemas::Mode::Servo as u32 && s.joint_velocities.iter().any(|v| *v != 0.0));
     let period_ns = (1e9 / cell.camera.rate_hz) as u64;
     // SIGKILL vision: control must call the features stale within two frame periods of the
     // last ones (plus scheduling slack on a shared machine) and hold.
@@ -228,7 +242,8 @@ fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow(
         "stale after {} ms",
         (stale.time_ns - killed) as f64 / 1e6
     );
-    assert_eq!(stale.mode, shm_schemas::Mode::Hold as u32);
+    // Still servoing in mode, but holding: stale features move nothing.
+    assert_eq!(stale.mode, shm_schemas::Mode::Servo as u32);
     // Holding: the joints ramp to rest within their acceleration limits (under 0.5 s here).
     let still = next(&|s| s.joint_velocities.iter().all(|v| *v == 0.0));
     assert!(
@@ -309,7 +324,7 @@ fn ravs_run_starts_all_three_shows_status_and_stops_them() {
     let d = scratch("run");
     let (path, _) = config(&d, "run", &[]);
     let o = Command::new(ravs_binary())
-        .args(["run", "--seconds", "6", "--config", path.to_str().unwrap()])
+        .args(["run", "--start", "--seconds", "6", "--config", path.to_str().unwrap()])
         .env("RAVS_LOG", "info")
         .output()
         .unwrap();
@@ -323,6 +338,9 @@ fn ravs_run_starts_all_three_shows_status_and_stops_them() {
             && l.contains(" px")),
         "{out}"
     );
+    // --start: the operator's enable and start, so the demo servoes by itself.
+    assert!(err.contains("--start: servoing"), "{err}");
+    assert!(out.lines().any(|l| l.contains("| control servo |")), "{out}");
     // The summary's counts are the processes' own (from the last feature set), not what the
     // launcher's sampling saw: they agree with what camera and vision log as they stop, within
     // 1% (at least 3 frames: those published between the last sample and the stop).
@@ -355,7 +373,7 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
         .replacen("drive = \"simulated\"", "drive = \"ethercat\"", 1)
         .replacen("interface = \"ravs-bus0\"", &format!("interface = \"ravs-{bus}0\""), 1);
     std::fs::write(&path, text).unwrap();
-    assert_eq!(cell.control.law, "ibvs");
+    assert_eq!(cell.control.law, rt_config::LawKind::Ibvs);
     let up = Command::new(ravs_binary())
         .args(["bus", "up", "--name", &bus, "--config", path.to_str().unwrap()])
         .output()
@@ -371,7 +389,6 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     let _down = Down(bus.clone());
     let observer = Services::open("test-observer", &cell).unwrap();
     let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
-    let commands = observer.commands().unwrap().publisher_builder().create().unwrap();
     let control = Proc::start("ravs-control", &path, d.join("control.log"));
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
@@ -398,6 +415,15 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
             std::thread::sleep(Duration::from_millis(1));
         }
     };
+    // Nothing moves until the operator enables the drives and starts the servo.
+    let disabled = state("control up, disabled", Duration::from_secs(60), &|s| {
+        s.mode == shm_schemas::Mode::Disabled as u32 && fresh(s)
+    });
+    let mut op = ipc::Operator::new(&observer).unwrap();
+    operate(&mut op, shm_schemas::CommandKind::Enable);
+    let held = state("drives enabled, holding", Duration::from_secs(10), &|s| s.mode == shm_schemas::Mode::Hold as u32);
+    assert_eq!(held.joint_positions, disabled.joint_positions, "enabling moved the arm");
+    operate(&mut op, shm_schemas::CommandKind::Start);
     let servoing = state("servoing", Duration::from_secs(60), &|s| servo(s) && s.servo_error_px > 5.0);
     let done = state("convergence below 0.5 px", Duration::from_secs(90), &|s| servo(s) && s.servo_error_px < 0.5);
     let moved = (0..6).map(|j| (done.joint_positions[j] - servoing.joint_positions[j]).abs()).fold(0.0, f64::max);
@@ -411,9 +437,14 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     assert!(stopped.joint_velocities.iter().all(|v| *v == 0.0));
     // Back in, and the operator's reset: the bus is configured again and servoing resumes.
     mock_slave::send_command(&control_socket, "plug 5").unwrap();
-    let mut reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
-    reset.sequence = 1;
-    commands.send_copy(reset).unwrap();
+    operate(&mut op, shm_schemas::CommandKind::Reset);
+    // After a reset the drives stay disabled: the operator enables and starts again.
+    state("disabled after the reset", Duration::from_secs(20), &|s| {
+        s.mode == shm_schemas::Mode::Disabled as u32 && s.faults & shm_schemas::faults::BUS == 0
+    });
+    operate(&mut op, shm_schemas::CommandKind::Enable);
+    state("holding after enable", Duration::from_secs(10), &|s| s.mode == shm_schemas::Mode::Hold as u32);
+    operate(&mut op, shm_schemas::CommandKind::Start);
     state("servoing after the reset", Duration::from_secs(20), &|s| {
         servo(s) && s.faults & shm_schemas::faults::BUS == 0
     });
@@ -446,7 +477,7 @@ fn ravs_run_reports_a_process_that_dies_and_stops_the_others() {
 
 #[test]
 fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
-    use cell::control::{Law, LawOutput};
+    use cell::law::{Law, LawOutput};
     use std::sync::atomic::{AtomicU64, Ordering};
     use std::sync::{Arc, Mutex};
     /// A law that takes 20 ms per feature set (its sleep stands for the computation): in the
@@ -462,6 +493,9 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
             self.calls.fetch_add(1, Ordering::SeqCst);
             let velocity = kinematics::Joints::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0);
             LawOutput { velocity, error_px: 1.0, servoing: true, faults: 0 }
+        }
+        fn servoes(&self) -> bool {
+            true
         }
     }
     let d = scratch("slow-law");
@@ -481,6 +515,8 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
         let control = s.spawn(|| cell::control::run(&cell, &shutdown, &mut law, Some(CYCLES)));
         let mut set = FeatureSet::empty();
         let (mut servoed, mut cycle) = (false, 0);
+        let mut op = ipc::Operator::new(&vision).unwrap();
+        let mut mode = 0;
         while !control.is_finished() {
             // The next feature set once the law took the last one, or 100 cycles on (one sent
             // before the servo thread listened is not taken).
@@ -489,9 +525,25 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
             set.times.capture_ns = now_ns();
             features.send_copy(set).unwrap();
             ready.notify().unwrap();
+            // The operator's enable, then start once the law's output is fresh (a start before
+            // is refused, and sent again with the next set).
+            let kind = match shm_schemas::Mode::from_u32(mode) {
+                Ok(shm_schemas::Mode::Disabled) => Some(shm_schemas::CommandKind::Enable),
+                Ok(shm_schemas::Mode::Hold) if calls.load(Ordering::SeqCst) > 0 => {
+                    Some(shm_schemas::CommandKind::Start)
+                }
+                _ => None,
+            };
+            if let Some(k) = kind
+                && !control.is_finished()
+            {
+                let c = op.command(k);
+                let _ = op.send(c, Duration::from_millis(200));
+            }
             while calls.load(Ordering::SeqCst) == before && cycle < sent_at + 100 && !control.is_finished() {
                 if let Some(st) = states.receive().unwrap() {
                     cycle = st.sequence;
+                    mode = st.mode;
                     servoed |= st.mode == shm_schemas::Mode::Servo as u32 && st.joint_velocities[0] > 0.0;
                 }
                 std::thread::yield_now();
@@ -507,4 +559,167 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
     assert!(n >= 20, "the law ran {n} times in {elapsed:?}");
     assert!(threads.lock().unwrap().iter().all(|t| t == "servo"), "{:?}", threads.lock().unwrap());
     assert!(servoed, "the law's command never moved the arm");
+}
+
+/// `ravs cmd ARGS` against the cell at `config`: (exit code, stdout, stderr).
+fn cmd(config: &Path, args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(ravs_binary())
+        .arg("cmd")
+        .args(args)
+        .arg("--config")
+        .arg(config)
+        .env("RAVS_LOG", "warn")
+        .output()
+        .unwrap();
+    let (out, err) = ravs_tests::text(&o);
+    (o.status.code().unwrap_or(-1), out, err)
+}
+
+#[test]
+fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_restart() {
+    use shm_schemas::Mode;
+    let d = scratch("operator");
+    let (path, cell) = config(&d, "operator", &[]);
+    let observer = Services::open("test-observer", &cell).unwrap();
+    let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let mut last: Option<RobotState> = None;
+    let mut next = |what: &str, timeout: Duration, pred: &dyn Fn(&RobotState) -> bool| -> RobotState {
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Some(s) = states.receive().unwrap() {
+                let s = *s.payload();
+                last = Some(s);
+                if pred(&s) {
+                    return s;
+                }
+            }
+            assert!(Instant::now() < deadline, "timed out waiting for {what}; last state {last:?}");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    let mode = |m: Mode| move |s: &RobotState| s.mode == m as u32;
+    let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
+    let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
+    let control = Proc::start("ravs-control", &path, d.join("control.log"));
+    // Start: disabled, features fresh, and nothing moves for a second.
+    let first = next("fresh features", Duration::from_secs(60), &|s| fresh(s));
+    assert_eq!(first.mode, Mode::Disabled as u32);
+    let later = next("a second on", Duration::from_secs(5), &|s| s.time_ns > first.time_ns + 1_000_000_000);
+    assert_eq!(
+        (later.mode, later.joint_positions),
+        (Mode::Disabled as u32, first.joint_positions),
+        "moved while disabled"
+    );
+    // Refusals name their reason, exit 2, and move nothing.
+    let (code, _, err) = cmd(&path, &["start"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("start: refused (NotEnabled): the drives are not enabled: enable first"), "{err}");
+    let status = Command::new(ravs_binary()).args(["status", "--json", "--config"]).arg(&path).output().unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&status.stdout).unwrap();
+    assert_eq!(json["mode"], "disabled", "{json}");
+    assert!(json["camera_fps"].as_f64().unwrap() > 30.0 && json["vision_fps"].as_f64().unwrap() > 30.0, "{json}");
+    assert_eq!(json["last_command"]["command"], "start");
+    assert_eq!(json["last_command"]["accepted"], false);
+    // Enable: hold, still not moving; start: converge.
+    assert_eq!(cmd(&path, &["enable"]).0, 0);
+    let held = next("hold", Duration::from_secs(10), &mode(Mode::Hold));
+    for bad in [
+        vec!["jog", "0", "100", "0", "0", "0", "0"],
+        vec!["gain", "NaN"],
+        vec!["gain", "50"],
+        vec!["target", "0", "0", "-0.4", "0", "0", "0"],
+        vec!["target", "0.5", "0", "0.4", "0", "0", "0"],
+        vec!["features", "1", "2", "3", "4", "5", "6", "7", "8"],
+    ] {
+        let (code, _, err) = cmd(&path, &bad);
+        assert_eq!(code, 2, "{bad:?} accepted: {err}");
+        assert!(err.contains("refused (") && err.len() > 30, "{bad:?}: no reason in {err:?}");
+    }
+    let after = next("states after the refusals", Duration::from_secs(5), &|s| s.time_ns > held.time_ns + 200_000_000);
+    assert_eq!(after.joint_positions, held.joint_positions, "a refused command moved the arm");
+    assert_eq!(cmd(&path, &["start"]).0, 0);
+    next("servoing", Duration::from_secs(10), &|s| s.mode == Mode::Servo as u32 && s.servo_error_px > 5.0);
+    // Hold mid-motion: the joints ramp to zero within their acceleration limits.
+    next("speed", Duration::from_secs(10), &|s| s.joint_velocities.iter().any(|v| v.abs() > 0.01));
+    assert_eq!(cmd(&path, &["hold"]).0, 0);
+    let limits = *cell.robot.chain().unwrap().limits();
+    let mut before = next("holding", Duration::from_secs(5), &mode(Mode::Hold));
+    loop {
+        let s = next("the ramp down", Duration::from_secs(5), &|_| true);
+        let cycles = s.sequence - before.sequence;
+        for (j, l) in limits.iter().enumerate() {
+            let dv = (s.joint_velocities[j] - before.joint_velocities[j]).abs();
+            assert!(
+                dv <= l.acceleration * 1e-3 * cycles as f64 + 1e-9,
+                "joint {}: {dv} rad/s in {cycles} cycles",
+                j + 1
+            );
+        }
+        before = s;
+        if s.joint_velocities.iter().all(|v| *v == 0.0) {
+            break;
+        }
+    }
+    assert_eq!(before.mode, Mode::Hold as u32);
+    assert!(before.servo_error_px > 0.5, "held mid-motion, not at the goal: {before:?}");
+    // Teach then start: already at the goal, it holds still.
+    assert_eq!(cmd(&path, &["teach"]).0, 0);
+    assert_eq!(cmd(&path, &["start"]).0, 0);
+    let taught =
+        next("servo on the taught goal", Duration::from_secs(5), &|s| s.mode == Mode::Servo as u32 && fresh(s));
+    let settled = next("a second of it", Duration::from_secs(5), &|s| s.time_ns > taught.time_ns + 1_000_000_000);
+    assert!(settled.servo_error_px < 0.5, "{settled:?}");
+    let drift = (0..6).map(|j| (settled.joint_positions[j] - taught.joint_positions[j]).abs()).fold(0.0, f64::max);
+    assert!(drift < 2e-3, "taught goal, yet the arm moved {drift} rad");
+    // A goal pose: converges to it within 0.5 px and 1 mm.
+    let goal = (nalgebra::Vector3::new(0.02, 0.01, 0.45), 10.0f64);
+    let (code, out, err) = cmd(&path, &["target", "0.02", "0.01", "0.45", "0", "0", "10"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let done = next("convergence on the pose", Duration::from_secs(60), &|s| {
+        s.mode == Mode::Servo as u32
+            && fresh(s)
+            && s.servo_error_px < 0.5
+            && s.joint_velocities.iter().all(|v| v.abs() < 1e-3)
+    });
+    let chain = cell.robot.chain().unwrap().with_tool(cell.robot.hand_eye.isometry());
+    let home = kinematics::Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
+    let world_target = chain.forward(&home) * cell.camera.synthetic.pose.isometry();
+    let c_m_o = chain.forward(&kinematics::Joints::from_row_slice(&done.joint_positions)).inverse() * world_target;
+    let miss = (c_m_o.translation.vector - goal.0).norm();
+    assert!(miss < 1e-3, "the target is {miss} m from where it was asked: {c_m_o:?}");
+    let angle = c_m_o.rotation.angle().to_degrees();
+    assert!((angle - goal.1).abs() < 0.5, "rotation {angle}° against {}°", goal.1);
+    // Jog with the deadman: one jog (100 ms) moves, then ramps to zero by itself.
+    assert_eq!(cmd(&path, &["hold"]).0, 0);
+    next("at rest", Duration::from_secs(5), &|s| {
+        s.mode == Mode::Hold as u32 && s.joint_velocities.iter().all(|v| *v == 0.0)
+    });
+    let (code, _, err) = cmd(&path, &["jog", "0", "0", "0", "0", "0", "0.5"]);
+    assert_eq!(code, 0, "{err}");
+    let jogging = next("jog", Duration::from_secs(2), &|s| s.mode == Mode::Jog as u32 && s.joint_velocities[5] > 0.0);
+    let stopped =
+        next("the deadman", Duration::from_secs(2), &|s| s.mode == Mode::Hold as u32 && s.joint_velocities[5] == 0.0);
+    // 100 ms of jog, then the ramp from 0.5 rad/s at the joint's acceleration, and slack for a
+    // busy machine: the deadman acted long before a second.
+    assert!(
+        stopped.time_ns - jogging.time_ns < 1_000_000_000,
+        "{} ms",
+        (stopped.time_ns - jogging.time_ns) / 1_000_000
+    );
+    // Stop: quick stop, then disabled.
+    assert_eq!(cmd(&path, &["start"]).0, 0);
+    assert_eq!(cmd(&path, &["stop"]).0, 0);
+    next("disabled after the stop", Duration::from_secs(5), &mode(Mode::Disabled));
+    // Restart control (as systemd would after a crash): disabled, and it stays so.
+    assert_eq!(cmd(&path, &["enable"]).0, 0);
+    next("hold", Duration::from_secs(5), &mode(Mode::Hold));
+    control.kill();
+    let control = Proc::start("ravs-control", &path, d.join("control2.log"));
+    let again = next("the restarted control", Duration::from_secs(30), &|s| s.sequence < 100 && fresh(s));
+    assert_eq!(again.mode, Mode::Disabled as u32, "a restarted control enabled the drives");
+    let on = next("two seconds of it", Duration::from_secs(5), &|s| s.time_ns > again.time_ns + 2_000_000_000);
+    assert_eq!((on.mode, on.joint_positions), (Mode::Disabled as u32, again.joint_positions));
+    assert!(camera.terminate().success());
+    assert!(vision.terminate().success());
+    assert!(control.terminate().success());
 }

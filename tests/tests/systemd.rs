@@ -111,8 +111,7 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     // given the reconfiguration's bound for it, then its own period again.
     let observer = ipc::Services::open("test-observer", &rt_config::load(&config).unwrap()).unwrap();
     let commands = observer.commands().unwrap().publisher_builder().create().unwrap();
-    let mut reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
-    reset.sequence = 1;
+    let reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset, 1);
     commands.send_copy(reset).unwrap();
     let allowed = format!("WATCHDOG_USEC={}", ethercat::drives::RECOVERY_BOUND.as_micros());
     until(&mut seen, &|s| s.split_once(&allowed).is_some_and(|(_, after)| after.contains("WATCHDOG_USEC=200000")));

@@ -78,6 +78,8 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
     let limiter = Limiter::new(*chain.limits(), cycle_ns as f64 * 1e-9)?;
     let axes = ethercat::axes::from_cell(&cell)?;
     let mut drives = Drives::new(master, axes, cycle_ns, a.fault_cycles)?;
+    // The benchmark moves the joints: it asks for the drives to be enabled, as an operator would.
+    drives.set_enabled(true);
     let cycles = (a.seconds * 1e9 / cycle_ns as f64) as u64;
     let scheduling = rt_config::Scheduling { cpus: a.cpu.into_iter().collect(), priority: a.priority };
     let report = std::thread::scope(|s| {
@@ -115,7 +117,7 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
     let r = Report {
         cycles,
         overruns: t.overruns,
-        lost_cycles: drives.lost_cycles,
+        lost_cycles: drives.all_lost_cycles(),
         wakeup_latency_us: Timing::summary(&t.wakeup).into(),
         bus_roundtrip_us: Timing::summary(&drives.timing.roundtrip).into(),
         compute_us: Timing::summary(&t.compute).into(),

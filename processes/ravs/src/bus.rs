@@ -171,6 +171,8 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
         println!("  slave {}: {} output bytes, {} input bytes", s.position, s.output_bytes, s.input_bytes);
     }
     let mut drives = Drives::new(master, axes::from_cell(&cell)?, cycle_ns, b.fault_cycles)?;
+    // `--op` is the bus engineer's explicit request to enable the drives (they hold still).
+    drives.set_enabled(true);
     let start = Instant::now();
     let mut periodic = realtime::Periodic::new(cycle_ns as u64, ipc::clock::now_ns());
     let mut cycles = 0u64;
@@ -190,7 +192,9 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     let rt = ethercat::timing::Timing::summary(&drives.timing.roundtrip);
     println!(
         "  {cycles} cycles, {} with a wrong working counter; round trip median {:.0} µs, p99 {:.0} µs",
-        drives.lost_cycles, rt.p50, rt.p99
+        drives.all_lost_cycles(),
+        rt.p50,
+        rt.p99
     );
     if enabled_at.is_none() {
         bail!("the drives did not reach operation enabled: {:?}", drives.states());

@@ -5,6 +5,7 @@ mod bench_cycle;
 mod bench_ipc;
 mod bus;
 mod calibrate;
+mod cmd;
 mod config;
 mod detectors;
 mod edges;
@@ -49,7 +50,13 @@ enum Command {
     /// The EtherCAT bus: the mock bus, scanning, fault injection.
     #[command(subcommand)]
     Bus(bus::BusCommand),
-    /// Clear a bus or drive fault in the running cell and enable the drives again.
+    /// An operator's command to the running cell (enable, start, hold, stop, reset, teach,
+    /// target, features, gain, jog); exit 0 accepted, 2 refused (the reason on stderr).
+    Cmd(cmd::CmdArgs),
+    /// What the running cell is doing: mode, faults, rates, latencies, drives, last command.
+    Status(cmd::StatusArgs),
+    /// Clear a bus or drive fault in the running cell (as `ravs cmd reset`; the drives stay
+    /// disabled until enabled).
     Reset(reset::ResetArgs),
 }
 
@@ -62,6 +69,8 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .with_writer(std::io::stderr)
+        // Colour codes only for a terminal: not in a log file or the journal.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
@@ -73,6 +82,8 @@ fn main() -> ExitCode {
         Command::Sim(a) => sim::run(a),
         Command::Run(a) => run::run(a),
         Command::Bus(c) => bus::run(c),
+        Command::Cmd(a) => cmd::run(a),
+        Command::Status(a) => cmd::status(a),
         Command::Reset(a) => reset::run(a),
     };
     match result {

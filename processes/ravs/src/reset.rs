@@ -1,10 +1,11 @@
-//! `ravs reset`: the operator's reset. Control clears a bus or drive fault (configuring the
-//! bus again when slaves were lost) and enables the drives from where they stand.
+//! `ravs reset`: the operator's reset, as `ravs cmd reset`. Control clears a bus or drive fault
+//! (configuring the bus again when slaves were lost); the drives stay disabled until enabled.
 
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 /// Arguments of `ravs reset`.
 #[derive(Args)]
@@ -14,15 +15,13 @@ pub struct ResetArgs {
     config: Option<PathBuf>,
 }
 
-/// Sends the reset command to the running cell's control process.
+/// Sends the reset command to the running cell's control process and waits for its answer.
 pub fn run(a: ResetArgs) -> Result<ExitCode> {
     let cell = rt_config::load_or_demo(a.config.as_deref())?;
     let services = ipc::Services::open("operator", &cell)?;
-    let publisher =
-        services.commands()?.publisher_builder().create().map_err(|e| anyhow::anyhow!("command publisher: {e:?}"))?;
-    let mut c = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset);
-    c.sequence = ipc::clock::now_ns();
-    publisher.send_copy(c).map_err(|e| anyhow::anyhow!("sending the reset: {e:?}"))?;
-    println!("reset sent on {}", cell.services.commands);
+    let mut op = ipc::Operator::new(&services)?;
+    // A reset that configures the bus again takes up to a few seconds.
+    crate::cmd::expect_accepted(&mut op, shm_schemas::CommandKind::Reset, Duration::from_secs(10))?;
+    println!("reset: accepted; enable the drives with `ravs cmd enable`");
     Ok(ExitCode::SUCCESS)
 }

@@ -20,6 +20,10 @@ pub struct RunArgs {
     /// Stop after this many seconds (default: run until Ctrl-C or SIGTERM).
     #[arg(long)]
     seconds: Option<f64>,
+    /// Enable the drives and start servoing once the cell is up (the operator's `ravs cmd
+    /// enable` and `ravs cmd start`); without it the cell waits, disabled, for them.
+    #[arg(long)]
+    start: bool,
 }
 
 /// The process that runs the cycle and the bus.
@@ -97,6 +101,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
     let features = services.features()?.subscriber_builder().create().map_err(|e| iox(&e))?;
     let state = services.robot_state()?.subscriber_builder().create().map_err(|e| iox(&e))?;
     let terminal = std::io::stdout().is_terminal();
+    let mut starter = if a.start { Some(Starter::new(&services)?) } else { None };
     let started = Instant::now();
     let mut status = Status::default();
     let mut last_print = Instant::now();
@@ -125,7 +130,17 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             }
         }
         if let Some(s) = newest(&state, &mut skipped)? {
-            status.mode = s.mode().map(|m| format!("{m:?}")).unwrap_or_else(|e| e.to_string());
+            status.mode = s.mode().map(|m| m.name().to_string()).unwrap_or_else(|e| e.to_string());
+            if let Some(st) = &mut starter {
+                match st.advance(&s) {
+                    Ok(true) => starter = None,
+                    Ok(false) => {}
+                    Err(e) => {
+                        failure = Some(format!("--start: {e:#}"));
+                        break;
+                    }
+                }
+            }
             status.stale = s.faults & shm_schemas::faults::STALE_FEATURES != 0;
             status.error_px = s.servo_error_px;
             if cell.bus.drive == "ethercat" {
@@ -173,6 +188,54 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         status.rejected
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--start`: the operator's enable once control publishes, then the start once the drives
+/// hold and features are fresh (a start too early is refused, and tried again).
+struct Starter {
+    op: ipc::Operator,
+    enabled: bool,
+    since: Instant,
+}
+
+/// How long `--start` keeps trying before it gives up.
+const START_WITHIN: Duration = Duration::from_secs(30);
+
+impl Starter {
+    fn new(services: &ipc::Services) -> Result<Self> {
+        Ok(Self { op: ipc::Operator::new(services)?, enabled: false, since: Instant::now() })
+    }
+
+    /// One step on the newest robot state; true once servoing.
+    fn advance(&mut self, s: &shm_schemas::RobotState) -> Result<bool> {
+        use shm_schemas::{CommandKind, Mode, Refusal};
+        let timeout = Duration::from_secs(3);
+        match s.mode() {
+            Ok(Mode::Servo) => return Ok(true),
+            Ok(Mode::Disabled) if !self.enabled => {
+                crate::cmd::expect_accepted(&mut self.op, CommandKind::Enable, timeout)?;
+                self.enabled = true;
+                eprintln!("--start: drives enabling");
+            }
+            Ok(Mode::Hold) => {
+                let c = self.op.command(CommandKind::Start);
+                let r = self.op.send(c, timeout)?;
+                if r.accepted() {
+                    eprintln!("--start: servoing");
+                    return Ok(true);
+                }
+                // No fresh features yet: try again on a later state.
+                if r.refusal() != Some(Refusal::NoFeatures) {
+                    bail!("start refused: {}", r.reason());
+                }
+            }
+            _ => {}
+        }
+        if self.since.elapsed() > START_WITHIN {
+            bail!("the cell did not reach servo within {START_WITHIN:?} (mode {:?})", s.mode());
+        }
+        Ok(false)
+    }
 }
 
 /// Sends SIGTERM to every child (camera first, so no frame is left half-handled), waits up to

@@ -10,7 +10,10 @@
 
 pub mod camera;
 pub mod control;
+pub mod cycle;
+pub mod drive;
 pub mod error;
+pub mod law;
 pub mod servo_law;
 pub mod vision;
 

@@ -85,6 +85,30 @@ impl State {
     }
 }
 
+impl State {
+    /// Every state, in the order of [`State::code`].
+    pub const ALL: [State; 8] = [
+        State::NotReadyToSwitchOn,
+        State::SwitchOnDisabled,
+        State::ReadyToSwitchOn,
+        State::SwitchedOn,
+        State::OperationEnabled,
+        State::QuickStopActive,
+        State::FaultReactionActive,
+        State::Fault,
+    ];
+
+    /// A small integer for the state (1..=8), for shared memory; 0 is no state.
+    pub fn code(self) -> u16 {
+        Self::ALL.iter().position(|s| *s == self).map_or(0, |i| i as u16 + 1)
+    }
+
+    /// The state of a [`State::code`].
+    pub fn from_code(code: u16) -> Option<Self> {
+        Self::ALL.get((code as usize).wrapping_sub(1)).copied()
+    }
+}
+
 impl fmt::Display for State {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
@@ -176,16 +200,15 @@ pub fn controlword_towards(state: State, enable: bool, reset: bool) -> u16 {
 mod tests {
     use super::*;
 
-    const ALL: [State; 8] = [
-        State::NotReadyToSwitchOn,
-        State::SwitchOnDisabled,
-        State::ReadyToSwitchOn,
-        State::SwitchedOn,
-        State::OperationEnabled,
-        State::QuickStopActive,
-        State::FaultReactionActive,
-        State::Fault,
-    ];
+    const ALL: [State; 8] = State::ALL;
+
+    #[test]
+    fn codes_round_trip() {
+        for s in ALL {
+            assert_eq!(State::from_code(s.code()), Some(s));
+        }
+        assert_eq!((State::from_code(0), State::from_code(9)), (None, None));
+    }
 
     #[test]
     fn statusword_round_trips_with_extra_bits() {

@@ -91,12 +91,17 @@ pub struct Drives {
     reset: bool,
     /// The operator's reset is being carried out: faulted drives get a fault reset.
     resetting: bool,
-    /// Cycles whose working counter was wrong since every drive was first enabled.
+    /// Cycles whose working counter was wrong after the bus's first second.
     pub lost_cycles: u64,
-    /// Cycles whose working counter was wrong before that: the start-up, while the drives
-    /// enable and the other processes of the cell start beside the bus, counted apart so
-    /// that a healthy cell's lost count is 0.
+    /// Cycles whose working counter was wrong in the bus's first second: its start-up,
+    /// counted apart so that a healthy cell's lost count is 0 (see docs/ethercat.md).
     pub startup_lost_cycles: u64,
+    /// Cycles run so far.
+    cycles: u64,
+    /// Cycles of the start-up.
+    startup_cycles: u64,
+    /// The drives are to be enabled (else disabled, or left disabled).
+    enable: bool,
     /// Attempts the last reconfiguration of the bus took (0 before any).
     pub recovery_attempts: u32,
     /// Timing of the exchanges.
@@ -131,6 +136,9 @@ impl Drives {
             resetting: false,
             lost_cycles: 0,
             startup_lost_cycles: 0,
+            cycles: 0,
+            startup_cycles: (1_000_000_000 / cycle_ns.max(1)) as u64,
+            enable: false,
             recovery_attempts: 0,
             timing: Timing::new(),
             cycle_ns,
@@ -157,6 +165,32 @@ impl Drives {
         self.state
     }
 
+    /// The drives' last error codes (0x603F from the TxPDO; 0 for none).
+    pub fn error_codes(&self) -> [u16; AXES] {
+        self.error_code
+    }
+
+    /// Enables the drives (they step through the CiA 402 states to Operation enabled, from
+    /// where they stand) or disables them (a moving arm should be braked to zero first). A
+    /// new `Drives` is disabled: nothing enables a drive but this call.
+    pub fn set_enabled(&mut self, enable: bool) {
+        if !enable {
+            // A drive leaving Operation enabled on purpose is not a fault.
+            self.enabled_once = [false; AXES];
+        }
+        self.enable = enable;
+    }
+
+    /// Cycles whose working counter was wrong since the start, start-up included.
+    pub fn all_lost_cycles(&self) -> u64 {
+        self.lost_cycles + self.startup_lost_cycles
+    }
+
+    /// Whether the drives are asked to be enabled.
+    pub fn enabled(&self) -> bool {
+        self.enable
+    }
+
     /// The CSP setpoints, rad.
     pub fn setpoints(&self) -> [f64; AXES] {
         self.setpoint
@@ -179,8 +213,8 @@ impl Drives {
         }
     }
 
-    /// Asks to clear the fault: faulted drives get a fault reset, a lost bus is configured
-    /// again, and the drives are enabled from where they stand.
+    /// Asks to clear the fault: faulted drives get a fault reset and a lost bus is configured
+    /// again; the drives are enabled again only if [`Drives::set_enabled`] says so.
     pub fn request_reset(&mut self) {
         self.reset = true;
     }
@@ -210,7 +244,9 @@ impl Drives {
                 self.setpoint[i] = (self.setpoint[i] + v * self.dt).clamp(a.limits.min, a.limits.max);
             }
             self.velocity[i] = v;
-            let enable = self.fault.is_none() || self.state[i] == State::OperationEnabled;
+            // On a fault a drive that follows setpoints keeps following them: it brakes the
+            // arm to zero under the limits and holds it, rather than dropping it.
+            let enable = self.enable && (self.fault.is_none() || self.state[i] == State::OperationEnabled);
             // Only the operator clears a drive fault, never the cycle on its own.
             let reset = self.resetting && self.state[i] == State::Fault;
             let mut cw = controlword_towards(self.state[i], enable, reset);
@@ -221,6 +257,7 @@ impl Drives {
             let target_velocity = (v * a.counts_per_rad).round().clamp(i32::MIN as f64, i32::MAX as f64) as i32;
             self.write_outputs(i, cw, target_velocity);
         }
+        self.cycles += 1;
         let sent = Instant::now();
         // Wait for the frame up to most of the cycle; a late one counts as lost.
         let wkc = self.master.exchange((self.cycle_ns / 1000 * 3 / 4) as i32);
@@ -235,10 +272,10 @@ impl Drives {
             }
         } else {
             self.bad_wkc += 1;
-            if self.enabled_once.iter().all(|e| *e) {
-                self.lost_cycles += 1;
-            } else {
+            if self.cycles < self.startup_cycles {
                 self.startup_lost_cycles += 1;
+            } else {
+                self.lost_cycles += 1;
             }
         }
         if self.fault.is_none() {

@@ -8,6 +8,7 @@
 pub mod clock;
 pub mod error;
 pub mod frames;
+pub mod operator;
 pub mod sequence;
 pub mod services;
 pub mod shutdown;
@@ -15,6 +16,7 @@ pub mod systemd;
 
 pub use error::IpcError;
 pub use frames::{FramePublisher, FrameReader};
+pub use operator::{Operator, OperatorError};
 pub use sequence::Gaps;
 pub use services::Services;
 pub use shutdown::Shutdown;

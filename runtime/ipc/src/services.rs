@@ -7,7 +7,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use rt_config::{CellConfig, PixelFormat};
-use shm_schemas::{FeatureSet, FrameHeader, OperatorCommand, RobotState};
+use shm_schemas::{CommandResult, FeatureSet, FrameHeader, OperatorCommand, RobotState};
 
 /// The iceoryx2 service flavour: inter-process.
 pub type Svc = ipc::Service;
@@ -48,6 +48,11 @@ impl Services {
             PixelFormat::Rgb => 3,
         };
         Ok(Self { node, names: cell.services.clone(), max_frame_bytes: cell.camera.width * cell.camera.height * bpp })
+    }
+
+    /// The cell's service names.
+    pub fn names(&self) -> &rt_config::Services {
+        &self.names
     }
 
     /// The node.
@@ -127,6 +132,23 @@ impl Services {
             .enable_safe_overflow(false)
             .open_or_create()
             .map_err(|e| iox(format!("command service {n:?}"))(&e))
+    }
+
+    /// What control did with each command (`<commands>.results`): one publisher (control),
+    /// every sender subscribed, a buffer of 16 each so that a sender finds its own result among
+    /// others'. Safe overflow: a sender that stopped reading never blocks control.
+    pub fn command_results(&self) -> Result<publish_subscribe::PortFactory<Svc, CommandResult, ()>, IpcError> {
+        let n = format!("{}.results", self.names.commands);
+        self.node
+            .service_builder(&self.name(&n)?)
+            .publish_subscribe::<CommandResult>()
+            .max_publishers(1)
+            .max_subscribers(SMALL_SUBSCRIBERS)
+            .subscriber_max_buffer_size(16)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox(format!("command result service {n:?}"))(&e))
     }
 
     fn latest<T: std::fmt::Debug + ZeroCopySend + 'static>(

@@ -11,7 +11,9 @@ pub mod feature;
 pub mod feedforward;
 pub mod gain;
 pub mod homography;
+pub mod refine;
 pub mod task;
+pub mod visibility;
 
 pub use camera::PinholeCamera;
 pub use correspondence::{Correspondence, LossGuard, MatchState};
@@ -22,6 +24,7 @@ pub use feedforward::{MotionNoise, TargetMotion};
 pub use gain::Gain;
 pub use homography::homography;
 pub use task::{DepthMode, InteractionAt, Task, TaskOutput};
+pub use visibility::{Invisible, project_visible};
 
 /// A camera twist: linear velocity (m/s) then angular (rad/s), in the camera frame.
 pub type Twist = nalgebra::Vector6<f64>;

@@ -78,6 +78,32 @@ impl Task {
         &self.desired
     }
 
+    /// Replaces the desired features by as many others (an operator's new goal); nothing
+    /// allocates. Refused, and the goal kept, when the count differs or a point is not in
+    /// front of the camera.
+    pub fn set_desired(&mut self, desired: &[PointFeature]) -> Result<(), ServoError> {
+        if desired.len() != self.desired.len() {
+            return Err(ServoError::FeatureCount { current: desired.len(), desired: self.desired.len() });
+        }
+        if let Some((index, f)) = desired.iter().enumerate().find(|(_, f)| !(f.z.is_finite() && f.z > 0.0)) {
+            return Err(ServoError::BehindCamera { index, depth: f.z });
+        }
+        self.desired.copy_from_slice(desired);
+        Ok(())
+    }
+
+    /// The gain.
+    pub fn gain(&self) -> Gain {
+        self.gain
+    }
+
+    /// Replaces the gain (checked first; refused, and the gain kept, when invalid).
+    pub fn set_gain(&mut self, gain: Gain) -> Result<(), ServoError> {
+        gain.validate()?;
+        self.gain = gain;
+        Ok(())
+    }
+
     /// The camera twist for the `current` features, paired one to one with the desired ones.
     pub fn compute(&self, current: &[PointFeature]) -> Result<TaskOutput, ServoError> {
         self.compute_with_feedforward(current, None)

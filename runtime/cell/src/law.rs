@@ -1,0 +1,73 @@
+//! The law's seam: [`Law`] turns a feature set into joint velocities on the servo thread and
+//! answers the operator's commands for it (teach, a goal, the gain); [`HoldLaw`] keeps the arm
+//! still. [`ServoCommand`] is what the cycle reads of the law's newest output.
+
+use kinematics::Joints;
+use shm_schemas::{CommandResult, FeatureSet, OperatorCommand, Refusal};
+
+/// What the law wants for one cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LawOutput {
+    /// Joint velocities, rad/s (before limits).
+    pub velocity: Joints,
+    /// Feature error, px (0 when not servoing).
+    pub error_px: f64,
+    /// Whether the law is servoing (else holding).
+    pub servoing: bool,
+    /// Extra fault bits (e.g. features lost).
+    pub faults: u32,
+}
+
+impl LawOutput {
+    /// Stand still, not servoing, no fault.
+    pub const HOLD: Self =
+        Self { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 };
+}
+
+/// Turns a feature set into joint velocities (on the servo thread, at the vision rate).
+pub trait Law: Send {
+    /// The command for a new feature set; `q` is the newest joint position the cycle measured.
+    fn on_features(&mut self, features: &FeatureSet, q: &Joints) -> LawOutput;
+    /// Whether the law can drive the arm at all (a start is refused otherwise).
+    fn servoes(&self) -> bool {
+        false
+    }
+    /// An operator's command for the law: teach, a goal pose or features, the gain. The
+    /// cycle checked the mode; the law checks the values and answers.
+    fn command(&mut self, c: &OperatorCommand) -> CommandResult {
+        CommandResult::new(
+            c.kind,
+            c.sequence,
+            Some(Refusal::Unsupported),
+            format_args!("control.law is \"hold\": it has no goal or gain to set"),
+        )
+    }
+}
+
+/// Keeps the arm where it is.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct HoldLaw;
+
+impl Law for HoldLaw {
+    fn on_features(&mut self, _: &FeatureSet, _: &Joints) -> LawOutput {
+        LawOutput::HOLD
+    }
+}
+
+/// The law's newest command with the feature set it came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoCommand {
+    /// What the law said.
+    pub output: LawOutput,
+    /// When the feature set arrived, ns (0: none yet).
+    pub arrived_ns: u64,
+    /// When its frame was captured, ns.
+    pub capture_ns: u64,
+    /// Its frame's sequence number.
+    pub frame_sequence: u64,
+}
+
+impl ServoCommand {
+    /// No feature set yet: hold.
+    pub const NONE: Self = Self { output: LawOutput::HOLD, arrived_ns: 0, capture_ns: 0, frame_sequence: 0 };
+}
