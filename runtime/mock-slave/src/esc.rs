@@ -5,19 +5,9 @@
 
 use crate::coe::Dictionary;
 use crate::drive::Drive;
+use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
 use crate::sii::{self, Identity};
 use cia402::{RxPdo, TxPdo};
-
-/// SM0: the mailbox the master writes.
-pub const MBX_OUT: u16 = 0x1000;
-/// SM1: the mailbox the master reads.
-pub const MBX_IN: u16 = 0x1080;
-/// Mailbox size, bytes.
-pub const MBX_LEN: u16 = 128;
-/// SM2: outputs (RxPDO).
-pub const PD_OUT: u16 = 0x1100;
-/// SM3: inputs (TxPDO).
-pub const PD_IN: u16 = 0x1180;
 
 /// Registers (ETG.1000.4).
 pub mod reg {

@@ -8,6 +8,7 @@ pub mod coe;
 pub mod drive;
 pub mod esc;
 pub mod faults;
+pub mod layout;
 pub mod options;
 pub mod sii;
 pub mod socket;
@@ -281,7 +282,7 @@ pub fn send_command(path: &std::path::Path, command: &str) -> std::io::Result<St
 
 /// Holds a frame until `deadline`: sleeping while more than 2 ms are left, then spinning, so
 /// that the master sees the delay a fault command asked for and not the host's timer slack (on
-/// this VM a 300 µs sleep took 600 µs median and over 1 ms one time in ten).
+/// a VM a 300 µs sleep can take 600 µs median and over 1 ms one time in ten).
 fn hold_until(deadline: Instant) {
     const SPIN: Duration = Duration::from_millis(2);
     loop {

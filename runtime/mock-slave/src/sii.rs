@@ -1,7 +1,7 @@
 //! The slave information interface: the EEPROM image SOEM reads at scan time (identity,
 //! mailbox layout, then the categories: strings, general, FMMU, SyncManager, PDOs).
 
-use crate::esc::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
+use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
 use cia402::{RxPdo, TxPdo};
 
 /// Vendor, product, revision and serial number, as SII words 0x08-0x0F hold them.

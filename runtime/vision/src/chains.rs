@@ -5,6 +5,7 @@ use crate::gradient::Gradients;
 use crate::hysteresis::{EDGE, next_edge};
 use crate::image::Plane;
 use crate::nms::SECTOR_STEP;
+use crate::subpixel::parabola_peak;
 
 /// Marks pixels already put on a chain while tracing; restored to [`EDGE`] afterwards.
 const TRACED: u8 = 254;
@@ -36,16 +37,6 @@ pub struct Chain {
 
 /// Neighbours in the order tracing tries them: 4-neighbours first so a chain skips no pixel.
 const NEIGHBOURS: [(isize, isize); 8] = [(1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1)];
-
-/// Offset in [-0.5, 0.5] of the peak of the parabola through (-1, a), (0, b), (1, c).
-#[inline]
-pub fn parabola_peak(a: f32, b: f32, c: f32) -> f32 {
-    let d = a - 2.0 * b + c;
-    if d >= 0.0 {
-        return 0.0;
-    }
-    (0.5 * (a - c) / d).clamp(-0.5, 0.5)
-}
 
 fn point(g: &Gradients, x: usize, y: usize) -> EdgePoint {
     let w = g.mag.width();

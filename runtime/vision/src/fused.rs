@@ -10,10 +10,10 @@
 use crate::bands::{Bands, clamp_row};
 use crate::gaussian::{BlurScratch, GROUP, GaussianKernel, RowSink, blur_rows};
 use crate::gradient::{GradientOperator, GradientScratch, Gradients, Norm, Sector, for_each_band, gradient_row};
-use crate::harris::{SEGMENT, segment_maxima};
 use crate::image::{GreyView, Plane};
 use crate::nms::suppress_row;
 use crate::otsu::Histogram;
+use crate::segments::{SEGMENT, segment_maxima};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 

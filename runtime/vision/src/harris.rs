@@ -15,6 +15,7 @@ use crate::error::{VisionError, invalid};
 use crate::gaussian::MAX_SIGMA;
 use crate::gradient::Gradients;
 use crate::image::Plane;
+use crate::segments::{SEGMENT, segment_maxima};
 use rayon::prelude::*;
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
@@ -538,7 +539,7 @@ pub fn refine_peak(n: [[f32; 3]; 3]) -> (f32, f32) {
             return (ox.clamp(-0.5, 0.5), oy.clamp(-0.5, 0.5));
         }
     }
-    (crate::chains::parabola_peak(v(-1, 0), c, v(1, 0)), crate::chains::parabola_peak(v(0, -1), c, v(0, 1)))
+    (crate::subpixel::parabola_peak(v(-1, 0), c, v(1, 0)), crate::subpixel::parabola_peak(v(0, -1), c, v(0, 1)))
 }
 
 /// Computes every tile marked Due, in parallel; they become Done. Returns the strongest of
@@ -557,25 +558,6 @@ fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Resp
             (*max, t)
         })
         .max_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)))
-}
-
-/// Columns of one segment of the magnitude maxima the tile bounds are built from.
-pub(crate) const SEGMENT: usize = 16;
-
-/// The maximum of each [`SEGMENT`] columns of one magnitude row (the last segment may be
-/// shorter).
-pub(crate) fn segment_maxima(mag: &[u16], out: &mut [u16]) {
-    // Whole segments as fixed-size arrays, whose maximum vectorises.
-    let whole = mag.chunks_exact(SEGMENT);
-    let rest = whole.remainder();
-    let n = whole.len();
-    for (o, seg) in out.iter_mut().zip(whole) {
-        let seg: &[u16; SEGMENT] = seg.try_into().expect("SEGMENT values");
-        *o = seg.iter().fold(0, |a, &v| a.max(v));
-    }
-    if !rest.is_empty() {
-        out[n] = rest.iter().fold(0, |a, &v| a.max(v));
-    }
 }
 
 /// Upper bounds of each tile's response from the largest gradient within the window's reach:

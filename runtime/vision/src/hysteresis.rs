@@ -6,8 +6,8 @@
 //! result is the set of candidate pixels connected to a strong one, whatever the banding.
 
 use crate::bands::Bands;
-use crate::harris::SEGMENT;
 use crate::image::Plane;
+use crate::segments::SEGMENT;
 use crate::thresholds::Thresholds;
 use rayon::prelude::*;
 
@@ -369,7 +369,7 @@ pub fn drop_small_components(edges: &mut Plane<u8>, min: usize, queue: &mut [u32
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::harris::segment_maxima;
+    use crate::segments::segment_maxima;
 
     #[test]
     fn segment_bounds_skip_no_seed_for_any_banding() {
