@@ -3,6 +3,34 @@
 use serde::Deserialize;
 use std::path::PathBuf;
 
+/// A closed set of names the cell file takes: each value with its spelling, so that an
+/// unknown one is refused listing the allowed ones, and the value prints as it is written.
+macro_rules! named_enum {
+    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $variant:ident = $text:literal,)+ }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Deserialize)]
+        pub enum $name {
+            $($(#[$vm])* #[serde(rename = $text)] $variant,)+
+        }
+
+        impl $name {
+            /// Every value with its name in the cell file.
+            pub const ALL: &'static [($name, &'static str)] = &[$(($name::$variant, $text)),+];
+
+            /// The name in the cell file.
+            pub fn name(self) -> &'static str {
+                Self::ALL.iter().find(|(v, _)| *v == self).map(|(_, n)| *n).unwrap_or("?")
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
+
 /// A whole cell.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -152,38 +180,13 @@ fn default_noise() -> f64 {
     1.0
 }
 
-impl CameraConfig {
-    /// The camera model.
-    pub fn model(&self) -> servo::PinholeCamera {
-        self.intrinsics.model()
-    }
-}
-
-impl Intrinsics {
-    /// The camera model.
-    pub fn model(&self) -> servo::PinholeCamera {
-        servo::PinholeCamera {
-            fx: self.fx,
-            fy: self.fy,
-            cx: self.cx,
-            cy: self.cy,
-            skew: self.skew,
-            k1: self.k1,
-            k2: self.k2,
-            p1: self.p1,
-            p2: self.p2,
-            k3: self.k3,
-        }
-    }
-}
-
 /// Corner detection.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CornerConfig {
     /// `harris` or `shi-tomasi`.
-    #[serde(default = "default_response")]
-    pub response: String,
+    #[serde(default)]
+    pub response: CornerResponseKind,
     /// Harris k.
     #[serde(default = "default_k")]
     pub harris_k: f64,
@@ -201,9 +204,6 @@ pub struct CornerConfig {
     pub max_corners: usize,
 }
 
-fn default_response() -> String {
-    "harris".into()
-}
 fn default_k() -> f64 {
     0.04
 }
@@ -223,7 +223,7 @@ fn default_max_corners() -> usize {
 impl Default for CornerConfig {
     fn default() -> Self {
         Self {
-            response: default_response(),
+            response: CornerResponseKind::Harris,
             harris_k: default_k(),
             window_sigma: default_window(),
             nms_radius: default_nms(),
@@ -250,9 +250,9 @@ pub enum Device {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct VisionConfig {
-    /// A detector preset name (see `vision::Preset`).
-    #[serde(default = "default_detector")]
-    pub detector: String,
+    /// The detector preset (`vision::Preset`).
+    #[serde(default)]
+    pub detector: Detector,
     /// Gaussian σ, pixels.
     #[serde(default = "default_sigma")]
     pub sigma: f64,
@@ -262,9 +262,9 @@ pub struct VisionConfig {
     /// Drop edge components smaller than this.
     #[serde(default)]
     pub min_component: usize,
-    /// What RGB frames' gradient is taken on: "grey", "rgb" or "lab" (see `vision::Colour`).
-    #[serde(default = "default_colour")]
-    pub colour: String,
+    /// What RGB frames' gradient is taken on (`vision::Colour`).
+    #[serde(default)]
+    pub colour: ColourSpace,
     /// With "lab": the weight of a chroma difference against the same difference in L*.
     #[serde(default = "default_chroma")]
     pub chroma: f64,
@@ -276,40 +276,95 @@ pub struct VisionConfig {
     pub corners: CornerConfig,
 }
 
-fn default_detector() -> String {
-    "bfs-canny".into()
-}
 fn default_sigma() -> f64 {
     3.0
 }
-fn default_colour() -> String {
-    vision::Colour::default().name().into()
-}
 fn default_chroma() -> f64 {
-    vision::colour::DEFAULT_CHROMA as f64
+    DEFAULT_CHROMA
 }
 
-impl VisionConfig {
-    /// The detector parameters (the configuration is validated, so the preset exists).
-    pub fn detector_params(&self) -> vision::DetectorParams {
-        let mut p = vision::Preset::from_name(&self.detector).unwrap_or_default().params();
-        p.sigma = self.sigma as f32;
-        p.min_component = self.min_component;
-        p.colour = vision::Colour::from_name(&self.colour, self.chroma as f32).unwrap_or_default();
-        let c = &self.corners;
-        p.corners = vision::CornerParams {
-            response: if c.response == "shi-tomasi" {
-                vision::CornerResponse::ShiTomasi
-            } else {
-                vision::CornerResponse::Harris { k: c.harris_k as f32 }
-            },
-            window_sigma: c.window_sigma as f32,
-            nms_radius: c.nms_radius,
-            quality: c.quality as f32,
-            max_corners: c.max_corners,
-            prune: true,
-        };
-        p
+/// The chroma weight of CIELAB when the cell file gives none (as `vision::colour`'s).
+pub const DEFAULT_CHROMA: f64 = 2.0;
+/// The largest chroma weight (as `vision::colour`'s).
+pub const MAX_CHROMA: f64 = 8.0;
+/// The smallest frame side vision takes, px (as `vision::MIN_SIDE`).
+pub const MIN_SIDE: usize = 16;
+
+named_enum! {
+    /// The detector (`vision.detector`), as `vision::Preset` names them.
+    Detector {
+        /// The paper's BFS-Canny: three-class Otsu on the log of the suppressed magnitudes.
+        #[default]
+        BfsCanny = "bfs-canny",
+        /// BFS-Canny with Otsu on a linear axis.
+        BfsCannyLinear = "bfs-canny-linear",
+        /// BFS-Canny with Otsu on grey levels (the paper's literal variant).
+        BfsCannyGrey = "bfs-canny-grey",
+        /// Canny with fixed thresholds.
+        Ft = "ft",
+        /// Canny with adaptive thresholds.
+        At = "at",
+        /// Kirsch's compass operator.
+        Kirsch = "kirsch",
+    }
+}
+
+named_enum! {
+    /// What an RGB frame's gradient is taken on (`vision.colour`).
+    ColourSpace {
+        /// Its grey levels.
+        Grey = "grey",
+        /// Di Zenzo's gradient over R, G and B.
+        Rgb = "rgb",
+        /// Di Zenzo's gradient over CIELAB, chroma weighted by `vision.chroma`.
+        #[default]
+        Lab = "lab",
+    }
+}
+
+named_enum! {
+    /// The corner response (`vision.corners.response`).
+    CornerResponseKind {
+        /// Harris: det − k·trace².
+        #[default]
+        Harris = "harris",
+        /// Shi-Tomasi: the smaller eigenvalue.
+        ShiTomasi = "shi-tomasi",
+    }
+}
+
+named_enum! {
+    /// Where the interaction matrix is evaluated (`servo.interaction`).
+    Interaction {
+        /// At the current features.
+        Current = "current",
+        /// At the desired features.
+        Desired = "desired",
+        /// The mean of both.
+        #[default]
+        Mean = "mean",
+    }
+}
+
+named_enum! {
+    /// What moves the joints (`bus.drive`).
+    DriveKind {
+        /// An ideal arm in the control process.
+        #[default]
+        Simulated = "simulated",
+        /// The CiA 402 drives on the EtherCAT bus.
+        Ethercat = "ethercat",
+    }
+}
+
+named_enum! {
+    /// The drives' mode of operation (`bus.mode`).
+    BusMode {
+        /// Cyclic synchronous position.
+        #[default]
+        Csp = "csp",
+        /// Cyclic synchronous velocity.
+        Csv = "csv",
     }
 }
 
@@ -369,31 +424,6 @@ pub struct RobotConfig {
     pub hand_eye: Pose,
     /// Where the arm starts, degrees (DH joint space).
     pub home_deg: [f64; 6],
-}
-
-impl RobotConfig {
-    /// The kinematic chain with the camera as its tool (the configuration is validated).
-    pub fn chain(&self) -> Result<kinematics::Chain, kinematics::KinematicsError> {
-        let links = std::array::from_fn(|i| {
-            let j = &self.joints[i];
-            kinematics::DhLink {
-                a: j.a_m,
-                alpha: j.alpha_deg.to_radians(),
-                d: j.d_m,
-                offset: j.offset_deg.to_radians(),
-            }
-        });
-        let limits = std::array::from_fn(|i| {
-            let j = &self.joints[i];
-            kinematics::JointLimits {
-                min: j.min_deg.to_radians(),
-                max: j.max_deg.to_radians(),
-                velocity: j.velocity_dps.to_radians(),
-                acceleration: j.acceleration_dps2.to_radians(),
-            }
-        });
-        kinematics::Chain::new(links, limits, self.base.isometry(), self.hand_eye.isometry())
-    }
 }
 
 /// The servo gain.
@@ -477,34 +507,9 @@ fn default_desired() -> Pose {
 pub struct ServoConfig {
     /// The gain.
     pub gain: GainConfig,
-    /// Where the interaction matrix is evaluated: `current`, `desired` or `mean`.
-    #[serde(default = "default_interaction")]
-    pub interaction: String,
-}
-
-fn default_interaction() -> String {
-    "mean".into()
-}
-
-impl ServoConfig {
-    /// The gain of the law.
-    pub fn gain(&self) -> servo::Gain {
-        match self.gain {
-            GainConfig::Constant { value } => servo::Gain::Constant(value),
-            GainConfig::Adaptive { at_zero, at_infinity, slope_at_zero } => {
-                servo::Gain::Adaptive { at_zero, at_infinity, slope_at_zero }
-            }
-        }
-    }
-
     /// Where the interaction matrix is evaluated.
-    pub fn interaction_at(&self) -> servo::InteractionAt {
-        match self.interaction.as_str() {
-            "current" => servo::InteractionAt::Current,
-            "desired" => servo::InteractionAt::Desired,
-            _ => servo::InteractionAt::Mean,
-        }
-    }
+    #[serde(default)]
+    pub interaction: Interaction,
 }
 
 /// The EtherCAT bus and the drives' encoders.
@@ -513,13 +518,13 @@ impl ServoConfig {
 pub struct BusConfig {
     /// What moves the joints: `simulated` (an ideal arm in the control process) or
     /// `ethercat` (the drives on `interface`; the mock bus of `ravs bus up` or a real one).
-    #[serde(default = "default_drive")]
-    pub drive: String,
+    #[serde(default)]
+    pub drive: DriveKind,
     /// Network interface of the bus.
     pub interface: String,
     /// Mode of operation: `csp` (cyclic synchronous position) or `csv` (velocity).
-    #[serde(default = "default_mode")]
-    pub mode: String,
+    #[serde(default)]
+    pub mode: BusMode,
     /// Vendor ID every drive must report.
     #[serde(default = "default_vendor")]
     pub vendor: u32,
@@ -541,12 +546,6 @@ pub struct BusConfig {
     pub gear_ratio: [f64; 6],
 }
 
-fn default_mode() -> String {
-    "csp".into()
-}
-fn default_drive() -> String {
-    "simulated".into()
-}
 // The identity of ravs's mock drives (`ravs-mock-slave`).
 fn default_vendor() -> u32 {
     0x0000_0A55

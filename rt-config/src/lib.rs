@@ -25,13 +25,63 @@ pub fn parse(text: &str, origin: &str) -> Result<CellConfig, ConfigError> {
 }
 
 fn parse_in(text: &str, origin: &str, dir: &Path) -> Result<CellConfig, ConfigError> {
-    let mut config: CellConfig =
-        toml::from_str(text).map_err(|e| ConfigError::Parse { file: origin.to_string(), message: e.to_string() })?;
+    let mut config: CellConfig = toml::from_str(text).map_err(|e| parse_error(text, origin, &e))?;
     if let Some(file) = &config.camera.calibration {
         config.camera.intrinsics = camera_file(&dir.join(file), config.camera.width, config.camera.height, origin)?;
     }
     validate::check(&config).map_err(|f| ConfigError::invalid(origin, f))?;
     Ok(config)
+}
+
+/// A TOML error as a [`ConfigError`]: a value outside a closed set becomes the same precise
+/// refusal as a value out of range (file, key, value, the allowed ones); anything else keeps
+/// toml's message, which points at the line.
+fn parse_error(text: &str, origin: &str, e: &toml::de::Error) -> ConfigError {
+    let message = e.message();
+    let parse = || ConfigError::Parse { file: origin.to_string(), message: e.to_string() };
+    let (Some(span), Some(rest)) = (e.span(), message.strip_prefix("unknown variant `")) else { return parse() };
+    let Some((value, expected)) = rest.split_once("`, expected ") else { return parse() };
+    let key = key_at(text, span.start).unwrap_or_else(|| "?".into());
+    let expected = expected.replace('`', "");
+    ConfigError::Invalid { file: origin.to_string(), key, value: format!("{value:?}"), expected }
+}
+
+/// The dotted key whose value starts at byte `at` of `text`: its table's header, the inline
+/// tables it sits in on its line, and its own name.
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let before = text.get(..at)?;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let table = before[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    let mut path: Vec<String> = table.into_iter().collect();
+    // `a = { b = { c = ` on the line: a, b, then c.
+    let (mut name, mut in_value) = (String::new(), false);
+    for c in before[line_start..].chars() {
+        match c {
+            '{' => {
+                path.push(std::mem::take(&mut name));
+                in_value = false;
+            }
+            '}' => {
+                path.pop();
+                name.clear();
+                in_value = true;
+            }
+            ',' => {
+                name.clear();
+                in_value = false;
+            }
+            '=' => in_value = true,
+            c if !in_value && (c.is_alphanumeric() || c == '_' || c == '-') => name.push(c),
+            _ => {}
+        }
+    }
+    path.push(name);
+    Some(path.into_iter().filter(|p| !p.is_empty()).collect::<Vec<_>>().join("."))
 }
 
 /// The intrinsics of a camera file (`width`, `height`, `[intrinsics]`; other keys ignored),

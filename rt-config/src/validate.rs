@@ -77,7 +77,7 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
 
 fn camera(c: &CameraConfig) -> Result<(), Failure> {
     in_range("camera.rate_hz", c.rate_hz, 0.1, 1000.0, "frames per second")?;
-    let (lo, hi) = (vision::MIN_SIDE, 4096);
+    let (lo, hi) = (MIN_SIDE, 4096);
     if !(lo..=hi).contains(&c.width) {
         fail("camera.width", c.width, format!("{lo}..={hi} pixels"))?;
     }
@@ -107,14 +107,8 @@ pub fn intrinsics(prefix: &str, i: &Intrinsics, width: usize, height: usize) -> 
 }
 
 fn vision_config(v: &VisionConfig) -> Result<(), Failure> {
-    if vision::Preset::from_name(&v.detector).is_none() {
-        fail("vision.detector", format!("{:?}", v.detector), format!("one of {}", vision::Preset::names()))?;
-    }
     in_range("vision.sigma", v.sigma, 0.1, 10.0, "pixels")?;
-    if vision::Colour::from_name(&v.colour, 0.0).is_none() {
-        fail("vision.colour", format!("{:?}", v.colour), format!("one of {}", vision::Colour::NAMES.join(", ")))?;
-    }
-    in_range("vision.chroma", v.chroma, 0.0, vision::colour::MAX_CHROMA as f64, "a weight")?;
+    in_range("vision.chroma", v.chroma, 0.0, MAX_CHROMA, "a weight")?;
     if v.threads > 1024 {
         fail("vision.threads", v.threads, "0 (one per core) to 1024")?;
     }
@@ -122,9 +116,6 @@ fn vision_config(v: &VisionConfig) -> Result<(), Failure> {
         fail("vision.min_component", v.min_component, "at most 1048576 pixels")?;
     }
     let c = &v.corners;
-    if !matches!(c.response.as_str(), "harris" | "shi-tomasi") {
-        fail("vision.corners.response", format!("{:?}", c.response), "\"harris\" or \"shi-tomasi\"")?;
-    }
     in_range("vision.corners.harris_k", c.harris_k, 0.0, 0.25, "a number")?;
     in_range("vision.corners.window_sigma", c.window_sigma, 0.1, 10.0, "pixels")?;
     if !(1..=32).contains(&c.nms_radius) {
@@ -202,21 +193,12 @@ pub fn servo(prefix: &str, s: &ServoConfig) -> Result<(), Failure> {
             positive(&format!("{prefix}.gain.slope_at_zero"), slope_at_zero)?;
         }
     }
-    if !matches!(s.interaction.as_str(), "current" | "desired" | "mean") {
-        fail(format!("{prefix}.interaction"), format!("{:?}", s.interaction), "\"current\", \"desired\" or \"mean\"")?;
-    }
     Ok(())
 }
 
 fn bus(b: &BusConfig) -> Result<(), Failure> {
     // Linux interface names have at most 15 characters.
     name("bus.interface", &b.interface, 15)?;
-    if !matches!(b.drive.as_str(), "simulated" | "ethercat") {
-        fail("bus.drive", &b.drive, "\"simulated\" or \"ethercat\"")?;
-    }
-    if !matches!(b.mode.as_str(), "csp" | "csv") {
-        fail("bus.mode", &b.mode, "\"csp\" or \"csv\"")?;
-    }
     if !(125..=10_000).contains(&b.cycle_us) {
         fail("bus.cycle_us", b.cycle_us, "125..=10000 µs")?;
     }

@@ -1,6 +1,9 @@
 //! Profiles load; bad files are refused with the file, the key and the allowed range.
 
+use kinematics::RobotChain;
 use rt_config::{CameraSource, ConfigError, DEMO, KR16, load, parse};
+use servo::{CameraModel, ServoSettings};
+use vision::DetectorConfig;
 
 #[test]
 fn shipped_profiles_are_valid_and_complete() {
@@ -71,6 +74,28 @@ fn error(replace: &str, with: &str) -> String {
 }
 
 #[test]
+fn a_value_outside_a_closed_set_names_the_key_the_value_and_the_allowed_ones() {
+    assert_eq!(error("law = \"ibvs\"", "law = \"pbvs\""), "cell.toml: `control.law` = \"pbvs\": expected hold or ibvs");
+    assert_eq!(
+        error("law = \"ibvs\"", "law = \"ibvs\"\nstart = \"servo\""),
+        "cell.toml: `control.start` = \"servo\": expected disabled or hold"
+    );
+    assert_eq!(
+        error("interaction = \"mean\"", "interaction = \"average\""),
+        "cell.toml: `servo.interaction` = \"average\": expected one of current, desired, mean"
+    );
+    // Inside an inline table, the key names the table too.
+    assert_eq!(
+        error("corners = { max_corners = 64, quality = 0.05 }", "corners = { max_corners = 64, response = \"fast\" }"),
+        "cell.toml: `vision.corners.response` = \"fast\": expected harris or shi-tomasi"
+    );
+    assert_eq!(
+        error("device = \"auto\"", "device = \"tpu\""),
+        "cell.toml: `vision.device` = \"tpu\": expected one of auto, gpu, cpu"
+    );
+}
+
+#[test]
 fn out_of_range_values_name_file_key_and_range() {
     assert_eq!(
         error("rate_hz = 60.0", "rate_hz = 0.0"),
@@ -106,13 +131,10 @@ fn out_of_range_values_name_file_key_and_range() {
         "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'"
     );
     assert_eq!(error("cycle_us = 1000", "cycle_us = 50"), "cell.toml: `bus.cycle_us` = 50: expected 125..=10000 µs");
-    assert_eq!(
-        error("mode = \"csp\"", "mode = \"torque\""),
-        "cell.toml: `bus.mode` = torque: expected \"csp\" or \"csv\""
-    );
+    assert_eq!(error("mode = \"csp\"", "mode = \"torque\""), "cell.toml: `bus.mode` = \"torque\": expected csp or csv");
     assert_eq!(
         error("drive = \"ethercat\"", "drive = \"canopen\""),
-        "cell.toml: `bus.drive` = canopen: expected \"simulated\" or \"ethercat\""
+        "cell.toml: `bus.drive` = \"canopen\": expected simulated or ethercat"
     );
     assert_eq!(
         error("control = { cpus = [1], priority = 80 }", "control = { cpus = [1], priority = 120 }"),

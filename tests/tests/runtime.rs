@@ -4,11 +4,13 @@
 use iceoryx2::prelude::PortFactory;
 use ipc::clock::now_ns;
 use ipc::{FramePublisher, Services};
+use kinematics::RobotChain;
 use ravs_tests::{Rng, ravs_binary, scratch};
 use shm_schemas::{FeatureSet, FrameHeader, PixelFormat, RobotState, SCHEMA_VERSION, faults};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+use vision::DetectorConfig;
 
 /// A running process, killed when dropped.
 struct Proc {

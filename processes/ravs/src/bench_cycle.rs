@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use ethercat::drives::{Drives, bring_up};
 use ethercat::timing::{Summary, Timing};
+use kinematics::RobotChain;
 use kinematics::{Joints, Limiter};
 use realtime::Periodic;
 use serde::Serialize;
@@ -30,7 +31,7 @@ pub struct CycleArgs {
     /// CPU to pin the cycle thread to.
     #[arg(long)]
     cpu: Option<usize>,
-    /// Wrong working counters in a row before the fault reaction (this VM stalls for a few ms
+    /// Wrong working counters in a row before the fault reaction (a VM stalls for a few ms
     /// now and then; the benchmark counts lost cycles rather than stop on them).
     #[arg(long, default_value_t = 50)]
     fault_cycles: u32,

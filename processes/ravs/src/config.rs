@@ -2,6 +2,7 @@
 
 use anyhow::{Result, bail};
 use clap::Subcommand;
+use kinematics::RobotChain;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -40,7 +40,9 @@ impl MockBus {
     fn if_needed(cell: &rt_config::CellConfig, dir: &std::path::Path) -> Result<Self> {
         let b = &cell.bus;
         let Some(names) = mock_slave::bus::BusNames::for_interface(&b.interface) else { return Ok(Self(None)) };
-        if b.drive != "ethercat" || std::path::Path::new("/sys/class/net").join(&b.interface).exists() {
+        if b.drive != rt_config::DriveKind::Ethercat
+            || std::path::Path::new("/sys/class/net").join(&b.interface).exists()
+        {
             return Ok(Self(None));
         }
         let mut mock = mock_slave::options::MockOptions {
@@ -143,7 +145,7 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
             }
             status.stale = s.faults & shm_schemas::faults::STALE_FEATURES != 0;
             status.error_px = s.servo_error_px;
-            if cell.bus.drive == "ethercat" {
+            if cell.bus.drive == rt_config::DriveKind::Ethercat {
                 let f = s.faults & (shm_schemas::faults::BUS | shm_schemas::faults::DRIVE);
                 let fault = match (f, s.fault_slave) {
                     (0, _) => String::new(),

@@ -5,6 +5,7 @@
 use crate::error::CalibError;
 use rt_config::Intrinsics;
 use serde::{Deserialize, Serialize};
+use servo::CameraModel;
 use servo::PinholeCamera;
 
 /// A camera calibration file.

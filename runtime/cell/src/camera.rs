@@ -4,11 +4,13 @@ use crate::error::CellError;
 use ipc::clock::now_ns;
 use ipc::services::{LatestSubscriber, newest};
 use ipc::{FramePublisher, Services, Shutdown};
+use kinematics::RobotChain;
 use kinematics::{Chain, Joints};
 use nalgebra::Isometry3;
 use realtime::{apply, sleep_until};
 use rt_config::{CameraSource, CellConfig, PixelFormat};
 use scene::{Lighting, Renderer, Target};
+use servo::CameraModel;
 use shm_schemas::{PixelFormat as ShmFormat, RobotState};
 use std::path::{Path, PathBuf};
 

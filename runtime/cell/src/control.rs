@@ -142,13 +142,13 @@ fn cycle(
     let commands = services.commands()?.subscriber_builder().create().map_err(|e| iox("command subscriber")(&e))?;
     let home = Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
     let dt = cell.bus.cycle_us as f64 * 1e-6;
-    let (drive, home): (Box<dyn Drive>, Joints) = match cell.bus.drive.as_str() {
-        "ethercat" => {
+    let (drive, home): (Box<dyn Drive>, Joints) = match cell.bus.drive {
+        rt_config::DriveKind::Ethercat => {
             let d = EthercatDrive::open(cell)?;
             let q = d.positions();
             (Box::new(d), q)
         }
-        _ => (Box::new(SimulatedDrive::new(home, dt)), home),
+        rt_config::DriveKind::Simulated => (Box::new(SimulatedDrive::new(home, dt)), home),
     };
     let mut c = Cycle::new(cell, drive, home, law_servoes)?;
     ends.joints.write(home);

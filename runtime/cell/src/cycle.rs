@@ -23,6 +23,7 @@
 
 use crate::drive::Drive;
 use crate::law::ServoCommand;
+use kinematics::RobotChain;
 use kinematics::{Chain, DlsParams, JointLimits, Joints, Limiter, dls};
 use rt_config::{CellConfig, StartMode};
 use shm_schemas::{

@@ -97,7 +97,7 @@ impl EthercatDrive {
         )?;
         let mut drives =
             ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles)?;
-        drives.use_csv(b.mode == "csv");
+        drives.use_csv(b.mode == rt_config::BusMode::Csv);
         Ok(Self { drives })
     }
 

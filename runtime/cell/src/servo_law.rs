@@ -5,9 +5,11 @@
 
 use crate::error::CellError;
 use crate::law::{Law, LawOutput};
+use kinematics::RobotChain;
 use kinematics::{Chain, DlsParams, Joints, dls};
 use nalgebra::{Point2, Point3};
 use rt_config::{CameraSource, CellConfig};
+use servo::{CameraModel, ServoSettings};
 use servo::{Correspondence, DepthMode, LossGuard, MatchState, PinholeCamera, PointFeature, Task};
 use shm_schemas::{CommandKind, CommandResult, FeatureSet, MAX_CORNERS, OperatorCommand, Refusal, faults};
 

@@ -8,6 +8,7 @@ use realtime::apply;
 use rt_config::CellConfig;
 use shm_schemas::{CornerSample, EdgePointSample, FeatureSet, MAX_CORNERS, MAX_EDGE_POINTS, PixelFormat};
 use std::time::Duration;
+use vision::DetectorConfig;
 use vision::{Frame, GreyView, RgbView};
 use vision_gpu::{Detector, DeviceChoice};
 

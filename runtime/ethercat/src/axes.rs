@@ -3,6 +3,7 @@
 
 use crate::error::BusError;
 use kinematics::JointLimits;
+use kinematics::RobotChain;
 use rt_config::CellConfig;
 
 /// One joint's conversion and limits, in radians.

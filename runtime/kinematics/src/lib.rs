@@ -5,12 +5,14 @@
 //! without allocating.
 
 pub mod chain;
+pub mod config;
 pub mod dls;
 pub mod error;
 pub mod kr16;
 pub mod limits;
 
 pub use chain::{Chain, DOF, DhLink};
+pub use config::RobotChain;
 pub use dls::{DlsParams, DlsSolution, SingularityState};
 pub use error::KinematicsError;
 pub use limits::{JointLimits, LimitState, Limiter};

@@ -4,6 +4,7 @@
 //! accumulates LᵀL and Lᵀe point by point, for any number of points.
 
 pub mod camera;
+pub mod config;
 pub mod correspondence;
 pub mod depth;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod task;
 pub mod visibility;
 
 pub use camera::PinholeCamera;
+pub use config::{CameraModel, ServoSettings};
 pub use correspondence::{Correspondence, LossGuard, MatchState};
 pub use depth::planar_depths;
 pub use error::ServoError;

@@ -1,16 +1,19 @@
 //! The simulation loop.
 
 use crate::scenario::Scenario;
+use kinematics::RobotChain;
 use kinematics::{DlsParams, Joints, Limiter, dls};
 use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector6};
 use rt_config::{CellConfig, ConfigError};
 use scene::{Lighting, Renderer, Target};
+use servo::{CameraModel, ServoSettings};
 use servo::{
     Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, TargetMotion, Task,
     Twist, interaction_matrix,
 };
 use std::time::Instant;
 use thiserror::Error;
+use vision::DetectorConfig;
 use vision::{EdgeDetector, Frame, GreyView};
 
 /// Why a simulation could not run.

@@ -1,5 +1,6 @@
 //! The paper's scenarios in closed loop, with exact and with detected features.
 
+use kinematics::RobotChain;
 use sim::{Metrics, Options, Scenario, simulate};
 
 fn run(name: &str, ideal: bool, compensation: Option<bool>) -> Metrics {

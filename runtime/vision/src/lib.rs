@@ -13,6 +13,7 @@
 
 pub mod chains;
 pub mod colour;
+pub mod config;
 pub mod detector;
 pub mod error;
 pub mod gaussian;
@@ -24,6 +25,8 @@ pub mod metrics;
 pub mod nms;
 pub mod otsu;
 pub mod preset;
+pub mod segments;
+pub mod subpixel;
 pub mod thresholds;
 
 mod bands;
@@ -31,6 +34,7 @@ mod fused;
 
 pub use chains::{Chain, EdgePoint};
 pub use colour::Colour;
+pub use config::DetectorConfig;
 pub use detector::{DetectorParams, EdgeDetector, Features, StageTimes};
 pub use error::VisionError;
 pub use gradient::{GradientOperator, Norm};
