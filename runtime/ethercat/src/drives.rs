@@ -274,6 +274,7 @@ impl Drives {
             self.bad_wkc += 1;
             if self.cycles < self.startup_cycles {
                 self.startup_lost_cycles += 1;
+                tracing::debug!(cycle = self.cycles, wkc, roundtrip_us = roundtrip_ns / 1000, states = ?self.state, "start-up cycle lost");
             } else {
                 self.lost_cycles += 1;
             }
