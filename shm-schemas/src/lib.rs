@@ -6,6 +6,7 @@
 //! kinds are plain integers read through checked accessors, and every header carries the
 //! schema version, which each process checks when it connects.
 
+#![warn(missing_docs)]
 use iceoryx2::prelude::*;
 use thiserror::Error;
 
@@ -27,13 +28,28 @@ pub enum SchemaError {
     #[error(
         "shared-memory schema mismatch: this process speaks version {ours}, the peer version {theirs}; rebuild both from the same ravs"
     )]
-    Version { ours: u32, theirs: u32 },
+    Version {
+        /// The schema this process speaks.
+        ours: u32,
+        /// The schema of the peer's sample.
+        theirs: u32,
+    },
     /// A field holds a value outside its set.
     #[error("{field} = {value} is not a valid value")]
-    BadValue { field: &'static str, value: u32 },
+    BadValue {
+        /// The field.
+        field: &'static str,
+        /// The value it holds.
+        value: u32,
+    },
     /// A frame header disagrees with its payload.
     #[error("frame {sequence}: {what}")]
-    Frame { sequence: u64, what: String },
+    Frame {
+        /// The frame's sequence number.
+        sequence: u64,
+        /// What disagrees.
+        what: String,
+    },
 }
 
 /// Checks a peer's schema version against ours.

@@ -111,16 +111,21 @@ pub fn thread_allocations() -> usize {
     THREAD_ALLOCATIONS.with(|c| c.get())
 }
 
+// SAFETY: every call is passed on unchanged to the system allocator, which upholds
+// GlobalAlloc's contract; counting touches only atomics and a const thread-local.
 unsafe impl std::alloc::GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
         count();
+        // SAFETY: the caller's layout, as GlobalAlloc::alloc requires.
         unsafe { std::alloc::System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        // SAFETY: `p` came from this allocator, i.e. from System, with layout `l`.
         unsafe { std::alloc::System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
         count();
+        // SAFETY: as for dealloc, and `n` is the caller's new size.
         unsafe { std::alloc::System.realloc(p, l, n) }
     }
 }

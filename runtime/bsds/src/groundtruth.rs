@@ -11,10 +11,20 @@ use thiserror::Error;
 pub enum GroundTruthError {
     /// The file is not a readable `.mat` file.
     #[error("{path}: {source}")]
-    Mat { path: PathBuf, source: MatError },
+    Mat {
+        /// The ground-truth file.
+        path: PathBuf,
+        /// What the `.mat` reader said.
+        source: MatError,
+    },
     /// The file is a `.mat` file but not laid out as BSDS ground truth.
     #[error("{path}: {what}")]
-    Layout { path: PathBuf, what: String },
+    Layout {
+        /// The ground-truth file.
+        path: PathBuf,
+        /// What is not as BSDS lays it out.
+        what: String,
+    },
 }
 
 /// The `Boundaries` maps of every annotator in a BSDS `groundTruth` file.

@@ -3,6 +3,7 @@
 //! boundary pixels within a fraction of the image diagonal, accumulation over annotators, and
 //! precision/recall/F at the optimal dataset scale (ODS), optimal image scale (OIS) and AP.
 
+#![warn(missing_docs)]
 pub mod correspond;
 pub mod evaluate;
 pub mod groundtruth;

@@ -7,7 +7,14 @@ use thiserror::Error;
 pub enum CalibError {
     /// Not enough data.
     #[error("{what}: {got}, need {need}")]
-    TooFew { what: &'static str, got: usize, need: usize },
+    TooFew {
+        /// What there is too little of (views, corners).
+        what: &'static str,
+        /// How many there are.
+        got: usize,
+        /// How many the method needs.
+        need: usize,
+    },
     /// The data does not determine the answer.
     #[error("degenerate input: {0}")]
     Degenerate(String),

@@ -3,6 +3,7 @@
 //! parameter), and the camera's pose on the flange from robot and board poses (AX = XB by
 //! Tsai-Lenz, Park-Martin or Daniilidis). Degenerate inputs are errors, not silent solutions.
 
+#![warn(missing_docs)]
 pub mod board;
 pub mod chessboard;
 pub mod error;

@@ -25,7 +25,12 @@ pub enum CellError {
     Scene(#[from] scene::SceneError),
     /// An image source file.
     #[error("{file}: {message}")]
-    Image { file: String, message: String },
+    Image {
+        /// The image file or folder.
+        file: String,
+        /// What went wrong reading it.
+        message: String,
+    },
     /// The EtherCAT bus.
     #[error("EtherCAT: {0}")]
     Bus(#[from] ethercat::BusError),

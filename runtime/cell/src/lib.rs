@@ -8,6 +8,7 @@
 //! - [`control`]: the 1 kHz cycle: takes the newest features, checks their age, runs the law
 //!   behind [`control::Law`] and moves the joints through [`control::Drive`].
 
+#![warn(missing_docs)]
 pub mod camera;
 pub mod control;
 pub mod cycle;

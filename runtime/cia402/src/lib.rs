@@ -2,6 +2,7 @@
 //! process-data layouts both ends agree on, and the power state machine seen from the drive
 //! (`transition`) and from the master (`controlword_towards`).
 
+#![warn(missing_docs)]
 pub mod errors;
 pub mod objects;
 pub mod pdo;

@@ -7,13 +7,23 @@ use thiserror::Error;
 pub enum IpcError {
     /// iceoryx2 refused; `what` names the service and the step.
     #[error("{what}: {message}")]
-    Iceoryx { what: String, message: String },
+    Iceoryx {
+        /// The service and the step (e.g. "frame publisher").
+        what: String,
+        /// iceoryx2's error.
+        message: String,
+    },
     /// A peer speaks another schema, or a sample is malformed.
     #[error(transparent)]
     Schema(#[from] shm_schemas::SchemaError),
     /// A frame larger than the service was sized for.
     #[error("frame of {bytes} bytes does not fit the service's {max} bytes (size it with camera.width/height/format)")]
-    FrameTooLarge { bytes: usize, max: usize },
+    FrameTooLarge {
+        /// The frame's size.
+        bytes: usize,
+        /// The largest frame the service holds.
+        max: usize,
+    },
 }
 
 impl IpcError {

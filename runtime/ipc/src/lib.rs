@@ -5,6 +5,7 @@
 //! the newest sample are counted; SIGINT/SIGTERM end loops cleanly; systemd hears READY and
 //! WATCHDOG from each process.
 
+#![warn(missing_docs)]
 pub mod clock;
 pub mod error;
 pub mod frames;

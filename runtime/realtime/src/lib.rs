@@ -2,6 +2,7 @@
 //! priority, locked memory. Without the privilege the process runs on, with an error logged
 //! that says what to grant (systemd's LimitRTPRIO/LimitMEMLOCK, or CAP_SYS_NICE/CAP_IPC_LOCK).
 
+#![warn(missing_docs)]
 use rt_config::Scheduling;
 
 /// Applies `s` to the calling thread (and locks the process's memory when a priority is set).

@@ -3,6 +3,7 @@
 //! sensor noise. The synthetic camera and the simulator both use it, so what the simulator
 //! shows the vision pipeline is what the camera process publishes.
 
+#![warn(missing_docs)]
 pub mod render;
 pub mod target;
 

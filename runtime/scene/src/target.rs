@@ -9,7 +9,14 @@ use thiserror::Error;
 pub enum SceneError {
     /// A parameter out of its range.
     #[error("`{name}` = {value}: expected {expected}")]
-    Bad { name: String, value: String, expected: &'static str },
+    Bad {
+        /// The parameter.
+        name: String,
+        /// Its value.
+        value: String,
+        /// What it must be.
+        expected: &'static str,
+    },
 }
 
 pub(crate) fn bad(name: impl Into<String>, value: impl std::fmt::Display, expected: &'static str) -> SceneError {

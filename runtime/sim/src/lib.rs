@@ -4,6 +4,7 @@
 //! joint limiter, stepped in simulated time: vision at its rate (110 Hz by default), joint
 //! integration at the cycle rate (1 kHz). Deterministic: a scenario and a seed give one result.
 
+#![warn(missing_docs)]
 pub mod metrics;
 pub mod plot;
 pub mod run;

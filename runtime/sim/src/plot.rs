@@ -13,10 +13,20 @@ use thiserror::Error;
 pub enum PlotError {
     /// Drawing failed.
     #[error("drawing {file}: {message}")]
-    Draw { file: String, message: String },
+    Draw {
+        /// The plot file.
+        file: String,
+        /// What the plotting library said.
+        message: String,
+    },
     /// Writing failed.
     #[error("writing {file}: {message}")]
-    Write { file: String, message: String },
+    Write {
+        /// The plot file.
+        file: String,
+        /// What the file system said.
+        message: String,
+    },
 }
 
 const SIZE: (u32, u32) = (1000, 600);

@@ -36,7 +36,14 @@ pub enum SimError {
     Scene(#[from] scene::SceneError),
     /// The target is not fully seen where it must be.
     #[error("scenario {scenario}: at the {pose} pose {what}")]
-    NotSeen { scenario: String, pose: &'static str, what: String },
+    NotSeen {
+        /// The scenario.
+        scenario: String,
+        /// Which pose: "start" or "goal".
+        pose: &'static str,
+        /// What the camera cannot see.
+        what: String,
+    },
 }
 
 /// Choices of a run beyond the scenario.

@@ -124,7 +124,7 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [
     // Blocks of 16 outputs, the last one overlapping the one before (same values) rather than
     // a scalar tail.
     let last = n - 16;
-    // SAFETY (all of the block below): AVX2 is enabled at compile time (the cfg). Output x is
+    // SAFETY: (all of the block below) AVX2 is enabled at compile time (the cfg). Output x is
     // wide[x + r] filtered, its taps wide[x..=x + 2r]: for x0 <= n - 16 every load of 16 lanes
     // from x0 + t (t <= 2r) ends by n + 2r = wide.len(), every store of 8 by n = out.len().
     unsafe {
@@ -326,7 +326,7 @@ unsafe fn vertical_blocks_wide<const N: usize>(
     let full = out[0].len() / BLOCK * BLOCK;
     let n = taps + N - 1;
     let rows = &rows[..n];
-    // SAFETY (the block): the caller's CPU has AVX-512F/BW; every load reads the 32 values of a
+    // SAFETY: (the block) the caller's CPU has AVX-512F/BW; every load reads the 32 values of a
     // bounds-checked slice, every store writes the 32 values of one.
     unsafe {
         let round = _mm512_set1_epi32((1 << 23) + 2048);
@@ -562,6 +562,7 @@ mod tests {
                     // SAFETY: the CPU has AVX-512F/BW (checked), and VNNI for that form.
                     run("avx-512", &|o| unsafe { vertical_blocks_512(rows, w.len(), &pairs::<N>(w), o) });
                     if vnni() {
+                        // SAFETY: VNNI as well (checked).
                         run("vnni", &|o| unsafe { vertical_blocks_vnni(rows, w.len(), &pairs::<N>(w), o) });
                     }
                 }

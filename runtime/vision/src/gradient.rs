@@ -234,8 +234,8 @@ fn magnitude_and_sector(norm: Norm, xs: impl Iterator<Item = usize>, (gx, gy, m,
 #[cfg(target_feature = "avx2")]
 fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> std::ops::Range<usize> {
     #[cfg(target_feature = "fma")]
-    // SAFETY: the CPU has AVX-512F/BW (checked at run time).
     let from = if crate::avx512() {
+        // SAFETY: the CPU has AVX-512F/BW (checked at run time).
         unsafe { sobel_blocks_512(a, b, c, norm, (&mut *gx, &mut *gy, &mut *m, &mut *d)) }
     } else {
         1

@@ -794,10 +794,8 @@ mod tests {
                     if crate::avx512() {
                         let mut out = vec![0f32; TILE * TILE];
                         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
-                        assert_eq!(
-                            unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) }.to_bits(),
-                            max.to_bits()
-                        );
+                        let m = unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) };
+                        assert_eq!(m.to_bits(), max.to_bits());
                         forms.push(("avx-512", out));
                     }
                     let mut want_max = f32::MIN;
