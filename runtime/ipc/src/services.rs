@@ -17,7 +17,26 @@ pub const FRAME_SUBSCRIBERS: usize = 2;
 /// Subscribers of the small services: the consumers and observers (launcher, tests, tools).
 pub const SMALL_SUBSCRIBERS: usize = 8;
 
-/// The node of one process and the cell's services.
+/// The node of one process and the cell's services, each opened (or created) with the one
+/// QoS every process of the cell uses.
+///
+/// ```
+/// use ipc::Services;
+/// let mut text = rt_config::DEMO.to_string();
+/// text.push_str(&rt_config::services_under(&format!("doc{}", std::process::id())));
+/// let cell = rt_config::parse(&text, "doc").unwrap();
+/// let services = Services::open("doc-example", &cell).unwrap();
+/// // Features go from vision to any number of readers, the newest one each.
+/// let features = services.features().unwrap();
+/// let publisher = features.publisher_builder().create().unwrap();
+/// let subscriber = features.subscriber_builder().create().unwrap();
+/// let mut set = shm_schemas::FeatureSet::empty();
+/// set.frame_sequence = 7;
+/// publisher.send_copy(set).unwrap();
+/// let mut skipped = 0;
+/// let got = ipc::services::newest(&subscriber, &mut skipped).unwrap().unwrap();
+/// assert_eq!(got.frame_sequence, 7);
+/// ```
 pub struct Services {
     node: Node<Svc>,
     names: rt_config::Services,

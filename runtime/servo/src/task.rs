@@ -44,7 +44,23 @@ pub struct TaskOutput {
     pub rank: usize,
 }
 
-/// An IBVS task over point features.
+/// An IBVS task over point features: v = −λ L⁺ e, the camera twist that drives the error
+/// `e` between current and desired features to zero.
+///
+/// ```
+/// use nalgebra::Point2;
+/// use servo::{DepthMode, Gain, InteractionAt, PointFeature, Task};
+/// let at = |x: f64, y: f64| PointFeature { n: Point2::new(x, y), z: 0.5 };
+/// let desired = vec![at(-0.1, -0.1), at(0.1, -0.1), at(0.1, 0.1), at(-0.1, 0.1)];
+/// let task = Task::new(desired.clone(), Gain::Constant(0.5), InteractionAt::Mean, DepthMode::Current).unwrap();
+/// // The same square seen 0.05 to the right in the image: the camera must move right.
+/// let current: Vec<_> = desired.iter().map(|f| PointFeature { n: f.n + nalgebra::Vector2::new(0.05, 0.0), ..*f }).collect();
+/// let out = task.compute(&current).unwrap();
+/// assert!(out.twist[0] > 0.0 && out.twist[1].abs() < 1e-9, "{:?}", out.twist);
+/// assert_eq!(out.rank, 6);
+/// // At the goal, no motion.
+/// assert!(task.compute(&desired).unwrap().twist.norm() < 1e-12);
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub struct Task {
     desired: Vec<PointFeature>,

@@ -173,7 +173,27 @@ struct Workspace {
     grey_total: Histogram,
 }
 
-/// BFS-Canny edges and Harris corners, reusable across frames.
+/// BFS-Canny edges and Harris corners, reusable across frames: make one per stream of frames,
+/// size it once with [`EdgeDetector::prepare`], and every later frame of that size allocates
+/// nothing.
+///
+/// ```
+/// use vision::{DetectorParams, EdgeDetector, Frame, GreyView};
+/// // A dark square on a light ground.
+/// let (w, h) = (160, 120);
+/// let px: Vec<u8> = (0..w * h).map(|i| if (40..120).contains(&(i % w)) && (30..90).contains(&(i / w)) { 40 } else { 200 }).collect();
+/// let mut detector = EdgeDetector::new(DetectorParams::default(), 1).unwrap();
+/// detector.prepare(w, h);
+/// let f = detector.detect(Frame::Grey(GreyView::new(&px, w, h, w).unwrap())).unwrap();
+/// // Chains of sub-pixel points round the square's 280 px perimeter.
+/// assert!(!f.chains.is_empty() && (250..320).contains(&f.points.len()), "{} points", f.points.len());
+/// // Its four corners are the strongest: near the square's, a little inside them (the peak of
+/// // Harris's response lies within a blurred corner, by about σ).
+/// for (x, y) in [(39.5, 29.5), (119.5, 29.5), (119.5, 89.5), (39.5, 89.5)] {
+///     let near = |c: &&vision::Corner| (c.x - x).abs() < 5.0 && (c.y - y).abs() < 5.0;
+///     assert!(f.corners[..4].iter().any(|c| near(&c)), "({x}, {y}): {:?}", &f.corners[..4]);
+/// }
+/// ```
 pub struct EdgeDetector {
     params: DetectorParams,
     kernel: GaussianKernel,
