@@ -198,11 +198,22 @@ fn frames_of_every_size_reach_vision_intact_and_features_match() {
     }
 }
 
-/// Sends `kind` to the running cell and wants it accepted.
+/// Sends `kind` to the running cell and wants it accepted. A start refused for want of fresh
+/// features is sent again for up to 10 s, as an operator would: on a busy machine the
+/// features can be stale for a moment (a bus reconfiguration holds the cycle, the camera is
+/// starved), and that refusal is right.
 fn operate(op: &mut ipc::Operator, kind: shm_schemas::CommandKind) {
-    let c = op.command(kind);
-    let r = op.send(c, Duration::from_secs(10)).unwrap();
-    assert!(r.accepted(), "{kind:?} refused: {}", r.reason());
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let c = op.command(kind);
+        let r = op.send(c, Duration::from_secs(10)).unwrap();
+        if r.accepted() {
+            return;
+        }
+        let stale = r.refusal() == Some(shm_schemas::Refusal::NoFeatures);
+        assert!(stale && Instant::now() < deadline, "{kind:?} refused: {}", r.reason());
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 fn fresh(s: &RobotState) -> bool {
@@ -423,7 +434,9 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     });
     let mut op = ipc::Operator::new(&observer).unwrap();
     operate(&mut op, shm_schemas::CommandKind::Enable);
-    let held = state("drives enabled, holding", Duration::from_secs(10), &|s| s.mode == shm_schemas::Mode::Hold as u32);
+    let held = state("drives enabled, holding", Duration::from_secs(10), &|s| {
+        s.mode == shm_schemas::Mode::Hold as u32 && fresh(s)
+    });
     assert_eq!(held.joint_positions, disabled.joint_positions, "enabling moved the arm");
     operate(&mut op, shm_schemas::CommandKind::Start);
     let servoing = state("servoing", Duration::from_secs(60), &|s| servo(s) && s.servo_error_px > 5.0);
@@ -445,7 +458,10 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
         s.mode == shm_schemas::Mode::Disabled as u32 && s.faults & shm_schemas::faults::BUS == 0
     });
     operate(&mut op, shm_schemas::CommandKind::Enable);
-    state("holding after enable", Duration::from_secs(10), &|s| s.mode == shm_schemas::Mode::Hold as u32);
+    // The bus was configured again, which held the cycle: start once the features are fresh.
+    state("holding after enable, features fresh", Duration::from_secs(10), &|s| {
+        s.mode == shm_schemas::Mode::Hold as u32 && fresh(s)
+    });
     operate(&mut op, shm_schemas::CommandKind::Start);
     state("servoing after the reset", Duration::from_secs(20), &|s| {
         servo(s) && s.faults & shm_schemas::faults::BUS == 0
@@ -563,6 +579,19 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
     assert!(servoed, "the law's command never moved the arm");
 }
 
+/// `ravs cmd start`, sent again while it is refused for want of fresh features (see
+/// [`operate`]); the exit code of the last one.
+fn start(config: &Path) -> i32 {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let (code, _, err) = cmd(config, &["start"]);
+        if code != 2 || !err.contains("(NoFeatures)") || Instant::now() > deadline {
+            return code;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 /// `ravs cmd ARGS` against the cell at `config`: (exit code, stdout, stderr).
 fn cmd(config: &Path, args: &[&str]) -> (i32, String, String) {
     let o = Command::new(ravs_binary())
@@ -639,7 +668,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     }
     let after = next("states after the refusals", Duration::from_secs(5), &|s| s.time_ns > held.time_ns + 200_000_000);
     assert_eq!(after.joint_positions, held.joint_positions, "a refused command moved the arm");
-    assert_eq!(cmd(&path, &["start"]).0, 0);
+    assert_eq!(start(&path), 0);
     next("servoing", Duration::from_secs(10), &|s| s.mode == Mode::Servo as u32 && s.servo_error_px > 5.0);
     // Hold mid-motion: the joints ramp to zero within their acceleration limits.
     next("speed", Duration::from_secs(10), &|s| s.joint_velocities.iter().any(|v| v.abs() > 0.01));
@@ -666,7 +695,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     assert!(before.servo_error_px > 0.5, "held mid-motion, not at the goal: {before:?}");
     // Teach then start: already at the goal, it holds still.
     assert_eq!(cmd(&path, &["teach"]).0, 0);
-    assert_eq!(cmd(&path, &["start"]).0, 0);
+    assert_eq!(start(&path), 0);
     let taught =
         next("servo on the taught goal", Duration::from_secs(5), &|s| s.mode == Mode::Servo as u32 && fresh(s));
     let settled = next("a second of it", Duration::from_secs(5), &|s| s.time_ns > taught.time_ns + 1_000_000_000);
@@ -709,7 +738,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
         (stopped.time_ns - jogging.time_ns) / 1_000_000
     );
     // Stop: quick stop, then disabled.
-    assert_eq!(cmd(&path, &["start"]).0, 0);
+    assert_eq!(start(&path), 0);
     assert_eq!(cmd(&path, &["stop"]).0, 0);
     next("disabled after the stop", Duration::from_secs(5), &mode(Mode::Disabled));
     // Restart control (as systemd would after a crash): disabled, and it stays so.

@@ -49,9 +49,9 @@ pub enum LimitState {
 
 /// Turns desired joint velocities into ones every limit allows, for a cycle of `dt` seconds.
 ///
-/// Velocity and position limits scale all joints by one factor, so the motion keeps its
-/// direction in joint space (and so the tool its direction in space) while it slows; the
-/// acceleration limit then acts joint by joint, which keeps every joint able to brake.
+/// Every limit scales all joints by one factor, so the motion keeps its direction in joint
+/// space (and so the tool its direction in space) while it slows or speeds up; only a joint
+/// that must brake for its position limit may brake harder than the common factor allows.
 #[derive(Clone, Debug)]
 pub struct Limiter {
     limits: [JointLimits; DOF],
@@ -75,6 +75,23 @@ impl Limiter {
         self.dt
     }
 
+    /// Whether joint `i` at `q`, moving at `v`, is faster than it may be to still stop at its
+    /// position limit (the bound of [`Limiter::limit`]).
+    fn needs_braking(&self, i: usize, q: f64, v: f64) -> bool {
+        let l = &self.limits[i];
+        let room = (if v > 0.0 { l.max - q } else { q - l.min }).max(0.0);
+        v.abs() > self.stoppable(l, room)
+    }
+
+    /// The fastest speed from which joint `l` stops within `room`, braking by a·dt a cycle.
+    fn stoppable(&self, l: &JointLimits, room: f64) -> f64 {
+        // Braking from v in whole cycles covers at most v²/2a + v·dt/2 + c·dt/8 (the last,
+        // partial step adds up to c·dt/8 to the continuous v² <= 2·a·distance).
+        let c = l.acceleration * self.dt;
+        let usable = (room - c * self.dt / 8.0).max(0.0);
+        (-0.5 * c + (0.25 * c * c + 2.0 * l.acceleration * usable).sqrt()).min(room / self.dt)
+    }
+
     /// The velocities to command at position `q`, having commanded `prev` one cycle ago.
     pub fn limit(&self, q: &Joints, prev: &Joints, desired: &Joints) -> (Joints, LimitState) {
         let mut state = LimitState::Free;
@@ -90,31 +107,38 @@ impl Limiter {
             if v.abs() > l.velocity {
                 tighten(l.velocity / v.abs(), LimitState::Velocity { joint: i + 1 }, &mut scale);
             }
-            // Towards a limit, no faster than what can still stop there when slowing by c = a·dt
-            // a cycle. Braking from v in whole cycles covers at most v²/2a + v·dt/2 + c·dt/8
-            // (the last, partial step adds up to c·dt/8 to the continuous v² <= 2·a·distance).
+            // Towards a limit, no faster than what can still stop there when slowing by a·dt.
             let room = (if v > 0.0 { l.max - q[i] } else { q[i] - l.min }).max(0.0);
             if v != 0.0 {
-                let c = l.acceleration * self.dt;
-                let usable = (room - c * self.dt / 8.0).max(0.0);
-                let allowed = (-0.5 * c + (0.25 * c * c + 2.0 * l.acceleration * usable).sqrt()).min(room / self.dt);
+                let allowed = self.stoppable(l, room);
                 if v.abs() > allowed {
                     tighten(allowed / v.abs(), LimitState::Position { joint: i + 1 }, &mut scale);
                 }
             }
         }
         let target = desired * scale;
-        // Acceleration, joint by joint: a braking joint must always be able to shed a·dt, whatever
-        // the others ask for, or it could overrun its position limit.
-        let mut out = target;
+        // Acceleration: the whole change of the command is scaled by one factor, so the arm
+        // goes the way the law asks for, also while it speeds up (each joint cut on its own
+        // would turn the joint velocity vector, and the tool's path with it).
+        let change = target - prev;
+        let mut along = 1.0f64;
         for (i, l) in self.limits.iter().enumerate() {
             let max = l.acceleration * self.dt;
-            let dv = target[i] - prev[i];
-            if dv.abs() > max {
-                out[i] = prev[i] + max.copysign(dv);
+            if change[i].abs() > max && max / change[i].abs() < along {
+                along = max / change[i].abs();
                 if state == LimitState::Free || matches!(state, LimitState::Acceleration { .. }) {
                     state = LimitState::Acceleration { joint: i + 1 };
                 }
+            }
+        }
+        let mut out = prev + change * along;
+        // Except for braking: a joint that would go faster towards its position limit than it
+        // can still stop from takes its own step, the largest change a·dt allows towards what
+        // is asked, whatever the others do; or it could overrun the limit.
+        for (i, l) in self.limits.iter().enumerate() {
+            if out[i] != 0.0 && self.needs_braking(i, q[i], out[i]) {
+                let max = l.acceleration * self.dt;
+                out[i] = prev[i] + change[i].clamp(-max, max);
             }
         }
         (out, state)

@@ -155,6 +155,33 @@ fn limiter_never_exceeds_any_limit() {
 }
 
 #[test]
+fn the_limiter_keeps_the_direction_the_law_asks_for_while_it_ramps_up() {
+    let c = kr16::chain();
+    let lim = Limiter::new(*c.limits(), 0.001).unwrap();
+    let q = Joints::new(0.0, -1.0, 1.0, 0.0, 0.5, 0.0);
+    // Joints with very different accelerations, asked for at once from rest.
+    let desired = Joints::new(0.5, -0.3, 0.4, 1.5, -1.0, 2.0);
+    let mut prev = Joints::zeros();
+    let mut cycles = 0;
+    while (prev - desired).norm() > 1e-12 {
+        let (qd, state) = lim.limit(&q, &prev, &desired);
+        assert!(matches!(state, LimitState::Acceleration { .. } | LimitState::Free), "{state:?}");
+        // Parallel to the command: no joint ahead of or behind the others.
+        let cos = qd.dot(&desired) / (qd.norm() * desired.norm());
+        assert!((1.0 - cos).abs() < 1e-12, "cycle {cycles}: direction off by {}", cos.acos());
+        for (i, l) in c.limits().iter().enumerate() {
+            assert!((qd[i] - prev[i]).abs() <= l.acceleration * 0.001 * (1.0 + 1e-9), "joint {i} acceleration");
+        }
+        prev = qd;
+        cycles += 1;
+        assert!(cycles < 10_000, "never reached the command");
+    }
+    // The slowest joint to get there sets the pace for all of them.
+    let slowest = (0..6).map(|i| desired[i].abs() / c.limits()[i].acceleration).fold(0.0, f64::max);
+    assert!((cycles as f64 - slowest / 0.001).abs() <= 2.0, "{cycles} cycles against {}", slowest / 0.001);
+}
+
+#[test]
 fn null_space_task_leaves_the_tool_motion_alone() {
     let c = kr16::chain();
     let q = Joints::new(0.2, -1.0, 1.1, 0.3, 0.9, -0.4);

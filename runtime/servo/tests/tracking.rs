@@ -170,3 +170,26 @@ fn planar_depths_match_the_pose_and_degrade_gently_with_noise() {
     );
     assert!(servo::planar_depths(&line[..3], &line[..3], &mut [0.0; 3]).is_err());
 }
+
+#[test]
+fn features_that_flicker_back_do_not_restart_the_servo() {
+    let mut guard = servo::LossGuard::new(10);
+    assert!(guard.update(true), "acting while tracked");
+    assert!(!guard.update(false), "stops at the first frame without them");
+    // Back for one or two frames at a time: never enough to act.
+    for pattern in [[true, false], [true, true], [false, true]].iter().cycle().take(30) {
+        for m in pattern {
+            assert!(!guard.update(*m));
+        }
+    }
+    assert!(!guard.update(false));
+    let mut acted = 0;
+    for k in 1..=12 {
+        if guard.update(true) {
+            acted = acted.max(1);
+            assert!(k >= 10, "acted after only {k} frames in a row");
+        }
+    }
+    assert_eq!(acted, 1, "resumes after ten frames in a row");
+    assert!(guard.lost_frames() > 20);
+}

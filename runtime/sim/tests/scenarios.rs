@@ -69,43 +69,44 @@ fn feedforward_removes_at_least_95_percent_of_the_tracking_error() {
 
 #[test]
 fn losing_the_features_ramps_the_arm_to_a_stop_and_holds() {
-    // The target runs sideways faster than the law can follow and leaves the image.
-    let text = Scenario::built_in_text("track-line")
-        .replace("velocity_mps = [0.02, 0.01, 0.0]", "velocity_mps = [0.6, 0.0, 0.0]");
-    let s = Scenario::parse(&text, "fast.toml").unwrap();
-    let cell = rt_config::demo();
-    let trace = simulate(&s, &cell, &Options { ideal_features: true, compensation: Some(false), threads: 1 }).unwrap();
-    let first_loss = trace.samples.iter().position(|x| !x.matched).expect("the target leaves the image");
-    for x in &trace.samples[first_loss..] {
-        assert!(x.active || x.twist.norm() == 0.0, "a command while lost at {:.3} s", x.t);
-        assert!(x.matched || !x.active);
-    }
-    // Features that flicker back into view for a frame or two do not restart the arm.
-    let flicker = trace.samples[first_loss..].windows(2).any(|w| !w[0].matched && w[1].matched);
-    assert!(flicker, "the scenario is meant to show the features coming back briefly");
-    assert!(trace.samples[first_loss..].iter().all(|x| !x.active));
-    // The joints slow down within their acceleration limits: no jump in velocity.
-    let chain = cell.robot.chain().unwrap();
-    let w = &trace.samples;
-    for k in 1..w.len() - 1 {
-        let (h0, h1) = (w[k].t - w[k - 1].t, w[k + 1].t - w[k].t);
-        let acc = ((w[k + 1].q - w[k].q) / h1 - (w[k].q - w[k - 1].q) / h0) * (2.0 / (h0 + h1));
-        for (j, l) in chain.limits().iter().enumerate() {
-            assert!(
-                acc[j].abs() <= 1.02 * l.acceleration,
-                "joint {} at {:.3} s: {:.2} rad/s² over {:.2}",
-                j + 1,
-                w[k].t,
-                acc[j],
-                l.acceleration
-            );
+    // The target runs sideways faster than the law can follow and leaves the image (features
+    // that flicker back for a frame or two restart nothing: servo's LossGuard test).
+    for speed in ["0.6", "0.4", "0.8"] {
+        let text = Scenario::built_in_text("track-line")
+            .replace("velocity_mps = [0.02, 0.01, 0.0]", &format!("velocity_mps = [{speed}, 0.0, 0.0]"));
+        let s = Scenario::parse(&text, "fast.toml").unwrap();
+        let cell = rt_config::demo();
+        let trace =
+            simulate(&s, &cell, &Options { ideal_features: true, compensation: Some(false), threads: 1 }).unwrap();
+        let first_loss = trace.samples.iter().position(|x| !x.matched).expect("the target leaves the image");
+        for x in &trace.samples[first_loss..] {
+            assert!(x.active || x.twist.norm() == 0.0, "{speed} m/s: a command while lost at {:.3} s", x.t);
+            assert!(x.matched || !x.active);
         }
+        assert!(trace.samples[first_loss..].iter().all(|x| !x.active), "{speed} m/s: the arm restarted");
+        // The joints slow down within their acceleration limits: no jump in velocity.
+        let chain = cell.robot.chain().unwrap();
+        let w = &trace.samples;
+        for k in 1..w.len() - 1 {
+            let (h0, h1) = (w[k].t - w[k - 1].t, w[k + 1].t - w[k].t);
+            let acc = ((w[k + 1].q - w[k].q) / h1 - (w[k].q - w[k - 1].q) / h0) * (2.0 / (h0 + h1));
+            for (j, l) in chain.limits().iter().enumerate() {
+                assert!(
+                    acc[j].abs() <= 1.02 * l.acceleration,
+                    "{speed} m/s: joint {} at {:.3} s: {:.2} rad/s² over {:.2}",
+                    j + 1,
+                    w[k].t,
+                    acc[j],
+                    l.acceleration
+                );
+            }
+        }
+        // And then hold: the last second does not move.
+        let last = w.last().unwrap();
+        let a_second_before = w.iter().find(|x| x.t >= last.t - 1.0).unwrap();
+        assert!((last.q - a_second_before.q).amax() < 1e-9, "{speed} m/s: still moving after the loss");
+        assert!(w[first_loss].t > 0.3 && w[first_loss].t < 3.0, "{speed} m/s: loss at {}", w[first_loss].t);
     }
-    // And then hold: the last second does not move.
-    let last = w.last().unwrap();
-    let a_second_before = w.iter().find(|x| x.t >= last.t - 1.0).unwrap();
-    assert!((last.q - a_second_before.q).amax() < 1e-9, "still moving after the loss");
-    assert!(w[first_loss].t > 0.5 && w[first_loss].t < 3.0, "loss at {}", w[first_loss].t);
 }
 
 #[test]
