@@ -42,22 +42,34 @@ impl ProcessArgs {
     }
 }
 
-/// Logging for a process: readable on a terminal, plain (no colours, no timestamps: journald
-/// adds its own) under systemd; `RAVS_LOG` sets the filter (default `info`).
-pub fn init_logging() {
+/// Logging for a process: under systemd (JOURNAL_STREAM set) straight to the journal, each
+/// event with its priority (error 3, warning 4, info 5, debug 6) and its fields, so that
+/// `journalctl -u ravs-control -p warning` finds the faults; elsewhere readable lines on stderr,
+/// coloured only on a terminal. `RAVS_LOG` sets the filter (default `info`).
+pub fn init_logging(name: &str) {
     use std::io::IsTerminal;
-    let filter = tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let journald = std::env::var_os("JOURNAL_STREAM").is_some();
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal());
-    if journald {
-        builder.without_time().init();
-    } else {
-        builder.init();
+    use tracing_subscriber::prelude::*;
+    let filter = || {
+        tracing_subscriber::EnvFilter::try_from_env("RAVS_LOG")
+            .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"))
+    };
+    if std::env::var_os("JOURNAL_STREAM").is_some() {
+        match tracing_journald::layer() {
+            Ok(layer) => {
+                // Fields under their own names: `journalctl CONDITION="features stale"`.
+                let layer = layer.with_syslog_identifier(name.to_string()).with_field_prefix(None);
+                tracing_subscriber::registry().with(filter()).with(layer).init();
+                return;
+            }
+            // No journal socket: plain lines on stderr, which systemd still takes.
+            Err(e) => eprintln!("{name}: the journal is not reachable ({e}): logging to stderr"),
+        }
     }
+    tracing_subscriber::fmt()
+        .with_env_filter(filter())
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
 }
 
 /// The whole `main` of a process: logging, its command line ([`ProcessArgs`]), the signal
@@ -68,7 +80,7 @@ pub fn process_main(
     body: impl FnOnce(&rt_config::CellConfig, &ipc::Shutdown, Option<u64>) -> Result<(), CellError>,
 ) -> std::process::ExitCode {
     use clap::{Args, FromArgMatches};
-    init_logging();
+    init_logging(name);
     let command = ProcessArgs::augment_args(clap::Command::new(name).about(about).version(env!("CARGO_PKG_VERSION")));
     let args = match ProcessArgs::from_arg_matches(&command.get_matches()) {
         Ok(a) => a,
