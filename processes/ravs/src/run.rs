@@ -226,9 +226,11 @@ impl Starter {
                     eprintln!("--start: servoing");
                     return Ok(true);
                 }
-                // No fresh features yet: try again on a later state.
+                // No fresh features yet: try again on a later state. Any other refusal is the
+                // cell's answer (a hold law, say): said, and the cell goes on holding.
                 if r.refusal() != Some(Refusal::NoFeatures) {
-                    bail!("start refused: {}", r.reason());
+                    eprintln!("--start: start refused: {}; the cell goes on, holding", r.reason());
+                    return Ok(true);
                 }
             }
             _ => {}

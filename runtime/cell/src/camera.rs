@@ -86,10 +86,12 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
                 match format {
                     ShmFormat::Grey8 => {
                         // Stamped when the render is done: that is when the frame exists.
-                        publisher.publish(w, h, format, exposure_us, 0, |px| renderer.render(target, &c_m_o, px))?;
+                        publisher.publish(w, h, format, exposure_us, 0, |px| {
+                            renderer.render_fast(target, &c_m_o, px);
+                        })?;
                     }
                     ShmFormat::Rgb8 => {
-                        renderer.render(target, &c_m_o, grey);
+                        renderer.render_fast(target, &c_m_o, grey);
                         publisher.publish(w, h, format, exposure_us, now_ns(), |px| {
                             for (rgb, g) in px.chunks_exact_mut(3).zip(grey.iter()) {
                                 rgb.fill(*g);

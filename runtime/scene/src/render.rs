@@ -4,7 +4,7 @@
 
 use crate::target::{SceneError, Target, bad};
 use nalgebra::{Isometry3, Point2, Vector3};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
@@ -50,7 +50,26 @@ pub struct Renderer {
     class: Vec<u8>,
     frame: u64,
     noise: Normal<f64>,
+    /// The precomputed paper of [`Renderer::render_fast`], made on its first call.
+    backdrop: Option<Backdrop>,
 }
+
+/// Frames of plain paper with their noise, which [`Renderer::render_fast`] copies (shifted by
+/// a random number of rows, so the noise differs from frame to frame) before it redraws the
+/// target's own pixels.
+struct Backdrop {
+    /// The paper's grey level these frames are of.
+    paper: u8,
+    /// `round(paper · shade(x))` of each column: a frame's pixel less this is its noise.
+    base: Vec<u8>,
+    /// [`BACKDROP_FRAMES`] frames of paper and noise.
+    frames: Vec<Vec<u8>>,
+    /// Picks the frame and its row shift.
+    rng: ChaCha8Rng,
+}
+
+/// Distinct noise frames of the backdrop (each also shifted by a random number of rows).
+const BACKDROP_FRAMES: usize = 4;
 
 impl Renderer {
     /// A renderer for `camera` at `width` x `height` pixels.
@@ -77,7 +96,7 @@ impl Renderer {
             }
         }
         let (hits, class) = (vec![Point2::origin(); rays.len()], vec![MISS; rays.len()]);
-        Ok(Self { camera, width, height, lighting, rays, hits, class, frame: 0, noise })
+        Ok(Self { camera, width, height, lighting, rays, hits, class, frame: 0, noise, backdrop: None })
     }
 
     /// The camera.
@@ -149,6 +168,135 @@ impl Renderer {
                 *px = (value * shade + n).round().clamp(0.0, 255.0) as u8;
             }
         });
+    }
+
+    /// Renders like [`Renderer::render`], for a camera at the rate of a real one: the paper
+    /// and its noise come from precomputed frames (copied, shifted by a random number of rows),
+    /// and only the pixels within the target's projected bounds are rendered; their noise is
+    /// that of the copied frame, rounded to whole grey levels. Where the plane does not fill
+    /// the view (its horizon in the image) or the target is not wholly in front of the camera,
+    /// it renders as `render` does. Returns whether the fast path ran.
+    pub fn render_fast(&mut self, target: &Target, c_m_o: &Isometry3<f64>, out: &mut [u8]) -> bool {
+        assert_eq!(out.len(), self.width * self.height, "output buffer of the rendered size");
+        let (w, h) = (self.width, self.height);
+        let stride = w + 1;
+        let o_m_c = c_m_o.inverse();
+        let normal = c_m_o.rotation * Vector3::z();
+        let np = normal.dot(&c_m_o.translation.vector);
+        // The plane fills the view when the rays of the image's corners and edge midpoints
+        // all meet it in front of the camera.
+        let probes = [(0, 0), (w / 2, 0), (w, 0), (0, h / 2), (w, h / 2), (0, h), (w / 2, h), (w, h)];
+        let meets = |u: usize, v: usize| {
+            let nd = normal.dot(&self.rays[v * stride + u]);
+            nd.abs() > 1e-12 && np / nd > 0.0
+        };
+        let bounds = if probes.iter().all(|&(u, v)| meets(u, v)) { self.target_bounds(target, c_m_o) } else { None };
+        let Some((x0, y0, x1, y1)) = bounds else {
+            self.render(target, c_m_o, out);
+            return false;
+        };
+        if self.backdrop.as_ref().is_none_or(|b| b.paper != target.paper) {
+            self.backdrop = Some(self.make_backdrop(target.paper));
+        }
+        let backdrop = self.backdrop.as_mut().expect("just made");
+        let k = (backdrop.rng.next_u64() % BACKDROP_FRAMES as u64) as usize;
+        let shift = (backdrop.rng.next_u64() % h as u64) as usize;
+        let (frame, base) = (&backdrop.frames[k], &backdrop.base);
+        out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            let src = (y + shift) % h * w;
+            row.copy_from_slice(&frame[src..src + w]);
+        });
+        // The corners of the target's pixels, then those pixels.
+        let r = o_m_c.rotation.to_rotation_matrix().into_inner();
+        let tr = o_m_c.translation.vector;
+        let m0 = r.row(0).transpose() * np + normal * tr.x;
+        let m1 = r.row(1).transpose() * np + normal * tr.y;
+        let rays = &self.rays;
+        let corner_rows = y0..=y1 + 1;
+        self.hits
+            .par_chunks_mut(stride)
+            .zip(self.class.par_chunks_mut(stride))
+            .enumerate()
+            .filter(|(v, _)| corner_rows.contains(v))
+            .for_each(|(v, (hits, class))| {
+                for u in x0..=x1 + 1 {
+                    let ray = &rays[v * stride + u];
+                    let nd = normal.dot(ray);
+                    let p = Point2::new(m0.dot(ray) / nd, m1.dot(ray) / nd);
+                    hits[u] = p;
+                    class[u] = if target.inked(p.x, p.y) { INK } else { PAPER };
+                }
+            });
+        let lighting = self.lighting;
+        let (ink, paper) = (target.ink as f64, target.paper as f64);
+        let (hits, class) = (&self.hits, &self.class);
+        out.par_chunks_mut(w).enumerate().filter(|(y, _)| (y0..=y1).contains(y)).for_each(|(y, row)| {
+            let (top, bottom) = (y * stride, (y + 1) * stride);
+            let src = (y + shift) % h * w;
+            for x in x0..=x1 {
+                let c = [class[top + x], class[top + x + 1], class[bottom + x], class[bottom + x + 1]];
+                if c == [PAPER; 4] {
+                    // Plain paper: the backdrop's pixel as it is.
+                    continue;
+                }
+                let value = if c == [INK; 4] {
+                    ink
+                } else {
+                    paper
+                        + (ink - paper)
+                            * coverage(target, hits[top + x], hits[top + x + 1], hits[bottom + x], hits[bottom + x + 1])
+                };
+                let shade = 1.0 + lighting.gradient * (x as f64 / w as f64 - 0.5);
+                let noise = frame[src + x] as f64 - base[x] as f64;
+                row[x] = ((value * shade).round() + noise).clamp(0.0, 255.0) as u8;
+            }
+        });
+        self.frame += 1;
+        true
+    }
+
+    /// The pixels (inclusive bounds) the target's ink can touch at `c_m_o`, two pixels of
+    /// margin added; None when part of it is not in front of the camera.
+    fn target_bounds(&self, target: &Target, c_m_o: &Isometry3<f64>) -> Option<(usize, usize, usize, usize)> {
+        let [bx0, by0, bx1, by1] = target.bounds();
+        // Points along the bounding box's sides: with distortion a straight side bows.
+        const STEPS: usize = 16;
+        let (mut lo, mut hi) = (Point2::new(f64::MAX, f64::MAX), Point2::new(f64::MIN, f64::MIN));
+        for i in 0..=STEPS {
+            let t = i as f64 / STEPS as f64;
+            let (x, y) = (bx0 + (bx1 - bx0) * t, by0 + (by1 - by0) * t);
+            for p in [(x, by0), (x, by1), (bx0, y), (bx1, y)] {
+                let px = self.camera.project(&(c_m_o * nalgebra::Point3::new(p.0, p.1, 0.0)))?;
+                lo = Point2::new(lo.x.min(px.x), lo.y.min(px.y));
+                hi = Point2::new(hi.x.max(px.x), hi.y.max(px.y));
+            }
+        }
+        let clamp = |v: f64, size: usize| (v.max(0.0) as usize).min(size - 1);
+        let (x0, y0) = (clamp((lo.x - 2.0).floor(), self.width), clamp((lo.y - 2.0).floor(), self.height));
+        let (x1, y1) = (clamp((hi.x + 2.0).ceil(), self.width), clamp((hi.y + 2.0).ceil(), self.height));
+        (x0 <= x1 && y0 <= y1).then_some((x0, y0, x1, y1))
+    }
+
+    /// Frames of plain paper at grey level `paper`, shaded and with the lighting's noise.
+    fn make_backdrop(&self, paper: u8) -> Backdrop {
+        let (w, h, l) = (self.width, self.height, self.lighting);
+        let shade = |x: usize| paper as f64 * (1.0 + l.gradient * (x as f64 / w as f64 - 0.5));
+        let base: Vec<u8> = (0..w).map(|x| shade(x).round().clamp(0.0, 255.0) as u8).collect();
+        let frames = (0..BACKDROP_FRAMES as u64)
+            .map(|k| {
+                let mut f = vec![0u8; w * h];
+                f.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                    let mut rng =
+                        ChaCha8Rng::seed_from_u64(l.seed ^ (k << 40 | y as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                    for (x, px) in row.iter_mut().enumerate() {
+                        let n = if l.noise_sigma > 0.0 { self.noise.sample(&mut rng).round() } else { 0.0 };
+                        *px = (base[x] as f64 + n).clamp(0.0, 255.0) as u8;
+                    }
+                });
+                f
+            })
+            .collect();
+        Backdrop { paper, base, frames, rng: ChaCha8Rng::seed_from_u64(l.seed ^ 0xBAC4_D409) }
     }
 
     /// The pixel where a target point appears at pose `c_m_o`; None behind the camera.

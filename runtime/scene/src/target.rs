@@ -106,6 +106,13 @@ impl Target {
         self.polygons.iter().flatten().map(|v| Point3::new(v.x, v.y, 0.0)).collect()
     }
 
+    /// The box [min x, min y, max x, max y] holding every polygon, in the target plane.
+    pub fn bounds(&self) -> [f64; 4] {
+        self.boxes.iter().fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, v| {
+            [b[0].min(v[0]), b[1].min(v[1]), b[2].max(v[2]), b[3].max(v[3])]
+        })
+    }
+
     /// Whether the plane point (x, y) is inked (even-odd rule over all polygons).
     pub fn inked(&self, x: f64, y: f64) -> bool {
         self.polygons.iter().zip(&self.boxes).fold(false, |inside, (p, b)| {

@@ -182,3 +182,60 @@ fn bad_targets_and_renderers_are_refused_with_the_reason() {
     assert!(bad(10, 10, Lighting { noise_sigma: -1.0, ..Lighting::default() }).contains("noise_sigma"));
     assert!(bad(10, 10, Lighting { gradient: 3.0, ..Lighting::default() }).contains("gradient"));
 }
+
+#[test]
+fn the_fast_render_is_the_exact_one_where_it_applies_and_falls_back_where_not() {
+    let target = Target::square(0.1).unwrap();
+    let mut cam = camera();
+    cam.k1 = -0.2;
+    cam.k2 = 0.05;
+    let lighting = Lighting { gradient: 0.3, ..Lighting::default() };
+    let mut exact = Renderer::new(cam, 640, 480, lighting).unwrap();
+    let mut fast = Renderer::new(cam, 640, 480, lighting).unwrap();
+    let (mut a, mut b) = (vec![0u8; 640 * 480], vec![0u8; 640 * 480]);
+    let poses = [
+        Isometry3::translation(0.0, 0.0, 0.5),
+        Isometry3::new(Vector3::new(0.05, -0.03, 0.45), Vector3::new(0.2, -0.3, 0.5)),
+        // Partly outside the image: the bounds are clamped.
+        Isometry3::new(Vector3::new(0.19, 0.1, 0.4), Vector3::new(0.0, 0.1, 1.0)),
+    ];
+    for pose in poses {
+        exact.render(&target, &pose, &mut a);
+        assert!(fast.render_fast(&target, &pose, &mut b), "fast path for {pose}");
+        // Without noise the two agree to the byte: the same coverage, the same paper.
+        assert_eq!(a, b, "{pose}");
+    }
+    // Tilted until the plane's horizon is in view: the exact path renders it (with its sky).
+    let tilted = Isometry3::new(Vector3::new(0.0, 0.0, 0.5), Vector3::new(1.45, 0.0, 0.0));
+    exact.render(&target, &tilted, &mut a);
+    assert!(!fast.render_fast(&target, &tilted, &mut b));
+    assert_eq!(a, b);
+}
+
+#[test]
+fn the_fast_render_has_the_noise_asked_for_and_it_changes_from_frame_to_frame() {
+    let target = Target::square(0.1).unwrap();
+    let lighting = Lighting { noise_sigma: 2.0, ..Lighting::default() };
+    let mut fast = Renderer::new(camera(), 320, 240, lighting).unwrap();
+    let pose = Isometry3::translation(0.0, 0.0, 1.0);
+    let mut frames = Vec::new();
+    for _ in 0..6 {
+        let mut img = vec![0u8; 320 * 240];
+        assert!(fast.render_fast(&target, &pose, &mut img));
+        frames.push(img);
+    }
+    // Paper far from the target: its grey level is the paper's, with σ 2 of noise.
+    let paper: Vec<f64> = frames[0][..320 * 40].iter().map(|&v| v as f64 - target.paper as f64).collect();
+    let mean = paper.iter().sum::<f64>() / paper.len() as f64;
+    let sd = (paper.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / paper.len() as f64).sqrt();
+    assert!(mean.abs() < 0.1 && (sd - 2.0).abs() < 0.15, "mean {mean}, σ {sd}");
+    // No two frames alike, and the target's pixels stay where the exact render puts them.
+    for i in 1..frames.len() {
+        assert_ne!(frames[i], frames[i - 1], "frame {i} repeats the one before");
+    }
+    let mut exact = Renderer::new(camera(), 320, 240, Lighting::default()).unwrap();
+    let mut clean = vec![0u8; 320 * 240];
+    exact.render(&target, &pose, &mut clean);
+    let diff = frames[0].iter().zip(&clean).map(|(&a, &b)| (a as i32 - b as i32).abs()).max().unwrap();
+    assert!(diff <= 10, "at most 5σ from the clean render, found {diff}");
+}
