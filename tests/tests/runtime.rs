@@ -198,6 +198,40 @@ fn frames_of_every_size_reach_vision_intact_and_features_match() {
     }
 }
 
+/// The robot states of a running cell, read as an observer.
+struct States {
+    sub: ipc::services::LatestSubscriber<RobotState>,
+    last: Option<RobotState>,
+    /// A log to show when a wait times out (the mock bus's).
+    log: Option<PathBuf>,
+}
+
+impl States {
+    fn new(observer: &Services) -> Self {
+        Self { sub: observer.robot_state().unwrap().subscriber_builder().create().unwrap(), last: None, log: None }
+    }
+
+    /// The first state that `want` accepts within `timeout`; a timeout says the last state
+    /// seen (and the log, if any).
+    fn until(&mut self, what: &str, timeout: Duration, want: &dyn Fn(&RobotState) -> bool) -> RobotState {
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Some(s) = self.sub.receive().unwrap() {
+                let s = *s.payload();
+                self.last = Some(s);
+                if want(&s) {
+                    return s;
+                }
+            }
+            if Instant::now() > deadline {
+                let log = self.log.as_ref().map(|l| std::fs::read_to_string(l).unwrap_or_default()).unwrap_or_default();
+                panic!("timed out waiting for {what}; last state {:?}\n{log}", self.last);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+}
+
 /// Sends `kind` to the running cell and wants it accepted. A start refused for want of fresh
 /// features is sent again for up to 10 s, as an operator would: on a busy machine the
 /// features can be stale for a moment (a bus reconfiguration holds the cycle, the camera is
@@ -401,33 +435,15 @@ fn the_demo_cell_servoes_on_the_mock_bus_and_stops_and_recovers_on_a_bus_fault()
     }
     let _down = Down(bus.clone());
     let observer = Services::open("test-observer", &cell).unwrap();
-    let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
     let control = Proc::start("ravs-control", &path, d.join("control.log"));
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
     let servo = |s: &shm_schemas::RobotState| s.mode == shm_schemas::Mode::Servo as u32;
     let control_socket = mock_slave::bus::BusNames::new(&bus).unwrap().control;
     let mock_log = mock_slave::bus::BusNames::new(&bus).unwrap().log;
-    // Waits for a robot state that `want` accepts; a timeout says the last state seen and
-    // what the mock logged.
-    let mut last = None;
-    let mut state = |what: &str, timeout: Duration, want: &dyn Fn(&RobotState) -> bool| -> RobotState {
-        let deadline = Instant::now() + timeout;
-        loop {
-            while let Some(s) = states.receive().unwrap() {
-                let s = *s.payload();
-                last = Some(s);
-                if want(&s) {
-                    return s;
-                }
-            }
-            if Instant::now() > deadline {
-                let mock = std::fs::read_to_string(&mock_log).unwrap_or_default();
-                panic!("timed out waiting for {what}; last state {last:?}\n--- the mock's log ---\n{mock}");
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-    };
+    let mut states = States { log: Some(mock_log), ..States::new(&observer) };
+    let mut state =
+        |what: &str, timeout: Duration, want: &dyn Fn(&RobotState) -> bool| states.until(what, timeout, want);
     // Nothing moves until the operator enables the drives and starts the servo.
     let disabled = state("control up, disabled", Duration::from_secs(60), &|s| {
         s.mode == shm_schemas::Mode::Disabled as u32 && fresh(s)
@@ -612,22 +628,9 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     let d = scratch("operator");
     let (path, cell) = config(&d, "operator", &[]);
     let observer = Services::open("test-observer", &cell).unwrap();
-    let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
-    let mut last: Option<RobotState> = None;
-    let mut next = |what: &str, timeout: Duration, pred: &dyn Fn(&RobotState) -> bool| -> RobotState {
-        let deadline = Instant::now() + timeout;
-        loop {
-            while let Some(s) = states.receive().unwrap() {
-                let s = *s.payload();
-                last = Some(s);
-                if pred(&s) {
-                    return s;
-                }
-            }
-            assert!(Instant::now() < deadline, "timed out waiting for {what}; last state {last:?}");
-            std::thread::sleep(Duration::from_millis(1));
-        }
-    };
+    let mut states = States::new(&observer);
+    let mut next =
+        |what: &str, timeout: Duration, pred: &dyn Fn(&RobotState) -> bool| states.until(what, timeout, pred);
     let mode = |m: Mode| move |s: &RobotState| s.mode == m as u32;
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
