@@ -22,44 +22,7 @@ const SPIN: std::time::Duration = std::time::Duration::from_micros(150);
 /// Bytes of process image ravs reserves (six drives need 6 x 28).
 const IOMAP: usize = 4096;
 
-/// An AL state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum AlState {
-    /// INIT.
-    Init = 1,
-    /// PRE-OP.
-    PreOp = 2,
-    /// SAFE-OP.
-    SafeOp = 4,
-    /// OP.
-    Op = 8,
-}
-
-impl AlState {
-    /// The state's name as EtherCAT writes it.
-    pub fn name(self) -> &'static str {
-        match self {
-            AlState::Init => "INIT",
-            AlState::PreOp => "PRE-OP",
-            AlState::SafeOp => "SAFE-OP",
-            AlState::Op => "OP",
-        }
-    }
-}
-
-/// Names an AL status register value (state bits and the error flag).
-pub fn al_state_text(raw: u16) -> String {
-    let base = match raw & 0x0F {
-        1 => AlState::Init.name(),
-        2 => AlState::PreOp.name(),
-        3 => "BOOT",
-        4 => AlState::SafeOp.name(),
-        8 => AlState::Op.name(),
-        0 => "no answer",
-        _ => "unknown state",
-    };
-    if raw & 0x10 != 0 { format!("{base} + ERROR") } else { base.to_string() }
-}
+pub use ecat::al::{AlState, state_text as al_state_text};
 
 /// What a scan finds about one slave.
 #[derive(Clone, Debug, PartialEq, Eq)]

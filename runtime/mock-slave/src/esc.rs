@@ -9,79 +9,8 @@ use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
 use crate::sii::{self, Identity};
 use cia402::{RxPdo, TxPdo};
 
-/// Registers (ETG.1000.4).
-pub mod reg {
-    /// ESC type.
-    pub const TYPE: u16 = 0x0000;
-    /// Station address.
-    pub const STATION: u16 = 0x0010;
-    /// DL status.
-    pub const DL_STATUS: u16 = 0x0110;
-    /// AL control.
-    pub const AL_CONTROL: u16 = 0x0120;
-    /// AL status.
-    pub const AL_STATUS: u16 = 0x0130;
-    /// AL status code.
-    pub const AL_CODE: u16 = 0x0134;
-    /// SII control/status.
-    pub const EEP_CONTROL: u16 = 0x0502;
-    /// SII address.
-    pub const EEP_ADDRESS: u16 = 0x0504;
-    /// SII data.
-    pub const EEP_DATA: u16 = 0x0508;
-    /// FMMU 0.
-    pub const FMMU0: u16 = 0x0600;
-    /// SyncManager 0.
-    pub const SM0: u16 = 0x0800;
-    /// DC receive time port 0.
-    pub const DC_TIME0: u16 = 0x0900;
-    /// DC system time.
-    pub const DC_SYSTIME: u16 = 0x0910;
-    /// DC receive time of the processing unit.
-    pub const DC_SOF: u16 = 0x0918;
-    /// DC system time offset.
-    pub const DC_OFFSET: u16 = 0x0920;
-    /// DC SYNC activation.
-    pub const DC_SYNC_ACT: u16 = 0x0981;
-    /// DC SYNC0 cycle time, ns.
-    pub const DC_CYCLE0: u16 = 0x09A0;
-}
-
-/// AL states.
-pub mod al {
-    /// INIT.
-    pub const INIT: u8 = 1;
-    /// PRE-OP.
-    pub const PREOP: u8 = 2;
-    /// BOOT.
-    pub const BOOT: u8 = 3;
-    /// SAFE-OP.
-    pub const SAFEOP: u8 = 4;
-    /// OP.
-    pub const OP: u8 = 8;
-    /// Error indication / acknowledge bit.
-    pub const ERROR: u8 = 0x10;
-}
-
-/// AL status codes (ETG.1000.6 table 11) the mock raises.
-pub mod code {
-    /// Invalid requested state change.
-    pub const INVALID_STATE_CHANGE: u16 = 0x0011;
-    /// Unknown requested state.
-    pub const UNKNOWN_STATE: u16 = 0x0012;
-    /// Bootstrap not supported.
-    pub const BOOT_NOT_SUPPORTED: u16 = 0x0013;
-    /// Invalid mailbox configuration.
-    pub const INVALID_MAILBOX: u16 = 0x0016;
-    /// Sync manager watchdog.
-    pub const SM_WATCHDOG: u16 = 0x001B;
-    /// Invalid output configuration.
-    pub const INVALID_OUTPUTS: u16 = 0x001D;
-    /// Invalid input configuration.
-    pub const INVALID_INPUTS: u16 = 0x001E;
-    /// Invalid DC SYNC configuration.
-    pub const INVALID_SYNC: u16 = 0x0030;
-}
+/// Registers, AL states and AL status codes: the vocabulary the master reads them with.
+pub use ecat::{al, registers as reg, status as code};
 
 /// A slave controller with a CiA 402 drive behind it.
 pub struct Esc {
@@ -132,7 +61,7 @@ impl Esc {
 
     /// AL state (without the error bit) and status code.
     pub fn al(&self) -> (u8, u16) {
-        (self.mem[reg::AL_STATUS as usize] & 0x0F, self.u16_at(reg::AL_CODE))
+        (self.mem[reg::AL_STATUS as usize] & al::STATE_MASK, self.u16_at(reg::AL_CODE))
     }
 
     fn u16_at(&self, a: u16) -> u16 {
@@ -246,7 +175,7 @@ impl Esc {
     fn al_control(&mut self, request: u8) {
         let (state, code) = self.al();
         let ack = request & al::ERROR != 0;
-        let target = request & 0x0F;
+        let target = request & al::STATE_MASK;
         if code != 0 && !ack {
             return; // the error indication stays until the master acknowledges it
         }
@@ -418,7 +347,7 @@ fn writable(a: u16) -> bool {
     let sm_status = (0x0800..0x0880).contains(&a) && matches!(a % 8, 5 | 7);
     !(a < 0x0010
         || (0x0110..0x0112).contains(&a)
-        || (0x0130..0x0136).contains(&a)
+        || (reg::AL_STATUS..reg::AL_CODE + 2).contains(&a)
         || sm_status
         || (0x0508..0x0510).contains(&a)
         || (0x0900..0x0920).contains(&a))
