@@ -164,7 +164,7 @@ fn frames_of_every_size_reach_vision_intact_and_features_match() {
         );
         let observer = Services::open("test-observer", &cell).unwrap();
         let frames = observer.frames().unwrap().subscriber_builder().create().unwrap();
-        let features = observer.features().unwrap().subscriber_builder().create().unwrap();
+        let features = observer.feature_subscriber().unwrap();
         let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
         let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
         let sample = until("a frame", Duration::from_secs(60), || frames.receive().unwrap());
@@ -208,7 +208,7 @@ struct States {
 
 impl States {
     fn new(observer: &Services) -> Self {
-        Self { sub: observer.robot_state().unwrap().subscriber_builder().create().unwrap(), last: None, log: None }
+        Self { sub: observer.state_subscriber().unwrap(), last: None, log: None }
     }
 
     /// The first state that `want` accepts within `timeout`; a timeout says the last state
@@ -259,7 +259,7 @@ fn a_crashed_vision_or_camera_makes_control_hold_and_a_restart_resumes_the_flow(
     let d = scratch("crash");
     let (path, cell) = config(&d, "crash", &[]);
     let observer = Services::open("test-observer", &cell).unwrap();
-    let states = observer.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let states = observer.state_subscriber().unwrap();
     let next = |pred: &dyn Fn(&RobotState) -> bool| {
         until("a robot state", Duration::from_secs(60), || {
             states.receive().unwrap().map(|s| *s.payload()).filter(|s| pred(s))
@@ -320,7 +320,7 @@ fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
     let (path, cell) = config(&d, "bad", &[]);
     let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
     let services = Services::open("test-camera", &cell).unwrap();
-    let features = services.features().unwrap().subscriber_builder().create().unwrap();
+    let features = services.feature_subscriber().unwrap();
     let mut camera = FramePublisher::new(&services).unwrap();
     until("vision's frame subscriber and listener", Duration::from_secs(30), || {
         (services.frames().unwrap().dynamic_config().number_of_subscribers() > 0
@@ -537,9 +537,9 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
     let (_, cell) =
         config(&d, "slow-law", &[("control = { cpus = [1], priority = 80 }", "control = { cpus = [], priority = 0 }")]);
     let vision = Services::open("test-vision", &cell).unwrap();
-    let features = vision.features().unwrap().publisher_builder().create().unwrap();
-    let ready = vision.feature_events().unwrap().notifier_builder().create().unwrap();
-    let states = vision.robot_state().unwrap().subscriber_builder().create().unwrap();
+    let features = vision.feature_publisher().unwrap();
+    let ready = vision.feature_notifier().unwrap();
+    let states = vision.state_subscriber().unwrap();
     let (calls, threads) = (Arc::new(AtomicU64::new(0)), Arc::new(Mutex::new(Vec::new())));
     let mut law = Slow { calls: Arc::clone(&calls), threads: Arc::clone(&threads) };
     let shutdown = ipc::Shutdown::install().unwrap();

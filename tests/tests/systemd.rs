@@ -110,7 +110,7 @@ fn a_process_notifies_ready_pings_the_watchdog_and_says_stopping() {
     // The operator's reset may reconfigure the bus, which holds the cycle: the watchdog is
     // given the reconfiguration's bound for it, then its own period again.
     let observer = ipc::Services::open("test-observer", &rt_config::load(&config).unwrap()).unwrap();
-    let commands = observer.commands().unwrap().publisher_builder().create().unwrap();
+    let commands = observer.command_publisher().unwrap();
     let reset = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::Reset, 1);
     commands.send_copy(reset).unwrap();
     let allowed = format!("WATCHDOG_USEC={}", ethercat::drives::RECOVERY_BOUND.as_micros());

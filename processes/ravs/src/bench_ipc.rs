@@ -226,8 +226,7 @@ fn through_iceoryx2(
 ) -> Result<Vec<Duration>> {
     let factory = services.frames()?;
     let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("raw iceoryx2: {e:?}");
-    let notifier =
-        if event { Some(services.frame_events()?.notifier_builder().create().map_err(|e| iox(&e))?) } else { None };
+    let notifier = if event { Some(services.frame_notifier()?) } else { None };
     let publisher = factory
         .publisher_builder()
         .initial_max_slice_len(services.max_frame_bytes())
@@ -302,7 +301,7 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
     let config = dir.join("cell.toml");
     std::fs::write(&config, text)?;
     let services = Services::open("bench-pipeline", &cell)?;
-    let features = services.features()?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let features = services.feature_subscriber()?;
     let exe = std::env::current_exe()?;
     let bin = exe.parent().context("bin dir")?;
     let spawn = |name: &str| {

@@ -171,7 +171,7 @@ pub fn status(a: StatusArgs) -> Result<ExitCode> {
     let cell = rt_config::load_or_demo(a.config.as_deref())?;
     let services = Services::open("status", &cell)?;
     let op = Operator::new(&services)?;
-    let features = services.features()?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let features = services.feature_subscriber()?;
     let shutdown = ipc::Shutdown::install()?;
     loop {
         // A second of feature sets gives the camera's and vision's own rates.

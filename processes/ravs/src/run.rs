@@ -99,9 +99,8 @@ pub fn run(a: RunArgs) -> Result<ExitCode> {
         }
     }
     let services = ipc::Services::open("launcher", &cell)?;
-    let iox = |e: &dyn std::fmt::Debug| anyhow::anyhow!("observer ports: {e:?}");
-    let features = services.features()?.subscriber_builder().create().map_err(|e| iox(&e))?;
-    let state = services.robot_state()?.subscriber_builder().create().map_err(|e| iox(&e))?;
+    let features = services.feature_subscriber()?;
+    let state = services.state_subscriber()?;
     let terminal = std::io::stdout().is_terminal();
     let mut starter = if a.start { Some(Starter::new(&services)?) } else { None };
     let started = Instant::now();

@@ -48,9 +48,8 @@ fn servo(
     let s = &cell.processes.control;
     apply("control servo", &rt_config::Scheduling { priority: s.priority.saturating_sub(1), ..s.clone() });
     let services = Services::open("control-servo", cell)?;
-    let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
-    let features = services.features()?.subscriber_builder().create().map_err(|e| iox("feature subscriber")(&e))?;
-    let listener = services.feature_events()?.listener_builder().create().map_err(|e| iox("feature listener")(&e))?;
+    let features = services.feature_subscriber()?;
+    let listener = services.feature_listener()?;
     let mut skipped = 0u64;
     while !stop.load(Ordering::Relaxed) {
         wait_event(&listener, FEATURE_WAIT)?;
@@ -135,11 +134,9 @@ fn cycle(
 ) -> Result<u64, CellError> {
     let services = Services::open("control", cell)?;
     let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
-    let state_out =
-        services.robot_state()?.publisher_builder().create().map_err(|e| iox("robot state publisher")(&e))?;
-    let results_out =
-        services.command_results()?.publisher_builder().create().map_err(|e| iox("command result publisher")(&e))?;
-    let commands = services.commands()?.subscriber_builder().create().map_err(|e| iox("command subscriber")(&e))?;
+    let state_out = services.state_publisher()?;
+    let results_out = services.result_publisher()?;
+    let commands = services.command_subscriber()?;
     let home = Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
     let dt = cell.bus.cycle_us as f64 * 1e-6;
     let (drive, home): (Box<dyn Drive>, Joints) = match cell.bus.drive {

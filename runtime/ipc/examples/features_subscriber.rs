@@ -11,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The demo profile's service names; a cell of your own: rt_config::load("cell.toml").
     let cell = rt_config::demo();
     let services = Services::open("example-subscriber", &cell)?;
-    let features = services.features()?.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
+    let features = services.feature_subscriber()?;
     let (start, mut last_print, mut skipped) = (Instant::now(), Instant::now(), 0u64);
     let mut first = None;
     while start.elapsed().as_secs_f64() < seconds {

@@ -33,7 +33,7 @@ impl FramePublisher {
             .max_loaned_samples(2)
             .create()
             .map_err(|e| iox("frame publisher")(&e))?;
-        let notifier = services.frame_events()?.notifier_builder().create().map_err(|e| iox("frame notifier")(&e))?;
+        let notifier = services.frame_notifier()?;
         // Loan as many samples as may be held at once and write them: their pages are now
         // resident. (The pool's other slots fault in on their first use.)
         let touched: Vec<_> = (0..2).filter_map(|_| publisher.loan_slice(max_bytes).ok()).collect();
@@ -157,7 +157,7 @@ impl FrameReader {
     /// A reader of the cell's frames.
     pub fn new(services: &Services) -> Result<Self, IpcError> {
         let subscriber = services.frames()?.subscriber_builder().create().map_err(|e| iox("frame subscriber")(&e))?;
-        let listener = services.frame_events()?.listener_builder().create().map_err(|e| iox("frame listener")(&e))?;
+        let listener = services.frame_listener()?;
         Ok(Self {
             subscriber,
             listener,

@@ -34,14 +34,13 @@ pub enum OperatorError {
 impl Operator {
     /// An operator of the cell `services` belong to.
     pub fn new(services: &Services) -> Result<Self, IpcError> {
-        let commands = services.commands()?.publisher_builder().create().map_err(|e| iox("command publisher")(&e))?;
+        let commands = services.command_publisher()?;
         let results = services
             .command_results()?
             .subscriber_builder()
             .create()
             .map_err(|e| iox("command result subscriber")(&e))?;
-        let state =
-            services.robot_state()?.subscriber_builder().create().map_err(|e| iox("robot state subscriber")(&e))?;
+        let state = services.state_subscriber()?;
         // Sequences unique to this sender: its process id in the high bits, a count in the low.
         let next = (u64::from(std::process::id()) << 32) | (crate::clock::now_ns() & 0xFFFF_0000);
         Ok(Self { commands, results, state, next, service: services.names().commands.clone() })

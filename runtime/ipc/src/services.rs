@@ -189,6 +189,76 @@ impl Services {
 
 /// A listener of one of the cell's events.
 pub type EventListener = Listener<Svc>;
+/// The notifier of one of the cell's events.
+pub type EventNotifier = iceoryx2::port::notifier::Notifier<Svc>;
+/// A publisher of queued samples (commands, their results).
+pub type QueuePublisher<T> = Publisher<Svc, T, ()>;
+/// A subscriber of queued samples.
+pub type QueueSubscriber<T> = Subscriber<Svc, T, ()>;
+
+/// Typed ports of every service but the frames' (those are [`crate::FramePublisher`] and
+/// [`crate::FrameReader`]): each made the same way, its error naming the port.
+impl Services {
+    /// Vision's publisher of feature sets.
+    pub fn feature_publisher(&self) -> Result<LatestPublisher<FeatureSet>, IpcError> {
+        self.features()?.publisher_builder().create().map_err(|e| iox("feature publisher")(&e))
+    }
+
+    /// A reader of the newest feature set.
+    pub fn feature_subscriber(&self) -> Result<LatestSubscriber<FeatureSet>, IpcError> {
+        self.features()?.subscriber_builder().create().map_err(|e| iox("feature subscriber")(&e))
+    }
+
+    /// Vision's signal that a feature set is out.
+    pub fn feature_notifier(&self) -> Result<EventNotifier, IpcError> {
+        self.feature_events()?.notifier_builder().create().map_err(|e| iox("feature notifier")(&e))
+    }
+
+    /// A waiter for feature sets.
+    pub fn feature_listener(&self) -> Result<EventListener, IpcError> {
+        self.feature_events()?.listener_builder().create().map_err(|e| iox("feature listener")(&e))
+    }
+
+    /// Control's publisher of the robot state.
+    pub fn state_publisher(&self) -> Result<LatestPublisher<RobotState>, IpcError> {
+        self.robot_state()?.publisher_builder().create().map_err(|e| iox("robot state publisher")(&e))
+    }
+
+    /// A reader of the newest robot state.
+    pub fn state_subscriber(&self) -> Result<LatestSubscriber<RobotState>, IpcError> {
+        self.robot_state()?.subscriber_builder().create().map_err(|e| iox("robot state subscriber")(&e))
+    }
+
+    /// An operator's publisher of commands.
+    pub fn command_publisher(&self) -> Result<QueuePublisher<OperatorCommand>, IpcError> {
+        self.commands()?.publisher_builder().create().map_err(|e| iox("command publisher")(&e))
+    }
+
+    /// Control's subscriber of commands.
+    pub fn command_subscriber(&self) -> Result<QueueSubscriber<OperatorCommand>, IpcError> {
+        self.commands()?.subscriber_builder().create().map_err(|e| iox("command subscriber")(&e))
+    }
+
+    /// Control's publisher of command results.
+    pub fn result_publisher(&self) -> Result<QueuePublisher<CommandResult>, IpcError> {
+        self.command_results()?.publisher_builder().create().map_err(|e| iox("command result publisher")(&e))
+    }
+
+    /// An operator's subscriber of command results.
+    pub fn result_subscriber(&self) -> Result<QueueSubscriber<CommandResult>, IpcError> {
+        self.command_results()?.subscriber_builder().create().map_err(|e| iox("command result subscriber")(&e))
+    }
+
+    /// The camera's signal that a frame is out.
+    pub fn frame_notifier(&self) -> Result<EventNotifier, IpcError> {
+        self.frame_events()?.notifier_builder().create().map_err(|e| iox("frame notifier")(&e))
+    }
+
+    /// A waiter for frames.
+    pub fn frame_listener(&self) -> Result<EventListener, IpcError> {
+        self.frame_events()?.listener_builder().create().map_err(|e| iox("frame listener")(&e))
+    }
+}
 
 /// Waits up to `timeout` for the event (true when it came). A signal cuts the wait short
 /// (false), so the caller's loop looks at its shutdown flag.
