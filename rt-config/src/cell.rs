@@ -431,9 +431,19 @@ pub struct RobotConfig {
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum GainConfig {
     /// λ constant.
-    Constant { value: f64 },
+    Constant {
+        /// λ, 1/s.
+        value: f64,
+    },
     /// λ from `at_zero` at zero error to `at_infinity`, slope `slope_at_zero` at zero.
-    Adaptive { at_zero: f64, at_infinity: f64, slope_at_zero: f64 },
+    Adaptive {
+        /// λ at zero error.
+        at_zero: f64,
+        /// λ far from the goal.
+        at_infinity: f64,
+        /// The size of λ's slope at zero error.
+        slope_at_zero: f64,
+    },
 }
 
 /// What control does with the features.

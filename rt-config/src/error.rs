@@ -7,11 +7,30 @@ use thiserror::Error;
 pub enum ConfigError {
     /// The file could not be read.
     #[error("{file}: cannot read: {message}")]
-    Io { file: String, message: String },
+    Io {
+        /// The file.
+        file: String,
+        /// What went wrong.
+        message: String,
+    },
     /// Not valid TOML, an unknown key, a missing key or a value of the wrong type.
     #[error("{file}: {message}")]
-    Parse { file: String, message: String },
+    Parse {
+        /// The file.
+        file: String,
+        /// What went wrong.
+        message: String,
+    },
     /// A value outside its allowed range.
     #[error("{file}: `{key}` = {value}: expected {expected}")]
-    Invalid { file: String, key: String, value: String, expected: String },
+    Invalid {
+        /// The file.
+        file: String,
+        /// The dotted key.
+        key: String,
+        /// The value found.
+        value: String,
+        /// What was expected.
+        expected: String,
+    },
 }

@@ -4,6 +4,7 @@
 //! unknown keys refused, every value checked with an error that names the file, the key and
 //! the allowed range. Profiles ship under `rt-config/profiles/`.
 
+#![warn(missing_docs)]
 mod cell;
 mod error;
 pub mod validate;

@@ -7,11 +7,30 @@ use thiserror::Error;
 pub enum KinematicsError {
     /// A DH parameter is not a finite number.
     #[error("joint {joint}: DH parameter `{name}` = {value} is not finite")]
-    NotFinite { joint: usize, name: &'static str, value: f64 },
+    NotFinite {
+        /// The joint, from 1.
+        joint: usize,
+        /// The parameter.
+        name: &'static str,
+        /// The value found.
+        value: f64,
+    },
     /// A joint limit is out of range.
     #[error("joint {joint}: {what}")]
-    BadLimit { joint: usize, what: String },
+    BadLimit {
+        /// The joint, from 1.
+        joint: usize,
+        /// What is wrong.
+        what: String,
+    },
     /// A solver parameter is out of range.
     #[error("parameter `{name}` = {value}: expected {expected}")]
-    BadParameter { name: &'static str, value: f64, expected: &'static str },
+    BadParameter {
+        /// The parameter.
+        name: &'static str,
+        /// The value found.
+        value: f64,
+        /// What was expected.
+        expected: &'static str,
+    },
 }

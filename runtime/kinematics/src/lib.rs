@@ -4,6 +4,7 @@
 //! limits. Everything works on stack-allocated nalgebra types, so the 1 kHz cycle can call it
 //! without allocating.
 
+#![warn(missing_docs)]
 pub mod chain;
 pub mod config;
 pub mod dls;

@@ -40,11 +40,20 @@ pub enum LimitState {
     #[default]
     Free,
     /// Scaled down to respect a joint's velocity limit.
-    Velocity { joint: usize },
+    Velocity {
+        /// The joint, from 1.
+        joint: usize,
+    },
     /// Slowed so that a joint stops at its position limit.
-    Position { joint: usize },
+    Position {
+        /// The joint, from 1.
+        joint: usize,
+    },
     /// The change from the previous command was cut to respect an acceleration limit.
-    Acceleration { joint: usize },
+    Acceleration {
+        /// The joint, from 1.
+        joint: usize,
+    },
 }
 
 /// Turns desired joint velocities into ones every limit allows, for a cycle of `dt` seconds.

@@ -17,7 +17,10 @@ pub enum MatchState {
     /// Every model point matched.
     Matched,
     /// Some points had no corner in their gate.
-    Missing { count: usize },
+    Missing {
+        /// How many points.
+        count: usize,
+    },
     /// The matched points wind the other way round from the reference: a mismatch.
     Flipped,
     /// No reference yet: `acquire` first.

@@ -13,7 +13,14 @@ pub enum Gain {
     /// The same λ everywhere.
     Constant(f64),
     /// λ goes from `at_zero` (error 0) to `at_infinity`, with slope of size `slope_at_zero` at 0.
-    Adaptive { at_zero: f64, at_infinity: f64, slope_at_zero: f64 },
+    Adaptive {
+        /// λ at zero error.
+        at_zero: f64,
+        /// λ far from the goal.
+        at_infinity: f64,
+        /// The size of λ's slope at zero error.
+        slope_at_zero: f64,
+    },
 }
 
 impl Gain {

@@ -3,6 +3,7 @@
 //! v = −λ L⁺ e turns the feature error into a camera twist. Nothing here allocates: the law
 //! accumulates LᵀL and Lᵀe point by point, for any number of points.
 
+#![warn(missing_docs)]
 pub mod camera;
 pub mod config;
 pub mod correspondence;

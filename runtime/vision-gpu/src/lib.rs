@@ -9,6 +9,7 @@
 //! [`Detector`] picks the device (`auto`, `gpu`, `cpu`) and falls back to the CPU path
 //! whenever the GPU cannot run a frame, so vision never stops because the GPU did.
 
+#![warn(missing_docs)]
 pub mod context;
 pub mod detector;
 pub mod error;

@@ -46,7 +46,6 @@ impl DetectorConfig for VisionConfig {
             nms_radius: c.nms_radius,
             quality: c.quality as f32,
             max_corners: c.max_corners,
-            prune: true,
         };
         p
     }

@@ -196,6 +196,9 @@ struct Workspace {
 /// ```
 pub struct EdgeDetector {
     params: DetectorParams,
+    /// Skip tiles of the image that provably hold no corner (the corners are the same either
+    /// way; off only in the test that proves it).
+    prune_tiles: bool,
     kernel: GaussianKernel,
     window: Vec<f32>,
     pool: rayon::ThreadPool,
@@ -220,6 +223,7 @@ impl EdgeDetector {
         Ok(Self {
             window: window(params.corners.window_sigma),
             params,
+            prune_tiles: true,
             kernel,
             pool,
             threads,
@@ -374,7 +378,7 @@ impl EdgeDetector {
                 (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
             let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
-            let exact_bounds = params.operator == GradientOperator::Sobel;
+            let exact_bounds = params.operator == GradientOperator::Sobel && self.prune_tiles;
             // Corners, the longer side, start at once on this thread; the edges wait for the
             // other thread to take them.
             (times.corners, (times.hysteresis, times.chains)) = rayon::join(
@@ -448,4 +452,39 @@ fn histogram_into(s: &Plane<u16>, bands: &Bands, hists: &mut [Histogram], total:
         }
     });
     total.set_sum(&hists[..bands.count]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::harris::CornerResponse;
+    use crate::image::GreyView;
+    use ravs_tests::{Rng, scene};
+
+    #[test]
+    fn pruning_tiles_never_changes_the_corners() {
+        let mut rng = Rng(21);
+        let noise: Vec<u8> = (0..300 * 200).map(|_| 100 + rng.below(40) as u8).collect();
+        let images = [(scene(640, 400, 3), 640, 400), (scene(1000, 700, 4), 1000, 700), (noise, 300, 200)];
+        for (img, w, h) in &images {
+            for response in [CornerResponse::Harris { k: 0.04 }, CornerResponse::ShiTomasi] {
+                for quality in [0.0, 0.01, 0.2] {
+                    let mut p = DetectorParams { sigma: 2.0, ..Default::default() };
+                    p.corners.response = response;
+                    p.corners.quality = quality;
+                    let frame = Frame::Grey(GreyView::new(img, *w, *h, *w).unwrap());
+                    let mut pruned = EdgeDetector::new(p, 2).unwrap();
+                    let mut full = EdgeDetector::new(p, 2).unwrap();
+                    full.prune_tiles = false;
+                    // Twice: the second frame starts from the previous frame's best tile.
+                    for _ in 0..2 {
+                        let a = pruned.detect(frame).unwrap().corners.to_vec();
+                        let b = full.detect(frame).unwrap().corners.to_vec();
+                        assert!(!b.is_empty());
+                        assert_eq!(a, b, "{w}x{h} {response:?} quality {quality}");
+                    }
+                }
+            }
+        }
+    }
 }

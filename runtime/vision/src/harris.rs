@@ -42,9 +42,6 @@ pub struct CornerParams {
     pub quality: f32,
     /// Keep at most this many corners, strongest first (0: no corner detection).
     pub max_corners: usize,
-    /// Skip tiles of the image that provably hold no corner. The corners are the same either
-    /// way; `false` computes every tile, for measuring what the pruning saves.
-    pub prune: bool,
 }
 
 impl Default for CornerParams {
@@ -55,7 +52,6 @@ impl Default for CornerParams {
             nms_radius: 3,
             quality: 0.01,
             max_corners: 500,
-            prune: true,
         }
     }
 }
@@ -644,7 +640,7 @@ pub(crate) fn corners_into(
     }
     resp.resize(g.gx.width(), g.gx.height());
     resp.state.fill(TileState::Skipped);
-    bounds(g, p.response, exact_bounds && p.prune, win.len() / 2, segments, resp);
+    bounds(g, p.response, exact_bounds, win.len() / 2, segments, resp);
     let n = resp.state.len();
     for (i, o) in resp.order.iter_mut().enumerate() {
         *o = i as u32;

@@ -343,36 +343,6 @@ fn bad_layouts_and_parameters_are_refused_precisely() {
 }
 
 #[test]
-fn pruning_tiles_never_changes_the_corners() {
-    let mut rng = Rng(21);
-    let noise: Vec<u8> = (0..300 * 200).map(|_| 100 + rng.below(40) as u8).collect();
-    let images = [(scene(640, 400, 3), 640, 400), (scene(1000, 700, 4), 1000, 700), (noise, 300, 200)];
-    for (img, w, h) in &images {
-        for response in [CornerResponse::Harris { k: 0.04 }, CornerResponse::ShiTomasi] {
-            for quality in [0.0, 0.01, 0.2] {
-                let mut p = DetectorParams { sigma: 2.0, ..Default::default() };
-                p.corners.response = response;
-                p.corners.quality = quality;
-                let frame = Frame::Grey(GreyView::new(img, *w, *h, *w).unwrap());
-                let mut pruned = EdgeDetector::new(p, 2).unwrap();
-                let mut full = EdgeDetector::new(
-                    DetectorParams { corners: vision::CornerParams { prune: false, ..p.corners }, ..p },
-                    2,
-                )
-                .unwrap();
-                // Twice: the second frame starts from the previous frame's best tile.
-                for _ in 0..2 {
-                    let a = pruned.detect(frame).unwrap().corners.to_vec();
-                    let b = full.detect(frame).unwrap().corners.to_vec();
-                    assert!(!b.is_empty());
-                    assert_eq!(a, b, "{w}x{h} {response:?} quality {quality}");
-                }
-            }
-        }
-    }
-}
-
-#[test]
 fn the_fused_pass_equals_smoothing_gradients_and_suppression_one_by_one() {
     use vision::gaussian::gaussian_blur;
     use vision::gradient::{GradientOperator, Norm, gradients};
