@@ -185,7 +185,8 @@ impl Cycle {
             return done(Some(Refusal::Malformed), format_args!("unknown command kind {}", c.kind));
         };
         let faulted = self.fault.is_some() || self.mode == Mode::Fault;
-        let enabled = matches!(self.mode, Mode::Hold | Mode::Servo | Mode::Jog) && self.ready;
+        // Enabled and staying so: a disable or a stop ramping down takes no start or jog.
+        let enabled = matches!(self.mode, Mode::Hold | Mode::Servo | Mode::Jog) && self.ready && !self.disable_at_rest;
         use CommandKind::*;
         match kind {
             Reset if faulted => {
@@ -603,6 +604,15 @@ mod tests {
         assert!(t.send(&mut c, CommandKind::Enable).accepted());
         t.run(&mut c, 2, 0.5);
         assert_eq!(c.mode(), Mode::Hold, "enabled again, holding: a stop does not resume the servo");
+        // While a disable ramps down, neither a start nor a jog is taken.
+        assert!(t.send(&mut c, CommandKind::Start).accepted());
+        t.run(&mut c, 500, 0.5);
+        assert!(t.send(&mut c, CommandKind::Disable).accepted());
+        t.run(&mut c, 1, 0.5);
+        assert_eq!(t.send(&mut c, CommandKind::Start).refusal(), Some(Refusal::NotEnabled));
+        assert_eq!(t.send(&mut c, CommandKind::Jog).refusal(), Some(Refusal::NotEnabled));
+        t.run(&mut c, 2000, 0.5);
+        assert_eq!((c.mode(), c.qd()[0]), (Mode::Disabled, 0.0));
     }
 
     #[test]
