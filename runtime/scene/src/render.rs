@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use servo::PinholeCamera;
+use std::ops::RangeInclusive;
 
 /// Samples per side in an edge pixel.
 const SUPERSAMPLE: usize = 16;
@@ -28,6 +29,62 @@ pub struct Lighting {
     pub seed: u64,
     /// Grey level where a ray misses the plane.
     pub sky: u8,
+}
+
+impl Lighting {
+    /// The brightness factor of column `x` of a `width`-pixel image.
+    fn shade(&self, x: usize, width: usize) -> f64 {
+        1.0 + self.gradient * (x as f64 / width as f64 - 0.5)
+    }
+}
+
+/// Where a ray through the camera meets the target's plane: a ray r meets the plane z = 0 of
+/// the target at t = (n·p)/(n·r) (n its normal, p its origin, in the camera frame); in target
+/// coordinates the hit is (m0·r, m1·r) / (n·r): one homography for the whole image.
+struct PlaneMap {
+    normal: Vector3<f64>,
+    np: f64,
+    m0: Vector3<f64>,
+    m1: Vector3<f64>,
+}
+
+impl PlaneMap {
+    /// The map for the target at pose `c_m_o` (its frame in the camera frame).
+    fn of(c_m_o: &Isometry3<f64>) -> Self {
+        let o_m_c = c_m_o.inverse();
+        let normal = c_m_o.rotation * Vector3::z();
+        let np = normal.dot(&c_m_o.translation.vector);
+        let r = o_m_c.rotation.to_rotation_matrix().into_inner();
+        let tr = o_m_c.translation.vector;
+        Self {
+            normal,
+            np,
+            m0: r.row(0).transpose() * np + normal * tr.x,
+            m1: r.row(1).transpose() * np + normal * tr.y,
+        }
+    }
+
+    /// Where `ray` meets the plane in target coordinates; None when it misses it (parallel,
+    /// or behind the camera).
+    fn hit(&self, ray: &Vector3<f64>) -> Option<Point2<f64>> {
+        let nd = self.normal.dot(ray);
+        (nd.abs() > 1e-12 && self.np / nd > 0.0).then(|| Point2::new(self.m0.dot(ray) / nd, self.m1.dot(ray) / nd))
+    }
+}
+
+/// The grey level of the pixel whose corners start at `top` and `bottom` (indices of its
+/// top-left and bottom-left corner): `sky` where a corner misses the plane, ink or paper where
+/// all four agree, their mix by coverage on an edge. Before shading and noise.
+fn pixel_value(target: &Target, sky: u8, class: &[u8], hits: &[Point2<f64>], top: usize, bottom: usize) -> f64 {
+    let c = [class[top], class[top + 1], class[bottom], class[bottom + 1]];
+    let (ink, paper) = (target.ink as f64, target.paper as f64);
+    if c.contains(&MISS) {
+        sky as f64
+    } else if c == [c[0]; 4] {
+        if c[0] == INK { ink } else { paper }
+    } else {
+        paper + (ink - paper) * coverage(target, hits[top], hits[top + 1], hits[bottom], hits[bottom + 1])
+    }
 }
 
 impl Default for Lighting {
@@ -114,36 +171,10 @@ impl Renderer {
     /// of each row has its own stream, so the image does not depend on the thread count.
     pub fn render(&mut self, target: &Target, c_m_o: &Isometry3<f64>, out: &mut [u8]) {
         assert_eq!(out.len(), self.width * self.height, "output buffer of the rendered size");
-        // A ray r meets the plane z = 0 of the target at t = (n·p)/(n·r) (n its normal, p its
-        // origin, in the camera frame); in target coordinates the hit is (m0·r, m1·r) / (m2·r):
-        // one homography for the whole image.
-        let o_m_c = c_m_o.inverse();
-        let normal = c_m_o.rotation * Vector3::z();
-        let np = normal.dot(&c_m_o.translation.vector);
-        let r = o_m_c.rotation.to_rotation_matrix().into_inner();
-        let tr = o_m_c.translation.vector;
-        let m0 = r.row(0).transpose() * np + normal * tr.x;
-        let m1 = r.row(1).transpose() * np + normal * tr.y;
         let w = self.width;
         let stride = w + 1;
-        let rays = &self.rays;
-        self.hits.par_chunks_mut(stride).zip(self.class.par_chunks_mut(stride)).enumerate().for_each(
-            |(v, (hits, class))| {
-                for (u, (hit, class)) in hits.iter_mut().zip(class.iter_mut()).enumerate() {
-                    let ray = &rays[v * stride + u];
-                    let nd = normal.dot(ray);
-                    if nd.abs() > 1e-12 && np / nd > 0.0 {
-                        let p = Point2::new(m0.dot(ray) / nd, m1.dot(ray) / nd);
-                        *hit = p;
-                        *class = if target.inked(p.x, p.y) { INK } else { PAPER };
-                    } else {
-                        *class = MISS;
-                    }
-                }
-            },
-        );
+        self.intersect(target, &PlaneMap::of(c_m_o), 0..=w, 0..=self.height);
         let lighting = self.lighting;
-        let (ink, paper) = (target.ink as f64, target.paper as f64);
         let (hits, class, noise) = (&self.hits, &self.class, self.noise);
         let frame = self.frame;
         self.frame += 1;
@@ -153,21 +184,34 @@ impl Renderer {
             });
             let (top, bottom) = (y * stride, (y + 1) * stride);
             for (x, px) in row.iter_mut().enumerate() {
-                let c = [class[top + x], class[top + x + 1], class[bottom + x], class[bottom + x + 1]];
-                let value = if c.contains(&MISS) {
-                    lighting.sky as f64
-                } else if c == [c[0]; 4] {
-                    if c[0] == INK { ink } else { paper }
-                } else {
-                    paper
-                        + (ink - paper)
-                            * coverage(target, hits[top + x], hits[top + x + 1], hits[bottom + x], hits[bottom + x + 1])
-                };
-                let shade = 1.0 + lighting.gradient * (x as f64 / w as f64 - 0.5);
+                let value = pixel_value(target, lighting.sky, class, hits, top + x, bottom + x);
                 let n = rng.as_mut().map_or(0.0, |r| noise.sample(r));
-                *px = (value * shade + n).round().clamp(0.0, 255.0) as u8;
+                *px = (value * lighting.shade(x, w) + n).round().clamp(0.0, 255.0) as u8;
             }
         });
+    }
+
+    /// Classifies the pixel corners in columns `cols` and rows `rows` at the plane `map`:
+    /// where each one's ray meets the target plane, and whether that is ink, paper or a miss.
+    fn intersect(&mut self, target: &Target, map: &PlaneMap, cols: RangeInclusive<usize>, rows: RangeInclusive<usize>) {
+        let stride = self.width + 1;
+        let rays = &self.rays;
+        self.hits
+            .par_chunks_mut(stride)
+            .zip(self.class.par_chunks_mut(stride))
+            .enumerate()
+            .filter(|(v, _)| rows.contains(v))
+            .for_each(|(v, (hits, class))| {
+                for u in cols.clone() {
+                    class[u] = match map.hit(&rays[v * stride + u]) {
+                        Some(p) => {
+                            hits[u] = p;
+                            if target.inked(p.x, p.y) { INK } else { PAPER }
+                        }
+                        None => MISS,
+                    };
+                }
+            });
     }
 
     /// Renders like [`Renderer::render`], for a camera at the rate of a real one: the paper
@@ -180,75 +224,41 @@ impl Renderer {
         assert_eq!(out.len(), self.width * self.height, "output buffer of the rendered size");
         let (w, h) = (self.width, self.height);
         let stride = w + 1;
-        let o_m_c = c_m_o.inverse();
-        let normal = c_m_o.rotation * Vector3::z();
-        let np = normal.dot(&c_m_o.translation.vector);
+        let map = PlaneMap::of(c_m_o);
         // The plane fills the view when the rays of the image's corners and edge midpoints
         // all meet it in front of the camera.
         let probes = [(0, 0), (w / 2, 0), (w, 0), (0, h / 2), (w, h / 2), (0, h), (w / 2, h), (w, h)];
-        let meets = |u: usize, v: usize| {
-            let nd = normal.dot(&self.rays[v * stride + u]);
-            nd.abs() > 1e-12 && np / nd > 0.0
-        };
-        let bounds = if probes.iter().all(|&(u, v)| meets(u, v)) { self.target_bounds(target, c_m_o) } else { None };
-        let Some((x0, y0, x1, y1)) = bounds else {
+        let fills = probes.iter().all(|&(u, v)| map.hit(&self.rays[v * stride + u]).is_some());
+        let Some((x0, y0, x1, y1)) = fills.then(|| self.target_bounds(target, c_m_o)).flatten() else {
             self.render(target, c_m_o, out);
             return false;
         };
         if self.backdrop.as_ref().is_none_or(|b| b.paper != target.paper) {
             self.backdrop = Some(self.make_backdrop(target.paper));
         }
-        let backdrop = self.backdrop.as_mut().expect("just made");
-        let k = (backdrop.rng.next_u64() % BACKDROP_FRAMES as u64) as usize;
-        let shift = (backdrop.rng.next_u64() % h as u64) as usize;
-        let (frame, base) = (&backdrop.frames[k], &backdrop.base);
+        let rng = &mut self.backdrop.as_mut().expect("just made").rng;
+        let k = (rng.next_u64() % BACKDROP_FRAMES as u64) as usize;
+        let shift = (rng.next_u64() % h as u64) as usize;
+        // The corners of the target's pixels; then the paper copied, and those pixels drawn.
+        self.intersect(target, &map, x0..=x1 + 1, y0..=y1 + 1);
+        let lighting = self.lighting;
+        let backdrop = self.backdrop.as_ref().expect("made above");
+        let (frame, base, hits, class) = (&backdrop.frames[k], &backdrop.base, &self.hits, &self.class);
         out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
             let src = (y + shift) % h * w;
             row.copy_from_slice(&frame[src..src + w]);
         });
-        // The corners of the target's pixels, then those pixels.
-        let r = o_m_c.rotation.to_rotation_matrix().into_inner();
-        let tr = o_m_c.translation.vector;
-        let m0 = r.row(0).transpose() * np + normal * tr.x;
-        let m1 = r.row(1).transpose() * np + normal * tr.y;
-        let rays = &self.rays;
-        let corner_rows = y0..=y1 + 1;
-        self.hits
-            .par_chunks_mut(stride)
-            .zip(self.class.par_chunks_mut(stride))
-            .enumerate()
-            .filter(|(v, _)| corner_rows.contains(v))
-            .for_each(|(v, (hits, class))| {
-                for u in x0..=x1 + 1 {
-                    let ray = &rays[v * stride + u];
-                    let nd = normal.dot(ray);
-                    let p = Point2::new(m0.dot(ray) / nd, m1.dot(ray) / nd);
-                    hits[u] = p;
-                    class[u] = if target.inked(p.x, p.y) { INK } else { PAPER };
-                }
-            });
-        let lighting = self.lighting;
-        let (ink, paper) = (target.ink as f64, target.paper as f64);
-        let (hits, class) = (&self.hits, &self.class);
         out.par_chunks_mut(w).enumerate().filter(|(y, _)| (y0..=y1).contains(y)).for_each(|(y, row)| {
             let (top, bottom) = (y * stride, (y + 1) * stride);
             let src = (y + shift) % h * w;
             for x in x0..=x1 {
-                let c = [class[top + x], class[top + x + 1], class[bottom + x], class[bottom + x + 1]];
-                if c == [PAPER; 4] {
+                if [class[top + x], class[top + x + 1], class[bottom + x], class[bottom + x + 1]] == [PAPER; 4] {
                     // Plain paper: the backdrop's pixel as it is.
                     continue;
                 }
-                let value = if c == [INK; 4] {
-                    ink
-                } else {
-                    paper
-                        + (ink - paper)
-                            * coverage(target, hits[top + x], hits[top + x + 1], hits[bottom + x], hits[bottom + x + 1])
-                };
-                let shade = 1.0 + lighting.gradient * (x as f64 / w as f64 - 0.5);
+                let value = pixel_value(target, lighting.sky, class, hits, top + x, bottom + x);
                 let noise = frame[src + x] as f64 - base[x] as f64;
-                row[x] = ((value * shade).round() + noise).clamp(0.0, 255.0) as u8;
+                row[x] = ((value * lighting.shade(x, w)).round() + noise).clamp(0.0, 255.0) as u8;
             }
         });
         self.frame += 1;
@@ -280,8 +290,7 @@ impl Renderer {
     /// Frames of plain paper at grey level `paper`, shaded and with the lighting's noise.
     fn make_backdrop(&self, paper: u8) -> Backdrop {
         let (w, h, l) = (self.width, self.height, self.lighting);
-        let shade = |x: usize| paper as f64 * (1.0 + l.gradient * (x as f64 / w as f64 - 0.5));
-        let base: Vec<u8> = (0..w).map(|x| shade(x).round().clamp(0.0, 255.0) as u8).collect();
+        let base: Vec<u8> = (0..w).map(|x| (paper as f64 * l.shade(x, w)).round().clamp(0.0, 255.0) as u8).collect();
         let frames = (0..BACKDROP_FRAMES as u64)
             .map(|k| {
                 let mut f = vec![0u8; w * h];
