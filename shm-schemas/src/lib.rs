@@ -236,6 +236,57 @@ impl FeatureSet {
     pub fn edge_points(&self) -> &[EdgePointSample] {
         &self.edge_points[..(self.edge_point_count as usize).min(MAX_EDGE_POINTS)]
     }
+
+    /// The camera's and vision's counters this set carries, with their times.
+    pub fn counters(&self) -> FeatureCounters {
+        FeatureCounters {
+            frame: self.frame_sequence,
+            capture_ns: self.times.capture_ns,
+            processed: self.frames_processed,
+            published_ns: self.times.published_ns,
+        }
+    }
+}
+
+/// The camera's and vision's own counters in one feature set, from which their rates follow
+/// (not from how many sets a reader happened to see).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FeatureCounters {
+    /// The camera's frame counter (the frame these features come from).
+    pub frame: u64,
+    /// When that frame was captured, ns.
+    pub capture_ns: u64,
+    /// Vision's count of frames processed.
+    pub processed: u64,
+    /// When vision published the set, ns.
+    pub published_ns: u64,
+}
+
+impl FeatureCounters {
+    /// The camera's and vision's rates, frames a second, from `earlier` to these; None over no
+    /// time or where a counter went back (a restarted process).
+    ///
+    /// ```
+    /// let mut a = shm_schemas::FeatureSet::empty();
+    /// (a.frame_sequence, a.times.capture_ns, a.frames_processed, a.times.published_ns) = (60, 0, 50, 0);
+    /// let mut b = a;
+    /// (b.frame_sequence, b.times.capture_ns, b.frames_processed, b.times.published_ns) = (120, 1_000_000_000, 100, 1_000_000_000);
+    /// assert_eq!(b.counters().rates_since(&a.counters()), (Some(60.0), Some(50.0)));
+    /// ```
+    pub fn rates_since(&self, earlier: &FeatureCounters) -> (Option<f64>, Option<f64>) {
+        let rate = |a: u64, b: u64, from_ns: u64, to_ns: u64| {
+            (to_ns > from_ns && b >= a).then(|| (b - a) as f64 * 1e9 / (to_ns - from_ns) as f64)
+        };
+        (
+            rate(earlier.frame, self.frame, earlier.capture_ns, self.capture_ns),
+            rate(earlier.processed, self.processed, earlier.published_ns, self.published_ns),
+        )
+    }
+
+    /// Whether a counter went back since `earlier`: the camera or vision started again.
+    pub fn restarted_since(&self, earlier: &FeatureCounters) -> bool {
+        self.frame < earlier.frame || self.processed < earlier.processed
+    }
 }
 
 /// What control is doing: one explicit state machine (see `docs/control.md`). Control

@@ -214,13 +214,8 @@ impl<'a> Report<'a> {
         first: Option<&shm_schemas::FeatureSet>,
         last: Option<&shm_schemas::FeatureSet>,
     ) -> Self {
-        let rate =
-            |a: u64, b: u64, ta: u64, tb: u64| (tb > ta && b >= a).then(|| (b - a) as f64 * 1e9 / (tb - ta) as f64);
         let (camera_fps, vision_fps) = match (first, last) {
-            (Some(a), Some(b)) => (
-                rate(a.frame_sequence, b.frame_sequence, a.times.capture_ns, b.times.capture_ns),
-                rate(a.frames_processed, b.frames_processed, a.times.published_ns, b.times.published_ns),
-            ),
+            (Some(a), Some(b)) => b.counters().rates_since(&a.counters()),
             _ => (None, None),
         };
         let latency_ms = last.map(|f| f.times.published_ns.saturating_sub(f.times.capture_ns) as f64 / 1e6);

@@ -6,6 +6,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use ipc::services::newest;
+use shm_schemas::FeatureCounters;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitCode, Stdio};
@@ -276,36 +277,6 @@ fn stop(children: &mut [(&str, Child)]) -> bool {
     clean
 }
 
-/// One feature set's counters, as the status line compares them.
-#[derive(Clone, Copy)]
-struct Counters {
-    /// The camera's frame counter (the frame these features come from).
-    frame: u64,
-    /// When that frame was captured, ns.
-    capture_ns: u64,
-    /// Vision's count of frames processed.
-    processed: u64,
-    /// When vision published the set, ns.
-    published_ns: u64,
-}
-
-impl Counters {
-    fn of(f: &shm_schemas::FeatureSet) -> Self {
-        Self {
-            frame: f.frame_sequence,
-            capture_ns: f.times.capture_ns,
-            processed: f.frames_processed,
-            published_ns: f.times.published_ns,
-        }
-    }
-}
-
-/// Events per second from count `a` to count `b` at times `from_ns` to `to_ns`; None over no
-/// time or when the count went back (a restarted process).
-fn rate(a: u64, b: u64, from_ns: u64, to_ns: u64) -> Option<f64> {
-    (to_ns > from_ns && b >= a).then(|| (b - a) as f64 * 1e9 / (to_ns - from_ns) as f64)
-}
-
 /// The bus's part of the status line.
 struct BusLine {
     /// " BUS FAULT (slave N)", " DRIVE FAULT (slave N)" or empty.
@@ -322,9 +293,9 @@ struct BusLine {
 #[derive(Default)]
 struct Status {
     /// The first feature set of the window (the newest of the window before).
-    first: Option<Counters>,
+    first: Option<FeatureCounters>,
     /// The newest feature set.
-    last: Option<Counters>,
+    last: Option<FeatureCounters>,
     dropped: u64,
     rejected: u64,
     latency_ns: Vec<u64>,
@@ -339,9 +310,9 @@ impl Status {
     fn feature(&mut self, f: &shm_schemas::FeatureSet) {
         self.dropped = f.frames_dropped as u64;
         self.rejected = f.frames_rejected as u64;
-        let c = Counters::of(f);
+        let c = f.counters();
         // A restarted camera or vision counts from the start again: the window starts anew.
-        if self.last.is_some_and(|l| c.frame < l.frame || c.processed < l.processed) {
+        if self.last.is_some_and(|l| c.restarted_since(&l)) {
             self.first = None;
         }
         self.first.get_or_insert(c);
@@ -353,10 +324,7 @@ impl Status {
     /// the time between their timestamps, not how many sets this sampling happened to see.
     fn rates(&self) -> (Option<f64>, Option<f64>) {
         match (self.first, self.last) {
-            (Some(a), Some(b)) => (
-                rate(a.frame, b.frame, a.capture_ns, b.capture_ns),
-                rate(a.processed, b.processed, a.published_ns, b.published_ns),
-            ),
+            (Some(a), Some(b)) => b.rates_since(&a),
             _ => (None, None),
         }
     }

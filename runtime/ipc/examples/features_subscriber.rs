@@ -17,12 +17,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     while start.elapsed().as_secs_f64() < seconds {
         if let Some(f) = ipc::services::newest(&features, &mut skipped)? {
             shm_schemas::check_schema(f.schema)?;
-            let (frame0, t0) = *first.get_or_insert((f.frame_sequence, f.times.capture_ns));
+            let since = *first.get_or_insert(f.counters());
             if last_print.elapsed() >= Duration::from_secs(1) {
-                let fps = (f.frame_sequence - frame0) as f64 * 1e9 / (f.times.capture_ns - t0).max(1) as f64;
+                // The processes' own rates, from their counters in the set.
+                let (camera, vision) = f.counters().rates_since(&since);
+                let fps = |r: Option<f64>| r.map_or("-".into(), |r| format!("{r:.1}"));
                 println!(
-                    "frame {}: camera {fps:.1} fps, {} corners, first at {:?}",
+                    "frame {}: camera {} fps, vision {} fps, {} corners, first at {:?}",
                     f.frame_sequence,
+                    fps(camera),
+                    fps(vision),
                     f.corner_count,
                     f.corners().first().map(|c| (c.x, c.y))
                 );
