@@ -52,6 +52,12 @@ pub enum SchemaError {
     },
 }
 
+/// The value numbered `value` in `all`, counting from 1 (the closed sets' integer values: 0
+/// is never one, so a field never filled in is refused).
+fn numbered<T: Copy>(all: &[T], value: u32) -> Option<T> {
+    all.get((value as usize).wrapping_sub(1)).copied()
+}
+
 /// Checks a peer's schema version against ours.
 pub fn check_schema(theirs: u32) -> Result<(), SchemaError> {
     if theirs == SCHEMA_VERSION { Ok(()) } else { Err(SchemaError::Version { ours: SCHEMA_VERSION, theirs }) }
@@ -312,16 +318,11 @@ pub enum Mode {
 impl Mode {
     /// The mode of an integer field.
     pub fn from_u32(value: u32) -> Result<Self, SchemaError> {
-        Ok(match value {
-            1 => Mode::Disabled,
-            2 => Mode::Hold,
-            3 => Mode::Servo,
-            4 => Mode::Jog,
-            5 => Mode::QuickStop,
-            6 => Mode::Fault,
-            value => return Err(SchemaError::BadValue { field: "robot mode", value }),
-        })
+        numbered(&Self::ALL, value).ok_or(SchemaError::BadValue { field: "robot mode", value })
     }
+
+    /// Every mode, in the order of their values (from 1).
+    pub const ALL: [Mode; 6] = [Mode::Disabled, Mode::Hold, Mode::Servo, Mode::Jog, Mode::QuickStop, Mode::Fault];
 
     /// The mode as an operator reads it.
     pub fn name(self) -> &'static str {
@@ -475,10 +476,7 @@ impl CommandKind {
 
     /// The kind of an integer field.
     pub fn from_u32(value: u32) -> Result<Self, SchemaError> {
-        Self::ALL
-            .get((value as usize).wrapping_sub(1))
-            .copied()
-            .ok_or(SchemaError::BadValue { field: "command kind", value })
+        numbered(&Self::ALL, value).ok_or(SchemaError::BadValue { field: "command kind", value })
     }
 
     /// The command as `ravs cmd` names it.
@@ -597,23 +595,23 @@ pub enum Refusal {
 impl Refusal {
     /// The refusal of an integer field (None for 0, accepted, or an unknown value).
     pub fn from_u32(value: u32) -> Option<Self> {
-        use Refusal::*;
-        [
-            NotEnabled,
-            FaultActive,
-            NoFeatures,
-            BehindCamera,
-            OutsideImage,
-            BeyondLimits,
-            NotANumber,
-            OutOfRange,
-            WrongMode,
-            Malformed,
-            Unsupported,
-        ]
-        .get((value as usize).wrapping_sub(1))
-        .copied()
+        numbered(&Self::ALL, value)
     }
+
+    /// Every refusal, in the order of their values (from 1).
+    pub const ALL: [Refusal; 11] = [
+        Refusal::NotEnabled,
+        Refusal::FaultActive,
+        Refusal::NoFeatures,
+        Refusal::BehindCamera,
+        Refusal::OutsideImage,
+        Refusal::BeyondLimits,
+        Refusal::NotANumber,
+        Refusal::OutOfRange,
+        Refusal::WrongMode,
+        Refusal::Malformed,
+        Refusal::Unsupported,
+    ];
 }
 
 /// Bytes of a result's reason text (UTF-8, zero padded).
