@@ -179,8 +179,7 @@ impl IbvsLaw {
                     if !(x.is_finite() && y.is_finite()) {
                         return Err(nan(&format!("desired point {}", i + 1)));
                     }
-                    let inside = |v: f64, size: usize| v >= GOAL_MARGIN_PX && v <= size as f64 - 1.0 - GOAL_MARGIN_PX;
-                    if !(inside(x, w) && inside(y, h)) {
+                    if !servo::visibility::in_image(Point2::new(x, y), w, h, GOAL_MARGIN_PX) {
                         return Err((
                             Refusal::OutsideImage,
                             format!(

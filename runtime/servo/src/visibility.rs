@@ -71,14 +71,20 @@ pub fn project_visible(
         }
         let n = Point2::new(p.x / p.z, p.y / p.z);
         let pixel = camera.pixel(n);
-        let inside = |v: f64, size: usize| v.is_finite() && v >= margin && v <= size as f64 - 1.0 - margin;
-        if !(inside(pixel.x, width) && inside(pixel.y, height)) {
+        if !in_image(pixel, width, height, margin) {
             return Err(Invisible::Outside { index, pixel, width, height, margin });
         }
         pixels[index] = pixel;
         features[index] = PointFeature { n, z: p.z };
     }
     Ok(())
+}
+
+/// Whether `pixel` lies in a `width` x `height` image at least `margin` px from its border
+/// (pixel centres at integers, so the last column is `width - 1`).
+pub fn in_image(pixel: Point2<f64>, width: usize, height: usize, margin: f64) -> bool {
+    let inside = |v: f64, size: usize| v.is_finite() && v >= margin && v <= size as f64 - 1.0 - margin;
+    inside(pixel.x, width) && inside(pixel.y, height)
 }
 
 #[cfg(test)]

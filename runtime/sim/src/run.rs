@@ -6,6 +6,7 @@ use kinematics::{DlsParams, Joints, Limiter, dls};
 use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector6};
 use rt_config::{CellConfig, ConfigError};
 use scene::{Lighting, Renderer, Target};
+use servo::visibility::in_image;
 use servo::{CameraModel, ServoSettings};
 use servo::{
     Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, TargetMotion, Task,
@@ -335,7 +336,7 @@ impl Eyes {
         truth: &[Point2<f64>],
     ) -> Option<Vec<Point2<f64>>> {
         let (w, h) = self.size;
-        let inside = |p: &Point2<f64>| in_image(p, w, h);
+        let inside = |p: &Point2<f64>| in_image(*p, w, h, 0.0);
         let in_front = model.iter().all(|p| (c_m_o * p).z > 0.0);
         if self.ideal {
             return (in_front && truth.iter().all(inside)).then(|| truth.to_vec());
@@ -363,11 +364,6 @@ fn project_all(camera: &PinholeCamera, c_m_o: &Isometry3<f64>, model: &[Point3<f
     model.iter().map(|p| camera.project(&(c_m_o * p)).unwrap_or(Point2::new(f64::NAN, f64::NAN))).collect()
 }
 
-/// Whether a pixel position lies in a `w` x `h` image (pixel centres at integers).
-fn in_image(p: &Point2<f64>, w: usize, h: usize) -> bool {
-    p.x >= 0.0 && p.y >= 0.0 && p.x <= (w - 1) as f64 && p.y <= (h - 1) as f64
-}
-
 fn check_inside(
     px: &[Point2<f64>],
     w: usize,
@@ -375,7 +371,7 @@ fn check_inside(
     scenario: &Scenario,
     pose: &'static str,
 ) -> Result<(), SimError> {
-    match px.iter().position(|p| !in_image(p, w, h)) {
+    match px.iter().position(|p| !in_image(*p, w, h, 0.0)) {
         None => Ok(()),
         Some(i) => Err(SimError::NotSeen {
             scenario: scenario.name.clone(),
