@@ -71,7 +71,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     let mut next = now_ns();
     let mut published = 0u64;
     let mut skipped = 0u64;
-    let mut behind = spells::Spell::new("camera behind its rate", 2_000_000_000);
+    let mut behind = spells::Spell::new("camera behind its rate", spells::SETTLE_NS);
     while !shutdown.requested() && frames_limit.is_none_or(|n| published < n) {
         let _span = tracing::debug_span!("frame", sequence = publisher.next_sequence()).entered();
         match &mut source {

@@ -31,8 +31,6 @@ use shm_schemas::{
     faults,
 };
 
-/// How long a repeated condition must be gone before its spell is logged as over.
-const SPELL_SETTLE_NS: u64 = 2_000_000_000;
 /// Fastest camera-frame jog: translation, m/s.
 pub const JOG_MAX_SPEED: f64 = 0.25;
 /// Fastest camera-frame jog: rotation, rad/s.
@@ -115,8 +113,8 @@ impl Cycle {
             ready: false,
             fault: None,
             fresh_once: false,
-            stale: spells::Spell::new("features stale", SPELL_SETTLE_NS),
-            lost: spells::Spell::new("bus cycles lost", SPELL_SETTLE_NS),
+            stale: spells::Spell::new("features stale", spells::SETTLE_NS),
+            lost: spells::Spell::new("bus cycles lost", spells::SETTLE_NS),
             lost_before: 0,
             recovering: false,
             state: RobotState::disabled(q.into()),

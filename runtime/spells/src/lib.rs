@@ -18,6 +18,10 @@
 //! ```
 #![deny(missing_docs)]
 
+/// How long a condition is gone before its spell is over, unless a spell says otherwise: long
+/// enough to bridge a camera slower than its rate, short enough to say a fault has passed.
+pub const SETTLE_NS: u64 = 2_000_000_000;
+
 /// What one observation changed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Transition {
