@@ -554,6 +554,210 @@ pub struct BusConfig {
     pub counts_per_rev: [u32; 6],
     /// Motor revolutions per joint revolution, per joint.
     pub gear_ratio: [f64; 6],
+    /// The RxPDO written to drives whose slave names no model (default 0x1600).
+    pub rx_pdo: Option<u16>,
+    /// The TxPDO written to them (default 0x1A00).
+    pub tx_pdo: Option<u16>,
+    /// Objects of their RxPDO (default: the standard CiA 402 set, see [`DriveModel::rx`]).
+    #[serde(default)]
+    pub rx: Vec<ObjectEntry>,
+    /// Objects of their TxPDO.
+    #[serde(default)]
+    pub tx: Vec<ObjectEntry>,
+    /// Their start-up SDOs.
+    #[serde(default)]
+    pub startup: Vec<StartupSdo>,
+    /// Complete access for them (see [`DriveModel::complete_access`]).
+    #[serde(default)]
+    pub complete_access: bool,
+    /// The chain by position, from 1 (empty: six drives with the identity above, joint n at
+    /// position n).
+    #[serde(default)]
+    pub slaves: Vec<SlaveConfig>,
+    /// Drive models by name (`[bus.models.NAME]`), for chains of several drive families.
+    #[serde(default)]
+    pub models: std::collections::BTreeMap<String, DriveModel>,
+}
+
+impl BusConfig {
+    /// The model of drives whose slave names none: the identity, mapping and start-up of `[bus]`.
+    pub fn default_model(&self) -> DriveModel {
+        DriveModel {
+            vendor: Some(self.vendor),
+            product: Some(self.product),
+            revision: Some(self.revision),
+            rx_pdo: self.rx_pdo,
+            tx_pdo: self.tx_pdo,
+            rx: self.rx.clone(),
+            tx: self.tx.clone(),
+            startup: self.startup.clone(),
+            complete_access: self.complete_access,
+        }
+    }
+
+    /// The model of slave `s`: its named model, or [`Self::default_model`].
+    pub fn model_of(&self, s: &SlaveConfig) -> DriveModel {
+        s.model.as_ref().and_then(|m| self.models.get(m)).cloned().unwrap_or_else(|| self.default_model())
+    }
+}
+
+named_enum! {
+    /// What a slave on the bus is to the cell (`bus.slaves[].role`).
+    SlaveRole {
+        /// A CiA 402 drive moving one joint.
+        #[default]
+        Drive = "drive",
+        /// A coupler or other slave without process data the cell uses.
+        Coupler = "coupler",
+        /// A digital I/O terminal.
+        Io = "io",
+    }
+}
+
+/// One slave of the chain.
+#[derive(Clone, Debug, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SlaveConfig {
+    /// What it is.
+    #[serde(default)]
+    pub role: SlaveRole,
+    /// The joint it moves (1..=6), for a drive.
+    pub joint: Option<u8>,
+    /// Its model in `bus.models` (a drive without one uses the identity and mapping of `[bus]`).
+    pub model: Option<String>,
+    /// A name for messages (default: its role and position).
+    pub name: Option<String>,
+    /// Vendor ID it must report (drives: the model's; others: any when not given).
+    pub vendor: Option<u32>,
+    /// Product code it must report.
+    pub product: Option<u32>,
+    /// Revision it must report.
+    pub revision: Option<u32>,
+}
+
+/// One object of a PDO mapping: `"0x6040"` (a CiA 402 object ravs knows, sub 0, its own
+/// length) or `"0x2001:02/16"` (index, subindex, bit length).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ObjectEntry {
+    /// Object index.
+    pub index: u16,
+    /// Subindex.
+    pub sub: u8,
+    /// Bit length, when given.
+    pub bits: Option<u8>,
+}
+
+impl std::str::FromStr for ObjectEntry {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let expected = "an object \"0xINDEX\" or \"0xINDEX:SUB/BITS\" (hex index and subindex, decimal bits)";
+        let bad = || format!("{s:?}: expected {expected}");
+        let (object, bits) = match s.split_once('/') {
+            Some((o, b)) => (o, Some(b.parse::<u8>().ok().filter(|b| (1..=32).contains(b)).ok_or_else(bad)?)),
+            None => (s, None),
+        };
+        let (index, sub) = match object.split_once(':') {
+            Some((i, sub)) => (i, u8::from_str_radix(sub.trim_start_matches("0x"), 16).map_err(|_| bad())?),
+            None => (object, 0),
+        };
+        let index = index.strip_prefix("0x").or_else(|| index.strip_prefix("0X")).ok_or_else(bad)?;
+        let index = u16::from_str_radix(index, 16).map_err(|_| bad())?;
+        Ok(Self { index, sub, bits })
+    }
+}
+
+impl<'de> Deserialize<'de> for ObjectEntry {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+named_enum! {
+    /// The data type of a start-up SDO's value.
+    SdoType {
+        /// Signed 8 bits.
+        I8 = "i8",
+        /// Unsigned 8 bits.
+        #[default]
+        U8 = "u8",
+        /// Signed 16 bits.
+        I16 = "i16",
+        /// Unsigned 16 bits.
+        U16 = "u16",
+        /// Signed 32 bits.
+        I32 = "i32",
+        /// Unsigned 32 bits.
+        U32 = "u32",
+    }
+}
+
+impl SdoType {
+    /// Bytes of the type.
+    pub fn bytes(self) -> usize {
+        match self {
+            SdoType::I8 | SdoType::U8 => 1,
+            SdoType::I16 | SdoType::U16 => 2,
+            SdoType::I32 | SdoType::U32 => 4,
+        }
+    }
+
+    /// Whether `v` fits the type.
+    pub fn holds(self, v: i64) -> bool {
+        let (lo, hi) = match self {
+            SdoType::I8 => (i8::MIN as i64, i8::MAX as i64),
+            SdoType::U8 => (0, u8::MAX as i64),
+            SdoType::I16 => (i16::MIN as i64, i16::MAX as i64),
+            SdoType::U16 => (0, u16::MAX as i64),
+            SdoType::I32 => (i32::MIN as i64, i32::MAX as i64),
+            SdoType::U32 => (0, u32::MAX as i64),
+        };
+        (lo..=hi).contains(&v)
+    }
+}
+
+/// One SDO written in PRE-OP before the drive is configured, then read back and checked.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StartupSdo {
+    /// The object (`"0x6060"` or `"0x60C2:01"`; a length given is ignored, the type decides).
+    pub object: ObjectEntry,
+    /// Its data type.
+    #[serde(rename = "type")]
+    pub kind: SdoType,
+    /// The value.
+    pub value: i64,
+}
+
+/// A drive family: the identity it reports, the PDO mapping ravs writes, its start-up SDOs.
+#[derive(Clone, Debug, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct DriveModel {
+    /// Vendor ID (for `[bus]` itself: `bus.vendor`).
+    pub vendor: Option<u32>,
+    /// Product code.
+    pub product: Option<u32>,
+    /// Revision.
+    pub revision: Option<u32>,
+    /// The RxPDO written (default 0x1600).
+    pub rx_pdo: Option<u16>,
+    /// The TxPDO written (default 0x1A00).
+    pub tx_pdo: Option<u16>,
+    /// Objects of the RxPDO, in order (default: controlword, mode, target position, target
+    /// velocity).
+    #[serde(default)]
+    pub rx: Vec<ObjectEntry>,
+    /// Objects of the TxPDO, in order (default: statusword, mode display, position, velocity,
+    /// following error, error code).
+    #[serde(default)]
+    pub tx: Vec<ObjectEntry>,
+    /// SDOs written in PRE-OP, in order, each read back.
+    #[serde(default)]
+    pub startup: Vec<StartupSdo>,
+    /// Let SOEM use CoE complete access where the slave's SII says it supports it (off: one
+    /// object at a time, which every drive supports).
+    #[serde(default)]
+    pub complete_access: bool,
 }
 
 // The identity of ravs's mock drives (`ravs-mock-slave`).

@@ -213,5 +213,87 @@ fn bus(b: &BusConfig) -> Result<(), Failure> {
             fail(format!("bus.gear_ratio[{i}]"), b.gear_ratio[i], "a non-zero number (negative reverses the joint)")?;
         }
     }
+    model("bus", &b.default_model())?;
+    for (name, m) in &b.models {
+        self::name(&format!("bus.models.{name}"), name, 32)?;
+        model(&format!("bus.models.{name}"), m)?;
+        for (field, v) in [("vendor", m.vendor), ("product", m.product), ("revision", m.revision)] {
+            if v.is_none() {
+                fail(format!("bus.models.{name}.{field}"), "nothing", "the identity its drives report")?;
+            }
+        }
+    }
+    let mut joints = [0usize; 6];
+    for (i, s) in b.slaves.iter().enumerate() {
+        let key = |f: &str| format!("bus.slaves[{i}].{f}");
+        match (s.role, s.joint) {
+            (SlaveRole::Drive, Some(j)) if (1..=6).contains(&j) => {
+                if joints[j as usize - 1] != 0 {
+                    fail(
+                        key("joint"),
+                        j,
+                        format!("a joint no other drive moves (slave {} moves it)", joints[j as usize - 1]),
+                    )?;
+                }
+                joints[j as usize - 1] = i + 1;
+            }
+            (SlaveRole::Drive, j) => {
+                fail(key("joint"), j.map_or("nothing".into(), |j| j.to_string()), "the joint 1..=6 it moves")?
+            }
+            (_, Some(j)) => fail(key("joint"), j, format!("no joint: a {} moves none", s.role))?,
+            (_, None) => {}
+        }
+        if let Some(m) = &s.model {
+            if s.role != SlaveRole::Drive {
+                fail(key("model"), format!("{m:?}"), "no model: models describe drives")?;
+            }
+            if !b.models.contains_key(m) {
+                let names: Vec<_> = b.models.keys().map(|k| format!("{k:?}")).collect();
+                fail(
+                    key("model"),
+                    format!("{m:?}"),
+                    format!(
+                        "one of bus.models: {}",
+                        if names.is_empty() { "none is defined".into() } else { names.join(", ") }
+                    ),
+                )?;
+            }
+        }
+        if let Some(n) = &s.name {
+            name(&key("name"), n, 32)?;
+        }
+    }
+    if !b.slaves.is_empty()
+        && let Some(j) = joints.iter().position(|s| *s == 0)
+    {
+        fail(
+            "bus.slaves",
+            format!("{} slaves", b.slaves.len()),
+            format!("a drive for every one of the robot's 6 joints (none moves joint {})", j + 1),
+        )?;
+    }
+    Ok(())
+}
+
+fn model(prefix: &str, m: &DriveModel) -> Result<(), Failure> {
+    for (field, pdo, base) in [("rx_pdo", m.rx_pdo, 0x1600u16), ("tx_pdo", m.tx_pdo, 0x1A00)] {
+        if let Some(p) = pdo.filter(|p| !(base..base + 0x200).contains(p)) {
+            fail(
+                format!("{prefix}.{field}"),
+                format!("{p:#06x}"),
+                format!("a mapping object {base:#06x}..={:#06x}", base + 0x1FF),
+            )?;
+        }
+    }
+    for (field, list) in [("rx", &m.rx), ("tx", &m.tx)] {
+        if list.len() > 32 {
+            fail(format!("{prefix}.{field}"), format!("{} objects", list.len()), "at most 32 objects in one PDO")?;
+        }
+    }
+    for (k, s) in m.startup.iter().enumerate() {
+        if !s.kind.holds(s.value) {
+            fail(format!("{prefix}.startup[{k}].value"), s.value, format!("a value of type {}", s.kind))?;
+        }
+    }
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! nothing else, so they run one at a time.
 
 use ethercat::drives::{AXES, Drives, Fault, bring_up};
+use ethercat::plan::ChainPlan;
 use ethercat::{BusError, axes};
 use ravs_tests::{ravs, text};
 use std::sync::Mutex;
@@ -13,7 +14,7 @@ static SERIAL: Mutex<()> = Mutex::new(());
 #[global_allocator]
 static ALLOCATOR: ravs_tests::Counting = ravs_tests::Counting;
 const CYCLE_NS: u32 = 1_000_000;
-const IDENTITY: (u32, u32, u32) = (0x0A55, 0x0040_2001, 0x0001_0000);
+const PRODUCT: u32 = 0x0040_2001;
 
 /// A mock bus for one test, taken down when dropped.
 struct MockBus {
@@ -51,11 +52,21 @@ fn demo_axes() -> [ethercat::axes::Axis; AXES] {
     axes::from_cell(&rt_config::demo()).unwrap()
 }
 
+/// The demo cell's chain: six ravs drives in CSP.
+fn demo_plan() -> ChainPlan {
+    ChainPlan::from_cell(&rt_config::demo()).unwrap()
+}
+
 /// A bus for the test `tag` with its drives in OP and enabled, `tolerance` bad cycles allowed.
 fn enabled_drives(tag: &str, tolerance: u32) -> (MockBus, Drives) {
-    let bus = MockBus::up(tag, &[]);
-    let master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}).unwrap();
-    let mut d = Drives::new(master, demo_axes(), CYCLE_NS, tolerance).unwrap();
+    enabled_chain(tag, &[], demo_plan(), tolerance)
+}
+
+/// The mock of `mock_args` brought up by `plan`, its drives enabled.
+fn enabled_chain(tag: &str, mock_args: &[&str], plan: ChainPlan, tolerance: u32) -> (MockBus, Drives) {
+    let bus = MockBus::up(tag, mock_args);
+    let master = bring_up(&bus.interface, &plan, CYCLE_NS, |_| {}).unwrap();
+    let mut d = Drives::new(master, plan, demo_axes(), CYCLE_NS, tolerance).unwrap();
     d.set_enabled(true);
     until_ready(&mut d, 50);
     (bus, d)
@@ -130,20 +141,20 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let bus = MockBus::up("op", &[]);
     let mut steps = Vec::new();
-    let mut master = bring_up(&bus.interface, IDENTITY, CYCLE_NS, |s| steps.push(s.to_string())).unwrap();
+    let mut master = bring_up(&bus.interface, &demo_plan(), CYCLE_NS, |s| steps.push(s.to_string())).unwrap();
     assert_eq!(steps.len(), 4, "{steps:?}");
     let slaves = master.slaves();
     assert_eq!(slaves.len(), 6);
     for s in &slaves {
         assert_eq!(
             (s.name.as_str(), s.dc, s.output_bytes, s.input_bytes, s.state),
-            (mock_slave::DRIVE_NAME, true, 11, 17, 8),
+            (mock_slave::profile::Profile::Ravs.device_name(), true, 11, 17, 8),
             "{s:?}"
         );
     }
     // PDO assignment went over CoE, and DC SYNC0 runs at the cycle time on every drive.
     assert_eq!(master.sdo_read(3, 0x1C12, 1).unwrap(), 0x1600);
-    assert_eq!(master.sdo_read(3, 0x1018, 2).unwrap(), IDENTITY.1);
+    assert_eq!(master.sdo_read(3, 0x1018, 2).unwrap(), PRODUCT);
     assert!(matches!(master.sdo_read(3, 0x2345, 0), Err(BusError::Sdo { abort: Some(0x0602_0000), .. })));
     for p in 1..=6 {
         let (mut act, mut cycle) = ([0u8; 1], [0u8; 4]);
@@ -151,7 +162,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
         assert_eq!((act[0], u32::from_le_bytes(cycle)), (3, CYCLE_NS), "slave {p}");
     }
     let ax = demo_axes();
-    let mut d = Drives::new(master, ax, CYCLE_NS, 20).unwrap();
+    let mut d = Drives::new(master, demo_plan(), ax, CYCLE_NS, 20).unwrap();
     // A new Drives enables nothing on its own.
     for _ in 0..20 {
         assert!(!d.cycle(&[0.0; AXES]).ready);
@@ -195,9 +206,10 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
 #[test]
 fn in_csv_the_drives_follow_the_velocity() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let (_bus, mut d) = enabled_drives("csv", 20);
+    let mut cell = rt_config::demo();
+    cell.bus.mode = rt_config::BusMode::Csv;
+    let (_bus, mut d) = enabled_chain("csv", &[], ChainPlan::from_cell(&cell).unwrap(), 20);
     let ax = demo_axes();
-    d.use_csv(true);
     let start = d.cycle(&[0.0; AXES]).q;
     let qd: [f64; AXES] = std::array::from_fn(|i| 0.2 * ax[i].limits.velocity);
     let mut guard = NoJump::new(&d);
@@ -226,9 +238,10 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     {
         let bus = MockBus::up("id", &["--wrong-identity", "4"]);
-        match bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}) {
+        match bring_up(&bus.interface, &demo_plan(), CYCLE_NS, |_| {}) {
             Err(e @ BusError::Identity { position: 4, field: "product code", found: 0x0040_2002, .. }) => {
-                assert!(e.to_string().starts_with("slave 4 (ravs mock CiA402 drive): product code"), "{e}")
+                let want = "slave 4 (ravs mock CiA402 drive, planned as joint 4 drive): product code";
+                assert!(e.to_string().starts_with(want), "{e}")
             }
             other => panic!("{:?}", other.err()),
         }
@@ -238,7 +251,7 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
         assert!(!o.status.success() && err.contains("slave 4") && err.contains("product code"), "{out}\n{err}");
     }
     let bus = MockBus::up("count", &["--slaves", "5"]);
-    match bring_up(&bus.interface, IDENTITY, CYCLE_NS, |_| {}) {
+    match bring_up(&bus.interface, &demo_plan(), CYCLE_NS, |_| {}) {
         Err(e @ BusError::SlaveCount { found: 5, expected: 6 }) => assert!(e.to_string().contains("found 5 slaves")),
         other => panic!("{:?}", other.err()),
     }

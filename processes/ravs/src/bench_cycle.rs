@@ -5,6 +5,7 @@
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use ethercat::drives::{Drives, bring_up};
+use ethercat::plan::ChainPlan;
 use ethercat::timing::{Summary, Timing};
 use kinematics::RobotChain;
 use kinematics::{Joints, Limiter};
@@ -73,12 +74,13 @@ pub fn run(a: CycleArgs) -> Result<ExitCode> {
     let interface = a.interface.clone().unwrap_or(cell.bus.interface.clone());
     let b = &cell.bus;
     let cycle_ns = b.cycle_us * 1000;
-    let master = bring_up(&interface, (b.vendor, b.product, b.revision), cycle_ns, |s| tracing::info!("bus: {s}"))
+    let plan = ChainPlan::from_cell(&cell)?;
+    let master = bring_up(&interface, &plan, cycle_ns, |s| tracing::info!("bus: {s}"))
         .with_context(|| format!("bringing up the bus on {interface}"))?;
     let chain = cell.robot.chain()?;
     let limiter = Limiter::new(*chain.limits(), cycle_ns as f64 * 1e-9)?;
     let axes = ethercat::axes::from_cell(&cell)?;
-    let mut drives = Drives::new(master, axes, cycle_ns, a.fault_cycles)?;
+    let mut drives = Drives::new(master, plan, axes, cycle_ns, a.fault_cycles)?;
     // The benchmark moves the joints: it asks for the drives to be enabled, as an operator would.
     drives.set_enabled(true);
     let cycles = (a.seconds * 1e9 / cycle_ns as f64) as u64;

@@ -112,7 +112,8 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
             let exe = std::env::current_exe()?.parent().context("locating ravs-mock-slave")?.join("ravs-mock-slave");
             bus::up(&n, &exe, &args)?;
             println!(
-                "mock bus up: {} drives behind {} (namespace {}); master interface {}; control {}",
+                "mock bus up: {} slaves ({}) behind {} (namespace {}); master interface {}; control {}",
+                mock.profiles().map_err(anyhow::Error::msg)?.len(),
                 mock.slaves,
                 n.slave,
                 n.netns,
@@ -166,11 +167,12 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     drop(m);
     let b = &cell.bus;
     let cycle_ns = b.cycle_us * 1000;
-    let master = bring_up(&interface, (b.vendor, b.product, b.revision), cycle_ns, |step| println!("  {step}"))?;
+    let plan = ethercat::plan::ChainPlan::from_cell(&cell)?;
+    let master = bring_up(&interface, &plan, cycle_ns, |step| println!("  {step}"))?;
     for s in master.slaves() {
         println!("  slave {}: {} output bytes, {} input bytes", s.position, s.output_bytes, s.input_bytes);
     }
-    let mut drives = Drives::new(master, axes::from_cell(&cell)?, cycle_ns, b.fault_cycles)?;
+    let mut drives = Drives::new(master, plan, axes::from_cell(&cell)?, cycle_ns, b.fault_cycles)?;
     // `--op` is the bus engineer's explicit request to enable the drives (they hold still).
     drives.set_enabled(true);
     let start = Instant::now();

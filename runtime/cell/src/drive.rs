@@ -89,15 +89,15 @@ impl EthercatDrive {
     /// Brings the cell's bus to OP (identity checked) and takes its drives.
     pub fn open(cell: &CellConfig) -> Result<Self, CellError> {
         let b = &cell.bus;
+        let plan = ethercat::plan::ChainPlan::from_cell(cell)?;
         let master = ethercat::drives::bring_up(
             &b.interface,
-            (b.vendor, b.product, b.revision),
+            &plan,
             b.cycle_us * 1000,
             |step| tracing::info!(interface = %b.interface, "bus: {step}"),
         )?;
-        let mut drives =
-            ethercat::drives::Drives::new(master, ethercat::axes::from_cell(cell)?, b.cycle_us * 1000, b.fault_cycles)?;
-        drives.use_csv(b.mode == rt_config::BusMode::Csv);
+        let axes = ethercat::axes::from_cell(cell)?;
+        let drives = ethercat::drives::Drives::new(master, plan, axes, b.cycle_us * 1000, b.fault_cycles)?;
         Ok(Self { drives })
     }
 

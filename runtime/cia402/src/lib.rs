@@ -4,6 +4,7 @@
 
 #![warn(missing_docs)]
 pub mod errors;
+pub mod mapping;
 pub mod objects;
 pub mod pdo;
 pub mod state;

@@ -7,8 +7,10 @@
 use crate::axes::Axis;
 use crate::error::BusError;
 use crate::master::{AlState, Master, al_state_text};
+use crate::plan::ChainPlan;
 use crate::timing::Timing;
-use cia402::{RxPdo, State, TxPdo, controlword_towards, mode};
+use cia402::mapping::Layout;
+use cia402::{RxPdo, State, controlword_towards};
 use kinematics::{Joints, Limiter};
 use std::time::Instant;
 
@@ -74,6 +76,12 @@ pub struct Outcome {
 /// The arm's drives on a configured bus in OP.
 pub struct Drives {
     master: Master,
+    /// The chain it was brought up with (a recovery checks the bus against it again).
+    plan: ChainPlan,
+    /// Bus position of each joint's drive.
+    positions: [usize; AXES],
+    /// Each joint's process-data layout, from the mapping its drive reported.
+    layouts: [Layout; AXES],
     axes: [Axis; AXES],
     limiter: Limiter,
     dt: f64,
@@ -111,13 +119,31 @@ pub struct Drives {
 }
 
 impl Drives {
-    /// Takes a master whose bus is in OP (see [`bring_up`]); `tolerance` bad cycles in a row
-    /// make a fault.
-    pub fn new(master: Master, axes: [Axis; AXES], cycle_ns: u32, tolerance: u32) -> Result<Self, BusError> {
+    /// Takes a master whose bus `plan` brought to OP (see [`bring_up`]); `tolerance` bad
+    /// cycles in a row make a fault.
+    pub fn new(
+        master: Master,
+        plan: ChainPlan,
+        axes: [Axis; AXES],
+        cycle_ns: u32,
+        tolerance: u32,
+    ) -> Result<Self, BusError> {
         let dt = cycle_ns as f64 * 1e-9;
         let limiter = Limiter::new(axes.map(|a| a.limits), dt).map_err(|e| BusError::Config(e.to_string()))?;
+        let positions = plan.drive_positions()?;
+        let mut found = Vec::with_capacity(AXES);
+        for (j, p) in positions.iter().enumerate() {
+            found.push(*master.layout(*p).ok_or_else(|| {
+                BusError::Config(format!("the drive of joint {} (slave {p}) is not configured", j + 1))
+            })?);
+        }
+        let layouts: [Layout; AXES] = found.try_into().map_err(|_| BusError::Config("one layout per joint".into()))?;
+        let mode = plan.mode;
         let mut d = Self {
             master,
+            plan,
+            positions,
+            layouts,
             axes,
             limiter,
             dt,
@@ -142,17 +168,11 @@ impl Drives {
             recovery_attempts: 0,
             timing: Timing::new(),
             cycle_ns,
-            mode: mode::CSP,
+            mode,
         };
         d.read_inputs();
         d.setpoint = d.actual;
         Ok(d)
-    }
-
-    /// Cyclic synchronous velocity instead of position: the drives get the limited velocity
-    /// (and the position it integrates to, which they ignore in CSV).
-    pub fn use_csv(&mut self, csv: bool) {
-        self.mode = if csv { mode::CSV } else { mode::CSP };
     }
 
     /// The master (for SDOs and registers).
@@ -203,12 +223,15 @@ impl Drives {
 
     fn read_inputs(&mut self) {
         for i in 0..AXES {
-            let b = self.master.inputs(i + 1);
-            if b.len() >= TxPdo::SIZE {
-                let tx = TxPdo::read(b);
+            let l = &self.layouts[i].tx;
+            let b = self.master.inputs(self.positions[i]);
+            if b.len() >= l.bytes {
+                let tx = l.read(b);
                 self.actual[i] = self.axes[i].radians(tx.position);
                 self.state[i] = State::from_statusword(tx.statusword);
-                self.error_code[i] = tx.error_code;
+                if l.error_code.is_some() {
+                    self.error_code[i] = tx.error_code;
+                }
             }
         }
     }
@@ -298,9 +321,10 @@ impl Drives {
             target_position: self.axes[i].counts(self.setpoint[i]),
             target_velocity,
         };
-        let out = self.master.outputs(i + 1);
-        if out.len() >= RxPdo::SIZE {
-            rx.write(out);
+        let l = &self.layouts[i].rx;
+        let out = self.master.outputs(self.positions[i]);
+        if out.len() >= l.bytes {
+            l.write(out, &rx);
         }
     }
 
@@ -342,8 +366,15 @@ impl Drives {
                     || (self.enabled_once[i] && self.state[i] != State::OperationEnabled);
                 self.bad_drive[i] = if faulted { self.bad_drive[i] + 1 } else { 0 };
                 if self.bad_drive[i] >= self.tolerance {
-                    self.fault =
-                        Some(Fault::Drive { slave: i + 1, code: self.error_code[i], cycles: self.bad_drive[i] });
+                    let slave = self.positions[i];
+                    if self.layouts[i].tx.error_code.is_none() {
+                        // Not in its inputs: ask once, now (a few ms of mailbox, on a fault only).
+                        match self.master.sdo_read(slave, cia402::objects::ERROR_CODE, 0) {
+                            Ok(code) => self.error_code[i] = code as u16,
+                            Err(e) => tracing::warn!("drive {slave}: reading its error code 0x603F: {e}"),
+                        }
+                    }
+                    self.fault = Some(Fault::Drive { slave, code: self.error_code[i], cycles: self.bad_drive[i] });
                     break;
                 }
             }
@@ -362,7 +393,7 @@ impl Drives {
         tracing::info!("operator reset of: {fault}");
         if let Fault::Bus { .. } = fault {
             // The lost slaves came back power-cycled: configure the whole bus again.
-            match reconfigure(&mut self.master, self.cycle_ns) {
+            match reconfigure(&mut self.master, &self.plan, self.cycle_ns) {
                 Ok(n) => self.recovery_attempts = n,
                 Err(e) => {
                     self.recovery_attempts = ATTEMPTS;
@@ -407,43 +438,44 @@ fn retried(what: &str, mut attempt: impl FnMut() -> Result<(), BusError>) -> Res
     unreachable!("the loop returns by the last attempt")
 }
 
-/// Scans again, checks that the bus holds the same number of drives with the identity
-/// [`bring_up`] accepted (a drive swapped meanwhile is refused), configures and goes to OP;
-/// up to [`ATTEMPTS`] times.
-fn reconfigure(master: &mut Master, cycle_ns: u32) -> Result<u32, BusError> {
-    let before = master.slaves();
-    let first = before.first().ok_or(BusError::SlaveCount { found: 0, expected: AXES })?;
-    let identity = (first.vendor, first.product, first.revision);
-    retried("reconfiguring the bus", || configure_to_op(master, before.len(), identity, cycle_ns, &mut |_| {}))
+/// Scans again, checks that the bus still holds the chain of `plan` (a drive swapped meanwhile
+/// is refused), configures and goes to OP; up to [`ATTEMPTS`] times.
+fn reconfigure(master: &mut Master, plan: &ChainPlan, cycle_ns: u32) -> Result<u32, BusError> {
+    retried("reconfiguring the bus", || configure_to_op(master, plan, cycle_ns, &mut |_| {}))
 }
 
 /// Scan, identity check, configuration and OP, `step` hearing each step as it completes.
 fn configure_to_op(
     m: &mut Master,
-    count: usize,
-    identity: (u32, u32, u32),
+    plan: &ChainPlan,
     cycle_ns: u32,
     step: &mut dyn FnMut(&str),
 ) -> Result<(), BusError> {
     let found = m.scan()?;
     step(&format!("scan: {} slaves", found.len()));
-    m.check_identity(count, identity.0, identity.1, identity.2)?;
+    plan.check(&found)?;
     step("identity: as configured");
-    m.configure(cycle_ns)?;
-    step(&format!("PRE-OP, PDOs assigned over CoE, DC SYNC0 every {} µs, SAFE-OP", cycle_ns / 1000));
+    let notes = m.configure(cycle_ns, plan)?;
+    for n in &notes {
+        step(n);
+    }
+    step(&format!(
+        "PRE-OP, PDO mapping written and read back over CoE, DC SYNC0 every {} µs, SAFE-OP",
+        cycle_ns / 1000
+    ));
     m.go_operational(3_000_000)?;
     step("OP");
     Ok(())
 }
 
-/// Opens `interface`, checks that it holds the cell's drives, configures them and brings the
+/// Opens `interface`, checks that it holds the chain of `plan`, configures it and brings the
 /// bus to OP, up to [`ATTEMPTS`] times; `step` hears each step as it completes.
 pub fn bring_up(
     interface: &str,
-    identity: (u32, u32, u32),
+    plan: &ChainPlan,
     cycle_ns: u32,
     mut step: impl FnMut(&str),
 ) -> Result<Master, BusError> {
     let mut m = Master::open(interface)?;
-    retried("bringing the bus up", || configure_to_op(&mut m, AXES, identity, cycle_ns, &mut step)).map(|_| m)
+    retried("bringing the bus up", || configure_to_op(&mut m, plan, cycle_ns, &mut step)).map(|_| m)
 }

@@ -21,11 +21,23 @@ pub enum BusError {
     /// A state transition did not complete.
     #[error("slave {position} ({name}) did not reach {target}: it is in {state}{}", al_code_text(*.code))]
     State { position: usize, name: String, target: &'static str, state: String, code: u16 },
-    /// The process data is not what the drives should map.
+    /// The process data SOEM sized differs from the mapping the drive reported.
     #[error(
-        "slave {position} ({name}) maps {outputs} output and {inputs} input bytes, a CiA 402 drive here maps {want_outputs} and {want_inputs}"
+        "slave {position} ({name}): SOEM maps {outputs} output and {inputs} input bytes, the mapping it reports holds {want_outputs} and {want_inputs}"
     )]
     Mapping { position: usize, name: String, outputs: usize, inputs: usize, want_outputs: usize, want_inputs: usize },
+    /// A drive's mapping cannot run it.
+    #[error("slave {position} ({name}): {error}{}", refused_text(.refused))]
+    Layout { position: usize, name: String, error: cia402::mapping::LayoutError, refused: Option<crate::coe::Refusal> },
+    /// A required object is not in the drive's object dictionary.
+    #[error(
+        "slave {position}: object {object} is required but the drive does not have it (abort code {abort:#010x}: {})",
+        ecat::abort::text(*.abort)
+    )]
+    NoObject { position: usize, object: cia402::mapping::Entry, abort: u32 },
+    /// A start-up SDO did not read back as written.
+    #[error("slave {position}: start-up SDO {index:#06x}:{sub:02x} was written as {wrote:#x} but reads back {read:#x}")]
+    Startup { position: usize, index: u16, sub: u8, wrote: u32, read: u32 },
     /// An SDO transfer failed.
     #[error("slave {position}: SDO {what} {index:#06x}:{sub:02x} failed{}", abort_text(*.abort))]
     Sdo { position: usize, what: &'static str, index: u16, sub: u8, abort: Option<u32> },
@@ -46,8 +58,18 @@ fn al_code_text(code: u16) -> String {
 
 fn abort_text(abort: Option<u32>) -> String {
     match abort {
-        Some(a) => format!(": abort code {a:#010x}"),
+        Some(a) => format!(": abort code {a:#010x} ({})", ecat::abort::text(a)),
         None => ": no answer".into(),
+    }
+}
+
+fn refused_text(refused: &Option<crate::coe::Refusal>) -> String {
+    match refused {
+        Some((index, sub, code)) => format!(
+            "; it refused the mapping ravs wrote at {index:#06x}:{sub:02x} with abort code {code:#010x} ({}), so this is its own, fixed mapping",
+            ecat::abort::text(*code)
+        ),
+        None => String::new(),
     }
 }
 

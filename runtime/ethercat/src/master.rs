@@ -3,8 +3,9 @@
 //! nothing is global.
 
 use crate::error::BusError;
-use cia402::objects::{RXPDO, SM2_ASSIGN, SM3_ASSIGN, TXPDO};
-use cia402::{RxPdo, TxPdo};
+use crate::plan::ChainPlan;
+use cia402::mapping::Layout;
+use cia402::objects::{CONTROLWORD, MODES_OF_OPERATION, POSITION_ACTUAL, STATUSWORD, TARGET_POSITION, TARGET_VELOCITY};
 use ethercat_soem_sys as sys;
 use std::ffi::{CStr, CString, c_int, c_void};
 use std::mem::MaybeUninit;
@@ -19,8 +20,10 @@ const EEP_MAP: usize = 128;
 const SDO_TIMEOUT_US: c_int = 700_000;
 /// How long an exchange polls for its frame before it sleeps until the frame or the timeout.
 const SPIN: std::time::Duration = std::time::Duration::from_micros(150);
-/// Bytes of process image ravs reserves (six drives need 6 x 28).
+/// Bytes of process image ravs reserves (six drives of the standard mapping need 6 x 28).
 const IOMAP: usize = 4096;
+/// The SII's CoE details bit for complete access (ETG.2010 general category).
+const COE_COMPLETE_ACCESS: u8 = 0x20;
 
 pub use ecat::al::{AlState, state_text as al_state_text};
 
@@ -71,8 +74,6 @@ struct Storage {
     eep_sm: sys::ec_eepromSMt,
     eep_fmmu: sys::ec_eepromFMMUt,
     iomap: [u8; IOMAP],
-    /// The first SDO failure in the PRE-OP to SAFE-OP hook (SOEM ignores its return value).
-    hook_error: Option<(u16, u16, u8)>,
 }
 
 /// An EtherCAT master on one interface.
@@ -80,6 +81,9 @@ pub struct Master {
     s: Box<Storage>,
     interface: String,
     expected_wkc: i32,
+    /// Each drive's process-data layout (by position; none for other slaves), from the last
+    /// configuration.
+    layouts: Vec<Option<Layout>>,
 }
 
 // SAFETY: the context and its buffers belong to this value alone; SOEM keeps no thread-local
@@ -128,7 +132,7 @@ impl Master {
                 return Err(BusError::Open { interface: interface.into(), why: "SOEM could not open a raw socket on it (needs CAP_NET_RAW: run as root or grant the capability)".into() });
             }
         }
-        let mut master = Self { s, interface: interface.into(), expected_wkc: 0 };
+        let mut master = Self { s, interface: interface.into(), expected_wkc: 0, layouts: Vec::new() };
         master.poll_socket().map_err(|why| BusError::Open { interface: interface.into(), why })?;
         Ok(master)
     }
@@ -234,31 +238,6 @@ impl Master {
         }
     }
 
-    /// Refuses the bus unless it holds exactly `count` slaves of this identity.
-    pub fn check_identity(&self, count: usize, vendor: u32, product: u32, revision: u32) -> Result<(), BusError> {
-        for s in self.slaves() {
-            for (field, found, expected) in [
-                ("vendor ID", s.vendor, vendor),
-                ("product code", s.product, product),
-                ("revision", s.revision, revision),
-            ] {
-                if found != expected {
-                    return Err(BusError::Identity {
-                        position: s.position,
-                        name: s.name.clone(),
-                        field,
-                        found,
-                        expected,
-                    });
-                }
-            }
-        }
-        if self.slave_count() != count {
-            return Err(BusError::SlaveCount { found: self.slave_count(), expected: count });
-        }
-        Ok(())
-    }
-
     /// Reads every slave's AL status into the slave list. A read that no slave answered is
     /// made again, up to three times: SOEM reads a lost reply as state 0 on every slave, and
     /// the fault report would name slave 1 as the one missing.
@@ -304,41 +283,89 @@ impl Master {
         }
     }
 
-    /// PRE-OP, PDO assignment over CoE, the process image, distributed clocks with SYNC0 at
-    /// `cycle_ns`, SAFE-OP. Every drive must map the RxPDO and TxPDO of [`cia402::pdo`].
-    pub fn configure(&mut self, cycle_ns: u32) -> Result<(), BusError> {
+    /// PRE-OP; for each drive of `plan` its start-up SDOs, its PDO mapping written and read
+    /// back (see [`crate::coe`]) and its layout; the process image; distributed clocks with
+    /// SYNC0 at `cycle_ns` on the drives; SAFE-OP. Returns what is worth telling about the
+    /// configuration (fixed mappings kept, optional objects left out).
+    pub fn configure(&mut self, cycle_ns: u32, plan: &ChainPlan) -> Result<Vec<String>, BusError> {
         self.request_state(AlState::PreOp, 2_000_000)?;
         let n = self.slave_count();
-        self.s.hook_error = None;
+        self.layouts = vec![None; n + 1];
+        let mut notes = Vec::new();
+        let required = [
+            CONTROLWORD,
+            STATUSWORD,
+            POSITION_ACTUAL,
+            if plan.mode == cia402::mode::CSV { TARGET_VELOCITY } else { TARGET_POSITION },
+        ];
         for i in 1..=n {
-            self.s.slaves[i].PO2SOconfigx = Some(assign_pdos);
+            let Some(d) = plan.at(i).and_then(|p| p.drive.as_ref()) else { continue };
+            let name = self.info(i).name;
+            let sii_ca = self.s.slaves[i].CoEdetails & COE_COMPLETE_ACCESS != 0;
+            if !d.complete_access {
+                // SOEM reads the mapping with complete access wherever the SII claims it; many
+                // drives claim more than they do well, so it is the cell's choice.
+                self.s.slaves[i].CoEdetails &= !COE_COMPLETE_ACCESS;
+            } else if !sii_ca {
+                notes.push(format!(
+                    "slave {i} ({name}): complete access asked for, but its SII does not offer it: not used"
+                ));
+            }
+            for s in &d.startup {
+                self.sdo_write(i, s.index, s.sub, &s.bytes)?;
+                self.check_back(i, s.index, s.sub, &s.bytes)?;
+                tracing::info!(slave = i, "start-up SDO {:#06x}:{:02x} = {:02x?}, read back", s.index, s.sub, s.bytes);
+            }
+            let c = crate::coe::configure(self, i, &d.mapping, &required)?;
+            let layout = Layout::new(&c.reported, plan.mode).map_err(|error| BusError::Layout {
+                position: i,
+                name: name.clone(),
+                error,
+                refused: c.refused,
+            })?;
+            if let Some((index, sub, code)) = c.refused {
+                notes.push(format!(
+                    "slave {i} ({name}): keeps its own mapping ({} output, {} input bytes): it refused {index:#06x}:{sub:02x} with {code:#010x} ({})",
+                    layout.rx.bytes,
+                    layout.tx.bytes,
+                    ecat::abort::text(code)
+                ));
+            }
+            for e in &c.absent {
+                notes.push(format!(
+                    "slave {i} ({name}): has no {}, left out of its mapping",
+                    cia402::objects::describe(e.index)
+                ));
+            }
+            if layout.rx.mode.is_none() {
+                // The mode is not in its outputs: set it once.
+                let mode = [plan.mode as u8];
+                self.sdo_write(i, MODES_OF_OPERATION, 0, &mode)?;
+                self.check_back(i, MODES_OF_OPERATION, 0, &mode)?;
+            }
+            self.layouts[i] = Some(layout);
+        }
+        for note in &notes {
+            tracing::info!("{note}");
         }
         let ctx = self.ctx();
-        // SAFETY: the IO map is IOMAP bytes, more than SOEM maps for the drives (checked below).
+        // SAFETY: the IO map is IOMAP bytes; SOEM maps no more than it is given room for (checked below).
         let size = unsafe { sys::ecx_config_map_group(ctx, self.s.iomap.as_mut_ptr() as *mut c_void, 0) } as usize;
-        if let Some((slave, index, sub)) = self.s.hook_error {
-            return Err(BusError::Sdo {
-                position: slave as usize,
-                what: "download",
-                index,
-                sub,
-                abort: self.pop_abort(),
-            });
-        }
         if size > IOMAP {
             return Err(BusError::Config(format!(
                 "the process image needs {size} bytes, more than the {IOMAP} reserved"
             )));
         }
         for s in self.slaves() {
-            if s.output_bytes != RxPdo::SIZE || s.input_bytes != TxPdo::SIZE {
+            let Some(l) = self.layouts[s.position] else { continue };
+            if s.output_bytes != l.rx.bytes || s.input_bytes != l.tx.bytes {
                 return Err(BusError::Mapping {
                     position: s.position,
                     name: s.name,
                     outputs: s.output_bytes,
                     inputs: s.input_bytes,
-                    want_outputs: RxPdo::SIZE,
-                    want_inputs: TxPdo::SIZE,
+                    want_outputs: l.rx.bytes,
+                    want_inputs: l.tx.bytes,
                 });
             }
         }
@@ -347,14 +374,33 @@ impl Master {
             if sys::ecx_configdc(ctx) == 0 {
                 return Err(BusError::NoDc);
             }
-            for i in 1..=n {
+            for i in (1..=n).filter(|i| self.layouts[*i].is_some()) {
                 // SYNC0 half a cycle after the frame, so outputs are in place when it fires.
                 sys::ecx_dcsync0(ctx, i as u16, 1, cycle_ns, (cycle_ns / 2) as i32);
             }
         }
         let g = &self.s.groups[0];
         self.expected_wkc = g.outputsWKC as i32 * 2 + g.inputsWKC as i32;
-        self.request_state(AlState::SafeOp, 2_000_000)
+        self.request_state(AlState::SafeOp, 2_000_000)?;
+        Ok(notes)
+    }
+
+    /// Reads (index, sub) back and refuses it unless it holds `bytes`.
+    fn check_back(&mut self, position: usize, index: u16, sub: u8, bytes: &[u8]) -> Result<(), BusError> {
+        let read = self.sdo_read(position, index, sub)?;
+        let mut w = [0u8; 4];
+        w[..bytes.len()].copy_from_slice(bytes);
+        let (wrote, mask) = (u32::from_le_bytes(w), u32::MAX >> (32 - 8 * bytes.len() as u32));
+        if read & mask != wrote {
+            return Err(BusError::Startup { position, index, sub, wrote, read: read & mask });
+        }
+        Ok(())
+    }
+
+    /// The process-data layout of the drive at `position` (none before configuration, or for
+    /// a slave that is not a drive).
+    pub fn layout(&self, position: usize) -> Option<&Layout> {
+        self.layouts.get(position).and_then(|l| l.as_ref())
     }
 
     /// SAFE-OP to OP: process data flows while the slaves switch (they need valid outputs).
@@ -473,7 +519,7 @@ impl Master {
     /// Writes `bytes` (1, 2 or 4) to an object over CoE.
     pub fn sdo_write(&mut self, position: usize, index: u16, sub: u8, bytes: &[u8]) -> Result<(), BusError> {
         let ctx = self.ctx();
-        // SAFETY: as in assign_pdos.
+        // SAFETY: the context is live.
         if unsafe { sdo_write(ctx, position as u16, index, sub, bytes) } {
             Ok(())
         } else {
@@ -613,27 +659,4 @@ unsafe fn sdo_write(ctx: *mut sys::ecx_contextt, slave: u16, index: u16, sub: u8
             SDO_TIMEOUT_US,
         ) > 0
     }
-}
-
-/// SOEM's PRE-OP to SAFE-OP hook: assigns the RxPDO and TxPDO ravs maps, in the order
-/// CiA 301 asks (count 0, entries, count).
-unsafe extern "C" fn assign_pdos(ctx: *mut sys::ecx_contextt, slave: u16) -> c_int {
-    let steps: [(u16, u8, &[u8]); 6] = [
-        (SM2_ASSIGN, 0, &[0]),
-        (SM2_ASSIGN, 1, &RXPDO.to_le_bytes()),
-        (SM2_ASSIGN, 0, &[1]),
-        (SM3_ASSIGN, 0, &[0]),
-        (SM3_ASSIGN, 1, &TXPDO.to_le_bytes()),
-        (SM3_ASSIGN, 0, &[1]),
-    ];
-    for (index, sub, bytes) in steps {
-        // SAFETY: SOEM calls the hook with its live context.
-        if !unsafe { sdo_write(ctx, slave, index, sub, bytes) } {
-            // SAFETY: userdata points at the Storage that holds this context.
-            let storage = unsafe { &mut *((*ctx).userdata as *mut Storage) };
-            storage.hook_error.get_or_insert((slave, index, sub));
-            return 0;
-        }
-    }
-    1
 }

@@ -1,24 +1,40 @@
 //! One EtherCAT slave controller: its 64 KiB address space (registers below 0x1000, process
 //! RAM above), and what the hardware does when the master touches a register: the AL state
 //! machine, the SII EEPROM interface, the SyncManager mailboxes, distributed-clock latches,
-//! and the drive application behind SM2/SM3.
+//! and the application behind the process data (a drive, digital I/O, or none).
 
 use crate::coe::Dictionary;
 use crate::drive::Drive;
 use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
+use crate::profile::Profile;
 use crate::sii::{self, Identity};
-use cia402::{RxPdo, TxPdo};
 
 /// Registers, AL states and AL status codes: the vocabulary the master reads them with.
 pub use ecat::{al, registers as reg, status as code};
 
-/// A slave controller with a CiA 402 drive behind it.
+/// What sits behind a slave controller's process data.
+pub enum App {
+    /// A CiA 402 drive and its object dictionary.
+    Drive(Box<(Drive, Dictionary)>),
+    /// Nothing (a coupler).
+    Coupler,
+    /// Digital I/O: the output bits as the master last wrote them, the input bits the wires
+    /// carry.
+    Io {
+        /// Outputs.
+        outputs: u8,
+        /// Inputs.
+        inputs: u8,
+    },
+}
+
+/// A slave controller with its application behind it.
 pub struct Esc {
     mem: Box<[u8]>,
     sii: Vec<u8>,
-    /// The drive behind the process data.
-    pub drive: Drive,
-    dictionary: Dictionary,
+    profile: Profile,
+    /// The application behind the process data.
+    pub app: App,
     last_response: Vec<u8>,
     /// Outputs arrived since the slave entered SAFE-OP (a drive needs them before OP).
     outputs_seen: bool,
@@ -28,13 +44,19 @@ pub struct Esc {
 }
 
 impl Esc {
-    /// A slave as it comes out of power-on: INIT, no station address.
-    pub fn new(identity: Identity, name: &str, drive: Drive, clock_skew_ns: u64) -> Self {
+    /// A slave of `profile` as it comes out of power-on: INIT, no station address; `drive` is
+    /// the axis behind a drive profile (unused by the others).
+    pub fn new(profile: Profile, identity: Identity, drive: Drive, clock_skew_ns: u64) -> Self {
+        let app = match profile {
+            p if p.is_drive() => App::Drive(Box::new((drive, Dictionary::new(identity, p)))),
+            Profile::Dio8 => App::Io { outputs: 0, inputs: 0 },
+            _ => App::Coupler,
+        };
         let mut esc = Self {
             mem: vec![0u8; 0x10000].into_boxed_slice(),
-            sii: sii::image(&identity, name),
-            drive,
-            dictionary: Dictionary::new(identity),
+            sii: sii::image(&identity, profile),
+            profile,
+            app,
             last_response: Vec::new(),
             outputs_seen: false,
             clock_skew_ns,
@@ -52,6 +74,27 @@ impl Esc {
         m[reg::EEP_CONTROL as usize] = 0x40; // 8-byte reads
         esc.set_al(al::INIT, 0);
         esc
+    }
+
+    /// The drive, for a drive profile.
+    pub fn drive(&self) -> Option<&Drive> {
+        match &self.app {
+            App::Drive(d) => Some(&d.0),
+            _ => None,
+        }
+    }
+
+    /// The drive, for a drive profile.
+    pub fn drive_mut(&mut self) -> Option<&mut Drive> {
+        match &mut self.app {
+            App::Drive(d) => Some(&mut d.0),
+            _ => None,
+        }
+    }
+
+    /// Its profile.
+    pub fn profile(&self) -> Profile {
+        self.profile
     }
 
     /// Station address the master gave it.
@@ -86,8 +129,10 @@ impl Esc {
     /// Falls back to `state` with the error indication and `code`, as a slave application
     /// does on an internal error.
     pub fn fall_back(&mut self, state: u8, code: u16) {
-        if self.al().0 == al::OP {
-            self.drive.lose_sync();
+        if self.al().0 == al::OP
+            && let Some(d) = self.drive_mut()
+        {
+            d.lose_sync();
         }
         self.set_al(state, code);
     }
@@ -184,22 +229,29 @@ impl Esc {
             (s, t) if s == t => (s, 0),
             (_, al::BOOT) => (state, code::BOOT_NOT_SUPPORTED),
             (al::INIT, al::PREOP) => {
-                if self.sm_is(0, MBX_OUT, MBX_LEN) && self.sm_is(1, MBX_IN, MBX_LEN) {
+                if !self.profile.is_drive() || (self.sm_is(0, MBX_OUT, MBX_LEN) && self.sm_is(1, MBX_IN, MBX_LEN)) {
                     (al::PREOP, 0)
                 } else {
                     (al::INIT, code::INVALID_MAILBOX)
                 }
             }
             (al::PREOP, al::SAFEOP) => {
-                if !self.sm_is(2, PD_OUT, self.dictionary.output_bytes() as u16) {
+                let (out_sm, in_sm, out_bytes, in_bytes) = match &self.app {
+                    App::Drive(d) => (2, 3, d.1.output_bytes(), d.1.input_bytes()),
+                    App::Io { .. } => (0, 1, 1, 1),
+                    App::Coupler => (0, 0, 0, 0),
+                };
+                if out_bytes > 0 && !self.sm_is(out_sm, PD_OUT, out_bytes as u16) {
                     (al::PREOP, code::INVALID_OUTPUTS)
-                } else if !self.sm_is(3, PD_IN, self.dictionary.input_bytes() as u16) {
+                } else if in_bytes > 0 && !self.sm_is(in_sm, PD_IN, in_bytes as u16) {
                     (al::PREOP, code::INVALID_INPUTS)
-                } else if self.mem[reg::DC_SYNC_ACT as usize] & 0x03 != 0x03 || self.u32_at(reg::DC_CYCLE0) == 0 {
+                } else if self.profile.is_drive()
+                    && (self.mem[reg::DC_SYNC_ACT as usize] & 0x03 != 0x03 || self.u32_at(reg::DC_CYCLE0) == 0)
+                {
                     // A CSP drive interpolates on SYNC0: without it it cannot run.
                     (al::PREOP, code::INVALID_SYNC)
                 } else {
-                    self.outputs_seen = false;
+                    self.outputs_seen = !self.profile.is_drive();
                     (al::SAFEOP, 0)
                 }
             }
@@ -214,8 +266,11 @@ impl Esc {
             (_, al::PREOP | al::SAFEOP | al::OP) => (state, code::INVALID_STATE_CHANGE),
             _ => (state, code::UNKNOWN_STATE),
         };
-        if state == al::OP && next != al::OP {
-            self.drive.disable();
+        if state == al::OP
+            && next != al::OP
+            && let Some(d) = self.drive_mut()
+        {
+            d.disable();
         }
         self.set_al(next, err);
     }
@@ -247,9 +302,10 @@ impl Esc {
         let kind = m[5] & 0x0F;
         let counter = m[5] & 0x70;
         let req = m[6..6 + len].to_vec();
-        let (kind_out, payload) = if kind == 3 {
-            let preop = self.al().0 == al::PREOP;
-            (3u8, self.dictionary.handle(&mut self.drive, &req, preop))
+        let preop = self.al().0 == al::PREOP;
+        let (kind_out, payload) = if let (3, App::Drive(d)) = (kind, &mut self.app) {
+            let (drive, dictionary) = &mut **d;
+            (3u8, dictionary.handle(drive, &req, preop))
         } else {
             // Mailbox error: unsupported protocol.
             (0u8, vec![0x01, 0x00, 0x02, 0x00])
@@ -273,8 +329,8 @@ impl Esc {
         self.mem[reg::SM0 as usize + 8 + 5] |= 0x08;
     }
 
-    /// The process data went past: outputs (when they were written, in OP) drive the axis,
-    /// and the inputs show its new state.
+    /// The process data went past: outputs (when they were written, in OP) drive the
+    /// application, and the inputs show its new state.
     pub fn process_data(&mut self, wrote_outputs: bool, now_ns: u64) {
         let (state, _) = self.al();
         if state < al::SAFEOP {
@@ -282,21 +338,33 @@ impl Esc {
         }
         if wrote_outputs {
             self.outputs_seen = true;
-            if state == al::OP {
-                let rx = RxPdo::read(&self.mem[PD_OUT as usize..PD_OUT as usize + RxPdo::SIZE]);
-                // A CSP drive steps once per SYNC0 period; without DC, by the time that passed.
-                let cycle = self.u32_at(reg::DC_CYCLE0);
-                let dt = if cycle > 0 {
-                    cycle as f64 * 1e-9
-                } else {
-                    (now_ns.saturating_sub(self.last_step_ns)) as f64 * 1e-9
-                };
-                self.last_step_ns = now_ns;
-                self.drive.step(&rx, dt);
-            }
         }
-        let tx = self.drive.tx();
-        tx.write(&mut self.mem[PD_IN as usize..PD_IN as usize + TxPdo::SIZE]);
+        // A CSP drive steps once per SYNC0 period; without DC, by the time that passed.
+        let cycle = self.u32_at(reg::DC_CYCLE0);
+        let dt = if cycle > 0 { cycle as f64 * 1e-9 } else { (now_ns.saturating_sub(self.last_step_ns)) as f64 * 1e-9 };
+        let apply = wrote_outputs && state == al::OP;
+        if apply {
+            self.last_step_ns = now_ns;
+        }
+        let (out, inp) = (PD_OUT as usize, PD_IN as usize);
+        match &mut self.app {
+            App::Drive(d) => {
+                let (drive, dictionary) = &mut **d;
+                if apply {
+                    let rx = dictionary.outputs(&self.mem[out..out + dictionary.output_bytes()]);
+                    drive.step(&rx, dt);
+                }
+                let n = dictionary.input_bytes();
+                dictionary.inputs(drive, &mut self.mem[inp..inp + n]);
+            }
+            App::Io { outputs, inputs } => {
+                if apply {
+                    *outputs = self.mem[out];
+                }
+                self.mem[inp] = *inputs;
+            }
+            App::Coupler => {}
+        }
     }
 
     /// FMMU `n` when active: (logical start, length, physical start, readable, writable).

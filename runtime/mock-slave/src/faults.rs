@@ -1,6 +1,6 @@
 //! Fault injection: what the mock's command line and control socket can do to the bus.
 //! One command per line: `drop F`, `delay F US`, `unplug N`, `plug N`, `fault N CODE`,
-//! `safeop N CODE`, `status` (slaves count from 1, codes in hex or decimal).
+//! `safeop N CODE`, `input N BITS`, `status` (slaves count from 1, codes in hex or decimal).
 
 use thiserror::Error;
 
@@ -23,6 +23,8 @@ pub enum Command {
     DriveFault(usize, u16),
     /// Slave N falls back to SAFE-OP with this AL status code.
     SafeOp(usize, u16),
+    /// Set the input bits of I/O terminal N (what its wires carry).
+    Input(usize, u8),
     /// Report the chain's state.
     Status,
 }
@@ -30,7 +32,7 @@ pub enum Command {
 /// A command that could not be read.
 #[derive(Debug, Error, PartialEq)]
 #[error(
-    "bad fault command {line:?}: {why} (expected drop F | delay F US | lose N after M | stall MS | unplug N | plug N | fault N CODE | safeop N CODE | status)"
+    "bad fault command {line:?}: {why} (expected drop F | delay F US | lose N after M | stall MS | unplug N | plug N | fault N CODE | safeop N CODE | input N BITS | status)"
 )]
 pub struct CommandError {
     /// The line.
@@ -80,6 +82,10 @@ impl Command {
             ["plug", n] => Ok(Command::Plug(slave(n)?)),
             ["fault", n, c] => Ok(Command::DriveFault(slave(n)?, code(c)?)),
             ["safeop", n, c] => Ok(Command::SafeOp(slave(n)?, code(c)?)),
+            ["input", n, b] => Ok(Command::Input(
+                slave(n)?,
+                number(b).filter(|b| *b <= 0xFF).ok_or_else(|| err("input bits must be an 8-bit number"))? as u8,
+            )),
             ["status"] => Ok(Command::Status),
             [] => Err(err("empty")),
             _ => Err(err("unknown command or wrong number of arguments")),
@@ -105,5 +111,7 @@ mod tests {
         assert!(Command::parse("drop 2", 6).unwrap_err().why.contains("fraction"));
         assert!(Command::parse("fault 1 0x10000", 6).unwrap_err().why.contains("16-bit"));
         assert!(Command::parse("explode", 6).is_err());
+        assert_eq!(Command::parse("input 2 0x81", 6), Ok(Command::Input(2, 0x81)));
+        assert!(Command::parse("input 2 256", 6).unwrap_err().why.contains("8-bit"));
     }
 }

@@ -10,6 +10,7 @@ pub mod esc;
 pub mod faults;
 pub mod layout;
 pub mod options;
+pub mod profile;
 pub mod sii;
 pub mod socket;
 
@@ -17,6 +18,7 @@ use chain::Chain;
 use drive::Drive;
 use esc::Esc;
 use faults::Command;
+use profile::Profile;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sii::Identity;
@@ -29,24 +31,17 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use thiserror::Error;
 
-/// The identity the mock's drives report unless told otherwise.
-pub const DEFAULT_IDENTITY: Identity =
-    Identity { vendor: 0x0000_0A55, product: 0x0040_2001, revision: 0x0001_0000, serial: 0 };
-/// The name in their SII strings.
-pub const DRIVE_NAME: &str = "ravs mock CiA402 drive";
-
 /// How the mock is set up.
 #[derive(Clone, Debug)]
 pub struct MockConfig {
     /// Interface to answer on.
     pub interface: String,
-    /// Number of drives.
-    pub slaves: usize,
-    /// Their identity.
-    pub identity: Identity,
+    /// The slaves, in wiring order.
+    pub slaves: Vec<Profile>,
     /// A slave (from 1) that reports a wrong product code.
     pub wrong_identity: Option<usize>,
-    /// Initial position of each drive, counts (missing ones start at 0).
+    /// Initial position of each drive, counts, in the order of the drives (missing ones start
+    /// at 0).
     pub positions: Vec<i32>,
     /// Time constant of the position lag, s.
     pub lag_s: f64,
@@ -93,18 +88,29 @@ pub struct Counters {
     pub stale: u64,
 }
 
-fn drive_at(cfg: &MockConfig, i: usize, position: i32) -> Esc {
-    let mut id = cfg.identity;
+/// Slave `i` (from 0) of the chain as it powers on, its drive (if any) at `position`.
+fn slave_at(cfg: &MockConfig, i: usize, position: i32) -> Esc {
+    let profile = cfg.slaves[i];
+    let mut id: Identity = profile.identity();
     id.serial = i as u32 + 1;
     if cfg.wrong_identity == Some(i + 1) {
         id.product = id.product.wrapping_add(1);
     }
-    Esc::new(id, DRIVE_NAME, Drive::new(position, cfg.lag_s, cfg.following_window), 1_000_000 * (i as u64 + 1))
+    Esc::new(profile, id, Drive::new(position, cfg.lag_s, cfg.following_window), 1_000_000 * (i as u64 + 1))
 }
 
-/// Builds the chain `cfg` describes.
+/// Builds the chain `cfg` describes: the n-th drive starts at `cfg.positions[n]`.
 pub fn chain(cfg: &MockConfig) -> Chain {
-    Chain::new((0..cfg.slaves).map(|i| drive_at(cfg, i, cfg.positions.get(i).copied().unwrap_or(0))).collect())
+    let mut drives = 0;
+    Chain::new(
+        (0..cfg.slaves.len())
+            .map(|i| {
+                let position = cfg.positions.get(drives).copied().unwrap_or(0);
+                drives += cfg.slaves[i].is_drive() as usize;
+                slave_at(cfg, i, position)
+            })
+            .collect(),
+    )
 }
 
 type Request = (Command, mpsc::Sender<String>);
@@ -118,7 +124,7 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
     if let Some(path) = &cfg.control {
         let _ = std::fs::remove_file(path);
         let listener = UnixListener::bind(path).map_err(|source| MockError::Control { path: path.clone(), source })?;
-        let (slaves, stop_c) = (cfg.slaves, stop_control.clone());
+        let (slaves, stop_c) = (cfg.slaves.len(), stop_control.clone());
         std::thread::spawn(move || serve_control(listener, slaves, tx, &stop_c));
     }
     let mut chain = chain(cfg);
@@ -127,7 +133,7 @@ pub fn run(cfg: &MockConfig, stop: &AtomicBool) -> Result<Counters, MockError> {
     let mut n = Counters::default();
     let start = Instant::now();
     let mut buf = [0u8; 1600];
-    tracing::info!(interface = %cfg.interface, slaves = cfg.slaves, "mock slaves answering");
+    tracing::info!(interface = %cfg.interface, slaves = cfg.slaves.len(), "mock slaves answering");
     while !stop.load(Ordering::Relaxed) {
         while let Ok((command, reply)) = rx.try_recv() {
             let answer = apply(cfg, &mut chain, &command, &mut injected, &n);
@@ -202,6 +208,7 @@ struct Injected {
 }
 
 fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, injected: &mut Injected, n: &Counters) -> String {
+    let count = cfg.slaves.len();
     match *command {
         Command::Drop(f) => injected.drop = f,
         Command::Delay(f, us) => injected.delay = (f, us),
@@ -209,30 +216,38 @@ fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, injected: &mut 
         Command::Unplug(s) => chain.plugged = chain.plugged.min(s - 1),
         Command::Plug(s) => {
             // Everything from s on comes back power-cycled (the encoders are absolute).
-            for i in chain.plugged.max(s - 1)..cfg.slaves {
-                let position = chain.slaves[i].drive.tx().position;
-                chain.slaves[i] = drive_at(cfg, i, position);
+            for i in chain.plugged.max(s - 1)..count {
+                let position = chain.slaves[i].drive().map_or(0, |d| d.tx().position);
+                chain.slaves[i] = slave_at(cfg, i, position);
             }
-            chain.plugged = cfg.slaves;
+            chain.plugged = count;
         }
-        Command::DriveFault(s, code) => chain.slaves[s - 1].drive.fault(code),
+        Command::DriveFault(s, code) => match chain.slaves[s - 1].drive_mut() {
+            Some(d) => d.fault(code),
+            None => return format!("error: slave {s} is a {}, not a drive", cfg.slaves[s - 1].name()),
+        },
         Command::SafeOp(s, code) => chain.slaves[s - 1].fall_back(esc::al::SAFEOP, code),
+        Command::Input(s, bits) => match &mut chain.slaves[s - 1].app {
+            esc::App::Io { inputs, .. } => *inputs = bits,
+            _ => return format!("error: slave {s} is a {}, not an I/O terminal", cfg.slaves[s - 1].name()),
+        },
         Command::Stall(_) | Command::Status => {}
     }
     let mut out = format!(
-        "ok plugged {}/{} answered {} dropped {} delayed {} malformed {} stale {}",
-        chain.plugged, cfg.slaves, n.answered, n.dropped, n.delayed, n.malformed, n.stale
+        "ok plugged {}/{count} answered {} dropped {} delayed {} malformed {} stale {}",
+        chain.plugged, n.answered, n.dropped, n.delayed, n.malformed, n.stale
     );
     for (i, s) in chain.slaves.iter().enumerate() {
         let (state, code) = s.al();
-        let tx = s.drive.tx();
-        out += &format!(
-            "; {}: al {state} code {code:#06x} drive {} position {} error {:#06x}",
-            i + 1,
-            s.drive.state(),
-            tx.position,
-            tx.error_code
-        );
+        out += &format!("; {}: {} al {state} code {code:#06x}", i + 1, s.profile().name());
+        match &s.app {
+            esc::App::Drive(d) => {
+                let tx = d.0.tx();
+                out += &format!(" drive {} position {} error {:#06x}", d.0.state(), tx.position, tx.error_code);
+            }
+            esc::App::Io { outputs, inputs } => out += &format!(" outputs {outputs:#04x} inputs {inputs:#04x}"),
+            esc::App::Coupler => {}
+        }
     }
     out
 }

@@ -1,16 +1,20 @@
 //! The mock's command-line options, shared by `ravs-mock-slave` and `ravs bus up` (which
 //! forwards them), with their checks.
 
-use crate::{DEFAULT_IDENTITY, MockConfig};
+use crate::MockConfig;
+use crate::profile::{Profile, parse_chain};
 use std::path::PathBuf;
 
 /// How the mock's drives behave and what faults it injects.
 #[derive(clap::Args, Clone, Debug)]
 pub struct MockOptions {
-    /// Number of drives.
-    #[arg(long, default_value_t = 6)]
-    pub slaves: usize,
-    /// Initial positions, counts, comma-separated (one per drive; missing ones are 0).
+    /// The slaves in wiring order: a number of ravs drives (`6`), or profiles by name
+    /// (`coupler,dio8,drive-b,drive-b,drive,drive,drive,drive`): drive, drive-b, drive-fixed,
+    /// drive-minimal, coupler, dio8.
+    #[arg(long, default_value = "6")]
+    pub slaves: String,
+    /// Initial positions, counts, comma-separated (one per drive, in their order; missing
+    /// ones are 0).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub positions: Vec<i32>,
     /// Position lag time constant, ms.
@@ -63,8 +67,9 @@ impl MockOptions {
 
     /// Checks the options; the message names the option and its range.
     pub fn check(&self) -> Result<(), String> {
-        if self.slaves == 0 || self.slaves > 64 {
-            return Err(format!("--slaves {} out of range 1..=64", self.slaves));
+        let n = self.profiles()?.len();
+        if n == 0 || n > 64 {
+            return Err(format!("--slaves {}: {n} slaves, out of range 1..=64", self.slaves));
         }
         if !(0.0..=1.0).contains(&self.drop) || !(0.0..=1.0).contains(&self.delay_fraction) {
             return Err("--drop and --delay-fraction must be in 0..=1".into());
@@ -72,18 +77,23 @@ impl MockOptions {
         if !(self.lag_ms > 0.0 && self.lag_ms.is_finite()) {
             return Err(format!("--lag-ms {} must be positive", self.lag_ms));
         }
-        if self.wrong_identity.is_some_and(|k| k == 0 || k > self.slaves) {
-            return Err(format!("--wrong-identity must be 1..={}", self.slaves));
+        if self.wrong_identity.is_some_and(|k| k == 0 || k > n) {
+            return Err(format!("--wrong-identity must be 1..={n}"));
         }
         Ok(())
     }
 
-    /// The configuration of a mock on `interface` with control socket `control`.
+    /// The slaves `--slaves` names.
+    pub fn profiles(&self) -> Result<Vec<Profile>, String> {
+        parse_chain(&self.slaves).map_err(|e| format!("--slaves {}: {e}", self.slaves))
+    }
+
+    /// The configuration of a mock on `interface` with control socket `control` (the
+    /// options passed [`Self::check`]).
     pub fn config(&self, interface: String, control: Option<PathBuf>) -> MockConfig {
         MockConfig {
             interface,
-            slaves: self.slaves,
-            identity: DEFAULT_IDENTITY,
+            slaves: self.profiles().unwrap_or_default(),
             wrong_identity: self.wrong_identity,
             positions: self.positions.clone(),
             lag_s: self.lag_ms * 1e-3,
@@ -145,7 +155,7 @@ mod tests {
         let o = Cli::parse_from([
             "x",
             "--slaves",
-            "4",
+            "coupler,drive-b,drive,drive",
             "--positions",
             "-5,7",
             "--drop",
@@ -162,11 +172,13 @@ mod tests {
         assert!(o.check().is_ok());
         let back = Cli::parse_from(std::iter::once("x".to_string()).chain(o.to_args())).o;
         assert_eq!(back.to_args(), o.to_args());
+        assert_eq!(back.profiles().unwrap().len(), 4);
         assert_eq!(
             (back.positions, back.cpus, back.wrong_identity, back.drop),
             (vec![-5, 7], vec![0, 1], Some(2), 0.01)
         );
         assert!(Cli::parse_from(["x", "--slaves", "0"]).o.check().unwrap_err().contains("1..=64"));
-        assert_eq!((MockOptions::defaults().slaves, MockOptions::defaults().lag_ms), (6, 2.0));
+        assert!(Cli::parse_from(["x", "--slaves", "drive,servo"]).o.check().unwrap_err().contains("\"servo\""));
+        assert_eq!((MockOptions::defaults().profiles().unwrap().len(), MockOptions::defaults().lag_ms), (6, 2.0));
     }
 }

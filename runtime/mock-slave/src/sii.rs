@@ -2,7 +2,7 @@
 //! mailbox layout, then the categories: strings, general, FMMU, SyncManager, PDOs).
 
 use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
-use cia402::{RxPdo, TxPdo};
+use crate::profile::Profile;
 
 /// Vendor, product, revision and serial number, as SII words 0x08-0x0F hold them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,12 +30,16 @@ mod category {
 
 /// Mailbox protocols word (0x1C): CoE.
 const MBX_PROTO_COE: u16 = 0x0004;
-/// CoE details in the general category: SDO and PDO assignment (no SDO information, no
-/// complete access and a fixed mapping, as the mock implements).
-const COE_DETAILS: u8 = 0x01 | 0x04;
+/// CoE details in the general category: SDO and PDO assignment (no SDO information and no
+/// complete access, as the mock implements), PDO configuration where the profile allows it.
+fn coe_details(profile: Profile) -> u8 {
+    0x01 | 0x04 | if profile.configurable() { 0x08 } else { 0 }
+}
 
-/// The EEPROM content of one drive, as bytes (little-endian words).
-pub fn image(id: &Identity, name: &str) -> Vec<u8> {
+/// The EEPROM content of one slave, as bytes (little-endian words).
+pub fn image(id: &Identity, profile: Profile) -> Vec<u8> {
+    let name = profile.device_name();
+    let mailbox = profile.is_drive();
     let mut w = [0u16; 0x40];
     w[0x00] = 0x0C80; // PDI control: no PDI (the mock's application sits behind the registers)
     w[0x08] = id.vendor as u16;
@@ -46,11 +50,13 @@ pub fn image(id: &Identity, name: &str) -> Vec<u8> {
     w[0x0D] = (id.revision >> 16) as u16;
     w[0x0E] = id.serial as u16;
     w[0x0F] = (id.serial >> 16) as u16;
-    w[0x18] = MBX_OUT;
-    w[0x19] = MBX_LEN;
-    w[0x1A] = MBX_IN;
-    w[0x1B] = MBX_LEN;
-    w[0x1C] = MBX_PROTO_COE;
+    if mailbox {
+        w[0x18] = MBX_OUT;
+        w[0x19] = MBX_LEN;
+        w[0x1A] = MBX_IN;
+        w[0x1B] = MBX_LEN;
+        w[0x1C] = MBX_PROTO_COE;
+    }
     w[0x3E] = 0x0001; // EEPROM size: 2 kbit units - 1
     w[0x3F] = 0x0001; // version
     let mut bytes: Vec<u8> = w.iter().flat_map(|v| v.to_le_bytes()).collect();
@@ -61,27 +67,41 @@ pub fn image(id: &Identity, name: &str) -> Vec<u8> {
 
     let mut general = [0u8; 32];
     general[3] = 1; // name: string 1
-    general[5] = COE_DETAILS;
+    general[5] = if mailbox { coe_details(profile) } else { 0 };
     push_category(&mut bytes, category::GENERAL, &general);
 
-    // FMMU 0 outputs, 1 inputs, 2 mailbox state, 3 unused.
-    push_category(&mut bytes, category::FMMU, &[1, 2, 3, 0xFF]);
-
-    let mut sms = Vec::new();
-    for (start, len, control, enable) in [
-        (MBX_OUT, MBX_LEN, 0x26u8, 1u8),
-        (MBX_IN, MBX_LEN, 0x22, 1),
-        (PD_OUT, RxPdo::SIZE as u16, 0x64, 1),
-        (PD_IN, TxPdo::SIZE as u16, 0x20, 1),
-    ] {
-        sms.extend_from_slice(&start.to_le_bytes());
-        sms.extend_from_slice(&len.to_le_bytes());
-        sms.extend_from_slice(&[control, 0, enable, 0]);
+    let (rx, tx) = profile.pdos();
+    let bytes_of =
+        |pdo: Option<&(u16, Vec<u32>)>| pdo.map_or(0, |p| p.1.iter().map(|e| e & 0xFF).sum::<u32>().div_ceil(8)) as u16;
+    // (start, length, control, enable) per SyncManager: the mailboxes first where there are any.
+    let mut sms: Vec<(u16, u16, u8, u8)> = Vec::new();
+    if mailbox {
+        sms.extend([(MBX_OUT, MBX_LEN, 0x26, 1), (MBX_IN, MBX_LEN, 0x22, 1)]);
     }
-    push_category(&mut bytes, category::SYNC_MANAGER, &sms);
-
-    push_category(&mut bytes, category::TXPDO, &pdo_category(cia402::objects::TXPDO, 3, &TxPdo::MAPPING));
-    push_category(&mut bytes, category::RXPDO, &pdo_category(cia402::objects::RXPDO, 2, &RxPdo::MAPPING));
+    if !rx.is_empty() || !tx.is_empty() {
+        sms.extend([(PD_OUT, bytes_of(rx.first()), 0x64, 1), (PD_IN, bytes_of(tx.first()), 0x20, 1)]);
+    }
+    if !sms.is_empty() {
+        // FMMU 0 outputs, 1 inputs, 2 mailbox state, 3 unused.
+        push_category(&mut bytes, category::FMMU, &[1, 2, if mailbox { 3 } else { 0xFF }, 0xFF]);
+        let data: Vec<u8> = sms
+            .iter()
+            .flat_map(|(start, len, control, enable)| {
+                let mut e = start.to_le_bytes().to_vec();
+                e.extend_from_slice(&len.to_le_bytes());
+                e.extend_from_slice(&[*control, 0, *enable, 0]);
+                e
+            })
+            .collect();
+        push_category(&mut bytes, category::SYNC_MANAGER, &data);
+    }
+    let (out_sm, in_sm) = if mailbox { (2, 3) } else { (0, 1) };
+    if let Some((index, entries)) = tx.first() {
+        push_category(&mut bytes, category::TXPDO, &pdo_category(*index, in_sm, entries));
+    }
+    if let Some((index, entries)) = rx.first() {
+        push_category(&mut bytes, category::RXPDO, &pdo_category(*index, out_sm, entries));
+    }
     bytes.extend_from_slice(&category::END.to_le_bytes());
     bytes
 }
@@ -132,18 +152,26 @@ mod tests {
     #[test]
     fn categories_are_where_a_master_looks() {
         let id = Identity { vendor: 0x0A55, product: 0x0040_2001, revision: 7, serial: 42 };
-        let b = image(&id, "drive");
+        let b = image(&id, Profile::Ravs);
         assert_eq!(u32::from_le_bytes(b[0x10..0x14].try_into().unwrap()), 0x0A55);
         assert_eq!(u32::from_le_bytes(b[0x14..0x18].try_into().unwrap()), 0x0040_2001);
         let s = find(&b, 10).unwrap();
-        assert_eq!(&b[s + 2..s + 4], &[1, 5]);
-        assert_eq!(&b[s + 4..s + 9], b"drive");
+        let name = Profile::Ravs.device_name();
+        assert_eq!(&b[s + 2..s + 4], &[1, name.len() as u8]);
+        assert_eq!(&b[s + 4..s + 4 + name.len()], name.as_bytes());
         let g = find(&b, 30).unwrap();
-        assert_eq!(b[g + 7], COE_DETAILS); // SOEM reads CoE details at +7 from the size word
+        assert_eq!(b[g + 7], 0x05); // SOEM reads CoE details at +7 from the size word
         let sm = find(&b, 41).unwrap();
         assert_eq!(u16::from_le_bytes([b[sm], b[sm + 1]]), 16, "four SMs, four words each");
         assert_eq!(u16::from_le_bytes([b[sm + 2 + 16], b[sm + 3 + 16]]), PD_OUT);
         assert!(find(&b, 50).is_some() && find(&b, 51).is_some());
         assert!(find(&b, 0x1234).is_none());
+        let coupler = image(&id, Profile::Coupler);
+        assert_eq!(&coupler[0x30..0x3A], &[0; 10], "no mailbox");
+        assert!(find(&coupler, 41).is_none() && find(&coupler, 50).is_none());
+        let io = image(&id, Profile::Dio8);
+        let sm = find(&io, 41).unwrap();
+        assert_eq!(u16::from_le_bytes([io[sm], io[sm + 1]]), 8, "two SMs: outputs and inputs");
+        assert_eq!(io[find(&io, 51).unwrap() + 2 + 3], 0, "its RxPDO goes to SM0");
     }
 }
