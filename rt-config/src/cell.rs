@@ -28,6 +28,17 @@ macro_rules! named_enum {
                 f.write_str(self.name())
             }
         }
+
+        impl std::str::FromStr for $name {
+            type Err = String;
+
+            fn from_str(s: &str) -> Result<Self, String> {
+                Self::ALL.iter().find(|(_, n)| *n == s).map(|(v, _)| *v).ok_or_else(|| {
+                    let names: Vec<String> = Self::ALL.iter().map(|(_, n)| format!("{n:?}")).collect();
+                    format!("{s:?}: expected one of {}", names.join(", "))
+                })
+            }
+        }
     };
 }
 

@@ -136,6 +136,44 @@ impl NoJump {
     }
 }
 
+/// `cycles` of a smooth velocity profile on every joint of enabled drives: no fault, no jump,
+/// every joint moves, and every encoder trails its setpoint within the lag (so it is read
+/// from where its drive's mapping puts it). Returns the allocations the cycles made.
+fn follows_a_sine(d: &mut Drives, cycles: usize) -> usize {
+    let ax = demo_axes();
+    let start = d.setpoints();
+    let mut guard = NoJump::new(d);
+    let mut worst = [0.0f64; AXES];
+    let mut moved = [0.0f64; AXES];
+    let before = ravs_tests::thread_allocations();
+    for k in 0..cycles {
+        let t = k as f64 * 1e-3;
+        let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].limits.velocity * (std::f64::consts::PI * t).sin());
+        let out = d.cycle(&qd);
+        assert!(out.fault.is_none(), "{:?}", out.fault);
+        guard.check(d, &ax);
+        if out.wkc_ok {
+            for i in 0..AXES {
+                worst[i] = worst[i].max((out.q[i] - d.setpoints()[i]).abs());
+                moved[i] = moved[i].max((out.q[i] - start[i]).abs());
+            }
+        }
+    }
+    let allocated = ravs_tests::thread_allocations() - before;
+    for i in 0..AXES {
+        // The sine's largest excursion, half of it allowing for the acceleration ramp.
+        let t = (cycles as f64 * 1e-3).min(1.0);
+        let peak = 0.3 * ax[i].limits.velocity * (1.0 - (std::f64::consts::PI * t).cos()) / std::f64::consts::PI;
+        assert!(moved[i] > 0.5 * peak, "joint {} barely moved: {moved:?}", i + 1);
+        // The mock lags by 2 ms: the encoder trails the setpoint by about v·τ, far inside the
+        // 200000-count following window.
+        let window = 200_000.0 / ax[i].counts_per_rad.abs();
+        assert!(worst[i] < 0.5 * window, "joint {}: following error {} rad (window {window})", i + 1, worst[i]);
+        assert!(worst[i] > 0.0, "joint {}: encoder never differed from the setpoint: is it read?", i + 1);
+    }
+    allocated
+}
+
 #[test]
 fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -174,32 +212,7 @@ fn soem_configures_six_mock_drives_and_they_follow_a_csp_trajectory() {
     assert!(enabling <= 6, "CiA 402 enabling took {enabling} cycles");
     assert_eq!(d.setpoints(), start, "enabling moved the setpoints");
     // Two seconds of a smooth velocity profile on every joint.
-    let mut guard = NoJump::new(&d);
-    let mut worst = [0.0f64; AXES];
-    let mut moved = [0.0f64; AXES];
-    let before = ravs_tests::thread_allocations();
-    for k in 0..2000 {
-        let t = k as f64 * 1e-3;
-        let qd: [f64; AXES] = std::array::from_fn(|i| 0.3 * ax[i].limits.velocity * (std::f64::consts::PI * t).sin());
-        let out = d.cycle(&qd);
-        assert!(out.fault.is_none(), "{:?}", out.fault);
-        guard.check(&d, &ax);
-        if out.wkc_ok {
-            for i in 0..AXES {
-                worst[i] = worst[i].max((out.q[i] - d.setpoints()[i]).abs());
-                moved[i] = moved[i].max((out.q[i] - start[i]).abs());
-            }
-        }
-    }
-    assert_eq!(ravs_tests::thread_allocations() - before, 0, "the cycle allocated");
-    for i in 0..AXES {
-        assert!(moved[i] > 0.1 * ax[i].limits.velocity, "joint {} barely moved: {moved:?}", i + 1);
-        // The mock lags by 2 ms: the encoder trails the setpoint by about v·τ, far inside the
-        // 200000-count following window.
-        let window = 200_000.0 / ax[i].counts_per_rad.abs();
-        assert!(worst[i] < 0.5 * window, "joint {}: following error {} rad (window {window})", i + 1, worst[i]);
-        assert!(worst[i] > 0.0, "joint {}: encoder never differed from the setpoint: is it read?", i + 1);
-    }
+    assert_eq!(follows_a_sine(&mut d, 2000), 0, "the cycle allocated");
     assert!(d.all_lost_cycles() < 20, "{} cycles lost on an idle bus", d.all_lost_cycles());
 }
 
@@ -255,6 +268,194 @@ fn a_wrong_identity_or_slave_count_is_refused_naming_the_slave() {
         Err(e @ BusError::SlaveCount { found: 5, expected: 6 }) => assert!(e.to_string().contains("found 5 slaves")),
         other => panic!("{:?}", other.err()),
     }
+}
+
+/// A cell of the demo with `extra` appended (its `bus.slaves` and `bus.models`).
+fn cell_with(extra: &str, mode: rt_config::BusMode) -> rt_config::CellConfig {
+    let mut c = rt_config::parse(&format!("{}\n{extra}", rt_config::DEMO), "test cell").unwrap();
+    c.bus.mode = mode;
+    c
+}
+
+/// A `bus.models.NAME` entry for mock profile `p`, with `more` lines.
+fn model(name: &str, p: mock_slave::profile::Profile, more: &str) -> String {
+    let id = p.identity();
+    format!(
+        "[bus.models.{name}]\nvendor = {}\nproduct = {}\nrevision = {}\n{more}\n",
+        id.vendor, id.product, id.revision
+    )
+}
+
+/// The layout a mapping of `objects` (RxPDO 0x1600, TxPDO 0x1A00) gives in CSP.
+fn layout_of(rx: &[u16], tx: &[u16]) -> cia402::mapping::Layout {
+    use cia402::mapping::{Entry, Mapping, Pdo};
+    let pdo = |index, list: &[u16]| Pdo { index, entries: list.iter().map(|o| Entry::known(*o).unwrap()).collect() };
+    cia402::mapping::Layout::new(&Mapping { rx: vec![pdo(0x1600, rx)], tx: vec![pdo(0x1A00, tx)] }, cia402::mode::CSP)
+        .unwrap()
+}
+
+#[test]
+fn every_drive_profile_reaches_op_enables_and_follows_csp() {
+    use cia402::objects::*;
+    use mock_slave::profile::Profile;
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let standard = cia402::mapping::Layout::new(&cia402::mapping::Mapping::standard(), cia402::mode::CSP).unwrap();
+    let without_error_code = layout_of(
+        &[CONTROLWORD, MODES_OF_OPERATION, TARGET_POSITION, TARGET_VELOCITY],
+        &[STATUSWORD, POSITION_ACTUAL, VELOCITY_ACTUAL],
+    );
+    let cases = [
+        // Another family's defaults in another order: rewritten to what the cell asks, here
+        // without the error code, which then comes over SDO on a fault.
+        (Profile::DriveB, "tx = [\"0x6041\", \"0x6064\", \"0x606C\"]", without_error_code),
+        // A fixed mapping: kept as the drive reports it, the mode set over SDO.
+        (Profile::Fixed, "", layout_of(&[CONTROLWORD, TARGET_POSITION], &[STATUSWORD, POSITION_ACTUAL, ERROR_CODE])),
+        // No 0x60F4 and no 0x603F: left out, the rest mapped as asked.
+        (
+            Profile::Minimal,
+            "",
+            layout_of(
+                &[CONTROLWORD, MODES_OF_OPERATION, TARGET_POSITION, TARGET_VELOCITY],
+                &[STATUSWORD, MODES_DISPLAY, POSITION_ACTUAL, VELOCITY_ACTUAL],
+            ),
+        ),
+    ];
+    assert_ne!(cases[2].2, standard);
+    for (profile, more, want) in cases {
+        let mut extra = model("m", profile, more);
+        for j in 1..=6 {
+            extra += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"m\"\n");
+        }
+        let plan = ChainPlan::from_cell(&cell_with(&extra, rt_config::BusMode::Csp)).unwrap();
+        let six = [profile.name(); 6].join(",");
+        let (bus, mut d) = enabled_chain("prof", &["--slaves", &six], plan, 20);
+        for p in 1..=6 {
+            assert_eq!(d.master().layout(p), Some(&want), "{} slave {p}", profile.name());
+            let mode = d.master().sdo_read(p, MODES_DISPLAY, 0).unwrap();
+            assert_eq!(mode as u8 as i8, cia402::mode::CSP, "{} slave {p}: mode", profile.name());
+        }
+        assert_eq!(follows_a_sine(&mut d, 1000), 0, "{}: the cycle allocated", profile.name());
+        if profile == Profile::DriveB {
+            // The error code is not in its inputs: the fault report reads it over SDO.
+            bus.inject("fault 3 0x7305");
+            let fault = (0..50).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("the drive fault is seen");
+            assert_eq!(fault, Fault::Drive { slave: 3, code: 0x7305, cycles: 20 }, "{fault}");
+        }
+    }
+}
+
+#[test]
+fn a_mixed_chain_of_a_coupler_io_and_two_drive_kinds_runs() {
+    use mock_slave::profile::Profile;
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let chain = "coupler,dio8,drive-b,drive,drive-b,drive,drive-b,drive";
+    let mut extra =
+        String::from("[[bus.slaves]]\nrole = \"coupler\"\n[[bus.slaves]]\nrole = \"io\"\nproduct = 0x808\n");
+    // Joints in another order than the positions.
+    for (j, m) in [(2, "b"), (1, ""), (3, "b"), (4, ""), (6, "b"), (5, "")] {
+        extra += &format!("[[bus.slaves]]\njoint = {j}\n");
+        if !m.is_empty() {
+            extra += &format!("model = \"{m}\"\n");
+        }
+    }
+    extra += &model("b", Profile::DriveB, "");
+    let plan = ChainPlan::from_cell(&cell_with(&extra, rt_config::BusMode::Csp)).unwrap();
+    assert_eq!(plan.drive_positions().unwrap(), [4, 3, 5, 6, 8, 7]);
+    let (bus, mut d) = enabled_chain("mixed", &["--slaves", chain], plan, 20);
+    let sizes: Vec<_> = d.master().slaves().iter().map(|s| (s.output_bytes, s.input_bytes)).collect();
+    assert_eq!(sizes, [(0, 0), (1, 1), (11, 17), (11, 17), (11, 17), (11, 17), (11, 17), (11, 17)]);
+    assert_eq!(follows_a_sine(&mut d, 1000), 0, "the cycle allocated");
+    // The I/O terminal's process data passes both ways while the drives run.
+    bus.inject("input 2 0xa5");
+    d.master().outputs(2)[0] = 0x3C;
+    let seen = (0..100).any(|_| {
+        d.cycle(&[0.0; AXES]);
+        d.master().inputs(2) == [0xA5]
+    });
+    assert!(seen, "the terminal's inputs never arrived: {:?}", d.master().inputs(2));
+    assert!(
+        bus.inject("status").contains("2: dio8 al 8 code 0x0000 outputs 0x3c inputs 0xa5"),
+        "{}",
+        bus.inject("status")
+    );
+}
+
+#[test]
+fn a_mapping_that_cannot_run_the_drive_is_refused_naming_slave_object_and_abort() {
+    use mock_slave::profile::Profile;
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let refused = |profile: Profile, more: &str, mode| {
+        let mut extra = model("m", profile, more);
+        for j in 1..=6 {
+            extra += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"m\"\n");
+        }
+        let plan = ChainPlan::from_cell(&cell_with(&extra, mode)).unwrap();
+        let bus = MockBus::up("refuse", &["--slaves", &[profile.name(); 6].join(",")]);
+        let e = bring_up(&bus.interface, &plan, CYCLE_NS, |_| {}).map(|_| ()).unwrap_err();
+        // Nothing half-configured went on to OP.
+        let mut m = ethercat::Master::open(&bus.interface).unwrap();
+        m.read_states();
+        assert!(m.slaves().iter().all(|s| s.state & 0x0F != 8), "{:?}", m.slaves());
+        e
+    };
+    // A fixed mapping without the target velocity cannot run CSV.
+    let e = refused(Profile::Fixed, "", rt_config::BusMode::Csv);
+    assert!(matches!(&e, BusError::Layout { position: 1, refused: Some((0x1C12, 0, 0x0601_0002)), .. }), "{e:?}");
+    let text = e.to_string();
+    for want in [
+        "slave 1 (ravs mock CiA402 drive, fixed PDOs)",
+        "0x60ff (target velocity) is not in its RxPDO",
+        "0x06010002 (attempt to write a read-only object)",
+    ] {
+        assert!(text.contains(want), "{want:?} missing: {text}");
+    }
+    // A mapping larger than the SyncManager takes: refused by the drive, and said.
+    let big = "tx = [\"0x6041\", \"0x6064\", \"0x606C\", \"0x60F4\", \"0x603F\", \"0x0000:00/32\", \"0x0000:00/32\", \"0x0000:00/32\"]";
+    let e = refused(Profile::DriveB, big, rt_config::BusMode::Csp).to_string();
+    assert!(e.contains("0x6041 (statusword) is not in its TxPDO") && e.contains("0x06040042"), "{e}");
+}
+
+#[test]
+fn the_cli_lists_pdos_and_reads_and_writes_sdos() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("sdo", &["--slaves", "drive-b,drive-minimal,coupler"]);
+    let i = bus.interface.as_str();
+    let o = ravs(&["bus", "pdos", "--json", "--interface", i]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}\n{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v[0]["tx"][0]["entries"][1]["index"], "0x6064", "drive-b maps the position second: {out}");
+    assert_eq!(v[0]["tx"][0]["entries"][1]["bit_offset"], 16);
+    assert_eq!((v[0]["output_bits"].as_u64(), v[1]["input_bits"].as_u64()), (Some(88), Some(88)));
+    assert_eq!(v[2]["coe"], false);
+    let o = ravs(&["bus", "pdos", "--slave", "2", "--interface", i]);
+    assert!(text(&o).0.contains("bit   24  0x6064:00/32 position actual value"), "{:?}", text(&o));
+    let o = ravs(&["bus", "sdo", "write", "1", "0x6065:00", "u32", "123456", "--interface", i]);
+    assert!(o.status.success() && text(&o).0.contains("reads back 123456"), "{:?}", text(&o));
+    let o = ravs(&["bus", "sdo", "read", "1", "0x6065:00", "--interface", i]);
+    assert!(text(&o).0.contains("= 123456"), "{:?}", text(&o));
+    let o = ravs(&["bus", "sdo", "write", "1", "0x60C2:02", "i8", "-3", "--interface", i]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let o = ravs(&["bus", "sdo", "read", "1", "0x60C2:02", "--type", "i8", "--interface", i]);
+    assert!(text(&o).0.contains("= -3 (0xfd, i8)"), "{:?}", text(&o));
+    // Refusals name the slave, the object and the abort code in words.
+    let o = ravs(&["bus", "sdo", "read", "2", "0x60F4:00", "--interface", i]);
+    let err = text(&o).1;
+    assert!(
+        !o.status.success()
+            && err.contains("slave 2: SDO upload 0x60f4:00 failed: abort code 0x06020000 (the object does not exist"),
+        "{err}"
+    );
+    let o = ravs(&["bus", "sdo", "write", "1", "0x6041:00", "u16", "1", "--interface", i]);
+    assert!(text(&o).1.contains("0x06010002 (attempt to write a read-only object)"), "{:?}", text(&o));
+    let o = ravs(&["bus", "sdo", "write", "1", "0x6060:00", "i8", "300", "--interface", i]);
+    assert!(text(&o).1.contains("expected a number that fits i8"), "{:?}", text(&o));
+    let o = ravs(&["bus", "sdo", "read", "4", "0x6041:00", "--interface", i]);
+    assert!(text(&o).1.contains("slave 4: the bus holds 3 slaves"), "{:?}", text(&o));
+    let o = ravs(&["bus", "sii", "1", "--interface", i]);
+    let out = text(&o).0;
+    assert!(out.contains("CoE: SDO, PDO assign, PDO configuration") && out.contains("serial number 1"), "{out}");
+    assert!(text(&ravs(&["bus", "sii", "3", "--interface", i])).0.contains("mailbox: none"));
 }
 
 /// Runs `phase` until one attempt passes, at most [`ATTEMPTS`]: the software slave shares

@@ -20,8 +20,15 @@ pub enum BusCommand {
     /// Show what SOEM finds on the cell's interface; with --op, run it through OP and back.
     Scan(ScanArgs),
     /// Inject a fault into the running mock (drop F | delay F US | lose N after M |
-    /// stall MS | unplug N | plug N | fault N CODE | safeop N CODE | status).
+    /// stall MS | unplug N | plug N | fault N CODE | safeop N CODE | input N BITS | status).
     Fault(FaultArgs),
+    /// The PDO mapping each slave reports over CoE (in PRE-OP), as a table or JSON.
+    Pdos(PdosArgs),
+    /// Read or write an object of a slave over CoE (in PRE-OP).
+    #[command(subcommand)]
+    Sdo(SdoOp),
+    /// What a slave's SII says: identity, name, mailbox and protocols, CoE details, DC.
+    Sii(SiiArgs),
 }
 
 /// Which bus.
@@ -136,6 +143,9 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         BusCommand::Scan(a) => scan(a),
+        BusCommand::Pdos(a) => pdos(a),
+        BusCommand::Sdo(op) => sdo(op),
+        BusCommand::Sii(a) => sii(a),
     }
 }
 
@@ -145,13 +155,14 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     let mut m = ethercat::Master::open(&interface)?;
     let found = m.scan()?;
     println!("{} slaves on {interface}:", found.len());
+    let w = found.iter().map(|s| s.name.chars().count()).max().unwrap_or(0).max(4);
     println!(
-        "{:>3}  {:<26} {:>10} {:>10} {:>10}  {:<10} {:>4}",
+        "{:>3}  {:<w$} {:>10} {:>10} {:>10}  {:<10} {:>4}",
         "pos", "name", "vendor", "product", "revision", "state", "DC"
     );
     for s in &found {
         println!(
-            "{:>3}  {:<26} {:#010x} {:#010x} {:#010x}  {:<10} {:>4}",
+            "{:>3}  {:<w$} {:#010x} {:#010x} {:#010x}  {:<10} {:>4}",
             s.position,
             s.name,
             s.vendor,
@@ -203,5 +214,237 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
     }
     drives.stop();
     println!("  drives switched off, INIT");
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Which bus a tool talks to.
+#[derive(Args)]
+pub struct Target {
+    /// Cell configuration (TOML); default: the built-in demo cell.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Interface (instead of the configuration's bus.interface).
+    #[arg(long)]
+    interface: Option<String>,
+}
+
+/// Arguments of `ravs bus pdos`.
+#[derive(Args)]
+pub struct PdosArgs {
+    #[command(flatten)]
+    target: Target,
+    /// Only this slave (from 1).
+    #[arg(long)]
+    slave: Option<usize>,
+    /// As JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `ravs bus sdo` operations.
+#[derive(Subcommand)]
+pub enum SdoOp {
+    /// Read an object: `ravs bus sdo read 3 0x6061:00 --type i8`.
+    Read {
+        #[command(flatten)]
+        target: Target,
+        /// Slave position, from 1.
+        slave: usize,
+        /// Object as INDEX:SUB (hex), e.g. 0x6064:00.
+        object: rt_config::ObjectEntry,
+        /// Its type: i8, u8, i16, u16, i32, u32.
+        #[arg(long = "type", default_value = "u32")]
+        kind: rt_config::SdoType,
+    },
+    /// Write an object: `ravs bus sdo write 3 0x6065:00 u32 100000`.
+    Write {
+        #[command(flatten)]
+        target: Target,
+        /// Slave position, from 1.
+        slave: usize,
+        /// Object as INDEX:SUB (hex).
+        object: rt_config::ObjectEntry,
+        /// Its type: i8, u8, i16, u16, i32, u32.
+        kind: rt_config::SdoType,
+        /// The value (decimal, or hex with 0x).
+        #[arg(allow_hyphen_values = true)]
+        value: String,
+    },
+}
+
+/// Arguments of `ravs bus sii`.
+#[derive(Args)]
+pub struct SiiArgs {
+    #[command(flatten)]
+    target: Target,
+    /// Slave position, from 1.
+    slave: usize,
+}
+
+/// A master on the target's bus with its slaves scanned and in PRE-OP (mailboxes up).
+fn pre_op(t: &Target) -> Result<(ethercat::Master, String)> {
+    let cell = cell(&t.config)?;
+    let interface = t.interface.clone().unwrap_or(cell.bus.interface.clone());
+    let mut m = ethercat::Master::open(&interface)?;
+    m.scan()?;
+    m.request_state(ethercat::AlState::PreOp, 2_000_000)?;
+    Ok((m, interface))
+}
+
+fn slave_in(m: &ethercat::Master, slave: usize) -> Result<ethercat::SlaveInfo> {
+    m.slaves().into_iter().find(|s| s.position == slave).with_context(|| {
+        format!("slave {slave}: the bus holds {} slaves (positions 1..={})", m.slave_count(), m.slave_count())
+    })
+}
+
+fn pdos(a: PdosArgs) -> Result<ExitCode> {
+    let (mut m, interface) = pre_op(&a.target)?;
+    let slaves: Vec<_> = match a.slave {
+        Some(n) => vec![slave_in(&m, n)?],
+        None => m.slaves(),
+    };
+    let mut json = Vec::new();
+    if !a.json {
+        println!("PDO mapping each slave reports on {interface} (PRE-OP):");
+    }
+    for s in slaves {
+        if !s.coe() {
+            if a.json {
+                json.push(serde_json::json!({ "position": s.position, "name": s.name, "coe": false }));
+            } else {
+                println!(
+                    "slave {} ({}): no CoE mailbox: its process data is what its SII describes",
+                    s.position, s.name
+                );
+            }
+            continue;
+        }
+        let mapping = ethercat::coe::read(&mut m, s.position)?;
+        let sm = |pdos: &[cia402::mapping::Pdo]| {
+            let mut offset = 0u32;
+            let mut list = Vec::new();
+            for p in pdos {
+                let mut entries = Vec::new();
+                for e in &p.entries {
+                    entries.push((offset, *e));
+                    offset += e.bits as u32;
+                }
+                list.push((p.index, entries));
+            }
+            (list, offset)
+        };
+        let (rx, rx_bits) = sm(&mapping.rx);
+        let (tx, tx_bits) = sm(&mapping.tx);
+        if a.json {
+            let dir = |l: &[(u16, Vec<(u32, cia402::mapping::Entry)>)]| {
+                l.iter()
+                    .map(|(pdo, entries)| {
+                        serde_json::json!({
+                            "pdo": format!("{pdo:#06x}"),
+                            "entries": entries.iter().map(|(offset, e)| serde_json::json!({
+                                "index": format!("{:#06x}", e.index), "sub": e.sub, "bits": e.bits,
+                                "bit_offset": offset, "name": cia402::objects::name(e.index),
+                            })).collect::<Vec<_>>(),
+                        })
+                    })
+                    .collect::<Vec<_>>()
+            };
+            json.push(serde_json::json!({
+                "position": s.position, "name": s.name, "coe": true,
+                "output_bits": rx_bits, "input_bits": tx_bits, "rx": dir(&rx), "tx": dir(&tx),
+            }));
+            continue;
+        }
+        println!(
+            "slave {} ({}): {} output bytes, {} input bytes",
+            s.position,
+            s.name,
+            rx_bits.div_ceil(8),
+            tx_bits.div_ceil(8)
+        );
+        for (what, list) in [("SM2 outputs, RxPDO", &rx), ("SM3 inputs, TxPDO", &tx)] {
+            for (pdo, entries) in list {
+                println!("  {what} {pdo:#06x}");
+                for (offset, e) in entries {
+                    println!("    bit {offset:>4}  {e}");
+                }
+            }
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A value of `kind` from the low bytes of `raw`, sign-extended where the type is signed.
+fn typed(raw: u32, kind: rt_config::SdoType) -> i64 {
+    use rt_config::SdoType::*;
+    match kind {
+        I8 => raw as u8 as i8 as i64,
+        U8 => raw as u8 as i64,
+        I16 => raw as u16 as i16 as i64,
+        U16 => raw as u16 as i64,
+        I32 => raw as i32 as i64,
+        U32 => raw as i64,
+    }
+}
+
+fn sdo(op: SdoOp) -> Result<ExitCode> {
+    match op {
+        SdoOp::Read { target, slave, object, kind } => {
+            let (mut m, _) = pre_op(&target)?;
+            slave_in(&m, slave)?;
+            let raw = m.sdo_read(slave, object.index, object.sub)?;
+            let v = typed(raw, kind);
+            let hex = raw & (u32::MAX >> (32 - 8 * kind.bytes() as u32));
+            println!("slave {slave} {:#06x}:{:02x} = {v} ({hex:#x}, {kind})", object.index, object.sub);
+        }
+        SdoOp::Write { target, slave, object, kind, value } => {
+            let v = match value.strip_prefix("0x") {
+                Some(h) => i64::from_str_radix(h, 16).ok(),
+                None => value.parse::<i64>().ok(),
+            }
+            .filter(|v| kind.holds(*v))
+            .with_context(|| format!("value {value:?}: expected a number that fits {kind}"))?;
+            let (mut m, _) = pre_op(&target)?;
+            slave_in(&m, slave)?;
+            let bytes = (v as u32).to_le_bytes();
+            m.sdo_write(slave, object.index, object.sub, &bytes[..kind.bytes()])?;
+            let back = typed(m.sdo_read(slave, object.index, object.sub)?, kind);
+            println!("slave {slave} {:#06x}:{:02x} = {v} written, reads back {back}", object.index, object.sub);
+            if back != v {
+                bail!("slave {slave} {:#06x}:{:02x}: wrote {v}, reads back {back}", object.index, object.sub);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn sii(a: SiiArgs) -> Result<ExitCode> {
+    let (mut m, _) = pre_op(&a.target)?;
+    let s = slave_in(&m, a.slave)?;
+    println!("slave {} ({})", s.position, s.name);
+    println!("  vendor {:#010x}  product {:#010x}  revision {:#010x}", s.vendor, s.product, s.revision);
+    println!("  station address {:#06x}, distributed clocks: {}", s.station, if s.dc { "yes" } else { "no" });
+    if s.mailbox == 0 {
+        println!("  mailbox: none");
+    } else {
+        println!("  mailbox: {} bytes, protocols {}", s.mailbox, s.protocol_names());
+    }
+    if s.coe() {
+        let d = s.coe_details;
+        let flags: Vec<&str> =
+            [(0, "SDO"), (1, "SDO information"), (2, "PDO assign"), (3, "PDO configuration"), (5, "complete access")]
+                .iter()
+                .filter(|(b, _)| d & (1 << b) != 0)
+                .map(|(_, n)| *n)
+                .collect();
+        println!("  CoE: {}", flags.join(", "));
+        if let Ok(serial) = m.sdo_read(s.position, 0x1018, 4) {
+            println!("  serial number {serial} (0x1018:04)");
+        }
+    }
+    println!("  state {}", ethercat::master::al_state_text(s.state));
     Ok(ExitCode::SUCCESS)
 }

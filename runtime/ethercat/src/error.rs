@@ -66,7 +66,7 @@ fn abort_text(abort: Option<u32>) -> String {
 fn refused_text(refused: &Option<crate::coe::Refusal>) -> String {
     match refused {
         Some((index, sub, code)) => format!(
-            "; it refused the mapping ravs wrote at {index:#06x}:{sub:02x} with abort code {code:#010x} ({}), so this is its own, fixed mapping",
+            "; the mapping read back is the drive's own: it refused ravs's write of {index:#06x}:{sub:02x} with abort code {code:#010x} ({})",
             ecat::abort::text(*code)
         ),
         None => String::new(),

@@ -52,6 +52,30 @@ pub struct SlaveInfo {
     pub output_bytes: usize,
     /// Input bytes mapped (0 before configuration).
     pub input_bytes: usize,
+    /// Mailbox size, bytes (0: no mailbox, as a coupler or a simple I/O terminal).
+    pub mailbox: usize,
+    /// Mailbox protocols from its SII (bit 2: CoE, 3: FoE, 4: SoE, 1: EoE).
+    pub protocols: u16,
+    /// CoE details from its SII (bit 0: SDO, 1: SDO information, 2: PDO assign, 3: PDO
+    /// configuration, 5: complete access), as SOEM will use them.
+    pub coe_details: u8,
+}
+
+impl SlaveInfo {
+    /// The mailbox protocols it offers, in words ("CoE, FoE"; "none" without a mailbox).
+    pub fn protocol_names(&self) -> String {
+        let names: Vec<&str> = [(1, "EoE"), (2, "CoE"), (3, "FoE"), (4, "SoE"), (5, "VoE")]
+            .iter()
+            .filter(|(bit, _)| self.protocols & (1 << bit) != 0)
+            .map(|(_, n)| *n)
+            .collect();
+        if self.mailbox == 0 || names.is_empty() { "none".into() } else { names.join(", ") }
+    }
+
+    /// Whether it speaks CoE (has SDOs and a CoE mapping).
+    pub fn coe(&self) -> bool {
+        self.mailbox > 0 && self.protocols & 0x04 != 0
+    }
 }
 
 /// Everything a SOEM context points at, in one allocation that never moves.
@@ -235,6 +259,9 @@ impl Master {
             dc: sl.hasdc != 0,
             output_bytes: sl.Obytes as usize,
             input_bytes: sl.Ibytes as usize,
+            mailbox: sl.mbx_l as usize,
+            protocols: sl.mbx_proto,
+            coe_details: sl.CoEdetails,
         }
     }
 

@@ -537,7 +537,7 @@ mod tests {
         assert_eq!(write(&mut d, &mut drive, 0x1C13, 0, 0, 1), 0);
         assert_eq!(write(&mut d, &mut drive, 0x1C13, 1, 0x1A00, 2), 0);
         assert_eq!(write(&mut d, &mut drive, 0x1C13, 2, 0x1A01, 2), 0);
-        assert_eq!(write(&mut d, &mut drive, 0x1C13, 0, 2, 1), abort::PDO_LENGTH, "43 bytes, the SM takes 32");
+        assert_eq!(write(&mut d, &mut drive, 0x1C13, 0, 2, 1), abort::PDO_LENGTH, "43 bytes, the SM takes 24");
         assert_eq!(write(&mut d, &mut drive, 0x1C13, 0, 1, 1), 0);
     }
 }

@@ -141,7 +141,7 @@ impl Profile {
     }
 
     /// Largest process data a SyncManager of this slave takes, bytes.
-    pub const SM_MAX: usize = 32;
+    pub const SM_MAX: usize = 24;
 }
 
 /// The chain `--slaves` gives: a count of ravs drives (`6`) or profile names
