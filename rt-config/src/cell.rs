@@ -603,6 +603,8 @@ impl BusConfig {
             tx: self.tx.clone(),
             startup: self.startup.clone(),
             complete_access: self.complete_access,
+            esi: None,
+            esi_device: None,
         }
     }
 
@@ -769,6 +771,11 @@ pub struct DriveModel {
     /// object at a time, which every drive supports).
     #[serde(default)]
     pub complete_access: bool,
+    /// An ESI file (ETG.2000 XML, relative to the cell file) the identity and default PDOs come
+    /// from, where this model does not give them.
+    pub esi: Option<PathBuf>,
+    /// The device of the ESI file: its type name, name or product code.
+    pub esi_device: Option<String>,
 }
 
 // The identity of ravs's mock drives (`ravs-mock-slave`).

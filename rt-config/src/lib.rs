@@ -30,6 +30,11 @@ fn parse_in(text: &str, origin: &str, dir: &Path) -> Result<CellConfig, ConfigEr
     if let Some(file) = &config.camera.calibration {
         config.camera.intrinsics = camera_file(&dir.join(file), config.camera.width, config.camera.height, origin)?;
     }
+    for m in config.bus.models.values_mut() {
+        if let Some(esi) = &mut m.esi {
+            *esi = dir.join(&*esi);
+        }
+    }
     validate::check(&config).map_err(|f| ConfigError::invalid(origin, f))?;
     Ok(config)
 }

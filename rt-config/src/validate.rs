@@ -218,9 +218,20 @@ fn bus(b: &BusConfig) -> Result<(), Failure> {
         self::name(&format!("bus.models.{name}"), name, 32)?;
         model(&format!("bus.models.{name}"), m)?;
         for (field, v) in [("vendor", m.vendor), ("product", m.product), ("revision", m.revision)] {
-            if v.is_none() {
-                fail(format!("bus.models.{name}.{field}"), "nothing", "the identity its drives report")?;
+            if v.is_none() && m.esi.is_none() {
+                fail(
+                    format!("bus.models.{name}.{field}"),
+                    "nothing",
+                    "the identity its drives report (or an esi file)",
+                )?;
             }
+        }
+        if m.esi.is_some() != m.esi_device.is_some() {
+            fail(
+                format!("bus.models.{name}.esi_device"),
+                format!("{:?}", m.esi_device),
+                "esi and esi_device together: the file and its device",
+            )?;
         }
     }
     let mut joints = [0usize; 6];

@@ -15,6 +15,8 @@ static SERIAL: Mutex<()> = Mutex::new(());
 static ALLOCATOR: ravs_tests::Counting = ravs_tests::Counting;
 const CYCLE_NS: u32 = 1_000_000;
 const PRODUCT: u32 = 0x0040_2001;
+/// The sample ESI file of the mock's devices.
+const ESI: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../runtime/esi/tests/data/ravs-mock.xml");
 
 /// A mock bus for one test, taken down when dropped.
 struct MockBus {
@@ -358,12 +360,14 @@ fn a_mixed_chain_of_a_coupler_io_and_two_drive_kinds_runs() {
             extra += &format!("model = \"{m}\"\n");
         }
     }
-    extra += &model("b", Profile::DriveB, "");
+    // The second kind's identity and mapping from its ESI file: its own 11-byte defaults.
+    extra += &format!("[bus.models.b]\nesi = \"{ESI}\"\nesi_device = \"RAVS-DRIVE-B\"\n");
     let plan = ChainPlan::from_cell(&cell_with(&extra, rt_config::BusMode::Csp)).unwrap();
     assert_eq!(plan.drive_positions().unwrap(), [4, 3, 5, 6, 8, 7]);
+    assert_eq!(plan.slaves[2].identity.product, Some(Profile::DriveB.identity().product));
     let (bus, mut d) = enabled_chain("mixed", &["--slaves", chain], plan, 20);
     let sizes: Vec<_> = d.master().slaves().iter().map(|s| (s.output_bytes, s.input_bytes)).collect();
-    assert_eq!(sizes, [(0, 0), (1, 1), (11, 17), (11, 17), (11, 17), (11, 17), (11, 17), (11, 17)]);
+    assert_eq!(sizes, [(0, 0), (1, 1), (11, 11), (11, 17), (11, 11), (11, 17), (11, 11), (11, 17)]);
     assert_eq!(follows_a_sine(&mut d, 1000), 0, "the cycle allocated");
     // The I/O terminal's process data passes both ways while the drives run.
     bus.inject("input 2 0xa5");
@@ -390,7 +394,7 @@ fn a_mapping_that_cannot_run_the_drive_is_refused_naming_slave_object_and_abort(
             extra += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"m\"\n");
         }
         let plan = ChainPlan::from_cell(&cell_with(&extra, mode)).unwrap();
-        let bus = MockBus::up("refuse", &["--slaves", &[profile.name(); 6].join(",")]);
+        let bus = MockBus::up("deny", &["--slaves", &[profile.name(); 6].join(",")]);
         let e = bring_up(&bus.interface, &plan, CYCLE_NS, |_| {}).map(|_| ()).unwrap_err();
         // Nothing half-configured went on to OP.
         let mut m = ethercat::Master::open(&bus.interface).unwrap();
@@ -456,6 +460,21 @@ fn the_cli_lists_pdos_and_reads_and_writes_sdos() {
     let out = text(&o).0;
     assert!(out.contains("CoE: SDO, PDO assign, PDO configuration") && out.contains("serial number 1"), "{out}");
     assert!(text(&ravs(&["bus", "sii", "3", "--interface", i])).0.contains("mailbox: none"));
+    // An ESI file's devices, and a malformed one refused with the line.
+    let o = ravs(&["bus", "esi", "--json", ESI]);
+    let v: serde_json::Value = serde_json::from_str(&text(&o).0).unwrap();
+    assert_eq!((v[1]["type"].as_str(), v[1]["rx"][0]["fixed"].as_bool()), (Some("RAVS-DRIVE-FIXED"), Some(true)));
+    assert_eq!(v[0]["dc"][0]["assign_activate"], "0x0300");
+    let bad = ravs_tests::scratch("esi");
+    let file = bad.join("bad.xml");
+    std::fs::write(&file, std::fs::read_to_string(ESI).unwrap().replace("<BitLen>8</BitLen>", "<BitLen>-8</BitLen>"))
+        .unwrap();
+    let o = ravs(&["bus", "esi", file.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && text(&o).1.contains("bad.xml:29: <BitLen>: \"-8\": expected a number"),
+        "{:?}",
+        text(&o)
+    );
 }
 
 /// Runs `phase` until one attempt passes, at most [`ATTEMPTS`]: the software slave shares
@@ -597,11 +616,22 @@ fn an_unplugged_slave_stops_the_arm_without_a_jump_and_a_reset_recovers() {
             out.q[i]
         );
     }
-    let mut guard = NoJump::new(&d);
-    for _ in 0..200 {
-        assert!(d.cycle(&qd).ready);
-        guard.check(&d, &ax);
-    }
+    // Running again: 200 cycles ready. A host stall right after the reconfiguration (the
+    // freshly configured mock starved for as many cycles as the tolerance: seen once on a
+    // busy 2-core machine, slaves 4 to 6 not counted for 3 cycles) is a fault the master did
+    // not cause; the phase is then reset and run again, at most three times.
+    with_attempts(&mut d, "running after the recovery", |d| {
+        let mut guard = NoJump::new(d);
+        for k in 0..200 {
+            let out = d.cycle(&qd);
+            if let Some(f) = out.fault {
+                return Err(format!("cycle {k}: {f}"));
+            }
+            assert!(out.ready, "cycle {k}: not ready without a fault: {:?}", d.states());
+            guard.check(d, &ax);
+        }
+        Ok(())
+    });
 }
 
 #[test]

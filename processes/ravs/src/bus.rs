@@ -29,6 +29,18 @@ pub enum BusCommand {
     Sdo(SdoOp),
     /// What a slave's SII says: identity, name, mailbox and protocols, CoE details, DC.
     Sii(SiiArgs),
+    /// The devices of an ESI file (ETG.2000 XML): identity, PDOs, mailbox, DC modes.
+    Esi(EsiArgs),
+}
+
+/// Arguments of `ravs bus esi`.
+#[derive(Args)]
+pub struct EsiArgs {
+    /// The ESI file.
+    file: PathBuf,
+    /// As JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Which bus.
@@ -146,6 +158,7 @@ pub fn run(c: BusCommand) -> Result<ExitCode> {
         BusCommand::Pdos(a) => pdos(a),
         BusCommand::Sdo(op) => sdo(op),
         BusCommand::Sii(a) => sii(a),
+        BusCommand::Esi(a) => esi_list(a),
     }
 }
 
@@ -446,5 +459,68 @@ fn sii(a: SiiArgs) -> Result<ExitCode> {
         }
     }
     println!("  state {}", ethercat::master::al_state_text(s.state));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn esi_list(a: EsiArgs) -> Result<ExitCode> {
+    let f = esi::load(&a.file)?;
+    let pdos = |l: &[esi::Pdo]| {
+        l.iter()
+            .map(|p| {
+                serde_json::json!({
+                    "index": format!("{:#06x}", p.index), "name": p.name, "fixed": p.fixed,
+                    "mandatory": p.mandatory, "sm": p.sm,
+                    "entries": p.entries.iter().map(|e| serde_json::json!({
+                        "index": format!("{:#06x}", e.index), "sub": e.sub, "bits": e.bits, "name": e.name,
+                    })).collect::<Vec<_>>(),
+                })
+            })
+            .collect::<Vec<_>>()
+    };
+    if a.json {
+        let devices: Vec<_> = f
+            .devices
+            .iter()
+            .map(|d| {
+                serde_json::json!({
+                    "type": d.type_name, "name": d.name, "vendor": format!("{:#010x}", f.vendor),
+                    "product": format!("{:#010x}", d.product), "revision": format!("{:#010x}", d.revision),
+                    "protocols": d.protocols,
+                    "coe": d.coe.map(|c| serde_json::json!({"sdo_info": c.sdo_info, "pdo_assign": c.pdo_assign,
+                        "pdo_config": c.pdo_config, "complete_access": c.complete_access})),
+                    "dc": d.dc.iter().map(|m| serde_json::json!({"name": m.name, "description": m.description,
+                        "assign_activate": format!("{:#06x}", m.assign_activate)})).collect::<Vec<_>>(),
+                    "rx": pdos(&d.rx), "tx": pdos(&d.tx),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&devices)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{}: vendor {:#010x} ({}), {} devices", a.file.display(), f.vendor, f.vendor_name, f.devices.len());
+    for d in &f.devices {
+        println!("{} ({}): product {:#010x}, revision {:#010x}", d.type_name, d.name, d.product, d.revision);
+        let mbx = if d.protocols.is_empty() { "none".to_string() } else { d.protocols.join(", ") };
+        println!("  mailbox: {mbx}");
+        if let Some(c) = d.coe {
+            println!(
+                "  CoE: SDO information {}, PDO assign {}, PDO configuration {}, complete access {}",
+                c.sdo_info, c.pdo_assign, c.pdo_config, c.complete_access
+            );
+        }
+        for m in &d.dc {
+            println!("  DC mode {} ({}): AssignActivate {:#06x}", m.name, m.description, m.assign_activate);
+        }
+        for (dir, list) in [("RxPDO", &d.rx), ("TxPDO", &d.tx)] {
+            for p in list.iter() {
+                let sm = p.sm.map_or("not assigned by default".to_string(), |s| format!("SM{s}"));
+                let fixed = if p.fixed { ", fixed" } else { "" };
+                println!("  {dir} {:#06x} {} ({sm}{fixed})", p.index, p.name);
+                for e in &p.entries {
+                    println!("    {:#06x}:{:02x}/{:<2} {}", e.index, e.sub, e.bits, e.name);
+                }
+            }
+        }
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -4,14 +4,11 @@
 //! process-data layout is built from. A drive that refuses a write (a fixed mapping) keeps
 //! its own, and that is used when it holds what the cycle needs.
 
-use crate::error::BusError;
+use crate::error::{BusError, Refusal};
 use crate::master::Master;
 use cia402::mapping::{Entry, Mapping, Pdo};
 use cia402::objects::{SM2_ASSIGN, SM3_ASSIGN};
 use ecat::abort;
-
-/// The first write a drive refused: object, subindex, abort code.
-pub type Refusal = (u16, u8, u32);
 
 /// What configuring a drive's mapping did.
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -14,8 +14,7 @@ use cia402::{RxPdo, State, controlword_towards};
 use kinematics::{Joints, Limiter};
 use std::time::Instant;
 
-/// Joints of the arm.
-pub const AXES: usize = 6;
+pub use crate::plan::AXES;
 
 /// Why the drives stopped (plain data: the cycle passes it on without allocating).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -455,7 +454,7 @@ fn configure_to_op(
     step(&format!("scan: {} slaves", found.len()));
     plan.check(&found)?;
     step("identity: as configured");
-    let notes = m.configure(cycle_ns, plan)?;
+    let notes = crate::configure::configure(m, cycle_ns, plan)?;
     for n in &notes {
         step(n);
     }

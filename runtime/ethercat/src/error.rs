@@ -3,6 +3,9 @@
 
 use thiserror::Error;
 
+/// The first mapping write a drive refused: object, subindex, abort code.
+pub type Refusal = (u16, u8, u32);
+
 /// A bus error.
 #[derive(Debug, Error)]
 pub enum BusError {
@@ -28,7 +31,7 @@ pub enum BusError {
     Mapping { position: usize, name: String, outputs: usize, inputs: usize, want_outputs: usize, want_inputs: usize },
     /// A drive's mapping cannot run it.
     #[error("slave {position} ({name}): {error}{}", refused_text(.refused))]
-    Layout { position: usize, name: String, error: cia402::mapping::LayoutError, refused: Option<crate::coe::Refusal> },
+    Layout { position: usize, name: String, error: cia402::mapping::LayoutError, refused: Option<Refusal> },
     /// A required object is not in the drive's object dictionary.
     #[error(
         "slave {position}: object {object} is required but the drive does not have it (abort code {abort:#010x}: {})",
@@ -63,7 +66,7 @@ fn abort_text(abort: Option<u32>) -> String {
     }
 }
 
-fn refused_text(refused: &Option<crate::coe::Refusal>) -> String {
+fn refused_text(refused: &Option<Refusal>) -> String {
     match refused {
         Some((index, sub, code)) => format!(
             "; the mapping read back is the drive's own: it refused ravs's write of {index:#06x}:{sub:02x} with abort code {code:#010x} ({})",

@@ -6,6 +6,7 @@
 
 pub mod axes;
 pub mod coe;
+pub mod configure;
 pub mod drives;
 pub mod error;
 pub mod master;

@@ -3,9 +3,7 @@
 //! nothing is global.
 
 use crate::error::BusError;
-use crate::plan::ChainPlan;
 use cia402::mapping::Layout;
-use cia402::objects::{CONTROLWORD, MODES_OF_OPERATION, POSITION_ACTUAL, STATUSWORD, TARGET_POSITION, TARGET_VELOCITY};
 use ethercat_soem_sys as sys;
 use std::ffi::{CStr, CString, c_int, c_void};
 use std::mem::MaybeUninit;
@@ -310,71 +308,27 @@ impl Master {
         }
     }
 
-    /// PRE-OP; for each drive of `plan` its start-up SDOs, its PDO mapping written and read
-    /// back (see [`crate::coe`]) and its layout; the process image; distributed clocks with
-    /// SYNC0 at `cycle_ns` on the drives; SAFE-OP. Returns what is worth telling about the
-    /// configuration (fixed mappings kept, optional objects left out).
-    pub fn configure(&mut self, cycle_ns: u32, plan: &ChainPlan) -> Result<Vec<String>, BusError> {
-        self.request_state(AlState::PreOp, 2_000_000)?;
+    /// Lets SOEM use CoE complete access on slave `position` or not (it uses it wherever the
+    /// SII claims it); returns whether the SII offers it.
+    pub fn allow_complete_access(&mut self, position: usize, allow: bool) -> bool {
+        let offered = self.s.slaves[position].CoEdetails & COE_COMPLETE_ACCESS != 0;
+        if !allow {
+            self.s.slaves[position].CoEdetails &= !COE_COMPLETE_ACCESS;
+        }
+        offered
+    }
+
+    /// Sets the drives' layouts (by position; none for other slaves), which the process image
+    /// is checked against and the cycle uses.
+    pub fn set_layouts(&mut self, layouts: Vec<Option<Layout>>) {
+        self.layouts = layouts;
+    }
+
+    /// Maps the process image (SOEM sizes each slave from the mapping it reads), checks every
+    /// drive's against its layout, configures distributed clocks with SYNC0 at `cycle_ns` on
+    /// the drives, and requests SAFE-OP.
+    pub fn map_and_safe_op(&mut self, cycle_ns: u32) -> Result<(), BusError> {
         let n = self.slave_count();
-        self.layouts = vec![None; n + 1];
-        let mut notes = Vec::new();
-        let required = [
-            CONTROLWORD,
-            STATUSWORD,
-            POSITION_ACTUAL,
-            if plan.mode == cia402::mode::CSV { TARGET_VELOCITY } else { TARGET_POSITION },
-        ];
-        for i in 1..=n {
-            let Some(d) = plan.at(i).and_then(|p| p.drive.as_ref()) else { continue };
-            let name = self.info(i).name;
-            let sii_ca = self.s.slaves[i].CoEdetails & COE_COMPLETE_ACCESS != 0;
-            if !d.complete_access {
-                // SOEM reads the mapping with complete access wherever the SII claims it; many
-                // drives claim more than they do well, so it is the cell's choice.
-                self.s.slaves[i].CoEdetails &= !COE_COMPLETE_ACCESS;
-            } else if !sii_ca {
-                notes.push(format!(
-                    "slave {i} ({name}): complete access asked for, but its SII does not offer it: not used"
-                ));
-            }
-            for s in &d.startup {
-                self.sdo_write(i, s.index, s.sub, &s.bytes)?;
-                self.check_back(i, s.index, s.sub, &s.bytes)?;
-                tracing::info!(slave = i, "start-up SDO {:#06x}:{:02x} = {:02x?}, read back", s.index, s.sub, s.bytes);
-            }
-            let c = crate::coe::configure(self, i, &d.mapping, &required)?;
-            let layout = Layout::new(&c.reported, plan.mode).map_err(|error| BusError::Layout {
-                position: i,
-                name: name.clone(),
-                error,
-                refused: c.refused,
-            })?;
-            if let Some((index, sub, code)) = c.refused {
-                notes.push(format!(
-                    "slave {i} ({name}): keeps its own mapping ({} output, {} input bytes): it refused {index:#06x}:{sub:02x} with {code:#010x} ({})",
-                    layout.rx.bytes,
-                    layout.tx.bytes,
-                    ecat::abort::text(code)
-                ));
-            }
-            for e in &c.absent {
-                notes.push(format!(
-                    "slave {i} ({name}): has no {}, left out of its mapping",
-                    cia402::objects::describe(e.index)
-                ));
-            }
-            if layout.rx.mode.is_none() {
-                // The mode is not in its outputs: set it once.
-                let mode = [plan.mode as u8];
-                self.sdo_write(i, MODES_OF_OPERATION, 0, &mode)?;
-                self.check_back(i, MODES_OF_OPERATION, 0, &mode)?;
-            }
-            self.layouts[i] = Some(layout);
-        }
-        for note in &notes {
-            tracing::info!("{note}");
-        }
         let ctx = self.ctx();
         // SAFETY: the IO map is IOMAP bytes; SOEM maps no more than it is given room for (checked below).
         let size = unsafe { sys::ecx_config_map_group(ctx, self.s.iomap.as_mut_ptr() as *mut c_void, 0) } as usize;
@@ -384,7 +338,7 @@ impl Master {
             )));
         }
         for s in self.slaves() {
-            let Some(l) = self.layouts[s.position] else { continue };
+            let Some(l) = self.layout(s.position).copied() else { continue };
             if s.output_bytes != l.rx.bytes || s.input_bytes != l.tx.bytes {
                 return Err(BusError::Mapping {
                     position: s.position,
@@ -401,19 +355,18 @@ impl Master {
             if sys::ecx_configdc(ctx) == 0 {
                 return Err(BusError::NoDc);
             }
-            for i in (1..=n).filter(|i| self.layouts[*i].is_some()) {
+            for i in (1..=n).filter(|i| self.layout(*i).is_some()) {
                 // SYNC0 half a cycle after the frame, so outputs are in place when it fires.
                 sys::ecx_dcsync0(ctx, i as u16, 1, cycle_ns, (cycle_ns / 2) as i32);
             }
         }
         let g = &self.s.groups[0];
         self.expected_wkc = g.outputsWKC as i32 * 2 + g.inputsWKC as i32;
-        self.request_state(AlState::SafeOp, 2_000_000)?;
-        Ok(notes)
+        self.request_state(AlState::SafeOp, 2_000_000)
     }
 
     /// Reads (index, sub) back and refuses it unless it holds `bytes`.
-    fn check_back(&mut self, position: usize, index: u16, sub: u8, bytes: &[u8]) -> Result<(), BusError> {
+    pub fn check_back(&mut self, position: usize, index: u16, sub: u8, bytes: &[u8]) -> Result<(), BusError> {
         let read = self.sdo_read(position, index, sub)?;
         let mut w = [0u8; 4];
         w[..bytes.len()].copy_from_slice(bytes);

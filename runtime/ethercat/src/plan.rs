@@ -2,12 +2,14 @@
 //! position, what it must report itself to be, and for each drive the joint it moves, the PDO
 //! mapping ravs writes and the start-up SDOs.
 
-use crate::drives::AXES;
 use crate::error::BusError;
 use crate::master::SlaveInfo;
 use cia402::mapping::{Entry, Mapping, Pdo};
 use cia402::objects;
 use rt_config::{CellConfig, DriveModel, ObjectEntry, SlaveConfig, SlaveRole};
+
+/// Joints of the arm, each moved by one drive.
+pub const AXES: usize = 6;
 
 /// What a slave must report itself to be (a field not given is not checked).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -90,21 +92,66 @@ fn entry(key: &str, o: &ObjectEntry) -> Result<Entry, BusError> {
     Ok(Entry::new(o.index, o.sub, bits))
 }
 
+/// The device of a model's ESI file, if it names one.
+fn esi_device(key: &str, m: &DriveModel) -> Result<Option<(u32, esi::Device)>, BusError> {
+    let (Some(path), Some(name)) = (&m.esi, &m.esi_device) else { return Ok(None) };
+    let file = esi::load(path).map_err(|e| BusError::Config(format!("{key}.esi: {e}")))?;
+    let d = file.device(name).ok_or_else(|| {
+        let names: Vec<_> = file.devices.iter().map(|d| format!("{:?} ({:#010x})", d.type_name, d.product)).collect();
+        BusError::Config(format!(
+            "{key}.esi_device: {name:?} is not in {}: it holds {}",
+            path.display(),
+            names.join(", ")
+        ))
+    })?;
+    if !d.has_sync0() {
+        return Err(BusError::Config(format!(
+            "{key}.esi_device: {name:?} has no DC mode that activates SYNC0 in {}: a CSP/CSV drive here needs one",
+            path.display()
+        )));
+    }
+    Ok(Some((file.vendor, d.clone())))
+}
+
+/// The PDOs an ESI device assigns by default.
+fn esi_pdos(pdos: &[esi::Pdo]) -> Vec<Pdo> {
+    esi::Device::default_pdos(pdos)
+        .map(|p| Pdo {
+            index: p.index,
+            entries: p.entries.iter().map(|e| Entry::new(e.index, e.sub, e.bits)).collect(),
+        })
+        .collect()
+}
+
 /// The drive configuration a model gives joint `joint`; `key` names the model in messages.
-fn drive_plan(key: &str, m: &DriveModel, joint: usize) -> Result<DrivePlan, BusError> {
-    let standard = Mapping::standard();
-    let pdo = |field: &str, index: Option<u16>, list: &[ObjectEntry], default: &Pdo| -> Result<Pdo, BusError> {
-        let entries = if list.is_empty() {
-            default.entries.clone()
-        } else {
-            list.iter().enumerate().map(|(k, o)| entry(&format!("{key}.{field}[{k}]"), o)).collect::<Result<_, _>>()?
-        };
-        Ok(Pdo { index: index.unwrap_or(default.index), entries })
+/// What the model leaves out comes from its ESI device, else the standard mapping.
+fn drive_plan(key: &str, m: &DriveModel, joint: usize) -> Result<(DrivePlan, Identity), BusError> {
+    let from_esi = esi_device(key, m)?;
+    let defaults = match &from_esi {
+        Some((_, d)) => Mapping { rx: esi_pdos(&d.rx), tx: esi_pdos(&d.tx) },
+        None => Mapping::standard(),
     };
-    let mapping = Mapping {
-        rx: vec![pdo("rx", m.rx_pdo, &m.rx, &standard.rx[0])?],
-        tx: vec![pdo("tx", m.tx_pdo, &m.tx, &standard.tx[0])?],
+    let side = |field: &str, index: Option<u16>, list: &[ObjectEntry], default: &[Pdo]| -> Result<Vec<Pdo>, BusError> {
+        if list.is_empty() {
+            let mut d = default.to_vec();
+            if let (Some(i), Some(first)) = (index, d.first_mut()) {
+                first.index = i;
+            }
+            return Ok(d);
+        }
+        let entries =
+            list.iter().enumerate().map(|(k, o)| entry(&format!("{key}.{field}[{k}]"), o)).collect::<Result<_, _>>()?;
+        let base = if field == "rx" { cia402::objects::RXPDO } else { cia402::objects::TXPDO };
+        Ok(vec![Pdo { index: index.or(default.first().map(|p| p.index)).unwrap_or(base), entries }])
     };
+    let mapping =
+        Mapping { rx: side("rx", m.rx_pdo, &m.rx, &defaults.rx)?, tx: side("tx", m.tx_pdo, &m.tx, &defaults.tx)? };
+    let identity = Identity {
+        vendor: m.vendor.or(from_esi.as_ref().map(|(v, _)| *v)),
+        product: m.product.or(from_esi.as_ref().map(|(_, d)| d.product)),
+        revision: m.revision.or(from_esi.as_ref().map(|(_, d)| d.revision)),
+    };
+    let esi_ca = from_esi.as_ref().is_none_or(|(_, d)| d.coe.is_some_and(|c| c.complete_access));
     let startup = m
         .startup
         .iter()
@@ -114,7 +161,7 @@ fn drive_plan(key: &str, m: &DriveModel, joint: usize) -> Result<DrivePlan, BusE
             bytes: (s.value as u32).to_le_bytes()[..s.kind.bytes()].to_vec(),
         })
         .collect();
-    Ok(DrivePlan { joint, mapping, startup, complete_access: m.complete_access })
+    Ok((DrivePlan { joint, mapping, startup, complete_access: m.complete_access && esi_ca }, identity))
 }
 
 impl ChainPlan {
@@ -144,12 +191,13 @@ impl ChainPlan {
                     })?;
                     let m = b.model_of(s);
                     let key = s.model.as_ref().map_or("bus".to_string(), |n| format!("bus.models.{n}"));
+                    let (drive, model_id) = drive_plan(&key, &m, joint)?;
                     let id = Identity {
-                        vendor: s.vendor.or(m.vendor),
-                        product: s.product.or(m.product),
-                        revision: s.revision.or(m.revision),
+                        vendor: s.vendor.or(model_id.vendor),
+                        product: s.product.or(model_id.product),
+                        revision: s.revision.or(model_id.revision),
                     };
-                    (id, Some(drive_plan(&key, &m, joint)?))
+                    (id, Some(drive))
                 }
                 SlaveRole::Coupler | SlaveRole::Io => {
                     (Identity { vendor: s.vendor, product: s.product, revision: s.revision }, None)
@@ -256,5 +304,29 @@ mod tests {
         }
         let e = ChainPlan::from_cell(&cell(&all).unwrap()).unwrap_err().to_string();
         assert!(e.contains("bus.models.x.rx[1]: object 0x2001 is not a CiA 402 object ravs knows"), "{e}");
+    }
+
+    #[test]
+    fn a_model_takes_identity_and_default_pdos_from_an_esi_file() {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../esi/tests/data/ravs-mock.xml");
+        let with = |device: &str| {
+            let mut extra = format!("[bus.models.e]\nesi = \"{file}\"\nesi_device = \"{device}\"\n");
+            for j in 1..=6 {
+                extra += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"e\"\n");
+            }
+            ChainPlan::from_cell(&cell(&extra).unwrap())
+        };
+        let plan = with("RAVS-DRIVE-B").unwrap();
+        let s = &plan.slaves[0];
+        assert_eq!(
+            s.identity,
+            Identity { vendor: Some(0x0A55), product: Some(0x0040_2002), revision: Some(0x0002_0001) }
+        );
+        let rx: Vec<u16> = s.drive.as_ref().unwrap().mapping.rx[0].entries.iter().map(|e| e.index).collect();
+        assert_eq!(rx, [0x6040, 0x607A, 0x60FF, 0x6060], "the ESI's default RxPDO");
+        let e = with("RAVS-DIO8").unwrap_err().to_string();
+        assert!(e.contains("bus.models.e.esi_device: \"RAVS-DIO8\" has no DC mode that activates SYNC0"), "{e}");
+        let e = with("RAVS-X").unwrap_err().to_string();
+        assert!(e.contains("\"RAVS-X\" is not in") && e.contains("\"RAVS-DRIVE-FIXED\" (0x00402003)"), "{e}");
     }
 }

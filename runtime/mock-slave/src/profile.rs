@@ -2,8 +2,20 @@
 //! drives with other default mappings, a fixed mapping, missing optional objects; a coupler
 //! without a mailbox; a digital I/O terminal whose process data the SII describes.
 
-use crate::sii::Identity;
 use cia402::objects::*;
+
+/// Vendor, product, revision and serial number, as SII words 0x08-0x0F hold them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Identity {
+    /// Vendor ID.
+    pub vendor: u32,
+    /// Product code.
+    pub product: u32,
+    /// Revision number.
+    pub revision: u32,
+    /// Serial number.
+    pub serial: u32,
+}
 
 /// The vendor ID of every mock profile (not a registered vendor's).
 pub const VENDOR: u32 = 0x0000_0A55;

@@ -2,20 +2,7 @@
 //! mailbox layout, then the categories: strings, general, FMMU, SyncManager, PDOs).
 
 use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
-use crate::profile::Profile;
-
-/// Vendor, product, revision and serial number, as SII words 0x08-0x0F hold them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Identity {
-    /// Vendor ID.
-    pub vendor: u32,
-    /// Product code.
-    pub product: u32,
-    /// Revision number.
-    pub revision: u32,
-    /// Serial number.
-    pub serial: u32,
-}
+pub use crate::profile::{Identity, Profile};
 
 /// Category types (ETG.1000.6 table 19).
 mod category {
