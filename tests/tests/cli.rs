@@ -246,6 +246,9 @@ fn bench_vision_json_has_the_documented_shape() {
         );
     }
     assert!(list[1]["total"]["median_ms"].as_f64().unwrap() > 0.0);
+    // Which kernels ran, chosen at run time, and how detailed the frame was.
+    assert!(["avx-512", "avx2", "portable"].contains(&list[1]["simd"].as_str().unwrap()), "{}", list[1]);
+    assert!(list[1]["edge_pixels"].as_u64().unwrap() > 0, "{}", list[1]);
     let bad = ravs(&["bench", "vision", "--size", "64by48"]);
     assert!(!bad.status.success());
     assert!(text(&bad).1.contains("expected WxH"), "{:?}", text(&bad));
@@ -291,6 +294,28 @@ fn config_check_accepts_profiles_and_names_the_bad_key() {
     assert!(text(&o).1.contains("bad.toml: `bus.cycle_us` = 5: expected 125..=10000 µs"), "{:?}", text(&o));
     let o = ravs(&["config", "show", "ur5"]);
     assert!(!o.status.success() && text(&o).1.contains("no profile `ur5`"));
+    // The bus chain is checked too: an object ravs does not know needs its length, a model
+    // that names a missing ESI file is refused naming it.
+    let demo = rt_config::DEMO;
+    let mut chain = String::new();
+    for j in 1..=6 {
+        chain += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"x\"\n");
+    }
+    let unknown = d.join("unknown.toml");
+    let model = "[bus.models.x]\nvendor = 1\nproduct = 2\nrevision = 3\ntx = [\"0x6041\", \"0x6064\", \"0x2001\"]\n";
+    std::fs::write(&unknown, format!("{demo}\n{model}{chain}")).unwrap();
+    let o = ravs(&["config", "check", unknown.to_str().unwrap()]);
+    let err = text(&o).1;
+    assert!(
+        !o.status.success() && err.contains("bus.models.x.tx[2]: object 0x2001 is not a CiA 402 object ravs knows"),
+        "{err}"
+    );
+    let esi = d.join("esi.toml");
+    std::fs::write(&esi, format!("{demo}\n[bus.models.x]\nesi = \"missing.xml\"\nesi_device = \"D\"\n{chain}"))
+        .unwrap();
+    let o = ravs(&["config", "check", esi.to_str().unwrap()]);
+    let err = text(&o).1;
+    assert!(!o.status.success() && err.contains("bus.models.x.esi:") && err.contains("missing.xml"), "{err}");
 }
 
 #[test]

@@ -16,7 +16,9 @@ fn run(args: &[&str]) -> (i32, String) {
 fn bad_arguments_and_a_missing_interface_are_refused() {
     let (code, err) = run(&["--interface", "lo", "--slaves", "0"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--slaves 0 out of range 1..=64"), "{err}");
+    assert!(err.contains("--slaves 0: 0 slaves, out of range 1..=64"), "{err}");
+    let (code, err) = run(&["--interface", "lo", "--slaves", "drive,servo"]);
+    assert!(code == 2 && err.contains("unknown slave profile \"servo\": expected one of drive, drive-b"), "{err}");
     let (code, err) = run(&["--interface", "lo", "--drop", "1.5"]);
     assert!(code == 2 && err.contains("--drop and --delay-fraction must be in 0..=1"), "{err}");
     let (code, err) = run(&["--interface", "lo", "--wrong-identity", "7"]);

@@ -27,6 +27,8 @@ pub fn run(c: ConfigCommand) -> Result<ExitCode> {
         ConfigCommand::Check { file } => {
             let cfg = rt_config::load_or_demo(file.as_deref())?;
             let chain = cfg.robot.chain()?;
+            // The bus chain as bring-up will use it: objects resolved, ESI files read.
+            let plan = ethercat::plan::ChainPlan::from_cell(&cfg)?;
             let origin = file.map(|f| f.display().to_string()).unwrap_or_else(|| "built-in demo profile".into());
             println!("{origin}: valid");
             println!("  cell       {}", cfg.cell.name);
@@ -38,7 +40,13 @@ pub fn run(c: ConfigCommand) -> Result<ExitCode> {
             let home = kinematics::Joints::from_fn(|i, _| cfg.robot.home_deg[i].to_radians());
             let p = chain.forward(&home).translation.vector;
             println!("  robot      6 joints; camera at home: ({:.3}, {:.3}, {:.3}) m", p.x, p.y, p.z);
-            println!("  bus        {} every {} µs", cfg.bus.interface, cfg.bus.cycle_us);
+            let drives = plan.slaves.iter().filter(|s| s.drive.is_some()).count();
+            println!(
+                "  bus        {} every {} µs; {} slaves, {drives} drives",
+                cfg.bus.interface,
+                cfg.bus.cycle_us,
+                plan.slaves.len()
+            );
             Ok(ExitCode::SUCCESS)
         }
         ConfigCommand::Show { profile } => {
