@@ -223,6 +223,10 @@ pub struct SizeResult {
     pub equal: Option<bool>,
     /// Worker threads used (0 on the GPU).
     pub threads: usize,
+    /// The CPU kernels that ran: "avx-512", "avx2" or "portable" (chosen at run time).
+    pub simd: &'static str,
+    /// Edge pixels of the frame (how detailed it is).
+    pub edge_pixels: usize,
     /// Per-stage statistics (on the GPU: device time from timestamp queries, where the
     /// adapter has them; thresholds and chains are host time).
     pub stages: BTreeMap<String, Stat>,
@@ -312,6 +316,8 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
                 per_stage.entry(name).or_default().push(d);
             }
         }
+        // Counted on one more frame, outside the timed ones.
+        let edge_pixels = det.detect(Frame::Grey(view))?.edges.as_slice().iter().filter(|v| **v != 0).count();
         if let (_, _, failed @ 1..) = det.counts() {
             bail!(
                 "{failed} frames failed on the GPU ({}); the timings would mix devices",
@@ -342,6 +348,8 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
             device: device.clone(),
             equal,
             threads,
+            simd: vision::simd_level(),
+            edge_pixels,
             stages: per_stage.into_iter().map(|(k, v)| (k.to_string(), stat(v))).collect(),
             total: stat(totals),
         });
@@ -369,5 +377,8 @@ fn print_table(results: &[SizeResult]) {
         }
         println!(" {:>10.3} {:>10.3}", r.total.median_ms, r.total.p99_ms);
     }
-    println!("(median milliseconds per frame; p99 = 99th percentile; device: {})", first.device);
+    println!(
+        "(median milliseconds per frame; p99 = 99th percentile; device: {}; CPU kernels: {}; {} edge pixels)",
+        first.device, first.simd, first.edge_pixels
+    );
 }

@@ -1,4 +1,5 @@
-//! `ravs-vision`: the pipeline on the newest frame, in place in shared memory.
+//! `ravs-vision`: the pipeline on the newest frame, read in place in shared memory; the
+//! feature set it publishes is copied once into its sample.
 
 use crate::error::CellError;
 use ipc::clock::now_ns;
@@ -36,7 +37,8 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     };
     let mut detector = Detector::new(cell.vision.detector_params(), threads, device)?;
     detector.prepare(cell.camera.width, cell.camera.height);
-    // Boxed: 36 kB is better off the stack; filled in place every frame.
+    // Boxed: 36 kB is better off the stack. Filled every frame, then copied once into the
+    // shared-memory sample by `send_copy` (36 kB, a few µs a frame beside tens of ms of vision).
     let mut set = Box::new(FeatureSet::empty());
     ipc::systemd::ready("waiting for frames");
     tracing::info!(detector = %cell.vision.detector, threads, device = %detector.device(), "vision waiting for frames");

@@ -21,9 +21,29 @@ pub use crate::plan::AXES;
 pub enum Fault {
     /// The working counter was wrong for `cycles` cycles in a row; `slave` is the first one not
     /// answering in OP when that was checked (0 when all answered), `state` its AL status.
-    Bus { slave: usize, cycles: u32, wkc: i32, expected: i32, state: u16, al_code: u16 },
+    Bus {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// Cycles in a row.
+        cycles: u32,
+        /// Working counter received.
+        wkc: i32,
+        /// Working counter expected.
+        expected: i32,
+        /// AL state as read.
+        state: u16,
+        /// AL status code.
+        al_code: u16,
+    },
     /// A drive reported a fault for `cycles` cycles in a row.
-    Drive { slave: usize, code: u16, cycles: u32 },
+    Drive {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// Error code (0x603F).
+        code: u16,
+        /// Cycles in a row.
+        cycles: u32,
+    },
 }
 
 impl Fault {

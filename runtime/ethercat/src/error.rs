@@ -11,39 +11,125 @@ pub type Refusal = (u16, u8, u32);
 pub enum BusError {
     /// The interface could not be opened.
     #[error("cannot open EtherCAT interface {interface:?}: {why}")]
-    Open { interface: String, why: String },
+    Open {
+        /// The network interface.
+        interface: String,
+        /// Why it failed.
+        why: String,
+    },
     /// No slave answered.
     #[error("no EtherCAT slave answers on {interface:?} (cable, power, or the mock bus not up: `ravs bus up`)")]
-    NoSlaves { interface: String },
+    NoSlaves {
+        /// The network interface.
+        interface: String,
+    },
     /// Another number of slaves than the cell has.
     #[error("found {found} slaves on the bus, the cell configures {expected}")]
-    SlaveCount { found: usize, expected: usize },
+    SlaveCount {
+        /// The value found.
+        found: usize,
+        /// What was expected.
+        expected: usize,
+    },
     /// A slave is not the device the cell configures.
     #[error("slave {position} ({name}): {field} is {found:#010x}, the cell expects {expected:#010x}")]
-    Identity { position: usize, name: String, field: &'static str, found: u32, expected: u32 },
+    Identity {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// Its name (from its SII).
+        name: String,
+        /// Which identity field.
+        field: &'static str,
+        /// The value found.
+        found: u32,
+        /// What was expected.
+        expected: u32,
+    },
     /// A state transition did not complete.
     #[error("slave {position} ({name}) did not reach {target}: it is in {state}{}", al_code_text(*.code))]
-    State { position: usize, name: String, target: &'static str, state: String, code: u16 },
+    State {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// Its name (from its SII).
+        name: String,
+        /// The state asked for.
+        target: &'static str,
+        /// The state it is in.
+        state: String,
+        /// AL status code.
+        code: u16,
+    },
     /// The process data SOEM sized differs from the mapping the drive reported.
     #[error(
         "slave {position} ({name}): SOEM maps {outputs} output and {inputs} input bytes, the mapping it reports holds {want_outputs} and {want_inputs}"
     )]
-    Mapping { position: usize, name: String, outputs: usize, inputs: usize, want_outputs: usize, want_inputs: usize },
+    Mapping {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// Its name (from its SII).
+        name: String,
+        /// Output bytes SOEM mapped.
+        outputs: usize,
+        /// Input bytes SOEM mapped.
+        inputs: usize,
+        /// Output bytes of the reported mapping.
+        want_outputs: usize,
+        /// Input bytes of the reported mapping.
+        want_inputs: usize,
+    },
     /// A drive's mapping cannot run it.
     #[error("slave {position} ({name}): {error}{}", refused_text(.refused))]
-    Layout { position: usize, name: String, error: cia402::mapping::LayoutError, refused: Option<Refusal> },
+    Layout {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// Its name (from its SII).
+        name: String,
+        /// Why the mapping cannot run the drive.
+        error: cia402::mapping::LayoutError,
+        /// The mapping write the drive refused, if any.
+        refused: Option<Refusal>,
+    },
     /// A required object is not in the drive's object dictionary.
     #[error(
         "slave {position}: object {object} is required but the drive does not have it (abort code {abort:#010x}: {})",
         ecat::abort::text(*.abort)
     )]
-    NoObject { position: usize, object: cia402::mapping::Entry, abort: u32 },
+    NoObject {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// The object.
+        object: cia402::mapping::Entry,
+        /// SDO abort code.
+        abort: u32,
+    },
     /// A start-up SDO did not read back as written.
     #[error("slave {position}: start-up SDO {index:#06x}:{sub:02x} was written as {wrote:#x} but reads back {read:#x}")]
-    Startup { position: usize, index: u16, sub: u8, wrote: u32, read: u32 },
+    Startup {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// Object index.
+        index: u16,
+        /// Subindex.
+        sub: u8,
+        /// The value written.
+        wrote: u32,
+        /// The value read back.
+        read: u32,
+    },
     /// An SDO transfer failed.
     #[error("slave {position}: SDO {what} {index:#06x}:{sub:02x} failed{}", abort_text(*.abort))]
-    Sdo { position: usize, what: &'static str, index: u16, sub: u8, abort: Option<u32> },
+    Sdo {
+        /// Position of the slave on the bus, from 1.
+        position: usize,
+        /// Upload or download.
+        what: &'static str,
+        /// Object index.
+        index: u16,
+        /// Subindex.
+        sub: u8,
+        /// SDO abort code.
+        abort: Option<u32>,
+    },
     /// Distributed clocks could not be configured.
     #[error("no slave on the bus supports distributed clocks; the drives need SYNC0")]
     NoDc,

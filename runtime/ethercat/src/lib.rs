@@ -4,6 +4,8 @@
 //! jump, fault detection and the quick stop. [`plan`] is the chain the cell file describes,
 //! [`coe`] writes and reads back each drive's PDO mapping, whose layout the cycle uses.
 
+#![warn(missing_docs)]
+
 pub mod axes;
 pub mod coe;
 pub mod configure;

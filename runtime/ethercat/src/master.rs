@@ -585,15 +585,50 @@ impl Drop for Master {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum SoemError {
     /// An SDO transfer was aborted by the slave.
-    SdoAbort { slave: usize, index: u16, sub: u8, code: u32 },
+    SdoAbort {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// Object index.
+        index: u16,
+        /// Subindex.
+        sub: u8,
+        /// The code (abort code, or emergency error code).
+        code: u32,
+    },
     /// An emergency message from the slave.
-    Emergency { slave: usize, code: u16, register: u8 },
+    Emergency {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// The code (abort code, or emergency error code).
+        code: u16,
+        /// The error register (0x1001).
+        register: u8,
+    },
     /// A mailbox error.
-    Mailbox { slave: usize, detail: u16 },
+    Mailbox {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// The mailbox error detail.
+        detail: u16,
+    },
     /// A malformed or unexpected mailbox packet.
-    Packet { slave: usize, index: u16, sub: u8, code: u16 },
+    Packet {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// Object index.
+        index: u16,
+        /// Subindex.
+        sub: u8,
+        /// The code (abort code, or emergency error code).
+        code: u16,
+    },
     /// Another kind of error.
-    Other { slave: usize, kind: u32 },
+    Other {
+        /// The slave, from 1 (0 when none is known).
+        slave: usize,
+        /// SOEM's error type.
+        kind: u32,
+    },
 }
 
 impl std::fmt::Display for SoemError {

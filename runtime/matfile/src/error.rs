@@ -13,17 +13,48 @@ pub enum MatError {
     NotMat(&'static str),
     /// An element runs past the end of its container.
     #[error("at byte {offset}: element of {needed} bytes runs past the end ({available} bytes left)")]
-    Truncated { offset: usize, needed: usize, available: usize },
+    Truncated {
+        /// Byte offset in the file.
+        offset: usize,
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes there are.
+        available: usize,
+    },
     /// A data type the format does not define, or one not allowed here.
     #[error("at byte {offset}: unexpected data type {found} ({context})")]
-    BadType { offset: usize, found: u32, context: &'static str },
+    BadType {
+        /// Byte offset in the file.
+        offset: usize,
+        /// What was found.
+        found: u32,
+        /// Where in the file.
+        context: &'static str,
+    },
     /// An array class this reader does not support.
     #[error("at byte {offset}: array class {class} ({name}) is not supported")]
-    Unsupported { offset: usize, class: u8, name: &'static str },
+    Unsupported {
+        /// Byte offset in the file.
+        offset: usize,
+        /// The MAT-file class.
+        class: u8,
+        /// The class name.
+        name: &'static str,
+    },
     /// A compressed element could not be inflated.
     #[error("at byte {offset}: cannot decompress: {reason}")]
-    Decompress { offset: usize, reason: String },
+    Decompress {
+        /// Byte offset in the file.
+        offset: usize,
+        /// Why it failed.
+        reason: String,
+    },
     /// Fields of an array disagree with each other.
     #[error("at byte {offset}: {what}")]
-    Malformed { offset: usize, what: String },
+    Malformed {
+        /// Byte offset in the file.
+        offset: usize,
+        /// What it concerns.
+        what: String,
+    },
 }

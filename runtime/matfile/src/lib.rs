@@ -4,6 +4,8 @@
 //! Every error names the byte offset and what was found there against what was expected, and
 //! no input, however malformed, makes the reader panic or allocate without bound.
 
+#![warn(missing_docs)]
+
 mod error;
 mod reader;
 mod value;

@@ -124,9 +124,19 @@ pub enum Value {
     /// Numeric or logical array.
     Numeric(NumericArray),
     /// Character array (as text; rows of a 2-D char array are concatenated column-major).
-    Char { dims: Vec<usize>, text: String },
+    Char {
+        /// Dimensions.
+        dims: Vec<usize>,
+        /// The characters.
+        text: String,
+    },
     /// Cell array, column-major.
-    Cell { dims: Vec<usize>, items: Vec<Value> },
+    Cell {
+        /// Dimensions.
+        dims: Vec<usize>,
+        /// The cells, column-major.
+        items: Vec<Value>,
+    },
     /// Struct array.
     Struct(StructArray),
 }

@@ -1,4 +1,4 @@
-//! The mock bus on this machine: a network namespace holding one end of a veth pair with the
+//! The mock bus on the local host: a network namespace holding one end of a veth pair with the
 //! mock slaves behind it, and the other end in the host namespace for the master, as a real
 //! NIC would be. Needs CAP_NET_ADMIN (namespaces, links) and CAP_NET_RAW (raw sockets).
 
@@ -17,19 +17,39 @@ pub enum BusSetupError {
     #[error(
         "{what} needs CAP_NET_ADMIN and CAP_NET_RAW: run as root (e.g. `sudo ravs bus up`) or grant them (`setcap cap_net_admin,cap_net_raw+ep`)"
     )]
-    Privilege { what: String },
+    Privilege {
+        /// What needed it.
+        what: String,
+    },
     /// A command failed.
     #[error("`{command}` failed: {stderr}")]
-    Command { command: String, stderr: String },
+    Command {
+        /// The command line.
+        command: String,
+        /// What it wrote to stderr.
+        stderr: String,
+    },
     /// The bus exists already.
     #[error("bus {0:?} is already up (`ravs bus down --name {0}` first)")]
     Exists(String),
     /// The mock did not come up.
     #[error("the mock slaves did not answer on {socket} within {seconds} s (log: {log})")]
-    NoAnswer { socket: PathBuf, seconds: u64, log: PathBuf },
+    NoAnswer {
+        /// The control socket.
+        socket: PathBuf,
+        /// Seconds waited.
+        seconds: u64,
+        /// The mock's log file.
+        log: PathBuf,
+    },
     /// File or process trouble.
     #[error("{what}: {source}")]
-    Io { what: String, source: std::io::Error },
+    Io {
+        /// What needed it.
+        what: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
 }
 
 /// Names of one bus.

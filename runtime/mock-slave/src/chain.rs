@@ -19,25 +19,49 @@ pub enum FrameError {
     HeaderType(u8),
     /// A datagram runs past the end of the frame.
     #[error("datagram {index} at byte {offset} needs {needed} bytes, the frame has {have}")]
-    Truncated { index: usize, offset: usize, needed: usize, have: usize },
+    Truncated {
+        /// Datagram number in the frame.
+        index: usize,
+        /// Its byte offset in the frame.
+        offset: usize,
+        /// Bytes it needs.
+        needed: usize,
+        /// Bytes there are.
+        have: usize,
+    },
 }
 
 /// Datagram commands.
 pub mod cmd {
+    /// No operation.
     pub const NOP: u8 = 0;
+    /// Auto-increment physical read.
     pub const APRD: u8 = 1;
+    /// Auto-increment physical write.
     pub const APWR: u8 = 2;
+    /// Auto-increment physical read-write.
     pub const APRW: u8 = 3;
+    /// Configured-address physical read.
     pub const FPRD: u8 = 4;
+    /// Configured-address physical write.
     pub const FPWR: u8 = 5;
+    /// Configured-address physical read-write.
     pub const FPRW: u8 = 6;
+    /// Broadcast read.
     pub const BRD: u8 = 7;
+    /// Broadcast write.
     pub const BWR: u8 = 8;
+    /// Broadcast read-write.
     pub const BRW: u8 = 9;
+    /// Logical read.
     pub const LRD: u8 = 10;
+    /// Logical write.
     pub const LWR: u8 = 11;
+    /// Logical read-write.
     pub const LRW: u8 = 12;
+    /// Auto-increment read, multiple write.
     pub const ARMW: u8 = 13;
+    /// Configured-address read, multiple write.
     pub const FRMW: u8 = 14;
 }
 

@@ -12,7 +12,12 @@ pub enum Command {
     /// Delay this fraction of frames by this many µs.
     Delay(f64, u64),
     /// Let the next M frames through, then lose the N after them: `lose N after M`.
-    Lose { count: u64, after: u64 },
+    Lose {
+        /// Frames to lose.
+        count: u64,
+        /// Frames to let through first.
+        after: u64,
+    },
     /// Stop reading frames for this many ms, as a stalled host would: they queue meanwhile.
     Stall(u64),
     /// Pull the cable in front of slave N: it and every slave after it stop answering.

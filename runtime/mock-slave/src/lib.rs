@@ -2,6 +2,8 @@
 //! drives, one per joint) that answers real EtherCAT frames on a raw socket, so that the tests
 //! exercise SOEM itself. Faults can be injected from the command line or a control socket.
 
+#![warn(missing_docs)]
+
 pub mod bus;
 pub mod chain;
 pub mod coe;
@@ -67,10 +69,20 @@ pub struct MockConfig {
 pub enum MockError {
     /// The raw socket could not be opened or used.
     #[error("interface {interface}: {source}")]
-    Socket { interface: String, source: std::io::Error },
+    Socket {
+        /// The network interface.
+        interface: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
     /// The control socket could not be created.
     #[error("control socket {path}: {source}")]
-    Control { path: PathBuf, source: std::io::Error },
+    Control {
+        /// The path.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
 }
 
 /// Counts of what the mock did.

@@ -47,7 +47,7 @@ pub(crate) fn ring_stride(width: usize) -> usize {
 /// Blocks of 32 columns over columns 1 ..= w - 2 of a row `w` wide (the 3x3 kernels' interior):
 /// the end of the whole blocks from column 1, and the start of one more ending at column
 /// w - 2 where they fall short of it (it overlaps the one before).
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 pub(crate) fn blocks_to_edge(w: usize) -> (usize, Option<usize>) {
     let end = 1 + w.saturating_sub(2) / 32 * 32;
     (end, (end > 1 && end < w - 1).then(|| w - 33))

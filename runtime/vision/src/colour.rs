@@ -207,10 +207,13 @@ const LAB_BLOCK: usize = 64;
 pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
     let lin = &*LINEAR;
     fill_planes(src, out, |y, l, a, b| {
-        #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+        #[cfg(target_arch = "x86_64")]
         if crate::avx512() {
             // SAFETY: the CPU has AVX-512 F and BW (checked just above).
             return unsafe { lab_row_512(lin, src.row(y), l, a, b) };
+        } else if crate::avx2() {
+            // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+            return unsafe { lab_row_256(lin, src.row(y), l, a, b) };
         }
         lab_row(lin, src.row(y), l, a, b)
     });
@@ -218,9 +221,16 @@ pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
 
 /// [`lab_row`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
 /// width, so the bytes are the same.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn lab_row_512(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
+    lab_row(lin, px, l, a, b)
+}
+
+/// [`lab_row`] in 8-lane vectors (AVX2), the same bytes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn lab_row_256(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
     lab_row(lin, px, l, a, b)
 }
 

@@ -9,7 +9,7 @@ use crate::gaussian::{BlurScratch, GaussianKernel, gaussian_blur_into};
 use crate::gradient::{GradientOperator, GradientScratch, Gradients, Norm, colour_gradients_into};
 use crate::harris::{Candidate, Corner, CornerParams, CornerScratch, Response, corners_into, warm_scratch, window};
 use crate::hysteresis::{EdgeList, drop_small_components, hysteresis_into};
-use crate::image::{Frame, GreyView, Plane};
+use crate::image::{Frame, GreyView, Plane, RgbView};
 use crate::nms::suppress_into;
 use crate::otsu::{BIN_SHIFT, Histogram};
 use crate::thresholds::{ThresholdInputs, ThresholdMode, Thresholds, choose};
@@ -277,7 +277,7 @@ impl EdgeDetector {
         let t0 = Instant::now();
         let mut times = StageTimes::default();
         let params = self.params;
-        let (kernel, win) = (&self.kernel, &self.window);
+        let (kernel, win, prune_tiles) = (&self.kernel, &self.window, self.prune_tiles);
         let ws = &mut self.ws;
         let bands = ws.bands.expect("prepared");
         let thresholds = self.pool.install(|| {
@@ -285,137 +285,21 @@ impl EdgeDetector {
                 (Frame::Rgb(v), Some(cw)) => Some((v, cw)),
                 _ => None,
             };
-            let mut t = Instant::now();
-            // One span per stage (trace level; a few ns each when nobody listens).
-            let mut span = Some(tracing::trace_span!("stage", name = "grey").entered());
-            let mut lap = |slot: &mut Duration, next: Option<&'static str>| {
-                let now = Instant::now();
-                *slot = now - t;
-                t = now;
-                span = None;
-                span = next.map(|name| tracing::trace_span!("stage", name).entered());
-            };
-            let adaptive = matches!(params.thresholds, ThresholdMode::Adaptive { .. });
-            if let Some((v, cw)) = colour {
-                match params.colour {
-                    Colour::Lab { .. } => rgb_to_lab(&v, &mut ws.channels),
-                    _ => split_channels(&v, &mut ws.channels),
-                }
-                lap(&mut times.grey, Some("gaussian"));
-                for (c, s) in ws.channels.iter().zip(ws.smooth_rgb.iter_mut()) {
-                    gaussian_blur_into(&GreyView::new(c.as_slice(), w, h, w)?, kernel, &bands, &mut ws.blur, s);
-                }
-                lap(&mut times.gaussian, Some("gradient"));
-                let [r, g, b] = &ws.smooth_rgb;
-                colour_gradients_into([r, g, b], cw, &bands, &mut ws.colour, &mut ws.grad);
-                if adaptive {
-                    histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
-                }
-                lap(&mut times.gradient, Some("nms"));
-                suppress_into(&ws.grad, &bands, &mut ws.band_hists, &mut ws.nms, &mut ws.survivors);
-                lap(&mut times.nms, Some("thresholds"));
-            } else {
-                let grey = match frame {
-                    Frame::Grey(v) => v,
-                    Frame::Rgb(v) => {
-                        rgb_to_grey(&v, &mut ws.grey);
-                        GreyView::new(ws.grey.as_slice(), w, h, w)?
-                    }
-                };
-                lap(&mut times.grey, Some("gaussian"));
-                let grey_otsu = params.thresholds == ThresholdMode::Otsu3Grey;
-                smooth_gradients_suppress_into(
-                    &grey,
-                    kernel,
-                    params.operator,
-                    params.norm,
-                    grey_otsu,
-                    &bands,
-                    &mut ws.fused,
-                    &mut ws.grad,
-                    &mut ws.nms,
-                    &mut ws.segments,
-                );
-                // One fused pass (its span is "gaussian"): its wall time is split between the
-                // three stages as the bands' own time was.
-                let mut wall = Duration::ZERO;
-                lap(&mut wall, Some("gradient"));
-                let fused = &ws.fused[..bands.count];
-                let total =
-                    |part: fn(&FusedScratch) -> Duration| fused.iter().map(part).sum::<Duration>().as_secs_f64();
-                let (blur, grad, nms) = (total(|s| s.time.blur), total(|s| s.time.gradient), total(|s| s.time.nms));
-                let share = |part: f64| wall.mul_f64(part / (blur + grad + nms).max(1e-12));
-                (times.gaussian, times.gradient) = (share(blur), share(grad));
-                times.nms = wall.saturating_sub(times.gaussian + times.gradient);
-                ws.survivors.set_sum_of(fused.iter().map(|s| &s.survivors));
-                if grey_otsu {
-                    ws.grey_total.set_sum_of(fused.iter().map(|s| &s.grey));
-                }
-                if adaptive {
-                    histogram_into(&ws.grad.mag, &bands, &mut ws.band_hists, &mut ws.all);
-                }
-                let mut rest = Duration::ZERO;
-                lap(&mut rest, Some("thresholds"));
-                times.gradient += rest;
+            let mut laps = Laps::start("grey");
+            match colour {
+                Some((v, cw)) => colour_front(ws, &params, kernel, &bands, v, cw, &mut times, &mut laps)?,
+                None => grey_front(ws, &params, kernel, &bands, frame, &mut times, &mut laps)?,
             }
             let th = choose(
                 params.thresholds,
                 ThresholdInputs { all: &ws.all, survivors: &ws.survivors, grey: &ws.grey_total },
             );
-            lap(&mut times.thresholds, None);
-            // The edges (hysteresis, then chains) and the corners need nothing of each other:
-            // they run side by side, so the other threads detect corners while chains are
-            // traced, which is serial (each stage's time is its own wall time; they overlap).
-            let timed = |name: &'static str, stage: &mut dyn FnMut()| {
-                let _span = tracing::trace_span!("stage", name).entered();
-                let start = Instant::now();
-                stage();
-                start.elapsed()
-            };
+            laps.lap(&mut times.thresholds, None);
             // The fused grey pass made the magnitudes' segment maxima; the colour path did not.
-            let segments = colour.is_none().then_some(&ws.segments);
-            let (nms, list, edges, grad, points, chains) =
-                (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
-            let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
+            let fused = colour.is_none();
             // Sobel magnitudes bound the gradients Harris uses; Kirsch's do not.
-            let exact_bounds = params.operator == GradientOperator::Sobel && self.prune_tiles;
-            // Corners, the longer side, start at once on this thread; the edges wait for the
-            // other thread to take them.
-            (times.corners, (times.hysteresis, times.chains)) = rayon::join(
-                || {
-                    timed("corners", &mut || {
-                        corners_into(
-                            grad,
-                            &params.corners,
-                            win,
-                            exact_bounds,
-                            segments,
-                            &bands,
-                            corner,
-                            resp,
-                            corners,
-                            merged,
-                        )
-                    })
-                },
-                || {
-                    let hysteresis = timed("hysteresis", &mut || {
-                        hysteresis_into(nms, th, segments, &bands, list, edges);
-                        if params.min_component > 1 {
-                            drop_small_components(edges, params.min_component, list.scratch());
-                        }
-                    });
-                    let chains = timed("chains", &mut || {
-                        if params.chains {
-                            trace_into(edges, list.sorted(), grad, points, chains);
-                        } else {
-                            points.clear();
-                            chains.clear();
-                        }
-                    });
-                    (hysteresis, chains)
-                },
-            );
+            let exact_bounds = params.operator == GradientOperator::Sobel && prune_tiles;
+            edges_and_corners(ws, &params, win, th, fused, exact_bounds, &bands, &mut times);
             Ok::<_, VisionError>(th)
         })?;
         times.total = t0.elapsed();
@@ -452,6 +336,170 @@ fn histogram_into(s: &Plane<u16>, bands: &Bands, hists: &mut [Histogram], total:
         }
     });
     total.set_sum(&hists[..bands.count]);
+}
+
+/// Stage laps: each one's wall time, and a trace span per stage (a few ns each when nobody
+/// listens).
+struct Laps {
+    t: Instant,
+    span: Option<tracing::span::EnteredSpan>,
+}
+
+impl Laps {
+    fn start(first: &'static str) -> Self {
+        Self { t: Instant::now(), span: Some(tracing::trace_span!("stage", name = first).entered()) }
+    }
+
+    /// Ends the running stage into `slot` and starts `next`.
+    fn lap(&mut self, slot: &mut Duration, next: Option<&'static str>) {
+        let now = Instant::now();
+        *slot = now - self.t;
+        self.t = now;
+        self.span = None;
+        self.span = next.map(|name| tracing::trace_span!("stage", name).entered());
+    }
+}
+
+/// The colour front end: CIELAB or the RGB channels, each smoothed, Di Zenzo's gradient, the
+/// histogram where the thresholds adapt, non-maximum suppression.
+#[allow(clippy::too_many_arguments)]
+fn colour_front(
+    ws: &mut Workspace,
+    params: &DetectorParams,
+    kernel: &GaussianKernel,
+    bands: &Bands,
+    v: RgbView<'_>,
+    cw: ChannelWeights,
+    times: &mut StageTimes,
+    laps: &mut Laps,
+) -> Result<(), VisionError> {
+    let (w, h) = (v.width(), v.height());
+    match params.colour {
+        Colour::Lab { .. } => rgb_to_lab(&v, &mut ws.channels),
+        _ => split_channels(&v, &mut ws.channels),
+    }
+    laps.lap(&mut times.grey, Some("gaussian"));
+    for (c, s) in ws.channels.iter().zip(ws.smooth_rgb.iter_mut()) {
+        gaussian_blur_into(&GreyView::new(c.as_slice(), w, h, w)?, kernel, bands, &mut ws.blur, s);
+    }
+    laps.lap(&mut times.gaussian, Some("gradient"));
+    let [r, g, b] = &ws.smooth_rgb;
+    colour_gradients_into([r, g, b], cw, bands, &mut ws.colour, &mut ws.grad);
+    if matches!(params.thresholds, ThresholdMode::Adaptive { .. }) {
+        histogram_into(&ws.grad.mag, bands, &mut ws.band_hists, &mut ws.all);
+    }
+    laps.lap(&mut times.gradient, Some("nms"));
+    suppress_into(&ws.grad, bands, &mut ws.band_hists, &mut ws.nms, &mut ws.survivors);
+    laps.lap(&mut times.nms, Some("thresholds"));
+    Ok(())
+}
+
+/// The grey front end: grey levels, then one fused pass of smoothing, gradient and
+/// suppression (its wall time split between the three stages as the bands' own time was), the
+/// survivors' (and grey levels') histograms, the magnitudes' where the thresholds adapt.
+fn grey_front(
+    ws: &mut Workspace,
+    params: &DetectorParams,
+    kernel: &GaussianKernel,
+    bands: &Bands,
+    frame: Frame<'_>,
+    times: &mut StageTimes,
+    laps: &mut Laps,
+) -> Result<(), VisionError> {
+    let (w, h) = frame.size();
+    let grey = match frame {
+        Frame::Grey(v) => v,
+        Frame::Rgb(v) => {
+            rgb_to_grey(&v, &mut ws.grey);
+            GreyView::new(ws.grey.as_slice(), w, h, w)?
+        }
+    };
+    laps.lap(&mut times.grey, Some("gaussian"));
+    let grey_otsu = params.thresholds == ThresholdMode::Otsu3Grey;
+    smooth_gradients_suppress_into(
+        &grey,
+        kernel,
+        params.operator,
+        params.norm,
+        grey_otsu,
+        bands,
+        &mut ws.fused,
+        &mut ws.grad,
+        &mut ws.nms,
+        &mut ws.segments,
+    );
+    let mut wall = Duration::ZERO;
+    laps.lap(&mut wall, Some("gradient"));
+    let fused = &ws.fused[..bands.count];
+    let total = |part: fn(&FusedScratch) -> Duration| fused.iter().map(part).sum::<Duration>().as_secs_f64();
+    let (blur, grad, nms) = (total(|s| s.time.blur), total(|s| s.time.gradient), total(|s| s.time.nms));
+    let share = |part: f64| wall.mul_f64(part / (blur + grad + nms).max(1e-12));
+    (times.gaussian, times.gradient) = (share(blur), share(grad));
+    times.nms = wall.saturating_sub(times.gaussian + times.gradient);
+    ws.survivors.set_sum_of(fused.iter().map(|s| &s.survivors));
+    if grey_otsu {
+        ws.grey_total.set_sum_of(fused.iter().map(|s| &s.grey));
+    }
+    if matches!(params.thresholds, ThresholdMode::Adaptive { .. }) {
+        histogram_into(&ws.grad.mag, bands, &mut ws.band_hists, &mut ws.all);
+    }
+    let mut rest = Duration::ZERO;
+    laps.lap(&mut rest, Some("thresholds"));
+    times.gradient += rest;
+    Ok(())
+}
+
+/// The edges (hysteresis, then chains) and the corners, side by side: they need nothing of
+/// each other, so the other threads detect corners while chains are traced, which is serial
+/// (each stage's time is its own wall time; they overlap). `fused`: the grey pass made the
+/// magnitudes' segment maxima.
+#[allow(clippy::too_many_arguments)]
+fn edges_and_corners(
+    ws: &mut Workspace,
+    params: &DetectorParams,
+    win: &[f32],
+    th: Thresholds,
+    fused: bool,
+    exact_bounds: bool,
+    bands: &Bands,
+    times: &mut StageTimes,
+) {
+    let timed = |name: &'static str, stage: &mut dyn FnMut()| {
+        let _span = tracing::trace_span!("stage", name).entered();
+        let start = Instant::now();
+        stage();
+        start.elapsed()
+    };
+    let segments = fused.then_some(&ws.segments);
+    let (nms, list, edges, grad, points, chains) =
+        (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains);
+    let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
+    // Corners, the longer side, start at once on this thread; the edges wait for the other
+    // thread to take them.
+    (times.corners, (times.hysteresis, times.chains)) = rayon::join(
+        || {
+            timed("corners", &mut || {
+                corners_into(grad, &params.corners, win, exact_bounds, segments, bands, corner, resp, corners, merged)
+            })
+        },
+        || {
+            let hysteresis = timed("hysteresis", &mut || {
+                hysteresis_into(nms, th, segments, bands, list, edges);
+                if params.min_component > 1 {
+                    drop_small_components(edges, params.min_component, list.scratch());
+                }
+            });
+            let chains = timed("chains", &mut || {
+                if params.chains {
+                    trace_into(edges, list.sorted(), grad, points, chains);
+                } else {
+                    points.clear();
+                    chains.clear();
+                }
+            });
+            (hysteresis, chains)
+        },
+    );
 }
 
 #[cfg(test)]

@@ -7,19 +7,56 @@ use thiserror::Error;
 pub enum VisionError {
     /// The frame is smaller or larger than the pipeline supports.
     #[error("image size {width}x{height} is out of range: each side must be {min}..={max} pixels")]
-    SizeOutOfRange { width: usize, height: usize, min: usize, max: usize },
+    SizeOutOfRange {
+        /// Width, pixels.
+        width: usize,
+        /// Height, pixels.
+        height: usize,
+        /// Smallest allowed.
+        min: usize,
+        /// Largest allowed.
+        max: usize,
+    },
     /// The row stride is smaller than one row of pixels.
     #[error("row stride {stride} bytes is smaller than a row of {row_bytes} bytes")]
-    StrideTooSmall { stride: usize, row_bytes: usize },
+    StrideTooSmall {
+        /// Row stride, bytes.
+        stride: usize,
+        /// Bytes of one row.
+        row_bytes: usize,
+    },
     /// The pixel buffer is shorter than width, height and stride require.
     #[error("pixel buffer holds {len} bytes, but {width}x{height} at stride {stride} needs {needed}")]
-    BufferTooSmall { len: usize, needed: usize, width: usize, height: usize, stride: usize },
+    BufferTooSmall {
+        /// Bytes given.
+        len: usize,
+        /// Bytes needed.
+        needed: usize,
+        /// Width, pixels.
+        width: usize,
+        /// Height, pixels.
+        height: usize,
+        /// Row stride, bytes.
+        stride: usize,
+    },
     /// A parameter is outside its allowed range.
     #[error("parameter `{name}` = {value} is invalid: expected {expected}")]
-    InvalidParameter { name: &'static str, value: String, expected: &'static str },
+    InvalidParameter {
+        /// The parameter.
+        name: &'static str,
+        /// The value given.
+        value: String,
+        /// The range allowed.
+        expected: &'static str,
+    },
     /// The worker thread pool could not be created.
     #[error("cannot start {threads} worker threads: {reason}")]
-    ThreadPool { threads: usize, reason: String },
+    ThreadPool {
+        /// Threads asked for.
+        threads: usize,
+        /// Why it failed.
+        reason: String,
+    },
 }
 
 /// Builds an [`VisionError::InvalidParameter`].

@@ -252,8 +252,30 @@ pub(crate) fn smooth_gradients_suppress_into(
         };
         // Two smoothed rows beyond the band at each end (where the frame has them): the
         // gradient row beyond it needs its neighbours.
-        blur_rows(src, k, rows.start.saturating_sub(2)..(rows.end + 2).min(h), blur, &mut sink);
+        let span = rows.start.saturating_sub(2)..(rows.end + 2).min(h);
+        #[cfg(target_arch = "x86_64")]
+        if crate::avx2() {
+            // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+            unsafe { blur_rows_avx2(src, k, span, blur, &mut sink) };
+        } else {
+            blur_rows(src, k, span, blur, &mut sink);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        blur_rows(src, k, span, blur, &mut sink);
         let (gradient, nms) = (sink.gradient_time, sink.nms_time);
         *time = StageSplit { blur: t.elapsed().saturating_sub(gradient + nms), gradient, nms };
     });
+}
+/// The band's smoothing, gradient and suppression ([`blur_rows`] into the [`Sink`]) with AVX2
+/// enabled, so that the row work between the kernels vectorises 32 bytes wide.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn blur_rows_avx2(
+    src: &GreyView<'_>,
+    k: &GaussianKernel,
+    rows: std::ops::Range<usize>,
+    s: &mut crate::gaussian::BlurScratch,
+    sink: &mut Sink<'_>,
+) {
+    blur_rows(src, k, rows, s, sink)
 }

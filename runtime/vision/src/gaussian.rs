@@ -5,7 +5,7 @@
 //! 1/16 grey level ([`crate::SUBLEVELS`]). Borders replicate the edge pixel. Integer arithmetic
 //! makes the result independent of the order of additions, hence of threads and devices.
 
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 use crate::avx512;
 use crate::bands::{Bands, MAX_TAPS, clamp_row, ring_stride};
 use crate::error::{VisionError, invalid};
@@ -86,9 +86,21 @@ impl BlurScratch {
 }
 
 /// Horizontal pass of one row into the ring row `out` (biased, [`BIAS`]), as [`blur_row`]
-/// computes it.
-#[cfg(target_feature = "avx2")]
-fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
+/// computes it: in AVX2 where the CPU has it (chosen at run time), else portable. `scratch`
+/// holds a row widened by the kernel's radius each side; `ahead` is the next row, prefetched.
+fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], scratch: &mut [u16], out: &mut [u16]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+        return unsafe { horizontal_avx2(src, ahead, w, scratch, out) };
+    }
+    horizontal_portable(src, w, scratch, out)
+}
+
+/// [`horizontal`] in AVX2 (AVX-512 where the CPU has it).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
     use std::arch::x86_64::*;
     let n = src.len();
     let r = w.len() / 2;
@@ -102,15 +114,14 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [
     // line per line widened (a hint: it changes no result).
     for (i, (d, s)) in wide[r..r + n].chunks_mut(64).zip(src.chunks(64)).enumerate() {
         if let Some(line) = ahead.get(i * 64) {
-            // SAFETY: a prefetch reads nothing and never faults; the address is in `ahead`.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>((line as *const u8).cast()) };
+            // A prefetch reads nothing and never faults; the address is in `ahead`.
+            _mm_prefetch::<_MM_HINT_T0>((line as *const u8).cast());
         }
         for (d, &v) in d.iter_mut().zip(s) {
             *d = v as u16;
         }
     }
     let wide = &*wide;
-    #[cfg(target_feature = "fma")]
     if n >= 32 && avx512() {
         // SAFETY: the CPU has AVX-512BW (checked at run time).
         return unsafe { horizontal_512(wide, w, out) };
@@ -124,7 +135,7 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [
     // Blocks of 16 outputs, the last one overlapping the one before (same values) rather than
     // a scalar tail.
     let last = n - 16;
-    // SAFETY: (all of the block below) AVX2 is enabled at compile time (the cfg). Output x is
+    // SAFETY: (all of the block below) this function enables AVX2 and FMA (its caller checked the CPU). Output x is
     // wide[x + r] filtered, its taps wide[x..=x + 2r]: for x0 <= n - 16 every load of 16 lanes
     // from x0 + t (t <= 2r) ends by n + 2r = wide.len(), every store of 8 by n = out.len().
     unsafe {
@@ -146,8 +157,8 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [
 
 /// [`horizontal`]'s blocks with AVX-512: 32 outputs each, from the widened row `wide`
 /// (`out.len()` >= 32).
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [u16]) {
     use std::arch::x86_64::*;
     let n = out.len();
@@ -172,8 +183,7 @@ fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [u16]) {
 }
 
 /// Horizontal pass of one row into the ring row `out`, biased (portable form).
-#[cfg(not(target_feature = "avx2"))]
-fn horizontal(src: &[u8], _ahead: &[u8], w: &[u16], row: &mut [u16], out: &mut [u16]) {
+fn horizontal_portable(src: &[u8], w: &[u16], row: &mut [u16], out: &mut [u16]) {
     let row = &mut row[..src.len()];
     blur_row(src, w, row);
     for (d, &v) in out.iter_mut().zip(row.iter()) {
@@ -183,7 +193,6 @@ fn horizontal(src: &[u8], _ahead: &[u8], w: &[u16], row: &mut [u16], out: &mut [
 
 /// Horizontal pass of one row: `out[x] = Σ w[k] src[clamp(x + k - r)]`, at most 255·256.
 // Inlined into the band loop it vectorises worse: 2.4x slower at 4096x2160 (measured).
-#[cfg_attr(target_feature = "avx2", allow(dead_code))]
 #[inline(never)]
 fn blur_row(src: &[u8], w: &[u16], out: &mut [u16]) {
     let n = src.len();
@@ -223,11 +232,10 @@ pub(crate) const GROUP: usize = 8;
 
 /// Output rows of one AVX2 sweep: 4 rows of two-vector accumulators fill most of its 16
 /// registers.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 const GROUP_256: usize = 4;
 
 /// Columns of one AVX2 vertical-pass block: one vector of 16-bit values per ring row.
-#[cfg_attr(not(all(target_feature = "avx2", target_feature = "fma")), allow(dead_code))]
 const VBLOCK: usize = 16;
 
 /// 256·256 = 2^16 units per grey level in; keep 16 of them: divide by 2^12, rounding. `acc`
@@ -242,37 +250,11 @@ fn finish(acc: i32) -> u16 {
 /// throughout, so every form gives the same bits.
 fn vertical<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N]) {
     let width = out[0].len();
-    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-    let done = {
-        let pp = pairs::<N>(w);
-        let from = if avx512() {
-            // SAFETY: the CPU has AVX-512F/BW, and AVX-512 VNNI for the first (checked at run
-            // time).
-            unsafe {
-                if vnni() {
-                    vertical_blocks_vnni(rows, w.len(), &pp, out)
-                } else {
-                    vertical_blocks_512(rows, w.len(), &pp, out)
-                }
-            }
-        } else {
-            0
-        };
-        if N <= GROUP_256 {
-            vertical_blocks(rows, w.len(), &pp, out, from)
-        } else {
-            // Output rows GROUP_256 at a time, each from its own first tap on.
-            let pp = pairs::<GROUP_256>(w);
-            let mut done = from;
-            for (k, part) in out.chunks_mut(GROUP_256).enumerate() {
-                let part: &mut [&mut [u16]; GROUP_256] = part.try_into().expect("GROUP a multiple of GROUP_256");
-                done = vertical_blocks(&rows[k * GROUP_256..], w.len(), &pp, part, from);
-            }
-            done
-        }
-    };
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+    let done = if crate::avx2() { unsafe { vertical_simd(rows, w, out) } } else { 0 };
     // Without AVX2 and FMA every column takes the scalar loop below.
-    #[cfg(not(all(target_feature = "avx2", target_feature = "fma")))]
+    #[cfg(not(target_arch = "x86_64"))]
     let done = 0;
     for x in done..width {
         for (j, o) in out.iter_mut().enumerate() {
@@ -281,8 +263,41 @@ fn vertical<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N
     }
 }
 
+/// The vector part of [`vertical`]: AVX-512 (with VNNI where there is) over blocks of 32
+/// columns where the CPU has it, AVX2 over the rest; returns the columns done.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn vertical_simd<const N: usize>(rows: &[&[u16]], w: &[u16], out: &mut [&mut [u16]; N]) -> usize {
+    let pp = pairs::<N>(w);
+    let from = if avx512() {
+        // SAFETY: the CPU has AVX-512F/BW, and AVX-512 VNNI for the first (checked at run
+        // time).
+        unsafe {
+            if vnni() {
+                vertical_blocks_vnni(rows, w.len(), &pp, out)
+            } else {
+                vertical_blocks_512(rows, w.len(), &pp, out)
+            }
+        }
+    } else {
+        0
+    };
+    if N <= GROUP_256 {
+        vertical_blocks(rows, w.len(), &pp, out, from)
+    } else {
+        // Output rows GROUP_256 at a time, each from its own first tap on.
+        let pp = pairs::<GROUP_256>(w);
+        let mut done = from;
+        for (k, part) in out.chunks_mut(GROUP_256).enumerate() {
+            let part: &mut [&mut [u16]; GROUP_256] = part.try_into().expect("GROUP a multiple of GROUP_256");
+            done = vertical_blocks(&rows[k * GROUP_256..], w.len(), &pp, part, from);
+        }
+        done
+    }
+}
+
 /// Whether the CPU has AVX-512 VNNI (a multiply of 16-bit pairs and its sum in one).
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 fn vnni() -> bool {
     std::arch::is_x86_feature_detected!("avx512vnni")
 }
@@ -290,11 +305,11 @@ fn vnni() -> bool {
 /// Pairs of weights for the vertical kernels, one per 32-bit lane: `pp[i]` = (wpad[i],
 /// wpad[i + 1]) in its low and high half, where `wpad[k + N - 1] = w[k]` and 0 elsewhere. Ring
 /// rows t and t + 1 feed output j with `pp[t + N - 1 - j]`.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 type Pairs = [i32; MAX_TAPS + 2 * GROUP];
 
 /// [`Pairs`] of the weights `w` for `N` outputs.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 fn pairs<const N: usize>(w: &[u16]) -> Pairs {
     let mut wpad = [0i32; MAX_TAPS + 2 * GROUP + 1];
     for (k, &wk) in w.iter().enumerate() {
@@ -308,7 +323,7 @@ fn pairs<const N: usize>(w: &[u16]) -> Pairs {
 /// rows are odd, its weight 0), interleaved so that a lane holds one column of both; every
 /// pair takes every output, the weights 0 where a row is not among its taps. Returns the
 /// columns done.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
 unsafe fn vertical_blocks_wide<const N: usize>(
     rows: &[&[u16]],
@@ -354,8 +369,8 @@ unsafe fn vertical_blocks_wide<const N: usize>(
 }
 
 /// [`vertical_blocks_wide`] with AVX-512 VNNI: one instruction per 32 products.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw,avx512vnni")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512vnni,bmi1,bmi2,lzcnt,popcnt")]
 fn vertical_blocks_vnni<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N]) -> usize {
     use std::arch::x86_64::*;
     // SAFETY: this function's features are the ones the kernel needs.
@@ -363,8 +378,8 @@ fn vertical_blocks_vnni<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs
 }
 
 /// [`vertical_blocks_wide`] with AVX-512BW alone: a multiply of pairs, then an add.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn vertical_blocks_512<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs, out: &mut [&mut [u16]; N]) -> usize {
     use std::arch::x86_64::*;
     // SAFETY: this function's features are the ones the kernel needs.
@@ -374,7 +389,8 @@ fn vertical_blocks_512<const N: usize>(rows: &[&[u16]], taps: usize, pp: &Pairs,
 /// [`vertical_blocks_wide`] in AVX2, over whole blocks of [`VBLOCK`] columns from column
 /// `from` on, `N` (at most [`GROUP_256`]) rows of accumulators in registers. Returns the
 /// columns done.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 fn vertical_blocks<const N: usize>(
     rows: &[&[u16]],
     taps: usize,
@@ -386,7 +402,7 @@ fn vertical_blocks<const N: usize>(
     let full = out[0].len() / VBLOCK * VBLOCK;
     let n = taps + N - 1;
     let rows = &rows[..n];
-    // SAFETY: AVX2 is enabled at compile time (the cfg); every load reads the VBLOCK values of
+    // SAFETY: this function enables AVX2 and FMA (its caller checked the CPU); every load reads the VBLOCK values of
     // a bounds-checked slice, every store writes the VBLOCK values of one.
     unsafe {
         let round = _mm256_set1_epi32((1 << 23) + 2048);
@@ -439,6 +455,8 @@ impl RowSink for BandSink<'_> {
 
 /// Smooths rows `rows` of `src` (borders replicated) and hands them to `sink` in order, in
 /// groups of [`GROUP`] rows while a whole group remains, then of half that, then one by one.
+/// Inlined into each instruction-set form of its caller.
+#[inline(always)]
 pub(crate) fn blur_rows(
     src: &GreyView<'_>,
     k: &GaussianKernel,
@@ -510,7 +528,7 @@ pub fn gaussian_blur(src: &GreyView<'_>, sigma: f32) -> Result<Plane<u16>, Visio
     Ok(out)
 }
 
-#[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
+#[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
 
@@ -518,6 +536,10 @@ mod tests {
     /// extremes and random ones, for a group, half a group and one row, short and long kernels.
     #[test]
     fn vertical_kernels_equal_the_integer_sum() {
+        if !crate::avx2() {
+            eprintln!("no AVX2 on this CPU: only the portable form runs, and other tests cover it");
+            return;
+        }
         let mut rng = ravs_tests::Rng(3);
         let width = 96;
         for sigma in [3.0, 1.0, 0.2] {
@@ -556,7 +578,8 @@ mod tests {
                     forms.push((name, out));
                 };
                 if N <= GROUP_256 {
-                    run("avx2", &|o| vertical_blocks(rows, w.len(), &pairs::<N>(w), o, 0));
+                    // SAFETY: the CPU has the features `crate::avx2` checks (above).
+                    run("avx2", &|o| unsafe { vertical_blocks(rows, w.len(), &pairs::<N>(w), o, 0) });
                 }
                 if avx512() {
                     // SAFETY: the CPU has AVX-512F/BW (checked), and VNNI for that form.

@@ -231,25 +231,29 @@ fn magnitude_and_sector(norm: Norm, xs: impl Iterator<Item = usize>, (gx, gy, m,
 /// [`magnitude`] and [`sector`] compute them, bit for bit (LLVM vectorises those poorly: the
 /// rounded square root and the sector tests are 32-bit work on 16-bit lanes). Returns the
 /// columns done, an interior range of whole blocks.
-#[cfg(target_feature = "avx2")]
-fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> std::ops::Range<usize> {
-    #[cfg(target_feature = "fma")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn sobel_blocks_avx2(
+    a: &[u16],
+    b: &[u16],
+    c: &[u16],
+    norm: Norm,
+    (gx, gy, m, d): BandPlanes<'_>,
+) -> std::ops::Range<usize> {
     let from = if crate::avx512() {
         // SAFETY: the CPU has AVX-512F/BW (checked at run time).
         unsafe { sobel_blocks_512(a, b, c, norm, (&mut *gx, &mut *gy, &mut *m, &mut *d)) }
     } else {
         1
     };
-    #[cfg(not(target_feature = "fma"))]
-    let from = 1;
     let end = sobel_blocks_256(a, b, c, norm, (gx, gy, m, d), from);
     if end == 1 { 0..0 } else { 1..end }
 }
 
 /// [`sobel_blocks`] with AVX-512: blocks of 32 columns from column 1 on; returns the column
 /// after the last block.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>) -> usize {
     use std::arch::x86_64::*;
     let w = b.len();
@@ -289,14 +293,15 @@ fn sobel_blocks_512(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
 
 /// [`sobel_blocks`] in AVX2: blocks of 16 columns from column `from` on; returns the column
 /// after the last block.
-#[cfg(target_feature = "avx2")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d): BandPlanes<'_>, from: usize) -> usize {
     use std::arch::x86_64::*;
     let w = b.len();
     // Block x0..x0 + 16 reads columns x0 - 1 ..= x0 + 16.
     let end = from + 16 * (w.saturating_sub(from + 1) / 16);
     for x0 in (from..end).step_by(16) {
-        // SAFETY: AVX2 is enabled at compile time (the cfg). Every load reads 16 values of a
+        // SAFETY: this function enables AVX2 and FMA (its caller checked the CPU). Every load reads 16 values of a
         // bounds-checked slice, every store writes 16 values of one.
         unsafe {
             let load = |r: &[u16], x: usize| _mm256_loadu_si256(r[x..x + 16].as_ptr().cast());
@@ -333,14 +338,14 @@ fn sobel_blocks_256(a: &[u16], b: &[u16], c: &[u16], norm: Norm, (gx, gy, m, d):
 
 /// tan(22.5°) in Q16 for `mulhi`: ⌊|gx|·27146 / 2^16⌋ = ⌊13573·|gx| / 2^15⌋, and an integer
 /// |gy| is above 13573·|gx| / 2^15 exactly when it is above that floor.
-#[cfg(target_feature = "avx2")]
+#[cfg(target_arch = "x86_64")]
 const TAN22_MULHI: i16 = (2 * TAN22_Q15) as i16;
 
 /// [`sector`] of 32 lanes (gx, gy and their absolute values), in 16-bit lanes: with t =
 /// ⌊13573·|gx| / 2^15⌋, not flat is |gy| > t and steep is |gy| > 2|gx| + t (TAN67 = 2^16 +
 /// 13573), written |gy| - t > 2|gx| so that every value stays below 2^15.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 #[inline]
 fn sectors_512(
     gx: std::arch::x86_64::__m512i,
@@ -359,7 +364,8 @@ fn sectors_512(
 }
 
 /// [`sectors_512`] on 16 lanes in AVX2.
-#[cfg(target_feature = "avx2")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 #[inline]
 fn sectors_256(
     gx: std::arch::x86_64::__m256i,
@@ -368,27 +374,24 @@ fn sectors_256(
     ay: std::arch::x86_64::__m256i,
 ) -> std::arch::x86_64::__m256i {
     use std::arch::x86_64::*;
-    // SAFETY: AVX2 is enabled at compile time (the cfg); no memory is touched.
-    unsafe {
-        let t = _mm256_mulhi_epu16(ax, _mm256_set1_epi16(TAN22_MULHI));
-        let not_flat = _mm256_cmpgt_epi16(ay, t);
-        let steep = _mm256_cmpgt_epi16(_mm256_sub_epi16(ay, t), _mm256_add_epi16(ax, ax));
-        let opposite = _mm256_srai_epi16::<15>(_mm256_xor_si256(gx, gy));
-        let diagonal = _mm256_or_si256(_mm256_set1_epi16(1), _mm256_and_si256(opposite, _mm256_set1_epi16(2)));
-        _mm256_and_si256(_mm256_blendv_epi8(diagonal, _mm256_set1_epi16(2), steep), not_flat)
-    }
+    let t = _mm256_mulhi_epu16(ax, _mm256_set1_epi16(TAN22_MULHI));
+    let not_flat = _mm256_cmpgt_epi16(ay, t);
+    let steep = _mm256_cmpgt_epi16(_mm256_sub_epi16(ay, t), _mm256_add_epi16(ax, ax));
+    let opposite = _mm256_srai_epi16::<15>(_mm256_xor_si256(gx, gy));
+    let diagonal = _mm256_or_si256(_mm256_set1_epi16(1), _mm256_and_si256(opposite, _mm256_set1_epi16(2)));
+    _mm256_and_si256(_mm256_blendv_epi8(diagonal, _mm256_set1_epi16(2), steep), not_flat)
 }
 
 /// Largest n = gx² + gy² of two Sobel derivatives of smoothed 8-bit values (|g| <= 16320).
-#[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
+#[cfg(all(test, target_arch = "x86_64"))]
 const MAX_SQUARED: i32 = 2 * 16320 * 16320;
 
 /// [`round_sqrt`] of 16 lanes, 0 <= n <= [`MAX_SQUARED`]. The square root instruction is slow
 /// (one per 16 lanes, about 12 cycles each), so the estimate is the reciprocal root's
 /// (relative error below 2^-14) refined by one Newton step, then one exact test gives the
 /// integer. The results never exceed 2^15, so squares are pairs of 16-bit products.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 #[inline]
 fn round_sqrt_512(n: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i {
     use std::arch::x86_64::*;
@@ -406,28 +409,30 @@ fn round_sqrt_512(n: std::arch::x86_64::__m512i) -> std::arch::x86_64::__m512i {
 
 /// [`round_sqrt_512`] on 8 lanes in AVX2 (the reciprocal root's error is below 1.5·2^-12,
 /// still well within one after the Newton step).
-#[cfg(target_feature = "avx2")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 #[inline]
 fn round_sqrt_256(n: std::arch::x86_64::__m256i) -> std::arch::x86_64::__m256i {
     use std::arch::x86_64::*;
-    // SAFETY: AVX2 is enabled at compile time (the cfg); no memory is touched.
-    unsafe {
-        let f = _mm256_cvtepi32_ps(n);
-        let y = _mm256_rsqrt_ps(_mm256_max_ps(f, _mm256_set1_ps(1.0)));
-        let s = _mm256_mul_ps(f, y);
-        let s = _mm256_add_ps(
-            s,
-            _mm256_mul_ps(_mm256_mul_ps(y, _mm256_set1_ps(0.5)), _mm256_sub_ps(f, _mm256_mul_ps(s, s))),
-        );
-        let m = _mm256_cvttps_epi32(s);
-        // A true compare is -1: subtracting it adds one.
-        _mm256_sub_epi32(m, _mm256_cmpgt_epi32(n, _mm256_add_epi32(_mm256_madd_epi16(m, m), m)))
-    }
+    let f = _mm256_cvtepi32_ps(n);
+    let y = _mm256_rsqrt_ps(_mm256_max_ps(f, _mm256_set1_ps(1.0)));
+    let s = _mm256_mul_ps(f, y);
+    let s =
+        _mm256_add_ps(s, _mm256_mul_ps(_mm256_mul_ps(y, _mm256_set1_ps(0.5)), _mm256_sub_ps(f, _mm256_mul_ps(s, s))));
+    let m = _mm256_cvttps_epi32(s);
+    // A true compare is -1: subtracting it adds one.
+    _mm256_sub_epi32(m, _mm256_cmpgt_epi32(n, _mm256_add_epi32(_mm256_madd_epi16(m, m), m)))
 }
 
-/// Without AVX2 the whole row takes [`sobel_row`] and the scalar magnitude and sector.
-#[cfg(not(target_feature = "avx2"))]
-fn sobel_blocks(_: &[u16], _: &[u16], _: &[u16], _: Norm, _: BandPlanes<'_>) -> std::ops::Range<usize> {
+/// [`sobel_blocks_avx2`] where the CPU has AVX2 and FMA (chosen at run time); without them the
+/// whole row takes [`sobel_row`] and the scalar magnitude and sector. Returns the columns done.
+fn sobel_blocks(a: &[u16], b: &[u16], c: &[u16], norm: Norm, planes: BandPlanes<'_>) -> std::ops::Range<usize> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+        return unsafe { sobel_blocks_avx2(a, b, c, norm, planes) };
+    }
+    let _ = (a, b, c, norm, planes);
     0..0
 }
 
@@ -502,18 +507,35 @@ fn colour_row(
     }
     let [r, g, b] = s;
     let channels = [(&r.gx[..w], &r.gy[..w]), (&g.gx[..w], &g.gy[..w]), (&b.gx[..w], &b.gy[..w])];
-    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
+    #[cfg(target_arch = "x86_64")]
     if crate::avx512() {
         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
         return unsafe { di_zenzo_512(channels, cw, gx, gy, m, d) };
+    } else if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+        return unsafe { di_zenzo_256(channels, cw, gx, gy, m, d) };
     }
+    di_zenzo(channels, cw, gx, gy, m, d)
+}
+
+/// [`di_zenzo`] in 8-lane vectors (AVX2), the same results.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn di_zenzo_256(
+    channels: [(&[i16], &[i16]); 3],
+    cw: ChannelWeights,
+    gx: &mut [i16],
+    gy: &mut [i16],
+    m: &mut [u16],
+    d: &mut [Sector],
+) {
     di_zenzo(channels, cw, gx, gy, m, d)
 }
 
 /// [`di_zenzo`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
 /// width, so the results are the same.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn di_zenzo_512(
     channels: [(&[i16], &[i16]); 3],
     cw: ChannelWeights,
@@ -597,13 +619,17 @@ pub(crate) fn colour_gradients_into(
     });
 }
 
-#[cfg(all(test, target_feature = "avx2", target_feature = "fma"))]
+#[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
     use std::arch::x86_64::*;
 
     #[test]
     fn vector_roots_are_the_nearest_integer_for_every_sobel_square() {
+        if !crate::avx2() {
+            eprintln!("no AVX2 on this CPU: nothing to compare");
+            return;
+        }
         let wide = crate::avx512();
         // The nearest root k of n rises with n: k is right while n <= k² + k.
         let mut k = 0i32;
@@ -617,7 +643,7 @@ mod tests {
                 }
                 *w = k;
             }
-            // SAFETY: AVX2 is enabled at compile time, AVX-512F/BW checked at run time; the
+            // SAFETY: AVX2 and FMA checked at run time, AVX-512F/BW too where used; the
             // loads and stores stay inside the 16-lane arrays.
             unsafe {
                 for h in 0..2 {
@@ -642,6 +668,10 @@ mod tests {
 
     #[test]
     fn vector_sectors_equal_the_scalar_test_for_every_sobel_gradient() {
+        if !crate::avx2() {
+            eprintln!("no AVX2 on this CPU: nothing to compare");
+            return;
+        }
         let wide = crate::avx512();
         // |gx|, |gy| <= 16320 (Sobel of values up to 4080), every pair, with each quadrant's
         // signs in turn.
@@ -652,7 +682,7 @@ mod tests {
                 let gy: [i16; 32] = std::array::from_fn(|i| (sy * (y0 + i as i32).min(16320)) as i16);
                 let want: [u16; 32] = std::array::from_fn(|i| sector(gx[i] as i32, gy[i] as i32) as u16);
                 let mut got = [0u16; 32];
-                // SAFETY: AVX2 is enabled at compile time, AVX-512F/BW checked at run time; the
+                // SAFETY: AVX2 and FMA checked at run time, AVX-512F/BW too where used; the
                 // loads and stores stay inside the 32-lane arrays.
                 unsafe {
                     for h in 0..2 {

@@ -24,7 +24,10 @@ use std::collections::BinaryHeap;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CornerResponse {
     /// det(M) - k·trace(M)².
-    Harris { k: f32 },
+    Harris {
+        /// Harris's k.
+        k: f32,
+    },
     /// The smaller eigenvalue of M.
     ShiTomasi,
 }
@@ -344,18 +347,36 @@ fn compute_tile(
     out: &mut [f32],
     s: &mut TileScratch,
 ) -> f32 {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[cfg(target_arch = "x86_64")]
     if crate::avx512() {
         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
         return unsafe { compute_tile_512(g, win, kind, geo, t, out, s) };
+    } else if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+        return unsafe { compute_tile_256(g, win, kind, geo, t, out, s) };
     }
+    tile(g, win, kind, geo, t, out, s)
+}
+
+/// [`tile`] in 8-lane vectors (AVX2), the same bits as every other width.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn compute_tile_256(
+    g: &Gradients,
+    win: &[f32],
+    kind: CornerResponse,
+    geo: (usize, usize, usize),
+    t: usize,
+    out: &mut [f32],
+    s: &mut TileScratch,
+) -> f32 {
     tile(g, win, kind, geo, t, out, s)
 }
 
 /// [`tile`] in 16-lane vectors. The operations and their order per pixel are those of every
 /// other width (no contraction into fused multiply-adds), so the results are the same bits.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn compute_tile_512(
     g: &Gradients,
     win: &[f32],
@@ -786,13 +807,21 @@ mod tests {
                     let mut forms = vec![("portable", vec![0f32; TILE * TILE])];
                     let geo = (w, h, tiles_x);
                     let max = tile(&g, &win, kind, geo, t, &mut forms[0].1, &mut s);
-                    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+                    #[cfg(target_arch = "x86_64")]
                     if crate::avx512() {
                         let mut out = vec![0f32; TILE * TILE];
                         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
                         let m = unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) };
                         assert_eq!(m.to_bits(), max.to_bits());
                         forms.push(("avx-512", out));
+                    }
+                    #[cfg(target_arch = "x86_64")]
+                    if crate::avx2() {
+                        let mut out = vec![0f32; TILE * TILE];
+                        // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+                        let m = unsafe { compute_tile_256(&g, &win, kind, geo, t, &mut out, &mut s) };
+                        assert_eq!(m.to_bits(), max.to_bits());
+                        forms.push(("avx2", out));
                     }
                     let mut want_max = f32::MIN;
                     for y in y0..y1 {

@@ -52,9 +52,50 @@ fn grow(
     len
 }
 
+/// [`band_search`] compiled with AVX2 where the CPU has it (chosen at run time), its block
+/// maxima and scans then 32 bytes wide.
+#[allow(clippy::too_many_arguments)]
+fn band_search_any(
+    nms: &[u16],
+    w: usize,
+    h: usize,
+    rows: std::ops::Range<usize>,
+    t: (u16, u16),
+    bounds: Option<&Plane<u16>>,
+    clear: bool,
+    edges: &mut [u8],
+    queue: &mut [u32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+        return unsafe { band_search_avx2(nms, w, h, rows, t, bounds, clear, edges, queue) };
+    }
+    band_search(nms, w, h, rows, t, bounds, clear, edges, queue)
+}
+
+/// [`band_search`] with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+#[allow(clippy::too_many_arguments)]
+fn band_search_avx2(
+    nms: &[u16],
+    w: usize,
+    h: usize,
+    rows: std::ops::Range<usize>,
+    t: (u16, u16),
+    bounds: Option<&Plane<u16>>,
+    clear: bool,
+    edges: &mut [u8],
+    queue: &mut [u32],
+) -> usize {
+    band_search(nms, w, h, rows, t, bounds, clear, edges, queue)
+}
+
 /// Marks the edges of band `rows` in `edges` (the band's part, cleared first where `clear`),
 /// queueing every pixel it marks in `queue` (the band's part). Returns how many.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn band_search(
     nms: &[u16],
     w: usize,
@@ -259,7 +300,7 @@ pub(crate) fn hysteresis_into(
         .zip(counts.par_iter_mut())
         .enumerate()
         .for_each(|(b, ((e, q), count))| {
-            *count = band_search(n, w, h, bands.range(b), (low, high), bounds, sparse.is_none(), e, q)
+            *count = band_search_any(n, w, h, bands.range(b), (low, high), bounds, sparse.is_none(), e, q)
         });
     // The bands' lists, one after the other at the queue's start.
     let mut len = 0;

@@ -56,19 +56,17 @@ pub(crate) fn suppress_row(above: &[u16], here: &[u16], below: &[u16], dir: &[u8
 /// Non-maximum suppression of one row in blocks of 16 columns from column 1, exactly as the
 /// scalar loop of [`suppress_row`] (which LLVM vectorises with a costly widening of the sectors).
 /// Returns the first column not done (at least 1).
-#[cfg(target_feature = "avx2")]
-fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+fn suppress_blocks_256(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
     use std::arch::x86_64::*;
     let w = here.len();
-    #[cfg(target_feature = "fma")]
     // SAFETY: the CPU has AVX-512F/BW (checked at run time).
     let from = if crate::avx512() { unsafe { suppress_blocks_512(above, here, below, dir, out) } } else { 1 };
-    #[cfg(not(target_feature = "fma"))]
-    let from = 1;
     // Block x0..x0 + 16 reads columns x0 - 1 ..= x0 + 16.
     let end = from + w.saturating_sub(from + 1) / 16 * 16;
     for x0 in (from..end).step_by(16) {
-        // SAFETY: AVX2 is enabled at compile time (the cfg). Every load reads 16 values of a
+        // SAFETY: this function enables AVX2 and FMA (its caller checked the CPU). Every load reads 16 values of a
         // bounds-checked slice (16 bytes for the sectors), every store writes 16 values of one.
         unsafe {
             let load = |r: &[u16], x: usize| _mm256_loadu_si256(r[x..x + 16].as_ptr().cast());
@@ -93,8 +91,8 @@ fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: 
 
 /// [`suppress_blocks`] with AVX-512, in blocks of 32 columns from column 1, the sector choice
 /// and the comparisons in mask registers. Returns the first column not done.
-#[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-#[target_feature(enable = "avx512f,avx512bw")]
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
     use std::arch::x86_64::*;
     let w = here.len();
@@ -122,9 +120,14 @@ fn suppress_blocks_512(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], o
     last.map_or(end, |x0| x0 + 32)
 }
 
-/// Without AVX2 every column takes the scalar loop of [`suppress_row`].
-#[cfg(not(target_feature = "avx2"))]
-fn suppress_blocks(_: &[u16], _: &[u16], _: &[u16], _: &[u8], _: &mut [u16]) -> usize {
+/// [`suppress_blocks_256`] where the CPU has AVX2 and FMA (chosen at run time); without them
+/// every column takes the scalar loop of [`suppress_row`]. Returns the first column not done.
+fn suppress_blocks(above: &[u16], here: &[u16], below: &[u16], dir: &[u8], out: &mut [u16]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+        return unsafe { suppress_blocks_256(above, here, below, dir, out) };
+    }
     1
 }
 

@@ -4,7 +4,6 @@
 /// Number of bins of every histogram.
 pub const BINS: usize = 1024;
 /// Bins [`Histogram::add_nonzero`] counts in vector lanes rather than one by one.
-#[cfg_attr(not(target_feature = "avx2"), allow(dead_code))]
 const LOW_BINS: usize = 8;
 /// Magnitude histograms put `value >> BIN_SHIFT` in a bin: 2 Sobel units per bin.
 pub const BIN_SHIFT: u32 = 5;
@@ -53,15 +52,18 @@ impl Histogram {
     /// mispredicted at every block. So every lane's bin is compared with each of the
     /// [`LOW_BINS`] lowest and counted in vector lanes, zeros taken back out of bin 0, and
     /// only the rare higher bins are scattered.
-    #[cfg(target_feature = "avx2")]
     fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
-        #[cfg(target_feature = "fma")]
+        #[cfg(target_arch = "x86_64")]
         if crate::avx512() {
-            // SAFETY: the CPU has AVX-512F/BW (checked at run time).
+            // SAFETY: the CPU has AVX-512F/BW, which imply AVX2 (checked at run time).
             let done = unsafe { self.add_nonzero_blocks_512(values) };
-            return done + self.add_nonzero_blocks_256(&values[done..]);
+            // SAFETY: as above.
+            return done + unsafe { self.add_nonzero_blocks_256(&values[done..]) };
+        } else if crate::avx2() {
+            // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+            return unsafe { self.add_nonzero_blocks_256(values) };
         }
-        self.add_nonzero_blocks_256(values)
+        self.add_nonzero_blocks_portable(values)
     }
 
     /// [`Self::add_nonzero_blocks`] with AVX-512: blocks of 32 values, the [`LOW_BINS`] lowest
@@ -70,8 +72,8 @@ impl Histogram {
     /// (zeros and higher bins look up 0). The counters take 15 blocks, then move into byte
     /// counters, which take 17 of those. About 13 instructions per 32 values, against 25 per
     /// 16 for the compare per bin in AVX2.
-    #[cfg(all(target_feature = "avx2", target_feature = "fma"))]
-    #[target_feature(enable = "avx512f,avx512bw")]
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
     fn add_nonzero_blocks_512(&mut self, values: &[u16]) -> usize {
         use std::arch::x86_64::*;
         const NIBBLE_BLOCKS: usize = 15;
@@ -138,7 +140,8 @@ impl Histogram {
     }
 
     /// [`Self::add_nonzero_blocks`] in AVX2: blocks of 16 values.
-    #[cfg(target_feature = "avx2")]
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
     fn add_nonzero_blocks_256(&mut self, values: &[u16]) -> usize {
         use std::arch::x86_64::*;
         // Lane counters are u16 and gain at most one per block.
@@ -148,12 +151,12 @@ impl Histogram {
         let mut zeros = 0u32;
         let lane_sum = |v: __m256i| -> u32 {
             let mut lanes = [0u16; 16];
-            // SAFETY: AVX2 is enabled at compile time (the cfg); the store writes `lanes`.
+            // SAFETY: this function enables AVX2 and FMA (its caller checked the CPU); the store writes `lanes`.
             unsafe { _mm256_storeu_si256(lanes.as_mut_ptr().cast(), v) };
             lanes.iter().map(|&c| c as u32).sum()
         };
         for part in values[..full].chunks(16 * FLUSH) {
-            // SAFETY: AVX2 is enabled at compile time (the cfg); each load reads one block of
+            // SAFETY: this function enables AVX2 and FMA (its caller checked the CPU); each load reads one block of
             // 16 values of `part`, each store writes the 16 lanes of `bins`.
             unsafe {
                 let shift = _mm_cvtsi32_si128(self.shift as i32);
@@ -197,7 +200,6 @@ impl Histogram {
     /// The portable form of [`Self::add_nonzero_blocks`]: a block's non-zero lanes as a bit
     /// mask, each survivor counted into one of four interleaved sub-histograms, so repeated
     /// increments of one bin do not wait on each other.
-    #[cfg_attr(target_feature = "avx2", allow(dead_code))]
     fn add_nonzero_blocks_portable(&mut self, values: &[u16]) -> usize {
         let mut sub = [[0u32; BINS]; 4];
         let mut k = 0usize;
@@ -216,11 +218,6 @@ impl Histogram {
             *c += sub[0][i] + sub[1][i] + sub[2][i] + sub[3][i];
         }
         full
-    }
-
-    #[cfg(not(target_feature = "avx2"))]
-    fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
-        self.add_nonzero_blocks_portable(values)
     }
 
     /// Sets the counts to the sum of `parts` (same bin width), e.g. the per-band histograms.
@@ -433,11 +430,13 @@ mod tests {
         assert_eq!(otsu2(&c), Some(3));
     }
 
-    /// The AVX2 blocks where the build has them, else the portable ones again.
+    /// The AVX2 blocks where the CPU has them, else the portable ones again.
     fn avx2_blocks(h: &mut Histogram, values: &[u16]) -> usize {
-        #[cfg(target_feature = "avx2")]
-        return h.add_nonzero_blocks_256(values);
-        #[cfg(not(target_feature = "avx2"))]
+        #[cfg(target_arch = "x86_64")]
+        if crate::avx2() {
+            // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+            return unsafe { h.add_nonzero_blocks_256(values) };
+        }
         h.add_nonzero_blocks_portable(values)
     }
 

@@ -8,13 +8,26 @@ use crate::otsu::{BINS, Histogram, otsu3};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ThresholdMode {
     /// Fixed thresholds in Sobel units of grey levels (a step of h levels has magnitude 4h).
-    Fixed { low: f32, high: f32 },
+    Fixed {
+        /// Low threshold.
+        low: f32,
+        /// High threshold.
+        high: f32,
+    },
     /// MATLAB-style adaptive thresholds: `high` leaves `non_edge_fraction` of all pixels'
     /// magnitudes below it, `low = low_ratio * high`.
-    Adaptive { non_edge_fraction: f32, low_ratio: f32 },
+    Adaptive {
+        /// Fraction of pixels taken as non-edges.
+        non_edge_fraction: f32,
+        /// Low threshold as a fraction of the high one.
+        low_ratio: f32,
+    },
     /// Three-class Otsu on the histogram of the magnitudes that survive non-maximum suppression,
     /// on a linear or a logarithmic magnitude axis.
-    Otsu3 { scale: OtsuScale },
+    Otsu3 {
+        /// The axis Otsu runs on.
+        scale: OtsuScale,
+    },
     /// The paper's literal variant: three-class Otsu on the smoothed grey levels, the two grey
     /// thresholds taken as magnitude thresholds.
     Otsu3Grey,
