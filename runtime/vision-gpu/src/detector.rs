@@ -465,7 +465,9 @@ impl GpuDetector {
         result
     }
 
-    fn frame(&mut self, bytes: &[u8], stride: u32, format: u32, t0: Instant) -> Result<(), GpuError> {
+    /// Writes the frame's parameters and its pixels (`bytes`, rows `stride` apart, `format`)
+    /// to the device.
+    fn upload(&self, bytes: &[u8], stride: u32, format: u32) {
         let p = self.params;
         let s = self.sized.as_ref().expect("prepared");
         let (w, h) = (s.w, s.h);
@@ -509,6 +511,15 @@ impl GpuDetector {
             tail[..bytes.len() - whole].copy_from_slice(&bytes[whole..]);
             q.write_buffer(&s.src, whole as u64, &tail);
         }
+    }
+
+    /// Encodes and submits the edges up to the histograms the thresholds need (returned: the
+    /// submission to wait on), then the corners, which do not wait for the thresholds: they run
+    /// while the host chooses them.
+    fn submit_front(&self, needs_hist: bool, corners: bool) -> wgpu::SubmissionIndex {
+        let s = self.sized.as_ref().expect("prepared");
+        let (w, h) = (s.w, s.h);
+        let q = &self.gpu.queue;
         let ts = |i: u32| {
             s.timing.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
                 query_set: set,
@@ -538,13 +549,10 @@ impl GpuDetector {
             c.set_pipeline(pipe);
             c.dispatch_workgroups(grid.0, grid.1, 1);
         }
-        let needs_hist = !matches!(p.thresholds, ThresholdMode::Fixed { .. });
         if needs_hist {
             enc.copy_buffer_to_buffer(&s.hist, 0, &s.read_hist, 0, None);
         }
         let edges_done = q.submit([enc.finish()]);
-        // Corners do not wait for the thresholds: they run while the host chooses them.
-        let corners = p.corners.max_corners > 0;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         if corners {
             let mut c = enc
@@ -558,23 +566,22 @@ impl GpuDetector {
             c.dispatch_workgroups(grid.0, grid.1, 1);
         }
         q.submit([enc.finish()]);
-        let t_thresholds = Instant::now();
-        if needs_hist {
-            let raw = map_read(&self.gpu, &s.read_hist, 3 * BINS as u64 * 4, Some(edges_done))?;
-            let raw: &[u32] = bytemuck::cast_slice(&raw.view[..]);
-            for (k, hist) in self.hists.iter_mut().enumerate() {
-                hist.counts_mut().copy_from_slice(&raw[k * BINS..(k + 1) * BINS]);
-            }
-        }
-        self.thresholds = choose(
-            p.thresholds,
-            ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] },
-        );
-        // No magnitude reaches u32::MAX, so "no edges" needs no case of its own in the shader.
-        let ctrl: [u32; 2] = applied(self.thresholds).map_or([u32::MAX; 2], |(low, high)| [low as u32, high as u32]);
-        let threshold_time = t_thresholds.elapsed();
-        q.write_buffer(&s.ctrl, 0, bytemuck::cast_slice(&ctrl));
-        q.write_buffer(&s.args, 0, bytemuck::cast_slice(&[tiles_x, tiles_y, 1u32]));
+        edges_done
+    }
+
+    /// Runs hysteresis passes to the fixpoint, in batches that double from the last frame's
+    /// guess; returns the counters.
+    fn run_hysteresis(&self) -> Result<[u32; COUNTERS], GpuError> {
+        let s = self.sized.as_ref().expect("prepared");
+        let (w, h) = (s.w, s.h);
+        let (q, pp, grid) = (&self.gpu.queue, &self.pipes, (w.div_ceil(16), h.div_ceil(16)));
+        let ts = |i: u32| {
+            s.timing.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+                query_set: set,
+                beginning_of_pass_write_index: Some(2 * i),
+                end_of_pass_write_index: Some(2 * i + 1),
+            })
+        };
         // Hysteresis: the pass counter and changed flags start at zero (cleared above), the
         // edge count too; passes beyond the fixpoint dispatch no workgroups.
         let mut passes_run = 0u32;
@@ -613,6 +620,69 @@ impl GpuDetector {
                 return Err(GpuError::Unsettled { passes: passes_run });
             }
             batch = (2 * batch).min(MAX_PASSES - passes_run);
+        };
+        Ok(counters)
+    }
+
+    /// The device's time per stage from the timestamp queries, where the adapter has them (the
+    /// corners' none when they did not run).
+    fn read_device_times(&self, corners: bool) -> Result<Option<[Duration; STAGES as usize]>, GpuError> {
+        let s = self.sized.as_ref().expect("prepared");
+        Ok(match &s.timing {
+            Some((_, _, read)) => {
+                let raw = map_read(&self.gpu, read, 16 * STAGES as u64, None)?;
+                let ticks: &[u64] = bytemuck::cast_slice(&raw.view[..]);
+                let period = self.gpu.queue.get_timestamp_period() as f64;
+                let d = |i: usize| {
+                    Duration::from_nanos((ticks[2 * i + 1].saturating_sub(ticks[2 * i]) as f64 * period) as u64)
+                };
+                Some(std::array::from_fn(|i| if i == 3 && !corners { Duration::ZERO } else { d(i) }))
+            }
+            None => None,
+        })
+    }
+
+    /// Reads the histograms once the edges are done (`edges_done`), chooses the thresholds and
+    /// hands them to the device with the hysteresis dispatch size; returns the host's time.
+    fn choose_thresholds(&mut self, needs_hist: bool, edges_done: wgpu::SubmissionIndex) -> Result<Duration, GpuError> {
+        let p = self.params;
+        let s = self.sized.as_ref().expect("prepared");
+        let (tiles_x, tiles_y) = (s.w.div_ceil(TILE), s.h.div_ceil(TILE));
+        let q = &self.gpu.queue;
+        let t_thresholds = Instant::now();
+        if needs_hist {
+            let raw = map_read(&self.gpu, &s.read_hist, 3 * BINS as u64 * 4, Some(edges_done))?;
+            let raw: &[u32] = bytemuck::cast_slice(&raw.view[..]);
+            for (k, hist) in self.hists.iter_mut().enumerate() {
+                hist.counts_mut().copy_from_slice(&raw[k * BINS..(k + 1) * BINS]);
+            }
+        }
+        self.thresholds = choose(
+            p.thresholds,
+            ThresholdInputs { survivors: &self.hists[0], all: &self.hists[1], grey: &self.hists[2] },
+        );
+        // No magnitude reaches u32::MAX, so "no edges" needs no case of its own in the shader.
+        let ctrl: [u32; 2] = applied(self.thresholds).map_or([u32::MAX; 2], |(low, high)| [low as u32, high as u32]);
+        let threshold_time = t_thresholds.elapsed();
+        q.write_buffer(&s.ctrl, 0, bytemuck::cast_slice(&ctrl));
+        q.write_buffer(&s.args, 0, bytemuck::cast_slice(&[tiles_x, tiles_y, 1u32]));
+        Ok(threshold_time)
+    }
+
+    /// After hysteresis (`counters`): the edge list, the readback of the edge map, the corner
+    /// candidates and the edge list (beyond the guessed sizes in a second copy), the next
+    /// frame's guesses. Returns the candidates and edge pixels there are.
+    fn finish_and_read(&mut self, counters: [u32; COUNTERS], corners: bool) -> Result<(u64, u64), GpuError> {
+        let p = self.params;
+        let s = self.sized.as_ref().expect("prepared");
+        let (w, h) = (s.w, s.h);
+        let (q, pp) = (&self.gpu.queue, &self.pipes);
+        let ts = |i: u32| {
+            s.timing.as_ref().map(|(set, _, _)| wgpu::ComputePassTimestampWrites {
+                query_set: set,
+                beginning_of_pass_write_index: Some(2 * i),
+                end_of_pass_write_index: Some(2 * i + 1),
+            })
         };
         // Passes that changed something, plus the last one that found nothing to change.
         self.last_passes = counters[C_PASSES] + 1;
@@ -687,27 +757,27 @@ impl GpuDetector {
         }
         self.guess_cands = (n_cands + n_cands / 4 + 256).min(s.cand_cap);
         self.guess_edges = (n_edges + n_edges / 4 + 4096).min(s.edge_cap);
-        self.corners.clear();
-        if corners && n_cands > 0 {
-            let raw = map_read(&self.gpu, &s.read_cands, n_cands * CAND_WORDS * 4, None)?;
-            let entries: &[[u32; CAND_WORDS as usize]] = bytemuck::cast_slice(&raw.view[..]);
-            let cand = |e: &[u32; CAND_WORDS as usize]| Candidate {
-                response: f32::from_bits(e[1 + 4]),
-                x: (e[0] & 0xffff) as u16,
-                y: (e[0] >> 16) as u16,
-            };
-            // Ranked on the host, so the order is that of the CPU path whatever the atomics did.
-            self.order.clear();
-            self.order.extend(0..entries.len() as u32);
-            self.order.sort_unstable_by(|&a, &b| cand(&entries[b as usize]).cmp(&cand(&entries[a as usize])));
-            for &i in self.order.iter().take(p.corners.max_corners) {
-                let e = &entries[i as usize];
-                let c = cand(e);
-                let (ox, oy) =
-                    refine_peak(std::array::from_fn(|j| std::array::from_fn(|i| f32::from_bits(e[1 + 3 * j + i]))));
-                self.corners.push(Corner { x: c.x as f32 + ox, y: c.y as f32 + oy, response: c.response });
-            }
-        }
+        Ok((n_cands, n_edges))
+    }
+
+    fn frame(&mut self, bytes: &[u8], stride: u32, format: u32, t0: Instant) -> Result<(), GpuError> {
+        let p = self.params;
+        self.upload(bytes, stride, format);
+        let needs_hist = !matches!(p.thresholds, ThresholdMode::Fixed { .. });
+        let corners = p.corners.max_corners > 0;
+        let edges_done = self.submit_front(needs_hist, corners);
+        let threshold_time = self.choose_thresholds(needs_hist, edges_done)?;
+        let counters = self.run_hysteresis()?;
+        let (n_cands, n_edges) = self.finish_and_read(counters, corners)?;
+        let s = self.sized.as_ref().expect("prepared");
+        rank_corners(
+            &self.gpu,
+            &s.read_cands,
+            if corners { n_cands } else { 0 },
+            p.corners.max_corners,
+            &mut self.order,
+            &mut self.corners,
+        )?;
         let t_chains = Instant::now();
         if p.min_component > 1 {
             drop_small_components(&mut self.edges, p.min_component, &mut self.queue);
@@ -721,7 +791,7 @@ impl GpuDetector {
             for (i, e) in self.list.chunks_exact(EDGE_WORDS as usize).enumerate() {
                 self.slot[(e[0] & 0x3ff_ffff) as usize] = i as u32;
             }
-            let (list, slot, wu) = (&self.list, &self.slot, w as usize);
+            let (list, slot, wu) = (&self.list, &self.slot, s.w as usize);
             trace_with(
                 &mut self.edges,
                 |x, y| {
@@ -736,18 +806,7 @@ impl GpuDetector {
             self.chains.clear();
         }
         let chains_time = t_chains.elapsed();
-        self.device_times = match &s.timing {
-            Some((_, _, read)) => {
-                let raw = map_read(&self.gpu, read, 16 * STAGES as u64, None)?;
-                let ticks: &[u64] = bytemuck::cast_slice(&raw.view[..]);
-                let period = self.gpu.queue.get_timestamp_period() as f64;
-                let d = |i: usize| {
-                    Duration::from_nanos((ticks[2 * i + 1].saturating_sub(ticks[2 * i]) as f64 * period) as u64)
-                };
-                Some(std::array::from_fn(|i| if i == 3 && !corners { Duration::ZERO } else { d(i) }))
-            }
-            None => None,
-        };
+        self.device_times = self.read_device_times(corners)?;
         let dt = self.device_times.unwrap_or_default();
         self.times = StageTimes {
             grey: Duration::ZERO,
@@ -762,6 +821,40 @@ impl GpuDetector {
         };
         Ok(())
     }
+}
+
+/// The corner candidates `read` holds (`n` of them), ranked on the host so that the order is
+/// the CPU path's whatever the atomics did, the best `max` refined to sub-pixel into `corners`.
+fn rank_corners(
+    gpu: &Gpu,
+    read: &wgpu::Buffer,
+    n: u64,
+    max: usize,
+    order: &mut Vec<u32>,
+    corners: &mut Vec<Corner>,
+) -> Result<(), GpuError> {
+    corners.clear();
+    if n > 0 {
+        let raw = map_read(gpu, read, n * CAND_WORDS * 4, None)?;
+        let entries: &[[u32; CAND_WORDS as usize]] = bytemuck::cast_slice(&raw.view[..]);
+        let cand = |e: &[u32; CAND_WORDS as usize]| Candidate {
+            response: f32::from_bits(e[1 + 4]),
+            x: (e[0] & 0xffff) as u16,
+            y: (e[0] >> 16) as u16,
+        };
+        // Ranked on the host, so the order is that of the CPU path whatever the atomics did.
+        order.clear();
+        order.extend(0..entries.len() as u32);
+        order.sort_unstable_by(|&a, &b| cand(&entries[b as usize]).cmp(&cand(&entries[a as usize])));
+        for &i in order.iter().take(max) {
+            let e = &entries[i as usize];
+            let c = cand(e);
+            let (ox, oy) =
+                refine_peak(std::array::from_fn(|j| std::array::from_fn(|i| f32::from_bits(e[1 + 3 * j + i]))));
+            corners.push(Corner { x: c.x as f32 + ox, y: c.y as f32 + oy, response: c.response });
+        }
+    }
+    Ok(())
 }
 
 /// A mapped staging buffer, unmapped when dropped.
