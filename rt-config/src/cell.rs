@@ -646,6 +646,12 @@ pub struct SlaveConfig {
     pub product: Option<u32>,
     /// Revision it must report.
     pub revision: Option<u32>,
+    /// An I/O terminal's inputs the cell reads by name: name = channel (from 1).
+    #[serde(default)]
+    pub inputs: std::collections::BTreeMap<String, u8>,
+    /// An I/O terminal's outputs the cell sets by name: name = channel (from 1).
+    #[serde(default)]
+    pub outputs: std::collections::BTreeMap<String, u8>,
 }
 
 /// One object of a PDO mapping: `"0x6040"` (a CiA 402 object ravs knows, sub 0, its own

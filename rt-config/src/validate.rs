@@ -235,6 +235,7 @@ fn bus(b: &BusConfig) -> Result<(), Failure> {
         }
     }
     let mut joints = [0usize; 6];
+    let mut signals = std::collections::BTreeSet::new();
     for (i, s) in b.slaves.iter().enumerate() {
         let key = |f: &str| format!("bus.slaves[{i}].{f}");
         match (s.role, s.joint) {
@@ -272,6 +273,21 @@ fn bus(b: &BusConfig) -> Result<(), Failure> {
         }
         if let Some(n) = &s.name {
             name(&key("name"), n, 32)?;
+        }
+        for (dir, list) in [("inputs", &s.inputs), ("outputs", &s.outputs)] {
+            for (signal, &channel) in list {
+                let k = key(&format!("{dir}.{signal}"));
+                if s.role != SlaveRole::Io {
+                    fail(&k, channel, format!("no {dir}: a {} has no named I/O (role = \"io\" has)", s.role))?;
+                }
+                name(&k, signal, 32)?;
+                if !(1..=64).contains(&channel) {
+                    fail(&k, channel, "a channel 1..=64")?;
+                }
+                if !signals.insert(signal.clone()) {
+                    fail(&k, format!("{signal:?}"), "a signal name no other I/O of the chain uses")?;
+                }
+            }
         }
     }
     if !b.slaves.is_empty()

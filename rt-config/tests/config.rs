@@ -170,3 +170,30 @@ fn structural_errors_name_the_problem() {
     let missing = std::path::Path::new("/nonexistent/ravs.toml");
     assert!(matches!(load(missing), Err(ConfigError::Io { ref file, .. }) if file == "/nonexistent/ravs.toml"));
 }
+
+/// The refusal of the demo cell with `extra` appended.
+fn chain_error(extra: &str) -> String {
+    rt_config::parse(&format!("{}\n{extra}", rt_config::DEMO), "cell.toml").unwrap_err().to_string()
+}
+
+#[test]
+fn a_chain_is_refused_naming_the_slave_key() {
+    let drives: String = (1..=6).map(|j| format!("[[bus.slaves]]\njoint = {j}\n")).collect();
+    let e = chain_error(&format!("[[bus.slaves]]\nrole = \"coupler\"\ninputs = {{ enable = 1 }}\n{drives}"));
+    assert!(e.contains("`bus.slaves[0].inputs.enable` = 1: expected no inputs: a coupler has no named I/O"), "{e}");
+    let e = chain_error(&format!("[[bus.slaves]]\nrole = \"io\"\noutputs = {{ brake = 0 }}\n{drives}"));
+    assert!(e.contains("`bus.slaves[0].outputs.brake` = 0: expected a channel 1..=64"), "{e}");
+    let io = "[[bus.slaves]]\nrole = \"io\"\ninputs = { enable = 1 }\n[[bus.slaves]]\nrole = \"io\"\ninputs = { enable = 2 }\n";
+    let e = chain_error(&format!("{io}{drives}"));
+    assert!(e.contains("`bus.slaves[1].inputs.enable` = \"enable\": expected a signal name no other I/O"), "{e}");
+    let e = chain_error(&format!("[[bus.slaves]]\njoint = 1\nmodel = \"nope\"\n{drives}"));
+    assert!(e.contains("`bus.slaves[0].model` = \"nope\": expected one of bus.models: none is defined"), "{e}");
+    let e = chain_error("[[bus.slaves]]\njoint = 1\n[[bus.slaves]]\njoint = 1\n");
+    assert!(e.contains("`bus.slaves[1].joint` = 1: expected a joint no other drive moves (slave 1 moves it)"), "{e}");
+    let e = chain_error(&format!(
+        "[bus.models.m]\nvendor = 1\nproduct = 2\nrevision = 3\nstartup = [{{ object = \"0x6060\", type = \"i8\", value = 300 }}]\n{drives}"
+    ));
+    assert!(e.contains("`bus.models.m.startup[0].value` = 300: expected a value of type i8"), "{e}");
+    let e = chain_error("[bus.models.m]\nvendor = 1\nproduct = 2\nrevision = 3\nrx = [\"6040\"]\n");
+    assert!(e.contains("\"6040\": expected an object \"0xINDEX\" or \"0xINDEX:SUB/BITS\""), "{e}");
+}

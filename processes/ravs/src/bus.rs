@@ -222,6 +222,9 @@ fn scan(a: ScanArgs) -> Result<ExitCode> {
         rt.p50,
         rt.p99
     );
+    for (name, output, on) in drives.signals() {
+        println!("  {} {name}: {}", if output { "output" } else { "input" }, if on { "on" } else { "off" });
+    }
     if enabled_at.is_none() {
         bail!("the drives did not reach operation enabled: {:?}", drives.states());
     }

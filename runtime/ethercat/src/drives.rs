@@ -92,6 +92,16 @@ pub struct Outcome {
     pub roundtrip_ns: u64,
 }
 
+/// An I/O signal resolved to its place in the process image.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Signal {
+    name: String,
+    position: usize,
+    /// Bit from the start of the slave's inputs or outputs.
+    bit: usize,
+    output: bool,
+}
+
 /// The arm's drives on a configured bus in OP.
 pub struct Drives {
     master: Master,
@@ -101,6 +111,8 @@ pub struct Drives {
     positions: [usize; AXES],
     /// Each joint's process-data layout, from the mapping its drive reported.
     layouts: [Layout; AXES],
+    /// The I/O terminals' named signals.
+    signals: Vec<Signal>,
     axes: [Axis; AXES],
     limiter: Limiter,
     dt: f64,
@@ -157,12 +169,29 @@ impl Drives {
             })?);
         }
         let layouts: [Layout; AXES] = found.try_into().map_err(|_| BusError::Config("one layout per joint".into()))?;
+        let mut signals = Vec::new();
+        for s in &plan.signals {
+            let (ostart, obits, istart, ibits) = master.bit_layout(s.position);
+            let (start, bits) = if s.output { (ostart, obits) } else { (istart, ibits) };
+            if s.channel == 0 || s.channel as u16 > bits {
+                return Err(BusError::Config(format!(
+                    "signal {:?}: slave {} has {bits} {} bits, no channel {}",
+                    s.name,
+                    s.position,
+                    if s.output { "output" } else { "input" },
+                    s.channel
+                )));
+            }
+            let bit = start as usize + s.channel as usize - 1;
+            signals.push(Signal { name: s.name.clone(), position: s.position, bit, output: s.output });
+        }
         let mode = plan.mode;
         let mut d = Self {
             master,
             plan,
             positions,
             layouts,
+            signals,
             axes,
             limiter,
             dt,
@@ -192,6 +221,33 @@ impl Drives {
         d.read_inputs();
         d.setpoint = d.actual;
         Ok(d)
+    }
+
+    /// The index of the I/O signal the cell file names `name` (see [`Drives::signal`]).
+    pub fn signal_index(&self, name: &str) -> Option<usize> {
+        self.signals.iter().position(|s| s.name == name)
+    }
+
+    /// The named signals: (name, whether an output, its present state).
+    pub fn signals(&self) -> Vec<(&str, bool, bool)> {
+        (0..self.signals.len())
+            .map(|i| (self.signals[i].name.as_str(), self.signals[i].output, self.signal(i)))
+            .collect()
+    }
+
+    /// Signal `i`'s state: an input as the last exchange read it, an output as last set.
+    pub fn signal(&self, i: usize) -> bool {
+        let s = &self.signals[i];
+        let bytes = if s.output { self.master.outputs_ref(s.position) } else { self.master.inputs(s.position) };
+        bytes.get(s.bit / 8).is_some_and(|b| b >> (s.bit % 8) & 1 == 1)
+    }
+
+    /// Sets output signal `i` (sent with the next exchange); an input is left alone.
+    pub fn set_signal(&mut self, i: usize, on: bool) {
+        let Signal { output, position, bit, .. } = self.signals[i];
+        if let (true, Some(b)) = (output, self.master.outputs(position).get_mut(bit / 8)) {
+            *b = (*b & !(1 << (bit % 8))) | ((on as u8) << (bit % 8));
+        }
     }
 
     /// The master (for SDOs and registers).

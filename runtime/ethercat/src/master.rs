@@ -452,6 +452,14 @@ impl Master {
         }
     }
 
+    /// Where slave `position`'s process data starts in the first byte of its outputs and
+    /// inputs (SOEM packs slaves of fewer than 8 bits by bit), and its bits each way:
+    /// (output start bit, output bits, input start bit, input bits).
+    pub fn bit_layout(&self, position: usize) -> (u8, u16, u8, u16) {
+        let sl = &self.s.slaves[position];
+        (sl.Ostartbit, sl.Obits, sl.Istartbit, sl.Ibits)
+    }
+
     /// The outputs of slave `position` (from 1).
     pub fn outputs(&mut self, position: usize) -> &mut [u8] {
         let sl = &self.s.slaves[position];
@@ -460,6 +468,16 @@ impl Master {
         }
         // SAFETY: SOEM points outputs at Obytes bytes inside our IO map.
         unsafe { std::slice::from_raw_parts_mut(sl.outputs, sl.Obytes as usize) }
+    }
+
+    /// The outputs of slave `position` (from 1), to read.
+    pub fn outputs_ref(&self, position: usize) -> &[u8] {
+        let sl = &self.s.slaves[position];
+        if sl.outputs.is_null() {
+            return &[];
+        }
+        // SAFETY: SOEM points outputs at Obytes bytes inside our IO map.
+        unsafe { std::slice::from_raw_parts(sl.outputs, sl.Obytes as usize) }
     }
 
     /// The inputs of slave `position` (from 1).

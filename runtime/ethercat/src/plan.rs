@@ -46,6 +46,19 @@ pub struct DrivePlan {
     pub complete_access: bool,
 }
 
+/// A named input or output of an I/O terminal.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Signal {
+    /// Its name in the cell file.
+    pub name: String,
+    /// The terminal's position, from 1.
+    pub position: usize,
+    /// Its channel on the terminal, from 1 (bit channel - 1 of its inputs or outputs).
+    pub channel: u8,
+    /// An output (else an input).
+    pub output: bool,
+}
+
 /// One position of the chain.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct SlavePlan {
@@ -64,6 +77,8 @@ pub struct SlavePlan {
 pub struct ChainPlan {
     /// Every slave, by position.
     pub slaves: Vec<SlavePlan>,
+    /// The I/O terminals' named signals.
+    pub signals: Vec<Signal>,
     /// Mode of operation ([`cia402::mode::CSP`] or [`cia402::mode::CSV`]).
     pub mode: i8,
 }
@@ -178,8 +193,17 @@ impl ChainPlan {
             .collect();
         let list = if b.slaves.is_empty() { &default } else { &b.slaves };
         let mut slaves = Vec::new();
+        let mut signals = Vec::new();
         for (i, s) in list.iter().enumerate() {
             let position = i + 1;
+            for (dir, output) in [(&s.inputs, false), (&s.outputs, true)] {
+                signals.extend(dir.iter().map(|(name, &channel)| Signal {
+                    name: name.clone(),
+                    position,
+                    channel,
+                    output,
+                }));
+            }
             let name = s.name.clone().unwrap_or_else(|| match s.joint {
                 Some(j) => format!("joint {j} drive"),
                 None => format!("{} at {position}", s.role),
@@ -205,7 +229,7 @@ impl ChainPlan {
             };
             slaves.push(SlavePlan { position, name, identity, drive });
         }
-        let plan = Self { slaves, mode };
+        let plan = Self { slaves, signals, mode };
         plan.drive_positions()?;
         Ok(plan)
     }
@@ -277,6 +301,7 @@ mod tests {
     fn a_mixed_chain_maps_joints_to_positions() {
         let mut extra =
             String::from("[[bus.slaves]]\nrole = \"coupler\"\n[[bus.slaves]]\nrole = \"io\"\nproduct = 0x808\n");
+        extra += "inputs = { enable = 1 }\n";
         for j in [2, 1, 3, 4, 5, 6] {
             extra += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"b\"\n");
         }
@@ -287,6 +312,7 @@ mod tests {
         let plan = ChainPlan::from_cell(&c).unwrap();
         assert_eq!(plan.drive_positions().unwrap(), [4, 3, 5, 6, 7, 8]);
         assert_eq!(plan.slaves[1].identity, Identity { vendor: None, product: Some(0x808), revision: None });
+        assert_eq!(plan.signals, [Signal { name: "enable".into(), position: 2, channel: 1, output: false }]);
         let d = plan.slaves[2].drive.as_ref().unwrap();
         assert_eq!(d.mapping.tx[0].entries[2], Entry::new(0x2001, 3, 16));
         assert_eq!(d.startup, vec![Startup { index: 0x6060, sub: 0, bytes: vec![8] }]);
