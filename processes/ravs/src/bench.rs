@@ -306,8 +306,13 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
         let warmup = 3.min(a.frames);
         let mut totals = Vec::with_capacity(a.frames);
         let mut per_stage: BTreeMap<&'static str, Vec<Duration>> = BTreeMap::new();
+        let mut edge_pixels = 0;
         for i in 0..warmup + a.frames {
             let f = det.detect(Frame::Grey(view))?;
+            if i + 1 == warmup + a.frames {
+                // Counted on the last frame, after its times were taken.
+                edge_pixels = f.edges.as_slice().iter().filter(|v| **v != 0).count();
+            }
             if i < warmup {
                 continue;
             }
@@ -316,8 +321,6 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
                 per_stage.entry(name).or_default().push(d);
             }
         }
-        // Counted on one more frame, outside the timed ones.
-        let edge_pixels = det.detect(Frame::Grey(view))?.edges.as_slice().iter().filter(|v| **v != 0).count();
         if let (_, _, failed @ 1..) = det.counts() {
             bail!(
                 "{failed} frames failed on the GPU ({}); the timings would mix devices",

@@ -308,9 +308,10 @@ fn pre_op(t: &Target) -> Result<(ethercat::Master, String)> {
 }
 
 fn slave_in(m: &ethercat::Master, slave: usize) -> Result<ethercat::SlaveInfo> {
-    m.slaves().into_iter().find(|s| s.position == slave).with_context(|| {
-        format!("slave {slave}: the bus holds {} slaves (positions 1..={})", m.slave_count(), m.slave_count())
-    })
+    if !(1..=m.slave_count()).contains(&slave) {
+        bail!("slave {slave}: the bus holds {} slaves (positions 1..={})", m.slave_count(), m.slave_count());
+    }
+    Ok(m.slave(slave))
 }
 
 fn pdos(a: PdosArgs) -> Result<ExitCode> {
@@ -336,28 +337,16 @@ fn pdos(a: PdosArgs) -> Result<ExitCode> {
             continue;
         }
         let mapping = ethercat::coe::read(&mut m, s.position)?;
-        let sm = |pdos: &[cia402::mapping::Pdo]| {
-            let mut offset = 0u32;
-            let mut list = Vec::new();
-            for p in pdos {
-                let mut entries = Vec::new();
-                for e in &p.entries {
-                    entries.push((offset, *e));
-                    offset += e.bits as u32;
-                }
-                list.push((p.index, entries));
-            }
-            (list, offset)
-        };
-        let (rx, rx_bits) = sm(&mapping.rx);
-        let (tx, tx_bits) = sm(&mapping.tx);
+        use cia402::mapping::Mapping;
+        let (rx_bits, tx_bits) = (Mapping::bits(&mapping.rx), Mapping::bits(&mapping.tx));
         if a.json {
-            let dir = |l: &[(u16, Vec<(u32, cia402::mapping::Entry)>)]| {
-                l.iter()
-                    .map(|(pdo, entries)| {
+            let dir = |pdos: &[cia402::mapping::Pdo]| {
+                pdos.iter()
+                    .map(|p| {
+                        let entries = Mapping::placed(pdos).filter(|(pdo, ..)| *pdo == p.index);
                         serde_json::json!({
-                            "pdo": format!("{pdo:#06x}"),
-                            "entries": entries.iter().map(|(offset, e)| serde_json::json!({
+                            "pdo": format!("{:#06x}", p.index),
+                            "entries": entries.map(|(_, offset, e)| serde_json::json!({
                                 "index": format!("{:#06x}", e.index), "sub": e.sub, "bits": e.bits,
                                 "bit_offset": offset, "name": cia402::objects::name(e.index),
                             })).collect::<Vec<_>>(),
@@ -367,7 +356,7 @@ fn pdos(a: PdosArgs) -> Result<ExitCode> {
             };
             json.push(serde_json::json!({
                 "position": s.position, "name": s.name, "coe": true,
-                "output_bits": rx_bits, "input_bits": tx_bits, "rx": dir(&rx), "tx": dir(&tx),
+                "output_bits": rx_bits, "input_bits": tx_bits, "rx": dir(&mapping.rx), "tx": dir(&mapping.tx),
             }));
             continue;
         }
@@ -378,10 +367,10 @@ fn pdos(a: PdosArgs) -> Result<ExitCode> {
             rx_bits.div_ceil(8),
             tx_bits.div_ceil(8)
         );
-        for (what, list) in [("SM2 outputs, RxPDO", &rx), ("SM3 inputs, TxPDO", &tx)] {
-            for (pdo, entries) in list {
-                println!("  {what} {pdo:#06x}");
-                for (offset, e) in entries {
+        for (what, pdos) in [("SM2 outputs, RxPDO", &mapping.rx), ("SM3 inputs, TxPDO", &mapping.tx)] {
+            for p in pdos.iter() {
+                println!("  {what} {:#06x}", p.index);
+                for (_, offset, e) in Mapping::placed(pdos).filter(|(pdo, ..)| *pdo == p.index) {
                     println!("    bit {offset:>4}  {e}");
                 }
             }

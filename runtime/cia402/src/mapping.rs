@@ -91,6 +91,23 @@ impl Mapping {
     pub fn bits(pdos: &[Pdo]) -> u32 {
         pdos.iter().flat_map(|p| &p.entries).map(|e| e.bits as u32).sum()
     }
+
+    /// Every entry of `pdos` in order, with its PDO and its bit offset from the start of the
+    /// slave's outputs or inputs.
+    ///
+    /// ```
+    /// use cia402::mapping::Mapping;
+    /// let m = Mapping::standard();
+    /// let (pdo, offset, e) = Mapping::placed(&m.tx).nth(2).unwrap();
+    /// assert_eq!((pdo, offset, e.index), (0x1A00, 24, 0x6064));
+    /// ```
+    pub fn placed(pdos: &[Pdo]) -> impl Iterator<Item = (u16, u32, Entry)> + '_ {
+        pdos.iter().flat_map(|p| p.entries.iter().map(move |e| (p.index, *e))).scan(0u32, |at, (pdo, e)| {
+            let offset = *at;
+            *at += e.bits as u32;
+            Some((pdo, offset, e))
+        })
+    }
 }
 
 /// Where one object sits in a slave's outputs or inputs.
@@ -231,8 +248,7 @@ pub struct Layout {
 /// The fields of `pdos` by object (sub 0), checked for length and duplicates.
 fn fields(pdos: &[Pdo]) -> Result<(Vec<(u16, Field)>, usize), LayoutError> {
     let mut out: Vec<(u16, Field)> = Vec::new();
-    let mut offset = 0u32;
-    for e in pdos.iter().flat_map(|p| &p.entries) {
+    for (_, offset, e) in Mapping::placed(pdos) {
         if e.index != 0 && e.sub == 0 {
             if let Some(expected) = objects::bits(e.index).filter(|b| *b != e.bits) {
                 return Err(LayoutError::Length { index: e.index, bits: e.bits, expected });
@@ -242,12 +258,18 @@ fn fields(pdos: &[Pdo]) -> Result<(Vec<(u16, Field)>, usize), LayoutError> {
             }
             out.push((e.index, Field { offset, bits: e.bits }));
         }
-        offset += e.bits as u32;
     }
-    Ok((out, offset.div_ceil(8) as usize))
+    Ok((out, (Mapping::bits(pdos).div_ceil(8)) as usize))
 }
 
 impl Layout {
+    /// The objects a drive run in `drive_mode` cannot do without: controlword, statusword,
+    /// position actual value, and the target position (CSP) or velocity (CSV).
+    pub fn required(drive_mode: i8) -> [u16; 4] {
+        let target = if drive_mode == mode::CSV { TARGET_VELOCITY } else { TARGET_POSITION };
+        [CONTROLWORD, STATUSWORD, POSITION_ACTUAL, target]
+    }
+
     /// The layout of `mapping` for a drive run in `mode` ([`mode::CSP`] or [`mode::CSV`]):
     /// 0x6040, 0x6041 and 0x6064 are required, and 0x607A for CSP or 0x60FF for CSV; the
     /// rest is optional.

@@ -22,8 +22,8 @@ pub struct Configured {
 }
 
 /// Whether an abort says the object is not there (as opposed to the drive refusing access).
-fn absent(abort_code: Option<u32>) -> bool {
-    matches!(abort_code, Some(abort::NO_OBJECT | abort::NO_SUBINDEX))
+fn absent(abort_code: u32) -> bool {
+    matches!(abort_code, abort::NO_OBJECT | abort::NO_SUBINDEX)
 }
 
 /// Writes one SM's assignment and PDOs; returns the first refusal (the rest of the SM is then
@@ -68,16 +68,16 @@ pub fn configure(m: &mut Master, position: usize, want: &Mapping, required: &[u1
         for pdo in pdos {
             let mut entries = Vec::new();
             for e in &pdo.entries {
-                if e.index != 0
-                    && let Err(BusError::Sdo { abort: a, .. }) = m.sdo_read(position, e.index, e.sub)
+                // Index 0 is a gap: nothing to ask for.
+                let probe = if e.index == 0 { Ok(0) } else { m.sdo_read(position, e.index, e.sub) };
+                if let Err(BusError::Sdo { abort: Some(abort), .. }) = probe
+                    && absent(abort)
                 {
-                    if absent(a) && !required.contains(&e.index) {
-                        gone.push(*e);
-                        continue;
+                    if required.contains(&e.index) {
+                        return Err(BusError::NoObject { position, object: *e, abort });
                     }
-                    if absent(a) {
-                        return Err(BusError::NoObject { position, object: *e, abort: a.unwrap_or(0) });
-                    }
+                    gone.push(*e);
+                    continue;
                 }
                 entries.push(*e);
             }

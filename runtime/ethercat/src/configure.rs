@@ -7,7 +7,7 @@ use crate::error::BusError;
 use crate::master::{AlState, Master};
 use crate::plan::ChainPlan;
 use cia402::mapping::Layout;
-use cia402::objects::{CONTROLWORD, MODES_OF_OPERATION, POSITION_ACTUAL, STATUSWORD, TARGET_POSITION, TARGET_VELOCITY};
+use cia402::objects::MODES_OF_OPERATION;
 
 /// PRE-OP; for each drive of `plan` its start-up SDOs, its PDO mapping written and read
 /// back (see [`crate::coe`]) and its layout; the process image; distributed clocks with
@@ -18,15 +18,10 @@ pub fn configure(m: &mut Master, cycle_ns: u32, plan: &ChainPlan) -> Result<Vec<
     let n = m.slave_count();
     let mut layouts = vec![None; n + 1];
     let mut notes = Vec::new();
-    let required = [
-        CONTROLWORD,
-        STATUSWORD,
-        POSITION_ACTUAL,
-        if plan.mode == cia402::mode::CSV { TARGET_VELOCITY } else { TARGET_POSITION },
-    ];
+    let required = Layout::required(plan.mode);
     for (i, slot) in layouts.iter_mut().enumerate().skip(1) {
         let Some(d) = plan.at(i).and_then(|p| p.drive.as_ref()) else { continue };
-        let name = m.slaves()[i - 1].name.clone();
+        let name = m.slave(i).name;
         // SOEM reads the mapping with complete access wherever the SII claims it; many drives
         // claim more than they do well, so it is the cell's choice.
         if !m.allow_complete_access(i, d.complete_access) && d.complete_access {

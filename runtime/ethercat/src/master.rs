@@ -238,10 +238,12 @@ impl Master {
 
     /// What the master knows about each slave.
     pub fn slaves(&self) -> Vec<SlaveInfo> {
-        (1..=self.slave_count()).map(|i| self.info(i)).collect()
+        (1..=self.slave_count()).map(|i| self.slave(i)).collect()
     }
 
-    fn info(&self, i: usize) -> SlaveInfo {
+    /// What the master knows about the slave at position `i` (from 1, at most
+    /// [`Master::slave_count`]).
+    pub fn slave(&self, i: usize) -> SlaveInfo {
         let sl = &self.s.slaves[i];
         // SAFETY: SOEM writes a NUL-terminated name of at most EC_MAXNAME bytes.
         let name = unsafe { CStr::from_ptr(sl.name.as_ptr()) }.to_string_lossy().into_owned();
@@ -473,21 +475,24 @@ impl Master {
     /// The outputs of slave `position` (from 1), to read.
     pub fn outputs_ref(&self, position: usize) -> &[u8] {
         let sl = &self.s.slaves[position];
-        if sl.outputs.is_null() {
-            return &[];
-        }
-        // SAFETY: SOEM points outputs at Obytes bytes inside our IO map.
-        unsafe { std::slice::from_raw_parts(sl.outputs, sl.Obytes as usize) }
+        self.mapped(sl.outputs, sl.Obytes)
     }
 
     /// The inputs of slave `position` (from 1).
     pub fn inputs(&self, position: usize) -> &[u8] {
         let sl = &self.s.slaves[position];
-        if sl.inputs.is_null() {
+        self.mapped(sl.inputs, sl.Ibytes)
+    }
+
+    /// The `len` bytes at `ptr`, where SOEM points a slave's outputs or inputs (nothing
+    /// before the process image is mapped).
+    fn mapped(&self, ptr: *const u8, len: u32) -> &[u8] {
+        if ptr.is_null() {
             return &[];
         }
-        // SAFETY: SOEM points inputs at Ibytes bytes inside our IO map.
-        unsafe { std::slice::from_raw_parts(sl.inputs, sl.Ibytes as usize) }
+        // SAFETY: SOEM points a slave's outputs and inputs at Obytes and Ibytes bytes inside
+        // our IO map, which lives as long as `self`.
+        unsafe { std::slice::from_raw_parts(ptr, len as usize) }
     }
 
     /// Reads up to 4 bytes of an object over CoE.

@@ -194,6 +194,7 @@ impl ChainPlan {
         let list = if b.slaves.is_empty() { &default } else { &b.slaves };
         let mut slaves = Vec::new();
         let mut signals = Vec::new();
+        let mut models: Vec<(Option<String>, DrivePlan, Identity)> = Vec::new();
         for (i, s) in list.iter().enumerate() {
             let position = i + 1;
             for (dir, output) in [(&s.inputs, false), (&s.outputs, true)] {
@@ -213,9 +214,17 @@ impl ChainPlan {
                     let joint = s.joint.map(|j| j as usize - 1).ok_or_else(|| {
                         BusError::Config(format!("bus.slaves[{i}]: a drive needs the joint it moves"))
                     })?;
-                    let m = b.model_of(s);
-                    let key = s.model.as_ref().map_or("bus".to_string(), |n| format!("bus.models.{n}"));
-                    let (drive, model_id) = drive_plan(&key, &m, joint)?;
+                    // Each model once (its ESI file read once), whatever the drives using it.
+                    let (mut drive, model_id) = match models.iter().find(|(name, ..)| *name == s.model) {
+                        Some((_, d, id)) => (d.clone(), *id),
+                        None => {
+                            let key = s.model.as_ref().map_or("bus".to_string(), |n| format!("bus.models.{n}"));
+                            let (d, id) = drive_plan(&key, &b.model_of(s), joint)?;
+                            models.push((s.model.clone(), d.clone(), id));
+                            (d, id)
+                        }
+                    };
+                    drive.joint = joint;
                     let id = Identity {
                         vendor: s.vendor.or(model_id.vendor),
                         product: s.product.or(model_id.product),

@@ -58,6 +58,26 @@ pub struct Dictionary {
     params: Vec<((u16, u8), u32)>,
 }
 
+/// The entries of the PDOs `assign` lists, in order.
+fn assigned<'a>(assign: &'a List, pdos: &'a [List]) -> impl Iterator<Item = u32> + 'a {
+    assign
+        .values()
+        .iter()
+        .filter_map(move |i| pdos.iter().find(|p| p.index as u32 == *i))
+        .flat_map(|p| p.values().iter().copied())
+}
+
+/// Sets parameter (index, sub) in `params`; false when the drive has none such.
+fn set(params: &mut [((u16, u8), u32)], index: u16, sub: u8, value: u32) -> bool {
+    match params.iter_mut().find(|(k, _)| *k == (index, sub)) {
+        Some((_, v)) => {
+            *v = value;
+            true
+        }
+        None => false,
+    }
+}
+
 /// Bit length of the non-mapping objects the drives hold (0 when there is none).
 fn object_bits(index: u16, sub: u8) -> u8 {
     match (index, sub) {
@@ -102,23 +122,12 @@ impl Dictionary {
     }
 
     fn set_param(&mut self, index: u16, sub: u8, value: u32) -> bool {
-        match self.params.iter_mut().find(|(k, _)| *k == (index, sub)) {
-            Some((_, v)) => {
-                *v = value;
-                true
-            }
-            None => false,
-        }
+        set(&mut self.params, index, sub, value)
     }
 
     /// The mapping entries assigned to SM2 (`rx`) or SM3, in order.
     fn assigned(&self, rx: bool) -> impl Iterator<Item = u32> + '_ {
-        let (assign, pdos) = if rx { (&self.rx_assign, &self.rx_pdos) } else { (&self.tx_assign, &self.tx_pdos) };
-        assign
-            .values()
-            .iter()
-            .filter_map(move |i| pdos.iter().find(|p| p.index as u32 == *i))
-            .flat_map(|p| p.values().iter().copied())
+        if rx { assigned(&self.rx_assign, &self.rx_pdos) } else { assigned(&self.tx_assign, &self.tx_pdos) }
     }
 
     fn bits(&self, rx: bool) -> usize {
@@ -139,8 +148,8 @@ impl Dictionary {
     /// their values until the next write) and returns what the drive is to follow.
     pub fn outputs(&mut self, b: &[u8]) -> RxPdo {
         let mut at = 0usize;
-        let entries: Vec<u32> = self.assigned(true).collect();
-        for e in entries {
+        let Self { rx_assign, rx_pdos, params, .. } = self;
+        for e in assigned(rx_assign, rx_pdos) {
             let bits = (e & 0xFF) as usize;
             let mut v = 0u32;
             for k in 0..bits.min(32) {
@@ -149,7 +158,7 @@ impl Dictionary {
                     v |= 1 << k;
                 }
             }
-            self.set_param((e >> 16) as u16, (e >> 8) as u8, v);
+            set(params, (e >> 16) as u16, (e >> 8) as u8, v);
             at += bits;
         }
         let p = |i: u16| self.param(i, 0).unwrap_or(0);
