@@ -105,6 +105,7 @@ struct Sink<'a> {
 
 impl Sink<'_> {
     /// Gradient row `y`: one of the band's, or the one just outside it.
+    #[inline(always)]
     fn gradient(&mut self, y: usize) {
         let (h, w) = (self.h, self.w);
         let ring = &*self.ring;
@@ -134,6 +135,7 @@ impl Sink<'_> {
     }
 
     /// Suppressed row `y` of the band, counted into the survivors' histogram.
+    #[inline(always)]
     fn suppress(&mut self, y: usize) {
         let (w, o) = (self.w, (y - self.band.start) * self.w);
         let row = std::mem::take(&mut self.out.nms);
@@ -157,6 +159,7 @@ impl RowSink for Sink<'_> {
             .expect("distinct ring slots")
     }
 
+    #[inline(always)]
     fn filled(&mut self, y: usize, n: usize) {
         // The gradient rows this pass makes: the band's and one beyond it at each end.
         let wanted = self.band.start.saturating_sub(1)..(self.band.end + 1).min(self.h);

@@ -182,7 +182,8 @@ fn gradient_band(
 }
 
 /// All four gradient planes of one row from the smoothed rows above (`a`), at (`b`) and
-/// below (`c`) it.
+/// below (`c`) it. Inlined into each instruction-set form of the fused pass.
+#[inline(always)]
 pub(crate) fn gradient_row(
     a: &[u16],
     b: &[u16],
