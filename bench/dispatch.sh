@@ -5,6 +5,8 @@
 # pixel, bench/tile_native.py), each with its edge-pixel count; both builds in alternating rounds,
 # so that a busy spell falls on both alike. Prints the medians over the rounds, the ratio per
 # stage and the kernels each build ran.
+# Each frame runs twice: with the CPU's widest kernels, and capped at AVX2 (`--simd avx2`), so
+# that an AVX-512 machine times the AVX2 forms too.
 # Usage: bench/dispatch.sh [FRAMES] [ROUNDS] [SIZE]   (default 20 frames, 5 rounds, 4096x2160)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,11 +24,14 @@ for r in $(seq "$rounds"); do
     for b in dispatch:target/release/ravs v3:target/v3/release/ravs; do
         name=${b%%:*}
         bin=${b#*:}
-        "$bin" bench vision --frames "$frames" --threads "$threads" --size "$size" --json >"$out/$name.synthetic.$r.json"
-        "$bin" bench vision --image "$image" --frames "$frames" --threads "$threads" --size "$size" --json \
-            >"$out/$name.photo.$r.json"
-        "$bin" bench vision --image "$out/native.png" --frames "$frames" --threads "$threads" --size "$size" --json \
-            >"$out/$name.native.$r.json"
+        for simd in widest avx2; do
+            cap=()
+            [ "$simd" = widest ] || cap=(--simd "$simd")
+            run=("$bin" bench vision --frames "$frames" --threads "$threads" --size "$size" --json "${cap[@]}")
+            "${run[@]}" >"$out/$name.synthetic-$simd.$r.json"
+            "${run[@]}" --image "$image" >"$out/$name.photo-$simd.$r.json"
+            "${run[@]}" --image "$out/native.png" >"$out/$name.native-$simd.$r.json"
+        done
     done
 done
 python3 - "$out" "$rounds" "$frames" "$size" "$threads" <<'PY'
@@ -34,11 +39,13 @@ import json, statistics, sys
 out, rounds, frames, size, threads = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5]
 load = lambda b, f, r: json.load(open(f"{out}/{b}.{f}.{r}.json"))[0]
 print(f"Command: `bench/dispatch.sh {frames} {rounds} {size}` ({threads} threads; medians over {rounds} rounds of {frames} frames, ms)")
-for frame in ["synthetic", "photo", "native"]:
+for frame in [f"{f}-{s}" for s in ["widest", "avx2"] for f in ["synthetic", "photo", "native"]]:
     d = [load("dispatch", frame, r) for r in range(1, rounds + 1)]
     v = [load("v3", frame, r) for r in range(1, rounds + 1)]
+    f, simd = frame.split("-")
     what = {"synthetic": "the synthetic scene", "photo": "the benchmark image resized",
-            "native": "the benchmark image tiled at its own scale"}[frame]
+            "native": "the benchmark image tiled at its own scale"}[f]
+    what += {"widest": "", "avx2": ", kernels capped at AVX2"}[simd]
     print(f"\n{what}, {d[0]['edge_pixels']} edge pixels; kernels: dispatch {d[0]['simd']}, v3 {v[0]['simd']}\n")
     print("| stage | run-time dispatch | x86-64-v3 build | ratio (median of rounds) |")
     print("|---|---:|---:|---:|")

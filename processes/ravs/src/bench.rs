@@ -192,6 +192,9 @@ pub struct VisionArgs {
     /// dispatches, readback and corner ranking.
     #[arg(long)]
     pub no_chains: bool,
+    /// Widest CPU kernels to run: portable, avx2 or avx-512 (default: the CPU's widest).
+    #[arg(long)]
+    pub simd: Option<vision::SimdLevel>,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -279,6 +282,9 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
     if a.frames == 0 {
         bail!("--frames 0: need at least one timed frame");
     }
+    if let Some(level) = a.simd {
+        vision::cap_simd(level);
+    }
     let sizes =
         if a.sizes.is_empty() { vec![(256, 256), (512, 512), (1024, 960), (4096, 2160)] } else { a.sizes.clone() };
     let source = a.image.as_ref().map(|p| load_image(p).map(|i| (p, i))).transpose()?;
@@ -351,7 +357,7 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
             device: device.clone(),
             equal,
             threads,
-            simd: vision::simd_level(),
+            simd: vision::simd_level().as_str(),
             edge_pixels,
             stages: per_stage.into_iter().map(|(k, v)| (k.to_string(), stat(v))).collect(),
             total: stat(totals),

@@ -33,6 +33,7 @@ pub mod thresholds;
 
 mod bands;
 mod fused;
+mod simd;
 
 pub use chains::{Chain, EdgePoint};
 pub use colour::Colour;
@@ -43,39 +44,10 @@ pub use gradient::{GradientOperator, Norm};
 pub use harris::{Corner, CornerParams, CornerResponse};
 pub use image::{Frame, GreyView, MAX_SIDE, MIN_SIDE, Plane, RgbView, View};
 pub use preset::Preset;
+pub use simd::{SimdLevel, cap as cap_simd, level as simd_level};
+#[cfg(target_arch = "x86_64")]
+use simd::{avx2, avx512};
 pub use thresholds::{OtsuScale, ThresholdMode, Thresholds};
 
 /// Scale of the fixed-point smoothed image and gradients: one grey level is this many units.
 pub const SUBLEVELS: u32 = 16;
-
-/// Whether the CPU runs AVX2 and FMA with the bit-manipulation instructions every AVX2 CPU
-/// has (BMI1/2, LZCNT, POPCNT: x86-64-v3 less F16C and MOVBE, which the kernels do not use).
-/// The build assumes plain x86-64 (SSE2), so the AVX2 forms are chosen at run time (the check
-/// is a few cached loads).
-#[cfg(target_arch = "x86_64")]
-fn avx2() -> bool {
-    use std::arch::is_x86_feature_detected as has;
-    has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt") && has!("popcnt")
-}
-
-/// The widest kernels this CPU runs, chosen at run time: "avx-512", "avx2" or "portable".
-///
-/// ```
-/// assert!(["avx-512", "avx2", "portable"].contains(&vision::simd_level()));
-/// ```
-pub fn simd_level() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    if avx512() {
-        return "avx-512";
-    } else if avx2() {
-        return "avx2";
-    }
-    "portable"
-}
-
-/// Whether the CPU runs AVX-512 (F and BW) besides what [`avx2`] checks, chosen at run time
-/// the same way.
-#[cfg(target_arch = "x86_64")]
-fn avx512() -> bool {
-    avx2() && std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512bw")
-}

@@ -5,7 +5,9 @@
 pub const SEGMENT: usize = 16;
 
 /// The maximum of each [`SEGMENT`] columns of one magnitude row (the last segment may be
-/// shorter).
+/// shorter). Inlined, so that it takes the instruction set of the fused pass's form that
+/// calls it (`pmaxuw` needs SSE4.1; AVX2 takes 16 lanes at once).
+#[inline(always)]
 pub fn segment_maxima(mag: &[u16], out: &mut [u16]) {
     // Whole segments as fixed-size arrays, whose maximum vectorises.
     let whole = mag.chunks_exact(SEGMENT);

@@ -1,0 +1,104 @@
+//! Which instruction-set form of each kernel runs: chosen at run time from the CPU, and capped
+//! on request (`ravs bench vision --simd avx2` times the AVX2 forms on an AVX-512 machine).
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// The kernel forms, narrowest first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum SimdLevel {
+    /// Plain x86-64 (SSE2) or another architecture: what the compiler makes of the scalar code.
+    Portable,
+    /// AVX2 with FMA, BMI1/2, LZCNT and POPCNT (x86-64-v3 less F16C and MOVBE).
+    Avx2,
+    /// AVX-512 F and BW besides what AVX2 needs.
+    Avx512,
+}
+
+impl SimdLevel {
+    /// Every level, narrowest first.
+    pub const ALL: [SimdLevel; 3] = [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512];
+
+    /// Its name: "portable", "avx2" or "avx-512".
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SimdLevel::Portable => "portable",
+            SimdLevel::Avx2 => "avx2",
+            SimdLevel::Avx512 => "avx-512",
+        }
+    }
+}
+
+impl std::fmt::Display for SimdLevel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for SimdLevel {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        SimdLevel::ALL.into_iter().find(|l| l.as_str() == s).ok_or_else(|| {
+            let names: Vec<_> = SimdLevel::ALL.iter().map(|l| l.as_str()).collect();
+            format!("`{s}` is not a SIMD level (expected one of {})", names.join(", "))
+        })
+    }
+}
+
+/// The widest level allowed ([`cap`]); `u8::MAX` until capped.
+static CAP: AtomicU8 = AtomicU8::new(u8::MAX);
+
+/// Caps the kernels at `level` for the rest of the process (a level the CPU lacks stays
+/// unused). For benchmarks and tests: every level gives the same output, bit for bit.
+///
+/// ```
+/// vision::cap_simd(vision::SimdLevel::Portable);
+/// assert_eq!(vision::simd_level(), vision::SimdLevel::Portable);
+/// ```
+pub fn cap(level: SimdLevel) {
+    CAP.store(level as u8, Ordering::Relaxed);
+}
+
+/// Whether the cap allows `level`.
+fn allowed(level: SimdLevel) -> bool {
+    CAP.load(Ordering::Relaxed) >= level as u8
+}
+
+/// The widest kernels that run: the CPU's, within the cap.
+///
+/// ```
+/// assert!(vision::SimdLevel::ALL.contains(&vision::simd_level()));
+/// ```
+pub fn level() -> SimdLevel {
+    #[cfg(target_arch = "x86_64")]
+    if avx512() {
+        return SimdLevel::Avx512;
+    } else if avx2() {
+        return SimdLevel::Avx2;
+    }
+    SimdLevel::Portable
+}
+
+/// Whether the AVX2 forms run: the CPU has AVX2 and FMA with the bit-manipulation
+/// instructions every AVX2 CPU has, and the cap allows them. The build assumes plain x86-64
+/// (SSE2), so this is checked at run time (a few cached loads).
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn avx2() -> bool {
+    use std::arch::is_x86_feature_detected as has;
+    allowed(SimdLevel::Avx2)
+        && has!("avx2")
+        && has!("fma")
+        && has!("bmi1")
+        && has!("bmi2")
+        && has!("lzcnt")
+        && has!("popcnt")
+}
+
+/// Whether the AVX-512 (F and BW) forms run, besides what [`avx2`] checks.
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn avx512() -> bool {
+    allowed(SimdLevel::Avx512)
+        && avx2()
+        && std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+}
