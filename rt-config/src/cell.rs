@@ -85,6 +85,8 @@ pub enum CameraSource {
     Synthetic,
     /// Image files, looped.
     Images,
+    /// A GigE Vision or USB3 Vision camera through Aravis (`[camera.genicam]`).
+    Genicam,
 }
 
 /// Pixel format of the frames.
@@ -157,6 +159,9 @@ pub struct CameraConfig {
     /// The synthetic source's target.
     #[serde(default)]
     pub synthetic: SyntheticTarget,
+    /// The GenICam camera for `source = "genicam"`.
+    #[serde(default)]
+    pub genicam: Option<crate::GenicamConfig>,
 }
 
 /// What the synthetic camera shows: a dark square on a light plane, fixed in the world where

@@ -5,10 +5,13 @@
 //! the allowed range. Profiles ship under `rt-config/profiles/`.
 
 #![warn(missing_docs)]
+#[macro_use]
 mod cell;
+mod camera;
 mod error;
 pub mod validate;
 
+pub use camera::*;
 pub use cell::*;
 pub use error::ConfigError;
 

@@ -2,6 +2,7 @@
 //! checks of shared pieces (intrinsics, poses, servo settings) are public so that other files
 //! holding them (simulator scenarios) are checked the same way.
 
+use crate::camera::{Auto, GenicamConfig};
 use crate::cell::*;
 
 /// A refused value: (key, value, expected).
@@ -87,10 +88,48 @@ fn camera(c: &CameraConfig) -> Result<(), Failure> {
     if c.source == CameraSource::Images && c.images.is_empty() {
         fail("camera.images", "[]", "at least one image file or directory when source = \"images\"")?;
     }
+    match (&c.genicam, c.source) {
+        (None, CameraSource::Genicam) => fail(
+            "camera.genicam",
+            "missing",
+            "a [camera.genicam] table with the camera's id when source = \"genicam\"",
+        )?,
+        (Some(g), _) => genicam(g)?,
+        _ => {}
+    }
     intrinsics("camera.intrinsics", &c.intrinsics, c.width, c.height)?;
     positive("camera.synthetic.square_m", c.synthetic.square_m)?;
     target_pose("camera.synthetic.pose", &c.synthetic.pose)?;
     in_range("camera.synthetic.noise_sigma", c.synthetic.noise_sigma, 0.0, 64.0, "a standard deviation in grey levels")
+}
+
+fn genicam(g: &GenicamConfig) -> Result<(), Failure> {
+    if g.id.trim().is_empty() {
+        fail("camera.genicam.id", "\"\"", "the camera's name as `ravs camera list` shows it, or its serial number")?;
+    }
+    if let Some(Auto::Value(v)) = g.exposure_us {
+        in_range("camera.genicam.exposure_us", v, 1.0, 10e6, "\"auto\" or an exposure in µs")?;
+    }
+    if let Some(Auto::Value(v)) = g.gain_db {
+        in_range("camera.genicam.gain_db", v, -20.0, 60.0, "\"auto\" or a gain in dB")?;
+    }
+    for (i, b) in g.binning.iter().enumerate() {
+        if !(1..=16).contains(b) {
+            fail(format!("camera.genicam.binning[{i}]"), b, "1..=16")?;
+        }
+    }
+    if let Some(p) = g.packet_size
+        && !(576..=16384).contains(&p)
+    {
+        fail("camera.genicam.packet_size", p, "576..=16384 bytes (9000 with jumbo frames)")?;
+    }
+    if !(2..=256).contains(&g.buffers) {
+        fail("camera.genicam.buffers", g.buffers, "2..=256 stream buffers")?;
+    }
+    if !(10..=60_000).contains(&g.timeout_ms) {
+        fail("camera.genicam.timeout_ms", g.timeout_ms, "10..=60000 ms")?;
+    }
+    Ok(())
 }
 
 /// Checks intrinsics for an image of `width` x `height`; keys start with `prefix`.

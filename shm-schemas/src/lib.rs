@@ -11,7 +11,7 @@ use iceoryx2::prelude::*;
 use thiserror::Error;
 
 /// Version of these layouts; bump on any change of a type below.
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 /// Most corners one feature set carries.
 pub const MAX_CORNERS: usize = 256;
 /// Most edge points one feature set carries (a subsample of the chains when there are more).
@@ -101,6 +101,13 @@ pub struct FrameHeader {
     pub height: u32,
     /// Bytes from one row to the next.
     pub stride: u32,
+    /// The camera's own timestamp, ns on its clock (0: the source has none).
+    pub camera_ns: u64,
+    /// The camera's frame id (GigE Vision block id; 0: the source has none).
+    pub camera_frame_id: u64,
+    /// CLOCK_MONOTONIC when the frame reached the host (from a real camera; else the
+    /// capture time).
+    pub arrival_ns: u64,
 }
 
 impl FrameHeader {

@@ -7,7 +7,7 @@ use shm_schemas::*;
 
 #[test]
 fn layouts_are_pinned() {
-    assert_eq!((size_of::<FrameHeader>(), align_of::<FrameHeader>()), (40, 8));
+    assert_eq!((size_of::<FrameHeader>(), align_of::<FrameHeader>()), (64, 8));
     assert_eq!(
         [
             offset_of!(FrameHeader, schema),
@@ -55,6 +55,7 @@ fn header(format: u32, w: u32, h: u32, stride: u32) -> FrameHeader {
         width: w,
         height: h,
         stride,
+        ..FrameHeader::default()
     }
 }
 

@@ -336,6 +336,7 @@ fn malformed_frames_are_rejected_counted_and_logged_and_vision_goes_on() {
         width: 64,
         height: 48,
         stride: 64,
+        ..FrameHeader::default()
     };
     let bad = [
         (FrameHeader { stride: 32, ..good }, 64 * 48, "stride 32 is smaller than a row of 64 bytes"),

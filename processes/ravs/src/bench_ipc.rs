@@ -249,6 +249,7 @@ fn through_iceoryx2(
                 width: w as u32,
                 height: h as u32,
                 stride: (w * format.bytes_per_pixel()) as u32,
+                ..FrameHeader::default()
             };
             for b in sample.payload_mut().iter_mut().take(64) {
                 b.write(1);

@@ -5,6 +5,7 @@ mod bench_cycle;
 mod bench_ipc;
 mod bus;
 mod calibrate;
+mod camera;
 mod cmd;
 mod config;
 mod detectors;
@@ -37,6 +38,9 @@ enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// GenICam cameras: list, show their settings, grab frames.
+    #[command(subcommand)]
+    Camera(camera::CameraCommand),
     /// Camera and hand-eye calibration.
     #[command(subcommand)]
     Calibrate(calibrate::CalibrateCommand),
@@ -79,6 +83,7 @@ fn main() -> ExitCode {
         Command::Bench(c) => bench::run(c),
         Command::Config(c) => config::run(c),
         Command::Calibrate(c) => calibrate::run(c),
+        Command::Camera(c) => camera::run(c),
         Command::Sim(a) => sim::run(a),
         Command::Run(a) => run::run(a),
         Command::Bus(c) => bus::run(c),

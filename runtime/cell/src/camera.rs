@@ -30,6 +30,8 @@ enum Source {
     },
     /// Decoded images, looped.
     Images { frames: Vec<(usize, usize, Vec<u8>)>, next: usize },
+    /// A GenICam camera.
+    Live(crate::live::Live),
 }
 
 /// Runs the camera until a termination signal; returns the frames published.
@@ -62,6 +64,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
             }
         }
         CameraSource::Images => Source::Images { frames: load_images(&c.images, c.width, c.height, format)?, next: 0 },
+        CameraSource::Genicam => Source::Live(crate::live::Live::open(c, format)?),
     };
     let period_ns = (1e9 / c.rate_hz) as u64;
     let exposure_us = (0.5e6 / c.rate_hz) as u32;
@@ -74,6 +77,12 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
     let mut behind = spells::Spell::new("camera behind its rate", spells::SETTLE_NS);
     while !shutdown.requested() && frames_limit.is_none_or(|n| published < n) {
         let _span = tracing::debug_span!("frame", sequence = publisher.next_sequence()).entered();
+        if let Source::Live(live) = &mut source {
+            // The camera paces the loop (its rate or its trigger).
+            published += u64::from(live.step(&mut publisher)?);
+            watchdog.kick();
+            continue;
+        }
         match &mut source {
             Source::Synthetic { renderer, target, chain, world_target, state, q, grey } => {
                 if let Some(s) = newest(state, &mut skipped)?
@@ -105,6 +114,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
                 publisher.publish(*w, *h, format, exposure_us, now_ns(), |px| px.copy_from_slice(bytes))?;
                 *next = (*next + 1) % frames.len();
             }
+            Source::Live(_) => unreachable!("published above"),
         }
         published += 1;
         watchdog.kick();
@@ -123,7 +133,8 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
         sleep_until(next);
     }
     ipc::systemd::stopping();
-    tracing::info!(published, "camera stopped");
+    let dropped = if let Source::Live(l) = &source { l.dropped } else { 0 };
+    tracing::info!(published, dropped, "camera stopped");
     Ok(published)
 }
 

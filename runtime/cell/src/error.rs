@@ -31,6 +31,9 @@ pub enum CellError {
         /// What went wrong reading it.
         message: String,
     },
+    /// A GenICam camera.
+    #[error("camera: {0}")]
+    Camera(#[from] genicam::CameraError),
     /// The EtherCAT bus.
     #[error("EtherCAT: {0}")]
     Bus(#[from] ethercat::BusError),

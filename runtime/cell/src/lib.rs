@@ -15,6 +15,7 @@ pub mod cycle;
 pub mod drive;
 pub mod error;
 pub mod law;
+mod live;
 pub mod servo_law;
 pub mod vision;
 

@@ -69,6 +69,7 @@ impl FramePublisher {
             width: width as u32,
             height: height as u32,
             stride: row as u32,
+            ..FrameHeader::default()
         };
         self.publish_raw(header, row * height, fill)
     }
@@ -97,6 +98,10 @@ impl FramePublisher {
         fill(bytes_view);
         if header.capture_ns == 0 {
             sample.user_header_mut().capture_ns = now_ns();
+        }
+        if header.arrival_ns == 0 {
+            let h = sample.user_header_mut();
+            h.arrival_ns = h.capture_ns;
         }
         // SAFETY: as above, every byte is initialised.
         let sample = unsafe { sample.assume_init() };

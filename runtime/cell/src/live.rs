@@ -1,0 +1,146 @@
+//! A real camera as the frame source: frames converted once, into the loaned shared-memory
+//! sample; incomplete ones counted and logged, never published; a camera that goes away is
+//! reopened with back-off and the same settings, nothing else restarted.
+
+use crate::error::CellError;
+use genicam::{Camera, CameraError, Next};
+use ipc::FramePublisher;
+use ipc::clock::now_ns;
+use rt_config::{CameraConfig, GenicamConfig};
+use shm_schemas::{FrameHeader, PixelFormat as ShmFormat, SCHEMA_VERSION};
+
+/// The first and the longest wait before trying a lost camera again.
+const BACKOFF_NS: (u64, u64) = (100_000_000, 5_000_000_000);
+
+/// A GenICam camera that may come and go.
+pub(crate) struct Live {
+    cfg: GenicamConfig,
+    size: (usize, usize),
+    rate_hz: f64,
+    format: ShmFormat,
+    camera: Option<Camera>,
+    /// When to try a lost camera again, and the wait after that.
+    retry: (u64, u64),
+    lost: spells::Spell,
+    incomplete: spells::Spell,
+    /// Frames that arrived incomplete or could not be converted.
+    pub(crate) dropped: u64,
+}
+
+impl Live {
+    /// Opens the camera; a camera that is missing or refuses a setting is an error here, so
+    /// that a bad configuration starts nothing.
+    pub(crate) fn open(c: &CameraConfig, format: ShmFormat) -> Result<Live, CellError> {
+        let cfg = c
+            .genicam
+            .clone()
+            .ok_or_else(|| CellError::Thread("camera.source = \"genicam\" needs [camera.genicam]".into()))?;
+        let (camera, applied) = Camera::open(&cfg, c.width, c.height, c.rate_hz)?;
+        tracing::info!(camera = %applied.camera.id, pixel_format = %applied.pixel_format, "camera open");
+        Ok(Live {
+            cfg,
+            size: (c.width, c.height),
+            rate_hz: c.rate_hz,
+            format,
+            camera: Some(camera),
+            retry: (0, BACKOFF_NS.0),
+            lost: spells::Spell::new("camera lost", 0),
+            incomplete: spells::Spell::new("incomplete frames", spells::SETTLE_NS),
+            dropped: 0,
+        })
+    }
+
+    /// Waits for the next frame and publishes it; returns whether it published one. Bounded
+    /// by the camera's timeout, or by the back-off while the camera is away.
+    pub(crate) fn step(&mut self, publisher: &mut FramePublisher) -> Result<bool, CellError> {
+        let now = now_ns();
+        let Some(camera) = self.camera.as_mut() else {
+            if now < self.retry.0 {
+                realtime::sleep_until(self.retry.0.min(now + 100_000_000));
+                return Ok(false);
+            }
+            match Camera::open(&self.cfg, self.size.0, self.size.1, self.rate_hz) {
+                Ok((camera, _)) => {
+                    self.camera = Some(camera);
+                    self.retry.1 = BACKOFF_NS.0;
+                    let t = self.lost.observe(false, now);
+                    self.lost.log(t, format_args!("camera {} streams again, same settings", self.cfg.id));
+                }
+                Err(e @ (CameraError::NotFound { .. } | CameraError::Aravis { .. })) => {
+                    tracing::debug!(error = %e, "camera still away");
+                    self.retry = (now + self.retry.1, (self.retry.1 * 2).min(BACKOFF_NS.1));
+                }
+                // Back, but refusing what it took before: say so each try.
+                Err(e) => {
+                    tracing::error!(error = %e, "camera back but refuses its settings");
+                    self.retry = (now + BACKOFF_NS.1, BACKOFF_NS.1);
+                }
+            }
+            return Ok(false);
+        };
+        let next = camera.next_frame();
+        let arrival_ns = now_ns();
+        let failed = match next {
+            Ok(Next::Frame(f)) => {
+                let (w, h) = (f.width, f.height);
+                if (w, h) != self.size {
+                    self.dropped += 1;
+                    tracing::warn!(width = w, height = h, "frame of another size than configured; dropped");
+                    return Ok(false);
+                }
+                if let Err(e) = pixfmt::fits(f.format, f.data.len(), w, h, f.stride) {
+                    self.dropped += 1;
+                    tracing::warn!(error = %e, "frame dropped");
+                    return Ok(false);
+                }
+                let bpp = self.format.bytes_per_pixel();
+                let header = FrameHeader {
+                    schema: SCHEMA_VERSION,
+                    format: self.format as u32,
+                    sequence: 0,
+                    capture_ns: arrival_ns,
+                    exposure_us: 0,
+                    width: w as u32,
+                    height: h as u32,
+                    stride: (w * bpp) as u32,
+                    camera_ns: f.camera_ns,
+                    camera_frame_id: f.frame_id,
+                    arrival_ns,
+                };
+                let format = self.format;
+                // The one copy: the camera's buffer converted into the loaned sample.
+                publisher.publish_raw(header, w * h * bpp, |px| {
+                    let out = match format {
+                        ShmFormat::Grey8 => pixfmt::Output::Grey8(px),
+                        ShmFormat::Rgb8 => pixfmt::Output::Rgb8(px),
+                    };
+                    // Cannot fail: the source fits (checked above) and the sample is one
+                    // frame of `format` (the loan's size).
+                    let _ = pixfmt::convert(f.format, f.data, w, h, f.stride, out);
+                })?;
+                let t = self.incomplete.observe(false, arrival_ns);
+                self.incomplete.log(t, format_args!("frames complete again"));
+                return Ok(true);
+            }
+            Ok(Next::Incomplete(why)) => {
+                self.dropped += 1;
+                let t = self.incomplete.observe(true, arrival_ns);
+                self.incomplete.log(t, format_args!("a frame arrived incomplete ({why}); dropped, not published"));
+                return Ok(false);
+            }
+            Ok(Next::Timeout) => None,
+            Err(e) => Some(e.to_string()),
+        };
+        // No frame within the timeout from a camera that still answers: waiting for a
+        // trigger, say. Otherwise it is gone.
+        if failed.is_none() && self.camera.as_ref().is_some_and(Camera::answers) {
+            return Ok(false);
+        }
+        let t = self.lost.observe(true, arrival_ns);
+        let why = failed.unwrap_or_else(|| "no frame and no answer".into());
+        self.lost.log(t, format_args!("camera {} stopped answering ({why}); reopening with back-off", self.cfg.id));
+        self.camera = None;
+        self.retry = (arrival_ns + BACKOFF_NS.0, BACKOFF_NS.0 * 2);
+        Ok(false)
+    }
+}
