@@ -1,12 +1,19 @@
 //! GenICam through Aravis against an implementation we did not write: Aravis's own fake GigE
 //! Vision camera (`arv-fake-gv-camera-0.8`, from Debian's aravis-tools) on 127.0.0.1,
 //! discovered, configured and read back, and streaming to files; a bad id, a format the
-//! camera lacks and an exposure outside its range refused precisely.
+//! camera lacks and an exposure outside its range refused precisely; frames through
+//! ravs-camera and ravs-vision giving the features a direct detection of the same pixels
+//! gives, and the stream resuming after the camera was killed and started again.
 
-use ravs_tests::{ravs, scratch, text};
+use ipc::Services;
+use ravs_tests::{ravs, ravs_binary, scratch, text};
+use shm_schemas::FeatureSet;
+use std::collections::BTreeMap;
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
+use vision::DetectorConfig;
 
 /// The fake camera listens on the GigE Vision port of 127.0.0.1: one at a time.
 static ONE_CAMERA: Mutex<()> = Mutex::new(());
@@ -60,9 +67,122 @@ fn cell_file(dir: &std::path::Path, genicam: &str, size: (usize, usize)) -> std:
         out.push('\n');
     }
     out.push_str(&format!("\n[camera.genicam]\n{genicam}\n"));
+    out.push_str(&rt_config::services_under(&format!(
+        "t{}/{}",
+        std::process::id(),
+        dir.file_name().unwrap().to_string_lossy()
+    )));
     let path = dir.join("cell.toml");
     std::fs::write(&path, out).unwrap();
     path
+}
+
+/// `what` appears in the log at `path` within `timeout` (the process's own account).
+fn logged(path: &Path, what: &str, timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let log = std::fs::read_to_string(path).unwrap_or_default();
+        if log.contains(what) {
+            return;
+        }
+        assert!(Instant::now() < deadline, "{what:?} not logged within {timeout:?}:\n{log}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// A ravs process, killed when dropped.
+struct Proc(Child);
+
+impl Proc {
+    fn start(name: &str, config: &Path, log: &Path) -> Self {
+        let exe = ravs_binary().with_file_name(name);
+        Proc(
+            Command::new(&exe)
+                .arg("--config")
+                .arg(config)
+                .env("RAVS_LOG", "info")
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(log).unwrap())
+                .spawn()
+                .unwrap(),
+        )
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn frames_from_the_fake_camera_give_the_features_of_their_pixels_and_survive_a_camera_restart() {
+    let _one = ONE_CAMERA.lock().unwrap_or_else(|e| e.into_inner());
+    let cam = FakeCamera::start();
+    let dir = scratch("genicam-flow");
+    let genicam = format!("id = \"{ID}\"\npixel_format = \"Mono8\"\nexposure_us = 2000\ntimeout_ms = 300\n");
+    let path = cell_file(&dir, &genicam, (320, 240));
+    let file = std::fs::read_to_string(&path).unwrap().replacen("rate_hz = 60.0", "rate_hz = 20.0", 1);
+    std::fs::write(&path, file).unwrap();
+    let cell = rt_config::load(&path).unwrap();
+    let observer = Services::open("test-observer", &cell).unwrap();
+    let frames = observer.frames().unwrap().subscriber_builder().create().unwrap();
+    let features = observer.feature_subscriber().unwrap();
+    let _vision = Proc::start("ravs-vision", &path, &dir.join("vision.log"));
+    let camera_log = dir.join("camera.log");
+    let mut camera = Proc::start("ravs-camera", &path, &camera_log);
+
+    // Frames kept by sequence, until a feature set names one of them.
+    let mut seen: BTreeMap<u64, Vec<u8>> = BTreeMap::new();
+    let mut next_features = |seen: &mut BTreeMap<u64, Vec<u8>>, after: u64| -> FeatureSet {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            while let Some(f) = frames.receive().unwrap() {
+                let h = *f.user_header();
+                assert_eq!((h.width, h.height), (320, 240));
+                assert!(h.camera_frame_id > 0 && h.arrival_ns > 0, "the camera's frame id and the arrival: {h:?}");
+                seen.insert(h.sequence, f.payload().to_vec());
+                while seen.len() > 64 {
+                    seen.pop_first();
+                }
+            }
+            while let Some(s) = features.receive().unwrap() {
+                let s = *s.payload();
+                if s.frame_sequence >= after && seen.contains_key(&s.frame_sequence) {
+                    return s;
+                }
+            }
+            assert!(Instant::now() < deadline, "no features of a frame seen within 60 s");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    };
+    let set = next_features(&mut seen, 0);
+    let pixels = &seen[&set.frame_sequence];
+    let mut det = vision::EdgeDetector::new(cell.vision.detector_params(), 1).unwrap();
+    let mine = det.detect(vision::Frame::Grey(vision::GreyView::new(pixels, 320, 240, 320).unwrap())).unwrap();
+    assert!(set.corner_count > 0 && mine.points.len() > 100, "the fake camera's pattern has edges and corners");
+    let theirs: Vec<(f32, f32)> = set.corners().iter().map(|c| (c.x, c.y)).collect();
+    let expected: Vec<(f32, f32)> = mine.corners.iter().take(shm_schemas::MAX_CORNERS).map(|c| (c.x, c.y)).collect();
+    assert_eq!(theirs, expected, "corners of the same pixels");
+    assert_eq!(set.edge_pixel_count as usize, mine.points.len());
+
+    // The camera goes away: the camera process says so once and keeps running.
+    drop(cam);
+    logged(&camera_log, "stopped answering", Duration::from_secs(30));
+    assert!(camera.0.try_wait().unwrap().is_none(), "ravs-camera keeps running without its camera");
+    // It comes back: the stream resumes with the same settings, nothing restarted.
+    let last = set.frame_sequence;
+    let _cam = FakeCamera::start();
+    logged(&camera_log, "streams again", Duration::from_secs(60));
+    let again = next_features(&mut seen, last + 1);
+    assert!(again.frame_sequence > last);
+    // The reopened camera holds what the cell file says (read once ravs-camera lets go).
+    drop(camera);
+    let o = ravs(&["camera", "show", ID, "--json"]);
+    let shown = text(&o).0;
+    assert!(shown.contains("\"320\"") && shown.contains("2000 µs"), "the settings again: {shown}");
 }
 
 #[test]
@@ -130,6 +250,23 @@ fn the_fake_camera_is_found_configured_read_back_and_grabbed() {
     assert_eq!(feature("ExposureTime").as_deref(), Some("5000 µs"), "{shown}");
     assert_eq!(feature("Gain").as_deref(), Some("2"), "{shown}");
     assert_eq!(feature("PixelFormat").as_deref(), Some("Mono8"), "{shown}");
+
+    // The software trigger: one trigger, one frame.
+    let cfg = cell_file(&dir, &format!("id = \"{ID}\"\ntrigger = \"software\"\n"), (320, 240));
+    let o = ravs(&[
+        "camera",
+        "grab",
+        ID,
+        "--count",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "software trigger: {:?}", text(&o));
+    let o = ravs(&["camera", "show", ID, "--json"]);
+    assert!(text(&o).0.contains("\"Software\""), "TriggerSource: {}", text(&o).0);
 
     // Refusals: one precise line each, a non-zero exit.
     let refused = |genicam: &str, size, want: &[&str]| {

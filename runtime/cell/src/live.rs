@@ -21,7 +21,8 @@ pub(crate) struct Live {
     camera: Option<Camera>,
     /// When to try a lost camera again, and the wait after that.
     retry: (u64, u64),
-    lost: spells::Spell,
+    /// When the camera stopped answering, while it is away.
+    lost_since: Option<u64>,
     incomplete: spells::Spell,
     /// Frames that arrived incomplete or could not be converted.
     pub(crate) dropped: u64,
@@ -44,7 +45,7 @@ impl Live {
             format,
             camera: Some(camera),
             retry: (0, BACKOFF_NS.0),
-            lost: spells::Spell::new("camera lost", 0),
+            lost_since: None,
             incomplete: spells::Spell::new("incomplete frames", spells::SETTLE_NS),
             dropped: 0,
         })
@@ -63,8 +64,8 @@ impl Live {
                 Ok((camera, _)) => {
                     self.camera = Some(camera);
                     self.retry.1 = BACKOFF_NS.0;
-                    let t = self.lost.observe(false, now);
-                    self.lost.log(t, format_args!("camera {} streams again, same settings", self.cfg.id));
+                    let away_s = self.lost_since.take().map_or(0.0, |t| now.saturating_sub(t) as f64 / 1e9);
+                    tracing::info!(camera = %self.cfg.id, away_s, "camera streams again after {away_s:.1} s, same settings");
                 }
                 Err(e @ (CameraError::NotFound { .. } | CameraError::Aravis { .. })) => {
                     tracing::debug!(error = %e, "camera still away");
@@ -136,9 +137,9 @@ impl Live {
         if failed.is_none() && self.camera.as_ref().is_some_and(Camera::answers) {
             return Ok(false);
         }
-        let t = self.lost.observe(true, arrival_ns);
         let why = failed.unwrap_or_else(|| "no frame and no answer".into());
-        self.lost.log(t, format_args!("camera {} stopped answering ({why}); reopening with back-off", self.cfg.id));
+        tracing::warn!(camera = %self.cfg.id, "camera stopped answering ({why}); reopening with back-off");
+        self.lost_since = Some(arrival_ns);
         self.camera = None;
         self.retry = (arrival_ns + BACKOFF_NS.0, BACKOFF_NS.0 * 2);
         Ok(false)

@@ -75,17 +75,7 @@ fn with_stride(rows: &[Vec<u8>], pad: usize) -> (Vec<u8>, usize) {
 #[test]
 fn grey_formats_unpack_and_scale_as_defined() {
     let mut rng = Rng(1);
-    let formats = [
-        Format::Mono8,
-        Format::Mono10,
-        Format::Mono12,
-        Format::Mono16,
-        Format::Mono10p,
-        Format::Mono12p,
-        Format::Mono10Packed,
-        Format::Mono12Packed,
-    ];
-    for format in formats {
+    for format in Format::ALL.into_iter().filter(|f| !f.colour() && *f != Format::Yuyv) {
         for (w, h) in SIZES {
             let bits = format.bits();
             let v = values(&mut rng, w, h, bits);
