@@ -136,7 +136,7 @@ fn frames_from_the_fake_camera_give_the_features_of_their_pixels_and_survive_a_c
 
     // Frames kept by sequence, until a feature set names one of them.
     let mut seen: BTreeMap<u64, Vec<u8>> = BTreeMap::new();
-    let mut next_features = |seen: &mut BTreeMap<u64, Vec<u8>>, after: u64| -> FeatureSet {
+    let next_features = |seen: &mut BTreeMap<u64, Vec<u8>>, after: u64| -> FeatureSet {
         let deadline = Instant::now() + Duration::from_secs(60);
         loop {
             while let Some(f) = frames.receive().unwrap() {
