@@ -190,3 +190,42 @@ fn default_buffers() -> usize {
 fn default_timeout() -> u64 {
     1000
 }
+
+named_enum! {
+    /// What a V4L2 device sends (`camera.v4l2.pixel_format`), by its FourCC.
+    V4l2Format {
+        /// YUV 4:2:2, Y0 U Y1 V: what most webcams send uncompressed.
+        #[default]
+        Yuyv = "YUYV",
+        /// Motion JPEG: what webcams send at their larger sizes and rates.
+        Mjpeg = "MJPG",
+        /// 8-bit grey.
+        Grey = "GREY",
+    }
+}
+
+/// A V4L2 device (`camera.source = "v4l2"`): a webcam or a capture card. The size is
+/// `camera.width` x `camera.height`, the rate `camera.rate_hz`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct V4l2Config {
+    /// The device node.
+    #[serde(default = "default_device")]
+    pub device: std::path::PathBuf,
+    /// What the device sends.
+    #[serde(default)]
+    pub pixel_format: V4l2Format,
+    /// Memory-mapped stream buffers.
+    #[serde(default = "default_v4l2_buffers")]
+    pub buffers: u32,
+    /// How long the device may be silent before it counts as gone, ms.
+    #[serde(default = "default_timeout")]
+    pub timeout_ms: u64,
+}
+
+fn default_device() -> std::path::PathBuf {
+    "/dev/video0".into()
+}
+fn default_v4l2_buffers() -> u32 {
+    4
+}

@@ -87,6 +87,8 @@ pub enum CameraSource {
     Images,
     /// A GigE Vision or USB3 Vision camera through Aravis (`[camera.genicam]`).
     Genicam,
+    /// A V4L2 device: a webcam (`[camera.v4l2]`).
+    V4l2,
 }
 
 /// Pixel format of the frames.
@@ -162,6 +164,9 @@ pub struct CameraConfig {
     /// The GenICam camera for `source = "genicam"`.
     #[serde(default)]
     pub genicam: Option<crate::GenicamConfig>,
+    /// The V4L2 device for `source = "v4l2"`.
+    #[serde(default)]
+    pub v4l2: Option<crate::V4l2Config>,
 }
 
 /// What the synthetic camera shows: a dark square on a light plane, fixed in the world where

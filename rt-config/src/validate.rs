@@ -97,6 +97,18 @@ fn camera(c: &CameraConfig) -> Result<(), Failure> {
         (Some(g), _) => genicam(g)?,
         _ => {}
     }
+    match (&c.v4l2, c.source) {
+        (None, CameraSource::V4l2) => fail("camera.v4l2", "missing", "a [camera.v4l2] table when source = \"v4l2\"")?,
+        (Some(v), _) => {
+            if !(2..=32).contains(&v.buffers) {
+                fail("camera.v4l2.buffers", v.buffers, "2..=32 stream buffers")?;
+            }
+            if !(10..=60_000).contains(&v.timeout_ms) {
+                fail("camera.v4l2.timeout_ms", v.timeout_ms, "10..=60000 ms")?;
+            }
+        }
+        _ => {}
+    }
     intrinsics("camera.intrinsics", &c.intrinsics, c.width, c.height)?;
     positive("camera.synthetic.square_m", c.synthetic.square_m)?;
     target_pose("camera.synthetic.pose", &c.synthetic.pose)?;

@@ -154,7 +154,7 @@ fn out_of_range_values_name_file_key_and_range() {
 fn structural_errors_name_the_problem() {
     let e = error("source = \"synthetic\"", "source = \"webcam\"");
     assert!(
-        e.starts_with("cell.toml: ") && e.contains("webcam") && e.contains("synthetic") && e.contains("images"),
+        e.starts_with("cell.toml: ") && e.contains("webcam") && e.contains("synthetic") && e.contains("genicam"),
         "{e}"
     );
     let e = error("rate_hz = 60.0", "rate_hz = \"fast\"");
@@ -196,4 +196,37 @@ fn a_chain_is_refused_naming_the_slave_key() {
     assert!(e.contains("`bus.models.m.startup[0].value` = 300: expected a value of type i8"), "{e}");
     let e = chain_error("[bus.models.m]\nvendor = 1\nproduct = 2\nrevision = 3\nrx = [\"6040\"]\n");
     assert!(e.contains("\"6040\": expected an object \"0xINDEX\" or \"0xINDEX:SUB/BITS\""), "{e}");
+}
+
+#[test]
+fn a_real_camera_is_refused_naming_its_key() {
+    let cam = |source: &str, table: &str| {
+        let text = DEMO.replace("source = \"synthetic\"", &format!("source = \"{source}\"")) + table;
+        parse(&text, "cell.toml").map(|_| ()).map_err(|e| e.to_string())
+    };
+    assert_eq!(
+        cam("genicam", "").unwrap_err(),
+        "cell.toml: `camera.genicam` = missing: expected a [camera.genicam] table with the camera's id when source = \"genicam\""
+    );
+    assert_eq!(
+        cam("v4l2", "").unwrap_err(),
+        "cell.toml: `camera.v4l2` = missing: expected a [camera.v4l2] table when source = \"v4l2\""
+    );
+    assert!(cam("genicam", "\n[camera.genicam]\nid = \"cam\"\nexposure_us = \"auto\"\ngain_db = 3.5\n").is_ok());
+    assert!(cam("v4l2", "\n[camera.v4l2]\ndevice = \"/dev/video2\"\npixel_format = \"MJPG\"\n").is_ok());
+    let refused = [
+        ("exposure_us = 0", "`camera.genicam.exposure_us` = 0"),
+        ("exposure_us = \"manual\"", "\"auto\" or a number"),
+        ("pixel_format = \"Mono14\"", "`camera.genicam.pixel_format` = \"Mono14\": expected one of Mono8, Mono10"),
+        ("trigger = \"line4\"", "`camera.genicam.trigger` = \"line4\""),
+        ("binning = [1, 32]", "`camera.genicam.binning[1]` = 32: expected 1..=16"),
+        ("packet_size = 100", "`camera.genicam.packet_size` = 100: expected 576..=16384"),
+        ("buffers = 1", "`camera.genicam.buffers` = 1: expected 2..=256"),
+    ];
+    for (line, want) in refused {
+        let e = cam("genicam", &format!("\n[camera.genicam]\nid = \"cam\"\n{line}\n")).unwrap_err();
+        assert!(e.contains(want), "{line}: {e}");
+    }
+    let e = cam("v4l2", "\n[camera.v4l2]\npixel_format = \"H264\"\n").unwrap_err();
+    assert!(e.contains("`camera.v4l2.pixel_format` = \"H264\": expected one of YUYV, MJPG, GREY"), "{e}");
 }

@@ -30,7 +30,7 @@ enum Source {
     },
     /// Decoded images, looped.
     Images { frames: Vec<(usize, usize, Vec<u8>)>, next: usize },
-    /// A GenICam camera.
+    /// A GenICam camera or a V4L2 device.
     Live(crate::live::Live),
 }
 
@@ -64,7 +64,7 @@ pub fn run(cell: &CellConfig, shutdown: &Shutdown, frames_limit: Option<u64>) ->
             }
         }
         CameraSource::Images => Source::Images { frames: load_images(&c.images, c.width, c.height, format)?, next: 0 },
-        CameraSource::Genicam => Source::Live(crate::live::Live::open(c, format)?),
+        CameraSource::Genicam | CameraSource::V4l2 => Source::Live(crate::live::Live::open(c, format)?),
     };
     let period_ns = (1e9 / c.rate_hz) as u64;
     let exposure_us = (0.5e6 / c.rate_hz) as u32;

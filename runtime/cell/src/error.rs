@@ -34,6 +34,9 @@ pub enum CellError {
     /// A GenICam camera.
     #[error("camera: {0}")]
     Camera(#[from] genicam::CameraError),
+    /// A V4L2 device.
+    #[error("camera: {0}")]
+    Webcam(#[from] webcam::WebcamError),
     /// The EtherCAT bus.
     #[error("EtherCAT: {0}")]
     Bus(#[from] ethercat::BusError),

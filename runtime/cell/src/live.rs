@@ -1,24 +1,81 @@
-//! A real camera as the frame source: frames converted once, into the loaned shared-memory
-//! sample; incomplete ones counted and logged, never published; a camera that goes away is
-//! reopened with back-off and the same settings, nothing else restarted.
+//! A real camera (GenICam or V4L2) as the frame source: frames converted once, into the
+//! loaned shared-memory sample; incomplete ones counted and logged, never published; a camera
+//! that goes away is reopened with back-off and the same settings, nothing else restarted.
 
 use crate::error::CellError;
-use genicam::{Camera, CameraError, Next};
+use genicam::{Camera, CameraError};
 use ipc::FramePublisher;
 use ipc::clock::now_ns;
-use rt_config::{CameraConfig, GenicamConfig};
+use pixfmt::Next;
+use rt_config::{CameraConfig, CameraSource, GenicamConfig, V4l2Config};
 use shm_schemas::{FrameHeader, PixelFormat as ShmFormat, SCHEMA_VERSION};
+use webcam::{Webcam, WebcamError};
 
 /// The first and the longest wait before trying a lost camera again.
 const BACKOFF_NS: (u64, u64) = (100_000_000, 5_000_000_000);
 
-/// A GenICam camera that may come and go.
+/// What to open.
+enum Settings {
+    Genicam(GenicamConfig),
+    V4l2(V4l2Config),
+}
+
+/// An open camera.
+enum Open {
+    Genicam(Camera),
+    V4l2(Webcam),
+}
+
+impl Open {
+    fn next_frame(&mut self) -> Result<Next<'_>, String> {
+        match self {
+            Open::Genicam(c) => c.next_frame().map_err(|e| e.to_string()),
+            Open::V4l2(w) => w.next_frame().map_err(|e| e.to_string()),
+        }
+    }
+
+    fn answers(&self) -> bool {
+        match self {
+            Open::Genicam(c) => c.answers(),
+            Open::V4l2(w) => w.answers(),
+        }
+    }
+}
+
+impl Settings {
+    /// Opens the camera; `Err(Ok(e))` where it is away (worth trying again), `Err(Err(e))`
+    /// where it refuses the settings.
+    fn open(&self, size: (usize, usize), rate_hz: f64, grey: bool) -> Result<Open, Result<CellError, CellError>> {
+        match self {
+            Settings::Genicam(g) => match Camera::open(g, size.0, size.1, rate_hz) {
+                Ok((c, _)) => Ok(Open::Genicam(c)),
+                Err(e @ (CameraError::NotFound { .. } | CameraError::Aravis { .. })) => Err(Ok(e.into())),
+                Err(e) => Err(Err(e.into())),
+            },
+            Settings::V4l2(v) => match Webcam::open(v, size.0, size.1, rate_hz, grey) {
+                Ok(w) => Ok(Open::V4l2(w)),
+                Err(e @ WebcamError::Io { .. }) => Err(Ok(e.into())),
+                Err(e) => Err(Err(e.into())),
+            },
+        }
+    }
+
+    fn name(&self) -> String {
+        match self {
+            Settings::Genicam(g) => g.id.clone(),
+            Settings::V4l2(v) => v.device.display().to_string(),
+        }
+    }
+}
+
+/// A real camera that may come and go.
 pub(crate) struct Live {
-    cfg: GenicamConfig,
+    cfg: Settings,
+    name: String,
     size: (usize, usize),
     rate_hz: f64,
     format: ShmFormat,
-    camera: Option<Camera>,
+    camera: Option<Open>,
     /// When to try a lost camera again, and the wait after that.
     retry: (u64, u64),
     /// When the camera stopped answering, while it is away.
@@ -32,14 +89,18 @@ impl Live {
     /// Opens the camera; a camera that is missing or refuses a setting is an error here, so
     /// that a bad configuration starts nothing.
     pub(crate) fn open(c: &CameraConfig, format: ShmFormat) -> Result<Live, CellError> {
-        let cfg = c
-            .genicam
-            .clone()
-            .ok_or_else(|| CellError::Thread("camera.source = \"genicam\" needs [camera.genicam]".into()))?;
-        let (camera, applied) = Camera::open(&cfg, c.width, c.height, c.rate_hz)?;
-        tracing::info!(camera = %applied.camera.id, pixel_format = %applied.pixel_format, "camera open");
+        let missing = |t: &str| CellError::Thread(format!("camera.source = \"{t}\" needs [camera.{t}]"));
+        let cfg = match c.source {
+            CameraSource::V4l2 => Settings::V4l2(c.v4l2.clone().ok_or_else(|| missing("v4l2"))?),
+            _ => Settings::Genicam(c.genicam.clone().ok_or_else(|| missing("genicam"))?),
+        };
+        let grey = format == ShmFormat::Grey8;
+        let camera = cfg.open((c.width, c.height), c.rate_hz, grey).map_err(|e| e.unwrap_or_else(|e| e))?;
+        let name = cfg.name();
+        tracing::info!(camera = %name, "camera open");
         Ok(Live {
             cfg,
+            name,
             size: (c.width, c.height),
             rate_hz: c.rate_hz,
             format,
@@ -60,19 +121,19 @@ impl Live {
                 realtime::sleep_until(self.retry.0.min(now + 100_000_000));
                 return Ok(false);
             }
-            match Camera::open(&self.cfg, self.size.0, self.size.1, self.rate_hz) {
-                Ok((camera, _)) => {
+            match self.cfg.open(self.size, self.rate_hz, self.format == ShmFormat::Grey8) {
+                Ok(camera) => {
                     self.camera = Some(camera);
                     self.retry.1 = BACKOFF_NS.0;
                     let away_s = self.lost_since.take().map_or(0.0, |t| now.saturating_sub(t) as f64 / 1e9);
-                    tracing::info!(camera = %self.cfg.id, away_s, "camera streams again after {away_s:.1} s, same settings");
+                    tracing::info!(camera = %self.name, away_s, "camera streams again after {away_s:.1} s, same settings");
                 }
-                Err(e @ (CameraError::NotFound { .. } | CameraError::Aravis { .. })) => {
+                Err(Ok(e)) => {
                     tracing::debug!(error = %e, "camera still away");
                     self.retry = (now + self.retry.1, (self.retry.1 * 2).min(BACKOFF_NS.1));
                 }
                 // Back, but refusing what it took before: say so each try.
-                Err(e) => {
+                Err(Err(e)) => {
                     tracing::error!(error = %e, "camera back but refuses its settings");
                     self.retry = (now + BACKOFF_NS.1, BACKOFF_NS.1);
                 }
@@ -130,15 +191,15 @@ impl Live {
                 return Ok(false);
             }
             Ok(Next::Timeout) => None,
-            Err(e) => Some(e.to_string()),
+            Err(e) => Some(e),
         };
         // No frame within the timeout from a camera that still answers: waiting for a
         // trigger, say. Otherwise it is gone.
-        if failed.is_none() && self.camera.as_ref().is_some_and(Camera::answers) {
+        if failed.is_none() && self.camera.as_ref().is_some_and(Open::answers) {
             return Ok(false);
         }
         let why = failed.unwrap_or_else(|| "no frame and no answer".into());
-        tracing::warn!(camera = %self.cfg.id, "camera stopped answering ({why}); reopening with back-off");
+        tracing::warn!(camera = %self.name, "camera stopped answering ({why}); reopening with back-off");
         self.lost_since = Some(arrival_ns);
         self.camera = None;
         self.retry = (arrival_ns + BACKOFF_NS.0, BACKOFF_NS.0 * 2);

@@ -3,6 +3,7 @@
 use crate::{CameraError, CameraInfo, discover};
 use aravis::prelude::*;
 use aravis::{AcquisitionMode, Auto as ArvAuto, BufferStatus};
+use pixfmt::{Grabbed, Next};
 use rt_config::{Auto, GenicamConfig, Trigger, TriggerEdge};
 
 /// What the camera reports after configuration: the values it holds, read back.
@@ -45,34 +46,6 @@ pub struct Stats {
     pub timeouts: u64,
     /// Frames the camera sent while no buffer was free (counted by Aravis).
     pub underruns: u64,
-}
-
-/// One complete frame, valid until the next call to [`Camera::next_frame`].
-pub struct Grabbed<'a> {
-    /// The bytes as the camera sent them.
-    pub data: &'a [u8],
-    /// Width, pixels.
-    pub width: usize,
-    /// Height, pixels.
-    pub height: usize,
-    /// Bytes from one row to the next.
-    pub stride: usize,
-    /// Its pixel format.
-    pub format: pixfmt::Format,
-    /// The camera's own timestamp, ns on its clock (0 where it has none).
-    pub camera_ns: u64,
-    /// The camera's frame id (GigE Vision block id).
-    pub frame_id: u64,
-}
-
-/// What one wait on the stream gave.
-pub enum Next<'a> {
-    /// A complete frame.
-    Frame(Grabbed<'a>),
-    /// A frame that arrived incomplete, dropped (its status).
-    Incomplete(&'static str),
-    /// Nothing within the timeout.
-    Timeout,
 }
 
 /// An open, configured, streaming camera.

@@ -14,9 +14,10 @@ mod discover;
 mod error;
 mod show;
 
-pub use camera::{Applied, Camera, Grabbed, Next, Stats};
+pub use camera::{Applied, Camera, Stats};
 pub use discover::{CameraInfo, list};
 pub use error::CameraError;
+pub use pixfmt::{Grabbed, Next};
 pub use show::{Feature, current, show};
 
 /// The pixel format a configuration names, as the converter knows it.

@@ -27,6 +27,34 @@ pub fn luma(r: u8, g: u8, b: u8) -> u8 {
     ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
 }
 
+/// One complete frame as a camera delivered it, valid until the camera's next frame.
+pub struct Grabbed<'a> {
+    /// The bytes as the camera sent them.
+    pub data: &'a [u8],
+    /// Width, pixels.
+    pub width: usize,
+    /// Height, pixels.
+    pub height: usize,
+    /// Bytes from one row to the next.
+    pub stride: usize,
+    /// Its pixel format.
+    pub format: Format,
+    /// The camera's own timestamp, ns (0 where it has none).
+    pub camera_ns: u64,
+    /// The camera's frame id (GigE Vision block id, V4L2 sequence).
+    pub frame_id: u64,
+}
+
+/// What one wait on a camera's stream gave.
+pub enum Next<'a> {
+    /// A complete frame.
+    Frame(Grabbed<'a>),
+    /// A frame that arrived incomplete, dropped (why).
+    Incomplete(&'static str),
+    /// Nothing within the timeout.
+    Timeout,
+}
+
 /// Where a conversion writes, tightly packed (width x height).
 pub enum Output<'a> {
     /// 8-bit grey: mono formats scaled to their top 8 bits, colour ones as BT.601 luma, YUYV
