@@ -18,6 +18,9 @@ use vision::{EdgeDetector, Frame, GreyView};
 pub enum BenchCommand {
     /// Shared-memory latency (ravs, raw iceoryx2, Unix socket) and camera-to-features stages.
     Ipc(crate::bench_ipc::IpcArgs),
+    /// A GenICam camera through ravs-camera and ravs-vision: frames lost, arrival-to-features
+    /// latency, the camera process's CPU per frame.
+    Camera(crate::bench_camera::CameraBenchArgs),
     /// Time the vision pipeline per stage at one or more frame sizes.
     Vision(VisionArgs),
     /// Time one control cycle's kinematics: Jacobian, damped least squares, joint limits.
@@ -200,7 +203,7 @@ pub struct VisionArgs {
     pub json: bool,
 }
 
-fn parse_size(s: &str) -> Result<(usize, usize), String> {
+pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}`: expected WxH, e.g. 4096x2160"))?;
     let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{s}`: `{v}` is not a whole number"));
     Ok((p(w)?, p(h)?))
@@ -274,6 +277,7 @@ pub fn run(c: BenchCommand) -> Result<ExitCode> {
         BenchCommand::Vision(a) => vision_bench(a),
         BenchCommand::Kinematics(a) => kinematics_bench(a),
         BenchCommand::Ipc(a) => crate::bench_ipc::run(a),
+        BenchCommand::Camera(a) => crate::bench_camera::run(a),
         BenchCommand::Cycle(a) => crate::bench_cycle::run(a),
     }
 }

@@ -45,9 +45,11 @@ struct Row {
 }
 
 #[derive(Serialize)]
-struct Stage {
-    stage: &'static str,
-    ms: MilliStat,
+pub(crate) struct Stage {
+    /// From which timestamp to which.
+    pub(crate) stage: &'static str,
+    /// Its statistics.
+    pub(crate) ms: MilliStat,
 }
 
 /// Runs the benchmark.
@@ -297,12 +299,44 @@ fn through_socket(cell: &rt_config::CellConfig, bytes: usize, n: usize) -> Resul
 /// latencies from the feature sets' timestamps.
 fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
     let (text, cell) = bench_cell("pipeline", "grey", "synthetic", 110.0)?;
-    let dir = std::env::temp_dir().join(format!("ravs-bench-ipc-{}", std::process::id()));
+    Ok(run_pipeline(&text, &cell, seconds)?.stages)
+}
+
+/// What a run of the camera and vision processes measured.
+pub(crate) struct PipelineRun {
+    /// Stage latencies from the feature sets' timestamps.
+    pub(crate) stages: Vec<Stage>,
+    /// Frames the camera published in the window.
+    pub(crate) frames: u64,
+    /// Frames missing between the camera's own frame ids (a source that has them).
+    pub(crate) lost: u64,
+    /// CPU seconds the camera process used in the window.
+    pub(crate) camera_cpu_s: f64,
+    /// The window, s.
+    pub(crate) seconds: f64,
+}
+
+/// CPU seconds (user and system) process `pid` used so far, from /proc.
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the command's closing parenthesis: utime and stime are the 12th and 13th.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<f64> = rest.split_whitespace().filter_map(|v| v.parse().ok()).collect();
+    let hz = rustix::param::clock_ticks_per_second() as f64;
+    f.get(10).zip(f.get(11)).map_or(0.0, |(u, s)| (u + s) / hz)
+}
+
+/// Runs ravs-camera and ravs-vision on the cell `text` for `seconds` after the first
+/// features, and measures.
+pub(crate) fn run_pipeline(text: &str, cell: &rt_config::CellConfig, seconds: f64) -> Result<PipelineRun> {
+    let dir = std::env::temp_dir().join(format!("ravs-bench-pipeline-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let config = dir.join("cell.toml");
     std::fs::write(&config, text)?;
-    let services = Services::open("bench-pipeline", &cell)?;
+    let services = Services::open("bench-pipeline", cell)?;
     let features = services.feature_subscriber()?;
+    let frames =
+        services.frames()?.subscriber_builder().create().map_err(|e| anyhow::anyhow!("frame subscriber: {e:?}"))?;
     let exe = std::env::current_exe()?;
     let bin = exe.parent().context("bin dir")?;
     let spawn = |name: &str| {
@@ -319,10 +353,32 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
     let mut camera = spawn("ravs-camera")?;
     let (mut transport, mut edges, mut corners, mut publish, mut total) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let start = Instant::now();
-    while start.elapsed().as_secs_f64() < seconds {
+    let (mut published, mut lost, mut last_id) = (0u64, 0u64, None::<u64>);
+    // The window opens at the first features (start-up and the camera's set-up excluded).
+    let wait = Instant::now();
+    let mut start: Option<(Instant, f64)> = None;
+    loop {
+        let mut idle = true;
+        while let Some(f) = frames.receive().map_err(|e| anyhow::anyhow!("frames: {e:?}"))? {
+            idle = false;
+            let id = f.user_header().camera_frame_id;
+            if start.is_some() {
+                published += 1;
+                if let Some(prev) = last_id
+                    && id > prev
+                {
+                    lost += id - prev - 1;
+                }
+            }
+            last_id = (id > 0).then_some(id);
+        }
         match features.receive() {
             Ok(Some(s)) => {
+                idle = false;
+                if start.is_none() {
+                    start = Some((Instant::now(), cpu_seconds(camera.id())));
+                    continue;
+                }
                 let t = s.payload().times;
                 let span = |a: u64, b: u64| Duration::from_nanos(b.saturating_sub(a));
                 transport.push(span(t.capture_ns, t.received_ns));
@@ -331,9 +387,20 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
                 publish.push(span(t.corners_ns, t.published_ns));
                 total.push(span(t.capture_ns, t.published_ns));
             }
-            _ => std::thread::sleep(Duration::from_micros(200)),
+            Ok(None) => {}
+            Err(e) => bail!("features: {e:?}"),
+        }
+        match start {
+            Some((t0, _)) if t0.elapsed().as_secs_f64() >= seconds => break,
+            None if wait.elapsed().as_secs() > 60 => break,
+            _ => {}
+        }
+        if idle {
+            std::thread::sleep(Duration::from_micros(200));
         }
     }
+    let camera_cpu_s = start.map_or(0.0, |(_, c0)| cpu_seconds(camera.id()) - c0);
+    let window = start.map_or(0.0, |(t0, _)| t0.elapsed().as_secs_f64());
     for c in [&mut camera, &mut vision] {
         let _ = rustix::process::kill_process(
             rustix::process::Pid::from_raw(c.id() as i32).expect("pid"),
@@ -345,11 +412,17 @@ fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
     if total.is_empty() {
         bail!("no features within {seconds} s from ravs-camera and ravs-vision");
     }
-    Ok(vec![
-        Stage { stage: "capture -> received", ms: milli(transport) },
-        Stage { stage: "received -> edges", ms: milli(edges) },
-        Stage { stage: "edges -> corners", ms: milli(corners) },
-        Stage { stage: "corners -> published", ms: milli(publish) },
-        Stage { stage: "capture -> published", ms: milli(total) },
-    ])
+    Ok(PipelineRun {
+        stages: vec![
+            Stage { stage: "capture -> received", ms: milli(transport) },
+            Stage { stage: "received -> edges", ms: milli(edges) },
+            Stage { stage: "edges -> corners", ms: milli(corners) },
+            Stage { stage: "corners -> published", ms: milli(publish) },
+            Stage { stage: "capture -> published", ms: milli(total) },
+        ],
+        frames: published,
+        lost,
+        camera_cpu_s,
+        seconds: window,
+    })
 }

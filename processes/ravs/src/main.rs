@@ -1,6 +1,7 @@
 //! `ravs`: the user-facing command line of the ravs visual-servoing runtime.
 
 mod bench;
+mod bench_camera;
 mod bench_cycle;
 mod bench_ipc;
 mod bus;

@@ -18,7 +18,7 @@ pub(crate) fn micro(v: Vec<Duration>) -> MicroStat {
 }
 
 /// Millisecond statistics of one stage of the pipeline.
-#[derive(Serialize)]
+#[derive(Serialize, Clone, Copy)]
 pub(crate) struct MilliStat {
     pub(crate) median_ms: f64,
     pub(crate) p99_ms: f64,
