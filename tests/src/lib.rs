@@ -1,7 +1,8 @@
 //! Helpers for the end-to-end tests in `tests/tests/`: the built `ravs` binary and the shared data.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 /// The `ravs` binary of the same build profile as the running test.
 pub fn ravs_binary() -> PathBuf {
@@ -203,4 +204,77 @@ pub fn refuses_a_bad_config(exe: &str) {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("bad.toml: `camera.width` = 9000: expected 16..=4096 pixels"), "{err}");
+}
+
+/// A running process, killed when dropped.
+pub struct Proc {
+    /// The process.
+    pub child: Child,
+    /// Its log (stderr).
+    pub log: PathBuf,
+}
+
+impl Proc {
+    /// Starts the ravs binary `name` (beside `ravs`) on the cell file `config`, logging at
+    /// info into `log`.
+    pub fn start(name: &str, config: &Path, log: PathBuf) -> Self {
+        let exe = ravs_binary().with_file_name(name);
+        let err = std::fs::File::create(&log).unwrap();
+        let child = Command::new(&exe)
+            .arg("--config")
+            .arg(config)
+            .env("RAVS_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(err)
+            .spawn()
+            .unwrap_or_else(|e| panic!("{}: {e}", exe.display()));
+        Self { child, log }
+    }
+
+    /// Whether it still runs.
+    pub fn running(&mut self) -> bool {
+        self.child.try_wait().unwrap().is_none()
+    }
+
+    /// Sends it `signal`.
+    pub fn signal(&mut self, signal: rustix::process::Signal) {
+        let pid = rustix::process::Pid::from_raw(self.child.id() as i32).unwrap();
+        rustix::process::kill_process(pid, signal).unwrap();
+    }
+
+    /// SIGTERM, and the exit status within 5 s.
+    pub fn terminate(mut self) -> std::process::ExitStatus {
+        self.signal(rustix::process::Signal::TERM);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s;
+            }
+            assert!(Instant::now() < deadline, "no exit within 5 s of SIGTERM");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// SIGKILL, and waited for.
+    pub fn kill(mut self) {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        if std::thread::panicking() {
+            // A failed test shows what its processes said: on CI that is all there is to go on.
+            let log = std::fs::read_to_string(&self.log).unwrap_or_default();
+            let tail: Vec<&str> = log.lines().rev().take(40).collect();
+            eprintln!("--- last lines of {} ---", self.log.display());
+            for line in tail.iter().rev() {
+                eprintln!("{line}");
+            }
+        }
+    }
 }

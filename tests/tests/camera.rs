@@ -6,7 +6,7 @@
 //! gives, and the stream resuming after the camera was killed and started again.
 
 use ipc::Services;
-use ravs_tests::{ravs, ravs_binary, scratch, text};
+use ravs_tests::{Proc, ravs, scratch, text};
 use shm_schemas::FeatureSet;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -90,33 +90,6 @@ fn logged(path: &Path, what: &str, timeout: Duration) {
     }
 }
 
-/// A ravs process, killed when dropped.
-struct Proc(Child);
-
-impl Proc {
-    fn start(name: &str, config: &Path, log: &Path) -> Self {
-        let exe = ravs_binary().with_file_name(name);
-        Proc(
-            Command::new(&exe)
-                .arg("--config")
-                .arg(config)
-                .env("RAVS_LOG", "info")
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(log).unwrap())
-                .spawn()
-                .unwrap(),
-        )
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 #[test]
 fn frames_from_the_fake_camera_give_the_features_of_their_pixels_and_survive_a_camera_restart() {
     let _one = ONE_CAMERA.lock().unwrap_or_else(|e| e.into_inner());
@@ -130,9 +103,9 @@ fn frames_from_the_fake_camera_give_the_features_of_their_pixels_and_survive_a_c
     let observer = Services::open("test-observer", &cell).unwrap();
     let frames = observer.frames().unwrap().subscriber_builder().create().unwrap();
     let features = observer.feature_subscriber().unwrap();
-    let _vision = Proc::start("ravs-vision", &path, &dir.join("vision.log"));
+    let _vision = Proc::start("ravs-vision", &path, dir.join("vision.log"));
     let camera_log = dir.join("camera.log");
-    let mut camera = Proc::start("ravs-camera", &path, &camera_log);
+    let mut camera = Proc::start("ravs-camera", &path, camera_log.clone());
 
     // Frames kept by sequence, until a feature set names one of them.
     let mut seen: BTreeMap<u64, Vec<u8>> = BTreeMap::new();
@@ -171,7 +144,7 @@ fn frames_from_the_fake_camera_give_the_features_of_their_pixels_and_survive_a_c
     // The camera goes away: the camera process says so once and keeps running.
     drop(cam);
     logged(&camera_log, "stopped answering", Duration::from_secs(30));
-    assert!(camera.0.try_wait().unwrap().is_none(), "ravs-camera keeps running without its camera");
+    assert!(camera.running(), "ravs-camera keeps running without its camera");
     // It comes back: the stream resumes with the same settings, nothing restarted.
     let last = set.frame_sequence;
     let _cam = FakeCamera::start();

@@ -5,78 +5,12 @@ use iceoryx2::prelude::PortFactory;
 use ipc::clock::now_ns;
 use ipc::{FramePublisher, Services};
 use kinematics::RobotChain;
-use ravs_tests::{Rng, ravs_binary, scratch};
+use ravs_tests::{Proc, Rng, ravs_binary, scratch};
 use shm_schemas::{FeatureSet, FrameHeader, PixelFormat, RobotState, SCHEMA_VERSION, faults};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use vision::DetectorConfig;
-
-/// A running process, killed when dropped.
-struct Proc {
-    child: Child,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn start(name: &str, config: &Path, log: PathBuf) -> Self {
-        let exe = ravs_binary().with_file_name(name);
-        let err = std::fs::File::create(&log).unwrap();
-        let child = Command::new(&exe)
-            .arg("--config")
-            .arg(config)
-            .env("RAVS_LOG", "info")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(err)
-            .spawn()
-            .unwrap_or_else(|e| panic!("{}: {e}", exe.display()));
-        Self { child, log }
-    }
-
-    fn running(&mut self) -> bool {
-        self.child.try_wait().unwrap().is_none()
-    }
-
-    fn signal(&mut self, signal: rustix::process::Signal) {
-        let pid = rustix::process::Pid::from_raw(self.child.id() as i32).unwrap();
-        rustix::process::kill_process(pid, signal).unwrap();
-    }
-
-    /// SIGTERM, and the exit status within 5 s.
-    fn terminate(mut self) -> std::process::ExitStatus {
-        self.signal(rustix::process::Signal::TERM);
-        let deadline = Instant::now() + Duration::from_secs(5);
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                return s;
-            }
-            assert!(Instant::now() < deadline, "no exit within 5 s of SIGTERM");
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    fn kill(mut self) {
-        self.child.kill().unwrap();
-        self.child.wait().unwrap();
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        if std::thread::panicking() {
-            // A failed test shows what its processes said: on CI that is all there is to go on.
-            let log = std::fs::read_to_string(&self.log).unwrap_or_default();
-            let tail: Vec<&str> = log.lines().rev().take(40).collect();
-            eprintln!("--- last lines of {} ---", self.log.display());
-            for line in tail.iter().rev() {
-                eprintln!("{line}");
-            }
-        }
-    }
-}
 
 /// The demo cell with this test's own service names and `changes` applied to its text, on
 /// the simulated drive (the closed-loop test puts it on its own mock bus).

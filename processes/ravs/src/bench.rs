@@ -170,7 +170,7 @@ fn kinematics_bench(a: KinematicsArgs) -> Result<ExitCode> {
 #[derive(Args)]
 pub struct VisionArgs {
     /// Frame size WxH; repeat for several (default: 256x256 512x512 1024x960 4096x2160).
-    #[arg(long = "size", value_parser = parse_size)]
+    #[arg(long = "size", value_parser = crate::args::parse_size)]
     pub sizes: Vec<(usize, usize)>,
     /// Worker threads (0: one per core).
     #[arg(long, default_value_t = 0)]
@@ -201,12 +201,6 @@ pub struct VisionArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
-}
-
-pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}`: expected WxH, e.g. 4096x2160"))?;
-    let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{s}`: `{v}` is not a whole number"));
-    Ok((p(w)?, p(h)?))
 }
 
 /// Median and 99th percentile of one measurement.

@@ -14,7 +14,7 @@ pub struct CameraBenchArgs {
     #[arg(long)]
     id: Option<String>,
     /// Region WxH.
-    #[arg(long, value_parser = crate::bench::parse_size, default_value = "1920x1080")]
+    #[arg(long, value_parser = crate::args::parse_size, default_value = "1920x1080")]
     size: (usize, usize),
     /// Frames per second asked of the camera.
     #[arg(long, default_value_t = 100.0)]

@@ -1,5 +1,6 @@
 //! `ravs`: the user-facing command line of the ravs visual-servoing runtime.
 
+mod args;
 mod bench;
 mod bench_camera;
 mod bench_cycle;
