@@ -21,7 +21,8 @@ mod mono;
 pub use bayer::{BayerOrder, demosaic_row};
 pub use format::Format;
 
-/// BT.601 luma in 8-bit fixed point: (77 R + 150 G + 29 B + 128) >> 8, as vision's grey.
+/// BT.601 luma in 8-bit fixed point: (77 R + 150 G + 29 B + 128) >> 8 (vision's grey from RGB
+/// too: `vision::colour::luma` is this).
 #[inline]
 pub fn luma(r: u8, g: u8, b: u8) -> u8 {
     ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
@@ -149,58 +150,36 @@ pub fn convert(
 ) -> Result<(), PixError> {
     check(format, src, width, height, stride, &out)?;
     let row = |y: usize| &src[y * stride..y * stride + format.row_bytes(width)];
-    match format {
-        Format::Bayer(order) => {
-            // Mirrored at the borders (row -1 is row 1), which keeps the colour pattern.
-            let rows = |y: usize| {
-                [row(if y == 0 { 1 } else { y - 1 }), row(y), row(if y + 1 == height { y - 1 } else { y + 1 })]
-            };
-            match out {
-                Output::Rgb8(d) => {
-                    for (y, o) in d.chunks_exact_mut(width * 3).enumerate() {
-                        demosaic_row(order, y, rows(y), o);
-                    }
-                }
-                Output::Grey8(d) => {
-                    for (y, o) in d.chunks_exact_mut(width).enumerate() {
-                        bayer::luma_row(order, y, rows(y), o);
-                    }
-                }
-                Output::Grey16(d) => {
-                    for (y, o) in d.chunks_exact_mut(width).enumerate() {
-                        bayer::luma16_row(order, y, rows(y), o);
-                    }
-                }
-            }
-        }
-        Format::Rgb8 => match out {
-            Output::Rgb8(d) => d.chunks_exact_mut(width * 3).enumerate().for_each(|(y, o)| o.copy_from_slice(row(y))),
-            Output::Grey8(d) => d.chunks_exact_mut(width).enumerate().for_each(|(y, o)| {
-                for (g, p) in o.iter_mut().zip(row(y).chunks_exact(3)) {
-                    *g = luma(p[0], p[1], p[2]);
-                }
-            }),
-            Output::Grey16(d) => d.chunks_exact_mut(width).enumerate().for_each(|(y, o)| {
-                for (g, p) in o.iter_mut().zip(row(y).chunks_exact(3)) {
-                    *g = luma(p[0], p[1], p[2]) as u16 * 257;
-                }
-            }),
-        },
-        Format::Yuyv if matches!(out, Output::Rgb8(_)) => {
-            let Output::Rgb8(d) = out else { unreachable!() };
-            d.chunks_exact_mut(width * 3).enumerate().for_each(|(y, o)| yuyv_row_to_rgb(row(y), o));
-        }
-        _ => match out {
-            Output::Grey8(d) => {
-                d.chunks_exact_mut(width).enumerate().for_each(|(y, o)| mono::row_to_8(format, row(y), o))
-            }
-            Output::Rgb8(d) => d.chunks_exact_mut(width * 3).enumerate().for_each(|(y, o)| {
-                mono::row_to_8_rgb(format, row(y), o);
-            }),
-            Output::Grey16(d) => {
-                d.chunks_exact_mut(width).enumerate().for_each(|(y, o)| mono::row_to_16(format, row(y), o))
-            }
-        },
+    // Each output row from source row `y`, for the outputs of one and of three channels.
+    let rows1 = |d: &mut [u8], f: &mut dyn FnMut(usize, &mut [u8])| {
+        d.chunks_exact_mut(width).enumerate().for_each(|(y, o)| f(y, o))
+    };
+    let rows3 = |d: &mut [u8], f: &mut dyn FnMut(usize, &mut [u8])| {
+        d.chunks_exact_mut(3 * width).enumerate().for_each(|(y, o)| f(y, o))
+    };
+    let rows16 = |d: &mut [u16], f: &mut dyn FnMut(usize, &mut [u16])| {
+        d.chunks_exact_mut(width).enumerate().for_each(|(y, o)| f(y, o))
+    };
+    // Mirrored at the borders (row -1 is row 1), which keeps a Bayer pattern's colours.
+    let around =
+        |y: usize| [row(if y == 0 { 1 } else { y - 1 }), row(y), row(if y + 1 == height { y - 1 } else { y + 1 })];
+    let rgb_luma = |px: &[u8]| luma(px[0], px[1], px[2]);
+    match (format, out) {
+        (Format::Bayer(order), Output::Rgb8(d)) => rows3(d, &mut |y, o| demosaic_row(order, y, around(y), o)),
+        (Format::Bayer(order), Output::Grey8(d)) => rows1(d, &mut |y, o| bayer::luma_row(order, y, around(y), o)),
+        (Format::Bayer(order), Output::Grey16(d)) => rows16(d, &mut |y, o| bayer::luma16_row(order, y, around(y), o)),
+        (Format::Rgb8, Output::Rgb8(d)) => rows3(d, &mut |y, o| o.copy_from_slice(row(y))),
+        (Format::Rgb8, Output::Grey8(d)) => rows1(d, &mut |y, o| {
+            o.iter_mut().zip(row(y).chunks_exact(3)).for_each(|(g, p)| *g = rgb_luma(p));
+        }),
+        (Format::Rgb8, Output::Grey16(d)) => rows16(d, &mut |y, o| {
+            o.iter_mut().zip(row(y).chunks_exact(3)).for_each(|(g, p)| *g = rgb_luma(p) as u16 * 257);
+        }),
+        (Format::Yuyv, Output::Rgb8(d)) => rows3(d, &mut |y, o| yuyv_row_to_rgb(row(y), o)),
+        // Grey formats, and YUYV's Y.
+        (_, Output::Grey8(d)) => rows1(d, &mut |y, o| mono::row_to_8(format, row(y), o)),
+        (_, Output::Rgb8(d)) => rows3(d, &mut |y, o| mono::row_to_8_rgb(format, row(y), o)),
+        (_, Output::Grey16(d)) => rows16(d, &mut |y, o| mono::row_to_16(format, row(y), o)),
     }
     Ok(())
 }

@@ -89,11 +89,8 @@ pub(crate) struct ChannelWeights {
     pub divisor: f32,
 }
 
-/// BT.601 luma in 8-bit fixed point: (77 R + 150 G + 29 B + 128) >> 8.
-#[inline]
-pub fn luma(r: u8, g: u8, b: u8) -> u8 {
-    ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
-}
+/// BT.601 luma in 8-bit fixed point, the one the camera's conversions use too.
+pub use pixfmt::luma;
 
 /// Converts an RGB view to grey into `out` (resized to the view's size), rows in parallel.
 pub fn rgb_to_grey(src: &RgbView<'_>, out: &mut Plane<u8>) {
