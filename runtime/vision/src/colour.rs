@@ -216,20 +216,15 @@ pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
     });
 }
 
-/// [`lab_row`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
-/// width, so the bytes are the same.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
-fn lab_row_512(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
-    lab_row(lin, px, l, a, b)
-}
-
-/// [`lab_row`] in 8-lane vectors (AVX2), the same bytes.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-fn lab_row_256(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) {
-    lab_row(lin, px, l, a, b)
-}
+simd_form!(avx512,
+    /// [`lab_row`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
+    /// width, so the bytes are the same.
+    fn lab_row_512(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) = lab_row
+);
+simd_form!(avx2,
+    /// [`lab_row`] in 8-lane vectors (AVX2), the same bytes.
+    fn lab_row_256(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) = lab_row
+);
 
 /// One row of [`rgb_to_lab`]: interleaved 8-bit RGB `px` into the rows of L*, a* and b*.
 #[inline(always)]

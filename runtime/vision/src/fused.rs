@@ -269,16 +269,14 @@ pub(crate) fn smooth_gradients_suppress_into(
         *time = StageSplit { blur: t.elapsed().saturating_sub(gradient + nms), gradient, nms };
     });
 }
-/// The band's smoothing, gradient and suppression ([`blur_rows`] into the [`Sink`]) with AVX2
-/// enabled, so that the row work between the kernels vectorises 32 bytes wide.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-fn blur_rows_avx2(
-    src: &GreyView<'_>,
-    k: &GaussianKernel,
-    rows: std::ops::Range<usize>,
-    s: &mut crate::gaussian::BlurScratch,
-    sink: &mut Sink<'_>,
-) {
-    blur_rows(src, k, rows, s, sink)
-}
+simd_form!(avx2,
+    /// The band's smoothing, gradient and suppression ([`blur_rows`] into the [`Sink`]) with
+    /// AVX2 enabled, so that the row work between the kernels vectorises 32 bytes wide.
+    fn blur_rows_avx2(
+        src: &GreyView<'_>,
+        k: &GaussianKernel,
+        rows: std::ops::Range<usize>,
+        s: &mut crate::gaussian::BlurScratch,
+        sink: &mut Sink<'_>,
+    ) = blur_rows
+);

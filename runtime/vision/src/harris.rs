@@ -358,36 +358,32 @@ fn compute_tile(
     tile(g, win, kind, geo, t, out, s)
 }
 
-/// [`tile`] in 8-lane vectors (AVX2), the same bits as every other width.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-fn compute_tile_256(
-    g: &Gradients,
-    win: &[f32],
-    kind: CornerResponse,
-    geo: (usize, usize, usize),
-    t: usize,
-    out: &mut [f32],
-    s: &mut TileScratch,
-) -> f32 {
-    tile(g, win, kind, geo, t, out, s)
-}
-
-/// [`tile`] in 16-lane vectors. The operations and their order per pixel are those of every
-/// other width (no contraction into fused multiply-adds), so the results are the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
-fn compute_tile_512(
-    g: &Gradients,
-    win: &[f32],
-    kind: CornerResponse,
-    geo: (usize, usize, usize),
-    t: usize,
-    out: &mut [f32],
-    s: &mut TileScratch,
-) -> f32 {
-    tile(g, win, kind, geo, t, out, s)
-}
+simd_form!(avx2,
+    /// [`tile`] in 8-lane vectors (AVX2), the same bits as every other width.
+    fn compute_tile_256(
+        g: &Gradients,
+        win: &[f32],
+        kind: CornerResponse,
+        geo: (usize, usize, usize),
+        t: usize,
+        out: &mut [f32],
+        s: &mut TileScratch,
+    ) -> f32 = tile
+);
+simd_form!(avx512,
+    /// [`tile`] in 16-lane vectors. The operations and their order per pixel are those of
+    /// every other width (no contraction into fused multiply-adds), so the results are the
+    /// same bits.
+    fn compute_tile_512(
+        g: &Gradients,
+        win: &[f32],
+        kind: CornerResponse,
+        geo: (usize, usize, usize),
+        t: usize,
+        out: &mut [f32],
+        s: &mut TileScratch,
+    ) -> f32 = tile
+);
 
 /// The body of [`compute_tile`], inlined into each instruction-set form.
 #[inline(always)]

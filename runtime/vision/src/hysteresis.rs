@@ -74,23 +74,21 @@ fn band_search_any(
     band_search(nms, w, h, rows, t, bounds, clear, edges, queue)
 }
 
-/// [`band_search`] with AVX2 enabled.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
-#[allow(clippy::too_many_arguments)]
-fn band_search_avx2(
-    nms: &[u16],
-    w: usize,
-    h: usize,
-    rows: std::ops::Range<usize>,
-    t: (u16, u16),
-    bounds: Option<&Plane<u16>>,
-    clear: bool,
-    edges: &mut [u8],
-    queue: &mut [u32],
-) -> usize {
-    band_search(nms, w, h, rows, t, bounds, clear, edges, queue)
-}
+simd_form!(avx2,
+    /// [`band_search`] with AVX2 enabled.
+    #[allow(clippy::too_many_arguments)]
+    fn band_search_avx2(
+        nms: &[u16],
+        w: usize,
+        h: usize,
+        rows: std::ops::Range<usize>,
+        t: (u16, u16),
+        bounds: Option<&Plane<u16>>,
+        clear: bool,
+        edges: &mut [u8],
+        queue: &mut [u32],
+    ) -> usize = band_search
+);
 
 /// Marks the edges of band `rows` in `edges` (the band's part, cleared first where `clear`),
 /// queueing every pixel it marks in `queue` (the band's part). Returns how many.

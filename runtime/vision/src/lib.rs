@@ -13,6 +13,10 @@
 
 #![warn(missing_docs)]
 
+// First: its `simd_form!` serves the modules below.
+#[macro_use]
+mod simd;
+
 pub mod chains;
 pub mod colour;
 pub mod config;
@@ -33,7 +37,6 @@ pub mod thresholds;
 
 mod bands;
 mod fused;
-mod simd;
 
 pub use chains::{Chain, EdgePoint};
 pub use colour::Colour;

@@ -3,6 +3,23 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
+/// Defines `$form`: the function `$body` with these arguments, compiled for one instruction
+/// set, `avx2` (with FMA, BMI1/2, LZCNT and POPCNT: what [`avx2`] checks) or `avx512` (F and BW
+/// besides: what [`avx512`] checks). `$body` is `#[inline(always)]`, so that the compiler
+/// vectorises it at that width; the caller checks the CPU before calling the form.
+macro_rules! simd_form {
+    (avx2, $($rest:tt)*) => { simd_form!(@ "avx2,fma,bmi1,bmi2,lzcnt,popcnt", $($rest)*); };
+    (avx512, $($rest:tt)*) => { simd_form!(@ "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt", $($rest)*); };
+    (@ $features:literal, $(#[$m:meta])* fn $form:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? = $body:path) => {
+        $(#[$m])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        fn $form($($arg: $ty),*) $(-> $ret)? {
+            $body($($arg),*)
+        }
+    };
+}
+
 /// The kernel forms, narrowest first.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SimdLevel {
