@@ -42,20 +42,35 @@ impl Open {
     }
 }
 
+/// Why a camera did not open.
+enum OpenError {
+    /// It is not there (or not answering): worth trying again.
+    Away(CellError),
+    /// It is there and refuses the settings.
+    Refused(CellError),
+}
+
+impl From<OpenError> for CellError {
+    fn from(e: OpenError) -> CellError {
+        match e {
+            OpenError::Away(e) | OpenError::Refused(e) => e,
+        }
+    }
+}
+
 impl Settings {
-    /// Opens the camera; `Err(Ok(e))` where it is away (worth trying again), `Err(Err(e))`
-    /// where it refuses the settings.
-    fn open(&self, size: (usize, usize), rate_hz: f64, grey: bool) -> Result<Open, Result<CellError, CellError>> {
+    /// Opens the camera.
+    fn open(&self, size: (usize, usize), rate_hz: f64, grey: bool) -> Result<Open, OpenError> {
         match self {
             Settings::Genicam(g) => match Camera::open(g, size.0, size.1, rate_hz) {
                 Ok((c, _)) => Ok(Open::Genicam(c)),
-                Err(e @ (CameraError::NotFound { .. } | CameraError::Aravis { .. })) => Err(Ok(e.into())),
-                Err(e) => Err(Err(e.into())),
+                Err(e @ (CameraError::NotFound { .. } | CameraError::Aravis { .. })) => Err(OpenError::Away(e.into())),
+                Err(e) => Err(OpenError::Refused(e.into())),
             },
             Settings::V4l2(v) => match Webcam::open(v, size.0, size.1, rate_hz, grey) {
                 Ok(w) => Ok(Open::V4l2(w)),
-                Err(e @ WebcamError::Io { .. }) => Err(Ok(e.into())),
-                Err(e) => Err(Err(e.into())),
+                Err(e @ WebcamError::Io { .. }) => Err(OpenError::Away(e.into())),
+                Err(e) => Err(OpenError::Refused(e.into())),
             },
         }
     }
@@ -95,7 +110,7 @@ impl Live {
             _ => Settings::Genicam(c.genicam.clone().ok_or_else(|| missing("genicam"))?),
         };
         let grey = format == ShmFormat::Grey8;
-        let camera = cfg.open((c.width, c.height), c.rate_hz, grey).map_err(|e| e.unwrap_or_else(|e| e))?;
+        let camera = cfg.open((c.width, c.height), c.rate_hz, grey)?;
         let name = cfg.name();
         tracing::info!(camera = %name, "camera open");
         Ok(Live {
@@ -128,12 +143,12 @@ impl Live {
                     let away_s = self.lost_since.take().map_or(0.0, |t| now.saturating_sub(t) as f64 / 1e9);
                     tracing::info!(camera = %self.name, away_s, "camera streams again after {away_s:.1} s, same settings");
                 }
-                Err(Ok(e)) => {
+                Err(OpenError::Away(e)) => {
                     tracing::debug!(error = %e, "camera still away");
                     self.retry = (now + self.retry.1, (self.retry.1 * 2).min(BACKOFF_NS.1));
                 }
                 // Back, but refusing what it took before: say so each try.
-                Err(Err(e)) => {
+                Err(OpenError::Refused(e)) => {
                     tracing::error!(error = %e, "camera back but refuses its settings");
                     self.retry = (now + BACKOFF_NS.1, BACKOFF_NS.1);
                 }

@@ -69,13 +69,9 @@ impl Camera {
         height: usize,
         rate_hz: f64,
     ) -> Result<(Camera, Applied), CameraError> {
-        let info = discover::find(&cfg.id)?;
+        let (info, cam) = discover::open(&cfg.id)?;
         let name = info.id.clone();
-        let err = |what: &'static str| {
-            let camera = name.clone();
-            move |e: glib::Error| CameraError::Aravis { camera: camera.clone(), what, message: e.message().into() }
-        };
-        let cam = aravis::Camera::new(Some(&info.id)).map_err(err("open"))?;
+        let err = |what| CameraError::aravis(&name, what);
         let s = Settings { cam: &cam, name: &name };
         s.pixel_format(crate::format(cfg.pixel_format).name())?;
         if cfg.binning != [1, 1] {
@@ -83,10 +79,10 @@ impl Camera {
         }
         s.region([cfg.offset_x as i32, cfg.offset_y as i32, width as i32, height as i32])?;
         if let Some(e) = cfg.exposure_us {
-            s.exposure(e)?;
+            s.automatic(&EXPOSURE, e)?;
         }
         if let Some(g) = cfg.gain_db {
-            s.gain(g)?;
+            s.automatic(&GAIN, g)?;
         }
         let software = s.trigger(cfg.trigger, cfg.trigger_edge, rate_hz)?;
         let packet_size = s.transport(cfg.packet_size, cfg.packet_delay_ns)?;
@@ -139,7 +135,7 @@ impl Camera {
             self.stream.push_buffer(b);
         }
         if self.software {
-            self.cam.software_trigger().map_err(|e| self.aravis("TriggerSoftware", e))?;
+            self.cam.software_trigger().map_err(CameraError::aravis(&self.info.id, "TriggerSoftware"))?;
         }
         let Some(buffer) = self.stream.timeout_pop_buffer(self.timeout_us) else {
             self.stats.timeouts += 1;
@@ -172,10 +168,6 @@ impl Camera {
     pub fn answers(&self) -> bool {
         self.cam.payload().is_ok()
     }
-
-    fn aravis(&self, what: &'static str, e: glib::Error) -> CameraError {
-        CameraError::Aravis { camera: self.info.id.clone(), what, message: e.message().into() }
-    }
 }
 
 impl Drop for Camera {
@@ -198,6 +190,50 @@ fn status_name(s: BufferStatus) -> &'static str {
         _ => "unknown status",
     }
 }
+
+type Query<T> = fn(&aravis::Camera) -> Result<T, glib::Error>;
+
+/// A setting the camera can run itself or hold at a value, by the Aravis calls for it.
+struct Automatic {
+    /// The feature, and the one of its automatic mode.
+    feature: &'static str,
+    auto_feature: &'static str,
+    /// Its key in `[camera.genicam]`, and the unit of its values.
+    key: &'static str,
+    unit: &'static str,
+    available: Query<bool>,
+    auto_available: Query<bool>,
+    set_auto: fn(&aravis::Camera, ArvAuto) -> Result<(), glib::Error>,
+    bounds: Query<(f64, f64)>,
+    set: fn(&aravis::Camera, f64) -> Result<(), glib::Error>,
+    get: Query<f64>,
+}
+
+const EXPOSURE: Automatic = Automatic {
+    feature: "ExposureTime",
+    auto_feature: "ExposureAuto",
+    key: "exposure_us",
+    unit: " µs",
+    available: |c| c.is_exposure_time_available(),
+    auto_available: |c| c.is_exposure_auto_available(),
+    set_auto: |c, a| c.set_exposure_time_auto(a),
+    bounds: |c| c.exposure_time_bounds(),
+    set: |c, v| c.set_exposure_time(v),
+    get: |c| c.exposure_time(),
+};
+
+const GAIN: Automatic = Automatic {
+    feature: "Gain",
+    auto_feature: "GainAuto",
+    key: "gain_db",
+    unit: "",
+    available: |c| c.is_gain_available(),
+    auto_available: |c| c.is_gain_auto_available(),
+    set_auto: |c, a| c.set_gain_auto(a),
+    bounds: |c| c.gain_bounds(),
+    set: |c, v| c.set_gain(v),
+    get: |c| c.gain(),
+};
 
 /// Setting features one by one, each read back.
 struct Settings<'a> {
@@ -289,57 +325,33 @@ impl Settings<'_> {
         Ok(())
     }
 
-    fn exposure(&self, want: Auto) -> Result<(), CameraError> {
+    /// Sets one of the settings a camera can run itself: its automatic mode on or off, and a
+    /// value within its bounds, read back.
+    fn automatic(&self, a: &Automatic, want: Auto) -> Result<(), CameraError> {
         let c = self.cam;
-        let f = "ExposureTime";
-        let auto = c.is_exposure_auto_available().unwrap_or(false);
-        match want {
-            Auto::Auto if !auto => Err(self.missing("ExposureAuto", "exposure_us = \"auto\"")),
-            Auto::Auto => c
-                .set_exposure_time_auto(ArvAuto::Continuous)
-                .map_err(|e| self.refused("ExposureAuto", "Continuous", e.message())),
-            Auto::Value(us) => {
-                if auto {
-                    c.set_exposure_time_auto(ArvAuto::Off)
-                        .map_err(|e| self.refused("ExposureAuto", "Off", e.message()))?;
-                }
-                let (lo, hi) = c.exposure_time_bounds().map_err(|e| self.refused(f, us, e.message()))?;
-                if !(lo..=hi).contains(&us) {
-                    return Err(self.refused(f, us, format!("the camera takes {lo}..={hi} µs")));
-                }
-                c.set_exposure_time(us).map_err(|e| self.refused(f, us, e.message()))?;
-                let got = c.exposure_time().map_err(|e| self.refused(f, us, e.message()))?;
-                close(got, us).then_some(()).ok_or_else(|| self.refused(f, us, format!("the camera holds {got} µs")))
+        let auto = (a.auto_available)(c).unwrap_or(false);
+        let Auto::Value(v) = want else {
+            if !auto {
+                return Err(self.missing(a.auto_feature, format!("{} = \"auto\"", a.key)));
             }
+            return (a.set_auto)(c, ArvAuto::Continuous)
+                .map_err(|e| self.refused(a.auto_feature, "Continuous", e.message()));
+        };
+        if !(a.available)(c).unwrap_or(false) {
+            return Err(self.missing(a.feature, format!("{} = {v}", a.key)));
         }
-    }
-
-    fn gain(&self, want: Auto) -> Result<(), CameraError> {
-        let c = self.cam;
-        let f = "Gain";
-        let auto = c.is_gain_auto_available().unwrap_or(false);
-        match want {
-            // A camera without automatic gain keeps its own: "auto" asks for nothing then.
-            Auto::Auto if !auto => Ok(()),
-            Auto::Auto => {
-                c.set_gain_auto(ArvAuto::Continuous).map_err(|e| self.refused("GainAuto", "Continuous", e.message()))
-            }
-            Auto::Value(db) => {
-                if !c.is_gain_available().unwrap_or(false) {
-                    return Err(self.missing(f, format!("gain_db = {db}")));
-                }
-                if auto {
-                    c.set_gain_auto(ArvAuto::Off).map_err(|e| self.refused("GainAuto", "Off", e.message()))?;
-                }
-                let (lo, hi) = c.gain_bounds().map_err(|e| self.refused(f, db, e.message()))?;
-                if !(lo..=hi).contains(&db) {
-                    return Err(self.refused(f, db, format!("the camera takes {lo}..={hi}")));
-                }
-                c.set_gain(db).map_err(|e| self.refused(f, db, e.message()))?;
-                let got = c.gain().map_err(|e| self.refused(f, db, e.message()))?;
-                close(got, db).then_some(()).ok_or_else(|| self.refused(f, db, format!("the camera holds {got}")))
-            }
+        if auto {
+            (a.set_auto)(c, ArvAuto::Off).map_err(|e| self.refused(a.auto_feature, "Off", e.message()))?;
         }
+        let (lo, hi) = (a.bounds)(c).map_err(|e| self.refused(a.feature, v, e.message()))?;
+        if !(lo..=hi).contains(&v) {
+            return Err(self.refused(a.feature, v, format!("the camera takes {lo}..={hi}{}", a.unit)));
+        }
+        (a.set)(c, v).map_err(|e| self.refused(a.feature, v, e.message()))?;
+        let got = (a.get)(c).map_err(|e| self.refused(a.feature, v, e.message()))?;
+        close(got, v)
+            .then_some(())
+            .ok_or_else(|| self.refused(a.feature, v, format!("the camera holds {got}{}", a.unit)))
     }
 
     /// Returns whether each frame needs a software trigger.

@@ -52,6 +52,13 @@ pub fn list() -> Vec<CameraInfo> {
     }
 }
 
+/// Opens the camera `id` names (see [`find`]).
+pub(crate) fn open(id: &str) -> Result<(CameraInfo, aravis::Camera), crate::CameraError> {
+    let info = find(id)?;
+    let cam = aravis::Camera::new(Some(&info.id)).map_err(crate::CameraError::aravis(&info.id, "open"))?;
+    Ok((info, cam))
+}
+
 /// The camera `id` names: its Aravis name, its address or its serial number.
 pub(crate) fn find(id: &str) -> Result<CameraInfo, crate::CameraError> {
     let all = list();

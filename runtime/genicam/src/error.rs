@@ -52,3 +52,11 @@ pub enum CameraError {
         message: String,
     },
 }
+
+impl CameraError {
+    /// Maps an Aravis error of camera `camera` while doing `what`.
+    pub(crate) fn aravis(camera: &str, what: &'static str) -> impl Fn(glib::Error) -> CameraError {
+        let camera = camera.to_string();
+        move |e| CameraError::Aravis { camera: camera.clone(), what, message: e.message().into() }
+    }
+}

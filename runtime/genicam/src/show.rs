@@ -16,12 +16,7 @@ pub struct Feature {
 
 /// The features ravs sets on the camera `id` names, as they stand.
 pub fn show(id: &str) -> Result<(crate::CameraInfo, Vec<Feature>), CameraError> {
-    let info = discover::find(id)?;
-    let cam = aravis::Camera::new(Some(&info.id)).map_err(|e| CameraError::Aravis {
-        camera: info.id.clone(),
-        what: "open",
-        message: e.message().into(),
-    })?;
+    let (info, cam) = discover::open(id)?;
     let mut out = Vec::new();
     let mut add = |name, value: Result<String, glib::Error>, range: Result<String, glib::Error>| {
         if let Ok(value) = value {
@@ -72,12 +67,8 @@ pub fn show(id: &str) -> Result<(crate::CameraInfo, Vec<Feature>), CameraError> 
 /// The camera's region size, frame rate and pixel format now, for tools that use a camera as
 /// it is set.
 pub fn current(id: &str) -> Result<(usize, usize, f64, String), CameraError> {
-    let info = discover::find(id)?;
-    let err = |what| {
-        let camera = info.id.clone();
-        move |e: glib::Error| CameraError::Aravis { camera: camera.clone(), what, message: e.message().into() }
-    };
-    let cam = aravis::Camera::new(Some(&info.id)).map_err(err("open"))?;
+    let (info, cam) = discover::open(id)?;
+    let err = |what| CameraError::aravis(&info.id, what);
     let (_, _, w, h) = cam.region().map_err(err("region"))?;
     let rate = cam.frame_rate().map_err(err("AcquisitionFrameRate"))?;
     let format = cam.pixel_format_as_string().map_err(err("PixelFormat"))?.to_string();
