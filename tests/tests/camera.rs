@@ -51,20 +51,18 @@ impl Drop for FakeCamera {
     }
 }
 
-fn cell_file(dir: &std::path::Path, genicam: &str, size: (usize, usize)) -> std::path::PathBuf {
-    let mut cell: String = rt_config::DEMO.to_string();
-    cell = cell.replace("source = \"synthetic\"", "source = \"genicam\"");
-    let mut out = String::new();
-    for line in cell.lines() {
-        let line = if line.starts_with("width = ") && out.contains("[camera]") && !out.contains("[camera.") {
-            format!("width = {}", size.0)
-        } else if line.starts_with("height = ") && out.contains("[camera]") && !out.contains("[camera.") {
-            format!("height = {}", size.1)
-        } else {
-            line.to_string()
-        };
-        out.push_str(&line);
-        out.push('\n');
+/// The demo cell on the fake camera (`genicam`: the lines of its `[camera.genicam]`) at
+/// `size` and `rate_hz`, with this test's own service names.
+fn cell_file(dir: &std::path::Path, genicam: &str, size: (usize, usize), rate_hz: f64) -> std::path::PathBuf {
+    let mut out = rt_config::DEMO.to_string();
+    for (from, to) in [
+        ("source = \"synthetic\"", "source = \"genicam\"".to_string()),
+        ("width = 640", format!("width = {}", size.0)),
+        ("height = 480", format!("height = {}", size.1)),
+        ("rate_hz = 60.0", format!("rate_hz = {rate_hz:?}")),
+    ] {
+        assert!(out.contains(from), "demo profile lacks {from:?}");
+        out = out.replacen(from, &to, 1);
     }
     out.push_str(&format!("\n[camera.genicam]\n{genicam}\n"));
     out.push_str(&rt_config::services_under(&format!(
@@ -96,9 +94,7 @@ fn frames_from_the_fake_camera_give_the_features_of_their_pixels_and_survive_a_c
     let cam = FakeCamera::start();
     let dir = scratch("genicam-flow");
     let genicam = format!("id = \"{ID}\"\npixel_format = \"Mono8\"\nexposure_us = 2000\ntimeout_ms = 300\n");
-    let path = cell_file(&dir, &genicam, (320, 240));
-    let file = std::fs::read_to_string(&path).unwrap().replacen("rate_hz = 60.0", "rate_hz = 20.0", 1);
-    std::fs::write(&path, file).unwrap();
+    let path = cell_file(&dir, &genicam, (320, 240), 20.0);
     let cell = rt_config::load(&path).unwrap();
     let observer = Services::open("test-observer", &cell).unwrap();
     let frames = observer.frames().unwrap().subscriber_builder().create().unwrap();
@@ -177,6 +173,7 @@ fn the_fake_camera_is_found_configured_read_back_and_grabbed() {
             "id = \"{ID}\"\npixel_format = \"Mono8\"\nexposure_us = 5000\ngain_db = 2\noffset_x = 16\noffset_y = 8\n"
         ),
         (320, 240),
+        60.0,
     );
     let out = dir.join("frames");
     let o = ravs(&[
@@ -225,7 +222,7 @@ fn the_fake_camera_is_found_configured_read_back_and_grabbed() {
     assert_eq!(feature("PixelFormat").as_deref(), Some("Mono8"), "{shown}");
 
     // The software trigger: one trigger, one frame.
-    let cfg = cell_file(&dir, &format!("id = \"{ID}\"\ntrigger = \"software\"\n"), (320, 240));
+    let cfg = cell_file(&dir, &format!("id = \"{ID}\"\ntrigger = \"software\"\n"), (320, 240), 60.0);
     let o = ravs(&[
         "camera",
         "grab",
@@ -243,7 +240,7 @@ fn the_fake_camera_is_found_configured_read_back_and_grabbed() {
 
     // Refusals: one precise line each, a non-zero exit.
     let refused = |genicam: &str, size, want: &[&str]| {
-        let cfg = cell_file(&dir, genicam, size);
+        let cfg = cell_file(&dir, genicam, size, 60.0);
         let o = ravs(&["camera", "grab", ID, "--out", out.to_str().unwrap(), "--config", cfg.to_str().unwrap()]);
         let (_, stderr) = text(&o);
         assert!(!o.status.success(), "{genicam}: should fail");
@@ -258,6 +255,12 @@ fn the_fake_camera_is_found_configured_read_back_and_grabbed() {
         &["PixelFormat = Mono12 refused", "Mono8"],
     );
     refused(&format!("id = \"{ID}\"\ngain_db = 20"), (320, 240), &["Gain = 20 refused", "0..=10"]);
+    // The fake camera has no automatic exposure: "auto" is refused, not ignored.
+    refused(
+        &format!("id = \"{ID}\"\nexposure_us = \"auto\""),
+        (320, 240),
+        &["has no ExposureAuto (needed for exposure_us = \"auto\")"],
+    );
     refused(&format!("id = \"{ID}\""), (2048, 4000), &["Height = 4000 refused", "..=2048"]);
     refused(
         &format!("id = \"{ID}\"\ntrigger = \"line2\""),

@@ -2,7 +2,7 @@
 //! ravs-vision: frames lost, arrival-to-features latency, and the camera process's CPU per
 //! frame.
 
-use crate::bench_ipc::run_pipeline;
+use crate::bench_ipc::{bench_cell, run_pipeline};
 use anyhow::Result;
 use clap::Args;
 use std::process::ExitCode;
@@ -33,32 +33,13 @@ pub struct CameraBenchArgs {
 /// Runs the benchmark.
 pub fn run(a: CameraBenchArgs) -> Result<ExitCode> {
     let (w, h) = a.size;
-    let mut text = rt_config::DEMO
-        .replacen("source = \"synthetic\"", "source = \"genicam\"", 1)
-        .replacen("width = 640", &format!("width = {w}"), 1)
-        .replacen("height = 480", &format!("height = {h}"), 1)
-        .replacen("rate_hz = 60.0", &format!("rate_hz = {}", a.rate), 1)
-        .replacen(
-            "cx = 319.5, cy = 239.5",
-            &format!("cx = {}, cy = {}", (w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0),
-            1,
-        );
-    let name = match &a.id {
+    let (name, source, table) = match &a.id {
         Some(id) => {
-            text.push_str(&format!("\n[camera.genicam]\nid = {id:?}\npixel_format = \"{}\"\n", a.pixel_format));
-            id.clone()
+            (id.clone(), "genicam", format!("\n[camera.genicam]\nid = {id:?}\npixel_format = \"{}\"\n", a.pixel_format))
         }
-        None => {
-            text = text.replacen("source = \"genicam\"", "source = \"synthetic\"", 1);
-            // The demo's focal length scaled with the frame, so that the target fills as much
-            // of it.
-            let f = 800.0 * w as f64 / 640.0;
-            text = text.replacen("fx = 800.0, fy = 800.0", &format!("fx = {f}, fy = {f}"), 1);
-            "synthetic".into()
-        }
+        None => ("synthetic".to_string(), "synthetic", String::new()),
     };
-    text.push_str(&rt_config::services_under(&format!("bench{}/camera", std::process::id())));
-    let cell = rt_config::parse(&text, "bench cell")?;
+    let (text, cell) = bench_cell("camera", source, "grey", a.rate, (w, h), &table)?;
     let run = run_pipeline(&text, &cell, a.seconds)?;
     let fps = run.frames as f64 / run.seconds;
     let cpu_ms = 1e3 * run.camera_cpu_s / run.frames.max(1) as f64;

@@ -57,7 +57,7 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
     if a.messages == 0 || a.frames == 0 {
         bail!("--messages and --frames need at least 1");
     }
-    let (_, cell) = bench_cell("ipc", "rgb", "images", 110.0)?;
+    let (_, cell) = bench_cell("ipc", "images", "rgb", 110.0, (4096, 2160), "")?;
     let services = Services::open("bench", &cell)?;
     let mut rows = Vec::new();
     for (payload, w, h, format, n) in [
@@ -111,20 +111,34 @@ pub fn run(a: IpcArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The demo cell sized for 4096x2160 frames, with services of its own: its TOML (for child
-/// processes) and the parsed configuration.
-fn bench_cell(tag: &str, format: &str, source: &str, rate: f64) -> Result<(String, rt_config::CellConfig)> {
+/// The demo cell at `w` x `h` with frames from `source` ("synthetic", "images" or
+/// "genicam") as `format` at `rate`, `extra` appended (a `[camera.genicam]` table), and
+/// services of its own: its TOML (for child processes) and the parsed configuration.
+pub(crate) fn bench_cell(
+    tag: &str,
+    source: &str,
+    format: &str,
+    rate: f64,
+    (w, h): (usize, usize),
+    extra: &str,
+) -> Result<(String, rt_config::CellConfig)> {
+    // The demo's focal length scaled with the frame (3200 px at 4096 wide).
+    let f = 3200.0 * w as f64 / 4096.0;
+    let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
     let mut text = rt_config::DEMO
-        .replacen("width = 640", "width = 4096", 1)
-        .replacen("height = 480", "height = 2160", 1)
+        .replacen("width = 640", &format!("width = {w}"), 1)
+        .replacen("height = 480", &format!("height = {h}"), 1)
         .replacen("format = \"grey\"", &format!("format = \"{format}\""), 1)
         .replacen("rate_hz = 60.0", &format!("rate_hz = {rate}"), 1)
-        .replacen("cx = 319.5, cy = 239.5", "cx = 2047.5, cy = 1079.5", 1)
-        .replacen("fx = 800.0, fy = 800.0", "fx = 3200.0, fy = 3200.0", 1);
-    if source == "images" {
+        .replacen("cx = 319.5, cy = 239.5", &format!("cx = {cx}, cy = {cy}"), 1)
+        .replacen("fx = 800.0, fy = 800.0", &format!("fx = {f}, fy = {f}"), 1);
+    match source {
         // Never read: the benchmark publishes itself.
-        text = text.replacen("source = \"synthetic\"", "source = \"images\"\nimages = [\"/dev/null\"]", 1);
+        "images" => text = text.replacen("source = \"synthetic\"", "source = \"images\"\nimages = [\"/dev/null\"]", 1),
+        "synthetic" => {}
+        other => text = text.replacen("source = \"synthetic\"", &format!("source = \"{other}\""), 1),
     }
+    text.push_str(extra);
     let p = std::process::id();
     text.push_str(&rt_config::services_under(&format!("bench{p}/{tag}")));
     let cell = rt_config::parse(&text, "bench cell")?;
@@ -298,7 +312,7 @@ fn through_socket(cell: &rt_config::CellConfig, bytes: usize, n: usize) -> Resul
 /// Camera and vision processes at 4096x2160 grey (synthetic scene, 110 Hz asked); stage
 /// latencies from the feature sets' timestamps.
 fn pipeline(seconds: f64) -> Result<Vec<Stage>> {
-    let (text, cell) = bench_cell("pipeline", "grey", "synthetic", 110.0)?;
+    let (text, cell) = bench_cell("pipeline", "synthetic", "grey", 110.0, (4096, 2160), "")?;
     Ok(run_pipeline(&text, &cell, seconds)?.stages)
 }
 
