@@ -1,6 +1,6 @@
 //! The synthetic camera's cost per frame at a size: the exact render against the fast one
-//! (precomputed paper and noise, the target's pixels redrawn), alternating, medians of the
-//! rounds. `cargo run --release -p scene --example render_speed [WIDTH HEIGHT FRAMES]`
+//! (precomputed paper and noise, the target's ink and outline redrawn), alternating, medians of
+//! the rounds, in wall time and in CPU time of the whole process (all rayon threads). `cargo run --release -p scene --example render_speed [WIDTH HEIGHT FRAMES]`
 //! (default 4096 2160 30, the kr16 profile's camera).
 
 use nalgebra::{Isometry3, Vector3};
@@ -22,23 +22,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let pose =
         |k: usize| Isometry3::new(Vector3::new(0.02 + 0.001 * k as f64, -0.01, 0.6), Vector3::new(0.05, -0.04, 0.17));
     fast.render_fast(&target, &pose(0), &mut img); // the backdrop is made on the first frame
-    let (mut e, mut q) = (Vec::new(), Vec::new());
+    let cpu = || {
+        let t = rustix::time::clock_gettime(rustix::time::ClockId::ProcessCPUTime);
+        t.tv_sec as f64 * 1e3 + t.tv_nsec as f64 / 1e6
+    };
+    let (mut e, mut q, mut ec, mut qc) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for k in 0..frames {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu());
         exact.render(&target, &pose(k), &mut img);
         e.push(t.elapsed().as_secs_f64() * 1e3);
-        let t = Instant::now();
+        ec.push(cpu() - c);
+        let (t, c) = (Instant::now(), cpu());
         assert!(fast.render_fast(&target, &pose(k), &mut img));
         q.push(t.elapsed().as_secs_f64() * 1e3);
+        qc.push(cpu() - c);
     }
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let (me, mq) = (median(&mut e), median(&mut q));
+    let (me, mq, mec, mqc) = (median(&mut e), median(&mut q), median(&mut ec), median(&mut qc));
     let threads = rayon::current_num_threads();
     println!(
-        "{w}x{h}, {threads} threads, {frames} frames each, alternating: exact {me:.2} ms, fast {mq:.2} ms ({:.1}x)",
+        "{w}x{h}, {threads} threads, {frames} frames each, alternating: exact {me:.2} ms ({mec:.2} ms CPU), \
+         fast {mq:.2} ms ({mqc:.2} ms CPU), {:.1}x in wall time",
         me / mq
     );
     Ok(())

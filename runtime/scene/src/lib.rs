@@ -5,6 +5,7 @@
 
 #![warn(missing_docs)]
 pub mod render;
+mod stream;
 pub mod target;
 
 pub use render::{Lighting, Renderer};

@@ -185,7 +185,14 @@ fn bad_targets_and_renderers_are_refused_with_the_reason() {
 
 #[test]
 fn the_fast_render_is_the_exact_one_where_it_applies_and_falls_back_where_not() {
-    let target = Target::square(0.1).unwrap();
+    let square = Target::square(0.1).unwrap();
+    // Several polygons, one non-convex, one a hole in another, one thinner than a pixel.
+    let many = Target::new(vec![
+        vec![Point2::new(-0.06, -0.05), Point2::new(0.05, -0.04), Point2::new(0.0, 0.0), Point2::new(0.04, 0.05)],
+        vec![Point2::new(-0.03, -0.03), Point2::new(0.0, -0.03), Point2::new(-0.02, 0.0)],
+        vec![Point2::new(0.06, -0.05), Point2::new(0.0605, -0.05), Point2::new(0.0603, 0.05)],
+    ])
+    .unwrap();
     let mut cam = camera();
     cam.k1 = -0.2;
     cam.k2 = 0.05;
@@ -198,13 +205,19 @@ fn the_fast_render_is_the_exact_one_where_it_applies_and_falls_back_where_not() 
         Isometry3::new(Vector3::new(0.05, -0.03, 0.45), Vector3::new(0.2, -0.3, 0.5)),
         // Partly outside the image: the bounds are clamped.
         Isometry3::new(Vector3::new(0.19, 0.1, 0.4), Vector3::new(0.0, 0.1, 1.0)),
+        // Near, so the distortion bends the edges over many chords.
+        Isometry3::new(Vector3::new(0.0, 0.01, 0.15), Vector3::new(0.1, 0.0, 0.3)),
     ];
-    for pose in poses {
-        exact.render(&target, &pose, &mut a);
-        assert!(fast.render_fast(&target, &pose, &mut b), "fast path for {pose}");
-        // Without noise the two agree to the byte: the same coverage, the same paper.
-        assert_eq!(a, b, "{pose}");
+    for target in [&square, &many] {
+        for pose in poses {
+            exact.render(target, &pose, &mut a);
+            assert!(fast.render_fast(target, &pose, &mut b), "fast path for {pose}");
+            // Without noise the two agree to the byte: the same corners, the same coverage.
+            let differ = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            assert_eq!(differ, 0, "{differ} pixels differ at {pose}");
+        }
     }
+    let target = square;
     // Tilted until the plane's horizon is in view: the exact path renders it (with its sky).
     let tilted = Isometry3::new(Vector3::new(0.0, 0.0, 0.5), Vector3::new(1.45, 0.0, 0.0));
     exact.render(&target, &tilted, &mut a);
