@@ -157,16 +157,19 @@ impl Renderer {
         let span = (tiles.cols.start * TILE).min(w)..(tiles.cols.end * TILE).min(w);
         out.par_chunks_mut(w * TILE).enumerate().for_each(|(ty, band)| {
             let drawn = tiles.rows.contains(&ty);
+            let stream = crate::stream::Stream::new();
             for (j, row) in band.chunks_exact_mut(w).enumerate() {
                 let frame = pool_row(ty * TILE + j);
                 if drawn {
-                    crate::stream::copy_streaming(&mut row[..span.start], &frame[..span.start]);
-                    crate::stream::copy_streaming(&mut row[span.end..], &frame[span.end..]);
+                    stream.copy(&mut row[..span.start], &frame[..span.start]);
+                    stream.copy(&mut row[span.end..], &frame[span.end..]);
                     row[span.clone()].copy_from_slice(&frame[span.clone()]);
                 } else {
-                    crate::stream::copy_streaming(row, frame);
+                    stream.copy(row, frame);
                 }
             }
+            // The band's streamed stores fenced before this task ends.
+            drop(stream);
             if !drawn {
                 return;
             }
