@@ -112,6 +112,28 @@ impl Tiles {
     }
 }
 
+/// The runs of tiles in one state along a tile row, as pixel columns.
+#[derive(Clone)]
+struct Runs<'a> {
+    /// The row's states, from tile column `first`.
+    states: &'a [Tile],
+    first: usize,
+    /// Image width.
+    w: usize,
+}
+
+impl Iterator for Runs<'_> {
+    type Item = (Tile, std::ops::Range<usize>);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let state = *self.states.first()?;
+        let run = self.states.iter().take_while(|&&s| s == state).count();
+        let xs = self.first * TILE..((self.first + run) * TILE).min(self.w);
+        (self.states, self.first) = (&self.states[run..], self.first + run);
+        Some((state, xs))
+    }
+}
+
 /// Image coordinate `c` in tiles (corner u sits at pixel coordinate u − ½, tile t holds pixels
 /// [t·TILE, (t+1)·TILE), so c lies in tile ⌊(c + ½)/TILE⌋), clamped to an image of `n` pixels.
 fn tile_of(c: f64, n: usize) -> usize {
@@ -153,62 +175,52 @@ impl Renderer {
         };
         let (tiles, chords) = (&self.fast.tiles, &self.fast.chords[..]);
         let edges = EdgeTiles { target, map: &map, rays: &self.rays, stride, lighting: self.lighting, w };
-        // The columns the target's tiles span: stored the usual way, since they are drawn over.
+        // The columns the target's tiles span.
         let span = (tiles.cols.start * TILE).min(w)..(tiles.cols.end * TILE).min(w);
         out.par_chunks_mut(w * TILE).enumerate().for_each(|(ty, band)| {
-            let drawn = tiles.rows.contains(&ty);
             let stream = crate::stream::Stream::new();
+            if !tiles.rows.contains(&ty) {
+                for (j, row) in band.chunks_exact_mut(w).enumerate() {
+                    stream.copy(row, pool_row(ty * TILE + j));
+                }
+                return;
+            }
+            // Each pixel written once: paper streamed, ink computed from the paper's noise,
+            // edge tiles copied the usual way (they are drawn over next).
+            let (base, ink) = (&backdrop.base, &backdrop.ink_base);
+            let runs = Runs { states: tiles.row(ty), first: tiles.cols.start, w };
             for (j, row) in band.chunks_exact_mut(w).enumerate() {
                 let frame = pool_row(ty * TILE + j);
-                if drawn {
-                    stream.copy(&mut row[..span.start], &frame[..span.start]);
-                    stream.copy(&mut row[span.end..], &frame[span.end..]);
-                    row[span.clone()].copy_from_slice(&frame[span.clone()]);
-                } else {
-                    stream.copy(row, frame);
+                stream.copy(&mut row[..span.start], &frame[..span.start]);
+                stream.copy(&mut row[span.end..], &frame[span.end..]);
+                for (state, xs) in runs.clone() {
+                    let (row, frame) = (&mut row[xs.clone()], &frame[xs.clone()]);
+                    match state {
+                        Tile::Open | Tile::Paper => stream.copy(row, frame),
+                        Tile::Ink => {
+                            for (((px, &f), &b), &i) in row.iter_mut().zip(frame).zip(&base[xs.clone()]).zip(&ink[xs]) {
+                                *px = (i as i16 + f as i16 - b as i16).clamp(0, 255) as u8;
+                            }
+                        }
+                        Tile::Edge => row.copy_from_slice(frame),
+                    }
                 }
             }
             // The band's streamed stores fenced before this task ends.
             drop(stream);
-            if !drawn {
-                return;
-            }
-            let (base, ink) = (&backdrop.base, &backdrop.ink_base);
             let rows = band.len() / w;
             // Where the chords cross each row of the band's corners.
             let mut scans = [RowScan::EMPTY; CORNERS];
             for (j, scan) in scans.iter_mut().enumerate().take(rows + 1) {
                 *scan = RowScan::of(chords, tiles.chords_near(ty), (ty * TILE + j) as f64 - 0.5);
             }
-            let states = tiles.row(ty);
-            let mut k = 0;
-            while k < states.len() {
-                // A run of tiles in one state: ink is drawn a run at a time, so that it vectorises.
-                let run = states[k..].iter().take_while(|&&s| s == states[k]).count();
-                let (tx, state) = (tiles.cols.start + k, states[k]);
-                k += run;
-                let xs = tx * TILE..((tx + run) * TILE).min(w);
-                match state {
-                    Tile::Open | Tile::Paper => {}
-                    Tile::Ink => {
-                        for (j, row) in band.chunks_exact_mut(w).enumerate() {
-                            let frame = &pool_row(ty * TILE + j)[xs.clone()];
-                            let (base, ink) = (&base[xs.clone()], &ink[xs.clone()]);
-                            for (((px, &f), &b), &i) in row[xs.clone()].iter_mut().zip(frame).zip(base).zip(ink) {
-                                *px = (i as i16 + f as i16 - b as i16).clamp(0, 255) as u8;
-                            }
-                        }
-                    }
-                    Tile::Edge => {
-                        for tx in tx..tx + run {
-                            let xs = tx * TILE..((tx + 1) * TILE).min(w);
-                            let v0 = ty * TILE;
-                            let mut corners = edges.classify(&scans[..=rows], xs.clone(), v0);
-                            for (j, row) in band.chunks_exact_mut(w).enumerate() {
-                                let noise = (pool_row(v0 + j), &base[..], &ink[..]);
-                                edges.draw_row(&mut corners, j, xs.clone(), row, noise);
-                            }
-                        }
+            for (_, run) in runs.filter(|(s, _)| *s == Tile::Edge) {
+                for x0 in run.step_by(TILE) {
+                    let (xs, v0) = (x0..(x0 + TILE).min(w), ty * TILE);
+                    let mut corners = edges.classify(&scans[..=rows], xs.clone(), v0);
+                    for (j, row) in band.chunks_exact_mut(w).enumerate() {
+                        let noise = (pool_row(v0 + j), &base[..], &ink[..]);
+                        edges.draw_row(&mut corners, j, xs.clone(), row, noise);
                     }
                 }
             }
