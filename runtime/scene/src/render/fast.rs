@@ -363,7 +363,7 @@ impl Renderer {
 /// stretches of it that pass close by.
 #[derive(Clone, Copy)]
 struct RowScan {
-    /// The columns where chords cross the row, in no order.
+    /// The columns where chords cross the row, in order.
     crossings: [f64; ROW_CHORDS],
     crossed: usize,
     /// Column ranges within [`NEAR`] of a chord.
@@ -412,25 +412,45 @@ impl RowScan {
                 s.nears += 1;
             }
         }
+        s.crossings[..s.crossed].sort_unstable_by(f64::total_cmp);
         s
     }
 
-    /// The class of the corner at column `x` by the chords, or None where a chord is near.
-    fn class(&self, x: f64) -> Option<u8> {
-        if self.crowded || self.near[..self.nears].iter().any(|&(x0, x1)| x0 <= x && x <= x1) {
-            return None;
+    /// The classes of the corners at columns x0, x0 + 1, ... (as many as `out` holds) by the
+    /// chords, [`NEAR_CHORD`] where a chord is near.
+    fn classes(&self, x0: f64, out: &mut [u8]) {
+        if self.crowded {
+            out.fill(NEAR_CHORD);
+            return;
         }
-        let left = self.crossings[..self.crossed].iter().filter(|&&c| c < x).count();
-        Some(if left % 2 == 1 { INK } else { PAPER })
+        let crossings = &self.crossings[..self.crossed];
+        // Crossings left of the corner: sorted, so a cursor that only moves right.
+        let mut left = crossings.partition_point(|&c| c < x0);
+        for (i, class) in out.iter_mut().enumerate() {
+            let x = x0 + i as f64;
+            while left < crossings.len() && crossings[left] < x {
+                left += 1;
+            }
+            *class = if self.near[..self.nears].iter().any(|&(a, b)| a <= x && x <= b) {
+                NEAR_CHORD
+            } else if left % 2 == 1 {
+                INK
+            } else {
+                PAPER
+            };
+        }
     }
 }
+
+/// A corner's class while it is yet to be tested by its ray.
+const NEAR_CHORD: u8 = 0xFF;
 
 /// The corners of one edge tile: their class, and their plane point where it was needed.
 struct Corners {
     class: [u8; CORNERS * CORNERS],
-    /// The corners' rays, read from the table once per tile.
-    rays: [Ray; CORNERS * CORNERS],
     hits: [Point2<f64>; CORNERS * CORNERS],
+    /// The tile's first corner, (column, row).
+    origin: (usize, usize),
 }
 
 /// What drawing an edge tile needs.
@@ -444,30 +464,29 @@ struct EdgeTiles<'a> {
 }
 
 impl EdgeTiles<'_> {
+    /// The ray of corner `k` of the tile `c`.
+    fn ray(&self, c: &Corners, k: usize) -> &Ray {
+        &self.rays[(c.origin.1 + k / CORNERS) * self.stride + c.origin.0 + k % CORNERS]
+    }
+
     /// Classifies the corners of the tile over pixel columns `xs` and rows from `v0` (as many
     /// as `scans`, one per row of corners).
     #[inline(never)]
     fn classify(&self, scans: &[RowScan], xs: std::ops::Range<usize>, v0: usize) -> Corners {
         const N: usize = CORNERS;
-        let mut c = Corners { class: [PAPER; N * N], rays: [[0.0; 2]; N * N], hits: [Point2::origin(); N * N] };
-        // The tile's rays first, in loads that do not wait on each other: each row of them is
-        // elsewhere in a table far larger than the cache.
-        for j in 0..scans.len() {
-            let row = &self.rays[(v0 + j) * self.stride..][xs.start..=xs.end];
-            c.rays[j * N..][..row.len()].copy_from_slice(row);
-        }
+        let mut c = Corners { class: [PAPER; N * N], hits: [Point2::origin(); N * N], origin: (xs.start, v0) };
         for (j, scan) in scans.iter().enumerate() {
-            for (i, u) in (xs.start..=xs.end).enumerate() {
-                let k = j * N + i;
-                c.class[k] = match scan.class(u as f64 - 0.5) {
-                    Some(class) => class,
+            let row = &mut c.class[j * N..][..xs.len() + 1];
+            scan.classes(xs.start as f64 - 0.5, row);
+            for i in 0..row.len() {
+                if row[i] == NEAR_CHORD {
                     // As the exact render does: the ray's hit on the plane, tested.
-                    None => match self.map.hit(&c.rays[k]) {
+                    row[i] = match self.map.hit(&self.rays[(v0 + j) * self.stride + xs.start + i]) {
                         Some(p) if self.target.inked(p.x, p.y) => INK,
                         Some(_) => PAPER,
                         None => super::MISS,
-                    },
-                };
+                    };
+                }
             }
         }
         c
@@ -498,7 +517,7 @@ impl EdgeTiles<'_> {
                 continue;
             }
             for k in four {
-                c.hits[k] = self.map.hit(&c.rays[k]).unwrap_or_else(Point2::origin);
+                c.hits[k] = self.map.hit(self.ray(c, k)).unwrap_or_else(Point2::origin);
             }
             let value = pixel_value(self.target, self.lighting.sky, &c.class, &c.hits, top, bottom);
             let noise = frame[x] as f64 - base[x] as f64;
