@@ -1,14 +1,14 @@
 //! The fast render: a camera's rate at a camera's size. The paper and its noise are copied
-//! from a few precomputed rows, and only the target is drawn, at a cost that grows with its
-//! outline rather than its area:
+//! from a few precomputed rows, and only the target is drawn, a row at a time, at a cost that
+//! grows with its outline rather than its area:
 //!
 //! - the target's edges are projected into the image as short chords;
-//! - the image is cut into tiles; a tile that no chord comes near lies wholly on one side of
-//!   every edge, and each connected set of such tiles is classified by one corner's test;
-//! - in the tiles along the edges, each pixel corner is classified by where the chords cross
-//!   its row (even-odd), and only the corners close to a chord, where a chord and the true
-//!   (distorted) edge might disagree, by their ray's hit on the plane as [`Renderer::render`]
-//!   does.
+//! - along each row of pixels, the chords that pass through it (or within [`NEAR`] of it)
+//!   mark the pixels that may be on an edge; between those stretches every pixel is ink or
+//!   paper whole, by the even-odd count of the chords crossing the row to its left;
+//! - in the marked stretches each pixel corner is classified by that count as well, and only
+//!   the corners within [`NEAR`] of a chord, where a chord and the true (distorted) edge
+//!   might disagree, by their ray's hit on the plane as [`Renderer::render`] does.
 //!
 //! So each corner's class is the one `render` gives it, and where the noise is off the two
 //! images are equal to the byte.
@@ -21,21 +21,19 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::Distribution;
 use rayon::prelude::*;
 
-/// Pixels per side of a tile.
-const TILE: usize = 8;
-/// Corners per side of a tile.
-const CORNERS: usize = TILE + 1;
-/// How far (pixels) a chord marks the tiles around it as edge tiles: more than [`NEAR`].
-const EDGE_MARGIN: f64 = 1.0;
+/// Rows of pixels in one parallel task, and in one bucket of chords.
+const BAND: usize = 8;
 /// How close (pixels) to a chord a corner is classified by its ray: far more than a 4-pixel
 /// chord's sagitta under any plausible distortion (hundredths of a pixel), the rays' single
 /// precision (10⁻⁴) or the camera's projection against its inverse (10⁻¹⁰).
 const NEAR: f64 = 0.25;
 /// The longest chord (pixels) of a projected edge.
 const CHORD: f64 = 4.0;
-/// The most chords one row of corners can cross or come near; a row with more is classified
-/// corner by corner.
+/// The most chords one row can cross or pass near; a row with more is classified corner by
+/// corner over the whole outline.
 const ROW_CHORDS: usize = 32;
+/// Corners classified in one go along a stretch of edge pixels.
+const STRETCH: usize = 64;
 /// About how many bytes of rows the backdrop holds (a row at least).
 const BACKDROP_BYTES: usize = 1 << 20;
 
@@ -46,8 +44,8 @@ pub(super) struct Fast {
     backdrop: Option<Backdrop>,
     /// The target's projected outline as image chords.
     chords: Vec<[Point2<f64>; 2]>,
-    /// The tiles around that outline.
-    tiles: Tiles,
+    /// The chords near each band of rows.
+    bands: Bands,
 }
 
 /// Rows of plain paper with their noise, copied into each frame in a random order of its own
@@ -71,73 +69,25 @@ struct Backdrop {
     rng: ChaCha8Rng,
 }
 
-/// What a tile of [`TILE`] x [`TILE`] pixels holds.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Tile {
-    /// Not classified yet.
-    Open,
-    /// Only paper: the backdrop as it is.
-    Paper,
-    /// Only ink.
-    Ink,
-    /// Near an edge: classified corner by corner.
-    Edge,
-}
-
-/// The tiles of the image around the target's outline, row-major; tiles outside are paper.
+/// The chords near each band of [`BAND`] rows that the outline reaches, by a counting sort:
+/// those of band `first + i` are `chords[start[i]..start[i + 1]]`.
 #[derive(Default)]
-struct Tiles {
-    cols: std::ops::Range<usize>,
-    rows: std::ops::Range<usize>,
-    states: Vec<Tile>,
-    /// The flood fill's stack of tiles to visit.
-    flood: Vec<usize>,
-    /// The chords near each tile row (a band of pixel rows), band by band: those of tile row
-    /// `rows.start + i` are `band_chords[band_start[i]..band_start[i + 1]]`.
-    band_chords: Vec<u32>,
-    band_start: Vec<usize>,
-}
-
-impl Tiles {
-    /// The states of tile row `ty` (within `rows`).
-    fn row(&self, ty: usize) -> &[Tile] {
-        let n = self.cols.len();
-        &self.states[(ty - self.rows.start) * n..][..n]
-    }
-
-    /// The chords near tile row `ty` (within `rows`).
-    fn chords_near(&self, ty: usize) -> &[u32] {
-        let i = ty - self.rows.start;
-        &self.band_chords[self.band_start[i]..self.band_start[i + 1]]
-    }
-}
-
-/// The runs of tiles in one state along a tile row, as pixel columns.
-#[derive(Clone)]
-struct Runs<'a> {
-    /// The row's states, from tile column `first`.
-    states: &'a [Tile],
+struct Bands {
     first: usize,
-    /// Image width.
-    w: usize,
+    start: Vec<usize>,
+    chords: Vec<u32>,
+    /// The outline's columns, widened by a pixel.
+    cols: (f64, f64),
 }
 
-impl Iterator for Runs<'_> {
-    type Item = (Tile, std::ops::Range<usize>);
-
-    fn next(&mut self) -> Option<Self::Item> {
-        let state = *self.states.first()?;
-        let run = self.states.iter().take_while(|&&s| s == state).count();
-        let xs = self.first * TILE..((self.first + run) * TILE).min(self.w);
-        (self.states, self.first) = (&self.states[run..], self.first + run);
-        Some((state, xs))
+impl Bands {
+    /// The chords near band `b`; none outside the outline's bands.
+    fn near(&self, b: usize) -> &[u32] {
+        match b.checked_sub(self.first) {
+            Some(i) if i + 1 < self.start.len() => &self.chords[self.start[i]..self.start[i + 1]],
+            _ => &[],
+        }
     }
-}
-
-/// Image coordinate `c` in tiles (corner u sits at pixel coordinate u − ½, tile t holds pixels
-/// [t·TILE, (t+1)·TILE), so c lies in tile ⌊(c + ½)/TILE⌋), clamped to an image of `n` pixels.
-fn tile_of(c: f64, n: usize) -> usize {
-    ((c + 0.5) / TILE as f64).floor().clamp(0.0, ((n - 1) / TILE) as f64) as usize
 }
 
 impl Renderer {
@@ -162,7 +112,7 @@ impl Renderer {
         if self.fast.backdrop.as_ref().is_none_or(|b| (b.paper, b.ink) != (target.paper, target.ink)) {
             self.fast.backdrop = Some(self.make_backdrop(target.paper, target.ink));
         }
-        self.classify_tiles(target, &map);
+        self.bucket_chords();
         let backdrop = self.fast.backdrop.as_mut().expect("made above");
         // Row y is pool row (a·y + b) mod rows: with `a` odd, a permutation within every
         // `rows` consecutive rows.
@@ -173,57 +123,26 @@ impl Renderer {
             let src = (y.wrapping_mul(a).wrapping_add(b) & mask) * w;
             &backdrop.pool[src..src + w]
         };
-        let (tiles, chords) = (&self.fast.tiles, &self.fast.chords[..]);
-        let edges = EdgeTiles { target, map: &map, rays: &self.rays, stride, lighting: self.lighting, w };
-        // The columns the target's tiles span.
-        let span = (tiles.cols.start * TILE).min(w)..(tiles.cols.end * TILE).min(w);
-        out.par_chunks_mut(w * TILE).enumerate().for_each(|(ty, band)| {
+        let (bands, chords) = (&self.fast.bands, &self.fast.chords[..]);
+        let rows = Rows { target, map: &map, rays: &self.rays, stride, lighting: self.lighting, w, backdrop };
+        out.par_chunks_mut(w * BAND).enumerate().for_each(|(band, pixels)| {
             let stream = crate::stream::Stream::new();
-            if !tiles.rows.contains(&ty) {
-                for (j, row) in band.chunks_exact_mut(w).enumerate() {
-                    stream.copy(row, pool_row(ty * TILE + j));
+            let near = bands.near(band);
+            let mut below = Scan::of(chords, near, (band * BAND) as f64 - 0.5);
+            for (j, row) in pixels.chunks_exact_mut(w).enumerate() {
+                let y = band * BAND + j;
+                let frame = pool_row(y);
+                if near.is_empty() {
+                    stream.copy(row, frame);
+                    continue;
                 }
-                return;
-            }
-            // Each pixel written once: paper streamed, ink computed from the paper's noise,
-            // edge tiles copied the usual way (they are drawn over next).
-            let (base, ink) = (&backdrop.base, &backdrop.ink_base);
-            let runs = Runs { states: tiles.row(ty), first: tiles.cols.start, w };
-            for (j, row) in band.chunks_exact_mut(w).enumerate() {
-                let frame = pool_row(ty * TILE + j);
-                stream.copy(&mut row[..span.start], &frame[..span.start]);
-                stream.copy(&mut row[span.end..], &frame[span.end..]);
-                for (state, xs) in runs.clone() {
-                    let (row, frame) = (&mut row[xs.clone()], &frame[xs.clone()]);
-                    match state {
-                        Tile::Open | Tile::Paper => stream.copy(row, frame),
-                        Tile::Ink => {
-                            for (((px, &f), &b), &i) in row.iter_mut().zip(frame).zip(&base[xs.clone()]).zip(&ink[xs]) {
-                                *px = (i as i16 + f as i16 - b as i16).clamp(0, 255) as u8;
-                            }
-                        }
-                        Tile::Edge => row.copy_from_slice(frame),
-                    }
-                }
+                let above = below;
+                below = Scan::of(chords, near, y as f64 + 0.5);
+                let edges = Marks::of(chords, near, y as f64 - 0.5, y as f64 + 0.5, bands.cols);
+                rows.draw(row, y, (&above, &below), &edges, frame, &stream);
             }
             // The band's streamed stores fenced before this task ends.
             drop(stream);
-            let rows = band.len() / w;
-            // Where the chords cross each row of the band's corners.
-            let mut scans = [RowScan::EMPTY; CORNERS];
-            for (j, scan) in scans.iter_mut().enumerate().take(rows + 1) {
-                *scan = RowScan::of(chords, tiles.chords_near(ty), (ty * TILE + j) as f64 - 0.5);
-            }
-            for (_, run) in runs.filter(|(s, _)| *s == Tile::Edge) {
-                for x0 in run.step_by(TILE) {
-                    let (xs, v0) = (x0..(x0 + TILE).min(w), ty * TILE);
-                    let mut corners = edges.classify(&scans[..=rows], xs.clone(), v0);
-                    for (j, row) in band.chunks_exact_mut(w).enumerate() {
-                        let noise = (pool_row(v0 + j), &base[..], &ink[..]);
-                        edges.draw_row(&mut corners, j, xs.clone(), row, noise);
-                    }
-                }
-            }
         });
         self.frame += 1;
         true
@@ -255,87 +174,49 @@ impl Renderer {
         true
     }
 
-    /// Classifies the tiles around the outline at the plane `map`: edge tiles near a chord
-    /// (with the chords near each band of them), the others by one corner per connected set.
-    fn classify_tiles(&mut self, target: &Target, map: &PlaneMap) {
-        let (w, h) = (self.width, self.height);
-        let Fast { chords, tiles, .. } = &mut self.fast;
+    /// Sorts the outline's chords into the bands of rows they cross or pass within [`NEAR`]
+    /// of (a band's rows of corners run from its first row's top to its last row's bottom).
+    fn bucket_chords(&mut self) {
+        let h = self.height;
+        let Fast { chords, bands, .. } = &mut self.fast;
         let (mut lo, mut hi) = ((f64::MAX, f64::MAX), (f64::MIN, f64::MIN));
         for [a, b] in chords.iter() {
             lo = (lo.0.min(a.x.min(b.x)), lo.1.min(a.y.min(b.y)));
             hi = (hi.0.max(a.x.max(b.x)), hi.1.max(a.y.max(b.y)));
         }
-        let m = EDGE_MARGIN;
-        let cols = tile_of(lo.0 - m, w)..tile_of(hi.0 + m, w) + 1;
-        let rows = tile_of(lo.1 - m, h)..tile_of(hi.1 + m, h) + 1;
-        tiles.states.clear();
-        tiles.states.resize(cols.len() * rows.len(), Tile::Open);
-        tiles.cols = cols.clone();
-        tiles.rows = rows.clone();
-        for [a, b] in chords.iter() {
-            for ty in tile_of(a.y.min(b.y) - m, h)..=tile_of(a.y.max(b.y) + m, h) {
-                for tx in tile_of(a.x.min(b.x) - m, w)..=tile_of(a.x.max(b.x) + m, w) {
-                    tiles.states[(ty - rows.start) * cols.len() + tx - cols.start] = Tile::Edge;
-                }
-            }
-        }
-        // The chords near each band, by a counting sort. A band's last row of corners is the
-        // next band's first: a chord near it belongs to both.
-        let bands = |[a, b]: &[Point2<f64>; 2]| {
-            let (y0, y1) = (a.y.min(b.y) - NEAR, a.y.max(b.y) + NEAR);
-            tile_of(y0 - 1.0, h).max(rows.start)..=tile_of(y1, h).min(rows.end - 1)
+        // Band of image coordinate y (corner row v sits at y = v − ½), within the image.
+        let band_of = |y: f64| ((y + 0.5) / BAND as f64).floor().clamp(0.0, ((h - 1) / BAND) as f64) as usize;
+        let span = |[a, b]: &[Point2<f64>; 2]| {
+            // A band's last row of corners is the next band's first: widened by a row.
+            band_of(a.y.min(b.y) - NEAR - 1.0)..=band_of(a.y.max(b.y) + NEAR)
         };
-        tiles.band_start.clear();
-        tiles.band_start.resize(rows.len() + 1, 0);
+        let (first, last) = (band_of(lo.1 - NEAR - 1.0), band_of(hi.1 + NEAR));
+        bands.first = first;
+        bands.cols = (lo.0 - 1.0, hi.0 + 1.0);
+        bands.start.clear();
+        bands.start.resize(last - first + 2, 0);
         for c in chords.iter() {
-            for ty in bands(c) {
-                tiles.band_start[ty - rows.start + 1] += 1;
+            for b in span(c) {
+                bands.start[b - first + 1] += 1;
             }
         }
-        for i in 1..tiles.band_start.len() {
-            tiles.band_start[i] += tiles.band_start[i - 1];
+        for i in 1..bands.start.len() {
+            bands.start[i] += bands.start[i - 1];
         }
-        tiles.band_chords.clear();
-        tiles.band_chords.resize(tiles.band_start[rows.len()], 0);
-        let mut fill = std::mem::take(&mut tiles.flood);
-        fill.clear();
-        fill.extend_from_slice(&tiles.band_start[..rows.len()]);
+        bands.chords.clear();
+        bands.chords.resize(bands.start[last - first + 1], 0);
+        // Each band's fill position, kept in its own start until the end (then shifted back).
         for (i, c) in chords.iter().enumerate() {
-            for ty in bands(c) {
-                tiles.band_chords[fill[ty - rows.start]] = i as u32;
-                fill[ty - rows.start] += 1;
+            for b in span(c) {
+                let at = &mut bands.start[b - first];
+                bands.chords[*at] = i as u32;
+                *at += 1;
             }
         }
-        tiles.flood = fill;
-        // Tiles away from every edge that touch each other lie in one region between the
-        // edges, so one corner's test classifies each connected set of them.
-        let (stride, n) = (w + 1, cols.len());
-        for start in 0..tiles.states.len() {
-            if tiles.states[start] != Tile::Open {
-                continue;
-            }
-            let (u, v) = ((cols.start + start % n) * TILE, (rows.start + start / n) * TILE);
-            let inked = map.hit(&self.rays[v * stride + u]).is_some_and(|p| target.inked(p.x, p.y));
-            let class = if inked { Tile::Ink } else { Tile::Paper };
-            tiles.states[start] = class;
-            tiles.flood.clear();
-            tiles.flood.push(start);
-            while let Some(i) = tiles.flood.pop() {
-                let (x, y) = (i % n, i / n);
-                let around = [
-                    (x > 0).then(|| i - 1),
-                    (x + 1 < n).then_some(i + 1),
-                    (y > 0).then(|| i - n),
-                    (y + 1 < rows.len()).then_some(i + n),
-                ];
-                for j in around.into_iter().flatten() {
-                    if tiles.states[j] == Tile::Open {
-                        tiles.states[j] = class;
-                        tiles.flood.push(j);
-                    }
-                }
-            }
+        for i in (1..bands.start.len()).rev() {
+            bands.start[i] = bands.start[i - 1];
         }
+        bands.start[0] = 0;
     }
 
     /// Rows of plain paper at grey level `paper`, shaded and with the lighting's noise, and
@@ -359,70 +240,107 @@ impl Renderer {
     }
 }
 
-/// Where the projected outline crosses one row of pixel corners (image row `y`), and the
-/// stretches of it that pass close by.
+/// Column ranges, sorted and merged.
 #[derive(Clone, Copy)]
-struct RowScan {
-    /// The columns where chords cross the row, in order.
-    crossings: [f64; ROW_CHORDS],
-    crossed: usize,
-    /// Column ranges within [`NEAR`] of a chord.
-    near: [(f64, f64); ROW_CHORDS],
-    nears: usize,
-    /// More chords than the arrays hold: every corner of the row is tested by its ray.
-    crowded: bool,
+struct Ranges {
+    r: [(f64, f64); ROW_CHORDS],
+    n: usize,
 }
 
-impl RowScan {
-    const EMPTY: RowScan =
-        RowScan { crossings: [0.0; ROW_CHORDS], crossed: 0, near: [(0.0, 0.0); ROW_CHORDS], nears: 0, crowded: false };
+impl Ranges {
+    const EMPTY: Ranges = Ranges { r: [(0.0, 0.0); ROW_CHORDS], n: 0 };
 
+    /// The columns within [`NEAR`] of the chords `near` where they run between rows `y0` and
+    /// `y1` (widened by [`NEAR`]); None when more than [`ROW_CHORDS`] chords do.
+    fn of(chords: &[[Point2<f64>; 2]], near: &[u32], y0: f64, y1: f64) -> Option<Self> {
+        let mut s = Self::EMPTY;
+        let (y0, y1) = (y0 - NEAR, y1 + NEAR);
+        for &i in near {
+            let [a, b] = chords[i as usize];
+            if a.y.max(b.y) < y0 || a.y.min(b.y) > y1 {
+                continue;
+            }
+            let d = b - a;
+            // The part of the chord between the rows; every point of them within NEAR of the
+            // chord lies within NEAR of that part's columns.
+            let (t0, t1) = if d.y.abs() < 1e-12 {
+                (0.0, 1.0)
+            } else {
+                let (ta, tb) = ((y0 - a.y) / d.y, (y1 - a.y) / d.y);
+                (ta.min(tb).max(0.0), ta.max(tb).min(1.0))
+            };
+            let (x0, x1) = (a.x + d.x * t0, a.x + d.x * t1);
+            if s.n == ROW_CHORDS {
+                return None;
+            }
+            s.r[s.n] = (x0.min(x1) - NEAR, x0.max(x1) + NEAR);
+            s.n += 1;
+        }
+        let r = &mut s.r[..s.n];
+        r.sort_unstable_by(|p, q| p.0.total_cmp(&q.0));
+        let mut k = 0;
+        for i in 0..s.n {
+            if k > 0 && s.r[i].0 <= s.r[k - 1].1 {
+                s.r[k - 1].1 = s.r[k - 1].1.max(s.r[i].1);
+            } else {
+                s.r[k] = s.r[i];
+                k += 1;
+            }
+        }
+        s.n = k;
+        Some(s)
+    }
+
+    /// The ranges.
+    fn all(&self) -> &[(f64, f64)] {
+        &self.r[..self.n]
+    }
+}
+
+/// One row of pixel corners (image row `y`): where the chords cross it, in order, and the
+/// columns within [`NEAR`] of a chord; None near: too many chords, every corner by its ray.
+#[derive(Clone, Copy)]
+struct Scan {
+    crossings: [f64; ROW_CHORDS],
+    crossed: usize,
+    near: Option<Ranges>,
+}
+
+impl Scan {
     /// The scan of row `y` over the chords `near` (indices into `chords`), which hold every
     /// chord that crosses or comes within [`NEAR`] of it.
     fn of(chords: &[[Point2<f64>; 2]], near: &[u32], y: f64) -> Self {
-        let mut s = Self::EMPTY;
+        let mut s = Scan { crossings: [0.0; ROW_CHORDS], crossed: 0, near: Ranges::of(chords, near, y, y) };
         for &i in near {
             let [a, b] = chords[i as usize];
-            let d = b - a;
             // Half-open in y, as the point test's crossing rule: a vertex on the row counts
             // once for the two chords meeting there.
             if (a.y > y) != (b.y > y) {
                 if s.crossed == ROW_CHORDS {
-                    s.crowded = true;
-                    return s;
+                    s.near = None;
+                    break;
                 }
-                s.crossings[s.crossed] = a.x + (y - a.y) * d.x / d.y;
+                s.crossings[s.crossed] = a.x + (y - a.y) * (b.x - a.x) / (b.y - a.y);
                 s.crossed += 1;
-            }
-            if a.y.min(b.y) - NEAR <= y && y <= a.y.max(b.y) + NEAR {
-                // The part of the chord within NEAR of the row in y, widened by NEAR in x:
-                // every point of the row within NEAR of the chord lies in it.
-                let (t0, t1) = if d.y.abs() < 1e-12 {
-                    (0.0, 1.0)
-                } else {
-                    let (ta, tb) = ((y - NEAR - a.y) / d.y, (y + NEAR - a.y) / d.y);
-                    (ta.min(tb).max(0.0), ta.max(tb).min(1.0))
-                };
-                let (x0, x1) = (a.x + d.x * t0, a.x + d.x * t1);
-                if s.nears == ROW_CHORDS {
-                    s.crowded = true;
-                    return s;
-                }
-                s.near[s.nears] = (x0.min(x1) - NEAR, x0.max(x1) + NEAR);
-                s.nears += 1;
             }
         }
         s.crossings[..s.crossed].sort_unstable_by(f64::total_cmp);
         s
     }
 
+    /// The class of everything at column `x` by the chords: ink where an odd number of them
+    /// cross the row to its left.
+    fn parity(&self, x: f64) -> u8 {
+        if self.crossings[..self.crossed].partition_point(|&c| c < x) % 2 == 1 { INK } else { PAPER }
+    }
+
     /// The classes of the corners at columns x0, x0 + 1, ... (as many as `out` holds) by the
     /// chords, [`NEAR_CHORD`] where a chord is near.
     fn classes(&self, x0: f64, out: &mut [u8]) {
-        if self.crowded {
+        let Some(near) = &self.near else {
             out.fill(NEAR_CHORD);
             return;
-        }
+        };
         let crossings = &self.crossings[..self.crossed];
         // Crossings left of the corner: sorted, so a cursor that only moves right.
         let mut left = crossings.partition_point(|&c| c < x0);
@@ -431,7 +349,7 @@ impl RowScan {
             while left < crossings.len() && crossings[left] < x {
                 left += 1;
             }
-            *class = if self.near[..self.nears].iter().any(|&(a, b)| a <= x && x <= b) {
+            *class = if near.all().iter().any(|&(a, b)| a <= x && x <= b) {
                 NEAR_CHORD
             } else if left % 2 == 1 {
                 INK
@@ -445,43 +363,117 @@ impl RowScan {
 /// A corner's class while it is yet to be tested by its ray.
 const NEAR_CHORD: u8 = 0xFF;
 
-/// The corners of one edge tile: their class, and their plane point where it was needed.
-struct Corners {
-    class: [u8; CORNERS * CORNERS],
-    hits: [Point2<f64>; CORNERS * CORNERS],
-    /// The tile's first corner, (column, row).
-    origin: (usize, usize),
+/// The stretches of one row of pixels that may hold an edge, as pixel ranges.
+struct Marks {
+    r: [(usize, usize); ROW_CHORDS],
+    n: usize,
 }
 
-/// What drawing an edge tile needs.
-struct EdgeTiles<'a> {
+impl Marks {
+    /// The pixels of the row between image rows `y0` and `y1` that a chord of `near` passes
+    /// through or within [`NEAR`] of; the outline's whole width `cols` when too many do.
+    fn of(chords: &[[Point2<f64>; 2]], near: &[u32], y0: f64, y1: f64, cols: (f64, f64)) -> Self {
+        let mut m = Marks { r: [(0, 0); ROW_CHORDS], n: 0 };
+        let mut add = |(x0, x1): (f64, f64)| {
+            // Pixel x covers columns [x − ½, x + ½].
+            let (p0, p1) = ((x0 + 0.5).floor().max(0.0), (x1 + 0.5).floor());
+            if p1 >= p0 {
+                m.r[m.n] = (p0 as usize, p1 as usize);
+                m.n += 1;
+            }
+        };
+        match Ranges::of(chords, near, y0, y1) {
+            Some(r) => r.all().iter().for_each(|&x| add(x)),
+            None => add(cols),
+        }
+        m
+    }
+}
+
+/// What drawing a row needs.
+struct Rows<'a> {
     target: &'a Target,
     map: &'a PlaneMap,
     rays: &'a [Ray],
     stride: usize,
     lighting: super::Lighting,
     w: usize,
+    backdrop: &'a Backdrop,
 }
 
-impl EdgeTiles<'_> {
-    /// The ray of corner `k` of the tile `c`.
-    fn ray(&self, c: &Corners, k: usize) -> &Ray {
-        &self.rays[(c.origin.1 + k / CORNERS) * self.stride + c.origin.0 + k % CORNERS]
+impl Rows<'_> {
+    /// Draws pixel row `y` into `row` from the scans of its top and bottom corners and the
+    /// stretches that may hold an edge, over the paper row `frame`.
+    #[inline(never)]
+    fn draw(
+        &self,
+        row: &mut [u8],
+        y: usize,
+        scans: (&Scan, &Scan),
+        edges: &Marks,
+        frame: &[u8],
+        stream: &crate::stream::Stream,
+    ) {
+        let w = self.w;
+        let (base, ink) = (&self.backdrop.base, &self.backdrop.ink_base);
+        let mut x = 0;
+        for &(p0, p1) in &edges.r[..edges.n] {
+            let p1 = p1.min(w - 1);
+            if p0 > p1 || p1 < x {
+                continue;
+            }
+            let p0 = p0.max(x);
+            // Between the stretches every pixel is whole: no chord passes through them.
+            self.whole(&mut row[x..p0], x, scans.0, &frame[x..p0], stream);
+            let mut s = p0;
+            while s <= p1 {
+                let e = (s + STRETCH - 1).min(p1);
+                self.stretch(&mut row[s..=e], s, y, scans, frame, (base, ink));
+                s = e + 1;
+            }
+            x = p1 + 1;
+        }
+        if x < w {
+            self.whole(&mut row[x..], x, scans.0, &frame[x..], stream);
+        }
     }
 
-    /// Classifies the corners of the tile over pixel columns `xs` and rows from `v0` (as many
-    /// as `scans`, one per row of corners).
-    #[inline(never)]
-    fn classify(&self, scans: &[RowScan], xs: std::ops::Range<usize>, v0: usize) -> Corners {
-        const N: usize = CORNERS;
-        let mut c = Corners { class: [PAPER; N * N], hits: [Point2::origin(); N * N], origin: (xs.start, v0) };
-        for (j, scan) in scans.iter().enumerate() {
-            let row = &mut c.class[j * N..][..xs.len() + 1];
-            scan.classes(xs.start as f64 - 0.5, row);
-            for i in 0..row.len() {
-                if row[i] == NEAR_CHORD {
+    /// Pixels from column `x0` that no chord passes through: ink or paper whole, as the
+    /// chords crossing their top row to the left say.
+    fn whole(&self, row: &mut [u8], x0: usize, top: &Scan, frame: &[u8], stream: &crate::stream::Stream) {
+        if row.is_empty() {
+            return;
+        }
+        if top.parity(x0 as f64 - 0.5) == INK {
+            let xs = x0..x0 + row.len();
+            let (base, ink) = (&self.backdrop.base[xs.clone()], &self.backdrop.ink_base[xs]);
+            for (((px, &f), &b), &i) in row.iter_mut().zip(frame).zip(base).zip(ink) {
+                *px = (i as i16 + f as i16 - b as i16).clamp(0, 255) as u8;
+            }
+        } else {
+            stream.copy(row, frame);
+        }
+    }
+
+    /// Pixels from column `x0` of row `y` that may be on an edge (at most [`STRETCH`]): their
+    /// corners classified, then each drawn as `render` draws it.
+    fn stretch(
+        &self,
+        row: &mut [u8],
+        x0: usize,
+        y: usize,
+        (top, bottom): (&Scan, &Scan),
+        frame: &[u8],
+        (base, ink): (&[u8], &[u8]),
+    ) {
+        let n = row.len() + 1;
+        let mut class = [[PAPER; STRETCH + 1]; 2];
+        for (r, scan) in [top, bottom].into_iter().enumerate() {
+            scan.classes(x0 as f64 - 0.5, &mut class[r][..n]);
+            for (i, c) in class[r][..n].iter_mut().enumerate() {
+                if *c == NEAR_CHORD {
                     // As the exact render does: the ray's hit on the plane, tested.
-                    row[i] = match self.map.hit(&self.rays[(v0 + j) * self.stride + xs.start + i]) {
+                    *c = match self.map.hit(&self.rays[(y + r) * self.stride + x0 + i]) {
                         Some(p) if self.target.inked(p.x, p.y) => INK,
                         Some(_) => PAPER,
                         None => super::MISS,
@@ -489,39 +481,21 @@ impl EdgeTiles<'_> {
                 }
             }
         }
-        c
-    }
-
-    /// Draws row `j` of the tile over columns `xs` into image row `row`, with the noise of
-    /// backdrop row `frame` (`base` its noiseless paper, `ink` the noiseless ink).
-    #[inline(never)]
-    fn draw_row(
-        &self,
-        c: &mut Corners,
-        j: usize,
-        xs: std::ops::Range<usize>,
-        row: &mut [u8],
-        (frame, base, ink): (&[u8], &[u8], &[u8]),
-    ) {
-        const N: usize = CORNERS;
-        for (i, x) in xs.enumerate() {
-            let (top, bottom) = (j * N + i, (j + 1) * N + i);
-            let four = [top, top + 1, bottom, bottom + 1];
-            let classes = four.map(|k| c.class[k]);
-            if classes == [PAPER; 4] {
-                // Plain paper: the backdrop's pixel as it is.
-                continue;
+        for (i, px) in row.iter_mut().enumerate() {
+            let x = x0 + i;
+            let four = [class[0][i], class[0][i + 1], class[1][i], class[1][i + 1]];
+            let noise = frame[x] as i16 - base[x] as i16;
+            if four == [PAPER; 4] {
+                *px = frame[x];
+            } else if four == [INK; 4] {
+                *px = (ink[x] as i16 + noise).clamp(0, 255) as u8;
+            } else {
+                let hit =
+                    |u: usize, v: usize| self.map.hit(&self.rays[v * self.stride + u]).unwrap_or_else(Point2::origin);
+                let hits = [hit(x, y), hit(x + 1, y), hit(x, y + 1), hit(x + 1, y + 1)];
+                let value = pixel_value(self.target, self.lighting.sky, &four, &hits, 0, 2);
+                *px = ((value * self.lighting.shade(x, self.w)).round() + noise as f64).clamp(0.0, 255.0) as u8;
             }
-            if classes == [INK; 4] {
-                row[x] = (ink[x] as i16 + frame[x] as i16 - base[x] as i16).clamp(0, 255) as u8;
-                continue;
-            }
-            for k in four {
-                c.hits[k] = self.map.hit(self.ray(c, k)).unwrap_or_else(Point2::origin);
-            }
-            let value = pixel_value(self.target, self.lighting.sky, &c.class, &c.hits, top, bottom);
-            let noise = frame[x] as f64 - base[x] as f64;
-            row[x] = ((value * self.lighting.shade(x, self.w)).round() + noise).clamp(0.0, 255.0) as u8;
         }
     }
 }
