@@ -292,7 +292,9 @@ fn rendered_views_are_detected_and_calibrate_to_the_truth() {
         let (before, after) = (mean_error(&detected), mean_error(&corners));
         assert!(after < 0.9 * before, "{w}x{h}: corners {before:.4} px from the truth detected, {after:.4} re-found");
         let r = refined.camera;
-        let worse = |a: f64, b: f64| a.abs() > b.abs() * 1.5 + 1e-9;
+        // Worse by half again, beyond 0.05 px: a first estimate that lands within hundredths
+        // of a pixel of the truth by luck leaves no room to be "no worse" in ratio alone.
+        let worse = |a: f64, b: f64| a.abs() > b.abs() * 1.5 + 0.05;
         assert!(
             !worse(r.fx - truth.fx, k.fx - truth.fx)
                 && !worse(r.cx - truth.cx, k.cx - truth.cx)
