@@ -541,6 +541,23 @@ pub struct ServoConfig {
     /// Where the interaction matrix is evaluated.
     #[serde(default)]
     pub interaction: Interaction,
+    /// How the desired features approach their goal.
+    #[serde(default)]
+    pub path: PathConfig,
+}
+
+/// How the desired features approach their goal (`servo.path`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Default)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum PathConfig {
+    /// The goal at once: plain IBVS.
+    #[default]
+    Direct,
+    /// Along straight image lines from where the motion began, over `duration_s`.
+    Straight {
+        /// How long the travel takes, s.
+        duration_s: f64,
+    },
 }
 
 /// The EtherCAT bus and the drives' encoders.

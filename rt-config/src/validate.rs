@@ -244,6 +244,11 @@ pub fn servo(prefix: &str, s: &ServoConfig) -> Result<(), Failure> {
             positive(&format!("{prefix}.gain.slope_at_zero"), slope_at_zero)?;
         }
     }
+    if let PathConfig::Straight { duration_s } = s.path
+        && !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 600.0)
+    {
+        fail(format!("{prefix}.path.duration_s"), duration_s, "a duration in (0, 600] s")?;
+    }
     Ok(())
 }
 

@@ -127,6 +127,10 @@ fn out_of_range_values_name_file_key_and_range() {
         "cell.toml: `servo.gain.slope_at_zero` = -1: expected a positive number"
     );
     assert_eq!(
+        error("interaction = \"mean\"", "interaction = \"mean\"\npath = { kind = \"straight\", duration_s = 0.0 }"),
+        "cell.toml: `servo.path.duration_s` = 0: expected a duration in (0, 600] s"
+    );
+    assert_eq!(
         error("interface = \"ravs-bus0\"", "interface = \"a-very-long-interface\""),
         "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'"
     );

@@ -86,5 +86,11 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
             }
         }
     }
+    if !metrics.bounds_exceeded.is_empty() {
+        for e in &metrics.bounds_exceeded {
+            eprintln!("error: scenario {}: {e}", metrics.scenario);
+        }
+        return Ok(ExitCode::FAILURE);
+    }
     Ok(ExitCode::SUCCESS)
 }

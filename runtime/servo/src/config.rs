@@ -2,8 +2,9 @@
 
 use crate::camera::PinholeCamera;
 use crate::gain::Gain;
+use crate::path::Approach;
 use crate::task::InteractionAt;
-use rt_config::{CameraConfig, GainConfig, Interaction, Intrinsics, ServoConfig};
+use rt_config::{CameraConfig, GainConfig, Interaction, Intrinsics, PathConfig, ServoConfig};
 
 /// The camera model of a camera's configuration.
 pub trait CameraModel {
@@ -40,6 +41,8 @@ pub trait ServoSettings {
     fn gain(&self) -> Gain;
     /// Where the interaction matrix is evaluated.
     fn interaction_at(&self) -> InteractionAt;
+    /// How the desired features approach their goal.
+    fn approach(&self) -> Approach;
 }
 
 impl ServoSettings for ServoConfig {
@@ -57,6 +60,13 @@ impl ServoSettings for ServoConfig {
             Interaction::Current => InteractionAt::Current,
             Interaction::Desired => InteractionAt::Desired,
             Interaction::Mean => InteractionAt::Mean,
+        }
+    }
+
+    fn approach(&self) -> Approach {
+        match self.path {
+            PathConfig::Direct => Approach::Direct,
+            PathConfig::Straight { duration_s } => Approach::Straight { duration_s },
         }
     }
 }

@@ -2,28 +2,31 @@
 //!
 //! The error obeys ė = L v + ∂e/∂t: the camera's own motion (L v, known from the joint
 //! encoders) plus what the target's motion adds. Per error coordinate a Kalman filter with the
-//! state (e, ∂e/∂t) predicts e from the camera-induced rate and the estimated target rate, and
-//! corrects both with the measured error; ∂e/∂t follows a random walk. Every coordinate has the
-//! same model and noise, so one 2x2 covariance and one gain serve them all. The control law
-//! then adds −L⁺ ∂ê/∂t to −λ L⁺ e and a target moving at constant velocity is followed without
-//! a lag error.
+//! state (e, ∂e/∂t, ∂²e/∂t²) predicts e from the camera-induced rate and the estimated target
+//! rate and acceleration, and corrects all three with the measured error; the acceleration
+//! follows a random walk (a constant-acceleration model, white jerk). A target on a line is
+//! followed without a lag error, and one that swings (a sine, a conveyor's start and stop)
+//! with a lag of the order of its jerk, not of its acceleration as a constant-velocity model
+//! leaves. Every coordinate has the same model and noise, so one 3x3 covariance and one gain
+//! serve them all. The control law then adds −L⁺ ∂ê/∂t to −λ L⁺ e.
 
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 /// Noise figures of the filter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionNoise {
     /// Standard deviation of the error measurement (normalised image units).
     pub measurement: f64,
-    /// How fast the target-induced rate may change: its random walk's standard deviation per
-    /// √s (normalised units per second per √s).
-    pub rate_change: f64,
+    /// How fast the target-induced acceleration may change: its random walk's standard
+    /// deviation per √s (normalised units per s² per √s).
+    pub acceleration_change: f64,
 }
 
 impl Default for MotionNoise {
     fn default() -> Self {
-        // About 0.2 px of detection noise at f = 1000 px; rates that wander by 0.05 /s per √s.
-        Self { measurement: 2e-4, rate_change: 0.05 }
+        // About 0.2 px of detection noise at f = 1000 px; accelerations that wander by
+        // 0.5 /s² per √s (a 3 cm sine of 4 s at 0.5 m swings by about 0.15 /s³).
+        Self { measurement: 2e-4, acceleration_change: 0.5 }
     }
 }
 
@@ -33,7 +36,8 @@ pub struct TargetMotion {
     noise: MotionNoise,
     error: Vec<Vector2<f64>>,
     rate: Vec<Vector2<f64>>,
-    covariance: Matrix2<f64>,
+    acceleration: Vec<Vector2<f64>>,
+    covariance: Matrix3<f64>,
     primed: bool,
 }
 
@@ -44,15 +48,17 @@ impl TargetMotion {
             noise,
             error: vec![Vector2::zeros(); points],
             rate: vec![Vector2::zeros(); points],
-            covariance: Matrix2::zeros(),
+            acceleration: vec![Vector2::zeros(); points],
+            covariance: Matrix3::zeros(),
             primed: false,
         }
     }
 
-    /// Forgets everything (after a feature loss: the rate before it says nothing now).
+    /// Forgets everything (after a feature loss: the motion before it says nothing now).
     pub fn reset(&mut self) {
         self.primed = false;
         self.rate.iter_mut().for_each(|r| *r = Vector2::zeros());
+        self.acceleration.iter_mut().for_each(|a| *a = Vector2::zeros());
     }
 
     /// The estimated target-induced rate of each feature's error.
@@ -68,23 +74,39 @@ impl TargetMotion {
         if !(self.primed && dt.is_finite() && dt > 0.0) {
             self.error.copy_from_slice(error);
             self.rate.iter_mut().for_each(|x| *x = Vector2::zeros());
-            // Unknown rate: a wide prior, so the first frames set it.
-            self.covariance = Matrix2::new(r, 0.0, 0.0, 1.0);
+            self.acceleration.iter_mut().for_each(|x| *x = Vector2::zeros());
+            // Unknown motion: a wide prior, so the first frames set it.
+            self.covariance = Matrix3::from_diagonal(&Vector3::new(r, 1.0, 100.0));
             self.primed = true;
             return;
         }
-        let f = Matrix2::new(1.0, dt, 0.0, 1.0);
-        let q = self.noise.rate_change * self.noise.rate_change * dt;
-        let process = Matrix2::new(q * dt * dt / 3.0, q * dt / 2.0, q * dt / 2.0, q);
+        let f = Matrix3::new(1.0, dt, dt * dt / 2.0, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
+        // White jerk of density q, integrated over the step.
+        let q = self.noise.acceleration_change * self.noise.acceleration_change;
+        let (d2, d3) = (dt * dt, dt * dt * dt);
+        let process = Matrix3::new(
+            d2 * d3 / 20.0,
+            d2 * d2 / 8.0,
+            d3 / 6.0,
+            d2 * d2 / 8.0,
+            d3 / 3.0,
+            d2 / 2.0,
+            d3 / 6.0,
+            d2 / 2.0,
+            dt,
+        ) * q;
         let p = f * self.covariance * f.transpose() + process;
         let s = p[(0, 0)] + r;
-        let gain = Vector2::new(p[(0, 0)] / s, p[(1, 0)] / s);
-        self.covariance = (Matrix2::identity() - gain * Vector2::new(1.0, 0.0).transpose()) * p;
-        for ((e, x), (z, u)) in self.error.iter_mut().zip(self.rate.iter_mut()).zip(error.iter().zip(camera_rate)) {
-            let predicted = *e + (u + *x) * dt;
+        let gain = Vector3::new(p[(0, 0)], p[(1, 0)], p[(2, 0)]) / s;
+        self.covariance = (Matrix3::identity() - gain * Vector3::x().transpose()) * p;
+        let states = self.error.iter_mut().zip(self.rate.iter_mut()).zip(self.acceleration.iter_mut());
+        for ((((e, x), a), z), u) in states.zip(error).zip(camera_rate) {
+            let predicted = *e + (u + *x) * dt + *a * (dt * dt / 2.0);
+            *x += *a * dt;
             let innovation = z - predicted;
             *e = predicted + innovation * gain[0];
             *x += innovation * gain[1];
+            *a += innovation * gain[2];
         }
     }
 }

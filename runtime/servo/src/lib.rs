@@ -13,6 +13,7 @@ pub mod feature;
 pub mod feedforward;
 pub mod gain;
 pub mod homography;
+pub mod path;
 pub mod refine;
 pub mod task;
 pub mod visibility;
@@ -26,6 +27,7 @@ pub use feature::{PointFeature, interaction_matrix};
 pub use feedforward::{MotionNoise, TargetMotion};
 pub use gain::Gain;
 pub use homography::homography;
+pub use path::{Approach, StraightPath};
 pub use task::{DepthMode, InteractionAt, Task, TaskOutput};
 pub use visibility::{Invisible, project_visible};
 

@@ -84,7 +84,7 @@ fn a_mirrored_assignment_is_refused() {
 #[test]
 fn the_estimator_finds_a_constant_target_rate_under_noise() {
     let mut rng = Rng(5);
-    let noise = MotionNoise { measurement: 2e-4, rate_change: 0.001 };
+    let noise = MotionNoise { measurement: 2e-4, acceleration_change: 0.001 };
     let mut m = TargetMotion::new(2, noise);
     let rate = [Vector2::new(0.02, -0.01), Vector2::new(0.015, 0.0)];
     let camera = [Vector2::new(-0.005, 0.002), Vector2::new(0.001, 0.003)];

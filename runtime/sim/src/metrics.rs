@@ -27,6 +27,13 @@ pub struct Metrics {
     pub overshoot_px: f64,
     /// Largest distance of a feature's image path from the straight line to its goal, px.
     pub max_path_deviation_px: f64,
+    /// The same, feature by feature, px.
+    pub path_deviation_px: Vec<f64>,
+    /// Length of each feature's image path over its straight start-to-goal distance (None
+    /// for a feature that starts within a pixel of its goal).
+    pub path_length_ratio: Vec<Option<f64>>,
+    /// The scenario's bounds the run went beyond, in words; empty when it kept them.
+    pub bounds_exceeded: Vec<String>,
     /// Smallest distance of a feature to the image border over the run, px.
     pub min_border_distance_px: f64,
     /// Smallest distance of a joint to its limit, degrees.
@@ -57,20 +64,36 @@ impl Metrics {
         let converged = first_stay.is_some() && !s.is_empty();
         let last = s.last();
         let (w, h) = trace.size;
-        let (mut overshoot, mut deviation, mut border) = (0.0f64, 0.0f64, f64::INFINITY);
+        let (mut overshoot, mut border) = (0.0f64, f64::INFINITY);
+        let (mut deviations, mut ratios) = (Vec::new(), Vec::new());
         if let Some(first) = s.first() {
             for (i, (&start, &goal)) in first.truth.iter().zip(&trace.desired_truth).enumerate() {
                 let e0 = start - goal;
                 let along = (e0.norm() > 1.0).then(|| e0 / e0.norm());
-                for x in s {
+                let (mut deviation, mut length) = (0.0f64, 0.0);
+                for (k, x) in s.iter().enumerate() {
                     let p = x.truth[i];
                     if let Some(u) = along {
                         overshoot = overshoot.max(-(p - goal).dot(&u));
                     }
                     deviation = deviation.max(distance_to_segment(p, start, goal));
                     border = border.min(p.x).min(p.y).min((w - 1) as f64 - p.x).min((h - 1) as f64 - p.y);
+                    if k > 0 {
+                        length += (p - s[k - 1].truth[i]).norm();
+                    }
                 }
+                deviations.push(deviation);
+                ratios.push(along.map(|_| length / e0.norm()));
             }
+        }
+        let deviation = deviations.iter().copied().fold(0.0, f64::max);
+        let longest = ratios.iter().flatten().copied().fold(1.0, f64::max);
+        let mut exceeded = Vec::new();
+        if let Some(b) = trace.bounds.max_path_deviation_px.filter(|&b| deviation > b) {
+            exceeded.push(format!("a feature went {deviation:.2} px from its straight line (bound {b} px)"));
+        }
+        if let Some(b) = trace.bounds.max_path_length_ratio.filter(|&b| longest > b) {
+            exceeded.push(format!("a feature's path is {longest:.3} times its straight line (bound {b})"));
         }
         let margin = s
             .iter()
@@ -97,6 +120,9 @@ impl Metrics {
             final_rotation_error_deg: trace.final_rotation_error_rad.to_degrees(),
             overshoot_px: overshoot.max(0.0),
             max_path_deviation_px: deviation,
+            path_deviation_px: deviations,
+            path_length_ratio: ratios,
+            bounds_exceeded: exceeded,
             min_border_distance_px: border,
             joint_limit_margin_deg: margin,
             steady_state_rms_px: if count > 0 { (sum / count as f64).sqrt() } else { f64::NAN },
@@ -133,6 +159,18 @@ impl Metrics {
             ),
             ("overshoot", format!("{:.3} px", self.overshoot_px)),
             ("max path deviation", format!("{:.2} px", self.max_path_deviation_px)),
+            (
+                "per feature",
+                self.path_deviation_px.iter().map(|d| format!("{d:.1}")).collect::<Vec<_>>().join(", ") + " px",
+            ),
+            (
+                "path / straight line",
+                self.path_length_ratio
+                    .iter()
+                    .map(|r| r.map_or("-".to_string(), |r| format!("{r:.3}")))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            ),
             ("min border distance", format!("{:.1} px", self.min_border_distance_px)),
             ("joint-limit margin", format!("{:.1} deg", self.joint_limit_margin_deg)),
             ("steady-state RMS", format!("{:.3} px", self.steady_state_rms_px)),
@@ -140,7 +178,11 @@ impl Metrics {
             ("servo law per frame", format!("{:.1} µs median", self.servo_median_us)),
             ("frames / wall time", format!("{} / {:.2} s", self.frames, self.wall_s)),
         ];
-        rows.iter().map(|(k, v)| format!("{k:<22} {v}\n")).collect()
+        let mut rows: String = rows.iter().map(|(k, v)| format!("{k:<22} {v}\n")).collect();
+        for e in &self.bounds_exceeded {
+            rows += &format!("{:<22} {e}\n", "BOUND EXCEEDED");
+        }
+        rows
     }
 }
 

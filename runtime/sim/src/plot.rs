@@ -87,9 +87,11 @@ pub fn write_all(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
         false,
     )?);
 
+    // Each point labelled with its largest distance from its straight start-to-goal line.
+    let deviation = crate::metrics::Metrics::of(trace).path_deviation_px;
     let mut paths: Vec<Series> = (0..n)
         .map(|i| Series {
-            label: format!("point {}", i + 1),
+            label: format!("point {}: {:.1} px off its line", i + 1, deviation.get(i).copied().unwrap_or(f64::NAN)),
             points: trace.samples.iter().map(|s| (s.truth[i].x, s.truth[i].y)).collect(),
         })
         .collect();

@@ -7,11 +7,11 @@ use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector6};
 use rt_config::{CellConfig, ConfigError};
 use scene::{Lighting, Renderer, Target};
 use servo::visibility::in_image;
-use servo::{CameraModel, ServoSettings};
 use servo::{
-    Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, TargetMotion, Task,
-    Twist, interaction_matrix,
+    Approach, Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, StraightPath,
+    TargetMotion, Task, Twist, interaction_matrix,
 };
+use servo::{CameraModel, ServoSettings};
 use std::time::Instant;
 use thiserror::Error;
 use vision::DetectorConfig;
@@ -118,6 +118,8 @@ pub struct Trace {
     pub servo_us: Vec<f64>,
     /// Wall time of the whole run, s.
     pub wall_s: f64,
+    /// What the run must stay within.
+    pub bounds: crate::scenario::Bounds,
 }
 
 /// Runs `scenario` in the cell `cell`.
@@ -163,7 +165,15 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
     })?;
     let desired_features: Vec<PointFeature> =
         desired.iter().zip(&model).map(|(px, p)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
-    let task = Task::new(desired_features.clone(), servo_config.gain(), servo_config.interaction_at(), depth_mode)?;
+    let mut task = Task::new(desired_features.clone(), servo_config.gain(), servo_config.interaction_at(), depth_mode)?;
+    // A straight path: the desired features travel from where the servo first acts to the
+    // goal, and the law tracks them.
+    let mut path = match servo_config.approach() {
+        Approach::Direct => None,
+        Approach::Straight { duration_s } => Some(StraightPath::new(&desired_features, duration_s)?),
+    };
+    let (mut desired_now, mut path_rate, mut rate) =
+        (desired_features.clone(), vec![Vector2::zeros(); n], vec![Vector2::zeros(); n]);
     // The operator's hint for acquisition: where the target appears at the start.
     eyes.acquire(&project_all(&camera, &c0_m_o, &model));
 
@@ -172,7 +182,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
         n,
         MotionNoise {
             measurement: scenario.run.measurement_px / camera.fx,
-            rate_change: scenario.run.rate_change_px / camera.fx,
+            acceleration_change: scenario.run.acceleration_change_px / camera.fx,
         },
     );
     let cycles = (scenario.run.duration_s * scenario.run.cycle_hz).round() as u64;
@@ -228,7 +238,20 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                     }
                     motion.update(&errors, &camera_rate, since);
                 }
-                let out = task.compute_with_feedforward(&current, compensation.then(|| motion.rate()))?;
+                if let Some(path) = path.as_mut() {
+                    if !path.begun() {
+                        path.begin(&current, t);
+                    }
+                    path.at(t, &mut desired_now, &mut path_rate);
+                    task.set_desired(&desired_now)?;
+                }
+                // ∂e/∂t besides the camera's: the target's estimated share, less the path's
+                // own motion (e = s − s_d(t)).
+                for (i, r) in rate.iter_mut().enumerate() {
+                    *r = if compensation { motion.rate()[i] } else { Vector2::zeros() } - path_rate[i];
+                }
+                let feedforward = (compensation || path.is_some()).then_some(&rate[..]);
+                let out = task.compute_with_feedforward(&current, feedforward)?;
                 twist = out.twist;
                 qd_target = dls::solve_tool_at(&chain, &q, &twist, &dls_params).qd;
             } else {
@@ -236,6 +259,10 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                 // bounds the deceleration) and hold.
                 qd_target = Joints::zeros();
                 motion.reset();
+                // Back in action, a new path from wherever the features are then.
+                if let Some(path) = path.as_mut() {
+                    path.reset();
+                }
             }
             servo_us.push(started.elapsed().as_secs_f64() * 1e6);
             last_frame = Some((t, q));
@@ -273,6 +300,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
         steady_state_after_s: scenario.run.steady_state_after_s.unwrap_or(scenario.run.duration_s * 2.0 / 3.0),
         servo_us,
         wall_s: wall.elapsed().as_secs_f64(),
+        bounds: scenario.bounds,
     })
 }
 

@@ -41,6 +41,19 @@ pub struct Scenario {
     pub motion: Option<Motion>,
     /// Servo gain and interaction matrix; the cell's when absent.
     pub servo: Option<ServoConfig>,
+    /// What a run must stay within.
+    #[serde(default)]
+    pub bounds: Bounds,
+}
+
+/// What a run of a scenario must stay within; a run beyond one is reported as failed.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Bounds {
+    /// The largest distance of any feature from its straight start-to-goal line, px.
+    pub max_path_deviation_px: Option<f64>,
+    /// The longest feature path, as a multiple of its straight start-to-goal distance.
+    pub max_path_length_ratio: Option<f64>,
 }
 
 /// Timing and options.
@@ -66,9 +79,10 @@ pub struct RunConfig {
     /// Feedforward filter: detection noise of a feature, px.
     #[serde(default = "default_measurement_px")]
     pub measurement_px: f64,
-    /// Feedforward filter: how fast the target-induced feature rate may change, px/s per √s.
-    #[serde(default = "default_rate_change")]
-    pub rate_change_px: f64,
+    /// Feedforward filter: how fast the target-induced feature acceleration may change,
+    /// px/s² per √s.
+    #[serde(default = "default_acceleration_change")]
+    pub acceleration_change_px: f64,
     /// Error below which the run counts as converged, px.
     #[serde(default = "default_converged")]
     pub converged_px: f64,
@@ -88,7 +102,7 @@ impl Default for RunConfig {
             depth: default_depth(),
             compensation: false,
             measurement_px: default_measurement_px(),
-            rate_change_px: default_rate_change(),
+            acceleration_change_px: default_acceleration_change(),
             converged_px: default_converged(),
             steady_state_after_s: None,
             seed: default_seed(),
@@ -111,8 +125,8 @@ fn default_depth() -> String {
 fn default_measurement_px() -> f64 {
     0.3
 }
-fn default_rate_change() -> f64 {
-    5.0
+fn default_acceleration_change() -> f64 {
+    400.0
 }
 fn default_converged() -> f64 {
     0.5
@@ -257,7 +271,7 @@ impl Scenario {
             fail("run.depth", format!("{:?}", r.depth), "\"current\", \"estimated\" or \"desired\"")?;
         }
         in_range("run.measurement_px", r.measurement_px, 1e-6, 100.0, "pixels")?;
-        in_range("run.rate_change_px", r.rate_change_px, 1e-6, 1e6, "px/s per √s")?;
+        in_range("run.acceleration_change_px", r.acceleration_change_px, 1e-6, 1e7, "px/s² per √s")?;
         in_range("run.converged_px", r.converged_px, 1e-6, 1000.0, "pixels")?;
         if let Some(t) = r.steady_state_after_s {
             in_range("run.steady_state_after_s", t, 0.0, r.duration_s, "seconds within the run")?;
@@ -306,6 +320,12 @@ impl Scenario {
         }
         if let Some(s) = &self.servo {
             validate::servo("servo", s)?;
+        }
+        if let Some(d) = self.bounds.max_path_deviation_px {
+            in_range("bounds.max_path_deviation_px", d, 0.0, 1e5, "pixels")?;
+        }
+        if let Some(r) = self.bounds.max_path_length_ratio {
+            in_range("bounds.max_path_length_ratio", r, 1.0, 1e3, "a ratio of at least 1")?;
         }
         Ok(())
     }

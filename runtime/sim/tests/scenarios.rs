@@ -44,8 +44,34 @@ fn scenario_b_converges_with_detected_corners_without_overshoot() {
 }
 
 #[test]
-fn visp_four_points_converge_with_detected_corners() {
-    converges(&run("visp-4pts", false, None), 0.5);
+fn visp_four_points_converge_along_straight_lines_with_detected_corners() {
+    let m = run("visp-4pts", false, None);
+    converges(&m, 0.5);
+    // Plain IBVS under the arm's limits bends a point's path by 29 px, a textbook one by 21.
+    assert!(m.max_path_deviation_px <= 15.0 && m.bounds_exceeded.is_empty(), "{}", m.table());
+    assert!(m.overshoot_px < 0.25, "{}", m.table());
+}
+
+#[test]
+fn a_and_b_paths_are_at_most_a_fifth_longer_than_straight_lines() {
+    for name in ["A", "B"] {
+        let m = run(name, false, None);
+        assert!(m.path_length_ratio.iter().flatten().all(|&r| r <= 1.2), "{}", m.table());
+        assert!(m.bounds_exceeded.is_empty(), "{}", m.table());
+    }
+}
+
+#[test]
+fn a_run_beyond_its_scenarios_bound_is_reported() {
+    let text = Scenario::built_in_text("visp-4pts")
+        .replace("path = { kind = \"straight\", duration_s = 3.0 }", "path = { kind = \"direct\" }");
+    let s = Scenario::parse(&text, "visp-4pts, direct").unwrap();
+    let m = Metrics::of(&simulate(&s, &rt_config::demo(), &Options::default()).unwrap());
+    converges(&m, 0.5);
+    assert!(m.max_path_deviation_px > 15.0, "{}", m.table());
+    assert_eq!(m.bounds_exceeded.len(), 1, "{}", m.table());
+    assert!(m.bounds_exceeded[0].contains("(bound 15 px)"), "{:?}", m.bounds_exceeded);
+    assert!(m.table().contains("BOUND EXCEEDED"));
 }
 
 #[test]
@@ -58,13 +84,15 @@ fn scenario_c_keeps_every_feature_inside_the_image() {
 }
 
 #[test]
-fn feedforward_removes_at_least_95_percent_of_the_tracking_error() {
-    let off = run("track-line", false, Some(false));
-    let on = run("track-line", false, Some(true));
-    // Without compensation the law lags by ė/λ: several pixels.
-    assert!(off.steady_state_rms_px > 2.0, "{}", off.table());
-    assert!(on.steady_state_rms_px <= 0.05 * off.steady_state_rms_px, "{}\n{}", on.table(), off.table());
-    assert_eq!(on.lost_frames + off.lost_frames, 0);
+fn feedforward_follows_a_line_to_1_percent_and_a_sine_to_5_percent_of_the_error_without() {
+    for (name, share) in [("track-line", 0.01), ("track-sine", 0.05)] {
+        let off = run(name, false, Some(false));
+        let on = run(name, false, Some(true));
+        // Without compensation the law lags by ė/λ: several pixels.
+        assert!(off.steady_state_rms_px > 2.0, "{}", off.table());
+        assert!(on.steady_state_rms_px <= share * off.steady_state_rms_px, "{}\n{}", on.table(), off.table());
+        assert_eq!(on.lost_frames + off.lost_frames, 0);
+    }
 }
 
 #[test]
