@@ -544,6 +544,25 @@ pub struct ServoConfig {
     /// How the desired features approach their goal.
     #[serde(default)]
     pub path: PathConfig,
+    /// Keep the joints away from their limits, in the null space of the error norm; off when
+    /// absent.
+    pub joint_limit_avoidance: Option<JointLimitAvoidance>,
+}
+
+/// A secondary task that pulls each joint towards the middle of its range without slowing the
+/// error's decrease (`servo.joint_limit_avoidance`).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointLimitAvoidance {
+    /// Gain of the pull: joint velocity −gain · 2 (q − mid) / range² (rad/s, angles in rad).
+    pub gain: f64,
+    /// Feature error (px) below which the pull fades out, so the goal is reached exactly.
+    #[serde(default = "default_fade_px")]
+    pub fade_px: f64,
+}
+
+fn default_fade_px() -> f64 {
+    20.0
 }
 
 /// How the desired features approach their goal (`servo.path`).

@@ -249,6 +249,13 @@ pub fn servo(prefix: &str, s: &ServoConfig) -> Result<(), Failure> {
     {
         fail(format!("{prefix}.path.duration_s"), duration_s, "a duration in (0, 600] s")?;
     }
+    if let Some(a) = s.joint_limit_avoidance {
+        if !(a.gain > 0.0 && a.gain <= 1.0) {
+            let expected = "a gain in (0, 1] (a stronger pull can carry the features out of view)";
+            fail(format!("{prefix}.joint_limit_avoidance.gain"), a.gain, expected)?;
+        }
+        in_range(&format!("{prefix}.joint_limit_avoidance.fade_px"), a.fade_px, 1e-3, 1e4, "pixels")?;
+    }
     Ok(())
 }
 

@@ -131,6 +131,10 @@ fn out_of_range_values_name_file_key_and_range() {
         "cell.toml: `servo.path.duration_s` = 0: expected a duration in (0, 600] s"
     );
     assert_eq!(
+        error("interaction = \"mean\"", "interaction = \"mean\"\njoint_limit_avoidance = { gain = 3.0 }"),
+        "cell.toml: `servo.joint_limit_avoidance.gain` = 3: expected a gain in (0, 1] (a stronger pull can carry the features out of view)"
+    );
+    assert_eq!(
         error("interface = \"ravs-bus0\"", "interface = \"a-very-long-interface\""),
         "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'"
     );

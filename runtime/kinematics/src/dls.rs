@@ -124,6 +124,20 @@ pub fn with_null_space(j: &Matrix6<f64>, primary: &Joints, secondary: &Joints, p
     primary + (secondary - back.qd)
 }
 
+/// The part of `secondary` that leaves the error norm of the primary task alone, to first
+/// order: projected by I − ∇∇ᵀ/‖∇‖², ∇ the norm's gradient over the joints (the large
+/// projection operator of Marey and Chaumette, "A new large projection operator for the
+/// redundancy framework", ICRA 2010). A full-rank task of six rows on six joints leaves no
+/// null space of its own; the one of ‖e‖ has five dimensions until the error vanishes. Zero
+/// when the gradient does.
+pub fn on_error_norm(gradient: &Joints, secondary: &Joints) -> Joints {
+    let g2 = gradient.norm_squared();
+    if g2 <= f64::MIN_POSITIVE {
+        return Joints::zeros();
+    }
+    secondary - gradient * (gradient.dot(secondary) / g2)
+}
+
 /// Gradient step away from joint limits: −k ∂/∂q Σ ((q − mid) / range)², a common secondary task.
 pub fn joint_limit_avoidance(q: &Joints, limits: &[crate::JointLimits; crate::DOF], gain: f64) -> Joints {
     Joints::from_fn(|i, _| {

@@ -231,3 +231,21 @@ fn a_tool_frame_twist_is_produced_by_the_tool_solver() {
     let made = chain.tool_twist(&q, &s.qd);
     assert!((made - twist).norm() < 1e-9, "{made} for {twist}");
 }
+
+#[test]
+fn a_task_on_the_error_norm_leaves_five_directions_and_keeps_the_norms_rate() {
+    use kinematics::dls::on_error_norm;
+    let c = kr16::chain();
+    let q = Joints::new(0.2, -1.0, 1.1, 0.3, 0.9, -0.4);
+    let gradient = Joints::new(0.3, -0.1, 0.05, 0.2, 0.0, -0.4);
+    let secondary = joint_limit_avoidance(&q, c.limits(), 0.5);
+    let projected = on_error_norm(&gradient, &secondary);
+    // Nothing along the gradient: the error norm's rate is the primary task's alone.
+    assert!(gradient.dot(&projected).abs() < 1e-15, "{}", gradient.dot(&projected));
+    // Everything across it passes unchanged (a projector: applied twice, the same).
+    assert!((on_error_norm(&gradient, &projected) - projected).norm() < 1e-15);
+    let across = Joints::new(0.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+    assert_eq!(on_error_norm(&gradient, &across), across);
+    // At the goal (no gradient), no secondary motion at all.
+    assert_eq!(on_error_norm(&Joints::zeros(), &secondary), Joints::zeros());
+}

@@ -42,6 +42,10 @@ pub struct TaskOutput {
     pub error_norm: f64,
     /// Rank of the stacked interaction matrix (below 6: some motion is unobservable).
     pub rank: usize,
+    /// L(s)ᵀ e: the gradient of ½‖e‖² over the camera twist (L at the current features), for
+    /// a secondary task that must leave the error's decrease alone (the large projection
+    /// operator).
+    pub gradient: nalgebra::Vector6<f64>,
 }
 
 /// An IBVS task over point features: v = −λ L⁺ e, the camera twist that drives the error
@@ -142,6 +146,7 @@ impl Task {
         let mut ltl = Matrix6::<f64>::zeros();
         let mut lte = Vector6::<f64>::zeros();
         let mut ltf = Vector6::<f64>::zeros();
+        let mut gradient = Vector6::<f64>::zeros();
         let (mut inf, mut sq) = (0.0f64, 0.0f64);
         for (index, (c, d)) in current.iter().zip(&self.desired).enumerate() {
             let zc = match self.depth {
@@ -163,6 +168,8 @@ impl Task {
             sq += e.norm_squared();
             ltl += l.transpose() * l;
             lte += l.transpose() * e;
+            // The error moves by the matrix at the current features, whatever the law uses.
+            gradient += interaction_matrix(c.n.x, c.n.y, zc).transpose() * e;
             if let Some(r) = rate {
                 ltf += l.transpose() * r[index];
             }
@@ -173,6 +180,7 @@ impl Task {
             .pseudo_inverse(1e-12 * svd.singular_values.max().max(f64::MIN_POSITIVE))
             .expect("u and v were computed");
         let gain = self.gain.value(inf);
-        Ok(TaskOutput { twist: -(pinv * (lte * gain + ltf)), gain, error_inf: inf, error_norm: sq.sqrt(), rank })
+        let twist = -(pinv * (lte * gain + ltf));
+        Ok(TaskOutput { twist, gain, error_inf: inf, error_norm: sq.sqrt(), rank, gradient })
     }
 }

@@ -254,6 +254,15 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                 let out = task.compute_with_feedforward(&current, feedforward)?;
                 twist = out.twist;
                 qd_target = dls::solve_tool_at(&chain, &q, &twist, &dls_params).qd;
+                if let Some(a) = servo_config.joint_limit_avoidance {
+                    // Towards mid-range, within what leaves the error norm's decrease alone,
+                    // fading out smoothly to nothing at the goal, so that it is reached exactly.
+                    let pull = dls::joint_limit_avoidance(&q, chain.limits(), a.gain);
+                    let gradient = chain.jacobian_tool(&q).transpose() * out.gradient;
+                    let f = (max_distance(measured, &desired) / a.fade_px).min(1.0);
+                    let weight = f * f * (3.0 - 2.0 * f);
+                    qd_target += dls::on_error_norm(&gradient, &pull) * weight;
+                }
             } else {
                 // Feature loss (or not yet back for long enough): ramp to zero (the limiter
                 // bounds the deceleration) and hold.

@@ -221,3 +221,25 @@ fn depth_estimated_from_the_image_converges_like_known_depth() {
         .to_string();
     assert!(bad.contains("`run.depth` = \"guessed\": expected \"current\", \"estimated\" or \"desired\""), "{bad}");
 }
+
+#[test]
+fn joint_limit_avoidance_keeps_every_joint_as_far_from_its_limit_as_it_started() {
+    // The four-point case by plain IBVS, with the shoulder (joint 2) starting 8° above its
+    // lower limit: the motion takes it 0.7° closer unless the pull keeps it off.
+    let mut cell = rt_config::demo();
+    cell.robot.joints[1].min_deg = cell.robot.home_deg[1] - 8.0;
+    let direct = Scenario::built_in_text("visp-4pts")
+        .replace("path = { kind = \"straight\", duration_s = 3.0 }", "path = { kind = \"direct\" }")
+        .replace("max_path_deviation_px = 15.0", "");
+    let avoiding =
+        direct.replace("interaction = \"mean\"", "interaction = \"mean\"\njoint_limit_avoidance = { gain = 0.5 }");
+    let run = |text: &str| {
+        let s = Scenario::parse(text, "visp-4pts near a limit").unwrap();
+        Metrics::of(&simulate(&s, &cell, &Options::default()).unwrap())
+    };
+    let (without, with) = (run(&direct), run(&avoiding));
+    converges(&without, 0.5);
+    assert!(without.joint_limit_margin_deg < 7.5, "{}", without.table());
+    converges(&with, 0.5);
+    assert!(with.joint_limit_margin_deg >= 8.0 - 1e-6, "{}", with.table());
+}
