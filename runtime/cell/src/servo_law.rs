@@ -36,6 +36,8 @@ pub struct IbvsLaw {
     tracked: bool,
     /// The feature set's edge points (the sides the corners are refined from).
     edges: Vec<Point2<f64>>,
+    /// Joint-limit avoidance beside the task: (gain, fade px), when configured.
+    avoidance: Option<(f64, f64)>,
 }
 
 /// A refined corner moves at most this far from the detected one, px.
@@ -78,6 +80,16 @@ impl IbvsLaw {
                     expected: format!("a goal where the target is seen: {e}"),
                 })
             })?;
+        if let rt_config::PathConfig::Straight { duration_s } = cell.servo.path {
+            // Refused rather than ignored: the cycle does not yet tell the law when the
+            // operator's start engages it, and a path's clock must start there.
+            return Err(CellError::Config(rt_config::ConfigError::Invalid {
+                file: "cell".into(),
+                key: "servo.path".into(),
+                value: format!("{{ kind = \"straight\", duration_s = {duration_s} }}"),
+                expected: "{ kind = \"direct\" } in the control process (straight paths run in ravs sim)".into(),
+            }));
+        }
         let diagonal = (cell.camera.width as f64).hypot(cell.camera.height as f64);
         let mut matcher = Correspondence::new(4, (0.03 * diagonal).max(8.0), MAX_CORNERS);
         // Where the target is expected first: where the synthetic scene puts it, or (a real
@@ -105,6 +117,7 @@ impl IbvsLaw {
             size: (cell.camera.width, cell.camera.height),
             tracked: false,
             edges: Vec::with_capacity(shm_schemas::MAX_EDGE_POINTS),
+            avoidance: cell.servo.joint_limit_avoidance.map(|a| (a.gain, a.fade_px)),
         })
     }
 }
@@ -264,6 +277,23 @@ impl Law for IbvsLaw {
         };
         let s = dls::solve_tool_at(&self.chain, q, &out.twist, &self.params);
         let faults = if s.state == kinematics::SingularityState::Clear { 0 } else { faults::SINGULARITY };
-        LawOutput { velocity: s.qd, error_px, servoing: true, faults }
+        let pull = self.avoidance.map_or(Joints::zeros(), |a| {
+            dls::limit_pull_beside_task(&self.chain, q, &out.gradient, error_px, a) * s.scale
+        });
+        LawOutput { velocity: s.qd + pull, error_px, servoing: true, faults }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_straight_path_is_refused_naming_its_key_and_joint_limit_avoidance_is_taken() {
+        let mut cell = rt_config::demo();
+        cell.servo.path = rt_config::PathConfig::Straight { duration_s: 3.0 };
+        let e = super::IbvsLaw::new(&cell).err().expect("a straight path is refused").to_string();
+        assert!(e.contains("servo.path") && e.contains("ravs sim"), "{e}");
+        cell.servo.path = rt_config::PathConfig::Direct;
+        cell.servo.joint_limit_avoidance = Some(rt_config::JointLimitAvoidance { gain: 0.5, fade_px: 20.0 });
+        assert!(super::IbvsLaw::new(&cell).is_ok());
     }
 }

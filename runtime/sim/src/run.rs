@@ -255,13 +255,9 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                 twist = out.twist;
                 qd_target = dls::solve_tool_at(&chain, &q, &twist, &dls_params).qd;
                 if let Some(a) = servo_config.joint_limit_avoidance {
-                    // Towards mid-range, within what leaves the error norm's decrease alone,
-                    // fading out smoothly to nothing at the goal, so that it is reached exactly.
-                    let pull = dls::joint_limit_avoidance(&q, chain.limits(), a.gain);
-                    let gradient = chain.jacobian_tool(&q).transpose() * out.gradient;
-                    let f = (max_distance(measured, &desired) / a.fade_px).min(1.0);
-                    let weight = f * f * (3.0 - 2.0 * f);
-                    qd_target += dls::on_error_norm(&gradient, &pull) * weight;
+                    // Towards mid-range, within what leaves the error norm's decrease alone.
+                    let error = max_distance(measured, &desired);
+                    qd_target += dls::limit_pull_beside_task(&chain, &q, &out.gradient, error, (a.gain, a.fade_px));
                 }
             } else {
                 // Feature loss (or not yet back for long enough): ramp to zero (the limiter
