@@ -216,14 +216,13 @@ pub fn rgb_to_lab(src: &RgbView<'_>, out: &mut [Plane<u8>; 3]) {
     });
 }
 
-simd_form!(avx512,
+simd_form!(
+    fn(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) = lab_row;
     /// [`lab_row`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
     /// width, so the bytes are the same.
-    fn lab_row_512(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) = lab_row
-);
-simd_form!(avx2,
+    avx512 lab_row_512,
     /// [`lab_row`] in 8-lane vectors (AVX2), the same bytes.
-    fn lab_row_256(lin: &[f32; 256], px: &[u8], l: &mut [u8], a: &mut [u8], b: &mut [u8]) = lab_row
+    avx2 lab_row_256
 );
 
 /// One row of [`rgb_to_lab`]: interleaved 8-bit RGB `px` into the rows of L*, a* and b*.

@@ -519,28 +519,20 @@ fn colour_row(
     di_zenzo(channels, cw, gx, gy, m, d)
 }
 
-simd_form!(avx2,
-    /// [`di_zenzo`] in 8-lane vectors (AVX2), the same results.
-    fn di_zenzo_256(
+simd_form!(
+    fn(
         channels: [(&[i16], &[i16]); 3],
         cw: ChannelWeights,
         gx: &mut [i16],
         gy: &mut [i16],
         m: &mut [u16],
         d: &mut [Sector],
-    ) = di_zenzo
-);
-simd_form!(avx512,
+    ) = di_zenzo;
+    /// [`di_zenzo`] in 8-lane vectors (AVX2), the same results.
+    avx2 di_zenzo_256,
     /// [`di_zenzo`] in 16-lane vectors. Every operation is IEEE's, lane by lane, whatever the
     /// width, so the results are the same.
-    fn di_zenzo_512(
-        channels: [(&[i16], &[i16]); 3],
-        cw: ChannelWeights,
-        gx: &mut [i16],
-        gy: &mut [i16],
-        m: &mut [u16],
-        d: &mut [Sector],
-    ) = di_zenzo
+    avx512 di_zenzo_512
 );
 
 /// Di Zenzo's magnitude, direction and scaled eigenvector of one row from the three channels'

@@ -358,9 +358,8 @@ fn compute_tile(
     tile(g, win, kind, geo, t, out, s)
 }
 
-simd_form!(avx2,
-    /// [`tile`] in 8-lane vectors (AVX2), the same bits as every other width.
-    fn compute_tile_256(
+simd_form!(
+    fn(
         g: &Gradients,
         win: &[f32],
         kind: CornerResponse,
@@ -368,21 +367,13 @@ simd_form!(avx2,
         t: usize,
         out: &mut [f32],
         s: &mut TileScratch,
-    ) -> f32 = tile
-);
-simd_form!(avx512,
+    ) -> f32 = tile;
+    /// [`tile`] in 8-lane vectors (AVX2), the same bits as every other width.
+    avx2 compute_tile_256,
     /// [`tile`] in 16-lane vectors. The operations and their order per pixel are those of
     /// every other width (no contraction into fused multiply-adds), so the results are the
     /// same bits.
-    fn compute_tile_512(
-        g: &Gradients,
-        win: &[f32],
-        kind: CornerResponse,
-        geo: (usize, usize, usize),
-        t: usize,
-        out: &mut [f32],
-        s: &mut TileScratch,
-    ) -> f32 = tile
+    avx512 compute_tile_512
 );
 
 /// The body of [`compute_tile`], inlined into each instruction-set form.

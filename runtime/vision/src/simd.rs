@@ -7,7 +7,18 @@ use std::sync::atomic::{AtomicU8, Ordering};
 /// set, `avx2` (with FMA, BMI1/2, LZCNT and POPCNT: what [`avx2`] checks) or `avx512` (F and BW
 /// besides: what [`avx512`] checks). `$body` is `#[inline(always)]`, so that the compiler
 /// vectorises it at that width; the caller checks the CPU before calling the form.
+///
+/// Several forms of one body take its signature once: `simd_form!(fn(args) -> ret = body;`
+/// then each form's doc, instruction set and name, comma-separated, e.g. `avx2 name_256`.
 macro_rules! simd_form {
+    (fn $args:tt $(-> $ret:ty)? = $body:path; $($forms:tt)*) => {
+        simd_form!(@each $args [$($ret)?] $body; $($forms)*);
+    };
+    (@each $args:tt [$($ret:ty)?] $body:path;) => {};
+    (@each $args:tt [$($ret:ty)?] $body:path; $(#[$m:meta])* $isa:ident $form:ident $(, $($rest:tt)*)?) => {
+        simd_form!($isa, $(#[$m])* fn $form $args $(-> $ret)? = $body);
+        simd_form!(@each $args [$($ret)?] $body; $($($rest)*)?);
+    };
     (avx2, $($rest:tt)*) => { simd_form!(@ "avx2,fma,bmi1,bmi2,lzcnt,popcnt", $($rest)*); };
     (avx512, $($rest:tt)*) => { simd_form!(@ "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt", $($rest)*); };
     (@ $features:literal, $(#[$m:meta])* fn $form:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? = $body:path) => {
