@@ -11,7 +11,6 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use servo::PinholeCamera;
-use std::ops::RangeInclusive;
 
 mod fast;
 
@@ -81,6 +80,15 @@ impl PlaneMap {
     }
 }
 
+/// A pixel corner's class from where its ray meets the plane (None: it misses it).
+fn class_of(target: &Target, hit: Option<Point2<f64>>) -> u8 {
+    match hit {
+        Some(p) if target.inked(p.x, p.y) => INK,
+        Some(_) => PAPER,
+        None => MISS,
+    }
+}
+
 /// The grey level of the pixel whose corners start at `top` and `bottom` (indices of its
 /// top-left and bottom-left corner): `sky` where a corner misses the plane, ink or paper where
 /// all four agree, their mix by coverage on an edge. Before shading and noise.
@@ -92,7 +100,7 @@ fn pixel_value(target: &Target, sky: u8, class: &[u8], hits: &[Point2<f64>], top
     } else if c == [c[0]; 4] {
         if c[0] == INK { ink } else { paper }
     } else {
-        paper + (ink - paper) * coverage(target, hits[top], hits[top + 1], hits[bottom], hits[bottom + 1])
+        paper + (ink - paper) * target.coverage([hits[top], hits[top + 1], hits[bottom], hits[bottom + 1]], SUPERSAMPLE)
     }
 }
 
@@ -167,7 +175,7 @@ impl Renderer {
         assert_eq!(out.len(), self.width * self.height, "output buffer of the rendered size");
         let w = self.width;
         let stride = w + 1;
-        self.intersect(target, &PlaneMap::of(c_m_o), 0..=w, 0..=self.height);
+        self.intersect(target, &PlaneMap::of(c_m_o));
         let lighting = self.lighting;
         let (hits, class, noise) = (&self.hits, &self.class, self.noise);
         let frame = self.frame;
@@ -185,36 +193,26 @@ impl Renderer {
         });
     }
 
-    /// Classifies the pixel corners in columns `cols` and rows `rows` at the plane `map`:
-    /// where each one's ray meets the target plane, and whether that is ink, paper or a miss.
-    fn intersect(&mut self, target: &Target, map: &PlaneMap, cols: RangeInclusive<usize>, rows: RangeInclusive<usize>) {
+    /// Classifies every pixel corner at the plane `map`: where its ray meets the target plane,
+    /// and whether that is ink, paper or a miss.
+    fn intersect(&mut self, target: &Target, map: &PlaneMap) {
         let stride = self.width + 1;
         let rays = &self.rays;
-        self.hits
-            .par_chunks_mut(stride)
-            .zip(self.class.par_chunks_mut(stride))
-            .enumerate()
-            .filter(|(v, _)| rows.contains(v))
-            .for_each(|(v, (hits, class))| {
-                for u in cols.clone() {
-                    class[u] = match map.hit(&rays[v * stride + u]) {
-                        Some(p) => {
-                            hits[u] = p;
-                            if target.inked(p.x, p.y) { INK } else { PAPER }
-                        }
-                        None => MISS,
-                    };
+        self.hits.par_chunks_mut(stride).zip(self.class.par_chunks_mut(stride)).zip(rays.par_chunks(stride)).for_each(
+            |((hits, class), rays)| {
+                for ((hit, class), ray) in hits.iter_mut().zip(class.iter_mut()).zip(rays) {
+                    let p = map.hit(ray);
+                    *class = class_of(target, p);
+                    if let Some(p) = p {
+                        *hit = p;
+                    }
                 }
-            });
+            },
+        );
     }
 
     /// The pixel where a target point appears at pose `c_m_o`; None behind the camera.
     pub fn project(&self, c_m_o: &Isometry3<f64>, p: &nalgebra::Point3<f64>) -> Option<Point2<f64>> {
         self.camera.project(&(c_m_o * p))
     }
-}
-
-/// Fraction of a pixel that is inked, from the plane points of its corners.
-fn coverage(target: &Target, tl: Point2<f64>, tr: Point2<f64>, bl: Point2<f64>, br: Point2<f64>) -> f64 {
-    target.coverage([tl, tr, bl, br], SUPERSAMPLE)
 }

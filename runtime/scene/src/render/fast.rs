@@ -13,7 +13,7 @@
 //! So each corner's class is the one `render` gives it, and where the noise is off the two
 //! images are equal to the byte.
 
-use super::{INK, PAPER, PlaneMap, Ray, Renderer, pixel_value};
+use super::{INK, PAPER, PlaneMap, Ray, Renderer, class_of, pixel_value};
 use crate::target::Target;
 use nalgebra::{Isometry3, Point2, Point3};
 use rand::{Rng, SeedableRng};
@@ -128,14 +128,17 @@ impl Renderer {
         out.par_chunks_mut(w * BAND).enumerate().for_each(|(band, pixels)| {
             let stream = crate::stream::Stream::new();
             let near = bands.near(band);
+            if near.is_empty() {
+                // No chord near the band: paper only.
+                for (j, row) in pixels.chunks_exact_mut(w).enumerate() {
+                    stream.copy(row, pool_row(band * BAND + j));
+                }
+                return;
+            }
             let mut below = Scan::of(chords, near, (band * BAND) as f64 - 0.5);
             for (j, row) in pixels.chunks_exact_mut(w).enumerate() {
                 let y = band * BAND + j;
                 let frame = pool_row(y);
-                if near.is_empty() {
-                    stream.copy(row, frame);
-                    continue;
-                }
                 let above = below;
                 below = Scan::of(chords, near, y as f64 + 0.5);
                 let edges = Marks::of(chords, near, y as f64 - 0.5, y as f64 + 0.5, bands.cols);
@@ -473,11 +476,7 @@ impl Rows<'_> {
             for (i, c) in class[r][..n].iter_mut().enumerate() {
                 if *c == NEAR_CHORD {
                     // As the exact render does: the ray's hit on the plane, tested.
-                    *c = match self.map.hit(&self.rays[(y + r) * self.stride + x0 + i]) {
-                        Some(p) if self.target.inked(p.x, p.y) => INK,
-                        Some(_) => PAPER,
-                        None => super::MISS,
-                    };
+                    *c = class_of(self.target, self.map.hit(&self.rays[(y + r) * self.stride + x0 + i]));
                 }
             }
         }
