@@ -101,16 +101,6 @@ impl StraightPath {
         self.began.is_some()
     }
 
-    /// Replaces the goal (as many features); the path must begin again.
-    pub fn set_goal(&mut self, goal: &[PointFeature]) -> Result<(), ServoError> {
-        if goal.len() != self.goal.len() {
-            return Err(ServoError::FeatureCount { current: goal.len(), desired: self.goal.len() });
-        }
-        self.goal.copy_from_slice(goal);
-        self.began = None;
-        Ok(())
-    }
-
     /// The desired features at time `t` and their rate (normalised units per second); the goal
     /// itself, at rest, before the path begins and after it ends.
     pub fn at(&self, t: f64, desired: &mut [PointFeature], rate: &mut [Vector2<f64>]) {

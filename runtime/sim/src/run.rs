@@ -208,6 +208,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
             let c_m_o = w_m_c.inverse() * target_at(t);
             let truth = project_all(&camera, &c_m_o, &model);
             let seen = eyes.see(&target, &c_m_o, &model, &truth);
+            let error_px = seen.as_ref().map_or(f64::NAN, |m| max_distance(m, &desired));
             let act = guard.update(seen.is_some());
             let started = Instant::now();
             let mut twist = Twist::zeros();
@@ -256,8 +257,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                 qd_target = dls::solve_tool_at(&chain, &q, &twist, &dls_params).qd;
                 if let Some(a) = servo_config.joint_limit_avoidance {
                     // Towards mid-range, within what leaves the error norm's decrease alone.
-                    let error = max_distance(measured, &desired);
-                    qd_target += dls::limit_pull_beside_task(&chain, &q, &out.gradient, error, (a.gain, a.fade_px));
+                    qd_target += dls::limit_pull_beside_task(&chain, &q, &out.gradient, error_px, (a.gain, a.fade_px));
                 }
             } else {
                 // Feature loss (or not yet back for long enough): ramp to zero (the limiter
@@ -271,7 +271,6 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
             }
             servo_us.push(started.elapsed().as_secs_f64() * 1e6);
             last_frame = Some((t, q));
-            let error_px = seen.as_ref().map_or(f64::NAN, |m| max_distance(m, &desired));
             samples.push(Sample {
                 t,
                 true_error_px: max_distance(&truth, &desired_truth),
