@@ -79,7 +79,8 @@ pub fn run(a: SimArgs) -> Result<ExitCode> {
         print!("{}", metrics.table());
     }
     if let Some(dir) = &a.plot {
-        let files = sim::plot::write_all(&trace, dir).with_context(|| format!("plots into {}", dir.display()))?;
+        let files =
+            sim::plot::write_all(&trace, &metrics, dir).with_context(|| format!("plots into {}", dir.display()))?;
         if !a.json {
             for f in files {
                 println!("wrote {}", f.display());

@@ -39,8 +39,9 @@ const COLOURS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
-/// Writes `error.png`, `joints.png`, `paths.png` and `velocity.png` into `dir`; returns them.
-pub fn write_all(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+/// Writes `error.png`, `joints.png`, `paths.png` and `velocity.png` of `trace` (whose figures
+/// are `metrics`) into `dir`; returns them.
+pub fn write_all(trace: &Trace, metrics: &crate::Metrics, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| PlotError::Write { file: dir.display().to_string(), message: e.to_string() })?;
     let fonts = fonts();
@@ -88,7 +89,7 @@ pub fn write_all(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     )?);
 
     // Each point labelled with its largest distance from its straight start-to-goal line.
-    let deviation = crate::metrics::Metrics::of(trace).path_deviation_px;
+    let deviation = &metrics.path_deviation_px;
     let mut paths: Vec<Series> = (0..n)
         .map(|i| Series {
             label: format!("point {}: {:.1} px off its line", i + 1, deviation.get(i).copied().unwrap_or(f64::NAN)),

@@ -156,7 +156,7 @@ fn plots_are_written_as_png() {
     )
     .unwrap();
     let dir = ravs_tests::scratch("sim-plots");
-    let files = sim::plot::write_all(&trace, &dir).unwrap();
+    let files = sim::plot::write_all(&trace, &Metrics::of(&trace), &dir).unwrap();
     let names: Vec<String> = files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
     assert_eq!(names, ["error.png", "joints.png", "paths.png", "velocity.png"]);
     for f in files {
