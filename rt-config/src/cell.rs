@@ -561,8 +561,13 @@ pub struct JointLimitAvoidance {
     pub fade_px: f64,
 }
 
+impl JointLimitAvoidance {
+    /// The fade when none is given, px.
+    pub const DEFAULT_FADE_PX: f64 = 20.0;
+}
+
 fn default_fade_px() -> f64 {
-    20.0
+    JointLimitAvoidance::DEFAULT_FADE_PX
 }
 
 /// How the desired features approach their goal (`servo.path`).

@@ -446,7 +446,7 @@ fn ravs_run_reports_a_process_that_dies_and_stops_the_others() {
 
 #[test]
 fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
-    use cell::law::{Law, LawOutput};
+    use cell::law::{CycleView, Law, LawOutput};
     use std::sync::atomic::{AtomicU64, Ordering};
     use std::sync::{Arc, Mutex};
     /// A law that takes 20 ms per feature set (its sleep stands for the computation): in the
@@ -456,7 +456,7 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
         threads: Arc<Mutex<Vec<String>>>,
     }
     impl Law for Slow {
-        fn on_features(&mut self, _: &FeatureSet, _: &kinematics::Joints) -> LawOutput {
+        fn on_features(&mut self, _: &FeatureSet, _: &CycleView) -> LawOutput {
             std::thread::sleep(Duration::from_millis(20));
             self.threads.lock().unwrap().push(std::thread::current().name().unwrap_or("").to_string());
             self.calls.fetch_add(1, Ordering::SeqCst);
@@ -688,6 +688,40 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     assert_eq!(again.mode, Mode::Disabled as u32, "a restarted control enabled the drives");
     let on = next("two seconds of it", Duration::from_secs(5), &|s| s.time_ns > again.time_ns + 2_000_000_000);
     assert_eq!((on.mode, on.joint_positions), (Mode::Disabled as u32, again.joint_positions));
+    assert!(camera.terminate().success());
+    assert!(vision.terminate().success());
+    assert!(control.terminate().success());
+}
+
+#[test]
+fn a_straight_path_sets_off_from_rest_at_the_operators_start_and_reaches_the_goal() {
+    use shm_schemas::Mode;
+    let d = scratch("straight");
+    let straight = "interaction = \"mean\"\npath = { kind = \"straight\", duration_s = 2.0 }";
+    let (path, _) = config(&d, "straight", &[("interaction = \"mean\"", straight)]);
+    let observer = Services::open("test-observer", &rt_config::load(&path).unwrap()).unwrap();
+    let mut states = States::new(&observer);
+    let vision = Proc::start("ravs-vision", &path, d.join("vision.log"));
+    let camera = Proc::start("ravs-camera", &path, d.join("camera.log"));
+    let control = Proc::start("ravs-control", &path, d.join("control.log"));
+    states.until("fresh features", Duration::from_secs(60), &|s| fresh(s));
+    assert_eq!(cmd(&path, &["enable"]).0, 0);
+    states.until("hold", Duration::from_secs(10), &|s| s.mode == Mode::Hold as u32);
+    assert_eq!(start(&path), 0);
+    let started = states.until("servoing", Duration::from_secs(10), &|s| s.mode == Mode::Servo as u32);
+    let speed = |s: &RobotState| s.joint_velocities.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // Minimum jerk over 2 s: in its first 0.1 s the path runs at under 4% of its peak speed;
+    // plain IBVS starts at its peak (as fast as the acceleration limit lets it get there).
+    let (first, peak) = (std::cell::Cell::new(0.0f64), std::cell::Cell::new(0.0f64));
+    let done = states.until("convergence along the path", Duration::from_secs(60), &|s| {
+        if s.time_ns < started.time_ns + 100_000_000 {
+            first.set(first.get().max(speed(s)));
+        }
+        peak.set(peak.get().max(speed(s)));
+        s.mode == Mode::Servo as u32 && fresh(s) && s.servo_error_px < 0.5 && speed(s) < 1e-3
+    });
+    assert!(peak.get() > 0.01, "the arm hardly moved: {done:?}");
+    assert!(first.get() < 0.25 * peak.get(), "set off at {} rad/s, peak {} rad/s", first.get(), peak.get());
     assert!(camera.terminate().success());
     assert!(vision.terminate().success());
     assert!(control.terminate().success());

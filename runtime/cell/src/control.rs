@@ -13,7 +13,7 @@
 use crate::cycle::{Cycle, Handled};
 use crate::drive::{Drive, EthercatDrive, SimulatedDrive};
 use crate::error::CellError;
-use crate::law::{Law, ServoCommand};
+use crate::law::{CycleView, Law, ServoCommand};
 use ipc::clock::now_ns;
 use ipc::services::{newest, wait_event};
 use ipc::{Services, Shutdown};
@@ -32,13 +32,13 @@ const LAW_QUEUE: usize = 16;
 /// Longest wait for a feature set before the servo thread looks at the shutdown flag.
 const FEATURE_WAIT: Duration = Duration::from_millis(100);
 
-/// The servo thread: waits for each feature set, runs `law` on it with the newest joints,
-/// and hands the command to the cycle, until `stop`. Its own iceoryx2 node (ports stay on the
+/// The servo thread: waits for each feature set, runs `law` on it with the newest view of the
+/// cycle (joints, engagement), and hands the command to the cycle, until `stop`. Its own iceoryx2 node (ports stay on the
 /// thread that made them).
 fn servo(
     cell: &CellConfig,
     law: &mut dyn Law,
-    joints: &mut triple_buffer::Output<Joints>,
+    cycle_view: &mut triple_buffer::Output<CycleView>,
     commands: &mut triple_buffer::Input<ServoCommand>,
     operator: (&Receiver<OperatorCommand>, &SyncSender<CommandResult>),
     stop: &AtomicBool,
@@ -64,7 +64,7 @@ fn servo(
             continue;
         }
         let arrived_ns = now_ns();
-        let output = law.on_features(&f, joints.read());
+        let output = law.on_features(&f, cycle_view.read());
         commands.write(ServoCommand {
             output,
             arrived_ns,
@@ -83,25 +83,24 @@ pub fn run(
     law: &mut dyn Law,
     cycles_limit: Option<u64>,
 ) -> Result<u64, CellError> {
-    let (mut joints_in, mut joints_out) = triple_buffer::triple_buffer(&Joints::zeros());
+    let (mut view_in, mut view_out) = triple_buffer::triple_buffer(&CycleView::idle(Joints::zeros()));
     let (mut commands_in, mut commands_out) = triple_buffer::triple_buffer(&ServoCommand::NONE);
     let (to_law, law_commands) = sync_channel::<OperatorCommand>(LAW_QUEUE);
     let (law_results, from_law) = sync_channel::<CommandResult>(LAW_QUEUE);
     let law_servoes = law.servoes();
     let stop = AtomicBool::new(false);
     std::thread::scope(|scope| {
-        let (joints_out, commands_in, stop_servo) = (&mut joints_out, &mut commands_in, &stop);
+        let (view_out, commands_in, stop_servo) = (&mut view_out, &mut commands_in, &stop);
         let servo_thread = std::thread::Builder::new()
             .name("servo".into())
             // The law's queue ends move to the servo thread: they are its alone.
             .spawn_scoped(scope, move || {
-                let r = servo(cell, law, joints_out, commands_in, (&law_commands, &law_results), stop_servo);
+                let r = servo(cell, law, view_out, commands_in, (&law_commands, &law_results), stop_servo);
                 stop_servo.store(true, Ordering::Relaxed);
                 r
             })
             .map_err(|e| CellError::Thread(format!("servo thread: {e}")))?;
-        let ends =
-            CycleEnds { joints: &mut joints_in, law_out: &mut commands_out, to_law: &to_law, from_law: &from_law };
+        let ends = CycleEnds { view: &mut view_in, law_out: &mut commands_out, to_law: &to_law, from_law: &from_law };
         let cycled = cycle(cell, shutdown, ends, law_servoes, &stop, cycles_limit);
         stop.store(true, Ordering::Relaxed);
         let served = servo_thread.join().unwrap_or_else(|_| Err(CellError::Thread("the servo thread panicked".into())));
@@ -112,8 +111,8 @@ pub fn run(
 
 /// The cycle's ends of what it shares with the servo thread.
 struct CycleEnds<'a> {
-    /// The newest joints, to the law.
-    joints: &'a mut triple_buffer::Input<Joints>,
+    /// The newest joints and engagement, to the law.
+    view: &'a mut triple_buffer::Input<CycleView>,
     /// The law's newest command.
     law_out: &'a mut triple_buffer::Output<ServoCommand>,
     /// The operator's commands for the law.
@@ -148,7 +147,7 @@ fn cycle(
         rt_config::DriveKind::Simulated => (Box::new(SimulatedDrive::new(home, dt)), home),
     };
     let mut c = Cycle::new(cell, drive, home, law_servoes)?;
-    ends.joints.write(home);
+    ends.view.write(CycleView::idle(home));
     let period_ns = cell.bus.cycle_us as u64 * 1000;
     // The cycle runs on this thread, with the configured scheduling.
     apply("control", &cell.processes.control);
@@ -198,7 +197,7 @@ fn cycle(
         } else {
             c.step(now, &servo_command);
         }
-        ends.joints.write(c.q());
+        ends.view.write(CycleView { q: c.q(), engagement: c.engagement() });
         let p99 = c.cycles().is_multiple_of(1000).then(|| wakeup.value_at_quantile(0.99));
         c.set_timing(periodic.overruns, p99);
         state_out.send_copy(*c.state()).map_err(|e| iox("robot state send")(&e))?;

@@ -70,6 +70,8 @@ pub struct Cycle {
     /// Disable once at rest (a Disable or a Stop is ramping down).
     disable_at_rest: bool,
     servo: bool,
+    /// The operator's starts taken since the process began.
+    starts: u64,
     jog: Option<Jog>,
     q: Joints,
     qd: Joints,
@@ -107,6 +109,7 @@ impl Cycle {
             enable: cell.control.start == StartMode::Hold,
             disable_at_rest: false,
             servo: false,
+            starts: 0,
             jog: None,
             q,
             qd: Joints::zeros(),
@@ -125,6 +128,12 @@ impl Cycle {
     /// The mode now.
     pub fn mode(&self) -> Mode {
         self.mode
+    }
+
+    /// Which start the cycle servoes under (1, 2, ... since the process began); 0 while it is
+    /// not servoing. A law's path begins when this changes.
+    pub fn engagement(&self) -> u64 {
+        if self.servo { self.starts } else { 0 }
     }
 
     /// Joint positions, rad.
@@ -243,6 +252,9 @@ impl Cycle {
                 format_args!("no fresh features: is the camera running and the target in view?"),
             ),
             Start => {
+                if !self.servo {
+                    self.starts += 1;
+                }
                 self.servo = true;
                 done(None, format_args!("servoing"))
             }
@@ -583,6 +595,28 @@ mod tests {
         }
         assert!(cycles >= (0.5 / a * 1e3) as usize - 1, "{cycles} cycles to stop from 0.5 rad/s");
         assert_eq!(c.mode(), Mode::Hold);
+    }
+
+    #[test]
+    fn each_start_is_a_new_engagement_and_holding_is_none() {
+        let mut c = cycle(StartMode::Hold);
+        let mut t = Clock(0);
+        t.run(&mut c, 2, 0.0);
+        assert_eq!(c.engagement(), 0, "not servoing before a start");
+        assert!(t.send(&mut c, CommandKind::Start).accepted());
+        assert_eq!(c.engagement(), 1);
+        // A second start while servoing goes on with the same path.
+        assert!(t.send(&mut c, CommandKind::Start).accepted());
+        assert_eq!(c.engagement(), 1);
+        assert!(t.send(&mut c, CommandKind::Hold).accepted());
+        t.run(&mut c, 10, 0.0);
+        assert_eq!(c.engagement(), 0);
+        assert!(t.send(&mut c, CommandKind::Start).accepted());
+        assert_eq!(c.engagement(), 2);
+        // A stop (and the disable after it) ends the engagement too.
+        assert!(t.send(&mut c, CommandKind::Stop).accepted());
+        t.run(&mut c, 10, 0.0);
+        assert_eq!((c.mode(), c.engagement()), (Mode::Disabled, 0));
     }
 
     #[test]

@@ -24,10 +24,28 @@ impl LawOutput {
         Self { velocity: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), error_px: 0.0, servoing: false, faults: 0 };
 }
 
+/// What the law knows of the cycle when a feature set arrives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CycleView {
+    /// The newest joint positions the cycle measured, rad.
+    pub q: Joints,
+    /// Which of the operator's starts the cycle servoes under now (1 for the first since the
+    /// process began, then 2, ...); 0 while it does not apply the law's output. A law with a
+    /// path begins it when this changes.
+    pub engagement: u64,
+}
+
+impl CycleView {
+    /// The arm at `q`, not servoing.
+    pub fn idle(q: Joints) -> Self {
+        Self { q, engagement: 0 }
+    }
+}
+
 /// Turns a feature set into joint velocities (on the servo thread, at the vision rate).
 pub trait Law: Send {
-    /// The command for a new feature set; `q` is the newest joint position the cycle measured.
-    fn on_features(&mut self, features: &FeatureSet, q: &Joints) -> LawOutput;
+    /// The command for a new feature set, given what the cycle measured and does.
+    fn on_features(&mut self, features: &FeatureSet, cycle: &CycleView) -> LawOutput;
     /// Whether the law can drive the arm at all (a start is refused otherwise).
     fn servoes(&self) -> bool {
         false
@@ -49,7 +67,7 @@ pub trait Law: Send {
 pub struct HoldLaw;
 
 impl Law for HoldLaw {
-    fn on_features(&mut self, _: &FeatureSet, _: &Joints) -> LawOutput {
+    fn on_features(&mut self, _: &FeatureSet, _: &CycleView) -> LawOutput {
         LawOutput::HOLD
     }
 }

@@ -1,23 +1,26 @@
 //! The IBVS law behind [`crate::control::Law`]: the corners of each feature set are matched to
 //! the target's model points, the task gives a camera twist, damped least squares turns it
-//! into joint velocities. Runs at the vision rate on the servo thread (on each new feature
-//! set); the cycle only reads the last result. Nothing allocates per feature set.
+//! into joint velocities, with the secondary tasks beside it. With `servo.path = straight` the
+//! desired features travel from where they are when the operator's start engages the law
+//! (and again after a loss or a new goal). Runs at the vision rate on the servo thread (on
+//! each new feature set); the cycle only reads the last result. Nothing allocates per
+//! feature set.
 
 use crate::error::CellError;
-use crate::law::{Law, LawOutput};
+use crate::law::{CycleView, Law, LawOutput};
 use kinematics::RobotChain;
-use kinematics::{Chain, DlsParams, Joints, dls};
+use kinematics::{Chain, DlsParams, Secondary, SecondaryTask, dls};
 use nalgebra::{Point2, Point3};
 use rt_config::{CameraSource, CellConfig};
 use servo::{CameraModel, ServoSettings};
-use servo::{Correspondence, DepthMode, LossGuard, MatchState, PinholeCamera, PointFeature, Task};
+use servo::{Correspondence, DepthMode, LossGuard, MatchState, PathTask, PinholeCamera, PointFeature, Task};
 use shm_schemas::{CommandKind, CommandResult, FeatureSet, MAX_CORNERS, OperatorCommand, Refusal, faults};
 
 /// Image-based visual servoing on a square target's four corners.
 pub struct IbvsLaw {
     chain: Chain,
     camera: PinholeCamera,
-    task: Task,
+    task: PathTask,
     matcher: Correspondence,
     guard: LossGuard,
     corners: Vec<Point2<f64>>,
@@ -36,8 +39,10 @@ pub struct IbvsLaw {
     tracked: bool,
     /// The feature set's edge points (the sides the corners are refined from).
     edges: Vec<Point2<f64>>,
-    /// Joint-limit avoidance beside the task: (gain, fade px), when configured.
-    avoidance: Option<(f64, f64)>,
+    /// The tasks beside the visual one.
+    secondary: Secondary,
+    /// The cycle's engagement the law last saw (a change begins a new path).
+    engagement: u64,
 }
 
 /// A refined corner moves at most this far from the detected one, px.
@@ -72,6 +77,7 @@ impl IbvsLaw {
             .collect();
         // No depth sensor: depths are estimated from the image (the target is planar).
         let task = Task::new(desired.clone(), cell.servo.gain(), cell.servo.interaction_at(), DepthMode::Current)
+            .and_then(|t| PathTask::new(t, cell.servo.approach()))
             .map_err(|e| {
                 CellError::Config(rt_config::ConfigError::Invalid {
                     file: "cell".into(),
@@ -80,16 +86,6 @@ impl IbvsLaw {
                     expected: format!("a goal where the target is seen: {e}"),
                 })
             })?;
-        if let rt_config::PathConfig::Straight { duration_s } = cell.servo.path {
-            // Refused rather than ignored: the cycle does not yet tell the law when the
-            // operator's start engages it, and a path's clock must start there.
-            return Err(CellError::Config(rt_config::ConfigError::Invalid {
-                file: "cell".into(),
-                key: "servo.path".into(),
-                value: format!("{{ kind = \"straight\", duration_s = {duration_s} }}"),
-                expected: "{ kind = \"direct\" } in the control process (straight paths run in ravs sim)".into(),
-            }));
-        }
         let diagonal = (cell.camera.width as f64).hypot(cell.camera.height as f64);
         let mut matcher = Correspondence::new(4, (0.03 * diagonal).max(8.0), MAX_CORNERS);
         // Where the target is expected first: where the synthetic scene puts it, or (a real
@@ -117,15 +113,23 @@ impl IbvsLaw {
             size: (cell.camera.width, cell.camera.height),
             tracked: false,
             edges: Vec::with_capacity(shm_schemas::MAX_EDGE_POINTS),
-            avoidance: cell.servo.joint_limit_avoidance.map(|a| (a.gain, a.fade_px)),
+            secondary: Secondary::configured(cell.servo.joint_limit_avoidance.as_ref()),
+            engagement: 0,
         })
+    }
+
+    /// The law with `task` beside the visual one (after those of the cell file): the hook
+    /// for a cell's own secondary task.
+    pub fn with_secondary(mut self, task: impl SecondaryTask + 'static) -> Self {
+        self.secondary = self.secondary.with(task);
+        self
     }
 }
 
 impl IbvsLaw {
     /// Takes `desired` (with their pixels) as the goal, or says why not.
     fn set_goal(&mut self, desired: &[PointFeature; 4], pixels: &[Point2<f64>; 4]) -> Result<(), (Refusal, String)> {
-        self.task.set_desired(desired).map_err(|e| (Refusal::BehindCamera, e.to_string()))?;
+        self.task.set_goal(desired).map_err(|e| (Refusal::BehindCamera, e.to_string()))?;
         self.desired_px.copy_from_slice(pixels);
         Ok(())
     }
@@ -206,7 +210,7 @@ impl IbvsLaw {
                 // Depths of the goal are not in pixels: those of the configured goal stay.
                 let desired: [PointFeature; 4] = std::array::from_fn(|i| PointFeature {
                     n: self.camera.normalise(pixels[i]),
-                    z: self.task.desired()[i].z,
+                    z: self.task.goal()[i].z,
                 });
                 self.set_goal(&desired, &pixels)?;
                 Ok("goal: the four desired points".into())
@@ -240,7 +244,13 @@ impl Law for IbvsLaw {
         }
     }
 
-    fn on_features(&mut self, f: &FeatureSet, q: &Joints) -> LawOutput {
+    fn on_features(&mut self, f: &FeatureSet, cycle: &CycleView) -> LawOutput {
+        let q = &cycle.q;
+        if cycle.engagement != self.engagement {
+            // The operator's start (or its end): a path begins from the features seen now.
+            self.engagement = cycle.engagement;
+            self.task.reset();
+        }
         self.corners.clear();
         self.corners.extend(f.corners().iter().map(|c| Point2::new(c.x as f64, c.y as f64)));
         let state = self.matcher.update(&self.corners, &mut self.matched);
@@ -259,6 +269,8 @@ impl Law for IbvsLaw {
         let act = self.guard.update(self.tracked);
         let lost = LawOutput { faults: faults::FEATURES_LOST, ..LawOutput::HOLD };
         if state != MatchState::Matched || !act {
+            // Back in action, a new path from wherever the features are then.
+            self.task.reset();
             return lost;
         }
         let error_px = self.matched.iter().zip(&self.desired_px).map(|(m, d)| (m - d).norm()).fold(0.0, f64::max);
@@ -272,28 +284,97 @@ impl Law for IbvsLaw {
                 c.z = *z;
             }
         }
-        let Ok(out) = self.task.compute(&self.current) else {
+        let t = f.times.capture_ns as f64 * 1e-9;
+        let Ok(out) = self.task.compute(&self.current, t, None) else {
             return LawOutput { error_px, ..lost };
         };
         let s = dls::solve_tool_at(&self.chain, q, &out.twist, &self.params);
         let faults = if s.state == kinematics::SingularityState::Clear { 0 } else { faults::SINGULARITY };
-        let pull = self.avoidance.map_or(Joints::zeros(), |a| {
-            dls::limit_pull_beside_task(&self.chain, q, &out.gradient, error_px, a) * s.scale
-        });
+        let pull = self.secondary.joint_velocity(&self.chain, q, &out.gradient, error_px) * s.scale;
         LawOutput { velocity: s.qd + pull, error_px, servoing: true, faults }
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::IbvsLaw;
+    use crate::law::{CycleView, Law};
+    use kinematics::{Chain, Joints, SecondaryTask};
+    use servo::CameraModel;
+    use shm_schemas::{CornerSample, FeatureSet};
+
+    /// The demo cell, its home posture, and the feature set of the target where the synthetic
+    /// scene starts it (where the law first looks), captured at `t` s.
+    fn scene() -> (rt_config::CellConfig, Joints, impl Fn(f64) -> FeatureSet) {
+        let cell = rt_config::demo();
+        let q = Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
+        let (camera, pose, h) =
+            (cell.camera.model(), cell.camera.synthetic.pose.isometry(), cell.control.target_square_m / 2.0);
+        let corners = [(-h, -h), (h, -h), (h, h), (-h, h)]
+            .map(|(x, y)| camera.project(&(pose * nalgebra::Point3::new(x, y, 0.0))).expect("in front"));
+        let features = move |t: f64| {
+            let mut f = FeatureSet::empty();
+            for (slot, c) in f.corners.iter_mut().zip(&corners) {
+                *slot = CornerSample { x: c.x as f32, y: c.y as f32, response: 1.0 };
+            }
+            f.corner_count = 4;
+            f.times.capture_ns = (t * 1e9) as u64;
+            f
+        };
+        (cell, q, features)
+    }
+
+    /// The law's joint velocity on the same view for `frames` frames 10 ms apart from `t0`, the
+    /// last one's.
+    fn run(law: &mut IbvsLaw, f: &impl Fn(f64) -> FeatureSet, view: CycleView, t0: f64, frames: usize) -> Joints {
+        (0..frames).map(|i| law.on_features(&f(t0 + 0.01 * i as f64), &view).velocity).last().unwrap()
+    }
+
     #[test]
-    fn a_straight_path_is_refused_naming_its_key_and_joint_limit_avoidance_is_taken() {
-        let mut cell = rt_config::demo();
-        cell.servo.path = rt_config::PathConfig::Straight { duration_s: 3.0 };
-        let e = super::IbvsLaw::new(&cell).err().expect("a straight path is refused").to_string();
-        assert!(e.contains("servo.path") && e.contains("ravs sim"), "{e}");
-        cell.servo.path = rt_config::PathConfig::Direct;
+    fn a_straight_path_begins_where_the_features_are_when_the_operator_starts() {
+        let (mut cell, q, f) = scene();
+        let mut direct = IbvsLaw::new(&cell).unwrap();
+        cell.servo.path = rt_config::PathConfig::Straight { duration_s: 2.0 };
+        let mut straight = IbvsLaw::new(&cell).unwrap();
+        let idle = CycleView::idle(q);
+        // Ten good frames before the law acts; not yet engaged.
+        let far = run(&mut direct, &f, idle, 0.0, 12).norm();
+        run(&mut straight, &f, idle, 0.0, 12);
+        assert!(far > 1e-3, "the plain law closes the whole error at once: {far}");
+        for engagement in [1, 2] {
+            let started = CycleView { q, engagement };
+            let t0 = 10.0 * engagement as f64;
+            // The start: the path begins here, at rest.
+            assert!(run(&mut straight, &f, started, t0, 1).norm() < 1e-9);
+            // A tenth of a second on, the desired features have set off and the law follows
+            // them, far more gently than the plain law sets off.
+            let v = straight.on_features(&f(t0 + 0.1), &started).velocity.norm();
+            assert!(v > 1e-5 && v < 0.2 * far, "{v} against {far}");
+            // Not servoing any more: the next start begins a new path.
+            run(&mut straight, &f, idle, t0 + 2.0, 1);
+        }
+    }
+
+    /// Turns the wrist (joint 6) at 0.1 rad/s.
+    struct Wrist;
+    impl SecondaryTask for Wrist {
+        fn name(&self) -> &str {
+            "wrist"
+        }
+        fn joint_velocity(&mut self, _: &Chain, _: &Joints) -> Joints {
+            Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.1)
+        }
+    }
+
+    #[test]
+    fn a_secondary_task_from_the_hook_or_the_cell_file_moves_the_arm_beside_the_task() {
+        let (mut cell, q, f) = scene();
+        let view = CycleView { q, engagement: 1 };
+        let plain = run(&mut IbvsLaw::new(&cell).unwrap(), &f, view, 0.0, 12);
+        let hooked = run(&mut IbvsLaw::new(&cell).unwrap().with_secondary(Wrist), &f, view, 0.0, 12);
+        assert!((hooked - plain).norm() > 1e-3, "{hooked} against {plain}");
         cell.servo.joint_limit_avoidance = Some(rt_config::JointLimitAvoidance { gain: 0.5, fade_px: 20.0 });
-        assert!(super::IbvsLaw::new(&cell).is_ok());
+        let avoiding = run(&mut IbvsLaw::new(&cell).unwrap(), &f, view, 0.0, 12);
+        assert!((avoiding - plain).norm() > 1e-6, "{avoiding} against {plain}");
     }
 }

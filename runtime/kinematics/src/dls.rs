@@ -138,23 +138,6 @@ pub fn on_error_norm(gradient: &Joints, secondary: &Joints) -> Joints {
     secondary - gradient * (gradient.dot(secondary) / g2)
 }
 
-/// Joint-limit avoidance beside a visual task: [`joint_limit_avoidance`] at `gain`, projected by
-/// [`on_error_norm`] on the error norm's gradient over the joints (`error_gradient` is L(s)ᵀe,
-/// over the tool twist), and faded out smoothly as the feature error `error_px` falls below
-/// `fade_px`, so that the goal is reached exactly.
-pub fn limit_pull_beside_task(
-    chain: &crate::Chain,
-    q: &Joints,
-    error_gradient: &Twist,
-    error_px: f64,
-    (gain, fade_px): (f64, f64),
-) -> Joints {
-    let pull = joint_limit_avoidance(q, chain.limits(), gain);
-    let gradient = chain.jacobian_tool(q).transpose() * error_gradient;
-    let f = (error_px / fade_px).clamp(0.0, 1.0);
-    on_error_norm(&gradient, &pull) * (f * f * (3.0 - 2.0 * f))
-}
-
 /// Gradient step away from joint limits: −k ∂/∂q Σ ((q − mid) / range)², a common secondary task.
 pub fn joint_limit_avoidance(q: &Joints, limits: &[crate::JointLimits; crate::DOF], gain: f64) -> Joints {
     Joints::from_fn(|i, _| {

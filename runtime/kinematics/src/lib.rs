@@ -11,12 +11,14 @@ pub mod dls;
 pub mod error;
 pub mod kr16;
 pub mod limits;
+pub mod secondary;
 
 pub use chain::{Chain, DOF, DhLink};
 pub use config::RobotChain;
 pub use dls::{DlsParams, DlsSolution, SingularityState};
 pub use error::KinematicsError;
 pub use limits::{JointLimits, LimitState, Limiter};
+pub use secondary::{Secondary, SecondaryTask};
 
 /// Joint positions or velocities of the arm.
 pub type Joints = nalgebra::Vector6<f64>;

@@ -27,7 +27,7 @@ pub use feature::{PointFeature, interaction_matrix};
 pub use feedforward::{MotionNoise, TargetMotion};
 pub use gain::Gain;
 pub use homography::homography;
-pub use path::{Approach, StraightPath};
+pub use path::{Approach, PathTask, StraightPath};
 pub use task::{DepthMode, InteractionAt, Task, TaskOutput};
 pub use visibility::{Invisible, project_visible};
 

@@ -11,6 +11,8 @@
 
 use crate::error::{ServoError, bad};
 use crate::feature::PointFeature;
+use crate::gain::Gain;
+use crate::task::{Task, TaskOutput};
 use nalgebra::{Point2, Vector2};
 
 /// How the desired features approach their goal.
@@ -91,6 +93,18 @@ impl StraightPath {
         self.began = Some(t);
     }
 
+    /// A new goal (as many features); the next motion begins a new path to it.
+    pub fn set_goal(&mut self, goal: &[PointFeature]) {
+        assert_eq!(goal.len(), self.goal.len(), "a path's goal keeps its feature count");
+        self.goal.copy_from_slice(goal);
+        self.began = None;
+    }
+
+    /// The goal.
+    pub fn goal(&self) -> &[PointFeature] {
+        &self.goal
+    }
+
     /// Forgets the start: the next motion begins a new path (after a loss, or a new goal).
     pub fn reset(&mut self) {
         self.began = None;
@@ -110,6 +124,114 @@ impl StraightPath {
             *d = PointFeature { n: Point2::from(s.n.coords + step * phi), z: s.z + (g.z - s.z) * phi };
             *r = step * dphi;
         }
+    }
+}
+
+/// A [`Task`] whose desired features approach their goal as its [`Approach`] says: the goal at
+/// once, or along a [`StraightPath`] that begins at the first [`PathTask::compute`] after
+/// [`PathTask::reset`] (the law engaged, the features found again, a new goal). Nothing
+/// allocates after construction.
+///
+/// ```
+/// use nalgebra::Point2;
+/// use servo::{Approach, DepthMode, Gain, InteractionAt, PathTask, PointFeature, Task};
+/// let at = |x: f64, y: f64| PointFeature { n: Point2::new(x, y), z: 0.5 };
+/// let goal = vec![at(-0.1, -0.1), at(0.1, -0.1), at(0.1, 0.1), at(-0.1, 0.1)];
+/// let task = Task::new(goal.clone(), Gain::Constant(1.0), InteractionAt::Mean, DepthMode::Current).unwrap();
+/// let mut law = PathTask::new(task, Approach::Straight { duration_s: 2.0 }).unwrap();
+/// let far: Vec<_> = goal.iter().map(|f| PointFeature { n: f.n + nalgebra::Vector2::new(0.2, 0.0), ..*f }).collect();
+/// // The path begins where the features are: no error, no motion at its start.
+/// assert!(law.compute(&far, 5.0, None).unwrap().twist.norm() < 1e-12);
+/// // Then the desired features move towards the goal, and the camera follows them.
+/// assert!(law.compute(&far, 6.0, None).unwrap().twist[0].abs() > 0.0);
+/// assert_eq!(law.goal(), &goal[..]);
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathTask {
+    task: Task,
+    path: Option<StraightPath>,
+    /// The path's desired features now, and their rate.
+    desired: Vec<PointFeature>,
+    path_rate: Vec<Vector2<f64>>,
+    /// ∂e/∂t besides the camera's share: the target's, less the path's.
+    rate: Vec<Vector2<f64>>,
+}
+
+impl PathTask {
+    /// `task` towards its desired features, approached as `approach` says.
+    pub fn new(task: Task, approach: Approach) -> Result<Self, ServoError> {
+        let path = match approach {
+            Approach::Direct => None,
+            Approach::Straight { duration_s } => Some(StraightPath::new(task.desired(), duration_s)?),
+        };
+        let n = task.desired().len();
+        Ok(Self {
+            desired: task.desired().to_vec(),
+            task,
+            path,
+            path_rate: vec![Vector2::zeros(); n],
+            rate: vec![Vector2::zeros(); n],
+        })
+    }
+
+    /// The goal: where the features end.
+    pub fn goal(&self) -> &[PointFeature] {
+        self.path.as_ref().map_or(self.task.desired(), |p| p.goal())
+    }
+
+    /// Whether the features travel along a path (rather than to the goal at once).
+    pub fn has_path(&self) -> bool {
+        self.path.is_some()
+    }
+
+    /// A new goal (as many features, all in front of the camera); refused, and the goal
+    /// kept, otherwise. A path under way begins again from where the features are next.
+    pub fn set_goal(&mut self, goal: &[PointFeature]) -> Result<(), ServoError> {
+        self.task.set_desired(goal)?;
+        if let Some(p) = self.path.as_mut() {
+            p.set_goal(goal);
+        }
+        Ok(())
+    }
+
+    /// Replaces the gain (refused, and kept, when invalid).
+    pub fn set_gain(&mut self, gain: Gain) -> Result<(), ServoError> {
+        self.task.set_gain(gain)
+    }
+
+    /// The next [`PathTask::compute`] begins a new path from the features it is given.
+    pub fn reset(&mut self) {
+        if let Some(p) = self.path.as_mut() {
+            p.reset();
+        }
+    }
+
+    /// The camera twist for `current` at time `t` (s, any fixed origin), with the
+    /// target-induced error rate `target_rate` when it is compensated.
+    pub fn compute(
+        &mut self,
+        current: &[PointFeature],
+        t: f64,
+        target_rate: Option<&[Vector2<f64>]>,
+    ) -> Result<TaskOutput, ServoError> {
+        let Some(path) = self.path.as_mut() else {
+            return self.task.compute_with_feedforward(current, target_rate);
+        };
+        if let Some(n) =
+            [Some(current.len()), target_rate.map(<[_]>::len)].into_iter().flatten().find(|&n| n != self.desired.len())
+        {
+            return Err(ServoError::FeatureCount { current: n, desired: self.desired.len() });
+        }
+        if !path.begun() {
+            path.begin(current, t);
+        }
+        path.at(t, &mut self.desired, &mut self.path_rate);
+        self.task.set_desired(&self.desired)?;
+        // e = s − s_d(t): the path's own motion is part of the error's rate.
+        for (i, (r, p)) in self.rate.iter_mut().zip(&self.path_rate).enumerate() {
+            *r = target_rate.map_or(Vector2::zeros(), |t| t[i]) - p;
+        }
+        self.task.compute_with_feedforward(current, Some(&self.rate))
     }
 }
 

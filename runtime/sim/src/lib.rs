@@ -11,5 +11,5 @@ pub mod run;
 pub mod scenario;
 
 pub use metrics::Metrics;
-pub use run::{Options, Sample, SimError, Trace, simulate};
+pub use run::{Options, Sample, SimError, Trace, simulate, simulate_with};
 pub use scenario::{BUILT_IN, Motion, Scenario};

@@ -95,6 +95,9 @@ impl Metrics {
         if let Some(b) = trace.bounds.max_path_length_ratio.filter(|&b| longest > b) {
             exceeded.push(format!("a feature's path is {longest:.3} times its straight line (bound {b})"));
         }
+        if let Some(b) = trace.bounds.max_overshoot_px.filter(|&b| overshoot > b) {
+            exceeded.push(format!("a feature passed its goal by {overshoot:.3} px (bound {b} px)"));
+        }
         let margin = s
             .iter()
             .flat_map(|x| x.q.iter().zip(&trace.joint_ranges).map(|(q, (lo, hi))| (q - lo).min(hi - q)))

@@ -2,16 +2,16 @@
 
 use crate::scenario::Scenario;
 use kinematics::RobotChain;
-use kinematics::{DlsParams, Joints, Limiter, dls};
+use kinematics::{DlsParams, Joints, Limiter, Secondary, dls};
 use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector6};
 use rt_config::{CellConfig, ConfigError};
 use scene::{Lighting, Renderer, Target};
 use servo::visibility::in_image;
-use servo::{
-    Approach, Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PinholeCamera, PointFeature, StraightPath,
-    TargetMotion, Task, Twist, interaction_matrix,
-};
 use servo::{CameraModel, ServoSettings};
+use servo::{
+    Correspondence, DepthMode, LossGuard, MatchState, MotionNoise, PathTask, PinholeCamera, PointFeature, TargetMotion,
+    Task, Twist, interaction_matrix,
+};
 use std::time::Instant;
 use thiserror::Error;
 use vision::DetectorConfig;
@@ -122,8 +122,20 @@ pub struct Trace {
     pub bounds: crate::scenario::Bounds,
 }
 
-/// Runs `scenario` in the cell `cell`.
+/// Runs `scenario` in the cell `cell`, with the secondary tasks its servo settings ask for.
 pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Result<Trace, SimError> {
+    let secondary = Secondary::configured(scenario.servo_config(cell).joint_limit_avoidance.as_ref());
+    simulate_with(scenario, cell, options, secondary)
+}
+
+/// Runs `scenario` in the cell `cell` with the secondary tasks `secondary` beside the visual
+/// one (in place of those of the servo settings).
+pub fn simulate_with(
+    scenario: &Scenario,
+    cell: &CellConfig,
+    options: &Options,
+    mut secondary: Secondary,
+) -> Result<Trace, SimError> {
     let wall = Instant::now();
     let (width, height, camera) = match &scenario.camera {
         Some(c) => (c.width, c.height, c.intrinsics.model()),
@@ -131,7 +143,7 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
     };
     let chain = cell.robot.chain()?.with_tool(cell.robot.hand_eye.isometry());
     let limiter = Limiter::new(*chain.limits(), 1.0 / scenario.run.cycle_hz)?;
-    let servo_config = scenario.servo.as_ref().unwrap_or(&cell.servo);
+    let servo_config = scenario.servo_config(cell);
     let compensation = options.compensation.unwrap_or(scenario.run.compensation);
     let depth_mode = if scenario.run.depth == "desired" { DepthMode::Desired } else { DepthMode::Current };
     let estimate_depth = scenario.run.depth == "estimated";
@@ -165,15 +177,12 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
     })?;
     let desired_features: Vec<PointFeature> =
         desired.iter().zip(&model).map(|(px, p)| PointFeature { n: camera.normalise(*px), z: (goal * p).z }).collect();
-    let mut task = Task::new(desired_features.clone(), servo_config.gain(), servo_config.interaction_at(), depth_mode)?;
     // A straight path: the desired features travel from where the servo first acts to the
     // goal, and the law tracks them.
-    let mut path = match servo_config.approach() {
-        Approach::Direct => None,
-        Approach::Straight { duration_s } => Some(StraightPath::new(&desired_features, duration_s)?),
-    };
-    let (mut desired_now, mut path_rate, mut rate) =
-        (desired_features.clone(), vec![Vector2::zeros(); n], vec![Vector2::zeros(); n]);
+    let mut task = PathTask::new(
+        Task::new(desired_features.clone(), servo_config.gain(), servo_config.interaction_at(), depth_mode)?,
+        servo_config.approach(),
+    )?;
     // The operator's hint for acquisition: where the target appears at the start.
     eyes.acquire(&project_all(&camera, &c0_m_o, &model));
 
@@ -239,35 +248,18 @@ pub fn simulate(scenario: &Scenario, cell: &CellConfig, options: &Options) -> Re
                     }
                     motion.update(&errors, &camera_rate, since);
                 }
-                if let Some(path) = path.as_mut() {
-                    if !path.begun() {
-                        path.begin(&current, t);
-                    }
-                    path.at(t, &mut desired_now, &mut path_rate);
-                    task.set_desired(&desired_now)?;
-                }
-                // ∂e/∂t besides the camera's: the target's estimated share, less the path's
-                // own motion (e = s − s_d(t)).
-                for (i, r) in rate.iter_mut().enumerate() {
-                    *r = if compensation { motion.rate()[i] } else { Vector2::zeros() } - path_rate[i];
-                }
-                let feedforward = (compensation || path.is_some()).then_some(&rate[..]);
-                let out = task.compute_with_feedforward(&current, feedforward)?;
+                let out = task.compute(&current, t, compensation.then(|| motion.rate()))?;
                 twist = out.twist;
                 qd_target = dls::solve_tool_at(&chain, &q, &twist, &dls_params).qd;
-                if let Some(a) = servo_config.joint_limit_avoidance {
-                    // Towards mid-range, within what leaves the error norm's decrease alone.
-                    qd_target += dls::limit_pull_beside_task(&chain, &q, &out.gradient, error_px, (a.gain, a.fade_px));
-                }
+                // Beside the task, within what leaves the error norm's decrease alone.
+                qd_target += secondary.joint_velocity(&chain, &q, &out.gradient, error_px);
             } else {
                 // Feature loss (or not yet back for long enough): ramp to zero (the limiter
                 // bounds the deceleration) and hold.
                 qd_target = Joints::zeros();
                 motion.reset();
                 // Back in action, a new path from wherever the features are then.
-                if let Some(path) = path.as_mut() {
-                    path.reset();
-                }
+                task.reset();
             }
             servo_us.push(started.elapsed().as_secs_f64() * 1e6);
             last_frame = Some((t, q));

@@ -54,6 +54,8 @@ pub struct Bounds {
     pub max_path_deviation_px: Option<f64>,
     /// The longest feature path, as a multiple of its straight start-to-goal distance.
     pub max_path_length_ratio: Option<f64>,
+    /// How far any feature may pass its goal along its start-to-goal direction, px.
+    pub max_overshoot_px: Option<f64>,
 }
 
 /// Timing and options.
@@ -200,6 +202,11 @@ impl Motion {
 }
 
 impl Scenario {
+    /// The servo settings the run uses: the scenario's, or the cell's when it has none.
+    pub fn servo_config<'a>(&'a self, cell: &'a rt_config::CellConfig) -> &'a ServoConfig {
+        self.servo.as_ref().unwrap_or(&cell.servo)
+    }
+
     /// Parses and checks a scenario; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
         let s: Scenario = toml::from_str(text)
@@ -326,6 +333,9 @@ impl Scenario {
         }
         if let Some(r) = self.bounds.max_path_length_ratio {
             in_range("bounds.max_path_length_ratio", r, 1.0, 1e3, "a ratio of at least 1")?;
+        }
+        if let Some(o) = self.bounds.max_overshoot_px {
+            in_range("bounds.max_overshoot_px", o, 0.0, 1e5, "pixels")?;
         }
         Ok(())
     }

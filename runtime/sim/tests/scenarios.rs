@@ -1,7 +1,7 @@
 //! The paper's scenarios in closed loop, with exact and with detected features.
 
 use kinematics::RobotChain;
-use sim::{Metrics, Options, Scenario, simulate};
+use sim::{Metrics, Options, Scenario, simulate, simulate_with};
 
 fn run(name: &str, ideal: bool, compensation: Option<bool>) -> Metrics {
     let s = Scenario::built_in(name).unwrap();
@@ -22,9 +22,7 @@ fn a_b_and_visp_converge_below_a_tenth_of_a_pixel_with_exact_features() {
         let m = run(name, true, None);
         converges(&m, 0.1);
         assert!(m.final_translation_error_mm < 0.1 && m.final_rotation_error_deg < 0.01, "{}", m.table());
-        if name != "visp-4pts" {
-            assert!(m.overshoot_px < 0.01, "{}", m.table());
-        }
+        assert!(m.overshoot_px < 0.01 && m.bounds_exceeded.is_empty(), "{}", m.table());
     }
 }
 
@@ -49,7 +47,7 @@ fn visp_four_points_converge_along_straight_lines_with_detected_corners() {
     converges(&m, 0.5);
     // Plain IBVS under the arm's limits bends a point's path by 29 px, a textbook one by 21.
     assert!(m.max_path_deviation_px <= 15.0 && m.bounds_exceeded.is_empty(), "{}", m.table());
-    assert!(m.overshoot_px < 0.25, "{}", m.table());
+    assert!(m.overshoot_px <= 0.01, "{}", m.table());
 }
 
 #[test]
@@ -230,7 +228,11 @@ fn joint_limit_avoidance_keeps_every_joint_as_far_from_its_limit_as_it_started()
     cell.robot.joints[1].min_deg = cell.robot.home_deg[1] - 8.0;
     let direct = Scenario::built_in_text("visp-4pts")
         .replace("path = { kind = \"straight\", duration_s = 3.0 }", "path = { kind = \"direct\" }")
-        .replace("max_path_deviation_px = 15.0", "");
+        .replace("max_path_deviation_px = 15.0", "")
+        .replace(
+            "gain = { kind = \"constant\", value = 1.5 }",
+            "gain = { kind = \"adaptive\", at_zero = 4.0, at_infinity = 1.0, slope_at_zero = 30.0 }",
+        );
     let avoiding =
         direct.replace("interaction = \"mean\"", "interaction = \"mean\"\njoint_limit_avoidance = { gain = 0.5 }");
     let run = |text: &str| {
@@ -242,4 +244,32 @@ fn joint_limit_avoidance_keeps_every_joint_as_far_from_its_limit_as_it_started()
     assert!(without.joint_limit_margin_deg < 7.5, "{}", without.table());
     converges(&with, 0.5);
     assert!(with.joint_limit_margin_deg >= 8.0 - 1e-6, "{}", with.table());
+}
+
+#[test]
+fn a_secondary_task_of_ones_own_moves_the_arm_beside_the_task_and_the_task_still_converges() {
+    use kinematics::{Chain, Joints, Secondary, SecondaryTask};
+    /// Turns the base (joint 1) at 0.2 rad/s, counting its calls.
+    struct Base(std::sync::Arc<std::sync::atomic::AtomicUsize>);
+    impl SecondaryTask for Base {
+        fn name(&self) -> &str {
+            "base"
+        }
+        fn joint_velocity(&mut self, _: &Chain, _: &Joints) -> Joints {
+            self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            Joints::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0)
+        }
+    }
+    let (s, cell) = (Scenario::built_in("A").unwrap(), rt_config::demo());
+    let options = Options { ideal_features: true, ..Options::default() };
+    let calls = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let plain = simulate(&s, &cell, &options).unwrap();
+    let pulled = simulate_with(&s, &cell, &options, Secondary::new(20.0).with(Base(calls.clone()))).unwrap();
+    let base = |t: &sim::Trace| t.samples.iter().map(|x| x.q[0]).fold(f64::NEG_INFINITY, f64::max);
+    assert!(calls.load(std::sync::atomic::Ordering::Relaxed) > 100);
+    assert!(base(&pulled) > base(&plain) + 1e-3, "{} against {}", base(&pulled), base(&plain));
+    let (m, p) = (Metrics::of(&pulled), Metrics::of(&plain));
+    converges(&m, 0.1);
+    // The error norm's decrease is left alone to first order: convergence takes hardly longer.
+    assert!(m.time_to_converge_s <= p.time_to_converge_s.map(|t| t * 1.05), "{} against {}", m.table(), p.table());
 }
