@@ -484,6 +484,16 @@ pub struct ControlConfig {
     /// The target: a square of this side whose corners are the features, m.
     #[serde(default = "default_square")]
     pub target_square_m: f64,
+    /// An input signal of the chain (`bus.slaves[].inputs`) that must be on for the drives to
+    /// be enabled: the cell's enable chain (a key switch, a safety relay's OK). When it goes
+    /// off the arm ramps to zero within its limits and the drives are disabled; they stay so
+    /// until an operator's enable once it is on again.
+    #[serde(default)]
+    pub enable_input: Option<String>,
+    /// An output signal of the chain (`bus.slaves[].outputs`) that is on while the drives are
+    /// enabled and following, off otherwise: a holding brake's release, a lamp.
+    #[serde(default)]
+    pub brake_release_output: Option<String>,
 }
 
 impl Default for ControlConfig {
@@ -493,6 +503,8 @@ impl Default for ControlConfig {
             start: StartMode::default(),
             desired: default_desired(),
             target_square_m: default_square(),
+            enable_input: None,
+            brake_release_output: None,
         }
     }
 }

@@ -51,6 +51,7 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
     target_pose("control.desired", &c.control.desired)?;
     positive("control.target_square_m", c.control.target_square_m)?;
     bus(&c.bus)?;
+    signals_used(c)?;
     for (p, s) in [("camera", &c.processes.camera), ("vision", &c.processes.vision), ("control", &c.processes.control)]
     {
         if s.priority > 99 {
@@ -72,6 +73,37 @@ pub(crate) fn check(c: &CellConfig) -> Result<(), Failure> {
         ("services.commands", &s.commands),
     ] {
         name(k, v, 128)?;
+    }
+    Ok(())
+}
+
+/// The signals control uses are inputs and outputs of the chain's I/O terminals.
+fn signals_used(c: &CellConfig) -> Result<(), Failure> {
+    let io = c.bus.slaves.iter();
+    for (key, wanted, dir, named) in [
+        (
+            "control.enable_input",
+            &c.control.enable_input,
+            "inputs",
+            io.clone().flat_map(|s| s.inputs.keys()).collect::<Vec<_>>(),
+        ),
+        (
+            "control.brake_release_output",
+            &c.control.brake_release_output,
+            "outputs",
+            io.clone().flat_map(|s| s.outputs.keys()).collect(),
+        ),
+    ] {
+        if let Some(w) = wanted
+            && !named.contains(&w)
+        {
+            let list = if named.is_empty() {
+                format!("none is named in bus.slaves[].{dir}")
+            } else {
+                named.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", ")
+            };
+            fail(key, format!("{w:?}"), format!("one of the chain's {dir}: {list}"))?;
+        }
     }
     Ok(())
 }

@@ -135,6 +135,18 @@ fn out_of_range_values_name_file_key_and_range() {
         "cell.toml: `servo.joint_limit_avoidance.gain` = 3: expected a gain in (0, 1] (a stronger pull can carry the features out of view)"
     );
     assert_eq!(
+        error("law = \"ibvs\"", "law = \"ibvs\"\nenable_input = \"enable\""),
+        "cell.toml: `control.enable_input` = \"enable\": expected one of the chain's inputs: none is named in bus.slaves[].inputs"
+    );
+    let io = format!("{DEMO}\n[[bus.slaves]]\nrole = \"io\"\ninputs = {{ enable = 1 }}\noutputs = {{ brake = 2 }}\n");
+    let drives: String = (1..=6).map(|j| format!("[[bus.slaves]]\njoint = {j}\n")).collect();
+    let with_io = |control: &str| parse(&format!("{io}{drives}").replace("law = \"ibvs\"", control), "cell.toml");
+    assert!(with_io("law = \"ibvs\"\nenable_input = \"enable\"\nbrake_release_output = \"brake\"").is_ok());
+    assert_eq!(
+        with_io("law = \"ibvs\"\nbrake_release_output = \"enable\"").unwrap_err().to_string(),
+        "cell.toml: `control.brake_release_output` = \"enable\": expected one of the chain's outputs: \"brake\""
+    );
+    assert_eq!(
         error("interface = \"ravs-bus0\"", "interface = \"a-very-long-interface\""),
         "cell.toml: `bus.interface` = \"a-very-long-interface\": expected 1 to 15 characters of letters, digits, '-', '_', '/', '.'"
     );

@@ -358,6 +358,8 @@ pub mod faults {
     pub const SINGULARITY: u32 = 1 << 4;
     /// A joint limit shaped the motion.
     pub const JOINT_LIMIT: u32 = 1 << 5;
+    /// The cell's enable input (`control.enable_input`) is off: the drives may not be enabled.
+    pub const ENABLE_INPUT_OFF: u32 = 1 << 6;
 }
 
 /// The state control publishes.
@@ -597,6 +599,8 @@ pub enum Refusal {
     Malformed = 10,
     /// The law has no such option (e.g. the hold law cannot be taught).
     Unsupported = 11,
+    /// The cell's enable input is off (close the enable chain first).
+    EnableInputOff = 12,
 }
 
 impl Refusal {
@@ -606,7 +610,7 @@ impl Refusal {
     }
 
     /// Every refusal, in the order of their values (from 1).
-    pub const ALL: [Refusal; 11] = [
+    pub const ALL: [Refusal; 12] = [
         Refusal::NotEnabled,
         Refusal::FaultActive,
         Refusal::NoFeatures,
@@ -618,6 +622,7 @@ impl Refusal {
         Refusal::WrongMode,
         Refusal::Malformed,
         Refusal::Unsupported,
+        Refusal::EnableInputOff,
     ];
 }
 

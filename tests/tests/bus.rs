@@ -741,3 +741,77 @@ fn the_cli_scans_runs_op_and_injects_faults() {
     let _ = ravs(&["bus", "down", "--name", "nopriv"]);
     ravs_tests::bus_log_done(&mock_slave::bus::BusNames::new("nopriv").unwrap().log);
 }
+
+#[test]
+fn the_cycle_needs_the_chains_enable_input_stops_when_it_opens_and_releases_the_brake_only_while_enabled() {
+    use cell::cycle::{Cycle, Handled};
+    use cell::drive::EthercatDrive;
+    use cell::law::ServoCommand;
+    use shm_schemas::{CommandKind, Mode, OperatorCommand, Refusal, faults};
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = MockBus::up("gate", &["--slaves", "dio8,drive,drive,drive,drive,drive,drive"]);
+    let mut extra = String::from("[[bus.slaves]]\nrole = \"io\"\ninputs = { enable = 1 }\noutputs = { brake = 2 }\n");
+    for j in 1..=6 {
+        extra += &format!("[[bus.slaves]]\njoint = {j}\n");
+    }
+    let mut cell = cell_with(&extra, rt_config::BusMode::Csp);
+    cell.bus.interface = bus.interface.clone();
+    cell.bus.fault_cycles = 250;
+    cell.control.enable_input = Some("enable".into());
+    cell.control.brake_release_output = Some("brake".into());
+    let drive = EthercatDrive::open(&cell).unwrap();
+    let q = drive.positions();
+    let mut c = Cycle::new(&cell, Box::new(drive), q, false).unwrap();
+    let mut sequence = 0;
+    let mut send = |c: &mut Cycle, mut command: OperatorCommand| {
+        sequence += 1;
+        command.sequence = sequence;
+        match c.command(&command, ipc::clock::now_ns(), &ServoCommand::NONE) {
+            Handled::Done(r) => r,
+            Handled::ToLaw => unreachable!(),
+        }
+    };
+    let run = |c: &mut Cycle, limit: usize, until: &dyn Fn(&Cycle) -> bool| {
+        (0..limit).find(|_| {
+            c.step(ipc::clock::now_ns(), &ServoCommand::NONE);
+            until(c)
+        })
+    };
+    let brake = || bus.inject("status").lines().find(|l| l.contains("dio8")).map(str::to_string).unwrap_or_default();
+    // The terminal's inputs are all off: the drives may not be enabled.
+    run(&mut c, 50, &|c| c.state().faults & faults::ENABLE_INPUT_OFF != 0).expect("the input's state is seen");
+    let r = send(&mut c, OperatorCommand::new(CommandKind::Enable, 0));
+    assert_eq!(r.refusal(), Some(Refusal::EnableInputOff), "{}", r.reason());
+    // Closed: enabled, holding, the brake released.
+    bus.inject("input 1 0x01");
+    run(&mut c, 200, &|c| c.state().faults & faults::ENABLE_INPUT_OFF == 0).expect("the input closes");
+    assert!(send(&mut c, OperatorCommand::new(CommandKind::Enable, 0)).accepted());
+    run(&mut c, 500, &|c| c.mode() == Mode::Hold).expect("the drives enable");
+    run(&mut c, 5, &|_| false);
+    assert!(brake().contains("outputs 0x02"), "{}", brake());
+    // A jog on joint 1, and the input opens mid-motion: a quick stop, then disabled.
+    let mut jog = OperatorCommand::new(CommandKind::Jog, 0);
+    jog.values[0] = 0.3;
+    assert!(send(&mut c, jog).accepted());
+    run(&mut c, 80, &|c| c.qd()[0] > 0.05).expect("the jog moves");
+    bus.inject("input 1 0x00");
+    run(&mut c, 200, &|c| c.mode() == Mode::QuickStop).expect("a quick stop");
+    let a = kinematics::RobotChain::chain(&cell.robot).unwrap().limits()[0].acceleration;
+    let last = std::cell::Cell::new(c.qd()[0]);
+    run(&mut c, 2000, &|c| {
+        assert!(last.get() - c.qd()[0] <= a * 1e-3 + 1e-12, "braked harder than the limit");
+        last.set(c.qd()[0]);
+        c.mode() == Mode::Disabled
+    })
+    .expect("disabled after the stop");
+    assert_eq!(c.qd()[0], 0.0);
+    run(&mut c, 5, &|_| false);
+    assert!(brake().contains("outputs 0x00"), "the brake is applied when disabled: {}", brake());
+    // Closed again: the drives stay disabled until an operator enables them.
+    bus.inject("input 1 0x01");
+    run(&mut c, 200, &|c| c.state().faults & faults::ENABLE_INPUT_OFF == 0).expect("the input closes");
+    let moved_on = run(&mut c, 300, &|c| c.mode() != Mode::Disabled);
+    assert_eq!(moved_on, None, "left Disabled by itself: {:?} {:?}", c.mode(), c.state());
+    assert!(send(&mut c, OperatorCommand::new(CommandKind::Enable, 0)).accepted());
+    run(&mut c, 500, &|c| c.mode() == Mode::Hold).expect("enabled again");
+}

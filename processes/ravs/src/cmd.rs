@@ -235,6 +235,7 @@ impl<'a> Report<'a> {
             (faults::DRIVE, "drive fault"),
             (faults::SINGULARITY, "near a singularity"),
             (faults::JOINT_LIMIT, "at a joint limit"),
+            (faults::ENABLE_INPUT_OFF, "enable input off"),
         ]
         .into_iter()
         .filter(|(b, _)| f & b != 0)

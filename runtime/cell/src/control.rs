@@ -144,7 +144,7 @@ fn cycle(
             let q = d.positions();
             (Box::new(d), q)
         }
-        rt_config::DriveKind::Simulated => (Box::new(SimulatedDrive::new(home, dt)), home),
+        rt_config::DriveKind::Simulated => (Box::new(SimulatedDrive::for_cell(cell, home, dt)), home),
     };
     let mut c = Cycle::new(cell, drive, home, law_servoes)?;
     ends.view.write(CycleView::idle(home));

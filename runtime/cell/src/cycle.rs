@@ -17,6 +17,8 @@
 //! | Hold, Servo, Jog | Stop | QuickStop, ramping to zero; then Disabled |
 //! | any | a bus or drive fault | QuickStop while braking, then Fault |
 //! | Fault | Reset | Disabled (the drives are not enabled again) |
+//! | Hold, Servo, Jog | the enable input (`control.enable_input`) goes off | QuickStop, ramping to zero; then Disabled |
+//! | Disabled | Enable while the enable input is off | refused (`EnableInputOff`) |
 //!
 //! Every ramp is the limiter's: within each joint's velocity, acceleration and position
 //! limits. A refused command changes nothing and says why.
@@ -82,6 +84,12 @@ pub struct Cycle {
     lost: spells::Spell,
     lost_before: u64,
     recovering: bool,
+    /// The enable input (`control.enable_input`): its signal and name.
+    enable_input: Option<(usize, String)>,
+    /// The enable input was on at the last cycle (on when there is none).
+    input_on: bool,
+    /// The brake-release output (`control.brake_release_output`).
+    brake_release: Option<usize>,
     state: RobotState,
     cycles: u64,
 }
@@ -98,6 +106,27 @@ impl Cycle {
         let chain = cell.robot.chain()?;
         let limits = *chain.limits();
         let limiter = Limiter::new(limits, cell.bus.cycle_us as f64 * 1e-6)?;
+        let signal = |key: &str, name: &Option<String>, expected: &str| {
+            name.as_ref()
+                .map(|n| {
+                    drive.signal_index(n).ok_or_else(|| {
+                        crate::CellError::Config(rt_config::ConfigError::Invalid {
+                            file: "cell".into(),
+                            key: key.into(),
+                            value: format!("{n:?}"),
+                            expected: expected.into(),
+                        })
+                    })
+                })
+                .transpose()
+        };
+        let input = signal("control.enable_input", &cell.control.enable_input, "an input the bus's I/O reports")?;
+        let enable_input = input.zip(cell.control.enable_input.clone());
+        let brake_release = signal(
+            "control.brake_release_output",
+            &cell.control.brake_release_output,
+            "an output the bus's I/O reports",
+        )?;
         Ok(Self {
             drive,
             limiter,
@@ -120,6 +149,9 @@ impl Cycle {
             lost: spells::Spell::new("bus cycles lost", spells::SETTLE_NS),
             lost_before: 0,
             recovering: false,
+            enable_input,
+            input_on: true,
+            brake_release,
             state: RobotState::disabled(q.into()),
             cycles: 0,
         })
@@ -212,6 +244,13 @@ impl Cycle {
             }
             _ if faulted && matches!(kind, Enable | Start | Jog) => {
                 done(Some(Refusal::FaultActive), format_args!("a fault is active: reset it first"))
+            }
+            Enable if !self.input_on => {
+                let name = self.enable_input.as_ref().map_or("", |(_, n)| n.as_str());
+                done(
+                    Some(Refusal::EnableInputOff),
+                    format_args!("input {name:?} is off: close the cell's enable chain first"),
+                )
             }
             Enable if self.mode == Mode::QuickStop => {
                 done(Some(Refusal::WrongMode), format_args!("stopping: enable again once at rest"))
@@ -362,6 +401,7 @@ impl Cycle {
             tracing::info!("jog not renewed within {} ms: ramping to zero", JOG_VALID_NS / 1_000_000);
             self.jog = None;
         }
+        self.watch_enable_input();
         let moving_allowed = self.ready && self.fault.is_none() && !self.disable_at_rest;
         let target = match (self.servo, self.jog) {
             (true, _) if moving_allowed && fresh && out.servoing => out.velocity,
@@ -378,6 +418,10 @@ impl Cycle {
         let d = self.drive.cycle(&self.qd, self.enable);
         self.q = d.q;
         self.ready = d.ready;
+        if let Some(b) = self.brake_release {
+            // Released only while the drives hold the arm.
+            self.drive.set_signal(b, self.enable && d.ready);
+        }
         let lost_now = self.drive.lost_cycles();
         let t = if lost_now > self.lost_before { self.lost.event(now_ns) } else { self.lost.settle(now_ns) };
         self.lost.log(t, format_args!("working counter wrong ({lost_now} cycles since start)"));
@@ -415,6 +459,32 @@ impl Cycle {
         self.cycles += 1;
     }
 
+    /// The enable input going off stops the arm like a Stop: ramp to zero within the limits,
+    /// then disabled; back on, the drives stay disabled until an operator enables them.
+    fn watch_enable_input(&mut self) {
+        let Some((i, name)) = &self.enable_input else { return };
+        let on = self.drive.signal(*i);
+        if on == self.input_on {
+            return;
+        }
+        self.input_on = on;
+        if on {
+            tracing::info!("input {name:?} on again: the drives stay disabled until an operator enables them");
+            return;
+        }
+        if self.enable && !self.disable_at_rest {
+            tracing::error!("input {name:?} off: quick stop, ramping to zero within the limits, then disabled");
+            self.servo = false;
+            self.jog = None;
+            self.disable_at_rest = true;
+            if self.mode != Mode::Disabled {
+                self.mode = Mode::QuickStop;
+            }
+        } else {
+            tracing::warn!("input {name:?} off: the drives may not be enabled");
+        }
+    }
+
     /// The joint velocity of a jog: joint velocities as they are, a camera twist through the
     /// arm's Jacobian (damped near singularities).
     fn jog_velocity(&self, j: &Jog) -> Joints {
@@ -444,7 +514,10 @@ impl Cycle {
         s.feature_frame_sequence = servo.frame_sequence;
         s.feature_age_ns = if servo.capture_ns > 0 { now_ns.saturating_sub(servo.capture_ns) } else { 0 };
         let (fault_bits, fault_slave) = self.fault.unwrap_or((0, 0));
-        s.faults = out.faults | fault_bits | if fresh { 0 } else { faults::STALE_FEATURES };
+        s.faults = out.faults
+            | fault_bits
+            | if fresh { 0 } else { faults::STALE_FEATURES }
+            | if self.input_on { 0 } else { faults::ENABLE_INPUT_OFF };
         s.fault_slave = fault_slave;
         (s.drive_states, s.drive_error_codes) = self.drive.drive_states();
         if self.cycles.is_multiple_of(1000) {
@@ -780,5 +853,83 @@ mod tests {
         t.run(&mut c, 100, 0.5);
         assert_eq!(c.mode(), Mode::Disabled, "after a reset the drives stay disabled");
         assert_eq!(c.qd()[0], 0.0);
+    }
+
+    /// A drive with the chain's enable input and brake-release output, the input switched by
+    /// the test.
+    struct Switched {
+        inner: SimulatedDrive,
+        input: std::sync::Arc<std::sync::atomic::AtomicBool>,
+        brake: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    }
+
+    impl Drive for Switched {
+        fn cycle(&mut self, qd: &Joints, enable: bool) -> DriveCycle {
+            self.inner.cycle(qd, enable)
+        }
+        fn signal_index(&self, name: &str) -> Option<usize> {
+            ["enable", "brake"].iter().position(|n| *n == name)
+        }
+        fn signal(&self, i: usize) -> bool {
+            [&self.input, &self.brake][i].load(std::sync::atomic::Ordering::Relaxed)
+        }
+        fn set_signal(&mut self, i: usize, on: bool) {
+            if i == 1 {
+                self.brake.store(on, std::sync::atomic::Ordering::Relaxed);
+            }
+        }
+    }
+
+    #[test]
+    fn the_enable_input_gates_enabling_stops_the_arm_when_it_drops_and_the_brake_follows_the_drives() {
+        use std::sync::{Arc, atomic::AtomicBool, atomic::Ordering::Relaxed};
+        let mut cell = cell(StartMode::Disabled);
+        cell.control.enable_input = Some("enable".into());
+        cell.control.brake_release_output = Some("brake".into());
+        let q = home(&cell);
+        let missing = Cycle::new(&cell, Box::new(SimulatedDrive::new(q, 1e-3)), q, true).err().unwrap().to_string();
+        assert!(missing.contains("control.enable_input") && missing.contains("\"enable\""), "{missing}");
+        let (input, brake) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+        let drive = Switched { inner: SimulatedDrive::new(q, 1e-3), input: input.clone(), brake: brake.clone() };
+        let mut c = Cycle::new(&cell, Box::new(drive), q, true).unwrap();
+        let mut t = Clock(0);
+        t.run(&mut c, 2, 0.5);
+        let r = t.send(&mut c, CommandKind::Enable);
+        assert_eq!(r.refusal(), Some(Refusal::EnableInputOff));
+        assert!(r.reason().contains("input \"enable\" is off"), "{}", r.reason());
+        assert!(c.state().faults & faults::ENABLE_INPUT_OFF != 0);
+        // Closed: enable, hold with the brake released, servo.
+        input.store(true, Relaxed);
+        t.run(&mut c, 1, 0.5);
+        assert!(t.send(&mut c, CommandKind::Enable).accepted());
+        t.run(&mut c, 2, 0.5);
+        assert_eq!(c.mode(), Mode::Hold);
+        assert!(brake.load(Relaxed), "the brake is released while the drives hold");
+        assert!(t.send(&mut c, CommandKind::Start).accepted());
+        t.run(&mut c, 1000, 0.5);
+        assert_eq!((c.mode(), c.qd()[0]), (Mode::Servo, 0.5));
+        // Opened mid-motion: a quick stop within the acceleration limit, then disabled.
+        input.store(false, Relaxed);
+        let a = rt_config::demo().robot.chain().unwrap().limits()[0].acceleration;
+        let mut last = c.qd()[0];
+        t.run(&mut c, 1, 0.5);
+        assert_eq!(c.mode(), Mode::QuickStop);
+        while c.qd()[0] != 0.0 {
+            assert!(last - c.qd()[0] <= a * 1e-3 + 1e-12 && c.qd()[0] <= last, "{last} -> {}", c.qd()[0]);
+            last = c.qd()[0];
+            t.run(&mut c, 1, 0.5);
+        }
+        t.run(&mut c, 2, 0.5);
+        assert_eq!(c.mode(), Mode::Disabled);
+        assert!(!brake.load(Relaxed), "the brake is applied once the drives are disabled");
+        // Closed again: still disabled and still, until an operator enables.
+        input.store(true, Relaxed);
+        let q1 = c.q();
+        t.run(&mut c, 200, 0.5);
+        assert_eq!((c.mode(), c.q()), (Mode::Disabled, q1));
+        assert_eq!(c.state().faults & faults::ENABLE_INPUT_OFF, 0);
+        assert!(t.send(&mut c, CommandKind::Enable).accepted());
+        t.run(&mut c, 2, 0.5);
+        assert_eq!(c.mode(), Mode::Hold);
     }
 }

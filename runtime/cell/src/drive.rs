@@ -43,6 +43,17 @@ pub trait Drive {
     fn drive_states(&self) -> ([u16; 6], [u16; 6]) {
         ([0; 6], [0; 6])
     }
+    /// The index of the I/O signal the cell file names `name`, when the drive has it (looked
+    /// up once, at start; [`Drive::signal`] and [`Drive::set_signal`] take the index).
+    fn signal_index(&self, _name: &str) -> Option<usize> {
+        None
+    }
+    /// Signal `i` as the last cycle read it (an output: as last set).
+    fn signal(&self, _i: usize) -> bool {
+        false
+    }
+    /// Sets output signal `i`, sent with the next cycle (an input is left alone).
+    fn set_signal(&mut self, _i: usize, _on: bool) {}
 }
 
 /// The bus's figures for the robot state.
@@ -56,17 +67,34 @@ pub struct BusFigures {
     pub roundtrip_p99_ns: u64,
 }
 
-/// An ideal arm: positions integrate the commanded velocity.
+/// An ideal arm: positions integrate the commanded velocity. The chain's named I/O signals
+/// exist here too: inputs read on (an enable chain closed), outputs keep what they were set to.
 #[derive(Clone, Debug)]
 pub struct SimulatedDrive {
     q: Joints,
     dt: f64,
+    /// (name, whether an output, state).
+    signals: Vec<(String, bool, bool)>,
 }
 
 impl SimulatedDrive {
-    /// Starts at `q`, cycles of `dt` seconds.
+    /// Starts at `q`, cycles of `dt` seconds, without I/O.
     pub fn new(q: Joints, dt: f64) -> Self {
-        Self { q, dt }
+        Self { q, dt, signals: Vec::new() }
+    }
+
+    /// Starts at `q`, cycles of `dt` seconds, with the signals `cell`'s chain names.
+    pub fn for_cell(cell: &CellConfig, q: Joints, dt: f64) -> Self {
+        let signals = cell
+            .bus
+            .slaves
+            .iter()
+            .flat_map(|s| {
+                let inputs = s.inputs.keys().map(|n| (n.clone(), false, true));
+                inputs.chain(s.outputs.keys().map(|n| (n.clone(), true, false)))
+            })
+            .collect();
+        Self { q, dt, signals }
     }
 }
 
@@ -77,6 +105,20 @@ impl Drive for SimulatedDrive {
             self.q += qd * self.dt;
         }
         DriveCycle { q: self.q, ready: enable, fault: None }
+    }
+
+    fn signal_index(&self, name: &str) -> Option<usize> {
+        self.signals.iter().position(|s| s.0 == name)
+    }
+
+    fn signal(&self, i: usize) -> bool {
+        self.signals[i].2
+    }
+
+    fn set_signal(&mut self, i: usize, on: bool) {
+        if self.signals[i].1 {
+            self.signals[i].2 = on;
+        }
     }
 }
 
@@ -145,5 +187,17 @@ impl Drive for EthercatDrive {
 
     fn drive_states(&self) -> ([u16; 6], [u16; 6]) {
         (self.drives.states().map(|s| s.code()), self.drives.error_codes())
+    }
+
+    fn signal_index(&self, name: &str) -> Option<usize> {
+        self.drives.signal_index(name)
+    }
+
+    fn signal(&self, i: usize) -> bool {
+        self.drives.signal(i)
+    }
+
+    fn set_signal(&mut self, i: usize, on: bool) {
+        self.drives.set_signal(i, on);
     }
 }

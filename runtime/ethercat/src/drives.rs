@@ -365,8 +365,10 @@ impl Drives {
         if wkc_ok {
             self.bad_wkc = 0;
             self.read_inputs();
+            // Only while enabling: a drive still in Operation enabled in the cycles after a
+            // disable is on its way out, and its leaving is no fault.
             for i in 0..AXES {
-                self.enabled_once[i] |= self.state[i] == State::OperationEnabled;
+                self.enabled_once[i] |= self.enable && self.state[i] == State::OperationEnabled;
             }
         } else {
             self.bad_wkc += 1;
