@@ -17,6 +17,8 @@ const CYCLE_NS: u32 = 1_000_000;
 const PRODUCT: u32 = 0x0040_2001;
 /// The sample ESI file of the mock's devices.
 const ESI: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../runtime/esi/tests/data/ravs-mock.xml");
+/// Another vendor's drive, from its ESI file only: the mock takes its identity and defaults.
+const ACME_ESI: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../runtime/esi/tests/data/acme-servo.xml");
 
 /// A mock bus for one test, taken down when dropped.
 struct MockBus {
@@ -814,4 +816,41 @@ fn the_cycle_needs_the_chains_enable_input_stops_when_it_opens_and_releases_the_
     assert_eq!(moved_on, None, "left Disabled by itself: {:?} {:?}", c.mode(), c.state());
     assert!(send(&mut c, OperatorCommand::new(CommandKind::Enable, 0)).accepted());
     run(&mut c, 500, &|c| c.mode() == Mode::Hold).expect("enabled again");
+}
+
+#[test]
+fn a_drive_the_mock_takes_from_an_esi_file_comes_up_with_that_files_identity_and_defaults() {
+    use cia402::mapping::{Entry, Layout, Mapping, Pdo};
+    use cia402::objects::*;
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut extra = format!("[bus.models.acme]\nesi = \"{ACME_ESI}\"\nesi_device = \"ACME-SERVO-7\"\n");
+    for j in 1..=6 {
+        extra += &format!("[[bus.slaves]]\njoint = {j}\nmodel = \"acme\"\n");
+    }
+    let plan = ChainPlan::from_cell(&cell_with(&extra, rt_config::BusMode::Csp)).unwrap();
+    let six = ["ACME-SERVO-7"; 6].join(",");
+    let (bus, mut d) = enabled_chain("acme", &["--esi", ACME_ESI, "--slaves", &six], plan, 20);
+    let pdo = |index, list: &[u16]| Pdo { index, entries: list.iter().map(|o| Entry::known(*o).unwrap()).collect() };
+    let want = Layout::new(
+        &Mapping {
+            rx: vec![pdo(0x1600, &[CONTROLWORD, TARGET_POSITION]), pdo(0x1601, &[TARGET_VELOCITY, MODES_OF_OPERATION])],
+            tx: vec![pdo(
+                0x1A00,
+                &[STATUSWORD, POSITION_ACTUAL, VELOCITY_ACTUAL, FOLLOWING_ERROR, ERROR_CODE, MODES_DISPLAY],
+            )],
+        },
+        cia402::mode::CSP,
+    )
+    .unwrap();
+    for p in 1..=6 {
+        let s = d.master().slave(p);
+        assert_eq!((s.vendor, s.product, s.revision), (0x00AC_E000, 0x107, 0x0001_0002), "slave {p}");
+        assert_eq!(s.name, "ACME Servo 7 (CiA402)");
+        assert_eq!(d.master().layout(p), Some(&want), "slave {p}");
+    }
+    assert_eq!(follows_a_sine(&mut d, 1000), 0, "the cycle allocated");
+    // The error code comes in the process data: a fault names it without a mailbox read.
+    bus.inject("fault 2 0x2310");
+    let fault = (0..50).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("the drive fault is seen");
+    assert!(matches!(fault, Fault::Drive { slave: 2, code: 0x2310, .. }), "{fault}");
 }

@@ -227,7 +227,9 @@ mod tests {
     fn line(n: usize) -> Chain {
         let id = Identity { vendor: 1, product: 2, revision: 3, serial: 0 };
         Chain::new(
-            (0..n).map(|i| Esc::new(crate::profile::Profile::Ravs, id, Drive::new(0, 0.002, 1000), i as u64)).collect(),
+            (0..n)
+                .map(|i| Esc::new(&crate::profile::Profile::Ravs.into(), id, Drive::new(0, 0.002, 1000), i as u64))
+                .collect(),
         )
     }
 

@@ -5,7 +5,7 @@
 //! SDO abort code a real drive would send.
 
 use crate::drive::Drive;
-use crate::profile::Profile;
+use crate::profile::{Profile, Spec};
 use crate::sii::Identity;
 use cia402::RxPdo;
 use cia402::objects::*;
@@ -50,6 +50,8 @@ impl List {
 pub struct Dictionary {
     identity: Identity,
     profile: Profile,
+    /// Whether its mapping and assignment may be written.
+    configurable: bool,
     rx_pdos: Vec<List>,
     tx_pdos: Vec<List>,
     rx_assign: List,
@@ -88,11 +90,11 @@ fn object_bits(index: u16, sub: u8) -> u8 {
 }
 
 impl Dictionary {
-    /// The dictionary of a drive with this identity and profile, as shipped.
-    pub fn new(identity: Identity, profile: Profile) -> Self {
-        let (rx, tx) = profile.pdos();
+    /// The dictionary of a drive with this identity and spec, as shipped.
+    pub fn new(identity: Identity, spec: &Spec) -> Self {
+        let (rx, tx) = &spec.pdos;
         let lists = |l: &[(u16, Vec<u32>)]| l.iter().map(|(i, e)| List::new(*i, e)).collect::<Vec<_>>();
-        let first = |l: &[(u16, Vec<u32>)]| l.first().map(|p| vec![p.0 as u32]).unwrap_or_default();
+        let assign = |l: &[u16]| l.iter().map(|&i| i as u32).collect::<Vec<_>>();
         let params = vec![
             ((CONTROLWORD, 0), 0),
             ((MODES_OF_OPERATION, 0), 0),
@@ -108,11 +110,12 @@ impl Dictionary {
         ];
         Self {
             identity,
-            profile,
-            rx_assign: List::new(SM2_ASSIGN, &first(&rx)),
-            tx_assign: List::new(SM3_ASSIGN, &first(&tx)),
-            rx_pdos: lists(&rx),
-            tx_pdos: lists(&tx),
+            profile: spec.profile,
+            configurable: spec.configurable,
+            rx_assign: List::new(SM2_ASSIGN, &assign(&spec.assigned.0)),
+            tx_assign: List::new(SM3_ASSIGN, &assign(&spec.assigned.1)),
+            rx_pdos: lists(rx),
+            tx_pdos: lists(tx),
             params,
         }
     }
@@ -263,7 +266,7 @@ impl Dictionary {
             Profile::Fixed => true,
             // ravs's drive: its assignment may change, its mapping is fixed.
             Profile::Ravs => !is_assign,
-            _ => !profile.configurable(),
+            _ => !self.configurable,
         };
         if fixed {
             // Rewriting what it holds is accepted (masters often do), anything else refused.
@@ -456,7 +459,7 @@ mod tests {
 
     fn dict(profile: Profile) -> (Dictionary, Drive) {
         (
-            Dictionary::new(Identity { vendor: 1, product: 2, revision: 3, serial: 4 }, profile),
+            Dictionary::new(Identity { vendor: 1, product: 2, revision: 3, serial: 4 }, &Spec::from(profile)),
             Drive::new(0, 0.002, 100_000),
         )
     }

@@ -6,7 +6,7 @@
 use crate::coe::Dictionary;
 use crate::drive::Drive;
 use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
-use crate::profile::Profile;
+use crate::profile::{Profile, Spec};
 use crate::sii::{self, Identity};
 
 /// Registers, AL states and AL status codes: the vocabulary the master reads them with.
@@ -46,15 +46,16 @@ pub struct Esc {
 impl Esc {
     /// A slave of `profile` as it comes out of power-on: INIT, no station address; `drive` is
     /// the axis behind a drive profile (unused by the others).
-    pub fn new(profile: Profile, identity: Identity, drive: Drive, clock_skew_ns: u64) -> Self {
+    pub fn new(spec: &Spec, identity: Identity, drive: Drive, clock_skew_ns: u64) -> Self {
+        let profile = spec.profile;
         let app = match profile {
-            p if p.is_drive() => App::Drive(Box::new((drive, Dictionary::new(identity, p)))),
+            p if p.is_drive() => App::Drive(Box::new((drive, Dictionary::new(identity, spec)))),
             Profile::Dio8 => App::Io { outputs: 0, inputs: 0 },
             _ => App::Coupler,
         };
         let mut esc = Self {
             mem: vec![0u8; 0x10000].into_boxed_slice(),
-            sii: sii::image(&identity, profile),
+            sii: sii::image(&identity, spec),
             profile,
             app,
             last_response: Vec::new(),

@@ -20,7 +20,7 @@ use chain::Chain;
 use drive::Drive;
 use esc::Esc;
 use faults::Command;
-use profile::Profile;
+use profile::Spec;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sii::Identity;
@@ -39,7 +39,7 @@ pub struct MockConfig {
     /// Interface to answer on.
     pub interface: String,
     /// The slaves, in wiring order.
-    pub slaves: Vec<Profile>,
+    pub slaves: Vec<Spec>,
     /// A slave (from 1) that reports a wrong product code.
     pub wrong_identity: Option<usize>,
     /// Initial position of each drive, counts, in the order of the drives (missing ones start
@@ -102,13 +102,13 @@ pub struct Counters {
 
 /// Slave `i` (from 0) of the chain as it powers on, its drive (if any) at `position`.
 fn slave_at(cfg: &MockConfig, i: usize, position: i32) -> Esc {
-    let profile = cfg.slaves[i];
-    let mut id: Identity = profile.identity();
+    let spec = &cfg.slaves[i];
+    let mut id: Identity = spec.identity;
     id.serial = i as u32 + 1;
     if cfg.wrong_identity == Some(i + 1) {
         id.product = id.product.wrapping_add(1);
     }
-    Esc::new(profile, id, Drive::new(position, cfg.lag_s, cfg.following_window), 1_000_000 * (i as u64 + 1))
+    Esc::new(spec, id, Drive::new(position, cfg.lag_s, cfg.following_window), 1_000_000 * (i as u64 + 1))
 }
 
 /// Builds the chain `cfg` describes: the n-th drive starts at `cfg.positions[n]`.
@@ -118,7 +118,7 @@ pub fn chain(cfg: &MockConfig) -> Chain {
         (0..cfg.slaves.len())
             .map(|i| {
                 let position = cfg.positions.get(drives).copied().unwrap_or(0);
-                drives += cfg.slaves[i].is_drive() as usize;
+                drives += cfg.slaves[i].profile.is_drive() as usize;
                 slave_at(cfg, i, position)
             })
             .collect(),
@@ -236,12 +236,12 @@ fn apply(cfg: &MockConfig, chain: &mut Chain, command: &Command, injected: &mut 
         }
         Command::DriveFault(s, code) => match chain.slaves[s - 1].drive_mut() {
             Some(d) => d.fault(code),
-            None => return format!("error: slave {s} is a {}, not a drive", cfg.slaves[s - 1].name()),
+            None => return format!("error: slave {s} is a {}, not a drive", cfg.slaves[s - 1].label),
         },
         Command::SafeOp(s, code) => chain.slaves[s - 1].fall_back(esc::al::SAFEOP, code),
         Command::Input(s, bits) => match &mut chain.slaves[s - 1].app {
             esc::App::Io { inputs, .. } => *inputs = bits,
-            _ => return format!("error: slave {s} is a {}, not an I/O terminal", cfg.slaves[s - 1].name()),
+            _ => return format!("error: slave {s} is a {}, not an I/O terminal", cfg.slaves[s - 1].label),
         },
         Command::Stall(_) | Command::Status => {}
     }

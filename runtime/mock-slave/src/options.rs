@@ -2,7 +2,7 @@
 //! forwards them), with their checks.
 
 use crate::MockConfig;
-use crate::profile::{Profile, parse_chain};
+use crate::profile::{Spec, parse_chain};
 use std::path::PathBuf;
 
 /// How the mock's drives behave and what faults it injects.
@@ -10,9 +10,13 @@ use std::path::PathBuf;
 pub struct MockOptions {
     /// The slaves in wiring order: a number of ravs drives (`6`), or profiles by name
     /// (`coupler,dio8,drive-b,drive-b,drive,drive,drive,drive`): drive, drive-b, drive-fixed,
-    /// drive-minimal, coupler, dio8.
+    /// drive-minimal, coupler, dio8, or the type of a device of an `--esi` file.
     #[arg(long, default_value = "6")]
     pub slaves: String,
+    /// ESI files (ETG.2000) whose CiA 402 devices `--slaves` may name by their type: the mock
+    /// reports their identity, name and default PDOs.
+    #[arg(long)]
+    pub esi: Vec<PathBuf>,
     /// Initial positions, counts, comma-separated (one per drive, in their order; missing
     /// ones are 0).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
@@ -84,8 +88,13 @@ impl MockOptions {
     }
 
     /// The slaves `--slaves` names.
-    pub fn profiles(&self) -> Result<Vec<Profile>, String> {
-        parse_chain(&self.slaves).map_err(|e| format!("--slaves {}: {e}", self.slaves))
+    pub fn profiles(&self) -> Result<Vec<Spec>, String> {
+        let files = self
+            .esi
+            .iter()
+            .map(|p| esi::load(p).map_err(|e| format!("--esi {}: {e}", p.display())))
+            .collect::<Result<Vec<_>, _>>()?;
+        parse_chain(&self.slaves, &files).map_err(|e| format!("--slaves {}: {e}", self.slaves))
     }
 
     /// The configuration of a mock on `interface` with control socket `control` (the
@@ -123,6 +132,12 @@ impl MockOptions {
         if let Some(p) = self.priority {
             a.push(format!("--priority={p}"));
         }
+        // Absolute: the mock may start in another directory.
+        a.extend(
+            self.esi
+                .iter()
+                .map(|p| format!("--esi={}", std::path::absolute(p).unwrap_or_else(|_| p.clone()).display())),
+        );
         if !self.positions.is_empty() {
             a.push(format!("--positions={}", list(&self.positions.iter().map(|p| p.to_string()).collect::<Vec<_>>())));
         }

@@ -156,13 +156,115 @@ impl Profile {
     pub const SM_MAX: usize = 24;
 }
 
-/// The chain `--slaves` gives: a count of ravs drives (`6`) or profile names
-/// (`coupler,dio8,drive-b,drive-b`).
-pub fn parse_chain(spec: &str) -> Result<Vec<Profile>, String> {
-    if let Ok(n) = spec.trim().parse::<usize>() {
-        return Ok(vec![Profile::Ravs; n]);
+/// One slave as the mock runs it: the behaviour of a built-in [`Profile`] (its object
+/// dictionary, mailbox, what may be mapped) with the identity, name and shipped mapping it
+/// reports: the profile's own, or those of a device in an ESI file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spec {
+    /// The behaviour.
+    pub profile: Profile,
+    /// What `--slaves` called it: the profile's name or the ESI device's type.
+    pub label: String,
+    /// Vendor, product, revision (serial 0).
+    pub identity: Identity,
+    /// The name in its SII strings.
+    pub name: String,
+    /// Its mapping objects with their entries as shipped: RxPDOs, TxPDOs.
+    pub pdos: (Pdos, Pdos),
+    /// The mapping objects assigned to SM2 and SM3 as shipped.
+    pub assigned: (Vec<u16>, Vec<u16>),
+    /// Whether its PDO mapping and assignment can be written.
+    pub configurable: bool,
+}
+
+impl From<Profile> for Spec {
+    fn from(p: Profile) -> Self {
+        let (rx, tx) = p.pdos();
+        let first = |l: &Pdos| l.first().map(|p| vec![p.0]).unwrap_or_default();
+        Self {
+            profile: p,
+            label: p.name().into(),
+            identity: p.identity(),
+            name: p.device_name().into(),
+            assigned: (first(&rx), first(&tx)),
+            pdos: (rx, tx),
+            configurable: p.configurable(),
+        }
     }
-    spec.split(',').map(|s| Profile::parse(s.trim())).collect()
+}
+
+impl Spec {
+    /// A CiA 402 drive as device `d` of an ESI file of vendor `vendor` describes it: its
+    /// identity, name, PDOs (those with a SyncManager assigned), and configurable unless its
+    /// default PDOs are fixed or its CoE details deny PDO configuration. Refused when it has
+    /// no CoE, maps an object the mock's drives do not have, or does not fit a SyncManager.
+    pub fn from_esi(vendor: u32, d: &esi::Device) -> Result<Self, String> {
+        let what = format!("ESI device {} ({})", d.type_name, d.name);
+        if !d.protocols.iter().any(|p| p == "CoE") {
+            return Err(format!("{what}: no CoE mailbox, so not a CiA 402 drive the mock can be"));
+        }
+        let defaults = |l: &[esi::Pdo]| esi::Device::default_pdos(l).cloned().collect::<Vec<_>>();
+        let (rx, tx) = (defaults(&d.rx), defaults(&d.tx));
+        let fixed = rx.iter().chain(&tx).all(|p| p.fixed) || d.coe.as_ref().is_some_and(|c| !c.pdo_config);
+        let profile = if fixed { Profile::Fixed } else { Profile::DriveB };
+        let mut pdos: (Pdos, Pdos) = (Vec::new(), Vec::new());
+        for (list, out, is_rx) in [(&d.rx, &mut pdos.0, true), (&d.tx, &mut pdos.1, false)] {
+            let mut bits = 0usize;
+            for p in list {
+                let mut entries = Vec::new();
+                for e in &p.entries {
+                    if e.index != 0 && !profile.mappable(e.index, is_rx) {
+                        return Err(format!(
+                            "{what}: PDO {:#06x} maps {:#06x}:{:02x}, which the mock's drives cannot map there",
+                            p.index, e.index, e.sub
+                        ));
+                    }
+                    entries.push(((e.index as u32) << 16) | ((e.sub as u32) << 8) | e.bits as u32);
+                }
+                if p.sm.is_some() {
+                    bits += p.entries.iter().map(|e| e.bits as usize).sum::<usize>();
+                }
+                out.push((p.index, entries));
+            }
+            if bits > 8 * Profile::SM_MAX {
+                return Err(format!(
+                    "{what}: {bits} bits of default PDOs, a SyncManager here takes {}",
+                    8 * Profile::SM_MAX
+                ));
+            }
+        }
+        let indices = |l: &[esi::Pdo]| l.iter().map(|p| p.index).collect::<Vec<_>>();
+        Ok(Self {
+            profile,
+            label: d.type_name.clone(),
+            identity: Identity { vendor, product: d.product, revision: d.revision, serial: 0 },
+            name: d.name.clone(),
+            pdos,
+            assigned: (indices(&rx), indices(&tx)),
+            configurable: !fixed,
+        })
+    }
+}
+
+/// The chain `--slaves` gives: a count of ravs drives (`6`) or names (`coupler,dio8,drive-b`),
+/// each a built-in profile or the type of a device in one of the ESI files `esi`.
+pub fn parse_chain(spec: &str, esi: &[esi::EsiFile]) -> Result<Vec<Spec>, String> {
+    if let Ok(n) = spec.trim().parse::<usize>() {
+        return Ok(vec![Spec::from(Profile::Ravs); n]);
+    }
+    spec.split(',')
+        .map(|s| {
+            let s = s.trim();
+            let device = esi.iter().find_map(|f| f.devices.iter().find(|d| d.type_name == s).map(|d| (f.vendor, d)));
+            match device {
+                Some((vendor, d)) => Spec::from_esi(vendor, d),
+                None => Profile::parse(s).map(Spec::from).map_err(|e| {
+                    let types: Vec<_> = esi.iter().flat_map(|f| &f.devices).map(|d| d.type_name.as_str()).collect();
+                    if types.is_empty() { e } else { format!("{e}, or of the ESI devices {}", types.join(", ")) }
+                }),
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -171,12 +273,11 @@ mod tests {
 
     #[test]
     fn chains_are_read_from_counts_or_names() {
-        assert_eq!(parse_chain("3").unwrap(), vec![Profile::Ravs; 3]);
-        assert_eq!(
-            parse_chain("coupler, dio8,drive-b").unwrap(),
-            vec![Profile::Coupler, Profile::Dio8, Profile::DriveB]
-        );
-        assert!(parse_chain("coupler,servo").unwrap_err().contains("unknown slave profile \"servo\""));
+        let profiles =
+            |spec: &str| parse_chain(spec, &[]).map(|l| l.into_iter().map(|s| s.profile).collect::<Vec<_>>());
+        assert_eq!(profiles("3").unwrap(), vec![Profile::Ravs; 3]);
+        assert_eq!(profiles("coupler, dio8,drive-b").unwrap(), vec![Profile::Coupler, Profile::Dio8, Profile::DriveB]);
+        assert!(parse_chain("coupler,servo", &[]).unwrap_err().contains("unknown slave profile \"servo\""));
         for p in Profile::ALL {
             assert_eq!(Profile::parse(p.name()), Ok(p));
             let (rx, tx) = p.pdos();
@@ -184,5 +285,31 @@ mod tests {
             assert!(bits(&rx) <= 8 * Profile::SM_MAX && bits(&tx) <= 8 * Profile::SM_MAX);
         }
         assert!(!Profile::Minimal.mappable(FOLLOWING_ERROR, false) && Profile::DriveB.mappable(FOLLOWING_ERROR, false));
+    }
+
+    #[test]
+    fn esi_devices_become_drives_with_their_identity_and_defaults_or_are_refused_saying_why() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../esi/tests/data/");
+        let ours = esi::load(std::path::Path::new(&format!("{dir}ravs-mock.xml"))).unwrap();
+        let acme = esi::load(std::path::Path::new(&format!("{dir}acme-servo.xml"))).unwrap();
+        let files = [ours.clone(), acme.clone()];
+        let chain = parse_chain("ACME-SERVO-7,RAVS-DRIVE-FIXED,coupler", &files).unwrap();
+        let a = &chain[0];
+        assert_eq!((a.profile, a.configurable, a.label.as_str()), (Profile::DriveB, true, "ACME-SERVO-7"));
+        assert_eq!((a.identity.vendor, a.identity.product, a.identity.revision), (0x00AC_E000, 0x107, 0x0001_0002));
+        assert_eq!(a.assigned, (vec![0x1600, 0x1601], vec![0x1A00]));
+        assert_eq!(a.pdos.1.len(), 2, "the unassigned TxPDO is there to be mapped");
+        assert_eq!((chain[1].profile, chain[1].configurable), (Profile::Fixed, false));
+        assert_eq!(chain[2], Spec::from(Profile::Coupler));
+        let e = parse_chain("ACME-SERVO-9", &files).unwrap_err();
+        assert!(e.contains("ACME-SERVO-7") && e.contains("RAVS-DRIVE-B"), "{e}");
+        // No mailbox: not a drive.
+        let dio = ours.devices.iter().find(|d| d.protocols.is_empty()).unwrap();
+        assert!(Spec::from_esi(ours.vendor, dio).unwrap_err().contains("no CoE mailbox"));
+        // An object the mock's drives have not got.
+        let mut odd = acme.devices[0].clone();
+        odd.tx[0].entries[3].index = 0x2001;
+        let e = Spec::from_esi(acme.vendor, &odd).unwrap_err();
+        assert!(e.contains("ACME-SERVO-7") && e.contains("0x2001:00"), "{e}");
     }
 }

@@ -2,7 +2,7 @@
 //! mailbox layout, then the categories: strings, general, FMMU, SyncManager, PDOs).
 
 use crate::layout::{MBX_IN, MBX_LEN, MBX_OUT, PD_IN, PD_OUT};
-pub use crate::profile::{Identity, Profile};
+pub use crate::profile::{Identity, Profile, Spec};
 
 /// Category types (ETG.1000.6 table 19).
 mod category {
@@ -19,14 +19,14 @@ mod category {
 const MBX_PROTO_COE: u16 = 0x0004;
 /// CoE details in the general category: SDO and PDO assignment (no SDO information and no
 /// complete access, as the mock implements), PDO configuration where the profile allows it.
-fn coe_details(profile: Profile) -> u8 {
-    0x01 | 0x04 | if profile.configurable() { 0x08 } else { 0 }
+fn coe_details(configurable: bool) -> u8 {
+    0x01 | 0x04 | if configurable { 0x08 } else { 0 }
 }
 
 /// The EEPROM content of one slave, as bytes (little-endian words).
-pub fn image(id: &Identity, profile: Profile) -> Vec<u8> {
-    let name = profile.device_name();
-    let mailbox = profile.is_drive();
+pub fn image(id: &Identity, spec: &Spec) -> Vec<u8> {
+    let name = spec.name.as_str();
+    let mailbox = spec.profile.is_drive();
     let mut w = [0u16; 0x40];
     w[0x00] = 0x0C80; // PDI control: no PDI (the mock's application sits behind the registers)
     w[0x08] = id.vendor as u16;
@@ -54,19 +54,25 @@ pub fn image(id: &Identity, profile: Profile) -> Vec<u8> {
 
     let mut general = [0u8; 32];
     general[3] = 1; // name: string 1
-    general[5] = if mailbox { coe_details(profile) } else { 0 };
+    general[5] = if mailbox { coe_details(spec.configurable) } else { 0 };
     push_category(&mut bytes, category::GENERAL, &general);
 
-    let (rx, tx) = profile.pdos();
-    let bytes_of =
-        |pdo: Option<&(u16, Vec<u32>)>| pdo.map_or(0, |p| p.1.iter().map(|e| e & 0xFF).sum::<u32>().div_ceil(8)) as u16;
+    let (rx, tx) = &spec.pdos;
+    // The SyncManager's length: the PDOs assigned as shipped.
+    let bytes_of = |pdos: &[(u16, Vec<u32>)], assigned: &[u16]| {
+        let bits: u32 = pdos.iter().filter(|p| assigned.contains(&p.0)).flat_map(|p| &p.1).map(|e| e & 0xFF).sum();
+        bits.div_ceil(8) as u16
+    };
     // (start, length, control, enable) per SyncManager: the mailboxes first where there are any.
     let mut sms: Vec<(u16, u16, u8, u8)> = Vec::new();
     if mailbox {
         sms.extend([(MBX_OUT, MBX_LEN, 0x26, 1), (MBX_IN, MBX_LEN, 0x22, 1)]);
     }
     if !rx.is_empty() || !tx.is_empty() {
-        sms.extend([(PD_OUT, bytes_of(rx.first()), 0x64, 1), (PD_IN, bytes_of(tx.first()), 0x20, 1)]);
+        sms.extend([
+            (PD_OUT, bytes_of(rx, &spec.assigned.0), 0x64, 1),
+            (PD_IN, bytes_of(tx, &spec.assigned.1), 0x20, 1),
+        ]);
     }
     if !sms.is_empty() {
         // FMMU 0 outputs, 1 inputs, 2 mailbox state, 3 unused.
@@ -139,7 +145,7 @@ mod tests {
     #[test]
     fn categories_are_where_a_master_looks() {
         let id = Identity { vendor: 0x0A55, product: 0x0040_2001, revision: 7, serial: 42 };
-        let b = image(&id, Profile::Ravs);
+        let b = image(&id, &Spec::from(Profile::Ravs));
         assert_eq!(u32::from_le_bytes(b[0x10..0x14].try_into().unwrap()), 0x0A55);
         assert_eq!(u32::from_le_bytes(b[0x14..0x18].try_into().unwrap()), 0x0040_2001);
         let s = find(&b, 10).unwrap();
@@ -153,10 +159,10 @@ mod tests {
         assert_eq!(u16::from_le_bytes([b[sm + 2 + 16], b[sm + 3 + 16]]), PD_OUT);
         assert!(find(&b, 50).is_some() && find(&b, 51).is_some());
         assert!(find(&b, 0x1234).is_none());
-        let coupler = image(&id, Profile::Coupler);
+        let coupler = image(&id, &Spec::from(Profile::Coupler));
         assert_eq!(&coupler[0x30..0x3A], &[0; 10], "no mailbox");
         assert!(find(&coupler, 41).is_none() && find(&coupler, 50).is_none());
-        let io = image(&id, Profile::Dio8);
+        let io = image(&id, &Spec::from(Profile::Dio8));
         let sm = find(&io, 41).unwrap();
         assert_eq!(u16::from_le_bytes([io[sm], io[sm + 1]]), 8, "two SMs: outputs and inputs");
         assert_eq!(io[find(&io, 51).unwrap() + 2 + 3], 0, "its RxPDO goes to SM0");
