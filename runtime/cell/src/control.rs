@@ -33,8 +33,8 @@ const LAW_QUEUE: usize = 16;
 const FEATURE_WAIT: Duration = Duration::from_millis(100);
 
 /// The servo thread: waits for each feature set, runs `law` on it with the newest view of the
-/// cycle (joints, engagement), and hands the command to the cycle, until `stop`. Its own iceoryx2 node (ports stay on the
-/// thread that made them).
+/// cycle (joints, engagement), and hands the command to the cycle, until `stop`. Its own
+/// iceoryx2 node (ports stay on the thread that made them).
 fn servo(
     cell: &CellConfig,
     law: &mut dyn Law,

@@ -86,11 +86,6 @@ impl Secondary {
         self
     }
 
-    /// Whether there is no task.
-    pub fn is_empty(&self) -> bool {
-        self.tasks.is_empty()
-    }
-
     /// The tasks' names.
     pub fn names(&self) -> impl Iterator<Item = &str> {
         self.tasks.iter().map(|t| t.name())

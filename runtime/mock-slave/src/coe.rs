@@ -50,8 +50,6 @@ impl List {
 pub struct Dictionary {
     identity: Identity,
     profile: Profile,
-    /// Whether its mapping and assignment may be written.
-    configurable: bool,
     rx_pdos: Vec<List>,
     tx_pdos: Vec<List>,
     rx_assign: List,
@@ -111,7 +109,6 @@ impl Dictionary {
         Self {
             identity,
             profile: spec.profile,
-            configurable: spec.configurable,
             rx_assign: List::new(SM2_ASSIGN, &assign(&spec.assigned.0)),
             tx_assign: List::new(SM3_ASSIGN, &assign(&spec.assigned.1)),
             rx_pdos: lists(rx),
@@ -266,7 +263,7 @@ impl Dictionary {
             Profile::Fixed => true,
             // ravs's drive: its assignment may change, its mapping is fixed.
             Profile::Ravs => !is_assign,
-            _ => !self.configurable,
+            _ => !profile.configurable(),
         };
         if fixed {
             // Rewriting what it holds is accepted (masters often do), anything else refused.

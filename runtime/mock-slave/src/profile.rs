@@ -173,8 +173,6 @@ pub struct Spec {
     pub pdos: (Pdos, Pdos),
     /// The mapping objects assigned to SM2 and SM3 as shipped.
     pub assigned: (Vec<u16>, Vec<u16>),
-    /// Whether its PDO mapping and assignment can be written.
-    pub configurable: bool,
 }
 
 impl From<Profile> for Spec {
@@ -188,28 +186,27 @@ impl From<Profile> for Spec {
             name: p.device_name().into(),
             assigned: (first(&rx), first(&tx)),
             pdos: (rx, tx),
-            configurable: p.configurable(),
         }
     }
 }
 
 impl Spec {
     /// A CiA 402 drive as device `d` of an ESI file of vendor `vendor` describes it: its
-    /// identity, name, PDOs (those with a SyncManager assigned), and configurable unless its
-    /// default PDOs are fixed or its CoE details deny PDO configuration. Refused when it has
+    /// identity, name, PDOs (those with a SyncManager assigned), and configurable (as
+    /// [`Profile::DriveB`]) unless its default PDOs are fixed or its CoE details deny PDO
+    /// configuration (then as [`Profile::Fixed`]). Refused when it has
     /// no CoE, maps an object the mock's drives do not have, or does not fit a SyncManager.
     pub fn from_esi(vendor: u32, d: &esi::Device) -> Result<Self, String> {
         let what = format!("ESI device {} ({})", d.type_name, d.name);
         if !d.protocols.iter().any(|p| p == "CoE") {
             return Err(format!("{what}: no CoE mailbox, so not a CiA 402 drive the mock can be"));
         }
-        let defaults = |l: &[esi::Pdo]| esi::Device::default_pdos(l).cloned().collect::<Vec<_>>();
-        let (rx, tx) = (defaults(&d.rx), defaults(&d.tx));
-        let fixed = rx.iter().chain(&tx).all(|p| p.fixed) || d.coe.as_ref().is_some_and(|c| !c.pdo_config);
+        let defaults = esi::Device::default_pdos;
+        let fixed =
+            defaults(&d.rx).chain(defaults(&d.tx)).all(|p| p.fixed) || d.coe.as_ref().is_some_and(|c| !c.pdo_config);
         let profile = if fixed { Profile::Fixed } else { Profile::DriveB };
         let mut pdos: (Pdos, Pdos) = (Vec::new(), Vec::new());
         for (list, out, is_rx) in [(&d.rx, &mut pdos.0, true), (&d.tx, &mut pdos.1, false)] {
-            let mut bits = 0usize;
             for p in list {
                 let mut entries = Vec::new();
                 for e in &p.entries {
@@ -221,11 +218,9 @@ impl Spec {
                     }
                     entries.push(((e.index as u32) << 16) | ((e.sub as u32) << 8) | e.bits as u32);
                 }
-                if p.sm.is_some() {
-                    bits += p.entries.iter().map(|e| e.bits as usize).sum::<usize>();
-                }
                 out.push((p.index, entries));
             }
+            let bits: usize = defaults(list).flat_map(|p| &p.entries).map(|e| e.bits as usize).sum();
             if bits > 8 * Profile::SM_MAX {
                 return Err(format!(
                     "{what}: {bits} bits of default PDOs, a SyncManager here takes {}",
@@ -233,15 +228,14 @@ impl Spec {
                 ));
             }
         }
-        let indices = |l: &[esi::Pdo]| l.iter().map(|p| p.index).collect::<Vec<_>>();
+        let indices = |l: &[esi::Pdo]| defaults(l).map(|p| p.index).collect::<Vec<_>>();
         Ok(Self {
             profile,
             label: d.type_name.clone(),
             identity: Identity { vendor, product: d.product, revision: d.revision, serial: 0 },
             name: d.name.clone(),
             pdos,
-            assigned: (indices(&rx), indices(&tx)),
-            configurable: !fixed,
+            assigned: (indices(&d.rx), indices(&d.tx)),
         })
     }
 }
@@ -295,11 +289,11 @@ mod tests {
         let files = [ours.clone(), acme.clone()];
         let chain = parse_chain("ACME-SERVO-7,RAVS-DRIVE-FIXED,coupler", &files).unwrap();
         let a = &chain[0];
-        assert_eq!((a.profile, a.configurable, a.label.as_str()), (Profile::DriveB, true, "ACME-SERVO-7"));
+        assert_eq!((a.profile, a.profile.configurable(), a.label.as_str()), (Profile::DriveB, true, "ACME-SERVO-7"));
         assert_eq!((a.identity.vendor, a.identity.product, a.identity.revision), (0x00AC_E000, 0x107, 0x0001_0002));
         assert_eq!(a.assigned, (vec![0x1600, 0x1601], vec![0x1A00]));
         assert_eq!(a.pdos.1.len(), 2, "the unassigned TxPDO is there to be mapped");
-        assert_eq!((chain[1].profile, chain[1].configurable), (Profile::Fixed, false));
+        assert_eq!((chain[1].profile, chain[1].profile.configurable()), (Profile::Fixed, false));
         assert_eq!(chain[2], Spec::from(Profile::Coupler));
         let e = parse_chain("ACME-SERVO-9", &files).unwrap_err();
         assert!(e.contains("ACME-SERVO-7") && e.contains("RAVS-DRIVE-B"), "{e}");

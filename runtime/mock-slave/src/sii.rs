@@ -19,8 +19,8 @@ mod category {
 const MBX_PROTO_COE: u16 = 0x0004;
 /// CoE details in the general category: SDO and PDO assignment (no SDO information and no
 /// complete access, as the mock implements), PDO configuration where the profile allows it.
-fn coe_details(configurable: bool) -> u8 {
-    0x01 | 0x04 | if configurable { 0x08 } else { 0 }
+fn coe_details(profile: Profile) -> u8 {
+    0x01 | 0x04 | if profile.configurable() { 0x08 } else { 0 }
 }
 
 /// The EEPROM content of one slave, as bytes (little-endian words).
@@ -54,7 +54,7 @@ pub fn image(id: &Identity, spec: &Spec) -> Vec<u8> {
 
     let mut general = [0u8; 32];
     general[3] = 1; // name: string 1
-    general[5] = if mailbox { coe_details(spec.configurable) } else { 0 };
+    general[5] = if mailbox { coe_details(spec.profile) } else { 0 };
     push_category(&mut bytes, category::GENERAL, &general);
 
     let (rx, tx) = &spec.pdos;

@@ -179,11 +179,6 @@ impl PathTask {
         self.path.as_ref().map_or(self.task.desired(), |p| p.goal())
     }
 
-    /// Whether the features travel along a path (rather than to the goal at once).
-    pub fn has_path(&self) -> bool {
-        self.path.is_some()
-    }
-
     /// A new goal (as many features, all in front of the camera); refused, and the goal
     /// kept, otherwise. A path under way begins again from where the features are next.
     pub fn set_goal(&mut self, goal: &[PointFeature]) -> Result<(), ServoError> {
