@@ -11,7 +11,7 @@ use iceoryx2::prelude::*;
 use thiserror::Error;
 
 /// Version of these layouts; bump on any change of a type below.
-pub const SCHEMA_VERSION: u32 = 7;
+pub const SCHEMA_VERSION: u32 = 8;
 /// Most corners one feature set carries.
 pub const MAX_CORNERS: usize = 256;
 /// Most edge points one feature set carries (a subsample of the chains when there are more).
@@ -789,4 +789,18 @@ impl CommandResult {
         let n = (self.reason_len as usize).min(REASON_BYTES);
         std::str::from_utf8(&self.reason[..n]).unwrap_or("")
     }
+}
+
+/// One command control took, whole, with what it did with it: control's log of commands
+/// (`<commands>.log`), which a recorder reads. Control publishes it, so it stays readable
+/// after the sender exited.
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct CommandRecord {
+    /// When control took the command (its cycle's clock), ns.
+    pub taken_ns: u64,
+    /// The command as the operator sent it.
+    pub command: OperatorCommand,
+    /// Control's answer.
+    pub result: CommandResult,
 }

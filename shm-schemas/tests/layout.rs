@@ -47,6 +47,12 @@ fn layouts_are_pinned() {
     assert_eq!(offset_of!(OperatorCommand, pose), 24 + 8 * MAX_DESIRED);
     assert_eq!(offset_of!(OperatorCommand, values), 24 + 8 * MAX_DESIRED + 48);
     assert_eq!(size_of::<OperatorCommand>(), 24 + 8 * MAX_DESIRED + 96);
+    assert_eq!(offset_of!(CommandRecord, command), 8);
+    assert_eq!(offset_of!(CommandRecord, result), 8 + size_of::<OperatorCommand>());
+    assert_eq!(
+        (size_of::<CommandRecord>(), align_of::<CommandRecord>()),
+        (8 + size_of::<OperatorCommand>() + size_of::<CommandResult>(), 8)
+    );
 }
 
 fn header(format: u32, w: u32, h: u32, stride: u32) -> FrameHeader {

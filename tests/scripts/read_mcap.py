@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reads an MCAP file with Foxglove's own Python reader (the `mcap` package, not ravs's code)
 and prints what a test compares with ravs's reading of it, as JSON: the summary's counts, each
-topic's schema and encodings, message counts and whether log times only rise, every command,
+topic's schema and encodings, the chunks' compression, message counts and whether log times only rise, every command,
 and each image's size and the CRC-32 of its decoded pixels, by sequence."""
 import base64
 import json
@@ -57,6 +57,7 @@ def main(path):
                 "channel_message_counts": {summary.channels[c].topic: n for c, n in stats.channel_message_counts.items()},
                 "topics": topics,
                 "commands": commands,
+                "chunk_compression": sorted({c.compression for c in summary.chunk_indexes}),
                 "images": images,
             }
         )

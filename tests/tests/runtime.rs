@@ -1066,6 +1066,7 @@ fn foxglove_reads_the_same(file: &Path, rec: &record::Recording) {
     let theirs: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let t = &theirs["topics"];
     assert_eq!(t[record::topic::FRAMES]["schema"], "foxglove.RawImage", "{t}");
+    assert_eq!(theirs["chunk_compression"], serde_json::json!(["zstd"]), "ravs record's default codec");
     let counts = [
         (record::topic::FRAMES, rec.frames.len()),
         (record::topic::FEATURES, rec.features.len()),
@@ -1109,16 +1110,12 @@ fn a_recording_of_the_demo_replayed_gives_the_same_feature_sets_frame_for_frame(
         .spawn()
         .unwrap();
     // An operator's command while recording, to be found in the file (the recorder creates
-    // the file once it subscribed).
+    // the file once it subscribed). Sent with `ravs cmd`, which exits with its sample as soon
+    // as control answers: the recorder reads control's log of commands, not the queue, so a
+    // starved recorder still finds it (it missed it twice in CI when it read the queue).
     until("the recorder's file", Duration::from_secs(30), || file.exists().then_some(()));
-    // Sent from this process, whose publisher stays until the recorder has stopped: a sender
-    // that exits at once (`ravs cmd`) takes its sample with it, and a recorder that had not yet
-    // taken it misses it (docs/hmi.md; CI saw it twice).
-    let operator_services = Services::open("test-operator", &_cell).unwrap();
-    let mut operator = ipc::Operator::new(&operator_services).unwrap();
-    let enable = operator.command(shm_schemas::CommandKind::Enable);
-    let answer = operator.send(enable, Duration::from_secs(10)).unwrap();
-    assert_eq!(answer.outcome, 0, "control refused enable: {answer:?}");
+    let (code, out, err) = cmd(&path, &["enable"]);
+    assert_eq!(code, 0, "ravs cmd enable: {out}{err}");
     // Then 150 more frames through vision (2.5 s at 60 Hz) before the stop, so that the file
     // holds a run.
     let from = until("features", Duration::from_secs(30), || {
@@ -1131,7 +1128,6 @@ fn a_recording_of_the_demo_replayed_gives_the_same_feature_sets_frame_for_frame(
     rustix::process::kill_process(pid, rustix::process::Signal::TERM).unwrap();
     let o = recorder.wait_with_output().unwrap();
     assert!(o.status.success(), "{:?}", text(&o));
-    drop((operator, operator_services));
     assert!(camera.terminate().success());
     assert!(vision.terminate().success());
     assert!(control.terminate().success());
@@ -1143,7 +1139,12 @@ fn a_recording_of_the_demo_replayed_gives_the_same_feature_sets_frame_for_frame(
         rec.features.len()
     );
     assert!(rec.states >= 100, "{} states", rec.states);
-    assert!(rec.commands.iter().any(|c| c["command"] == "enable"), "{:?}", rec.commands);
+    let enable: Vec<_> = rec.commands.iter().filter(|c| c["command"] == "enable").collect();
+    assert!(
+        enable.len() == 1 && enable[0]["accepted"] == true && enable[0]["reason"].is_string(),
+        "one accepted enable, with control's answer: {:?}",
+        rec.commands
+    );
     foxglove_reads_the_same(&file, &rec);
 
     // Played back as the camera, as fast as vision takes the frames, over and over: the test's

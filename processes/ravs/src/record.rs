@@ -3,6 +3,7 @@
 
 use anyhow::{Result, bail};
 use clap::Args;
+use record::Compression;
 use record::capture::{Frames, capture};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,6 +20,9 @@ pub struct RecordArgs {
     /// Frames to keep: `every`, `none`, or a number N (every N-th by the camera's sequence).
     #[arg(long, default_value = "every")]
     frames: String,
+    /// How chunks are stored: `zstd` (smaller, some CPU) or `none`.
+    #[arg(long, default_value = "zstd", value_parser = clap::builder::PossibleValuesParser::new(Compression::NAMES))]
+    compression: String,
     /// Stop after this many seconds (default: Ctrl-C or SIGTERM).
     #[arg(long)]
     seconds: Option<f64>,
@@ -41,7 +45,8 @@ pub fn run(a: RecordArgs) -> Result<ExitCode> {
     }
     let cell = rt_config::load_or_demo(a.config.as_deref())?;
     let shutdown = ipc::Shutdown::install()?;
-    let s = capture(&cell, &a.out, frames, a.seconds, &|| shutdown.requested())?;
+    let compression = Compression::from_name(&a.compression).expect("clap checked the name");
+    let s = capture(&cell, &a.out, compression, frames, a.seconds, &|| shutdown.requested())?;
     let c = s.counts;
     println!(
         "{}: {} frames ({} the camera sent in between were not taken), {} feature sets, {} robot states, {} commands",

@@ -20,7 +20,7 @@ use ipc::{Services, Shutdown};
 use kinematics::Joints;
 use realtime::{Periodic, apply};
 use rt_config::CellConfig;
-use shm_schemas::{CommandResult, OperatorCommand, Refusal};
+use shm_schemas::{CommandRecord, CommandResult, OperatorCommand, Refusal};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::Duration;
@@ -40,7 +40,7 @@ fn servo(
     law: &mut dyn Law,
     cycle_view: &mut triple_buffer::Output<CycleView>,
     commands: &mut triple_buffer::Input<ServoCommand>,
-    operator: (&Receiver<OperatorCommand>, &SyncSender<CommandResult>),
+    operator: (&Receiver<OperatorCommand>, &SyncSender<(OperatorCommand, CommandResult)>),
     stop: &AtomicBool,
 ) -> Result<(), CellError> {
     // Just below the cycle, on its CPUs: the law waits for nothing but the cycle (it would
@@ -56,7 +56,7 @@ fn servo(
         while let Ok(c) = operator.0.try_recv() {
             // The result queue is as long as the command queue: a full one means the cycle is
             // gone, and then nobody waits for the answer.
-            let _ = operator.1.try_send(law.command(&c));
+            let _ = operator.1.try_send((c, law.command(&c)));
         }
         let Some(f) = newest(&features, &mut skipped)? else { continue };
         if let Err(e) = shm_schemas::check_schema(f.schema) {
@@ -86,7 +86,7 @@ pub fn run(
     let (mut view_in, mut view_out) = triple_buffer::triple_buffer(&CycleView::idle(Joints::zeros()));
     let (mut commands_in, mut commands_out) = triple_buffer::triple_buffer(&ServoCommand::NONE);
     let (to_law, law_commands) = sync_channel::<OperatorCommand>(LAW_QUEUE);
-    let (law_results, from_law) = sync_channel::<CommandResult>(LAW_QUEUE);
+    let (law_results, from_law) = sync_channel::<(OperatorCommand, CommandResult)>(LAW_QUEUE);
     let law_servoes = law.servoes();
     let stop = AtomicBool::new(false);
     std::thread::scope(|scope| {
@@ -117,8 +117,8 @@ struct CycleEnds<'a> {
     law_out: &'a mut triple_buffer::Output<ServoCommand>,
     /// The operator's commands for the law.
     to_law: &'a SyncSender<OperatorCommand>,
-    /// The law's answers to them.
-    from_law: &'a Receiver<CommandResult>,
+    /// The law's answers to them, each with its command.
+    from_law: &'a Receiver<(OperatorCommand, CommandResult)>,
 }
 
 /// The cycle, on the calling thread, until `shutdown`, `stop` (the servo thread ended) or
@@ -135,6 +135,7 @@ fn cycle(
     let iox = |what: &'static str| move |e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
     let state_out = services.state_publisher()?;
     let results_out = services.result_publisher()?;
+    let log_out = services.command_log_publisher()?;
     let commands = services.command_subscriber()?;
     let home = Joints::from_iterator(cell.robot.home_deg.iter().map(|d| d.to_radians()));
     let dt = cell.bus.cycle_us as f64 * 1e-6;
@@ -162,7 +163,12 @@ fn cycle(
     let mut wakeup = ethercat::timing::Timing::histogram();
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut periodic = Periodic::new(period_ns, now_ns());
-    let publish = |r: CommandResult| results_out.send_copy(r).map(|_| ()).map_err(|e| iox("command result send")(&e));
+    // The answer to the sender, and the command whole with it to control's log.
+    let publish = |command: OperatorCommand, result: CommandResult, taken_ns: u64| {
+        results_out.send_copy(result).map_err(|e| iox("command result send")(&e))?;
+        log_out.send_copy(CommandRecord { taken_ns, command, result }).map_err(|e| iox("command log send")(&e))?;
+        Ok::<_, ipc::IpcError>(())
+    };
     while !shutdown.requested() && !stop.load(Ordering::Relaxed) && cycles_limit.is_none_or(|n| c.cycles() < n) {
         let now = now_ns();
         let latency = now.saturating_sub(periodic.deadline_ns());
@@ -183,12 +189,12 @@ fn cycle(
             };
             if let Some(r) = result {
                 c.took(r);
-                publish(r)?;
+                publish(command, r, now)?;
             }
         }
-        while let Ok(r) = ends.from_law.try_recv() {
+        while let Ok((command, r)) = ends.from_law.try_recv() {
             c.took(r);
-            publish(r)?;
+            publish(command, r, now)?;
         }
         if c.take_recovering() {
             // This drive cycle may configure the bus again, holding the loop meanwhile.

@@ -31,6 +31,9 @@ pub enum CellError {
         /// What went wrong reading it.
         message: String,
     },
+    /// A recording to replay could not be read (the error names the file).
+    #[error("replay: {0}")]
+    Record(#[from] record::RecordError),
     /// A GenICam camera.
     #[error("camera: {0}")]
     Camera(#[from] genicam::CameraError),

@@ -36,7 +36,7 @@ impl Replay {
         format: PixelFormat,
     ) -> Result<Self, CellError> {
         let image = |message: String| CellError::Image { file: c.file.display().to_string(), message };
-        let r = Recording::open(&c.file).map_err(|e| image(e.to_string()))?;
+        let r = Recording::open(&c.file)?;
         if r.frames.is_empty() {
             return Err(image("holds no frames (recorded with --frames none?)".into()));
         }

@@ -7,7 +7,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use rt_config::{CellConfig, PixelFormat};
-use shm_schemas::{CommandResult, FeatureSet, FrameHeader, OperatorCommand, RobotState};
+use shm_schemas::{CommandRecord, CommandResult, FeatureSet, FrameHeader, OperatorCommand, RobotState};
 
 /// The iceoryx2 service flavour: inter-process.
 pub type Svc = ipc::Service;
@@ -15,6 +15,9 @@ pub type Svc = ipc::Service;
 /// Subscribers a frame service admits: vision, the HMI's live view, and one observer (a test
 /// or a recorder).
 pub const FRAME_SUBSCRIBERS: usize = 3;
+/// Commands control's log keeps for each reader until it reads them (a recorder polls every
+/// millisecond; operators send a few a second, a held jog pad ten).
+pub const COMMAND_LOG_DEPTH: usize = 64;
 /// Subscribers of the small services: the consumers and observers (launcher, tests, tools).
 pub const SMALL_SUBSCRIBERS: usize = 8;
 
@@ -176,6 +179,24 @@ impl Services {
             .map_err(|e| iox(format!("command result service {n:?}"))(&e))
     }
 
+    /// Control's log of the commands it took (`<commands>.log`), each whole with its result:
+    /// one publisher (control), so a command stays readable after its sender exited; a buffer
+    /// of [`COMMAND_LOG_DEPTH`] per reader and safe overflow, so a reader that stopped reading
+    /// never blocks control.
+    pub fn command_log(&self) -> Result<publish_subscribe::PortFactory<Svc, CommandRecord, ()>, IpcError> {
+        let n = format!("{}.log", self.names.commands);
+        self.node
+            .service_builder(&self.name(&n)?)
+            .publish_subscribe::<CommandRecord>()
+            .max_publishers(1)
+            .max_subscribers(SMALL_SUBSCRIBERS)
+            .subscriber_max_buffer_size(COMMAND_LOG_DEPTH)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| iox(format!("command log service {n:?}"))(&e))
+    }
+
     fn latest<T: std::fmt::Debug + ZeroCopySend + 'static>(
         &self,
         n: &str,
@@ -253,6 +274,16 @@ impl Services {
     /// An operator's subscriber of command results.
     pub fn result_subscriber(&self) -> Result<QueueSubscriber<CommandResult>, IpcError> {
         self.command_results()?.subscriber_builder().create().map_err(|e| iox("command result subscriber")(&e))
+    }
+
+    /// Control's publisher of the commands it took.
+    pub fn command_log_publisher(&self) -> Result<QueuePublisher<CommandRecord>, IpcError> {
+        self.command_log()?.publisher_builder().create().map_err(|e| iox("command log publisher")(&e))
+    }
+
+    /// A reader of control's log of commands.
+    pub fn command_log_subscriber(&self) -> Result<QueueSubscriber<CommandRecord>, IpcError> {
+        self.command_log()?.subscriber_builder().create().map_err(|e| iox("command log subscriber")(&e))
     }
 
     /// The camera's signal that a frame is out.

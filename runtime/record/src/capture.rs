@@ -1,7 +1,7 @@
-//! `ravs record`: the running cell's frames, feature sets, states and commands into a
+//! `ravs record`: the running cell's frames, feature sets, states and the commands control took into a
 //! [`Recorder`], as one more participant in its shared memory.
 
-use crate::{Counts, RecordError, Recorder};
+use crate::{Compression, Counts, RecordError, Recorder};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -28,10 +28,12 @@ pub struct Summary {
     pub frames_missed: u64,
 }
 
-/// Records the cell `cell` into `out` until `seconds` passed or `stop` says so.
+/// Records the cell `cell` into `out` (chunks stored as `compression` says) until `seconds`
+/// passed or `stop` says so.
 pub fn capture(
     cell: &rt_config::CellConfig,
     out: &Path,
+    compression: Compression,
     frames: Frames,
     seconds: Option<f64>,
     stop: &dyn Fn() -> bool,
@@ -40,17 +42,19 @@ pub fn capture(
     let frame_sub = services.frame_subscriber()?;
     let features = services.feature_subscriber()?;
     let states = services.state_subscriber()?;
-    let commands = services.command_subscriber()?;
-    let mut rec = Recorder::create(out)?;
+    // Control's log, not the command queue: control publishes it, so a command is there to
+    // read after its sender exited (`ravs cmd` exits with its sample).
+    let commands = services.command_log_subscriber()?;
+    let mut rec = Recorder::create(out, compression)?;
     let started = Instant::now();
     let (mut last_frame, mut last_set, mut last_state) = (None::<u64>, None, None::<u64>);
     let mut missed = 0;
     let mut skipped = 0;
     let iox = |what: &str, e: &dyn std::fmt::Debug| ipc::IpcError::iceoryx(what, e);
-    // Every command queued, each one kept.
+    // Every command control took since the last look, each one kept.
     let drain = |rec: &mut Recorder| -> Result<(), CaptureError> {
-        while let Some(c) = commands.receive().map_err(|e| iox("command receive", &e))? {
-            rec.command(c.payload(), ipc::clock::now_ns())?;
+        while let Some(c) = commands.receive().map_err(|e| iox("command log receive", &e))? {
+            rec.command(c.payload())?;
         }
         Ok(())
     };
@@ -85,7 +89,7 @@ pub fn capture(
         drain(&mut rec)?;
         std::thread::sleep(Duration::from_millis(1));
     }
-    // A command sent just before the stop is in the queue still: each one counts.
+    // A command taken just before the stop is in the log still: each one counts.
     drain(&mut rec)?;
     Ok(Summary { counts: rec.finish()?, frames_missed: missed })
 }

@@ -1,14 +1,15 @@
-//! A run of the cell in an MCAP file (the `mcap` crate), readable in Foxglove: camera frames as
-//! `foxglove.RawImage`, feature sets, robot states and operator commands as JSON messages with
-//! their JSON schemas, each stamped with its capture or publication time. [`Recording`] reads
-//! one back, so that `camera.source = "replay"` can feed its frames to vision again.
+//! A run of the cell in an MCAP file (the `mcap` crate; zstd chunks or none), readable in
+//! Foxglove: camera frames as `foxglove.RawImage`, feature sets, robot states and the commands
+//! control took as JSON messages with their JSON schemas, each stamped with its capture or
+//! publication time. [`Recording`] reads one back, so that `camera.source = "replay"` can feed
+//! its frames to vision again.
 #![deny(missing_docs)]
 
 pub mod capture;
 
 use base64::Engine;
 use serde_json::{Value, json};
-use shm_schemas::{FeatureSet, FrameHeader, OperatorCommand, PixelFormat, RobotState};
+use shm_schemas::{CommandRecord, FeatureSet, FrameHeader, JogFrame, PixelFormat, RobotState};
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -21,7 +22,7 @@ pub mod topic {
     pub const FEATURES: &str = "/vision/features";
     /// Control's robot state.
     pub const STATE: &str = "/control/state";
-    /// The operators' commands.
+    /// The commands control took, each with its outcome.
     pub const COMMANDS: &str = "/control/commands";
 }
 
@@ -68,6 +69,31 @@ fn stamp(ns: u64) -> Value {
     json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
 }
 
+/// How the recording's chunks are stored.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Compression {
+    /// As they are: the least CPU, the largest file.
+    None,
+    /// Zstandard at its fastest level (Foxglove's default codec); camera frames shrink several
+    /// times.
+    #[default]
+    Zstd,
+}
+
+impl Compression {
+    /// Every choice, as `ravs record --compression` names them.
+    pub const NAMES: [&str; 2] = ["zstd", "none"];
+
+    /// The choice named `name` (one of [`Compression::NAMES`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "zstd" => Some(Self::Zstd),
+            "none" => Some(Self::None),
+            _ => None,
+        }
+    }
+}
+
 /// A recording being written.
 pub struct Recorder {
     writer: mcap::Writer<BufWriter<std::fs::File>>,
@@ -90,11 +116,21 @@ pub struct Counts {
 }
 
 impl Recorder {
-    /// Creates `file` (replacing one that exists).
-    pub fn create(file: &Path) -> Result<Self, RecordError> {
+    /// Creates `file` (replacing one that exists), its chunks stored as `compression` says.
+    pub fn create(file: &Path, compression: Compression) -> Result<Self, RecordError> {
         let io = |e: &dyn std::fmt::Display| RecordError::Io { file: file.into(), message: e.to_string() };
         let out = std::fs::File::create(file).map_err(|e| io(&e))?;
-        let mut writer = mcap::Writer::new(BufWriter::new(out)).map_err(|e| io(&e))?;
+        let codec = match compression {
+            Compression::None => None,
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+        };
+        // Level 1 and no compression threads: the recorder shares the cell's cores with vision.
+        let mut writer = mcap::WriteOptions::new()
+            .compression(codec)
+            .compression_level(1)
+            .compression_threads(0)
+            .create(BufWriter::new(out))
+            .map_err(|e| io(&e))?;
         let mut channel = |topic: &str, schema: &str, data: &str| -> Result<u16, RecordError> {
             let id = writer.add_schema(schema, "jsonschema", data.as_bytes()).map_err(|e| io(&e))?;
             writer.add_channel(id, topic, "json", &BTreeMap::new()).map_err(|e| io(&e))
@@ -103,7 +139,7 @@ impl Recorder {
             channel(topic::FRAMES, "foxglove.RawImage", RAW_IMAGE_SCHEMA)?,
             channel(topic::FEATURES, "ravs.FeatureSet", &ravs_schema("ravs.FeatureSet"))?,
             channel(topic::STATE, "ravs.RobotState", &ravs_schema("ravs.RobotState"))?,
-            channel(topic::COMMANDS, "ravs.OperatorCommand", &ravs_schema("ravs.OperatorCommand"))?,
+            channel(topic::COMMANDS, "ravs.CommandRecord", &ravs_schema("ravs.CommandRecord"))?,
         ];
         Ok(Self { writer, file: file.into(), channels, counts: [0; 4] })
     }
@@ -159,16 +195,23 @@ impl Recorder {
         self.write(2, s.time_ns, &message)
     }
 
-    /// An operator's command, stamped with when it was seen.
-    pub fn command(&mut self, c: &OperatorCommand, seen_ns: u64) -> Result<(), RecordError> {
+    /// A command control took, whole with its outcome, stamped with when control took it.
+    pub fn command(&mut self, r: &CommandRecord) -> Result<(), RecordError> {
+        let (c, result) = (&r.command, &r.result);
+        let desired = &c.desired[..(c.desired_count as usize).min(c.desired.len())];
         let message = json!({
-            "timestamp": stamp(seen_ns),
+            "timestamp": stamp(r.taken_ns),
             "command": c.kind().map_or("?", |k| k.name()),
             "sequence": c.sequence,
+            "accepted": result.accepted(),
+            "refusal": result.refusal().map(|f| format!("{f:?}")),
+            "reason": result.reason(),
             "pose": c.pose,
             "values": c.values,
+            "desired_px": desired,
+            "jog_frame": c.jog_frame().map_or("?", |f| if f == JogFrame::Joint { "joint" } else { "camera" }),
         });
-        self.write(3, seen_ns, &message)
+        self.write(3, r.taken_ns, &message)
     }
 
     /// Messages written so far.
@@ -288,39 +331,56 @@ mod tests {
     use super::*;
 
     #[test]
-    fn frames_and_features_come_back_as_written_and_a_broken_file_is_refused() {
+    fn frames_features_and_commands_come_back_as_written_and_a_broken_file_is_refused() {
         let dir = std::env::temp_dir().join(format!("ravs-record-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("run.mcap");
-        let mut r = Recorder::create(&file).unwrap();
-        let (w, h) = (8u32, 4u32);
-        let pixels: Vec<u8> = (0..w * h).map(|i| (i * 7) as u8).collect();
-        let header = FrameHeader {
-            format: PixelFormat::Grey8 as u32,
-            sequence: 41,
-            capture_ns: 1_500_000_000,
-            width: w,
-            height: h,
-            stride: w,
-            ..FrameHeader::default()
-        };
-        r.frame(&header, &pixels).unwrap();
-        let mut f = FeatureSet::empty();
-        f.frame_sequence = 41;
-        f.edge_pixel_count = 12;
-        r.features(&f).unwrap();
-        assert_eq!(r.finish().unwrap(), Counts { frames: 1, features: 1, ..Counts::default() });
-        let back = Recording::open(&file).unwrap();
-        assert_eq!(back.frames.len(), 1);
-        let got = &back.frames[0];
-        assert_eq!((got.width, got.height, got.sequence, got.capture_ns), (8, 4, 41, 1_500_000_000));
-        assert_eq!(got.pixels, pixels);
-        assert_eq!(back.features[0]["edge_pixels"], 12);
-        // Cut short: a precise error, not a crash.
-        let bytes = std::fs::read(&file).unwrap();
-        std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
-        let e = Recording::open(&file).unwrap_err().to_string();
-        assert!(e.contains("run.mcap"), "{e}");
+        for compression in [Compression::None, Compression::Zstd] {
+            let file = dir.join(format!("run-{compression:?}.mcap"));
+            let mut r = Recorder::create(&file, compression).unwrap();
+            let (w, h) = (8u32, 4u32);
+            let pixels: Vec<u8> = (0..w * h).map(|i| (i * 7) as u8).collect();
+            let header = FrameHeader {
+                format: PixelFormat::Grey8 as u32,
+                sequence: 41,
+                capture_ns: 1_500_000_000,
+                width: w,
+                height: h,
+                stride: w,
+                ..FrameHeader::default()
+            };
+            r.frame(&header, &pixels).unwrap();
+            let mut f = FeatureSet::empty();
+            f.frame_sequence = 41;
+            f.edge_pixel_count = 12;
+            r.features(&f).unwrap();
+            let mut target = shm_schemas::OperatorCommand::new(shm_schemas::CommandKind::SetDesiredPose, 9);
+            target.pose = [0.0, 0.0, -0.2, 0.0, 0.0, 0.0];
+            let refused = shm_schemas::CommandResult::new(
+                target.kind,
+                9,
+                Some(shm_schemas::Refusal::BehindCamera),
+                format_args!("point 1 behind the camera"),
+            );
+            r.command(&CommandRecord { taken_ns: 2_000_000_000, command: target, result: refused }).unwrap();
+            assert_eq!(r.finish().unwrap(), Counts { frames: 1, features: 1, states: 0, commands: 1 });
+            let back = Recording::open(&file).unwrap();
+            assert_eq!(back.frames.len(), 1);
+            let got = &back.frames[0];
+            assert_eq!((got.width, got.height, got.sequence, got.capture_ns), (8, 4, 41, 1_500_000_000));
+            assert_eq!(got.pixels, pixels);
+            assert_eq!(back.features[0]["edge_pixels"], 12);
+            // The command whole, with control's answer.
+            let c = &back.commands[0];
+            assert_eq!((&c["command"], &c["sequence"], &c["accepted"]), (&"target".into(), &9.into(), &false.into()));
+            assert_eq!((&c["refusal"], &c["reason"]), (&"BehindCamera".into(), &"point 1 behind the camera".into()));
+            assert_eq!(c["pose"][2], -0.2);
+            assert_eq!((&c["timestamp"]["sec"], &c["desired_px"]), (&2.into(), &serde_json::json!([])));
+            // Cut short: a precise error, not a crash.
+            let bytes = std::fs::read(&file).unwrap();
+            std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
+            let e = Recording::open(&file).unwrap_err().to_string();
+            assert!(e.contains(".mcap: "), "{e}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
