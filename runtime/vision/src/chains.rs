@@ -56,11 +56,28 @@ pub fn edge_point(x: usize, y: usize, sector: u8, m: [u16; 3]) -> EdgePoint {
     EdgePoint { x: x as f32 + t * dx as f32, y: y as f32 + t * dy as f32, px: x as u16, py: y as u16 }
 }
 
-/// Follows untraced edge pixels from (x, y), appending them to `points`.
+/// Pixels ahead along a chain's last step whose rows tracing fetches before it gets there.
+const AHEAD: isize = 12;
+
+/// Asks the cache for the line holding `plane[i]` (a hint: no effect on results).
+#[inline(always)]
+fn prefetch<T>(plane: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v) = plane.get(i) {
+        // SAFETY: a prefetch never faults and reads nothing; the address is in `plane`.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((v as *const T).cast()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (plane, i);
+}
+
+/// Follows untraced edge pixels from (x, y), appending them to `points`; `ahead(i)` is told
+/// the pixel the chain will likely reach a few steps on, to fetch what `point` will read there.
 fn walk(
     edges: &mut [u8],
     (w, h): (isize, isize),
     point: &impl Fn(usize, usize) -> EdgePoint,
+    ahead: &impl Fn(usize),
     (mut x, mut y): (usize, usize),
     points: &mut Vec<EdgePoint>,
 ) {
@@ -74,6 +91,13 @@ fn walk(
             if edges[q] == EDGE {
                 edges[q] = TRACED;
                 (x, y) = (nx as usize, ny as usize);
+                // The chain likely goes on this way: fetch the rows it will reach.
+                let (ax, ay) = (nx + AHEAD * dx, ny + AHEAD * dy);
+                if ax >= 0 && ay >= 0 && ax < w && ay < h {
+                    let a = (ay * w + ax) as usize;
+                    prefetch(edges, a);
+                    ahead(a);
+                }
                 points.push(point(x, y));
                 continue 'outer;
             }
@@ -102,9 +126,9 @@ pub(crate) fn trace_into(
                 }
                 list.get(next).map(|&p| p as usize)
             };
-            trace_from(edges, starts, |x, y| point(g, x, y), points, chains)
+            trace_from(edges, starts, |x, y| point(g, x, y), &|i| fetch(g, i), points, chains)
         }
-        None => trace_with(edges, |x, y| point(g, x, y), points, chains),
+        None => trace_from(edges, next_edge, |x, y| point(g, x, y), &|i| fetch(g, i), points, chains),
     }
 }
 
@@ -116,7 +140,17 @@ pub fn trace_with(
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
 ) {
-    trace_from(edges, next_edge, point, points, chains)
+    trace_from(edges, next_edge, point, &|_| {}, points, chains)
+}
+
+/// Fetches the magnitudes `point` reads around pixel `i` (the rows above and below too) and
+/// its direction.
+fn fetch(g: &Gradients, i: usize) {
+    let (m, w) = (g.mag.as_slice(), g.mag.width());
+    prefetch(g.dir.as_slice(), i);
+    prefetch(m, i);
+    prefetch(m, i.wrapping_sub(w));
+    prefetch(m, i + w);
 }
 
 /// [`trace_with`], with `next(e, from)` giving the first [`EDGE`] pixel at or after `from`.
@@ -124,6 +158,7 @@ fn trace_from(
     edges: &mut Plane<u8>,
     mut next: impl FnMut(&[u8], usize) -> Option<usize>,
     point: impl Fn(usize, usize) -> EdgePoint,
+    ahead: &impl Fn(usize),
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
 ) {
@@ -139,9 +174,9 @@ fn trace_from(
         let start = points.len();
         e[p] = TRACED;
         points.push(point(x, y));
-        walk(e, size, &point, (x, y), points);
+        walk(e, size, &point, ahead, (x, y), points);
         let forward = points.len() - start;
-        walk(e, size, &point, (x, y), points);
+        walk(e, size, &point, ahead, (x, y), points);
         // [start, forward part, backward part] -> [reversed backward part, start, forward part].
         let chain = &mut points[start..];
         let len = chain.len();
