@@ -162,39 +162,36 @@ impl Services {
             .map_err(|e| iox(format!("command service {n:?}"))(&e))
     }
 
-    /// What control did with each command (`<commands>.results`): one publisher (control),
-    /// every sender subscribed, a buffer of 16 each so that a sender finds its own result among
-    /// others'. Safe overflow: a sender that stopped reading never blocks control.
+    /// What control did with each command (`<commands>.results`): every sender subscribed, a
+    /// buffer of 16 each so that a sender finds its own result among others'.
     pub fn command_results(&self) -> Result<publish_subscribe::PortFactory<Svc, CommandResult, ()>, IpcError> {
-        let n = format!("{}.results", self.names.commands);
-        self.node
-            .service_builder(&self.name(&n)?)
-            .publish_subscribe::<CommandResult>()
-            .max_publishers(1)
-            .max_subscribers(SMALL_SUBSCRIBERS)
-            .subscriber_max_buffer_size(16)
-            .history_size(0)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| iox(format!("command result service {n:?}"))(&e))
+        self.control_queue(format!("{}.results", self.names.commands), 16)
     }
 
-    /// Control's log of the commands it took (`<commands>.log`), each whole with its result:
-    /// one publisher (control), so a command stays readable after its sender exited; a buffer
-    /// of [`COMMAND_LOG_DEPTH`] per reader and safe overflow, so a reader that stopped reading
-    /// never blocks control.
+    /// Control's log of the commands it took (`<commands>.log`), each whole with its result, a
+    /// buffer of [`COMMAND_LOG_DEPTH`] per reader: control publishes it, so a command stays
+    /// readable after its sender exited.
     pub fn command_log(&self) -> Result<publish_subscribe::PortFactory<Svc, CommandRecord, ()>, IpcError> {
-        let n = format!("{}.log", self.names.commands);
+        self.control_queue(format!("{}.log", self.names.commands), COMMAND_LOG_DEPTH)
+    }
+
+    /// A queue control alone publishes on, `buffer` samples per reader. Safe overflow: a reader
+    /// that stopped reading never blocks control.
+    fn control_queue<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        n: String,
+        buffer: usize,
+    ) -> Result<publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
         self.node
             .service_builder(&self.name(&n)?)
-            .publish_subscribe::<CommandRecord>()
+            .publish_subscribe::<T>()
             .max_publishers(1)
             .max_subscribers(SMALL_SUBSCRIBERS)
-            .subscriber_max_buffer_size(COMMAND_LOG_DEPTH)
+            .subscriber_max_buffer_size(buffer)
             .history_size(0)
             .enable_safe_overflow(true)
             .open_or_create()
-            .map_err(|e| iox(format!("command log service {n:?}"))(&e))
+            .map_err(|e| iox(format!("service {n:?}"))(&e))
     }
 
     fn latest<T: std::fmt::Debug + ZeroCopySend + 'static>(
