@@ -276,6 +276,15 @@ impl Proc {
         self.child.try_wait().unwrap().is_none()
     }
 
+    /// Fails the test with its exit status and log if it has exited (a wait on its output
+    /// then ends at once, not at its timeout).
+    pub fn assert_running(&mut self) {
+        if let Some(status) = self.child.try_wait().unwrap() {
+            let log = std::fs::read_to_string(&self.log).unwrap_or_default();
+            panic!("{} exited ({status}); its log:\n{log}", self.log.display());
+        }
+    }
+
     /// Sends it `signal`.
     pub fn signal(&mut self, signal: rustix::process::Signal) {
         let pid = rustix::process::Pid::from_raw(self.child.id() as i32).unwrap();

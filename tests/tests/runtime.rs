@@ -1156,8 +1156,8 @@ fn a_recording_of_the_demo_replayed_gives_the_same_feature_sets_frame_for_frame(
     let (path, cell) = config(&replay, "replay", &[("source = \"synthetic\"", &source)]);
     let observer = Services::open("test-observer", &cell).unwrap();
     let features = observer.feature_subscriber().unwrap();
-    let vision = Proc::start("ravs-vision", &path, replay.join("vision.log"));
-    let camera = Proc::start("ravs-camera", &path, replay.join("camera.log"));
+    let mut vision = Proc::start("ravs-vision", &path, replay.join("vision.log"));
+    let mut camera = Proc::start("ravs-camera", &path, replay.join("camera.log"));
     // Replayed frame s is recorded frame s mod n: its features, where the recording holds them.
     let recorded: std::collections::HashMap<u64, &serde_json::Value> =
         rec.features.iter().map(|f| (f["frame_sequence"].as_u64().unwrap(), f)).collect();
@@ -1165,6 +1165,9 @@ fn a_recording_of_the_demo_replayed_gives_the_same_feature_sets_frame_for_frame(
     let (mut compared, mut seen) = (std::collections::HashSet::new(), std::collections::HashSet::new());
     let mut skipped = 0;
     until("every recorded frame replayed and compared", Duration::from_secs(120), || {
+        // A replay that cannot start (say, a file it cannot read) fails here with its reason.
+        camera.assert_running();
+        vision.assert_running();
         let f = ipc::services::newest(&features, &mut skipped).unwrap()?;
         if seen.insert(f.frame_sequence) {
             let k = f.frame_sequence as usize % rec.frames.len();
