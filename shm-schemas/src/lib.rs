@@ -612,6 +612,16 @@ pub enum JogFrame {
     Camera = 1,
 }
 
+impl JogFrame {
+    /// The frame as a recording names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            JogFrame::Joint => "joint",
+            JogFrame::Camera => "camera",
+        }
+    }
+}
+
 /// An operator command.
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -797,8 +807,9 @@ impl CommandResult {
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[repr(C)]
 pub struct CommandRecord {
-    /// When control took the command (its cycle's clock), ns.
-    pub taken_ns: u64,
+    /// When control answered the command (its cycle's clock), ns: the cycle that took it, or
+    /// for a command the law answers, the cycle that passed the law's answer on.
+    pub answered_ns: u64,
     /// The command as the operator sent it.
     pub command: OperatorCommand,
     /// Control's answer.

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Reads an MCAP file with Foxglove's own Python reader (the `mcap` package, not ravs's code)
 and prints what a test compares with ravs's reading of it, as JSON: the summary's counts, each
-topic's schema and encodings, the chunks' compression, message counts and whether log times only rise, every command,
-and each image's size and the CRC-32 of its decoded pixels, by sequence."""
+topic's schema and encodings, the chunks' compression, message counts and whether log times
+only rise, every command, and each image's size and the CRC-32 of its decoded pixels, by
+sequence."""
 import base64
 import json
 import sys

@@ -164,9 +164,9 @@ fn cycle(
     let mut watchdog = ipc::systemd::Watchdog::from_env();
     let mut periodic = Periodic::new(period_ns, now_ns());
     // The answer to the sender, and the command whole with it to control's log.
-    let publish = |command: OperatorCommand, result: CommandResult, taken_ns: u64| {
+    let publish = |command: OperatorCommand, result: CommandResult, answered_ns: u64| {
         results_out.send_copy(result).map_err(|e| iox("command result send")(&e))?;
-        log_out.send_copy(CommandRecord { taken_ns, command, result }).map_err(|e| iox("command log send")(&e))?;
+        log_out.send_copy(CommandRecord { answered_ns, command, result }).map_err(|e| iox("command log send")(&e))?;
         Ok::<_, ipc::IpcError>(())
     };
     while !shutdown.requested() && !stop.load(Ordering::Relaxed) && cycles_limit.is_none_or(|n| c.cycles() < n) {

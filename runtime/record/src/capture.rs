@@ -1,5 +1,5 @@
-//! `ravs record`: the running cell's frames, feature sets, states and the commands control took into a
-//! [`Recorder`], as one more participant in its shared memory.
+//! `ravs record`: the running cell's frames, feature sets, states and the commands control
+//! took into a [`Recorder`], as one more participant in its shared memory.
 
 use crate::{Compression, Counts, RecordError, Recorder};
 use std::path::Path;

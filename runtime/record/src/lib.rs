@@ -195,12 +195,12 @@ impl Recorder {
         self.write(2, s.time_ns, &message)
     }
 
-    /// A command control took, whole with its outcome, stamped with when control took it.
+    /// A command control took, whole with its outcome, stamped with when control answered it.
     pub fn command(&mut self, r: &CommandRecord) -> Result<(), RecordError> {
         let (c, result) = (&r.command, &r.result);
         let desired = &c.desired[..(c.desired_count as usize).min(c.desired.len())];
         let message = json!({
-            "timestamp": stamp(r.taken_ns),
+            "timestamp": stamp(r.answered_ns),
             "command": c.kind().map_or("?", |k| k.name()),
             "sequence": c.sequence,
             "accepted": result.accepted(),
@@ -209,9 +209,9 @@ impl Recorder {
             "pose": c.pose,
             "values": c.values,
             "desired_px": desired,
-            "jog_frame": c.jog_frame().map_or("?", |f| if f == JogFrame::Joint { "joint" } else { "camera" }),
+            "jog_frame": c.jog_frame().map_or("?", JogFrame::name),
         });
-        self.write(3, r.taken_ns, &message)
+        self.write(3, r.answered_ns, &message)
     }
 
     /// Messages written so far.
@@ -361,7 +361,7 @@ mod tests {
                 Some(shm_schemas::Refusal::BehindCamera),
                 format_args!("point 1 behind the camera"),
             );
-            r.command(&CommandRecord { taken_ns: 2_000_000_000, command: target, result: refused }).unwrap();
+            r.command(&CommandRecord { answered_ns: 2_000_000_000, command: target, result: refused }).unwrap();
             assert_eq!(r.finish().unwrap(), Counts { frames: 1, features: 1, states: 0, commands: 1 });
             let back = Recording::open(&file).unwrap();
             assert_eq!(back.frames.len(), 1);
