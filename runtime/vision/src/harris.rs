@@ -393,8 +393,8 @@ fn tile(
     let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
     let (c0, c1) = (x0.saturating_sub(r), (x1 + r).min(w));
     let pw = c1 - c0;
-    let scale = 1.0 / SUBLEVELS as f32;
     let rows = y1 - y0 + 2 * r;
+    let unscale = unscale(kind);
     let src_row = |i: usize| clamp_row(y0 as isize - r as isize + i as isize, h);
     // A tile reads a short piece of each of its rows, each on another page of planes written
     // long before: waiting on each in turn stalled the tile on memory. So the pieces are
@@ -410,8 +410,9 @@ fn tile(
         let (gx, gy) = (&g.gx.row(src)[c0..c1], &g.gy.row(src)[c0..c1]);
         let (pxx, rest) = s.products[..3 * pw].split_at_mut(pw);
         let (pxy, pyy) = rest.split_at_mut(pw);
+        // Products of the stored gradients, not yet divided by SUBLEVELS: see `unscale`.
         for j in 0..pw {
-            let (a, b) = (gx[j] as f32 * scale, gy[j] as f32 * scale);
+            let (a, b) = (gx[j] as f32, gy[j] as f32);
             pxx[j] = a * a;
             pxy[j] = a * b;
             pyy[j] = b * b;
@@ -437,7 +438,7 @@ fn tile(
         let (b, c) = rest.split_at(TILE);
         let out: &mut [f32; TILE] = out.try_into().expect("TILE values");
         for x in 0..TILE {
-            out[x] = response(a[x], b[x], c[x], kind);
+            out[x] = response(a[x], b[x], c[x], kind) * unscale;
         }
         out[tw..].fill(f32::MIN);
         for (m, &v) in maxima.iter_mut().zip(out.iter()) {
@@ -445,6 +446,22 @@ fn tile(
         }
     }
     largest(&maxima)
+}
+
+/// What turns the response of the stored gradients (SUBLEVELS times the true ones) into the
+/// response of the true ones: 1/SUBLEVELS to the response's degree in the gradients. As
+/// SUBLEVELS is a power of two, each product, window sum and response of the stored gradients
+/// is the true one times an exact power of two, rounded alike (no value comes near the
+/// subnormals or overflows), so one exact multiplication at the end gives the same bits as
+/// dividing every gradient first, and saves two multiplications a pixel.
+#[inline(always)]
+fn unscale(kind: CornerResponse) -> f32 {
+    const _: () = assert!(SUBLEVELS.is_power_of_two(), "exact unscaling needs a power of two");
+    let s = 1.0 / SUBLEVELS as f32;
+    match kind {
+        CornerResponse::Harris { .. } => s * s * s * s,
+        CornerResponse::ShiTomasi => s * s,
+    }
 }
 
 /// The largest of `values` (f32::MIN for none), in compares that vectorise (`f32::max` does not,
