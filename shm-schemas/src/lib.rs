@@ -727,6 +727,24 @@ impl Refusal {
         Refusal::Unsupported,
         Refusal::EnableInputOff,
     ];
+
+    /// The refusal as a recording, the HMI and its API name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Refusal::NotEnabled => "not enabled",
+            Refusal::FaultActive => "fault active",
+            Refusal::NoFeatures => "no features",
+            Refusal::BehindCamera => "behind camera",
+            Refusal::OutsideImage => "outside image",
+            Refusal::BeyondLimits => "beyond limits",
+            Refusal::NotANumber => "not a number",
+            Refusal::OutOfRange => "out of range",
+            Refusal::WrongMode => "wrong mode",
+            Refusal::Malformed => "malformed",
+            Refusal::Unsupported => "unsupported",
+            Refusal::EnableInputOff => "enable input off",
+        }
+    }
 }
 
 /// Bytes of a result's reason text (UTF-8, zero padded).

@@ -131,10 +131,23 @@ fn untrusted_enums_are_checked() {
         OperatorCommand { jog_frame: 2, ..c }.jog_frame().unwrap_err().to_string(),
         "jog frame = 2 is not a valid value"
     );
-    for v in 1..=11 {
-        assert_eq!(Refusal::from_u32(v).unwrap() as u32, v);
+    for (i, f) in Refusal::ALL.iter().enumerate() {
+        assert_eq!(Refusal::from_u32(i as u32 + 1), Some(*f));
     }
     assert_eq!(Refusal::from_u32(0), None);
+    assert_eq!(Refusal::from_u32(Refusal::ALL.len() as u32 + 1), None);
+}
+
+#[test]
+fn every_name_an_operator_reads_is_distinct() {
+    fn distinct(names: impl Iterator<Item = &'static str>) -> bool {
+        let names: Vec<_> = names.collect();
+        let set: std::collections::BTreeSet<_> = names.iter().collect();
+        set.len() == names.len() && names.iter().all(|n| !n.is_empty())
+    }
+    assert!(distinct(Refusal::ALL.iter().map(|f| f.name())));
+    assert!(distinct(Mode::ALL.iter().map(|m| m.name())));
+    assert!(distinct(CommandKind::ALL.iter().map(|k| k.name())));
 }
 
 #[test]

@@ -6,7 +6,7 @@ use ipc::clock::now_ns;
 use ipc::{FramePublisher, Services};
 use kinematics::RobotChain;
 use ravs_tests::{MockBus, Proc, Rng, ravs, ravs_binary, scratch, text};
-use shm_schemas::{FeatureSet, FrameHeader, PixelFormat, RobotState, SCHEMA_VERSION, faults};
+use shm_schemas::{FeatureSet, FrameHeader, PixelFormat, Refusal, RobotState, SCHEMA_VERSION, faults};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -178,7 +178,7 @@ fn operate(op: &mut ipc::Operator, kind: shm_schemas::CommandKind) {
         if r.accepted() {
             return;
         }
-        let stale = r.refusal() == Some(shm_schemas::Refusal::NoFeatures);
+        let stale = r.refusal() == Some(Refusal::NoFeatures);
         assert!(stale && Instant::now() < deadline, "{kind:?} refused: {}", r.reason());
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -567,7 +567,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     // Refusals name their reason, exit 2, and move nothing.
     let (code, _, err) = cmd(&path, &["start"]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("start: refused (NotEnabled): the drives are not enabled: enable first"), "{err}");
+    assert!(err.contains("start: refused (not enabled): the drives are not enabled: enable first"), "{err}");
     let status = Command::new(ravs_binary()).args(["status", "--json", "--config"]).arg(&path).output().unwrap();
     let json: serde_json::Value = serde_json::from_slice(&status.stdout).unwrap();
     assert_eq!(json["mode"], "disabled", "{json}");
@@ -1000,9 +1000,12 @@ fn the_hmi_page_in_a_real_browser_shows_the_cell_live_and_commands_it() {
         click("#target button[type=submit]").await;
         let refused =
             page_until(&b, "control's refusal", "document.body.dataset.result || ''", Duration::from_secs(10), |v| {
-                v.as_str().is_some_and(|s| s.starts_with("target: refused: ") && s.len() > 20)
+                v.as_str().is_some_and(|s| s.starts_with("target: refused (") && s.len() > 30)
             })
             .await;
+        // Named as control named it, then its reason.
+        let behind = format!("target: refused ({}): ", Refusal::BehindCamera.name());
+        assert!(refused.as_str().unwrap().starts_with(&behind), "{refused}");
         eprintln!("the page showed: {refused}");
         // The jog pad moves joint 1 only while held: pressed 800 ms, it moved; let go, it stops.
         let q1 = || async {

@@ -119,7 +119,7 @@ fn answer(r: &CommandResult) -> ExitCode {
         println!("{name}: accepted: {}", r.reason());
         ExitCode::SUCCESS
     } else {
-        let why = r.refusal().map_or_else(|| format!("refusal {}", r.outcome), |f| format!("{f:?}"));
+        let why = r.refusal().map_or_else(|| format!("refusal {}", r.outcome), |f| f.name().to_string());
         eprintln!("{name}: refused ({why}): {}", r.reason());
         ExitCode::from(REFUSED)
     }
@@ -262,12 +262,7 @@ impl<'a> Report<'a> {
             "drives": self.drives().into_iter().enumerate().map(|(i, (state, code, text))| serde_json::json!({
                 "slave": i + 1, "state": state, "error_code": code, "error": text,
             })).collect::<Vec<_>>(),
-            "last_command": (last.kind != 0).then(|| serde_json::json!({
-                "command": last.kind().map_or("?", |k| k.name()),
-                "sequence": last.sequence,
-                "accepted": last.accepted(),
-                "reason": last.reason(),
-            })),
+            "last_command": (last.kind != 0).then(|| hmi::server::result_json(last)),
         })
     }
 

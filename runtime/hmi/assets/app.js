@@ -154,7 +154,9 @@ function show(what, { answer }) {
   const el = $("result");
   const ok = answer.accepted === true;
   el.className = "note " + (ok ? "accepted" : "refused");
-  el.textContent = `${what}: ` + (answer.error || `${ok ? "accepted" : "refused"}: ${answer.reason}`);
+  // As `ravs cmd` words it: "refused (not enabled): the drives are not enabled".
+  const verdict = ok ? "accepted" : answer.refusal ? `refused (${answer.refusal})` : "refused";
+  el.textContent = `${what}: ` + (answer.error || `${verdict}: ${answer.reason}`);
   document.body.dataset.result = el.textContent;
 }
 

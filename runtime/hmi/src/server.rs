@@ -11,7 +11,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use prometheus_client::registry::Registry;
-use shm_schemas::{CommandKind, CommandResult, JOINTS, JogFrame, faults};
+use shm_schemas::{CommandKind, CommandResult, JOINTS, JogFrame, Refusal, faults};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::mpsc;
@@ -189,11 +189,21 @@ async fn send(s: &Hmi, headers: &HeaderMap, kind: CommandKind, payload: Payload)
         return error(StatusCode::SERVICE_UNAVAILABLE, "the command thread stopped");
     }
     match rx.await {
-        Ok(Ok(r)) => Json(serde_json::json!({"command": kind.name(), "accepted": r.accepted(), "reason": r.reason()}))
-            .into_response(),
+        Ok(Ok(r)) => Json(result_json(&r)).into_response(),
         Ok(Err(e)) => error(StatusCode::GATEWAY_TIMEOUT, e),
         Err(_) => error(StatusCode::SERVICE_UNAVAILABLE, "the command thread stopped"),
     }
+}
+
+/// Control's answer to a command as the API, `ravs status --json` and the page read it.
+pub fn result_json(r: &CommandResult) -> serde_json::Value {
+    serde_json::json!({
+        "command": r.kind().map_or("?", |k| k.name()),
+        "sequence": r.sequence,
+        "accepted": r.accepted(),
+        "refusal": r.refusal().map(Refusal::name),
+        "reason": r.reason(),
+    })
 }
 
 /// `POST /api/command/NAME`: one of the operator's commands without a payload.
@@ -305,11 +315,7 @@ fn state_json(st: &shm_schemas::RobotState) -> serde_json::Value {
         "bus_roundtrip_p99_us": st.bus_roundtrip_p99_ns as f64 / 1e3,
         "wakeup_bounds_us": shm_schemas::LatencyHistogram::BOUNDS_NS.map(|b| b as f64 / 1e3),
         "wakeup_counts": st.wakeup_latency.counts,
-        "last_command": (last.kind != 0).then(|| serde_json::json!({
-            "command": last.kind().map_or("?", |k| k.name()),
-            "accepted": last.accepted(),
-            "reason": last.reason(),
-        })),
+        "last_command": (last.kind != 0).then(|| result_json(last)),
     })
 }
 

@@ -9,7 +9,7 @@ pub mod capture;
 
 use base64::Engine;
 use serde_json::{Value, json};
-use shm_schemas::{CommandRecord, FeatureSet, FrameHeader, JogFrame, PixelFormat, RobotState};
+use shm_schemas::{CommandRecord, FeatureSet, FrameHeader, JogFrame, PixelFormat, Refusal, RobotState};
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -204,7 +204,7 @@ impl Recorder {
             "command": c.kind().map_or("?", |k| k.name()),
             "sequence": c.sequence,
             "accepted": result.accepted(),
-            "refusal": result.refusal().map(|f| format!("{f:?}")),
+            "refusal": result.refusal().map(Refusal::name),
             "reason": result.reason(),
             "pose": c.pose,
             "values": c.values,
@@ -372,7 +372,7 @@ mod tests {
             // The command whole, with control's answer.
             let c = &back.commands[0];
             assert_eq!((&c["command"], &c["sequence"], &c["accepted"]), (&"target".into(), &9.into(), &false.into()));
-            assert_eq!((&c["refusal"], &c["reason"]), (&"BehindCamera".into(), &"point 1 behind the camera".into()));
+            assert_eq!((&c["refusal"], &c["reason"]), (&"behind camera".into(), &"point 1 behind the camera".into()));
             assert_eq!(c["pose"][2], -0.2);
             assert_eq!((&c["timestamp"]["sec"], &c["desired_px"]), (&2.into(), &serde_json::json!([])));
             // Cut short: a precise error, not a crash.
