@@ -24,77 +24,76 @@ fn mark(nms: &[u16], low: u16, edges: &mut [u8], base: usize, queue: &mut [u32],
     }
 }
 
-/// Expands the queued pixels from `head` to `len` through 8-neighbours with magnitude >= `low`,
-/// inside `rows`, queueing each pixel it marks; `edges` starts at pixel index `base`. Returns
-/// the queue's new length. `FRAMED`: the one-pixel frame of the plane holds nothing at or above
-/// `low` (suppression never leaves it), so no queued pixel lies on it and each one's neighbours
-/// all exist: the search then needs neither the pixel's column (a division) nor clamping, only
-/// whether it is on the band's first or last row.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn grow<const FRAMED: bool>(
-    nms: &[u16],
+/// What one search reads and where it may mark: the suppressed magnitudes (`w` x `h`), the
+/// rows it is confined to and the low threshold.
+#[derive(Clone)]
+struct Search<'a> {
+    nms: &'a [u16],
     w: usize,
     h: usize,
     rows: std::ops::Range<usize>,
     low: u16,
-    edges: &mut [u8],
-    base: usize,
-    queue: &mut [u32],
-    mut head: usize,
-    mut len: usize,
-) -> usize {
-    let (first, last) = (rows.start * w + w, rows.end * w - w);
-    while head < len {
-        let p = queue[head] as usize;
-        head += 1;
-        if FRAMED {
-            if p >= first {
-                for q in [p - w - 1, p - w, p - w + 1] {
-                    mark(nms, low, edges, base, queue, &mut len, q);
-                }
-            }
-            mark(nms, low, edges, base, queue, &mut len, p - 1);
-            mark(nms, low, edges, base, queue, &mut len, p + 1);
-            if p < last {
-                for q in [p + w - 1, p + w, p + w + 1] {
-                    mark(nms, low, edges, base, queue, &mut len, q);
-                }
-            }
-            continue;
-        }
-        let (x, y) = (p % w, p / w);
-        let y0 = y.saturating_sub(1).max(rows.start);
-        let y1 = (y + 1).min(h - 1).min(rows.end - 1);
-        for ny in y0..=y1 {
-            for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
-                mark(nms, low, edges, base, queue, &mut len, ny * w + nx);
-            }
-        }
-    }
-    len
+    /// The one-pixel frame of the plane holds nothing at or above `low` (see [`Search::grow`]).
+    framed: bool,
 }
 
-/// [`grow`] in the form `framed` allows.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn grow_any(
-    framed: bool,
-    nms: &[u16],
-    w: usize,
-    h: usize,
-    rows: std::ops::Range<usize>,
-    low: u16,
-    edges: &mut [u8],
-    base: usize,
-    queue: &mut [u32],
-    head: usize,
-    len: usize,
-) -> usize {
-    if framed {
-        grow::<true>(nms, w, h, rows, low, edges, base, queue, head, len)
-    } else {
-        grow::<false>(nms, w, h, rows, low, edges, base, queue, head, len)
+impl Search<'_> {
+    /// Expands the queued pixels from `head` to `len` through 8-neighbours with magnitude >=
+    /// `low`, inside `rows`, queueing each pixel it marks; `edges` starts at pixel index
+    /// `base`. Returns the queue's new length.
+    #[inline(always)]
+    fn grow(&self, edges: &mut [u8], base: usize, queue: &mut [u32], head: usize, len: usize) -> usize {
+        if self.framed {
+            self.grow_in::<true>(edges, base, queue, head, len)
+        } else {
+            self.grow_in::<false>(edges, base, queue, head, len)
+        }
+    }
+
+    /// [`Search::grow`]. `FRAMED`: the plane's frame holds nothing at or above `low`
+    /// (suppression never leaves it), so no queued pixel lies on it and each one's neighbours
+    /// all exist: the search then needs neither the pixel's column (a division) nor clamping,
+    /// only whether it is on the band's first or last row.
+    #[inline(always)]
+    fn grow_in<const FRAMED: bool>(
+        &self,
+        edges: &mut [u8],
+        base: usize,
+        queue: &mut [u32],
+        mut head: usize,
+        mut len: usize,
+    ) -> usize {
+        let Search { nms, w, h, low, .. } = *self;
+        let rows = self.rows.clone();
+        let (first, last) = (rows.start * w + w, rows.end * w - w);
+        while head < len {
+            let p = queue[head] as usize;
+            head += 1;
+            if FRAMED {
+                if p >= first {
+                    for q in [p - w - 1, p - w, p - w + 1] {
+                        mark(nms, low, edges, base, queue, &mut len, q);
+                    }
+                }
+                mark(nms, low, edges, base, queue, &mut len, p - 1);
+                mark(nms, low, edges, base, queue, &mut len, p + 1);
+                if p < last {
+                    for q in [p + w - 1, p + w, p + w + 1] {
+                        mark(nms, low, edges, base, queue, &mut len, q);
+                    }
+                }
+                continue;
+            }
+            let (x, y) = (p % w, p / w);
+            let y0 = y.saturating_sub(1).max(rows.start);
+            let y1 = (y + 1).min(h - 1).min(rows.end - 1);
+            for ny in y0..=y1 {
+                for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    mark(nms, low, edges, base, queue, &mut len, ny * w + nx);
+                }
+            }
+        }
+        len
     }
 }
 
@@ -108,62 +107,47 @@ fn framed(nms: &[u16], w: usize, h: usize, low: u16) -> bool {
 
 /// [`band_search`] compiled with AVX2 where the CPU has it (chosen at run time), its block
 /// maxima and scans then 32 bytes wide.
-#[allow(clippy::too_many_arguments)]
 fn band_search_any(
-    nms: &[u16],
-    w: usize,
-    h: usize,
-    rows: std::ops::Range<usize>,
-    t: (u16, u16),
+    s: &Search<'_>,
+    high: u16,
     bounds: Option<&Plane<u16>>,
     clear: bool,
-    frame: bool,
     edges: &mut [u8],
     queue: &mut [u32],
 ) -> usize {
     #[cfg(target_arch = "x86_64")]
     if crate::avx2() {
         // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
-        return unsafe { band_search_avx2(nms, w, h, rows, t, bounds, clear, frame, edges, queue) };
+        return unsafe { band_search_avx2(s, high, bounds, clear, edges, queue) };
     }
-    band_search(nms, w, h, rows, t, bounds, clear, frame, edges, queue)
+    band_search(s, high, bounds, clear, edges, queue)
 }
 
 simd_form!(avx2,
     /// [`band_search`] with AVX2 enabled.
-    #[allow(clippy::too_many_arguments)]
     fn band_search_avx2(
-        nms: &[u16],
-        w: usize,
-        h: usize,
-        rows: std::ops::Range<usize>,
-        t: (u16, u16),
+        s: &Search<'_>,
+        high: u16,
         bounds: Option<&Plane<u16>>,
         clear: bool,
-        frame: bool,
         edges: &mut [u8],
         queue: &mut [u32],
     ) -> usize = band_search
 );
 
-/// Marks the edges of band `rows` in `edges` (the band's part, cleared first where `clear`),
-/// queueing every pixel it marks in `queue` (the band's part). Returns how many. `frame`: the
-/// plane's frame is below the low threshold ([`grow`]'s `FRAMED`).
-#[allow(clippy::too_many_arguments)]
+/// Marks the edges of the band `s.rows` in `edges` (the band's part, cleared first where
+/// `clear`), from the seeds at or above `high`, queueing every pixel it marks in `queue` (the
+/// band's part). Returns how many.
 #[inline(always)]
 fn band_search(
-    nms: &[u16],
-    w: usize,
-    h: usize,
-    rows: std::ops::Range<usize>,
-    t: (u16, u16),
+    s: &Search<'_>,
+    high: u16,
     bounds: Option<&Plane<u16>>,
     clear: bool,
-    frame: bool,
     edges: &mut [u8],
     queue: &mut [u32],
 ) -> usize {
-    let (low, high) = t;
+    let (nms, w, rows) = (s.nms, s.w, s.rows.clone());
     let base = rows.start * w;
     if clear {
         edges.fill(0);
@@ -175,7 +159,7 @@ fn band_search(
                 edges[p - base] = EDGE;
                 queue[len] = p as u32;
                 // Each search starts where the last one ended, so the queue keeps them all.
-                len = grow_any(frame, nms, w, h, rows.clone(), low, edges, base, queue, len, len + 1);
+                len = s.grow(edges, base, queue, len, len + 1);
             }
         }
     };
@@ -348,7 +332,7 @@ pub(crate) fn hysteresis_into(
         return;
     };
     let n = nms.as_slice();
-    let frame = framed(n, w, h, low);
+    let whole = Search { nms: n, w, h, rows: 0..h, low, framed: framed(n, w, h, low) };
     let EdgeList { queue, counts, .. } = list;
     edges
         .as_mut_slice()
@@ -357,7 +341,8 @@ pub(crate) fn hysteresis_into(
         .zip(counts.par_iter_mut())
         .enumerate()
         .for_each(|(b, ((e, q), count))| {
-            *count = band_search_any(n, w, h, bands.range(b), (low, high), bounds, sparse.is_none(), frame, e, q)
+            let band = Search { rows: bands.range(b), ..whole.clone() };
+            *count = band_search_any(&band, high, bounds, sparse.is_none(), e, q)
         });
     // The bands' lists, one after the other at the queue's start.
     let mut len = 0;
@@ -388,7 +373,7 @@ pub(crate) fn hysteresis_into(
             }
         }
     }
-    list.len = Some(grow_any(frame, n, w, h, 0..h, low, e, 0, queue, head, len));
+    list.len = Some(whole.grow(e, 0, queue, head, len));
 }
 
 /// Hysteresis of one plane of surviving magnitudes: the one-call form, allocating its buffers.
