@@ -879,15 +879,19 @@ fn scrape_mode(addr: &str) -> String {
     v["mode"].as_str().unwrap_or("?").to_string()
 }
 
-/// Debian's chromedriver on a free port, stopped when dropped.
+/// Debian's chromedriver on a free port, stopped when dropped with the browsers it started
+/// (a test that fails never closes its session, and chromium outlived the driver).
 struct Chromedriver(std::process::Child, u16);
 
 impl Chromedriver {
     fn start() -> Self {
         use std::io::BufRead;
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        use std::os::unix::process::CommandExt;
         let mut child = Command::new("chromedriver")
             .arg(format!("--port={port}"))
+            // Its own process group, which the browsers join: one signal stops them all.
+            .process_group(0)
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -905,7 +909,9 @@ impl Chromedriver {
 
 impl Drop for Chromedriver {
     fn drop(&mut self) {
-        let _ = self.0.kill();
+        if let Some(group) = rustix::process::Pid::from_raw(self.0.id() as i32) {
+            let _ = rustix::process::kill_process_group(group, rustix::process::Signal::KILL);
+        }
         let _ = self.0.wait();
     }
 }
