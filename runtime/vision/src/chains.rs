@@ -5,6 +5,7 @@ use crate::gradient::Gradients;
 use crate::hysteresis::{EDGE, next_edge};
 use crate::image::Plane;
 use crate::nms::SECTOR_STEP;
+use crate::simd::prefetch;
 use crate::subpixel::parabola_peak;
 
 /// Marks pixels already put on a chain while tracing; restored to [`EDGE`] afterwards.
@@ -58,18 +59,6 @@ pub fn edge_point(x: usize, y: usize, sector: u8, m: [u16; 3]) -> EdgePoint {
 
 /// Pixels ahead along a chain's last step whose rows tracing fetches before it gets there.
 const AHEAD: isize = 12;
-
-/// Asks the cache for the line holding `plane[i]` (a hint: no effect on results).
-#[inline(always)]
-fn prefetch<T>(plane: &[T], i: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(v) = plane.get(i) {
-        // SAFETY: a prefetch never faults and reads nothing; the address is in `plane`.
-        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((v as *const T).cast()) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (plane, i);
-}
 
 /// Follows untraced edge pixels from (x, y), appending them to `points`; `ahead(i)` is told
 /// the pixel the chain will likely reach a few steps on, to fetch what `point` will read there.

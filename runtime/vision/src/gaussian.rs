@@ -113,10 +113,7 @@ fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &
     // and this pass waited on each row's first read: the next row is asked for meanwhile, one
     // line per line widened (a hint: it changes no result).
     for (i, (d, s)) in wide[r..r + n].chunks_mut(64).zip(src.chunks(64)).enumerate() {
-        if let Some(line) = ahead.get(i * 64) {
-            // A prefetch reads nothing and never faults; the address is in `ahead`.
-            _mm_prefetch::<_MM_HINT_T0>((line as *const u8).cast());
-        }
+        crate::simd::prefetch(ahead, i * 64);
         for (d, &v) in d.iter_mut().zip(s) {
             *d = v as u16;
         }

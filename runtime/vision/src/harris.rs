@@ -325,16 +325,13 @@ const PREFETCH: usize = 8;
 /// results).
 #[inline(always)]
 fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
-    #[cfg(target_arch = "x86_64")]
     for plane in [&g.gx, &g.gy] {
         let piece = &plane.row(y)[c0..c1];
-        for line in piece.chunks(32) {
-            // SAFETY: a prefetch never faults and reads nothing; the address is in `piece`.
-            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(line.as_ptr().cast()) };
+        // One hint per 64-byte line of 32 gradients.
+        for i in (0..piece.len()).step_by(32) {
+            crate::simd::prefetch(piece, i);
         }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (g, y, c0, c1);
 }
 
 /// Computes tile `t` of the response into `out` (TILE² values); returns its maximum.

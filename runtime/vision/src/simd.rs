@@ -130,3 +130,16 @@ pub(crate) fn avx512() -> bool {
         && std::arch::is_x86_feature_detected!("avx512f")
         && std::arch::is_x86_feature_detected!("avx512bw")
 }
+
+/// Asks the cache for the line holding `values[i]`, where there is one (a hint: it reads
+/// nothing and changes no result).
+#[inline(always)]
+pub(crate) fn prefetch<T>(values: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(v) = values.get(i) {
+        // SAFETY: a prefetch never faults and reads nothing; the address is in `values`.
+        unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((v as *const T).cast()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (values, i);
+}
