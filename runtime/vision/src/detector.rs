@@ -259,7 +259,7 @@ impl EdgeDetector {
         ws.grey.resize(width, height);
         ws.nms.resize(width, height);
         ws.edges.resize(width, height);
-        ws.edge_list.fit(width * height, bands.count);
+        ws.edge_list.fit(width, height, &bands);
         let n = width * height;
         ws.points.reserve(n / 8);
         ws.chains.reserve(n / 32);

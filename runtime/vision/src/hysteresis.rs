@@ -7,6 +7,7 @@
 
 use crate::bands::Bands;
 use crate::image::Plane;
+use crate::runs::{Runs, band_runs};
 use crate::segments::SEGMENT;
 use crate::thresholds::Thresholds;
 use rayon::prelude::*;
@@ -225,16 +226,22 @@ pub fn applied(t: Thresholds) -> Option<(u16, u16)> {
 pub(crate) struct EdgeList {
     queue: Vec<u32>,
     counts: Vec<usize>,
+    /// Per band, the runs of [`crate::runs`].
+    runs: Vec<Runs>,
     /// How many of `queue` list the edge map's nonzero pixels, where they are listed.
     len: Option<usize>,
 }
 
 impl EdgeList {
-    /// Room for frames of `pixels` pixels in `bands` bands; forgets the list (the edge map is
+    /// Room for frames of `w` x `h` pixels in `bands`; forgets the list (the edge map is
     /// resized with it).
-    pub(crate) fn fit(&mut self, pixels: usize, bands: usize) {
-        crate::image::grow(&mut self.queue, pixels, 0);
-        self.counts.resize(bands, 0);
+    pub(crate) fn fit(&mut self, w: usize, h: usize, bands: &Bands) {
+        crate::image::grow(&mut self.queue, w * h, 0);
+        self.counts.resize(bands.count, 0);
+        self.runs.resize_with(bands.count, Runs::default);
+        for runs in &mut self.runs {
+            runs.fit(w, bands.rows);
+        }
         self.len = None;
     }
 
@@ -299,6 +306,20 @@ fn radix_sort(keys: &mut [u32], scratch: &mut [u32], bits: u32) {
 /// sorting: the whole map is cleared and scanned instead.
 pub(crate) const SPARSE: usize = 32;
 
+/// How a frame's edges are found; both mark the same pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Method {
+    /// Breadth-first search from the seeds: time in proportion to the edges.
+    Search,
+    /// Connected runs ([`crate::runs`]): one raster pass over the band, whatever its edges.
+    Runs,
+}
+
+/// After a frame that marked more than this fraction of its pixels, the next is searched by
+/// runs. Measured at 4096x2160 on one AVX2 core: the search took 16 ms for 445,000 edges and
+/// 1.4 ms for 18,000, runs 9 ms and 4.9 ms; they break even near 1/64 of the frame.
+const DENSE: usize = 64;
+
 /// Marks the edges of `nms` (surviving magnitudes) in `edges` ([`EDGE`] or 0), listing them
 /// in `list` (which also serves as the search queue). `bounds`, where given, holds per row the
 /// maximum of each [`SEGMENT`] columns of a plane at least `nms` (the magnitudes before
@@ -311,10 +332,27 @@ pub(crate) fn hysteresis_into(
     list: &mut EdgeList,
     edges: &mut Plane<u8>,
 ) {
+    let pixels = nms.width() * nms.height();
+    // A stream's frames change little from one to the next: the last one's edges predict which
+    // method is quicker (the first frame takes runs, whose time is bounded by the frame's size).
+    let method = if list.len.is_some_and(|n| n * DENSE <= pixels) { Method::Search } else { Method::Runs };
+    hysteresis_by(nms, t, bounds, bands, list, edges, method);
+}
+
+/// [`hysteresis_into`] by `method`.
+fn hysteresis_by(
+    nms: &Plane<u16>,
+    t: Thresholds,
+    bounds: Option<&Plane<u16>>,
+    bands: &Bands,
+    list: &mut EdgeList,
+    edges: &mut Plane<u8>,
+    method: Method,
+) {
     let (w, h) = (nms.width(), nms.height());
     if (edges.width(), edges.height()) != (w, h) || list.queue.len() != w * h || list.counts.len() < bands.count {
         edges.resize(w, h);
-        list.fit(w * h, bands.count);
+        list.fit(w, h, bands);
     }
     // The last frame's edges, where few and listed, are all that is not 0 yet.
     let sparse = list.short();
@@ -333,16 +371,19 @@ pub(crate) fn hysteresis_into(
     };
     let n = nms.as_slice();
     let whole = Search { nms: n, w, h, rows: 0..h, low, framed: framed(n, w, h, low) };
-    let EdgeList { queue, counts, .. } = list;
+    let EdgeList { queue, counts, runs, .. } = list;
     edges
         .as_mut_slice()
         .par_chunks_mut(bands.rows * w)
         .zip(queue.par_chunks_mut(bands.rows * w))
-        .zip(counts.par_iter_mut())
+        .zip(counts.par_iter_mut().zip(runs.par_iter_mut()))
         .enumerate()
-        .for_each(|(b, ((e, q), count))| {
+        .for_each(|(b, ((e, q), (count, runs)))| {
             let band = Search { rows: bands.range(b), ..whole.clone() };
-            *count = band_search_any(&band, high, bounds, sparse.is_none(), e, q)
+            *count = match method {
+                Method::Runs => band_runs(n, w, band.rows, (low, high), sparse.is_none(), e, q, runs),
+                Method::Search => band_search_any(&band, high, bounds, sparse.is_none(), e, q),
+            };
         });
     // The bands' lists, one after the other at the queue's start.
     let mut len = 0;
@@ -536,6 +577,45 @@ mod tests {
                     "frame {i}: {} edges",
                     want.len()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn runs_mark_what_the_search_marks() {
+        let mut rng = ravs_tests::Rng(17);
+        // Widths around the 64-pixel mask words (runs across them, whole rows of candidates),
+        // one narrower than a word; thresholds with high below low (a seed is one anyway).
+        for (w, h) in [(64, 50), (200, 61), (129, 40), (37, 30), (1000, 23)] {
+            for density in [5, 30, 70, 98] {
+                let nms: Vec<u16> = (0..w * h)
+                    .map(|i| match rng.below(100) {
+                        // Rows 7 and 8 are candidates from end to end.
+                        _ if i / w == 7 || i / w == 8 => 50,
+                        0 | 1 => 100 + rng.below(50) as u16,
+                        p if p < density + 2 => 40 + rng.below(60) as u16,
+                        _ => rng.below(40) as u16,
+                    })
+                    .collect();
+                let nms = Plane::from_vec(w, h, nms).unwrap();
+                for t in [Thresholds { low: 40, high: 100 }, Thresholds { low: 60, high: 45 }] {
+                    for threads in [1, 2, 3] {
+                        let bands = Bands::new(h, threads, 4);
+                        let run = |method| {
+                            let (mut list, mut edges) = (EdgeList::default(), Plane::new(w, h));
+                            hysteresis_by(&nms, t, None, &bands, &mut list, &mut edges, method);
+                            let mut listed = list.pixels().expect("listed").to_vec();
+                            listed.sort_unstable();
+                            (edges, listed)
+                        };
+                        let (want, want_list) = run(Method::Search);
+                        let (got, got_list) = run(Method::Runs);
+                        let case = format!("{w}x{h}, density {density}, {t:?}, {threads} threads");
+                        assert!(want.as_slice().contains(&EDGE), "{case}: no edges");
+                        assert_eq!(got.as_slice(), want.as_slice(), "{case}: the map");
+                        assert_eq!(got_list, want_list, "{case}: the list");
+                    }
+                }
             }
         }
     }

@@ -33,6 +33,7 @@ pub mod nms;
 pub mod otsu;
 pub mod preset;
 pub mod pyramid;
+mod runs;
 pub mod segments;
 pub mod subpixel;
 pub mod thresholds;

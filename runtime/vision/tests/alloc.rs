@@ -24,9 +24,11 @@ fn no_allocation_per_frame_after_the_first() {
         .flat_map(|t| [(t, Colour::default(), EdgeSupport::All), (t, Colour::Rgb, EdgeSupport::All)])
         .chain([(modes[0], Colour::Grey, pyramid), (modes[0], Colour::Rgb, pyramid)])
         .collect();
-    for threads in [1, 2] {
+    // Small components dropped (the edge list then serves as scratch, and hysteresis runs by
+    // runs) or kept (the list predicts the method: here the search).
+    for (threads, min_component) in [(1, 10), (2, 10), (2, 0)] {
         for &(thresholds, colour, support) in &cases {
-            let params = DetectorParams { thresholds, colour, support, min_component: 10, ..Default::default() };
+            let params = DetectorParams { thresholds, colour, support, min_component, ..Default::default() };
             let mut d = EdgeDetector::new(params, threads).unwrap();
             let grey = Frame::Grey(GreyView::new(&img, w, h, w).unwrap());
             let colour = Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap());
@@ -44,7 +46,7 @@ fn no_allocation_per_frame_after_the_first() {
             assert_eq!(
                 after - before,
                 0,
-                "{threads} threads, {thresholds:?}, {colour:?}, {support:?}: {} allocations in 4 frames",
+                "{threads} threads, min component {min_component}, {thresholds:?}, {colour:?}, {support:?}: {} allocations in 4 frames",
                 after - before
             );
         }
