@@ -4,6 +4,9 @@
 //! Bands of rows run their searches in parallel, each confined to its own rows and its own part
 //! of one preallocated queue; a serial pass then continues the search across band seams. The
 //! result is the set of candidate pixels connected to a strong one, whatever the banding.
+//!
+//! After a frame with many edges, the bands find theirs by connected runs instead
+//! ([`crate::runs`]): the same pixels, in one raster pass rather than a walk along each edge.
 
 use crate::bands::Bands;
 use crate::image::Plane;
