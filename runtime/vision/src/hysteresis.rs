@@ -10,7 +10,7 @@
 
 use crate::bands::Bands;
 use crate::image::Plane;
-use crate::runs::{Runs, band_runs};
+use crate::runs::Runs;
 use crate::segments::SEGMENT;
 use crate::thresholds::Thresholds;
 use rayon::prelude::*;
@@ -194,6 +194,25 @@ fn band_search(
             }
         }
     }
+    len
+}
+
+/// Marks the edges of the band `s.rows` as [`band_search`] does, by connected runs
+/// ([`crate::runs`]); lists them in raster order.
+fn band_runs(s: &Search<'_>, high: u16, clear: bool, edges: &mut [u8], queue: &mut [u32], runs: &mut Runs) -> usize {
+    runs.find(s.nms, s.w, s.rows.clone(), (s.low, high));
+    if clear {
+        edges.fill(0);
+    }
+    let (w, y0) = (s.w, s.rows.start);
+    let mut len = 0;
+    runs.for_each_edge(|r, x0, x1| {
+        edges[r * w + x0..r * w + x1].fill(EDGE);
+        for p in (y0 + r) * w + x0..(y0 + r) * w + x1 {
+            queue[len] = p as u32;
+            len += 1;
+        }
+    });
     len
 }
 
@@ -384,7 +403,7 @@ fn hysteresis_by(
         .for_each(|(b, ((e, q), (count, runs)))| {
             let band = Search { rows: bands.range(b), ..whole.clone() };
             *count = match method {
-                Method::Runs => band_runs(n, w, band.rows, (low, high), sparse.is_none(), e, q, runs),
+                Method::Runs => band_runs(&band, high, sparse.is_none(), e, q, runs),
                 Method::Search => band_search_any(&band, high, bounds, sparse.is_none(), e, q),
             };
         });

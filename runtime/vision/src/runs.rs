@@ -46,7 +46,7 @@ impl Runs {
 
     /// The root of run `i`'s component, halving the path on the way.
     #[inline(always)]
-    fn find(&mut self, mut i: u32) -> u32 {
+    fn root(&mut self, mut i: u32) -> u32 {
         while self.parent[i as usize] != i {
             let up = self.parent[self.parent[i as usize] as usize];
             self.parent[i as usize] = up;
@@ -58,7 +58,7 @@ impl Runs {
     /// Joins the components of runs `a` and `b` under the smaller root.
     #[inline(always)]
     fn union(&mut self, a: u32, b: u32) {
-        let (ra, rb) = (self.find(a), self.find(b));
+        let (ra, rb) = (self.root(a), self.root(b));
         if ra != rb {
             let (lo, hi) = (ra.min(rb), ra.max(rb));
             self.parent[hi as usize] = lo;
@@ -104,6 +104,7 @@ impl Runs {
         }
     }
 
+    /// Appends run [start, end), its own component.
     #[inline(always)]
     fn push(&mut self, start: usize, end: usize, strong: bool) {
         let i = self.spans.len() as u32;
@@ -126,6 +127,57 @@ impl Runs {
                 i += 1;
             } else {
                 j += 1;
+            }
+        }
+    }
+
+    /// Finds the runs of candidates of rows `rows` of `nms` (`w` pixels a row) and their
+    /// components: candidates are at or above `low`, strong pixels at or above `high`.
+    pub(crate) fn find(&mut self, nms: &[u16], w: usize, rows: Range<usize>, (low, high): (u16, u16)) {
+        #[cfg(target_arch = "x86_64")]
+        let wide = crate::avx2();
+        self.spans.clear();
+        self.parent.clear();
+        self.strong.clear();
+        self.row_start.clear();
+        self.row_start.push(0);
+        // A strong pixel is a seed even below `low`, as in the search.
+        let low = low.min(high);
+        let mut prev = 0..0;
+        for y in rows {
+            let row = &nms[y * w..(y + 1) * w];
+            let (cand, strong) = (&mut self.cand, &mut self.high);
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+                unsafe { row_masks_256(row, low, high, cand, strong) }
+            } else {
+                row_masks(row, low, high, cand, strong)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            row_masks(row, low, high, cand, strong);
+            let start = self.spans.len();
+            self.push_row(w);
+            let cur = start..self.spans.len();
+            self.row_start.push(cur.end as u32);
+            self.join(prev, cur.clone());
+            prev = cur;
+        }
+    }
+
+    /// Calls `edge(r, start, end)` for each run of a component with a strong pixel, in raster
+    /// order: columns [start, end) of the `r`th row [`Runs::find`] was given.
+    #[inline(always)]
+    pub(crate) fn for_each_edge(&mut self, mut edge: impl FnMut(usize, usize, usize)) {
+        for r in 0..self.row_start.len() - 1 {
+            for i in self.row_start[r] as usize..self.row_start[r + 1] as usize {
+                // Parents come before their children, so one pass in order flattens every path.
+                let root = self.parent[self.parent[i] as usize];
+                self.parent[i] = root;
+                if self.strong[root as usize] {
+                    let (x0, x1) = self.spans[i];
+                    edge(r, x0 as usize, x1 as usize);
+                }
             }
         }
     }
@@ -174,72 +226,6 @@ fn row_masks_256(row: &[u16], low: u16, high: u16, cand: &mut [u64], strong: &mu
         (cand[k], strong[k]) = (c, s);
     }
     row_masks(&row[whole * WORD..], low, high, &mut cand[whole..], &mut strong[whole..]);
-}
-
-/// Marks the edges of band `rows` of `nms` (`w` pixels a row) in `edges` (the band's part,
-/// cleared first where `clear`), listing each in `queue` in raster order. Returns how many.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn band_runs(
-    nms: &[u16],
-    w: usize,
-    rows: Range<usize>,
-    (low, high): (u16, u16),
-    clear: bool,
-    edges: &mut [u8],
-    queue: &mut [u32],
-    runs: &mut Runs,
-) -> usize {
-    #[cfg(target_arch = "x86_64")]
-    let wide = crate::avx2();
-    runs.spans.clear();
-    runs.parent.clear();
-    runs.strong.clear();
-    runs.row_start.clear();
-    runs.row_start.push(0);
-    // A strong pixel is a seed even below `low`, as in the search.
-    let low = low.min(high);
-    let mut prev = 0..0;
-    for y in rows.clone() {
-        let row = &nms[y * w..(y + 1) * w];
-        let (cand, strong) = (&mut runs.cand, &mut runs.high);
-        #[cfg(target_arch = "x86_64")]
-        if wide {
-            // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
-            unsafe { row_masks_256(row, low, high, cand, strong) }
-        } else {
-            row_masks(row, low, high, cand, strong)
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        row_masks(row, low, high, cand, strong);
-        let start = runs.spans.len();
-        runs.push_row(w);
-        let cur = start..runs.spans.len();
-        runs.row_start.push(cur.end as u32);
-        runs.join(prev, cur.clone());
-        prev = cur;
-    }
-    if clear {
-        edges.fill(0);
-    }
-    let base = rows.start * w;
-    let mut len = 0;
-    for (r, y) in rows.enumerate() {
-        let o = y * w - base;
-        for i in runs.row_start[r] as usize..runs.row_start[r + 1] as usize {
-            // Parents come before their children, so one pass in order flattens every path.
-            let root = runs.parent[runs.parent[i] as usize];
-            runs.parent[i] = root;
-            if runs.strong[root as usize] {
-                let (x0, x1) = runs.spans[i];
-                edges[o + x0 as usize..o + x1 as usize].fill(crate::hysteresis::EDGE);
-                for x in x0..x1 {
-                    queue[len] = (y * w) as u32 + x;
-                    len += 1;
-                }
-            }
-        }
-    }
-    len
 }
 
 #[cfg(test)]
