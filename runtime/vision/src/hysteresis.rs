@@ -328,19 +328,19 @@ fn radix_sort(keys: &mut [u32], scratch: &mut [u32], bits: u32) {
 /// sorting: the whole map is cleared and scanned instead.
 pub(crate) const SPARSE: usize = 32;
 
-/// How a frame's edges are found; both mark the same pixels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Method {
-    /// Breadth-first search from the seeds: time in proportion to the edges.
-    Search,
-    /// Connected runs ([`crate::runs`]): one raster pass over the band, whatever its edges.
-    Runs,
-}
-
 /// After a frame that marked more than this fraction of its pixels, the next is searched by
 /// runs. Measured at 4096x2160 on one AVX2 core: the search took 16 ms for 445,000 edges and
 /// 1.4 ms for 18,000, runs 9 ms and 4.9 ms; they break even near 1/64 of the frame.
 const DENSE: usize = 64;
+
+/// Whether a frame is searched by connected runs ([`crate::runs`]; else breadth-first from the
+/// seeds), after a frame that listed `last` edge pixels of its `pixels` (None: not listed, or
+/// no frame yet). A stream's frames change little from one to the next, so the last one's
+/// edges predict the quicker method; the first frame takes runs, whose time the frame's size
+/// bounds. Both mark the same pixels.
+fn by_runs(last: Option<usize>, pixels: usize) -> bool {
+    last.is_none_or(|n| n * DENSE > pixels)
+}
 
 /// Marks the edges of `nms` (surviving magnitudes) in `edges` ([`EDGE`] or 0), listing them
 /// in `list` (which also serves as the search queue). `bounds`, where given, holds per row the
@@ -354,23 +354,7 @@ pub(crate) fn hysteresis_into(
     list: &mut EdgeList,
     edges: &mut Plane<u8>,
 ) {
-    let pixels = nms.width() * nms.height();
-    // A stream's frames change little from one to the next: the last one's edges predict which
-    // method is quicker (the first frame takes runs, whose time is bounded by the frame's size).
-    let method = if list.len.is_some_and(|n| n * DENSE <= pixels) { Method::Search } else { Method::Runs };
-    hysteresis_by(nms, t, bounds, bands, list, edges, method);
-}
-
-/// [`hysteresis_into`] by `method`.
-fn hysteresis_by(
-    nms: &Plane<u16>,
-    t: Thresholds,
-    bounds: Option<&Plane<u16>>,
-    bands: &Bands,
-    list: &mut EdgeList,
-    edges: &mut Plane<u8>,
-    method: Method,
-) {
+    let dense = by_runs(list.len, nms.width() * nms.height());
     let (w, h) = (nms.width(), nms.height());
     if (edges.width(), edges.height()) != (w, h) || list.queue.len() != w * h || list.counts.len() < bands.count {
         edges.resize(w, h);
@@ -402,9 +386,10 @@ fn hysteresis_by(
         .enumerate()
         .for_each(|(b, ((e, q), (count, runs)))| {
             let band = Search { rows: bands.range(b), ..whole.clone() };
-            *count = match method {
-                Method::Runs => band_runs(&band, high, sparse.is_none(), e, q, runs),
-                Method::Search => band_search_any(&band, high, bounds, sparse.is_none(), e, q),
+            *count = if dense {
+                band_runs(&band, high, sparse.is_none(), e, q, runs)
+            } else {
+                band_search_any(&band, high, bounds, sparse.is_none(), e, q)
             };
         });
     // The bands' lists, one after the other at the queue's start.
@@ -605,6 +590,10 @@ mod tests {
 
     #[test]
     fn runs_mark_what_the_search_marks() {
+        // Runs after a frame with more than 1/DENSE of its pixels on edges, or none listed.
+        let pixels = 4096 * 2160;
+        assert!(by_runs(None, pixels) && by_runs(Some(pixels / DENSE + 1), pixels));
+        assert!(!by_runs(Some(pixels / DENSE), pixels) && !by_runs(Some(0), pixels));
         let mut rng = ravs_tests::Rng(17);
         // Widths around the 64-pixel mask words (runs across them, whole rows of candidates),
         // one narrower than a word; thresholds with high below low (a seed is one anyway).
@@ -623,15 +612,20 @@ mod tests {
                 for t in [Thresholds { low: 40, high: 100 }, Thresholds { low: 60, high: 45 }] {
                     for threads in [1, 2, 3] {
                         let bands = Bands::new(h, threads, 4);
-                        let run = |method| {
+                        // A fresh list: runs; after a frame without edges: the search.
+                        let run = |runs: bool| {
                             let (mut list, mut edges) = (EdgeList::default(), Plane::new(w, h));
-                            hysteresis_by(&nms, t, None, &bands, &mut list, &mut edges, method);
+                            if !runs {
+                                hysteresis_into(&Plane::new(w, h), t, None, &bands, &mut list, &mut edges);
+                            }
+                            assert_eq!(by_runs(list.len, w * h), runs);
+                            hysteresis_into(&nms, t, None, &bands, &mut list, &mut edges);
                             let mut listed = list.pixels().expect("listed").to_vec();
                             listed.sort_unstable();
                             (edges, listed)
                         };
-                        let (want, want_list) = run(Method::Search);
-                        let (got, got_list) = run(Method::Runs);
+                        let (want, want_list) = run(false);
+                        let (got, got_list) = run(true);
                         let case = format!("{w}x{h}, density {density}, {t:?}, {threads} threads");
                         assert!(want.as_slice().contains(&EDGE), "{case}: no edges");
                         assert_eq!(got.as_slice(), want.as_slice(), "{case}: the map");
