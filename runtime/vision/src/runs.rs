@@ -134,8 +134,6 @@ impl Runs {
     /// Finds the runs of candidates of rows `rows` of `nms` (`w` pixels a row) and their
     /// components: candidates are at or above `low`, strong pixels at or above `high`.
     pub(crate) fn find(&mut self, nms: &[u16], w: usize, rows: Range<usize>, (low, high): (u16, u16)) {
-        #[cfg(target_arch = "x86_64")]
-        let wide = crate::avx2();
         self.spans.clear();
         self.parent.clear();
         self.strong.clear();
@@ -146,16 +144,7 @@ impl Runs {
         let mut prev = 0..0;
         for y in rows {
             let row = &nms[y * w..(y + 1) * w];
-            let (cand, strong) = (&mut self.cand, &mut self.high);
-            #[cfg(target_arch = "x86_64")]
-            if wide {
-                // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
-                unsafe { row_masks_256(row, low, high, cand, strong) }
-            } else {
-                row_masks(row, low, high, cand, strong)
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            row_masks(row, low, high, cand, strong);
+            row_masks_any(row, low, high, &mut self.cand, &mut self.high);
             let start = self.spans.len();
             self.push_row(w);
             let cur = start..self.spans.len();
@@ -181,6 +170,16 @@ impl Runs {
             }
         }
     }
+}
+
+/// [`row_masks`] in AVX2 where the CPU has it (chosen at run time).
+fn row_masks_any(row: &[u16], low: u16, high: u16, cand: &mut [u64], strong: &mut [u64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::avx2() {
+        // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
+        return unsafe { row_masks_256(row, low, high, cand, strong) };
+    }
+    row_masks(row, low, high, cand, strong)
 }
 
 /// Bit i of `cand[i / 64]` is whether `row[i] >= low`, of `high[i / 64]` whether `row[i] >=
