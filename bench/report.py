@@ -49,6 +49,9 @@ def vision(args):
     s, c1 = load("ravs-1.json"), load("cv-1.json")
     p = [load(f"ravs-n.{r}.json") for r in rounds]
     cn = [load(f"cv-n.{r}.json") for r in rounds]
+    # ravs's edges alone (--no-corners) in the same rounds, where the run has them.
+    edges_only = all(os.path.exists(os.path.join(d, f"ravs-e.{r}.json")) for r in rounds)
+    pe = [load(f"ravs-e.{r}.json") for r in rounds] if edges_only else [{} for _ in rounds]
     threads, cv_threads = next(iter(p[0].values()))["threads"], next(iter(cn[0].values()))["threads"]
     simd = next(iter(p[0].values()))["simd"]
     med = statistics.median
@@ -56,30 +59,42 @@ def vision(args):
         f"ravs and OpenCV alternate in {len(rounds)} rounds at {threads} threads; each figure is the median over the rounds "
         f"of the round's median, and each ratio the median of the rounds' own ratios. ravs's CPU kernels: {simd}. "
         "OpenCV runs GaussianBlur + Canny (L2) at its usual thresholds 50/150 and, in the same rounds, at the thresholds "
-        "(50 s, 150 s) that give ravs's edge-pixel count.",
+        "(50 s, 150 s) that give ravs's edge-pixel count."
+        + (" ravs's edges alone (corners off, like for like with Canny) run in the same rounds." if edges_only else ""),
         "",
         "| size | edge pixels: ravs / OpenCV 50-150 | ravs 1 thread | ravs %d threads | speed-up | OpenCV blur+Canny (%d thr) | at ravs's edge count | + cornerHarris | ravs / Canny | ravs / Canny at the same edges | ravs / Canny+Harris |"
-        % (threads, cv_threads),
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        % (threads, cv_threads)
+        + (" ravs edges alone | edges alone / Canny at the same edges |" if edges_only else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if edges_only else ""),
     ]
     matched = lambda cr, size: cr[size].get("canny_matched", {}).get("median_ms", float("nan"))
     per_round = lambda size: [(pr[size]["total"]["median_ms"], cr[size]["canny"]["median_ms"], cr[size]["canny_harris"]["median_ms"], matched(cr, size)) for pr, cr in zip(p, cn)]
+    # (edges alone, OpenCV at the same edge count) per round.
+    alone = lambda size: [(er[size]["total"]["median_ms"], matched(cr, size)) for er, cr in zip(pe, cn)]
+    alone_cells = lambda size: f" {med(a for a, _ in alone(size)):.2f} ms | {med(a / m for a, m in alone(size)):.2f} |" if edges_only else ""
     for size in s:
         ts = s[size]["total"]["median_ms"]
         rs = per_round(size)
         tp, cc, ch, cm = (med(r[i] for r in rs) for i in range(4))
         rc, rh, rm = med(r[0] / r[1] for r in rs), med(r[0] / r[2] for r in rs), med(r[0] / r[3] for r in rs)
         edges = f"{s[size]['edge_pixels']} / {cn[0][size].get('edge_pixels', '-')}"
-        lines.append(f"| {size} | {edges} | {ts:.2f} ms | {tp:.2f} ms | {ts / tp:.2f}x | {cc:.2f} ms | {cm:.2f} ms | {ch:.2f} ms | {rc:.2f} | {rm:.2f} | {rh:.2f} |")
+        lines.append(f"| {size} | {edges} | {ts:.2f} ms | {tp:.2f} ms | {ts / tp:.2f}x | {cc:.2f} ms | {cm:.2f} ms | {ch:.2f} ms | {rc:.2f} | {rm:.2f} | {rh:.2f} |" + alone_cells(size))
     lines += ["", "OpenCV with 1 thread: " + ", ".join(f"{k} Canny {v['canny']['median_ms']:.2f} ms, +Harris {v['canny_harris']['median_ms']:.2f} ms" for k, v in c1.items())]
     m = [f"{k} {v['matched']['low']:.1f}/{v['matched']['high']:.1f} ({v['matched']['edge_pixels']} edge pixels)" for k, v in cn[0].items() if "matched" in v]
     if m:
         lines += ["", "OpenCV's thresholds at ravs's edge count: " + ", ".join(m)]
     lines.append("")
     largest = list(s)[-1]
-    lines += [f"The rounds at {largest}, {threads} threads:", "", "| round | ravs | OpenCV blur+Canny | at ravs's edge count | + cornerHarris | ravs / Canny | ravs / Canny at the same edges | ravs / Canny+Harris |", "|---|---|---|---|---|---|---|---|"]
-    for r, (tp, cc, ch, cm) in zip(rounds, per_round(largest)):
-        lines.append(f"| {r} | {tp:.2f} ms | {cc:.2f} ms | {cm:.2f} ms | {ch:.2f} ms | {tp / cc:.2f} | {tp / cm:.2f} | {tp / ch:.2f} |")
+    lines += [
+        f"The rounds at {largest}, {threads} threads:",
+        "",
+        "| round | ravs | OpenCV blur+Canny | at ravs's edge count | + cornerHarris | ravs / Canny | ravs / Canny at the same edges | ravs / Canny+Harris |"
+        + (" ravs edges alone | edges alone / Canny at the same edges |" if edges_only else ""),
+        "|---|---|---|---|---|---|---|---|" + ("---|---|" if edges_only else ""),
+    ]
+    for r, (tp, cc, ch, cm), (ea, _) in zip(rounds, per_round(largest), alone(largest) if edges_only else [(0, 0)] * len(rounds)):
+        tail = f" {ea:.2f} ms | {ea / cm:.2f} |" if edges_only else ""
+        lines.append(f"| {r} | {tp:.2f} ms | {cc:.2f} ms | {cm:.2f} ms | {ch:.2f} ms | {tp / cc:.2f} | {tp / cm:.2f} | {tp / ch:.2f} |" + tail)
     stages = list(p[0][largest]["stages"].keys())
     lines += ["", "ravs per stage, %d threads (median over the rounds of each round's median / p99, ms; corners run beside hysteresis and chains, so the stages add up to more than the total):" % threads, ""]
     lines.append("| size | " + " | ".join(stages) + " | total |")

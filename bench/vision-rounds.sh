@@ -6,7 +6,8 @@
 # thresholds and at those that give ravs's edge count: 1 thread once,
 # then all threads in $rounds alternating rounds (ravs, then OpenCV), so that a busy spell on
 # this shared machine falls on both sides alike and each round's ratio compares like with
-# like. It writes ravs-1.json, cv-1.json, ravs-n.R.json and cv-n.R.json under DIR.
+# like. Each round also times ravs's edges alone (--no-corners), like for like with OpenCV's
+# Canny. It writes ravs-1.json, cv-1.json, ravs-n.R.json, ravs-e.R.json and cv-n.R.json under DIR.
 frames=${1:-30}
 rounds=${2:-5}
 image=${RAVS_BENCH_IMAGE:-../shared/data/bsds500/val/images/3096.jpg}
@@ -24,7 +25,7 @@ measure() {
     local size_args=()
     for s in "$@"; do size_args+=(--size "$s"); done
     threads=$(nproc)
-    ravs_run() { target/release/ravs bench vision --image "$image" --frames "$frames" --threads "$1" --json "${size_args[@]}"; }
+    ravs_run() { target/release/ravs bench vision --image "$image" --frames "$frames" --threads "$1" --json "${size_args[@]}" "${@:2}"; }
     ravs_run 1 >"$dir/ravs-1.json"
     # OpenCV also at the thresholds that give ravs's edge count, size by size.
     local match_args=()
@@ -35,6 +36,7 @@ measure() {
     cv_run 1 >"$dir/cv-1.json"
     for r in $(seq "$rounds"); do
         ravs_run "$threads" >"$dir/ravs-n.$r.json"
+        ravs_run "$threads" --no-corners >"$dir/ravs-e.$r.json"
         cv_run "$threads" >"$dir/cv-n.$r.json"
     done
 }

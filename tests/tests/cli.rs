@@ -302,6 +302,13 @@ fn bench_vision_json_has_the_documented_shape() {
     // Which kernels ran, chosen at run time, and how detailed the frame was.
     assert!(["avx-512", "avx2", "portable"].contains(&list[1]["simd"].as_str().unwrap()), "{}", list[1]);
     assert!(list[1]["edge_pixels"].as_u64().unwrap() > 0, "{}", list[1]);
+    assert!(list[1]["corners"].as_u64().unwrap() > 0, "{}", list[1]);
+    // The edges alone, for a comparison with an edge detector: the same edges, no corners.
+    let o = ravs(&["bench", "vision", "--size", "100x80", "--frames", "3", "--threads", "1", "--json", "--no-corners"]);
+    assert!(o.status.success(), "{:?}", text(&o));
+    let edges_only: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(edges_only[0]["corners"], 0, "{}", edges_only[0]);
+    assert_eq!(edges_only[0]["edge_pixels"], list[1]["edge_pixels"]);
     let bad = ravs(&["bench", "vision", "--size", "64by48"]);
     assert!(!bad.status.success());
     assert!(text(&bad).1.contains("expected WxH"), "{:?}", text(&bad));

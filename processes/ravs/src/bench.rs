@@ -198,6 +198,10 @@ pub struct VisionArgs {
     /// dispatches, readback and corner ranking.
     #[arg(long)]
     pub no_chains: bool,
+    /// Skip Harris corners: the frame time is then the edges alone, like for like with an
+    /// edge detector such as OpenCV's Canny.
+    #[arg(long)]
+    pub no_corners: bool,
     /// Widest CPU kernels to run: portable, avx2 or avx-512 (default: the CPU's widest).
     #[arg(long)]
     pub simd: Option<vision::SimdLevel>,
@@ -230,6 +234,8 @@ pub struct SizeResult {
     pub simd: &'static str,
     /// Edge pixels of the frame (how detailed it is).
     pub edge_pixels: usize,
+    /// Corners of the frame (0 with --no-corners).
+    pub corners: usize,
     /// Per-stage statistics (on the GPU: device time from timestamp queries, where the
     /// adapter has them; thresholds and chains are host time).
     pub stages: BTreeMap<String, Stat>,
@@ -291,7 +297,12 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
         if a.sizes.is_empty() { vec![(256, 256), (512, 512), (1024, 960), (4096, 2160)] } else { a.sizes.clone() };
     let source = a.image.as_ref().map(|p| load_image(p).map(|i| (p, i))).transpose()?;
     // Grey frames: the colour gradient is CPU-only, and grey is what the camera sends.
-    let params = vision::DetectorParams { chains: !a.no_chains, ..a.detector.params() };
+    let preset = a.detector.params();
+    let corners = vision::CornerParams {
+        max_corners: if a.no_corners { 0 } else { preset.corners.max_corners },
+        ..preset.corners
+    };
+    let params = vision::DetectorParams { chains: !a.no_chains, corners, ..preset };
     let mut det = vision_gpu::Detector::new(params, a.threads, a.device)?;
     let device = det.device();
     let mut cpu = a.check.then(|| EdgeDetector::new(params, a.threads)).transpose()?;
@@ -309,12 +320,13 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
         let warmup = 3.min(a.frames);
         let mut totals = Vec::with_capacity(a.frames);
         let mut per_stage: BTreeMap<&'static str, Vec<Duration>> = BTreeMap::new();
-        let mut edge_pixels = 0;
+        let (mut edge_pixels, mut corners) = (0, 0);
         for i in 0..warmup + a.frames {
             let f = det.detect(Frame::Grey(view))?;
             if i + 1 == warmup + a.frames {
                 // Counted on the last frame, after its times were taken.
                 edge_pixels = f.edges.as_slice().iter().filter(|v| **v != 0).count();
+                corners = f.corners.len();
             }
             if i < warmup {
                 continue;
@@ -356,6 +368,7 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
             threads,
             simd: vision::simd_level().as_str(),
             edge_pixels,
+            corners,
             stages: per_stage.into_iter().map(|(k, v)| (k.to_string(), stat(v))).collect(),
             total: stat(totals),
         });
