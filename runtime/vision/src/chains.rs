@@ -1,6 +1,14 @@
 //! Linked edges as ordered pixel chains, with sub-pixel positions from a parabola fitted to the
 //! magnitude across the edge.
+//!
+//! Tracing is serial by definition (each chain starts at the first pixel no earlier chain
+//! took), but a chain only ever meets pixels of its own 8-connected component, so the chains
+//! of one component are those of tracing that component alone. [`trace_bands`] uses this: the
+//! components inside a band of rows are traced band by band in parallel, the few that cross a
+//! band's edge after them, and the chains are merged in order of their starts: the chains of
+//! the serial trace, exactly.
 
+use crate::bands::Bands;
 use crate::gradient::Gradients;
 use crate::hysteresis::{EDGE, next_edge};
 use crate::image::Plane;
@@ -10,6 +18,10 @@ use crate::subpixel::parabola_peak;
 
 /// Marks pixels already put on a chain while tracing; restored to [`EDGE`] afterwards.
 const TRACED: u8 = 254;
+
+/// Marks, while bands are traced, the pixels of components that cross a band's edge; restored
+/// to [`EDGE`] afterwards.
+const CROSSING: u8 = 252;
 
 /// One edge point of a chain.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -105,19 +117,202 @@ pub(crate) fn trace_into(
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
 ) {
+    let (w, h) = (edges.width(), edges.height());
+    let e = edges.as_mut_slice();
     match sorted {
         Some(list) => {
-            let mut next = 0;
-            // The first listed pixel at or after `from` still untraced: the scan's answer.
-            let starts = |e: &[u8], from: usize| {
-                while next < list.len() && (list[next] < from as u32 || e[list[next] as usize] != EDGE) {
-                    next += 1;
-                }
-                list.get(next).map(|&p| p as usize)
-            };
-            trace_from(edges, starts, |x, y| point(g, x, y), &|i| fetch(g, i), points, chains)
+            trace_from(e, (w, h, 0), listed(list, 0), |x, y| point(g, x, y), &|i| fetch(g, i), |_| {}, points, chains)
         }
-        None => trace_from(edges, next_edge, |x, y| point(g, x, y), &|i| fetch(g, i), points, chains),
+        None => trace_from(e, (w, h, 0), next_edge, |x, y| point(g, x, y), &|i| fetch(g, i), |_| {}, points, chains),
+    }
+}
+
+/// The start finder of a trace from `list` (edge pixels in raster order, as `offset` plus the
+/// traced slice's index): the first listed pixel at or after `from` still untraced, as a scan
+/// would find it.
+fn listed(list: &[u32], offset: usize) -> impl FnMut(&[u8], usize) -> Option<usize> + '_ {
+    let mut next = 0;
+    move |e: &[u8], from: usize| {
+        while next < list.len() && (list[next] as usize - offset < from || e[list[next] as usize - offset] != EDGE) {
+            next += 1;
+        }
+        list.get(next).map(|&p| p as usize - offset)
+    }
+}
+
+/// Scratch of [`trace_bands`] for one band (and one for the crossing components).
+#[derive(Default)]
+pub(crate) struct BandChains {
+    points: Vec<EdgePoint>,
+    chains: Vec<Chain>,
+    /// Each chain's start pixel, as `y * width + x`.
+    starts: Vec<u32>,
+    /// The band's pixels on components that cross its edges, in raster order once traced.
+    crossing: Vec<u32>,
+    /// The crossing chains that start in the band's rows (indices into the crossing scratch).
+    across: std::ops::Range<usize>,
+    /// Where the band's stretch of the merged output starts in the points, and its numbers of
+    /// points and chains.
+    out: (usize, usize, usize),
+}
+
+/// [`trace_into`] over `bands` in parallel, with `scratch` (one more than the bands): the same
+/// points and chains. The edge map holds only 0 and [`EDGE`].
+pub(crate) fn trace_bands(
+    edges: &mut Plane<u8>,
+    sorted: Option<&[u32]>,
+    g: &Gradients,
+    bands: &Bands,
+    scratch: &mut [BandChains],
+    points: &mut Vec<EdgePoint>,
+    chains: &mut Vec<Chain>,
+) {
+    use rayon::prelude::*;
+    let (w, h) = (edges.width(), edges.height());
+    let e = edges.as_mut_slice();
+    mark_seams(e, w, bands);
+    let (per_band, rest) = scratch.split_at_mut(bands.count);
+    let across = &mut rest[0];
+    // The components inside each band, in parallel; each band's pixels stay its own.
+    e.par_chunks_mut(bands.rows * w).zip(per_band.par_iter_mut()).enumerate().for_each(|(b, (rows, s))| {
+        let y0 = b * bands.rows;
+        let (n, base) = (rows.len() / w, y0 * w);
+        find_crossing(rows, w, n, &mut s.crossing);
+        let BandChains { points, chains, starts, .. } = s;
+        let point = |x: usize, y: usize| point(g, x, y + y0);
+        let ahead = |i: usize| fetch(g, i + base);
+        starts.clear();
+        let start = |p: usize| starts.push((p + base) as u32);
+        match sorted {
+            Some(list) => {
+                let band = &list[list.partition_point(|&p| (p as usize) < base)
+                    ..list.partition_point(|&p| (p as usize) < base + rows.len())];
+                trace_from(rows, (w, n, y0), listed(band, base), point, &ahead, start, points, chains)
+            }
+            None => trace_from(rows, (w, n, y0), next_edge, point, &ahead, start, points, chains),
+        }
+        for p in s.crossing.iter_mut() {
+            rows[*p as usize] = EDGE;
+            *p += base as u32;
+        }
+        s.crossing.sort_unstable();
+    });
+    // The components that cross a band's edge, over the whole frame, from their pixels.
+    across.crossing.clear();
+    for s in per_band.iter() {
+        across.crossing.extend_from_slice(&s.crossing);
+    }
+    let BandChains { points: xp, chains: xc, starts: xs, crossing, .. } = across;
+    xs.clear();
+    trace_from(
+        e,
+        (w, h, 0),
+        listed(crossing, 0),
+        |x, y| point(g, x, y),
+        &|i| fetch(g, i),
+        |p| xs.push(p as u32),
+        xp,
+        xc,
+    );
+    merge(bands, w, per_band, across, points, chains);
+}
+
+/// Marks [`CROSSING`] the edge pixels on either side of each seam between bands that have an
+/// 8-neighbour across it.
+fn mark_seams(e: &mut [u8], w: usize, bands: &Bands) {
+    let is_edge = |v: u8| v == EDGE || v == CROSSING;
+    for b in 1..bands.count {
+        let y = bands.range(b).start;
+        for x in 0..w {
+            let near = |e: &[u8], row: usize| (x.saturating_sub(1)..(x + 2).min(w)).any(|nx| is_edge(e[row * w + nx]));
+            if is_edge(e[(y - 1) * w + x]) && near(e, y) {
+                e[(y - 1) * w + x] = CROSSING;
+            }
+            if is_edge(e[y * w + x]) && near(e, y - 1) {
+                e[y * w + x] = CROSSING;
+            }
+        }
+    }
+}
+
+/// Finds the band's pixels (its `n` rows of `w` in `rows`) 8-connected within the band to a
+/// [`CROSSING`] pixel of its first or last row, marks them [`CROSSING`] too, and lists all of
+/// them in `out` (band indices, unordered).
+fn find_crossing(rows: &mut [u8], w: usize, n: usize, out: &mut Vec<u32>) {
+    out.clear();
+    let edge_rows = if n > 1 { [0, n - 1] } else { [0, usize::MAX] };
+    for y in edge_rows.into_iter().filter(|&y| y < n) {
+        out.extend((y * w..(y + 1) * w).filter(|&i| rows[i] == CROSSING).map(|i| i as u32));
+    }
+    let mut next = 0;
+    while next < out.len() {
+        let p = out[next] as usize;
+        next += 1;
+        let (x, y) = (p % w, p / w);
+        for (dx, dy) in NEIGHBOURS {
+            let (nx, ny) = (x as isize + dx, y as isize + dy);
+            if nx < 0 || ny < 0 || nx >= w as isize || ny >= n as isize {
+                continue;
+            }
+            let q = ny as usize * w + nx as usize;
+            if rows[q] == EDGE {
+                rows[q] = CROSSING;
+                out.push(q as u32);
+            }
+        }
+    }
+}
+
+/// Merges the bands' chains and the crossing ones (`across`) into `points` and `chains` in
+/// order of their start pixels (the serial trace's order), bands in parallel: the chains that
+/// start in a band's rows fill one stretch of the output.
+fn merge(
+    bands: &Bands,
+    w: usize,
+    per_band: &mut [BandChains],
+    across: &BandChains,
+    points: &mut Vec<EdgePoint>,
+    chains: &mut Vec<Chain>,
+) {
+    // The crossing chains that start in a band are a stretch of `across`, as its starts rise.
+    let first = |b: usize| across.starts.partition_point(|&p| (p as usize) < bands.range(b).start * w);
+    let (mut n_points, mut n_chains) = (0, 0);
+    for (b, s) in per_band.iter_mut().enumerate() {
+        s.across = first(b)..first(b + 1);
+        let extra: usize = across.chains[s.across.clone()].iter().map(|c| c.len as usize).sum();
+        s.out = (n_points, s.points.len() + extra, s.chains.len() + s.across.len());
+        (n_points, n_chains) = (n_points + s.out.1, n_chains + s.out.2);
+    }
+    crate::image::grow(points, n_points, EdgePoint::default());
+    crate::image::grow(chains, n_chains, Chain::default());
+    merge_stretches(per_band, across, points, chains);
+}
+
+/// Fills the stretches of `points` and `chains` that `per_band` starts with, halving the
+/// bands across threads.
+fn merge_stretches(per_band: &[BandChains], across: &BandChains, points: &mut [EdgePoint], chains: &mut [Chain]) {
+    if per_band.len() > 1 {
+        let (left, right) = per_band.split_at(per_band.len() / 2);
+        let (np, nc) = left.iter().fold((0, 0), |(p, c), s| (p + s.out.1, c + s.out.2));
+        let ((pl, pr), (cl, cr)) = (points.split_at_mut(np), chains.split_at_mut(nc));
+        rayon::join(|| merge_stretches(left, across, pl, cl), || merge_stretches(right, across, pr, cr));
+        return;
+    }
+    let Some(s) = per_band.first() else { return };
+    let (mut i, mut j, mut at) = (0, s.across.start, 0);
+    for out in chains.iter_mut() {
+        // The next chain by start: the band's own, or a crossing one that starts before it.
+        let own = i < s.chains.len() && (j >= s.across.end || s.starts[i] < across.starts[j]);
+        let (src, chain) = if own { (&s.points, s.chains[i]) } else { (&across.points, across.chains[j]) };
+        if own {
+            i += 1;
+        } else {
+            j += 1;
+        }
+        let (from, len) = (chain.start as usize, chain.len as usize);
+        points[at..at + len].copy_from_slice(&src[from..from + len]);
+        *out = Chain { start: (s.out.0 + at) as u32, ..chain };
+        at += len;
     }
 }
 
@@ -129,7 +324,8 @@ pub fn trace_with(
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
 ) {
-    trace_from(edges, next_edge, point, &|_| {}, points, chains)
+    let (w, h) = (edges.width(), edges.height());
+    trace_from(edges.as_mut_slice(), (w, h, 0), next_edge, point, &|_| {}, |_| {}, points, chains)
 }
 
 /// Fetches the magnitudes `point` reads around pixel `i` (the rows above and below too) and
@@ -142,23 +338,27 @@ fn fetch(g: &Gradients, i: usize) {
     prefetch(m, i + w);
 }
 
-/// [`trace_with`], with `next(e, from)` giving the first [`EDGE`] pixel at or after `from`.
+/// [`trace_with`] on the `w` x `h` map `e` (rows from `row0` of the frame, where `point`'s
+/// rows count from), with `next(e, from)` giving the first [`EDGE`] pixel at or after `from`,
+/// and `started` told each chain's start pixel.
+#[allow(clippy::too_many_arguments)]
 fn trace_from(
-    edges: &mut Plane<u8>,
+    e: &mut [u8],
+    (w, h, row0): (usize, usize, usize),
     mut next: impl FnMut(&[u8], usize) -> Option<usize>,
     point: impl Fn(usize, usize) -> EdgePoint,
     ahead: &impl Fn(usize),
+    mut started: impl FnMut(usize),
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
 ) {
     points.clear();
     chains.clear();
-    let (w, h) = (edges.width(), edges.height());
     let size = (w as isize, h as isize);
-    let e = edges.as_mut_slice();
     let mut from = 0;
     while let Some(p) = next(e, from) {
         from = p + 1;
+        started(p);
         let (x, y) = (p % w, p / w);
         let start = points.len();
         e[p] = TRACED;
@@ -176,7 +376,7 @@ fn trace_from(
         chains.push(Chain { start: start as u32, len: len as u32, closed });
     }
     for pt in points.iter() {
-        e[pt.py as usize * w + pt.px as usize] = EDGE;
+        e[(pt.py as usize - row0) * w + pt.px as usize] = EDGE;
     }
 }
 
@@ -218,5 +418,54 @@ mod tests {
         assert_eq!(listed_chains, chains);
         assert_eq!(listed_points, points);
         assert_eq!(edges.as_slice(), before, "the map is restored");
+    }
+
+    #[test]
+    fn chains_traced_by_bands_equal_the_serial_trace() {
+        let mut rng = ravs_tests::Rng(0xba2d5);
+        let (w, h) = (203, 97);
+        let mut g = Gradients::default();
+        g.resize(w, h);
+        for v in g.mag.as_mut_slice() {
+            *v = rng.below(4000) as u16;
+        }
+        for d in g.dir.as_mut_slice() {
+            *d = rng.below(4) as u8;
+        }
+        for trial in 0..6 {
+            // Random walks, long enough to cross several bands, inside the frame's border as
+            // suppression leaves them; and on the last trials a full row and a full column, a
+            // component that crosses every seam.
+            let mut edges = Plane::<u8>::new(w, h);
+            for _ in 0..10 + 10 * trial {
+                let (mut x, mut y) = (1 + rng.below(w as u64 - 2) as isize, 1 + rng.below(h as u64 - 2) as isize);
+                for _ in 0..80 {
+                    edges.set(x as usize, y as usize, EDGE);
+                    x = (x + rng.below(3) as isize - 1).clamp(1, w as isize - 2);
+                    y = (y + rng.below(3) as isize - 1).clamp(1, h as isize - 2);
+                }
+            }
+            if trial >= 4 {
+                (1..w - 1).for_each(|x| edges.set(x, h / 2, EDGE));
+                (1..h - 1).for_each(|y| edges.set(w / 3, y, EDGE));
+            }
+            let list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
+            let before = edges.as_slice().to_vec();
+            let (mut want_points, mut want_chains) = (Vec::new(), Vec::new());
+            trace_into(&mut edges, None, &g, &mut want_points, &mut want_chains);
+            assert!(want_chains.len() > 5);
+            for rows in [1, 2, 3, 7, 16, 40, h] {
+                let bands = Bands { rows, count: h.div_ceil(rows), height: h };
+                let mut scratch: Vec<BandChains> = (0..=bands.count).map(|_| BandChains::default()).collect();
+                for sorted in [None, Some(&list[..])] {
+                    let (mut points, mut chains) = (vec![EdgePoint::default(); 3], vec![Chain::default(); 2]);
+                    trace_bands(&mut edges, sorted, &g, &bands, &mut scratch, &mut points, &mut chains);
+                    let case = format!("trial {trial}, bands of {rows} rows, listed {}", sorted.is_some());
+                    assert_eq!(chains, want_chains, "{case}");
+                    assert_eq!(points, want_points, "{case}");
+                    assert_eq!(edges.as_slice(), before, "{case}: the map is restored");
+                }
+            }
+        }
     }
 }
