@@ -4,7 +4,7 @@
 use crate::context::Gpu;
 use crate::error::GpuError;
 use std::time::{Duration, Instant};
-use vision::chains::{edge_point, trace_with};
+use vision::chains::{BandTracer, edge_point};
 use vision::harris::{Candidate, refine_peak, window};
 use vision::hysteresis::{applied, drop_small_components};
 use vision::otsu::{BIN_SHIFT, BINS, Histogram};
@@ -123,6 +123,8 @@ pub struct GpuDetector {
     list: Vec<u32>,
     slot: Vec<u32>,
     queue: Vec<u32>,
+    /// Traces the chains on the host, by bands on the caller's rayon pool.
+    tracer: BandTracer,
     hists: [Histogram; 3],
     thresholds: Thresholds,
     times: StageTimes,
@@ -237,6 +239,7 @@ impl GpuDetector {
             list: Vec::new(),
             slot: Vec::new(),
             queue: Vec::new(),
+            tracer: BandTracer::default(),
             hists: [Histogram::new(BIN_SHIFT), Histogram::new(BIN_SHIFT), Histogram::new(4)],
             thresholds: Thresholds::default(),
             times: StageTimes::default(),
@@ -798,7 +801,7 @@ impl GpuDetector {
                 self.slot[(e[0] & 0x3ff_ffff) as usize] = i as u32;
             }
             let (list, slot, wu) = (&self.list, &self.slot, s.w as usize);
-            trace_with(
+            self.tracer.trace(
                 &mut self.edges,
                 |x, y| {
                     let e = &list[slot[y * wu + x] as usize * EDGE_WORDS as usize..][..EDGE_WORDS as usize];

@@ -106,7 +106,8 @@ impl Detector {
     /// good, anything else only for this frame.
     pub fn detect(&mut self, frame: Frame<'_>) -> Result<Features<'_>, VisionError> {
         if let Some(g) = &mut self.gpu {
-            match g.run(frame) {
+            // On the CPU path's workers: the host's part (the chains) runs in parallel there.
+            match self.cpu.install(|| g.run(frame)) {
                 Ok(()) => {
                     self.gpu_frames += 1;
                     return Ok(self.gpu.as_ref().expect("just ran").features());

@@ -156,12 +156,70 @@ pub(crate) struct BandChains {
     out: (usize, usize, usize),
 }
 
-/// [`trace_into`] over `bands` in parallel, with `scratch` (one more than the bands): the same
-/// points and chains. The edge map holds only 0 and [`EDGE`].
-pub(crate) fn trace_bands(
+/// Chain tracing by bands of rows in parallel on the current rayon pool (see the module's
+/// doc), with its scratch kept from frame to frame: the points and chains of [`trace_with`].
+#[derive(Default)]
+pub struct BandTracer {
+    /// Per band, and one for the components that cross a band's edge.
+    scratch: Vec<BandChains>,
+}
+
+impl BandTracer {
+    /// [`trace_with`] by bands on the current rayon pool (serially on one thread or a frame of
+    /// one band): the same points and chains. The edge map holds only 0 and [`EDGE`], none on
+    /// the frame's border.
+    pub fn trace(
+        &mut self,
+        edges: &mut Plane<u8>,
+        point: impl Fn(usize, usize) -> EdgePoint + Sync,
+        points: &mut Vec<EdgePoint>,
+        chains: &mut Vec<Chain>,
+    ) {
+        match self.bands(edges.height()) {
+            Some(bands) => trace_bands(edges, None, &point, &|_| {}, &bands, &mut self.scratch, points, chains),
+            None => trace_with(edges, point, points, chains),
+        }
+    }
+
+    /// [`trace_into`] by bands on the current rayon pool: the same points and chains.
+    pub(crate) fn trace_gradients(
+        &mut self,
+        edges: &mut Plane<u8>,
+        sorted: Option<&[u32]>,
+        g: &Gradients,
+        points: &mut Vec<EdgePoint>,
+        chains: &mut Vec<Chain>,
+    ) {
+        match self.bands(edges.height()) {
+            Some(bands) => {
+                let (point, ahead) = (|x, y| point(g, x, y), |i| fetch(g, i));
+                trace_bands(edges, sorted, &point, &ahead, &bands, &mut self.scratch, points, chains)
+            }
+            None => trace_into(edges, sorted, g, points, chains),
+        }
+    }
+
+    /// The bands of a frame `height` rows high for the current pool, with the scratch sized
+    /// for them; none where tracing is serial.
+    fn bands(&mut self, height: usize) -> Option<Bands> {
+        let threads = rayon::current_num_threads();
+        let bands = Bands::new(height, threads, 4);
+        (threads > 1 && bands.count > 1).then(|| {
+            self.scratch.resize_with(bands.count + 1, BandChains::default);
+            bands
+        })
+    }
+}
+
+/// [`trace_with`] over `bands` in parallel, with `scratch` (one more than the bands), `point`
+/// and `ahead` as [`trace_from`] takes them: the same points and chains. The edge map holds
+/// only 0 and [`EDGE`].
+#[allow(clippy::too_many_arguments)]
+fn trace_bands(
     edges: &mut Plane<u8>,
     sorted: Option<&[u32]>,
-    g: &Gradients,
+    point: &(impl Fn(usize, usize) -> EdgePoint + Sync),
+    ahead: &(impl Fn(usize) + Sync),
     bands: &Bands,
     scratch: &mut [BandChains],
     points: &mut Vec<EdgePoint>,
@@ -179,8 +237,8 @@ pub(crate) fn trace_bands(
         let (n, base) = (rows.len() / w, y0 * w);
         find_crossing(rows, w, n, &mut s.crossing);
         let BandChains { points, chains, starts, .. } = s;
-        let point = |x: usize, y: usize| point(g, x, y + y0);
-        let ahead = |i: usize| fetch(g, i + base);
+        let point = |x: usize, y: usize| point(x, y + y0);
+        let ahead = |i: usize| ahead(i + base);
         starts.clear();
         let start = |p: usize| starts.push((p + base) as u32);
         match sorted {
@@ -204,16 +262,7 @@ pub(crate) fn trace_bands(
     }
     let BandChains { points: xp, chains: xc, starts: xs, crossing, .. } = across;
     xs.clear();
-    trace_from(
-        e,
-        (w, h, 0),
-        listed(crossing, 0),
-        |x, y| point(g, x, y),
-        &|i| fetch(g, i),
-        |p| xs.push(p as u32),
-        xp,
-        xc,
-    );
+    trace_from(e, (w, h, 0), listed(crossing, 0), point, ahead, |p| xs.push(p as u32), xp, xc);
     merge(bands, w, per_band, across, points, chains);
 }
 
@@ -459,7 +508,16 @@ mod tests {
                 let mut scratch: Vec<BandChains> = (0..=bands.count).map(|_| BandChains::default()).collect();
                 for sorted in [None, Some(&list[..])] {
                     let (mut points, mut chains) = (vec![EdgePoint::default(); 3], vec![Chain::default(); 2]);
-                    trace_bands(&mut edges, sorted, &g, &bands, &mut scratch, &mut points, &mut chains);
+                    trace_bands(
+                        &mut edges,
+                        sorted,
+                        &|x, y| point(&g, x, y),
+                        &|_| {},
+                        &bands,
+                        &mut scratch,
+                        &mut points,
+                        &mut chains,
+                    );
                     let case = format!("trial {trial}, bands of {rows} rows, listed {}", sorted.is_some());
                     assert_eq!(chains, want_chains, "{case}");
                     assert_eq!(points, want_points, "{case}");

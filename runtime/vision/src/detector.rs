@@ -1,7 +1,7 @@
 //! The reusable edge and corner detector with its preallocated workspace.
 
 use crate::bands::Bands;
-use crate::chains::{BandChains, Chain, EdgePoint, trace_bands, trace_into};
+use crate::chains::{BandTracer, Chain, EdgePoint};
 use crate::colour::{ChannelWeights, Colour, rgb_to_grey, rgb_to_lab, split_channels};
 use crate::error::{VisionError, invalid};
 use crate::fused::{FusedScratch, smooth_gradients_suppress_into};
@@ -168,8 +168,7 @@ struct Workspace {
     edge_list: EdgeList,
     points: Vec<EdgePoint>,
     chains: Vec<Chain>,
-    /// Per band, and one for the components that cross a band's edge.
-    chain_bands: Vec<BandChains>,
+    tracer: BandTracer,
     corners: Vec<Corner>,
     merged: Vec<Candidate>,
     blur: Vec<BlurScratch>,
@@ -249,6 +248,12 @@ impl EdgeDetector {
         self.threads
     }
 
+    /// Runs `f` on this detector's worker threads, where the parallel work inside it runs (the
+    /// GPU path traces its chains there).
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        self.pool.install(f)
+    }
+
     /// Sizes every buffer for `width` x `height` frames; `detect` does this on a size change.
     pub fn prepare(&mut self, width: usize, height: usize) {
         let ws = &mut self.ws;
@@ -269,7 +274,6 @@ impl EdgeDetector {
         ws.fused.resize_with(bands.count, FusedScratch::default);
         ws.colour.resize_with(bands.count, Default::default);
         ws.corner.resize_with(bands.count, CornerScratch::default);
-        ws.chain_bands.resize_with(bands.count + 1, BandChains::default);
         ws.band_hists.resize_with(bands.count, || Histogram::new(BIN_SHIFT));
         ws.grey_total = Histogram::new(crate::SUBLEVELS.trailing_zeros());
         let taps = self.window.len();
@@ -487,8 +491,8 @@ fn edges_and_corners(
         start.elapsed()
     };
     let segments = fused.then_some(&ws.segments);
-    let (nms, list, edges, grad, points, chains, chain_bands) =
-        (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains, &mut ws.chain_bands);
+    let (nms, list, edges, grad, points, chains, tracer) =
+        (&ws.nms, &mut ws.edge_list, &mut ws.edges, &ws.grad, &mut ws.points, &mut ws.chains, &mut ws.tracer);
     let (corner, resp, corners, merged) = (&mut ws.corner, &mut ws.resp, &mut ws.corners, &mut ws.merged);
     // Corners, the longer side, start at once on this thread; the edges wait for the other
     // thread to take them.
@@ -506,10 +510,8 @@ fn edges_and_corners(
                 }
             });
             let chains = timed("chains", &mut || {
-                if params.chains && bands.count > 1 && rayon::current_num_threads() > 1 {
-                    trace_bands(edges, list.sorted(), grad, bands, chain_bands, points, chains);
-                } else if params.chains {
-                    trace_into(edges, list.sorted(), grad, points, chains);
+                if params.chains {
+                    tracer.trace_gradients(edges, list.sorted(), grad, points, chains);
                 } else {
                     points.clear();
                     chains.clear();
