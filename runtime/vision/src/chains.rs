@@ -432,11 +432,10 @@ fn trace_from(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ravs_tests::Rng;
 
-    #[test]
-    fn chains_from_the_list_equal_chains_from_the_scan() {
-        let mut rng = ravs_tests::Rng(21);
-        let (w, h) = (257, 131);
+    /// Random magnitudes and directions.
+    fn gradients(rng: &mut Rng, w: usize, h: usize) -> Gradients {
         let mut g = Gradients::default();
         g.resize(w, h);
         for v in g.mag.as_mut_slice() {
@@ -445,17 +444,31 @@ mod tests {
         for d in g.dir.as_mut_slice() {
             *d = rng.below(4) as u8;
         }
-        // Random walks of edge pixels, crossing each other, sparse enough to be listed; inside
-        // the frame's border, as suppression leaves them.
+        g
+    }
+
+    /// `walks` random walks of `steps` edge pixels, crossing each other; inside the frame's
+    /// border, as suppression leaves them.
+    fn walks(rng: &mut Rng, w: usize, h: usize, walks: usize, steps: usize) -> Plane<u8> {
         let mut edges = Plane::<u8>::new(w, h);
-        for _ in 0..12 {
+        for _ in 0..walks {
             let (mut x, mut y) = (1 + rng.below(w as u64 - 2) as isize, 1 + rng.below(h as u64 - 2) as isize);
-            for _ in 0..60 {
+            for _ in 0..steps {
                 edges.set(x as usize, y as usize, EDGE);
                 x = (x + rng.below(3) as isize - 1).clamp(1, w as isize - 2);
                 y = (y + rng.below(3) as isize - 1).clamp(1, h as isize - 2);
             }
         }
+        edges
+    }
+
+    #[test]
+    fn chains_from_the_list_equal_chains_from_the_scan() {
+        let mut rng = Rng(21);
+        let (w, h) = (257, 131);
+        let g = gradients(&mut rng, w, h);
+        // Sparse enough to be listed.
+        let mut edges = walks(&mut rng, w, h, 12, 60);
         let list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
         assert!(list.len() > 100 && list.len() < w * h / 16, "{} edge pixels", list.len());
         let before = edges.as_slice().to_vec();
@@ -471,29 +484,13 @@ mod tests {
 
     #[test]
     fn chains_traced_by_bands_equal_the_serial_trace() {
-        let mut rng = ravs_tests::Rng(0xba2d5);
+        let mut rng = Rng(0xba2d5);
         let (w, h) = (203, 97);
-        let mut g = Gradients::default();
-        g.resize(w, h);
-        for v in g.mag.as_mut_slice() {
-            *v = rng.below(4000) as u16;
-        }
-        for d in g.dir.as_mut_slice() {
-            *d = rng.below(4) as u8;
-        }
+        let g = gradients(&mut rng, w, h);
         for trial in 0..6 {
-            // Random walks, long enough to cross several bands, inside the frame's border as
-            // suppression leaves them; and on the last trials a full row and a full column, a
-            // component that crosses every seam.
-            let mut edges = Plane::<u8>::new(w, h);
-            for _ in 0..10 + 10 * trial {
-                let (mut x, mut y) = (1 + rng.below(w as u64 - 2) as isize, 1 + rng.below(h as u64 - 2) as isize);
-                for _ in 0..80 {
-                    edges.set(x as usize, y as usize, EDGE);
-                    x = (x + rng.below(3) as isize - 1).clamp(1, w as isize - 2);
-                    y = (y + rng.below(3) as isize - 1).clamp(1, h as isize - 2);
-                }
-            }
+            // Walks long enough to cross several bands, and on the last trials a full row and
+            // a full column: a component that crosses every seam.
+            let mut edges = walks(&mut rng, w, h, 10 + 10 * trial, 80);
             if trial >= 4 {
                 (1..w - 1).for_each(|x| edges.set(x, h / 2, EDGE));
                 (1..h - 1).for_each(|y| edges.set(w / 3, y, EDGE));
