@@ -142,7 +142,7 @@ fn listed(list: &[u32], offset: usize) -> impl FnMut(&[u8], usize) -> Option<usi
 
 /// Scratch of [`trace_bands`] for one band (and one for the crossing components).
 #[derive(Default)]
-pub(crate) struct BandChains {
+struct BandChains {
     points: Vec<EdgePoint>,
     chains: Vec<Chain>,
     /// Each chain's start pixel, as `y * width + x`.
@@ -203,7 +203,11 @@ impl BandTracer {
     /// for them; none where tracing is serial.
     fn bands(&mut self, height: usize) -> Option<Bands> {
         let threads = rayon::current_num_threads();
-        let bands = Bands::new(height, threads, 4);
+        // Two a thread, not the four of the other stages: every seam puts more components
+        // across a band's edge, and those are traced serially (a detailed 4K frame: 4.6% of
+        // its edge pixels in 8 bands, 21% in 32, 41% in 64). At 2 threads 4 and 8 bands
+        // trace alike.
+        let bands = Bands::new(height, threads, 2);
         (threads > 1 && bands.count > 1).then(|| {
             self.scratch.resize_with(bands.count + 1, BandChains::default);
             bands
