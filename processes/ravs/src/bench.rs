@@ -297,12 +297,10 @@ fn vision_bench(a: VisionArgs) -> Result<ExitCode> {
         if a.sizes.is_empty() { vec![(256, 256), (512, 512), (1024, 960), (4096, 2160)] } else { a.sizes.clone() };
     let source = a.image.as_ref().map(|p| load_image(p).map(|i| (p, i))).transpose()?;
     // Grey frames: the colour gradient is CPU-only, and grey is what the camera sends.
-    let preset = a.detector.params();
-    let corners = vision::CornerParams {
-        max_corners: if a.no_corners { 0 } else { preset.corners.max_corners },
-        ..preset.corners
-    };
-    let params = vision::DetectorParams { chains: !a.no_chains, corners, ..preset };
+    let mut params = vision::DetectorParams { chains: !a.no_chains, ..a.detector.params() };
+    if a.no_corners {
+        params.corners.max_corners = 0;
+    }
     let mut det = vision_gpu::Detector::new(params, a.threads, a.device)?;
     let device = det.device();
     let mut cpu = a.check.then(|| EdgeDetector::new(params, a.threads)).transpose()?;

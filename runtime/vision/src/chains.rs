@@ -3,7 +3,7 @@
 //!
 //! Tracing is serial by definition (each chain starts at the first pixel no earlier chain
 //! took), but a chain only ever meets pixels of its own 8-connected component, so the chains
-//! of one component are those of tracing that component alone. [`trace_bands`] uses this: the
+//! of one component are those of tracing that component alone. [`BandTracer`] uses this: the
 //! components inside a band of rows are traced band by band in parallel, the few that cross a
 //! band's edge after them, and the chains are merged in order of their starts: the chains of
 //! the serial trace, exactly.

@@ -5,8 +5,9 @@
 //! of one preallocated queue; a serial pass then continues the search across band seams. The
 //! result is the set of candidate pixels connected to a strong one, whatever the banding.
 //!
-//! After a frame with many edges, the bands find theirs by connected runs instead
-//! ([`crate::runs`]): the same pixels, in one raster pass rather than a walk along each edge.
+//! After a frame with many edges, the bands find theirs by connected runs instead (the
+//! crate's private `runs` module): the same pixels, in one raster pass rather than a walk along
+//! each edge.
 
 use crate::bands::Bands;
 use crate::image::Plane;
@@ -354,8 +355,9 @@ pub(crate) fn hysteresis_into(
     list: &mut EdgeList,
     edges: &mut Plane<u8>,
 ) {
-    let dense = by_runs(list.len, nms.width() * nms.height());
     let (w, h) = (nms.width(), nms.height());
+    // Decided before the list is refitted below, which forgets the last frame's count.
+    let dense = by_runs(list.len, w * h);
     if (edges.width(), edges.height()) != (w, h) || list.queue.len() != w * h || list.counts.len() < bands.count {
         edges.resize(w, h);
         list.fit(w, h, bands);
