@@ -92,8 +92,9 @@ def vision(args):
         + (" ravs edges alone | edges alone / Canny at the same edges |" if edges_only else ""),
         "|---|---|---|---|---|---|---|---|" + ("---|---|" if edges_only else ""),
     ]
-    for r, (tp, cc, ch, cm), (ea, _) in zip(rounds, per_round(largest), alone(largest) if edges_only else [(0, 0)] * len(rounds)):
-        tail = f" {ea:.2f} ms | {ea / cm:.2f} |" if edges_only else ""
+    edges_rounds = alone(largest) if edges_only else []
+    for i, (r, (tp, cc, ch, cm)) in enumerate(zip(rounds, per_round(largest))):
+        tail = f" {edges_rounds[i][0]:.2f} ms | {edges_rounds[i][0] / cm:.2f} |" if edges_only else ""
         lines.append(f"| {r} | {tp:.2f} ms | {cc:.2f} ms | {cm:.2f} ms | {ch:.2f} ms | {tp / cc:.2f} | {tp / cm:.2f} | {tp / ch:.2f} |" + tail)
     stages = list(p[0][largest]["stages"].keys())
     lines += ["", "ravs per stage, %d threads (median over the rounds of each round's median / p99, ms; corners run beside hysteresis and chains, so the stages add up to more than the total):" % threads, ""]
