@@ -148,8 +148,10 @@ pub(crate) struct CornerScratch {
     heap: BinaryHeap<Reverse<Candidate>>,
 }
 
-/// Side of the square tiles the response is computed in.
-const TILE: usize = 64;
+/// Side of the square tiles the response is computed in. A tile filters the window's radius of
+/// rows and columns beyond it and pays a fixed cost per row: at 128 rather than 64 both halve
+/// (a detailed frame's corners 0.9x), while the coarser bounds skip less of a sparse frame.
+const TILE: usize = 128;
 
 /// Where a tile of the response stands in a frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
