@@ -424,21 +424,19 @@ fn tile(
     for (y, out) in out.chunks_exact_mut(TILE).take(y1 - y0).enumerate() {
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
         let row = |t: usize| &s.rows[(y + t) * 3 * TILE..(y + t + 1) * 3 * TILE];
-        // BLOCK values at a time in registers; each value's operations and their order are
-        // those of a single pixel.
-        let mut acc = [0f32; 3 * TILE];
-        for b in (0..3 * TILE).step_by(BLOCK) {
-            let a = window_block(win, |k| row(k)[b..b + BLOCK].try_into().unwrap());
-            acc[b..b + BLOCK].copy_from_slice(&a);
-        }
-        // The response of a whole tile row (fixed length, so it vectorises); columns past the
-        // image's edge hold f32::MIN, so that they never count as a maximum.
-        let (a, rest) = acc.split_at(TILE);
-        let (b, c) = rest.split_at(TILE);
         let out: &mut [f32; TILE] = out.try_into().expect("TILE values");
-        for x in 0..TILE {
-            out[x] = response(a[x], b[x], c[x], kind) * unscale;
+        // BLOCK columns at a time, the three sums and the response in registers (a row of
+        // sums in memory had to be zeroed first: a memset per row); each value's operations
+        // and their order are those of a single pixel.
+        for x in (0..TILE).step_by(BLOCK) {
+            let a = window_block(win, |k| row(k)[x..x + BLOCK].try_into().unwrap());
+            let b = window_block(win, |k| row(k)[TILE + x..TILE + x + BLOCK].try_into().unwrap());
+            let c = window_block(win, |k| row(k)[2 * TILE + x..2 * TILE + x + BLOCK].try_into().unwrap());
+            for l in 0..BLOCK {
+                out[x + l] = response(a[l], b[l], c[l], kind) * unscale;
+            }
         }
+        // Columns past the image's edge hold f32::MIN, so that they never count as a maximum.
         out[tw..].fill(f32::MIN);
         for (m, &v) in maxima.iter_mut().zip(out.iter()) {
             *m = if v > *m { v } else { *m };
