@@ -148,10 +148,15 @@ pub(crate) struct CornerScratch {
     heap: BinaryHeap<Reverse<Candidate>>,
 }
 
-/// Side of the square tiles the response is computed in. A tile filters the window's radius of
-/// rows and columns beyond it and pays a fixed cost per row: at 128 rather than 64 both halve
-/// (a detailed frame's corners 0.9x), while the coarser bounds skip less of a sparse frame.
-const TILE: usize = 128;
+/// Side of the square tiles the response is bounded, skipped and searched in.
+const TILE: usize = 64;
+
+/// Side of the square groups of 2x2 tiles the response is stored and computed in. A pass
+/// filters the window's radius of rows and columns beyond its rectangle and pays a fixed cost
+/// per row, so the due tiles of a group are computed in one pass (a detailed frame's corners
+/// about 0.9x against a pass per tile), while the bounds keep a tile's finer grain (a pass
+/// per 128-pixel tile cost a sparse frame's corners 1.1-1.8x).
+const GROUP: usize = 2 * TILE;
 
 /// Where a tile of the response stands in a frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -165,11 +170,13 @@ enum TileState {
     Done,
 }
 
-/// The response plane, tile by tile (TILE² values each, row-major inside), with what is known
-/// of each tile: an upper bound of its response, whether it was computed, its maximum.
+/// The response plane, group by group (GROUP² values each, row-major inside), with what is
+/// known of each tile: an upper bound of its response, whether it was computed, its maximum.
 #[derive(Default)]
 pub(crate) struct Response {
     values: Vec<f32>,
+    /// Per group, the maxima of its four tiles in the last pass that computed it.
+    group_max: Vec<[f32; 4]>,
     state: Vec<TileState>,
     bound: Vec<f32>,
     /// Segment maxima of the magnitude rows, where the caller has none.
@@ -184,13 +191,16 @@ pub(crate) struct Response {
     w: usize,
     h: usize,
     tiles_x: usize,
+    groups_x: usize,
 }
 
 impl Response {
     fn resize(&mut self, w: usize, h: usize) {
         let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
         let n = tx * ty;
-        crate::image::grow(&mut self.values, n * TILE * TILE, 0.0);
+        let groups = w.div_ceil(GROUP) * h.div_ceil(GROUP);
+        crate::image::grow(&mut self.values, groups * GROUP * GROUP, 0.0);
+        self.group_max.resize(groups, [f32::MIN; 4]);
         for v in [&mut self.bound, &mut self.tile_max] {
             v.resize(n, 0.0);
         }
@@ -199,20 +209,28 @@ impl Response {
         if (self.w, self.h) != (w, h) {
             self.hint = None;
         }
-        (self.w, self.h, self.tiles_x) = (w, h, tx);
+        (self.w, self.h, self.tiles_x, self.groups_x) = (w, h, tx, w.div_ceil(GROUP));
+    }
+
+    /// The tiles of tile `t`'s group (itself among them).
+    fn group_tiles(&self, t: usize) -> impl Iterator<Item = usize> + use<> {
+        let (tx, ty) = (t % self.tiles_x / 2 * 2, t / self.tiles_x / 2 * 2);
+        let (tiles_x, tiles_y) = (self.tiles_x, self.h.div_ceil(TILE));
+        (ty..(ty + 2).min(tiles_y)).flat_map(move |y| (tx..(tx + 2).min(tiles_x)).map(move |x| y * tiles_x + x))
+    }
+
+    /// Where (x, y)'s value is stored.
+    fn index(&self, x: usize, y: usize) -> usize {
+        ((y / GROUP) * self.groups_x + x / GROUP) * GROUP * GROUP + (y % GROUP) * GROUP + x % GROUP
     }
 
     /// The response at (x, y); f32::MIN where its tile was not computed.
     fn at(&self, x: usize, y: usize) -> f32 {
         let t = (y / TILE) * self.tiles_x + x / TILE;
-        if self.state[t] == TileState::Done {
-            self.values[t * TILE * TILE + (y % TILE) * TILE + x % TILE]
-        } else {
-            f32::MIN
-        }
+        if self.state[t] == TileState::Done { self.values[self.index(x, y)] } else { f32::MIN }
     }
 
-    fn rect(&self, t: usize) -> (usize, usize, usize, usize) {
+    fn rect(&self, t: usize) -> Rect {
         let (x0, y0) = ((t % self.tiles_x) * TILE, (t / self.tiles_x) * TILE);
         (x0, (x0 + TILE).min(self.w), y0, (y0 + TILE).min(self.h))
     }
@@ -235,8 +253,8 @@ thread_local! {
 pub(crate) fn warm_scratch(taps: usize) {
     SCRATCH.with(|s| {
         let mut s = s.borrow_mut();
-        s.products.resize(3 * (TILE + taps), 0.0);
-        s.rows.resize((TILE + taps) * 3 * TILE, 0.0);
+        s.products.resize(3 * (GROUP + taps), 0.0);
+        s.rows.resize((GROUP + taps) * 3 * GROUP, 0.0);
     });
 }
 
@@ -276,7 +294,7 @@ fn window_block<'a>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f3
 }
 
 /// Horizontal window sums of the three products for columns x0..x1 of one source row, from
-/// products `p` (3 channels of `pw` values, starting at column `c0`) into `out` (3 x TILE).
+/// products `p` (3 channels of `pw` values, starting at column `c0`) into `out` (3 x GROUP).
 ///
 /// Per output: inside the image (x >= r, x + r < w) centre tap first, then the mirrored pairs;
 /// at the image border all taps in order over clamped columns. The same operations in the
@@ -288,7 +306,7 @@ fn filter_row(p: &[f32], pw: usize, c0: usize, win: &[f32], w: usize, x0: usize,
     let (xi0, xi1) = if w > 2 * r { (x0.max(r), x1.min(w - r)) } else { (x1, x1) };
     for ch in 0..3 {
         let p = &p[ch * pw..(ch + 1) * pw];
-        let o = &mut out[ch * TILE..(ch + 1) * TILE];
+        let o = &mut out[ch * GROUP..(ch + 1) * GROUP];
         let border = |x: usize| {
             let mut acc = 0.0f32;
             for (k, &wk) in win.iter().enumerate() {
@@ -336,25 +354,30 @@ fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
     }
 }
 
-/// Computes tile `t` of the response into `out` (TILE² values); returns its maximum.
-fn compute_tile(
+/// Columns x0..x1 and rows y0..y1 of the frame.
+type Rect = (usize, usize, usize, usize);
+
+/// Computes the response in `rect` (whole tiles of one group, clipped to the frame) into `out`
+/// (the group's GROUP² values); returns the maxima of the group's four tiles in raster order
+/// (f32::MIN for those outside `rect`).
+fn compute_rect(
     g: &Gradients,
     win: &[f32],
     kind: CornerResponse,
-    geo: (usize, usize, usize),
-    t: usize,
+    size: (usize, usize),
+    rect: Rect,
     out: &mut [f32],
     s: &mut TileScratch,
-) -> f32 {
+) -> [f32; 4] {
     #[cfg(target_arch = "x86_64")]
     if crate::avx512() {
         // SAFETY: the CPU has AVX-512 F and BW (checked just above).
-        return unsafe { compute_tile_512(g, win, kind, geo, t, out, s) };
+        return unsafe { compute_rect_512(g, win, kind, size, rect, out, s) };
     } else if crate::avx2() {
         // SAFETY: the CPU has the features `crate::avx2` checks (just above).
-        return unsafe { compute_tile_256(g, win, kind, geo, t, out, s) };
+        return unsafe { compute_rect_256(g, win, kind, size, rect, out, s) };
     }
-    tile(g, win, kind, geo, t, out, s)
+    rect_response(g, win, kind, size, rect, out, s)
 }
 
 simd_form!(
@@ -362,42 +385,39 @@ simd_form!(
         g: &Gradients,
         win: &[f32],
         kind: CornerResponse,
-        geo: (usize, usize, usize),
-        t: usize,
+        size: (usize, usize),
+        rect: Rect,
         out: &mut [f32],
         s: &mut TileScratch,
-    ) -> f32 = tile;
-    /// [`tile`] in 8-lane vectors (AVX2), the same bits as every other width.
-    avx2 compute_tile_256,
-    /// [`tile`] in 16-lane vectors. The operations and their order per pixel are those of
-    /// every other width (no contraction into fused multiply-adds), so the results are the
-    /// same bits.
-    avx512 compute_tile_512
+    ) -> [f32; 4] = rect_response;
+    /// [`rect_response`] in 8-lane vectors (AVX2), the same bits as every other width.
+    avx2 compute_rect_256,
+    /// [`rect_response`] in 16-lane vectors. The operations and their order per pixel are
+    /// those of every other width (no contraction into fused multiply-adds), so the results
+    /// are the same bits.
+    avx512 compute_rect_512
 );
 
-/// The body of [`compute_tile`], inlined into each instruction-set form.
+/// The body of [`compute_rect`], inlined into each instruction-set form.
 #[inline(always)]
-fn tile(
+fn rect_response(
     g: &Gradients,
     win: &[f32],
     kind: CornerResponse,
-    geo: (usize, usize, usize),
-    t: usize,
+    (w, h): (usize, usize),
+    (x0, x1, y0, y1): Rect,
     out: &mut [f32],
     s: &mut TileScratch,
-) -> f32 {
-    let (w, h, tiles_x) = geo;
+) -> [f32; 4] {
     let r = win.len() / 2;
-    let (x0, y0) = ((t % tiles_x) * TILE, (t / tiles_x) * TILE);
-    let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
     let (c0, c1) = (x0.saturating_sub(r), (x1 + r).min(w));
     let pw = c1 - c0;
     let rows = y1 - y0 + 2 * r;
     let unscale = unscale(kind);
     let src_row = |i: usize| clamp_row(y0 as isize - r as isize + i as isize, h);
-    // A tile reads a short piece of each of its rows, each on another page of planes written
-    // long before: waiting on each in turn stalled the tile on memory. So the pieces are
-    // fetched PREFETCH rows ahead.
+    // A pass reads a short piece of each of its rows, each on another page of planes written
+    // long before: waiting on each in turn stalled it on memory. So the pieces are fetched
+    // PREFETCH rows ahead.
     for i in 0..PREFETCH.min(rows) {
         prefetch_piece(g, src_row(i), c0, c1);
     }
@@ -416,33 +436,43 @@ fn tile(
             pxy[j] = a * b;
             pyy[j] = b * b;
         }
-        filter_row(&s.products, pw, c0, win, w, x0, x1, &mut s.rows[i * 3 * TILE..(i + 1) * 3 * TILE]);
+        filter_row(&s.products, pw, c0, win, w, x0, x1, &mut s.rows[i * 3 * GROUP..(i + 1) * 3 * GROUP]);
     }
-    let tw = x1 - x0;
-    // Column-wise maxima over the tile's rows, reduced once at the end.
-    let mut maxima = [f32::MIN; TILE];
-    for (y, out) in out.chunks_exact_mut(TILE).take(y1 - y0).enumerate() {
+    let (ox, oy, rw) = (x0 % GROUP, y0 % GROUP, x1 - x0);
+    // Whole tiles' columns are written, so that those past the frame's edge hold f32::MIN
+    // and never count as a maximum.
+    let span = rw.div_ceil(TILE) * TILE;
+    // Per tile of the group, column-wise maxima, reduced once at the end.
+    let mut maxima = [[f32::MIN; TILE]; 4];
+    for y in 0..y1 - y0 {
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
-        let row = |t: usize| &s.rows[(y + t) * 3 * TILE..(y + t + 1) * 3 * TILE];
-        let out: &mut [f32; TILE] = out.try_into().expect("TILE values");
+        let row = |t: usize| &s.rows[(y + t) * 3 * GROUP..(y + t + 1) * 3 * GROUP];
+        let out = &mut out[(oy + y) * GROUP + ox..][..span];
         // BLOCK columns at a time, the three sums and the response in registers (a row of
         // sums in memory had to be zeroed first: a memset per row); each value's operations
         // and their order are those of a single pixel.
-        for x in (0..TILE).step_by(BLOCK) {
+        for x in (0..span).step_by(BLOCK) {
             let a = window_block(win, |k| row(k)[x..x + BLOCK].try_into().unwrap());
-            let b = window_block(win, |k| row(k)[TILE + x..TILE + x + BLOCK].try_into().unwrap());
-            let c = window_block(win, |k| row(k)[2 * TILE + x..2 * TILE + x + BLOCK].try_into().unwrap());
+            let b = window_block(win, |k| row(k)[GROUP + x..GROUP + x + BLOCK].try_into().unwrap());
+            let c = window_block(win, |k| row(k)[2 * GROUP + x..2 * GROUP + x + BLOCK].try_into().unwrap());
+            let out: &mut [f32; BLOCK] = (&mut out[x..x + BLOCK]).try_into().expect("BLOCK values");
             for l in 0..BLOCK {
-                out[x + l] = response(a[l], b[l], c[l], kind) * unscale;
+                out[l] = response(a[l], b[l], c[l], kind) * unscale;
+            }
+            if x + BLOCK > rw {
+                out[rw.saturating_sub(x)..].fill(f32::MIN);
             }
         }
-        // Columns past the image's edge hold f32::MIN, so that they never count as a maximum.
-        out[tw..].fill(f32::MIN);
-        for (m, &v) in maxima.iter_mut().zip(out.iter()) {
-            *m = if v > *m { v } else { *m };
+        // `f32::max`, not a compare: LLVM turned `if v > *m { v } else { *m }` here into
+        // masked stores, slow on AMD's CPUs. No value is NaN, nor -0 (a difference of equal
+        // values is +0), so both give the same bits.
+        for (q, out) in out.chunks_exact(TILE).enumerate() {
+            for (m, &v) in maxima[(oy + y) / TILE * 2 + ox / TILE + q].iter_mut().zip(out) {
+                *m = m.max(v);
+            }
         }
     }
-    largest(&maxima)
+    [largest(&maxima[0]), largest(&maxima[1]), largest(&maxima[2]), largest(&maxima[3])]
 }
 
 /// What turns the response of the stored gradients (SUBLEVELS times the true ones) into the
@@ -502,8 +532,7 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
         let (x0, x1, y0, y1) = resp.rect(t);
         let (xs, xe) = (x0.max(1), x1.min(w - 1));
         for y in y0.max(1)..y1.min(h - 1) {
-            let row: &[f32; TILE] =
-                resp.values[t * TILE * TILE + (y - y0) * TILE..][..TILE].try_into().expect("TILE values");
+            let row: &[f32; TILE] = resp.values[resp.index(x0, y)..][..TILE].try_into().expect("TILE values");
             // Few values pass the floor, even in a tile that holds a corner: a chunk's maximum
             // (one vector operation) rules most of them out at once. Columns past the frame's
             // edge hold f32::MIN.
@@ -560,22 +589,52 @@ pub fn refine_peak(n: [[f32; 3]; 3]) -> (f32, f32) {
     (crate::subpixel::parabola_peak(v(-1, 0), c, v(1, 0)), crate::subpixel::parabola_peak(v(0, -1), c, v(0, 1)))
 }
 
-/// Computes every tile marked Due, in parallel; they become Done. Returns the strongest of
-/// them as (response, tile), if any was due.
+/// Computes every tile marked Due, group by group in parallel (the rectangle around a
+/// group's due tiles in one pass; a tile in it that was not due is computed too, which
+/// changes no value); they become Done. Returns the strongest of them as (response, tile), if
+/// any was due.
 fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Response) -> Option<(f32, usize)> {
-    let geo = (resp.w, resp.h, resp.tiles_x);
-    resp.values
-        .par_chunks_mut(TILE * TILE)
-        .zip(resp.state.par_iter_mut())
-        .zip(resp.tile_max.par_iter_mut())
-        .enumerate()
-        .filter(|(_, ((_, state), _))| **state == TileState::Due)
-        .map(|(t, ((out, state), max))| {
-            *max = SCRATCH.with(|s| compute_tile(g, win, kind, geo, t, out, &mut s.borrow_mut()));
-            *state = TileState::Done;
-            (*max, t)
-        })
-        .max_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)))
+    let Response { values, group_max, state, tile_max, w, h, tiles_x, groups_x, .. } = resp;
+    let (w, h, tiles_x, groups_x) = (*w, *h, *tiles_x, *groups_x);
+    let tiles_y = h.div_ceil(TILE);
+    // The due tiles' rectangle in group `i`, in tiles: columns tx0..tx1, rows ty0..ty1.
+    let due = |state: &[TileState], i: usize| {
+        let (gx, gy) = (2 * (i % groups_x), 2 * (i / groups_x));
+        let mut rect: Option<Rect> = None;
+        for ty in gy..(gy + 2).min(tiles_y) {
+            for tx in gx..(gx + 2).min(tiles_x) {
+                if state[ty * tiles_x + tx] == TileState::Due {
+                    rect = Some(rect.map_or((tx, tx + 1, ty, ty + 1), |(a, b, c, d)| {
+                        (a.min(tx), b.max(tx + 1), c.min(ty), d.max(ty + 1))
+                    }));
+                }
+            }
+        }
+        rect
+    };
+    let st = &*state;
+    values.par_chunks_mut(GROUP * GROUP).zip(group_max.par_iter_mut()).enumerate().for_each(|(i, (out, max))| {
+        if let Some((tx0, tx1, ty0, ty1)) = due(st, i) {
+            let rect = (tx0 * TILE, (tx1 * TILE).min(w), ty0 * TILE, (ty1 * TILE).min(h));
+            *max = SCRATCH.with(|s| compute_rect(g, win, kind, (w, h), rect, out, &mut s.borrow_mut()));
+        }
+    });
+    let mut best: Option<(f32, usize)> = None;
+    for (i, max) in group_max.iter().enumerate() {
+        let Some((tx0, tx1, ty0, ty1)) = due(state, i) else { continue };
+        for ty in ty0..ty1 {
+            for tx in tx0..tx1 {
+                let t = ty * tiles_x + tx;
+                let m = max[(ty % 2) * 2 + tx % 2];
+                (state[t], tile_max[t]) = (TileState::Done, m);
+                // The stronger, and of equals the earlier tile.
+                if best.is_none_or(|(b, bt)| m.total_cmp(&b).then(bt.cmp(&t)).is_gt()) {
+                    best = Some((m, t));
+                }
+            }
+        }
+    }
+    best
 }
 
 /// Upper bounds of each tile's response from the largest gradient within the window's reach:
@@ -690,16 +749,23 @@ pub(crate) fn corners_into(
     while i < n {
         let lower = best.map_or(f32::MIN, |b| b.0);
         let cut = if lower > 0.0 { p.quality * lower } else { f32::MIN };
+        let ruled_out = |bound: f32| bound < cut || (cut >= 0.0 && bound <= 0.0);
         let mut taken = 0;
         while i < n && taken < batch {
             let t = resp.order[i] as usize;
-            if resp.bound[t] < cut || (cut >= 0.0 && resp.bound[t] <= 0.0) {
+            if ruled_out(resp.bound[t]) {
                 i = n;
                 break;
             }
             if resp.state[t] == TileState::Skipped {
-                resp.state[t] = TileState::Due;
-                taken += 1;
+                // With the tiles of its group the cut does not rule out: a group's due tiles
+                // are computed in one pass, and those would come in a later one.
+                for s in resp.group_tiles(t) {
+                    if resp.state[s] == TileState::Skipped && !ruled_out(resp.bound[s]) {
+                        resp.state[s] = TileState::Due;
+                        taken += 1;
+                    }
+                }
             }
             i += 1;
         }
@@ -782,11 +848,11 @@ mod tests {
     }
 
     #[test]
-    fn every_tile_form_computes_the_reference_response_bit_for_bit() {
+    fn every_rect_form_computes_the_reference_response_bit_for_bit() {
         let mut rng = ravs_tests::Rng(0x7a11e5);
-        // Partial tiles on both axes, a frame narrower than the window, and radii 1, 3 and 7
-        // (the last past the unrolled ones).
-        for (w, h, sigma) in [(150, 70, 1.0), (133, 129, 0.3), (200, 90, 2.2), (5, 64, 1.0)] {
+        // Partial tiles and groups on both axes, whole groups, a frame narrower than the
+        // window, and radii 1, 3 and 7 (the last past the unrolled ones).
+        for (w, h, sigma) in [(150, 70, 1.0), (133, 129, 0.3), (200, 90, 2.2), (5, 64, 1.0), (256, 140, 1.0)] {
             let mut g = Gradients::default();
             g.resize(w, h);
             // Sobel's range at 16 sublevels, and the same sign pattern often enough for
@@ -797,51 +863,75 @@ mod tests {
                 }
             }
             let win = window(sigma);
-            let tiles_x = w.div_ceil(TILE);
+            let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
+            let mut s = TileScratch::default();
+            s.products.resize(3 * (GROUP + win.len()), 0.0);
+            s.rows.resize((GROUP + win.len()) * 3 * GROUP, 0.0);
             for kind in [CornerResponse::Harris { k: 0.04 }, CornerResponse::ShiTomasi] {
-                for t in 0..tiles_x * h.div_ceil(TILE) {
-                    let (x0, y0) = ((t % tiles_x) * TILE, (t / tiles_x) * TILE);
-                    let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-                    let mut s = TileScratch::default();
-                    s.products.resize(3 * (TILE + win.len()), 0.0);
-                    s.rows.resize((TILE + win.len()) * 3 * TILE, 0.0);
-                    let mut forms = vec![("portable", vec![0f32; TILE * TILE])];
-                    let geo = (w, h, tiles_x);
-                    let max = tile(&g, &win, kind, geo, t, &mut forms[0].1, &mut s);
-                    #[cfg(target_arch = "x86_64")]
-                    if crate::avx512() {
-                        let mut out = vec![0f32; TILE * TILE];
-                        // SAFETY: the CPU has AVX-512 F and BW (checked just above).
-                        let m = unsafe { compute_tile_512(&g, &win, kind, geo, t, &mut out, &mut s) };
-                        assert_eq!(m.to_bits(), max.to_bits());
-                        forms.push(("avx-512", out));
+                // Every rectangle of whole tiles inside a group: 1x1, 2x1, 1x2 and 2x2.
+                for (gx, gy) in
+                    (0..tiles_y.div_ceil(2)).flat_map(|y| (0..tiles_x.div_ceil(2)).map(move |x| (2 * x, 2 * y)))
+                {
+                    let (tx_end, ty_end) = ((gx + 2).min(tiles_x), (gy + 2).min(tiles_y));
+                    for (tx0, tx1, ty0, ty1) in (gx..tx_end).flat_map(|a| {
+                        (a + 1..=tx_end).flat_map(move |b| {
+                            (gy..ty_end).flat_map(move |c| (c + 1..=ty_end).map(move |d| (a, b, c, d)))
+                        })
+                    }) {
+                        let rect = (tx0 * TILE, (tx1 * TILE).min(w), ty0 * TILE, (ty1 * TILE).min(h));
+                        check_rect(&g, &win, kind, rect, &mut s, sigma);
                     }
-                    #[cfg(target_arch = "x86_64")]
-                    if crate::avx2() {
-                        let mut out = vec![0f32; TILE * TILE];
-                        // SAFETY: the CPU has the features `crate::avx2` checks (just above).
-                        let m = unsafe { compute_tile_256(&g, &win, kind, geo, t, &mut out, &mut s) };
-                        assert_eq!(m.to_bits(), max.to_bits());
-                        forms.push(("avx2", out));
-                    }
-                    let mut want_max = f32::MIN;
-                    for y in y0..y1 {
-                        for x in x0..x1 {
-                            let want = reference(&g, &win, kind, x, y);
-                            want_max = want_max.max(want);
-                            for (name, out) in &forms {
-                                let got = out[(y - y0) * TILE + x - x0];
-                                assert_eq!(
-                                    got.to_bits(),
-                                    want.to_bits(),
-                                    "{name}, {w}x{h}, σ {sigma}, {kind:?}, ({x}, {y}): {got} against {want}"
-                                );
-                            }
-                        }
-                    }
-                    assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, tile {t}: maximum");
                 }
             }
         }
+    }
+
+    /// Computes `rect` in every form the CPU has and checks each value and tile maximum
+    /// against [`reference`], and that columns past the frame's edge hold f32::MIN.
+    fn check_rect(g: &Gradients, win: &[f32], kind: CornerResponse, rect: Rect, s: &mut TileScratch, sigma: f32) {
+        let (w, h) = (g.gx.width(), g.gx.height());
+        let (x0, x1, y0, y1) = rect;
+        let size = (w, h);
+        let mut forms = vec![("portable", vec![0f32; GROUP * GROUP])];
+        let max = rect_response(g, win, kind, size, rect, &mut forms[0].1, s);
+        #[cfg(target_arch = "x86_64")]
+        if crate::avx512() {
+            let mut out = vec![0f32; GROUP * GROUP];
+            // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+            let m = unsafe { compute_rect_512(g, win, kind, size, rect, &mut out, s) };
+            assert_eq!(m.map(f32::to_bits), max.map(f32::to_bits));
+            forms.push(("avx-512", out));
+        }
+        #[cfg(target_arch = "x86_64")]
+        if crate::avx2() {
+            let mut out = vec![0f32; GROUP * GROUP];
+            // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+            let m = unsafe { compute_rect_256(g, win, kind, size, rect, &mut out, s) };
+            assert_eq!(m.map(f32::to_bits), max.map(f32::to_bits));
+            forms.push(("avx2", out));
+        }
+        let (ox, oy) = (x0 % GROUP, y0 % GROUP);
+        let mut want_max = [f32::MIN; 4];
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let want = reference(g, win, kind, x, y);
+                let q = (y % GROUP) / TILE * 2 + (x % GROUP) / TILE;
+                want_max[q] = want_max[q].max(want);
+                for (name, out) in &forms {
+                    let got = out[(y % GROUP) * GROUP + x % GROUP];
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "{name}, {w}x{h}, σ {sigma}, {kind:?}, {rect:?}, ({x}, {y}): {got} against {want}"
+                    );
+                }
+            }
+            let edge = ox + (x1 - x0).div_ceil(TILE) * TILE;
+            for (name, out) in &forms {
+                let past = &out[(y - y0 + oy) * GROUP + ox + x1 - x0..(y - y0 + oy) * GROUP + edge];
+                assert!(past.iter().all(|&v| v == f32::MIN), "{name}, {w}x{h}, {rect:?}, row {y}: past the edge");
+            }
+        }
+        assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, {rect:?}: tile maxima");
     }
 }
