@@ -895,20 +895,26 @@ mod tests {
         let mut forms = vec![("portable", vec![0f32; GROUP * GROUP])];
         let max = rect_response(g, win, kind, size, rect, &mut forms[0].1, s);
         #[cfg(target_arch = "x86_64")]
-        if crate::avx512() {
-            let mut out = vec![0f32; GROUP * GROUP];
-            // SAFETY: the CPU has AVX-512 F and BW (checked just above).
-            let m = unsafe { compute_rect_512(g, win, kind, size, rect, &mut out, s) };
-            assert_eq!(m.map(f32::to_bits), max.map(f32::to_bits));
-            forms.push(("avx-512", out));
-        }
-        #[cfg(target_arch = "x86_64")]
-        if crate::avx2() {
-            let mut out = vec![0f32; GROUP * GROUP];
-            // SAFETY: the CPU has the features `crate::avx2` checks (just above).
-            let m = unsafe { compute_rect_256(g, win, kind, size, rect, &mut out, s) };
-            assert_eq!(m.map(f32::to_bits), max.map(f32::to_bits));
-            forms.push(("avx2", out));
+        {
+            type Form = unsafe fn(
+                &Gradients,
+                &[f32],
+                CornerResponse,
+                (usize, usize),
+                Rect,
+                &mut [f32],
+                &mut TileScratch,
+            ) -> [f32; 4];
+            let wide: [(&str, bool, Form); 2] =
+                [("avx-512", crate::avx512(), compute_rect_512), ("avx2", crate::avx2(), compute_rect_256)];
+            for (name, _, form) in wide.into_iter().filter(|&(_, has, _)| has) {
+                let mut out = vec![0f32; GROUP * GROUP];
+                // SAFETY: the CPU has the instruction set the form was compiled for (checked
+                // by the filter just above).
+                let m = unsafe { form(g, win, kind, size, rect, &mut out, s) };
+                assert_eq!(m.map(f32::to_bits), max.map(f32::to_bits), "{name}, {rect:?}: tile maxima");
+                forms.push((name, out));
+            }
         }
         let (ox, oy) = (x0 % GROUP, y0 % GROUP);
         let mut want_max = [f32::MIN; 4];
