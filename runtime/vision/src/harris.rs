@@ -175,8 +175,9 @@ enum TileState {
 #[derive(Default)]
 pub(crate) struct Response {
     values: Vec<f32>,
-    /// Per group, the maxima of its four tiles in the last pass that computed it.
-    group_max: Vec<[f32; 4]>,
+    /// Per group, what the current pass computed of it: the rectangle of tiles (columns
+    /// tx0..tx1, rows ty0..ty1) and the maxima of its four tiles.
+    passes: Vec<Option<(Rect, [f32; 4])>>,
     state: Vec<TileState>,
     bound: Vec<f32>,
     /// Segment maxima of the magnitude rows, where the caller has none.
@@ -200,7 +201,7 @@ impl Response {
         let n = tx * ty;
         let groups = w.div_ceil(GROUP) * h.div_ceil(GROUP);
         crate::image::grow(&mut self.values, groups * GROUP * GROUP, 0.0);
-        self.group_max.resize(groups, [f32::MIN; 4]);
+        self.passes.resize(groups, None);
         for v in [&mut self.bound, &mut self.tile_max] {
             v.resize(n, 0.0);
         }
@@ -214,9 +215,9 @@ impl Response {
 
     /// The tiles of tile `t`'s group (itself among them).
     fn group_tiles(&self, t: usize) -> impl Iterator<Item = usize> + use<> {
-        let (tx, ty) = (t % self.tiles_x / 2 * 2, t / self.tiles_x / 2 * 2);
-        let (tiles_x, tiles_y) = (self.tiles_x, self.h.div_ceil(TILE));
-        (ty..(ty + 2).min(tiles_y)).flat_map(move |y| (tx..(tx + 2).min(tiles_x)).map(move |x| y * tiles_x + x))
+        let tiles_x = self.tiles_x;
+        let group = t / tiles_x / 2 * self.groups_x + t % tiles_x / 2;
+        tiles_of_group(group, self.groups_x, tiles_x, self.h.div_ceil(TILE)).map(move |(x, y)| y * tiles_x + x)
     }
 
     /// Where (x, y)'s value is stored.
@@ -234,6 +235,13 @@ impl Response {
         let (x0, y0) = ((t % self.tiles_x) * TILE, (t / self.tiles_x) * TILE);
         (x0, (x0 + TILE).min(self.w), y0, (y0 + TILE).min(self.h))
     }
+}
+
+/// The tiles (column, row) of group `i` in a frame of `tiles_x` x `tiles_y` tiles, `groups_x`
+/// groups a row: up to 2x2, fewer at the frame's right and bottom edges.
+fn tiles_of_group(i: usize, groups_x: usize, tiles_x: usize, tiles_y: usize) -> impl Iterator<Item = (usize, usize)> {
+    let (gx, gy) = (2 * (i % groups_x), 2 * (i / groups_x));
+    (gy..(gy + 2).min(tiles_y)).flat_map(move |ty| (gx..(gx + 2).min(tiles_x)).map(move |tx| (tx, ty)))
 }
 
 /// Per-thread scratch of the tile computation: products of one source row and the
@@ -594,34 +602,27 @@ pub fn refine_peak(n: [[f32; 3]; 3]) -> (f32, f32) {
 /// changes no value); they become Done. Returns the strongest of them as (response, tile), if
 /// any was due.
 fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Response) -> Option<(f32, usize)> {
-    let Response { values, group_max, state, tile_max, w, h, tiles_x, groups_x, .. } = resp;
+    let Response { values, passes, state, tile_max, w, h, tiles_x, groups_x, .. } = resp;
     let (w, h, tiles_x, groups_x) = (*w, *h, *tiles_x, *groups_x);
     let tiles_y = h.div_ceil(TILE);
-    // The due tiles' rectangle in group `i`, in tiles: columns tx0..tx1, rows ty0..ty1.
-    let due = |state: &[TileState], i: usize| {
-        let (gx, gy) = (2 * (i % groups_x), 2 * (i / groups_x));
-        let mut rect: Option<Rect> = None;
-        for ty in gy..(gy + 2).min(tiles_y) {
-            for tx in gx..(gx + 2).min(tiles_x) {
-                if state[ty * tiles_x + tx] == TileState::Due {
-                    rect = Some(rect.map_or((tx, tx + 1, ty, ty + 1), |(a, b, c, d)| {
-                        (a.min(tx), b.max(tx + 1), c.min(ty), d.max(ty + 1))
-                    }));
-                }
-            }
-        }
-        rect
-    };
     let st = &*state;
-    values.par_chunks_mut(GROUP * GROUP).zip(group_max.par_iter_mut()).enumerate().for_each(|(i, (out, max))| {
-        if let Some((tx0, tx1, ty0, ty1)) = due(st, i) {
-            let rect = (tx0 * TILE, (tx1 * TILE).min(w), ty0 * TILE, (ty1 * TILE).min(h));
-            *max = SCRATCH.with(|s| compute_rect(g, win, kind, (w, h), rect, out, &mut s.borrow_mut()));
-        }
+    values.par_chunks_mut(GROUP * GROUP).zip(passes.par_iter_mut()).enumerate().for_each(|(i, (out, pass))| {
+        // The rectangle around the group's due tiles, in tiles.
+        let due =
+            tiles_of_group(i, groups_x, tiles_x, tiles_y).filter(|&(tx, ty)| st[ty * tiles_x + tx] == TileState::Due);
+        *pass = due
+            .fold(None, |rect: Option<Rect>, (tx, ty)| {
+                Some(rect.map_or((tx, tx + 1, ty, ty + 1), |(a, b, c, d)| {
+                    (a.min(tx), b.max(tx + 1), c.min(ty), d.max(ty + 1))
+                }))
+            })
+            .map(|tiles @ (tx0, tx1, ty0, ty1)| {
+                let rect = (tx0 * TILE, (tx1 * TILE).min(w), ty0 * TILE, (ty1 * TILE).min(h));
+                (tiles, SCRATCH.with(|s| compute_rect(g, win, kind, (w, h), rect, out, &mut s.borrow_mut())))
+            });
     });
     let mut best: Option<(f32, usize)> = None;
-    for (i, max) in group_max.iter().enumerate() {
-        let Some((tx0, tx1, ty0, ty1)) = due(state, i) else { continue };
+    for &((tx0, tx1, ty0, ty1), max) in passes.iter().flatten() {
         for ty in ty0..ty1 {
             for tx in tx0..tx1 {
                 let t = ty * tiles_x + tx;
