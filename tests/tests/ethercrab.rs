@@ -63,9 +63,15 @@ fn ethercrab_brings_the_mixed_mock_chain_to_op_and_its_drives_follow_csp() {
     let bus = MockBus::up("crab", &["--esi", ACME_ESI, "--slaves", slaves]);
     let (tx, rx, pdu_loop) = PDU_STORAGE.try_split().unwrap();
     // Generous timeouts: on a busy 2-core machine the software slaves may answer late, and
-    // what is checked here is what they answer, not how fast.
-    let timeouts =
-        Timeouts { pdu: Duration::from_secs(1), state_transition: Duration::from_secs(10), ..Timeouts::default() };
+    // what is checked here is what they answer, not how fast. The mailbox's too: at
+    // ethercrab's default second, a starved slave's SDO answer once came too late in CI.
+    let timeouts = Timeouts {
+        pdu: Duration::from_secs(1),
+        state_transition: Duration::from_secs(10),
+        mailbox_echo: Duration::from_secs(10),
+        mailbox_response: Duration::from_secs(10),
+        ..Timeouts::default()
+    };
     let config = MainDeviceConfig { dc_static_sync_iterations: 200, ..MainDeviceConfig::default() };
     let main = MainDevice::new(pdu_loop, timeouts, config);
     let task = ethercrab::std::tx_rx_task(&bus.interface, tx, rx).expect("a raw socket on the master's veth");
