@@ -10,6 +10,8 @@ import argparse
 import cv2
 import numpy as np
 
+from cvargs import read_image, size
+
 K = 0.04
 
 
@@ -31,15 +33,13 @@ def peaks(resp, radius, quality, n):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--image", required=True)
-    ap.add_argument("--size", default="4096x2160", help="WxH, both even")
+    ap.add_argument("--size", type=size, default="4096x2160", help="WxH, both even")
     ap.add_argument("--corners", type=int, default=500, help="ravs's max_corners")
     args = ap.parse_args()
-    src = cv2.imread(args.image, cv2.IMREAD_GRAYSCALE)
-    if src is None:
-        raise SystemExit(f"{args.image}: cannot read image")
-    w, h = (int(v) for v in args.size.lower().split("x"))
+    src = read_image(args.image, cv2.IMREAD_GRAYSCALE)
+    w, h = args.size
     if w % 2 or h % 2:
-        raise SystemExit(f"--size {args.size}: both sides must be even")
+        raise SystemExit(f"--size {w}x{h}: both sides must be even")
     # ravs's defaults: blur σ 3, Sobel, window σ 1, suppression radius 3, quality 0.01.
     grey = cv2.resize(src, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
     smooth = cv2.GaussianBlur(grey, (0, 0), 3)

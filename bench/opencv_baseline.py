@@ -10,23 +10,22 @@ import time
 
 import cv2
 
+from cvargs import read_image, size
+
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--image", required=True)
-    ap.add_argument("--size", action="append", required=True, help="WxH")
+    ap.add_argument("--size", type=size, action="append", required=True, help="WxH")
     ap.add_argument("--threads", type=int, required=True)
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--sigma", type=float, required=True, help="Gaussian σ, ravs's")
     ap.add_argument("--match", type=int, action="append", help="ravs's edge pixels at each --size, in order")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
-    src = cv2.imread(args.image, cv2.IMREAD_GRAYSCALE)
-    if src is None:
-        raise SystemExit(f"{args.image}: cannot read image")
+    src = read_image(args.image, cv2.IMREAD_GRAYSCALE)
     out = []
-    for i, size in enumerate(args.size):
-        w, h = (int(v) for v in size.lower().split("x"))
+    for i, (w, h) in enumerate(args.size):
         img = cv2.resize(src, (w, h), interpolation=cv2.INTER_LINEAR)
         blurred = cv2.GaussianBlur(img, (0, 0), args.sigma)
 
@@ -41,7 +40,7 @@ def main():
             b, e = canny()
             return e, cv2.cornerHarris(b, 3, 3, 0.04)
 
-        res = {"size": size, "threads": args.threads, "edge_pixels": edges(1.0)}
+        res = {"size": f"{w}x{h}", "threads": args.threads, "edge_pixels": edges(1.0)}
         runs = [("canny", canny), ("canny_harris", canny_harris)]
         if args.match:
             # Bisection on the scale of both thresholds (more edges at a lower scale).

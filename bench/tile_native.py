@@ -7,17 +7,17 @@ import argparse
 import cv2
 import numpy as np
 
+from cvargs import read_image, size
+
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--image", required=True)
-    ap.add_argument("--size", required=True, help="WxH")
+    ap.add_argument("--size", type=size, required=True, help="WxH")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
-    src = cv2.imread(args.image, cv2.IMREAD_COLOR)
-    if src is None:
-        raise SystemExit(f"{args.image}: cannot read image")
-    w, h = (int(v) for v in args.size.lower().split("x"))
+    src = read_image(args.image, cv2.IMREAD_COLOR)
+    w, h = args.size
     row = np.concatenate([src, src[:, ::-1]], axis=1)
     block = np.concatenate([row, row[::-1]], axis=0)
     tiled = np.tile(block, (h // block.shape[0] + 1, w // block.shape[1] + 1, 1))[:h, :w]
