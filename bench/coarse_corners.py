@@ -30,6 +30,14 @@ def peaks(resp, radius, quality, n):
     return xs[order], ys[order]
 
 
+def gradients(src, w, h):
+    """ravs's front, stood in for by OpenCV: the grey image resized to w x h, blurred at σ 3,
+    and its Sobel derivatives (gx, gy)."""
+    grey = cv2.resize(src, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
+    smooth = cv2.GaussianBlur(grey, (0, 0), 3)
+    return cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--image", required=True)
@@ -41,9 +49,7 @@ def main():
     if w % 2 or h % 2:
         raise SystemExit(f"--size {w}x{h}: both sides must be even")
     # ravs's defaults: blur σ 3, Sobel, window σ 1, suppression radius 3, quality 0.01.
-    grey = cv2.resize(src, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
-    smooth = cv2.GaussianBlur(grey, (0, 0), 3)
-    gx, gy = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    gx, gy = gradients(src, w, h)
     products = (gx * gx, gx * gy, gy * gy)
     fx, fy = peaks(harris(*products, 1.0), 3, 0.01, args.corners)
     print(f"{args.image} at {w}x{h}: {len(fx)} full-resolution corners")
