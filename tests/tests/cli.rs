@@ -61,11 +61,14 @@ fn a_run_that_looks_for_a_gpu_prints_nothing_when_all_goes_well() {
 fn every_detector_runs_and_they_differ() {
     let d = scratch("detectors");
     let mut maps = Vec::new();
+    // A textured photograph: on a smooth one two threshold rules can happen to agree (there
+    // BFS-Canny and FT's fixed 20/50 mark the same pixels).
+    let textured = shared().join("bsds500/val/images/101085.jpg");
     for det in ["bfs-canny", "bfs-canny-linear", "bfs-canny-grey", "ft", "at", "kirsch"] {
         let out = d.join(format!("{det}.png"));
         let o = ravs(&[
             "edges",
-            val_image().to_str().unwrap(),
+            textured.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
             "--detector",

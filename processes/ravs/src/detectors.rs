@@ -37,6 +37,10 @@ pub struct Tuning {
     /// Seed of `iboa-canny`'s threshold search (default: vision::preset::IBOA_SEED).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Bins of Otsu's histogram from its upper boundary up to the high threshold of
+    /// `bfs-canny`, `edps` (1/16 octave each; default 8) and `bfs-canny-linear` (default 0).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=64))]
+    pub raise: Option<u8>,
     /// With `--colour lab`: the weight of a chroma difference against the same one in L*
     /// (default 2).
     #[arg(long)]
@@ -61,6 +65,9 @@ pub fn params(preset: Preset, t: &Tuning) -> DetectorParams {
     }
     if let (ThresholdMode::Beetle { seed }, Some(s)) = (&mut p.thresholds, t.seed) {
         *seed = s;
+    }
+    if let (ThresholdMode::Otsu3 { raise, .. }, Some(r)) = (&mut p.thresholds, t.raise) {
+        *raise = r;
     }
     if let Some(s) = t.sigma {
         p.sigma = s;

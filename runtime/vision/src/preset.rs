@@ -8,10 +8,11 @@ use crate::thresholds::{OtsuScale, ThresholdMode};
 /// A named detector: its gradient operator and threshold rule.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Preset {
-    /// The paper's BFS-Canny: three-class Otsu on the log of the suppressed magnitudes.
+    /// The paper's BFS-Canny: three-class Otsu on the log of the suppressed magnitudes, the
+    /// high threshold [`OTSU_RAISE`](crate::thresholds::OTSU_RAISE) bins above Otsu's.
     #[default]
     BfsCanny,
-    /// BFS-Canny, three-class Otsu on the suppressed magnitudes on a linear axis.
+    /// BFS-Canny, three-class Otsu on the suppressed magnitudes on a linear axis (no raise).
     BfsCannyLinear,
     /// BFS-Canny with the paper's literal thresholds: three-class Otsu on grey levels.
     BfsCannyGrey,
@@ -66,7 +67,7 @@ impl Preset {
         let mut p = DetectorParams::default();
         match self {
             Preset::BfsCanny => {}
-            Preset::BfsCannyLinear => p.thresholds = ThresholdMode::Otsu3 { scale: OtsuScale::Linear },
+            Preset::BfsCannyLinear => p.thresholds = ThresholdMode::Otsu3 { scale: OtsuScale::Linear, raise: 0 },
             Preset::BfsCannyGrey => p.thresholds = ThresholdMode::Otsu3Grey,
             Preset::Ft => p.thresholds = ThresholdMode::Fixed { low: 20.0, high: 50.0 },
             Preset::At => p.thresholds = adaptive,

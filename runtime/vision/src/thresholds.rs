@@ -24,16 +24,20 @@ pub enum ThresholdMode {
         low_ratio: f32,
     },
     /// Three-class Otsu on the histogram of the magnitudes that survive non-maximum suppression,
-    /// on a linear or a logarithmic magnitude axis.
+    /// on a linear or a logarithmic magnitude axis; the high threshold `raise` bins of that
+    /// histogram above Otsu's upper boundary (never above the strongest survivors' bin).
     Otsu3 {
         /// The axis Otsu runs on.
         scale: OtsuScale,
+        /// Bins (on the log axis, 1/16 octave each) from Otsu's upper boundary up to the high
+        /// threshold: [`OTSU_RAISE`] for BFS-Canny.
+        raise: u8,
     },
     /// The paper's literal variant: three-class Otsu on the smoothed grey levels, the two grey
     /// thresholds taken as magnitude thresholds.
     Otsu3Grey,
     /// IBOA-Canny: the pair maximising Kapur's three-class entropy of the same histogram as
-    /// `Otsu3 { scale: Log }`, found by the improved beetle antennae search of module
+    /// `Otsu3 { scale: Log, .. }`, found by the improved beetle antennae search of module
     /// [`beetle`](crate::beetle) started from `seed`.
     Beetle {
         /// Seed of the beetles' starting places and directions.
@@ -52,9 +56,17 @@ pub enum OtsuScale {
     Log,
 }
 
+/// BFS-Canny's raise of the high threshold above Otsu's upper boundary on the log axis: half
+/// an octave. Otsu splits the survivors into noise, weak and strong by their spread alone;
+/// seeding hysteresis half an octave higher drops the texture that its strong class still
+/// holds. On the BSDS500 validation set F rises from 0.620 to 0.638 in CIELAB and from 0.588
+/// to 0.599 on grey, and each half of the set picks about the same raise as the other
+/// (`bench/bsds-halves.sh`).
+pub const OTSU_RAISE: u8 = 8;
+
 impl Default for ThresholdMode {
     fn default() -> Self {
-        ThresholdMode::Otsu3 { scale: OtsuScale::Log }
+        ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: OTSU_RAISE }
     }
 }
 
@@ -75,7 +87,12 @@ impl ThresholdMode {
                     return Err(invalid("low_ratio", low_ratio, "a ratio in (0, 1]"));
                 }
             }
-            ThresholdMode::Otsu3 { .. } | ThresholdMode::Otsu3Grey | ThresholdMode::Beetle { .. } => {}
+            ThresholdMode::Otsu3 { raise, .. } => {
+                if raise > 64 {
+                    return Err(invalid("raise", raise, "at most 64 bins (4 octaves on the log axis)"));
+                }
+            }
+            ThresholdMode::Otsu3Grey | ThresholdMode::Beetle { .. } => {}
         }
         Ok(())
     }
@@ -129,28 +146,42 @@ pub fn choose(mode: ThresholdMode, h: ThresholdInputs<'_>) -> Thresholds {
             let high = h.all.quantile(non_edge_fraction as f64).max(1);
             Thresholds { low: ((high as f32 * low_ratio).round() as u32).max(1), high }
         }
-        ThresholdMode::Otsu3 { scale: OtsuScale::Linear } => match otsu3(h.survivors.counts()) {
-            Some((t1, t2)) => Thresholds { low: h.survivors.bin_start(t1 + 1), high: h.survivors.bin_start(t2 + 1) },
-            None => few_classes(h.survivors),
-        },
-        // Both on the log axis: Otsu's pair, or the beetles' search for Kapur's.
-        ThresholdMode::Otsu3 { scale: OtsuScale::Log } | ThresholdMode::Beetle { .. } => {
-            let (log, edges) = log_histogram(h.survivors);
-            let pair = match mode {
-                ThresholdMode::Beetle { seed } => crate::beetle::thresholds(&log, seed),
-                _ => otsu3(&log),
-            };
-            match pair {
-                Some((t1, t2)) => Thresholds { low: edges[t1 + 1], high: edges[t2 + 1] },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Linear, raise } => {
+            let counts = h.survivors.counts();
+            match otsu3(counts) {
+                Some((t1, t2)) => Thresholds {
+                    low: h.survivors.bin_start(t1 + 1),
+                    high: h.survivors.bin_start(raised(counts, t2 + 1, raise)),
+                },
                 None => few_classes(h.survivors),
             }
         }
+        // Both on the log axis: Otsu's pair, or the beetles' search for Kapur's.
+        ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise } => on_log_axis(h.survivors, otsu3, raise),
+        ThresholdMode::Beetle { seed } => on_log_axis(h.survivors, |log| crate::beetle::thresholds(log, seed), 0),
         ThresholdMode::Otsu3Grey => match otsu3(h.grey.counts()) {
             // Grey bins are whole grey levels; as magnitudes they are Sobel units of grey levels.
             Some((t1, t2)) => Thresholds { low: (t1 as u32 + 1) * SUBLEVELS, high: (t2 as u32 + 1) * SUBLEVELS },
             None => Thresholds::NONE,
         },
     }
+}
+
+/// Thresholds from the class boundaries `pair` picks on the log histogram of `survivors`, the
+/// high one raised by `raise` bins.
+fn on_log_axis(survivors: &Histogram, pair: impl Fn(&[u32]) -> Option<(usize, usize)>, raise: u8) -> Thresholds {
+    let (log, edges) = log_histogram(survivors);
+    match pair(&log) {
+        Some((t1, t2)) => Thresholds { low: edges[t1 + 1], high: edges[raised(&log, t2 + 1, raise)] },
+        None => few_classes(survivors),
+    }
+}
+
+/// Bin `from` raised by `raise` bins of `counts`, but never past the highest occupied one, so
+/// the strongest survivors always seed.
+fn raised(counts: &[u32], from: usize, raise: u8) -> usize {
+    let top = counts.iter().rposition(|&c| c > 0).unwrap_or(0);
+    from.max((from + raise as usize).min(top))
 }
 
 /// Thresholds where the survivors fill too few bins for three classes, as the maxima of a
@@ -189,4 +220,49 @@ fn log_histogram(h: &Histogram) -> ([u32; BINS], [u32; BINS + 1]) {
         }
     }
     (log, edges)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ravs_tests::Rng;
+
+    /// Survivors in three log-normal-like clusters (noise, weak, strong), seeded.
+    fn survivors(strongest: u16) -> Histogram {
+        let mut rng = Rng(23);
+        let mut h = Histogram::default();
+        for (centre, n) in [(40u16, 6000), (400, 2000), (strongest / 2, 500)] {
+            for _ in 0..n {
+                h.add((centre as u64 + rng.below(centre as u64 / 2 + 1)) as u16);
+            }
+        }
+        h.add(strongest);
+        h
+    }
+
+    fn pick(h: &Histogram, raise: u8) -> Thresholds {
+        let empty = Histogram::default();
+        let mode = ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise };
+        choose(mode, ThresholdInputs { all: &empty, survivors: h, grey: &empty })
+    }
+
+    #[test]
+    fn the_raise_lifts_only_the_high_threshold_by_its_bins_on_the_log_axis() {
+        let h = survivors(8000);
+        let (otsu, raised) = (pick(&h, 0), pick(&h, OTSU_RAISE));
+        assert_eq!(raised.low, otsu.low);
+        // Half an octave: sqrt 2, within the bins' rounding to whole magnitudes.
+        let ratio = raised.high as f64 / otsu.high as f64;
+        assert!((ratio - 2f64.sqrt()).abs() < 0.05, "{otsu:?} -> {raised:?}");
+    }
+
+    #[test]
+    fn the_raise_never_passes_the_strongest_survivors() {
+        let h = survivors(8000);
+        let strongest = 8000;
+        let top = pick(&h, 64);
+        assert!(top.high <= strongest, "{top:?}");
+        assert!(top.high > pick(&h, OTSU_RAISE).high);
+        assert!(ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: 65 }.validate().is_err());
+    }
 }

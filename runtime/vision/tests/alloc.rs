@@ -11,8 +11,8 @@ fn no_allocation_per_frame_after_the_first() {
     let img = ravs_tests::scene(w, h, 8);
     let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v / 2, 255 - v]).collect();
     let modes = [
-        ThresholdMode::Otsu3 { scale: OtsuScale::Log },
-        ThresholdMode::Otsu3 { scale: OtsuScale::Linear },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: vision::thresholds::OTSU_RAISE },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Linear, raise: 0 },
         ThresholdMode::Otsu3Grey,
         ThresholdMode::Adaptive { non_edge_fraction: 0.7, low_ratio: 0.4 },
         ThresholdMode::Beetle { seed: 3 },

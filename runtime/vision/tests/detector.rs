@@ -268,8 +268,8 @@ fn thresholds_are_ordered_and_respected() {
     let (w, h) = (160, 120);
     let img = scene(w, h, 4);
     for mode in [
-        ThresholdMode::Otsu3 { scale: OtsuScale::Log },
-        ThresholdMode::Otsu3 { scale: OtsuScale::Linear },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: vision::thresholds::OTSU_RAISE },
+        ThresholdMode::Otsu3 { scale: OtsuScale::Linear, raise: 0 },
         ThresholdMode::Otsu3Grey,
         ThresholdMode::Adaptive { non_edge_fraction: 0.8, low_ratio: 0.4 },
         ThresholdMode::Fixed { low: 10.0, high: 30.0 },
