@@ -12,7 +12,7 @@ frames=${1:-30}
 rounds=${2:-5}
 image=${RAVS_BENCH_IMAGE:-../shared/data/bsds500/val/images/3096.jpg}
 # A textured photograph: at 4096x2160 the default detector marks 5% of the pixels as edges.
-detailed=${RAVS_BENCH_DETAILED:-../shared/data/bsds500/val/images/101085.jpg}
+detailed=${RAVS_BENCH_DETAILED:-../shared/data/bsds500/val/images/167083.jpg}
 . bench/opencv-venv.sh
 cargo build --release -q -p ravs
 out=$(mktemp -d)
