@@ -5,12 +5,10 @@ resolution. It prices a coarse-to-fine corner search for `bench/RESULTS.md` befo
 one. OpenCV stands in for ravs's stages (blur, Sobel, the Gaussian window), so the corners are
 close to ravs's, not the same bits. Run with the benchmark's OpenCV (bench/opencv-venv.sh):
 target/bench-venv/bin/python bench/coarse_corners.py --image IMAGE [--size 4096x2160]."""
-import argparse
-
 import cv2
 import numpy as np
 
-from cvargs import read_image, size
+from cvargs import corner_probe_args, read_image
 
 K = 0.04
 
@@ -39,11 +37,7 @@ def gradients(src, w, h):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--image", required=True)
-    ap.add_argument("--size", type=size, default="4096x2160", help="WxH, both even")
-    ap.add_argument("--corners", type=int, default=500, help="ravs's max_corners")
-    args = ap.parse_args()
+    args = corner_probe_args("WxH, both even")
     src = read_image(args.image, cv2.IMREAD_GRAYSCALE)
     w, h = args.size
     if w % 2 or h % 2:

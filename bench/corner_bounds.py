@@ -10,13 +10,11 @@ cheap bounds keep, at the quality cut (1% of the strongest) and at the response 
   weight each pixel has from any point of the cell (M <= M_env for the whole cell).
 OpenCV stands in for ravs's stages, as in `coarse_corners.py`. Run with the benchmark's OpenCV
 (bench/opencv-venv.sh): target/bench-venv/bin/python bench/corner_bounds.py --image IMAGE."""
-import argparse
-
 import cv2
 import numpy as np
 
 from coarse_corners import K, gradients, peaks
-from cvargs import read_image, size
+from cvargs import corner_probe_args, read_image
 
 SIGMA, RADIUS = 1.0, 3
 
@@ -49,11 +47,7 @@ def envelope_det(products, side):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--image", required=True)
-    ap.add_argument("--size", type=size, default="4096x2160", help="WxH")
-    ap.add_argument("--corners", type=int, default=500, help="ravs's max_corners")
-    args = ap.parse_args()
+    args = corner_probe_args()
     w, h = args.size
     gx, gy = gradients(read_image(args.image, cv2.IMREAD_GRAYSCALE), w, h)
     products = (gx * gx, gx * gy, gy * gy)

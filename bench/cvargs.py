@@ -19,3 +19,13 @@ def read_image(path, flags):
     if image is None:
         raise SystemExit(f"{path}: cannot read image")
     return image
+
+
+def corner_probe_args(size_help="WxH"):
+    """The corner probes' arguments: --image, --size (WxH, 4096x2160 unless given) and
+    --corners (ravs's max_corners, 500 unless given)."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--image", required=True)
+    ap.add_argument("--size", type=size, default="4096x2160", help=size_help)
+    ap.add_argument("--corners", type=int, default=500, help="ravs's max_corners")
+    return ap.parse_args()
