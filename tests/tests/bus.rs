@@ -527,7 +527,10 @@ fn one_percent_frame_loss_is_counted_without_a_fault_reaction_and_late_frames_ar
     // A frame may still be lost on the way when the host stalls.
     assert!(in_time >= 95, "{in_time} of 100 delayed frames in time");
     assert!(bus.inject("delay 1 1500").starts_with("ok"));
-    let fault = (0..20).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("late frames made no fault");
+    // On a quiet host the third late frame is the fault. A master starved past 1.5 ms between
+    // sending and its timeout finds the late answer there and takes it in time, which breaks
+    // the run of three; so the fault gets 200 cycles to come, not 20 (seen on a busy 2-core host).
+    let fault = (0..200).find_map(|_| d.cycle(&[0.0; AXES]).fault).expect("late frames made no fault");
     assert!(matches!(fault, Fault::Bus { cycles: 3, .. }), "{fault}");
 }
 
