@@ -516,13 +516,16 @@ fn a_slow_law_runs_beside_the_cycle_and_never_delays_it() {
 }
 
 /// `ravs cmd start`, sent again while it is refused for want of fresh features (see
-/// [`operate`]); the exit code of the last one.
-fn start(config: &Path) -> i32 {
+/// [`operate`]); the last refusal's exit code and reason, if it never succeeded.
+fn start(config: &Path) -> Result<(), String> {
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
         let (code, _, err) = cmd(config, &["start"]);
+        if code == 0 {
+            return Ok(());
+        }
         if code != 2 || !err.contains("(NoFeatures)") || Instant::now() > deadline {
-            return code;
+            return Err(format!("start exited {code}: {err}"));
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -591,7 +594,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     }
     let after = next("states after the refusals", Duration::from_secs(5), &|s| s.time_ns > held.time_ns + 200_000_000);
     assert_eq!(after.joint_positions, held.joint_positions, "a refused command moved the arm");
-    assert_eq!(start(&path), 0);
+    start(&path).unwrap();
     next("servoing", Duration::from_secs(10), &|s| s.mode == Mode::Servo as u32 && s.servo_error_px > 5.0);
     // Hold mid-motion: the joints ramp to zero within their acceleration limits.
     next("speed", Duration::from_secs(10), &|s| s.joint_velocities.iter().any(|v| v.abs() > 0.01));
@@ -618,7 +621,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
     assert!(before.servo_error_px > 0.5, "held mid-motion, not at the goal: {before:?}");
     // Teach then start: already at the goal, it holds still.
     assert_eq!(cmd(&path, &["teach"]).0, 0);
-    assert_eq!(start(&path), 0);
+    start(&path).unwrap();
     let taught =
         next("servo on the taught goal", Duration::from_secs(5), &|s| s.mode == Mode::Servo as u32 && fresh(s));
     let settled = next("a second of it", Duration::from_secs(5), &|s| s.time_ns > taught.time_ns + 1_000_000_000);
@@ -661,7 +664,7 @@ fn the_operator_commands_every_motion_and_control_starts_disabled_also_after_a_r
         (stopped.time_ns - jogging.time_ns) / 1_000_000
     );
     // Stop: quick stop, then disabled.
-    assert_eq!(start(&path), 0);
+    start(&path).unwrap();
     assert_eq!(cmd(&path, &["stop"]).0, 0);
     next("disabled after the stop", Duration::from_secs(5), &mode(Mode::Disabled));
     // Restart control (as systemd would after a crash): disabled, and it stays so.
@@ -692,7 +695,7 @@ fn a_straight_path_sets_off_from_rest_at_the_operators_start_and_reaches_the_goa
     states.until("fresh features", Duration::from_secs(60), &|s| fresh(s));
     assert_eq!(cmd(&path, &["enable"]).0, 0);
     states.until("hold", Duration::from_secs(10), &|s| s.mode == Mode::Hold as u32);
-    assert_eq!(start(&path), 0);
+    start(&path).unwrap();
     let started = states.until("servoing", Duration::from_secs(10), &|s| s.mode == Mode::Servo as u32);
     let speed = |s: &RobotState| s.joint_velocities.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     // Minimum jerk over 2 s: in its first 0.1 s the path runs at under 4% of its peak speed;
