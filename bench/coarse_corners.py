@@ -13,11 +13,20 @@ from cvargs import corner_probe_args, read_image
 K = 0.04
 
 
+def window(products, sigma):
+    """The tensor's products (xx, xy, yy) under a Gaussian window of radius ceil(3σ)."""
+    side = 2 * int(np.ceil(3 * sigma)) + 1
+    return tuple(cv2.GaussianBlur(p, (side, side), sigma) for p in products)
+
+
+def response(a, b, c):
+    """Harris's response of the averaged tensor (a, b; b, c)."""
+    return a * c - b * b - K * (a + c) ** 2
+
+
 def harris(xx, xy, yy, sigma):
     """The response of the tensor (xx, xy; xy, yy) under a Gaussian window of radius ceil(3σ)."""
-    side = 2 * int(np.ceil(3 * sigma)) + 1
-    a, b, c = (cv2.GaussianBlur(p, (side, side), sigma) for p in (xx, xy, yy))
-    return a * c - b * b - K * (a + c) ** 2
+    return response(*window((xx, xy, yy), sigma))
 
 
 def peaks(resp, radius, quality, n):

@@ -13,9 +13,10 @@ OpenCV stands in for ravs's stages, as in `coarse_corners.py`. Run with the benc
 import cv2
 import numpy as np
 
-from coarse_corners import K, gradients, peaks
+from coarse_corners import K, gradients, peaks, response, window
 from cvargs import corner_probe_args, read_image
 
+# ravs's corner window: σ 1, radius ceil(3σ).
 SIGMA, RADIUS = 1.0, 3
 
 
@@ -51,9 +52,8 @@ def main():
     w, h = args.size
     gx, gy = gradients(read_image(args.image, cv2.IMREAD_GRAYSCALE), w, h)
     products = (gx * gx, gx * gy, gy * gy)
-    side = 2 * RADIUS + 1
-    a, b, c = (cv2.GaussianBlur(p, (side, side), SIGMA) for p in products)
-    resp = a * c - b * b - K * (a + c) ** 2
+    a, b, c = window(products, SIGMA)
+    resp = response(a, b, c)
     fx, fy = peaks(resp, RADIUS, 0.01, args.corners)
     cuts = {"the 1% cut": 0.01 * resp.max(), f"the {len(fx)}th corner's response": resp[fy[-1], fx[-1]]}
     trace = (0.25 - K) * (a + c) ** 2
