@@ -39,7 +39,7 @@ pub struct Tuning {
     pub seed: Option<u64>,
     /// Bins of Otsu's histogram from its upper boundary up to the high threshold of
     /// `bfs-canny`, `edps` (1/16 octave each; default 8) and `bfs-canny-linear` (default 0).
-    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=64))]
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=vision::thresholds::MAX_RAISE as i64))]
     pub raise: Option<u8>,
     /// With `--colour lab`: the weight of a chroma difference against the same one in L*
     /// (default 2).

@@ -64,6 +64,9 @@ pub enum OtsuScale {
 /// (`bench/bsds-halves.sh`).
 pub const OTSU_RAISE: u8 = 8;
 
+/// The largest raise a detector accepts: 4 octaves on the log axis.
+pub const MAX_RAISE: u8 = 64;
+
 impl Default for ThresholdMode {
     fn default() -> Self {
         ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: OTSU_RAISE }
@@ -88,7 +91,7 @@ impl ThresholdMode {
                 }
             }
             ThresholdMode::Otsu3 { raise, .. } => {
-                if raise > 64 {
+                if raise > MAX_RAISE {
                     return Err(invalid("raise", raise, "at most 64 bins (4 octaves on the log axis)"));
                 }
             }
@@ -227,16 +230,20 @@ mod tests {
     use super::*;
     use ravs_tests::Rng;
 
-    /// Survivors in three log-normal-like clusters (noise, weak, strong), seeded.
-    fn survivors(strongest: u16) -> Histogram {
+    /// The strongest survivor of [`survivors`].
+    const STRONGEST: u16 = 8000;
+
+    /// Survivors in three log-normal-like clusters (noise, weak, strong), seeded, up to
+    /// [`STRONGEST`].
+    fn survivors() -> Histogram {
         let mut rng = Rng(23);
         let mut h = Histogram::default();
-        for (centre, n) in [(40u16, 6000), (400, 2000), (strongest / 2, 500)] {
+        for (centre, n) in [(40u16, 6000), (400, 2000), (STRONGEST / 2, 500)] {
             for _ in 0..n {
                 h.add((centre as u64 + rng.below(centre as u64 / 2 + 1)) as u16);
             }
         }
-        h.add(strongest);
+        h.add(STRONGEST);
         h
     }
 
@@ -248,7 +255,7 @@ mod tests {
 
     #[test]
     fn the_raise_lifts_only_the_high_threshold_by_its_bins_on_the_log_axis() {
-        let h = survivors(8000);
+        let h = survivors();
         let (otsu, raised) = (pick(&h, 0), pick(&h, OTSU_RAISE));
         assert_eq!(raised.low, otsu.low);
         // Half an octave: sqrt 2, within the bins' rounding to whole magnitudes.
@@ -258,11 +265,10 @@ mod tests {
 
     #[test]
     fn the_raise_never_passes_the_strongest_survivors() {
-        let h = survivors(8000);
-        let strongest = 8000;
-        let top = pick(&h, 64);
-        assert!(top.high <= strongest, "{top:?}");
+        let h = survivors();
+        let top = pick(&h, MAX_RAISE);
+        assert!(top.high <= STRONGEST as u32, "{top:?}");
         assert!(top.high > pick(&h, OTSU_RAISE).high);
-        assert!(ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: 65 }.validate().is_err());
+        assert!(ThresholdMode::Otsu3 { scale: OtsuScale::Log, raise: MAX_RAISE + 1 }.validate().is_err());
     }
 }
