@@ -533,25 +533,79 @@ fn is_peak(resp: &Response, x: usize, y: usize, r: usize) -> bool {
     true
 }
 
+/// [`is_peak`] for a window inside one computed tile, whose values are all valid and lie in
+/// one group, `GROUP` apart a row: read directly, without looking up each neighbour's tile
+/// state and place. `i` is the index of the value `v`; earlier pixels beat it when equal,
+/// later ones only when above.
+#[inline(always)]
+fn is_inner_peak(values: &[f32], i: usize, v: f32, r: usize) -> bool {
+    let earlier = |q: &[f32]| q.iter().fold(false, |b, &q| b | (q >= v));
+    let later = |q: &[f32]| q.iter().fold(false, |b, &q| b | (q > v));
+    let row = |above: bool, dy: usize, half: usize| {
+        let c = if above { i - dy * GROUP } else { i + dy * GROUP };
+        &values[c - half..=c + half]
+    };
+    // The 3x3 ring first: most candidates fail there.
+    if earlier(row(true, 1, 1))
+        || earlier(&values[i - 1..i])
+        || later(&values[i + 1..=i + 1])
+        || later(row(false, 1, 1))
+    {
+        return false;
+    }
+    if earlier(&values[i - r..i]) || later(&values[i + 1..=i + r]) {
+        return false;
+    }
+    (1..=r).all(|dy| !earlier(row(true, dy, r)) && !later(row(false, dy, r)))
+}
+
 fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::Range<usize>, s: &mut CornerScratch) {
-    let (w, h) = (resp.w, resp.h);
+    const NONE: [f32; TILE] = [f32::MIN; TILE];
+    let (w, h, r) = (resp.w, resp.h, p.nms_radius);
     s.heap.clear();
     for t in tiles.filter(|&t| resp.state[t] == TileState::Done && resp.tile_max[t] > floor) {
         let (x0, x1, y0, y1) = resp.rect(t);
         let (xs, xe) = (x0.max(1), x1.min(w - 1));
+        let tile_row =
+            |y: usize| -> &[f32; TILE] { resp.values[resp.index(x0, y)..][..TILE].try_into().expect("TILE") };
         for y in y0.max(1)..y1.min(h - 1) {
-            let row: &[f32; TILE] = resp.values[resp.index(x0, y)..][..TILE].try_into().expect("TILE values");
-            // Few values pass the floor, even in a tile that holds a corner: a chunk's maximum
-            // (one vector operation) rules most of them out at once. Columns past the frame's
-            // edge hold f32::MIN.
-            for (c, chunk) in row.chunks_exact(PEAK_CHUNK).enumerate() {
-                let chunk: &[f32; PEAK_CHUNK] = chunk.try_into().expect("PEAK_CHUNK values");
-                if largest(chunk) <= floor {
+            let row = tile_row(y);
+            // Few values pass the floor, even in a tile that holds a corner: a row's maximum
+            // rules out most rows at once. Columns past the frame's edge hold f32::MIN.
+            if largest(row) <= floor {
+                continue;
+            }
+            // The four nearest neighbours inside the tile (f32::MIN, beating nothing, past its
+            // edges) rule out most of the rest, PEAK_CHUNK lanes side by side, where one value
+            // at a time took an unpredictable branch for the floor and then one per neighbour.
+            // The survivors get the whole window's test.
+            let (up, down) =
+                (if y > y0 { tile_row(y - 1) } else { &NONE }, if y + 1 < y1 { tile_row(y + 1) } else { &NONE });
+            let mut padded = [f32::MIN; TILE + 2];
+            padded[1..=TILE].copy_from_slice(row);
+            for c in 0..TILE / PEAK_CHUNK {
+                let i0 = c * PEAK_CHUNK;
+                let mut keep = [false; PEAK_CHUNK];
+                for (l, k) in keep.iter_mut().enumerate() {
+                    let (i, v) = (i0 + l, padded[i0 + l + 1]);
+                    // Earlier pixels (left, above) beat an equal value, later ones do not.
+                    *k = (v > floor) & (v > padded[i]) & (v >= padded[i + 2]) & (v > up[i]) & (v >= down[i]);
+                }
+                if !keep.iter().fold(false, |a, &k| a | k) {
                     continue;
                 }
-                for x in (x0 + c * PEAK_CHUNK).max(xs)..(x0 + (c + 1) * PEAK_CHUNK).min(xe) {
-                    let v = row[x - x0];
-                    if v <= floor || !is_peak(resp, x, y, p.nms_radius) {
+                for (l, _) in keep.iter().enumerate().filter(|(_, k)| **k) {
+                    let (x, v) = (x0 + i0 + l, row[i0 + l]);
+                    if !(xs..xe).contains(&x) {
+                        continue;
+                    }
+                    // A window inside the tile reads its values directly (see `is_inner_peak`).
+                    let peak = if x >= x0 + r && x + r < x1 && y >= y0 + r && y + r < y1 {
+                        is_inner_peak(&resp.values, resp.index(x, y), v, r)
+                    } else {
+                        is_peak(resp, x, y, r)
+                    };
+                    if !peak {
                         continue;
                     }
                     let c = Candidate { response: v, x: x as u16, y: y as u16 };
@@ -940,5 +994,47 @@ mod tests {
             }
         }
         assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, {rect:?}: tile maxima");
+    }
+
+    #[test]
+    fn the_peak_search_finds_exactly_the_window_maxima_ties_included() {
+        let mut rng = ravs_tests::Rng(0x9ea4);
+        // Partial tiles and groups, a frame one tile high, radii 1, 3 and past a tile.
+        for (w, h, r) in [(300, 200, 3), (130, 64, 1), (200, 150, 5), (140, 130, 40)] {
+            let mut resp = Response::default();
+            resp.resize(w, h);
+            resp.state.fill(TileState::Done);
+            // A few tiles not computed: their neighbours' windows reach into them.
+            for t in (0..resp.state.len()).step_by(5) {
+                resp.state[t] = TileState::Skipped;
+            }
+            // Few distinct values, so that equal neighbours are common.
+            for y in 0..h.div_ceil(GROUP) * GROUP {
+                for x in 0..w.div_ceil(GROUP) * GROUP {
+                    let i = resp.index(x, y);
+                    resp.values[i] = if x < w && y < h { rng.below(6) as f32 } else { f32::MIN };
+                }
+            }
+            for t in 0..resp.state.len() {
+                let (x0, x1, y0, y1) = resp.rect(t);
+                resp.tile_max[t] = (y0..y1)
+                    .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                    .fold(f32::MIN, |m, (x, y)| m.max(resp.values[resp.index(x, y)]));
+            }
+            for floor in [0.5, 3.5] {
+                let p = CornerParams { nms_radius: r, max_corners: usize::MAX >> 1, ..Default::default() };
+                let mut s = CornerScratch::default();
+                peaks_tiles(&resp, &p, floor, 0..resp.state.len(), &mut s);
+                let mut got: Vec<(u16, u16)> = s.heap.iter().map(|Reverse(c)| (c.y, c.x)).collect();
+                got.sort_unstable();
+                let want: Vec<(u16, u16)> = (1..h - 1)
+                    .flat_map(|y| (1..w - 1).map(move |x| (x, y)))
+                    .filter(|&(x, y)| resp.at(x, y) > floor && is_peak(&resp, x, y, r))
+                    .map(|(x, y)| (y as u16, x as u16))
+                    .collect();
+                assert!(!want.is_empty(), "{w}x{h} r {r} floor {floor}");
+                assert_eq!(got, want, "{w}x{h} r {r} floor {floor}");
+            }
+        }
     }
 }
