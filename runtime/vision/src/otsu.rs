@@ -5,6 +5,30 @@
 pub const BINS: usize = 1024;
 /// Bins [`Histogram::add_nonzero`] counts in vector lanes rather than one by one.
 const LOW_BINS: usize = 8;
+/// Blocks of 16 values whose higher bins the AVX2 form packs before it counts them.
+const PACK_BLOCKS: usize = 64;
+
+/// For each mask of 8 16-bit lanes, the byte shuffle that moves the masked lanes to the front
+/// in order (the rest are zeroed).
+#[cfg(target_arch = "x86_64")]
+const PACK: [[u8; 16]; 256] = {
+    let mut table = [[0x80u8; 16]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut k, mut lane) = (0, 0);
+        while lane < 8 {
+            if (m >> lane) & 1 == 1 {
+                table[m][2 * k] = 2 * lane as u8;
+                table[m][2 * k + 1] = 2 * lane as u8 + 1;
+                k += 1;
+            }
+            lane += 1;
+        }
+        m += 1;
+    }
+    table
+};
+
 /// Magnitude histograms put `value >> BIN_SHIFT` in a bin: 2 Sobel units per bin.
 pub const BIN_SHIFT: u32 = 5;
 
@@ -51,7 +75,8 @@ impl Histogram {
     /// 4096x2160 on BSDS image 3096), and a scatter per survivor cost 5 ns, its loop branch
     /// mispredicted at every block. So every lane's bin is compared with each of the
     /// [`LOW_BINS`] lowest and counted in vector lanes, zeros taken back out of bin 0, and
-    /// only the rare higher bins are scattered.
+    /// only the higher bins are counted one by one (in AVX2 packed first: on a detailed frame
+    /// such as BSDS 167083, 60% of the survivors are there).
     fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
         #[cfg(target_arch = "x86_64")]
         if crate::avx512() {
@@ -164,23 +189,37 @@ impl Histogram {
                 let floor = _mm256_set1_epi16(LOW_BINS as i16 - 1);
                 let mut zero_lanes = zero;
                 let mut low_lanes = [zero; LOW_BINS];
-                for block in part.chunks_exact(16) {
-                    let v = _mm256_loadu_si256(block.as_ptr().cast());
-                    let bin = _mm256_min_epu16(_mm256_srl_epi16(v, shift), top);
-                    // A true compare is -1 in every lane bit: subtracting it counts one.
-                    zero_lanes = _mm256_sub_epi16(zero_lanes, _mm256_cmpeq_epi16(v, zero));
-                    for (k, c) in low_lanes.iter_mut().enumerate() {
-                        *c = _mm256_sub_epi16(*c, _mm256_cmpeq_epi16(bin, _mm256_set1_epi16(k as i16)));
-                    }
-                    // Bins are at most 1023, so the signed compare is right; two mask bits per lane.
-                    let mut rare = _mm256_movemask_epi8(_mm256_cmpgt_epi16(bin, floor)) as u32 & 0x5555_5555;
-                    if rare != 0 {
-                        let mut bins = [0u16; 16];
-                        _mm256_storeu_si256(bins.as_mut_ptr().cast(), bin);
-                        while rare != 0 {
-                            self.counts[bins[rare.trailing_zeros() as usize / 2] as usize] += 1;
-                            rare &= rare - 1;
+                // The higher bins of a stretch of blocks, packed (8 lanes of slack for the
+                // last store), then counted one by one.
+                let mut packed = [0u16; 16 * PACK_BLOCKS + 8];
+                for stretch in part.chunks(16 * PACK_BLOCKS) {
+                    let mut n = 0;
+                    for block in stretch.chunks_exact(16) {
+                        let v = _mm256_loadu_si256(block.as_ptr().cast());
+                        let bin = _mm256_min_epu16(_mm256_srl_epi16(v, shift), top);
+                        // A true compare is -1 in every lane bit: subtracting it counts one.
+                        zero_lanes = _mm256_sub_epi16(zero_lanes, _mm256_cmpeq_epi16(v, zero));
+                        for (k, c) in low_lanes.iter_mut().enumerate() {
+                            *c = _mm256_sub_epi16(*c, _mm256_cmpeq_epi16(bin, _mm256_set1_epi16(k as i16)));
                         }
+                        // Bins are at most 1023, so the signed compare is right.
+                        let rare = _mm256_cmpgt_epi16(bin, floor);
+                        if _mm256_testz_si256(rare, rare) == 0 {
+                            // One mask bit per lane, then each half's rare bins shuffled to
+                            // its front: no branch per survivor, which on a detailed frame
+                            // (most blocks hold one or two) mispredicted at every block.
+                            let (lo, hi) = (_mm256_castsi256_si128(rare), _mm256_extracti128_si256::<1>(rare));
+                            let mask = _mm_movemask_epi8(_mm_packs_epi16(lo, hi)) as usize;
+                            let halves = [_mm256_castsi256_si128(bin), _mm256_extracti128_si256::<1>(bin)];
+                            for (half, m) in halves.into_iter().zip([mask & 0xFF, mask >> 8]) {
+                                let order = _mm_loadu_si128(PACK[m].as_ptr().cast());
+                                _mm_storeu_si128(packed[n..n + 8].as_mut_ptr().cast(), _mm_shuffle_epi8(half, order));
+                                n += m.count_ones() as usize;
+                            }
+                        }
+                    }
+                    for &b in &packed[..n] {
+                        self.counts[b as usize] += 1;
                     }
                 }
                 zeros += lane_sum(zero_lanes);
@@ -474,6 +513,14 @@ mod tests {
         }
         assert!(slow.counts()[0] > 0, "values below one bin width land in bin 0");
         assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
+        // Every lane in a higher bin, block after block: each stretch's packed bins fill
+        // their buffer.
+        let strong: Vec<u16> = (0..16 * PACK_BLOCKS * 3 + 21).map(|i| 40 + (i % 300) as u16).collect();
+        let mut h = Histogram::new(2);
+        h.add_nonzero(&strong);
+        let mut want = Histogram::new(2);
+        strong.iter().for_each(|&v| want.add(v));
+        assert_eq!(h.counts(), want.counts(), "all in higher bins");
         // Every lane in the same low bin, block after block: each lane counter reaches its
         // limit before it is moved on.
         for bin in [0u16, 1, 7] {
