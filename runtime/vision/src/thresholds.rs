@@ -91,6 +91,8 @@ impl ThresholdMode {
                 }
             }
             ThresholdMode::Otsu3 { raise, .. } => {
+                // The message names the limit: it must change with it.
+                const _: () = assert!(MAX_RAISE == 64, "the message below says 64 bins");
                 if raise > MAX_RAISE {
                     return Err(invalid("raise", raise, "at most 64 bins (4 octaves on the log axis)"));
                 }
