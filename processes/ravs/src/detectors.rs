@@ -30,8 +30,8 @@ pub struct Tuning {
     /// High threshold of `ft`, in Sobel units of grey levels (default 50).
     #[arg(long)]
     pub high: Option<f32>,
-    /// What colour images' gradient is taken on: grey (luma), or Di Zenzo's gradient of rgb or
-    /// lab (CIELAB, the default).
+    /// What colour images' gradient is taken on: grey (the lightness of luma), or Di Zenzo's
+    /// gradient of rgb or lab (CIELAB, the default).
     #[arg(long, value_parser = PossibleValuesParser::new(Colour::NAMES))]
     pub colour: Option<String>,
     /// Seed of `iboa-canny`'s threshold search (default: vision::preset::IBOA_SEED).

@@ -58,6 +58,8 @@ struct Params {
     edge_cap: u32,
     zero: u32,
     pad: [u32; 2],
+    /// `vision::colour::lightness_table`, four levels a word, the lowest byte first.
+    lightness: [[u32; 4]; 16],
 }
 
 struct Pipelines {
@@ -453,7 +455,7 @@ impl GpuDetector {
         let (bytes, stride, format) = match frame {
             Frame::Grey(v) => (v.bytes(), v.stride(), 0u32),
             Frame::Rgb(_) if self.params.colour_gradient() => {
-                return Err(GpuError::Unsupported { what: "the colour gradient".into(), why: "Di Zenzo's gradient runs on the CPU path only (for luma: `colour = \"grey\"` in the config, `--colour grey` on the command line)".into() });
+                return Err(GpuError::Unsupported { what: "the colour gradient".into(), why: "Di Zenzo's gradient runs on the CPU path only (for grey: `colour = \"grey\"` in the config, `--colour grey` on the command line)".into() });
             }
             Frame::Rgb(v) => (v.bytes(), v.stride(), 1u32),
         };
@@ -507,6 +509,7 @@ impl GpuDetector {
             edge_cap: s.edge_cap as u32,
             zero: 0,
             pad: [0; 2],
+            lightness: lightness_words(),
         };
         let q = &self.gpu.queue;
         q.write_buffer(&s.params, 0, bytemuck::bytes_of(&params));
@@ -913,4 +916,11 @@ fn map_read<'a>(
 fn read_counters(gpu: &Gpu, buffer: &wgpu::Buffer, after: wgpu::SubmissionIndex) -> Result<[u32; COUNTERS], GpuError> {
     let m = map_read(gpu, buffer, COUNTERS as u64 * 4, Some(after))?;
     Ok(bytemuck::cast_slice::<u8, u32>(&m.view[..]).try_into().expect("counters"))
+}
+
+/// `vision::colour::lightness_table` as the shader reads it: four levels a word, the lowest
+/// byte first, four words a vector.
+fn lightness_words() -> [[u32; 4]; 16] {
+    let t = vision::colour::lightness_table();
+    std::array::from_fn(|v| std::array::from_fn(|w| u32::from_le_bytes(std::array::from_fn(|b| t[16 * v + 4 * w + b]))))
 }

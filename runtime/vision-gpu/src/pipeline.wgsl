@@ -11,7 +11,7 @@ struct Params {
     width: u32,
     height: u32,
     stride: u32,
-    format: u32,        // 0 grey, 1 RGB (converted to luma as vision::grey::luma)
+    format: u32,        // 0 grey, 1 RGB (converted to grey as vision::colour::grey)
     radius: u32,        // Gaussian radius
     edge_op: u32,       // 0 Sobel, 1 Kirsch
     norm: u32,          // 0 L2, 1 L1
@@ -28,6 +28,8 @@ struct Params {
     zero: u32,          // always 0; see nf
     pad1: u32,
     pad2: u32,
+    // vision::colour::lightness_table, four levels a word (the lowest byte first)
+    lightness: array<vec4<u32>, 16>,
 }
 
 // Counters: the edge list length, the candidate count, the largest positive response (as
@@ -96,7 +98,8 @@ fn grey_at(x: u32, y: u32) -> u32 {
         let j = i + k;
         c[k] = (src[j >> 2u] >> ((j & 3u) * 8u)) & 255u;
     }
-    return (77u * c[0] + 150u * c[1] + 29u * c[2] + 128u) >> 8u;
+    let luma = (77u * c[0] + 150u * c[1] + 29u * c[2] + 128u) >> 8u;
+    return (P.lightness[luma >> 4u][(luma >> 2u) & 3u] >> ((luma & 3u) * 8u)) & 255u;
 }
 
 // ---- Gaussian: integer weights summing to 256, horizontal then vertical, as vision::gaussian.

@@ -1,5 +1,5 @@
 //! What the gradient of a colour frame is taken on, and the conversions that give its planes:
-//! BT.601 luma, the R, G, B channels, or CIELAB.
+//! grey (the lightness of BT.601 luma), the R, G, B channels, or CIELAB.
 
 use crate::error::{VisionError, invalid};
 use crate::image::{Plane, RgbView};
@@ -9,7 +9,7 @@ use std::sync::LazyLock;
 /// The planes an RGB frame's gradient is taken on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Colour {
-    /// Luma only: the frame becomes one grey plane.
+    /// Lightness only: the frame becomes one grey plane (see [`grey`]).
     Grey,
     /// Di Zenzo's gradient of the R, G and B channels.
     Rgb,
@@ -92,13 +92,42 @@ pub(crate) struct ChannelWeights {
 /// BT.601 luma in 8-bit fixed point, the one the camera's conversions use too.
 pub use pixfmt::luma;
 
-/// Converts an RGB view to grey into `out` (resized to the view's size), rows in parallel.
+/// 8-bit L* (2.55 L*, as [`lab`]) of each sRGB grey level.
+static LIGHTNESS: LazyLock<[u8; 256]> = LazyLock::new(|| std::array::from_fn(|v| lab([v as u8; 3])[0]));
+
+/// The CIE lightness of each grey level read as an sRGB grey: 8-bit L* (2.55 L*), the table
+/// [`grey`] looks luma up in (the GPU path uploads it).
+pub fn lightness_table() -> &'static [u8; 256] {
+    &LIGHTNESS
+}
+
+/// The grey an RGB pixel becomes: the CIE lightness L* of its BT.601 luma, 8-bit (2.55 L*).
+/// Lightness spaces visible contrast evenly, dark or bright: on BSDS500 (`bench/bsds.sh`) it
+/// scores ODS 0.603 where luma scored 0.599, both halves of the set alike. L* of the luma
+/// rather than of the luminance (0.604) so that it is one table lookup, on the GPU too. A
+/// grey frame's levels are taken as they come: the camera's gamma decides them.
+///
+/// ```
+/// use vision::colour::{grey, lab};
+/// assert_eq!(grey(0, 0, 0), 0);
+/// assert_eq!(grey(255, 255, 255), 255);
+/// // A grey pixel becomes its lightness.
+/// assert_eq!(grey(100, 100, 100), lab([100; 3])[0]);
+/// ```
+#[inline]
+pub fn grey(r: u8, g: u8, b: u8) -> u8 {
+    LIGHTNESS[luma(r, g, b) as usize]
+}
+
+/// Converts an RGB view to grey (see [`grey`]) into `out` (resized to the view's size), rows
+/// in parallel.
 pub fn rgb_to_grey(src: &RgbView<'_>, out: &mut Plane<u8>) {
     out.resize(src.width(), src.height());
     let w = src.width();
+    let lightness = &*LIGHTNESS;
     out.as_mut_slice().par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (o, px) in row.iter_mut().zip(src.row(y).chunks_exact(3)) {
-            *o = luma(px[0], px[1], px[2]);
+            *o = lightness[luma(px[0], px[1], px[2]) as usize];
         }
     });
 }

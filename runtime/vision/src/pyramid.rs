@@ -90,7 +90,7 @@ impl Pyramid {
         }
     }
 
-    /// Builds the pyramid of `frame` (luma for RGB) and its support, then zeroes the magnitudes
+    /// Builds the pyramid of `frame` (grey, as `colour::grey`, for RGB) and its support, then zeroes the magnitudes
     /// in `suppressed` (the frame's non-maximum suppression) that no coarser level supports.
     /// Returns the levels used (0: the frame is too small for one, nothing is removed).
     pub fn restrict(&mut self, frame: Frame<'_>, levels: u8, suppressed: &mut Plane<u16>) -> usize {
@@ -149,13 +149,14 @@ fn near(p: &Plane<u8>, x: usize, y: usize) -> bool {
         .any(|yy| p.row(yy)[x.saturating_sub(1)..=(x + 1).min(w - 1)].iter().any(|&v| v != 0))
 }
 
-/// The means of 2x2 blocks of the frame (luma of RGB) into `out` (sized already).
+/// The means of 2x2 blocks of the frame (grey of RGB, as `colour::grey`) into `out` (sized already).
 fn halve_frame(frame: Frame<'_>, out: &mut Plane<u8>) {
     let w = out.width();
+    let lightness = crate::colour::lightness_table();
     out.as_mut_slice().par_chunks_mut(w).enumerate().for_each(|(y, row)| match frame {
         Frame::Grey(v) => mean_row(v.row(2 * y), v.row(2 * y + 1), row, level),
         Frame::Rgb(v) => mean_row(v.row(2 * y), v.row(2 * y + 1), row, |r, x| {
-            crate::colour::luma(r[3 * x], r[3 * x + 1], r[3 * x + 2]) as u32
+            lightness[crate::colour::luma(r[3 * x], r[3 * x + 1], r[3 * x + 2]) as usize] as u32
         }),
     });
 }

@@ -96,7 +96,11 @@ fn stride_and_colour_as_grey_give_the_grey_result() {
     }
     assert_eq!(run(grey, 2, Frame::Grey(GreyView::new(&padded, w, h, stride).unwrap())), want);
     let rgb: Vec<u8> = img.iter().flat_map(|&v| [v, v, v]).collect();
-    assert_eq!(run(grey, 2, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap())), want);
+    // An RGB frame's grey is the lightness of its luma: where R = G = B, of the level itself.
+    let lightness: Vec<u8> = img.iter().map(|&v| lab([v; 3])[0]).collect();
+    let want_lightness = run(grey, 2, Frame::Grey(GreyView::new(&lightness, w, h, w).unwrap()));
+    assert_ne!(want_lightness, want, "lightness moves some edges of this scene");
+    assert_eq!(run(grey, 2, Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap())), want_lightness);
     // Di Zenzo's gradient of R = G = B is the grey gradient up to rounding.
     let frame = Frame::Rgb(RgbView::new(&rgb, w, h, 3 * w).unwrap());
     let colour = run(DetectorParams { colour: Colour::Rgb, ..Default::default() }, 2, frame);
