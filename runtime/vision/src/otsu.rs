@@ -75,8 +75,8 @@ impl Histogram {
     /// 4096x2160 on BSDS image 3096), and a scatter per survivor cost 5 ns, its loop branch
     /// mispredicted at every block. So every lane's bin is compared with each of the
     /// [`LOW_BINS`] lowest and counted in vector lanes, zeros taken back out of bin 0, and
-    /// only the higher bins are counted one by one (in AVX2 packed first: on a detailed frame
-    /// such as BSDS 167083, 60% of the survivors are there).
+    /// only the higher bins are counted one by one, packed first (on a detailed frame such as
+    /// BSDS 167083, 60% of the survivors are there).
     fn add_nonzero_blocks(&mut self, values: &[u16]) -> usize {
         #[cfg(target_arch = "x86_64")]
         if crate::avx512() {
@@ -113,11 +113,15 @@ impl Histogram {
         let increments =
             _mm512_setr_epi32(1, 1 << 4, 1 << 8, 1 << 12, 1 << 16, 1 << 20, 1 << 24, 1 << 28, 0, 0, 0, 0, 0, 0, 0, 0);
         let nibbles = _mm512_set1_epi32(0x0F0F_0F0F);
+        // The higher bins of a round's blocks, packed (16 lanes of slack for the last store),
+        // then counted one by one.
+        let mut packed = [0u32; 32 * NIBBLE_BLOCKS + 16];
         for group in values[..full].chunks(32 * NIBBLE_BLOCKS * BYTE_ROUNDS) {
             // Byte counters: bins 0, 2, 4, 6 and 1, 3, 5, 7 of the even and the odd values.
             let mut bytes = [_mm512_setzero_si512(); 4];
             for round in group.chunks(32 * NIBBLE_BLOCKS) {
                 let (mut even, mut odd) = (_mm512_setzero_si512(), _mm512_setzero_si512());
+                let mut n = 0;
                 for block in round.chunks_exact(32) {
                     // SAFETY: a load of the block's 32 values.
                     let v = unsafe { _mm512_loadu_si512(block.as_ptr().cast()) };
@@ -127,16 +131,24 @@ impl Histogram {
                     // The table lookup reads the low 4 bits of each 32-bit lane: the even value's.
                     even = _mm512_add_epi32(even, _mm512_permutexvar_epi32(index, increments));
                     odd = _mm512_add_epi32(odd, _mm512_permutexvar_epi32(_mm512_srli_epi32::<16>(index), increments));
-                    let mut rare = _mm512_cmpgt_epi16_mask(bin, floor);
+                    let rare = _mm512_cmpgt_epi16_mask(bin, floor);
                     if rare != 0 {
-                        let mut bins = [0u16; 32];
-                        // SAFETY: the store writes the 32 lanes of `bins`.
-                        unsafe { _mm512_storeu_si512(bins.as_mut_ptr().cast(), bin) };
-                        while rare != 0 {
-                            self.counts[bins[rare.trailing_zeros() as usize] as usize] += 1;
-                            rare &= rare - 1;
+                        // Each half's rare bins, widened to 32 bits and compressed to its
+                        // front: no branch per survivor (see the AVX2 form).
+                        let halves = [
+                            _mm512_cvtepu16_epi32(_mm512_castsi512_si256(bin)),
+                            _mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(bin)),
+                        ];
+                        for (half, m) in halves.into_iter().zip([rare as u16, (rare >> 16) as u16]) {
+                            // SAFETY: the store writes the 16 lanes of `packed[n..n + 16]`
+                            // (n is at most 32 × 14 + 16 here).
+                            unsafe { _mm512_storeu_si512(packed[n..n + 16].as_mut_ptr().cast(), _mm512_maskz_compress_epi32(m, half)) };
+                            n += m.count_ones() as usize;
                         }
                     }
+                }
+                for &b in &packed[..n] {
+                    self.counts[b as usize] += 1;
                 }
                 for (k, n) in [even, odd].into_iter().enumerate() {
                     bytes[2 * k] = _mm512_add_epi8(bytes[2 * k], _mm512_and_si512(n, nibbles));
@@ -479,6 +491,16 @@ mod tests {
         h.add_nonzero_blocks_portable(values)
     }
 
+    /// The AVX-512 blocks where the CPU has them, else the portable ones again.
+    fn avx512_blocks(h: &mut Histogram, values: &[u16]) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if crate::avx512() {
+            // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+            return unsafe { h.add_nonzero_blocks_512(values) };
+        }
+        h.add_nonzero_blocks_portable(values)
+    }
+
     #[test]
     fn add_nonzero_counts_like_add_of_each_nonzero_value() {
         let mut rng = ravs_tests::Rng(77);
@@ -502,7 +524,8 @@ mod tests {
         assert_eq!(fast.counts(), slow.counts());
         // Each vectorised form on its own (add_nonzero takes the widest the CPU has).
         type Blocks = fn(&mut Histogram, &[u16]) -> usize;
-        let forms: [(&str, Blocks); 2] = [("portable", Histogram::add_nonzero_blocks_portable), ("avx2", avx2_blocks)];
+        let forms: [(&str, Blocks); 3] =
+            [("portable", Histogram::add_nonzero_blocks_portable), ("avx2", avx2_blocks), ("avx-512", avx512_blocks)];
         for (form, blocks) in forms {
             let mut h = Histogram::new(2);
             let done = blocks(&mut h, &values);
@@ -513,14 +536,17 @@ mod tests {
         }
         assert!(slow.counts()[0] > 0, "values below one bin width land in bin 0");
         assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
-        // Every lane in a higher bin, block after block: each stretch's packed bins fill
-        // their buffer.
-        let strong: Vec<u16> = (0..16 * PACK_BLOCKS * 3 + 21).map(|i| 40 + (i % 300) as u16).collect();
-        let mut h = Histogram::new(2);
-        h.add_nonzero(&strong);
+        // Every lane in a higher bin, block after block: each stretch's (or round's) packed
+        // bins fill their buffer.
+        let strong: Vec<u16> = (0..32 * 15 * 17 * 2 + 16 * PACK_BLOCKS * 3 + 21).map(|i| 40 + (i % 300) as u16).collect();
         let mut want = Histogram::new(2);
         strong.iter().for_each(|&v| want.add(v));
-        assert_eq!(h.counts(), want.counts(), "all in higher bins");
+        for (form, blocks) in forms {
+            let mut h = Histogram::new(2);
+            let done = blocks(&mut h, &strong);
+            strong[done..].iter().for_each(|&v| h.add(v));
+            assert_eq!(h.counts(), want.counts(), "all in higher bins, {form}");
+        }
         // Every lane in the same low bin, block after block: each lane counter reaches its
         // limit before it is moved on.
         for bin in [0u16, 1, 7] {

@@ -172,10 +172,13 @@ impl Runs {
     }
 }
 
-/// [`row_masks`] in AVX2 where the CPU has it (chosen at run time).
+/// [`row_masks`] in AVX-512 or AVX2 where the CPU has it (chosen at run time).
 fn row_masks_any(row: &[u16], low: u16, high: u16, cand: &mut [u64], strong: &mut [u64]) {
     #[cfg(target_arch = "x86_64")]
-    if crate::avx2() {
+    if crate::avx512() {
+        // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+        return unsafe { row_masks_512(row, low, high, cand, strong) };
+    } else if crate::avx2() {
         // SAFETY: the CPU has the features `crate::avx2` checks (at run time).
         return unsafe { row_masks_256(row, low, high, cand, strong) };
     }
@@ -227,6 +230,26 @@ fn row_masks_256(row: &[u16], low: u16, high: u16, cand: &mut [u64], strong: &mu
     row_masks(&row[whole * WORD..], low, high, &mut cand[whole..], &mut strong[whole..]);
 }
 
+/// [`row_masks`] in AVX-512: an unsigned compare of 32 values gives their 32 mask bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
+fn row_masks_512(row: &[u16], low: u16, high: u16, cand: &mut [u64], strong: &mut [u64]) {
+    use std::arch::x86_64::*;
+    let whole = row.len() / WORD;
+    let (lv, hv) = (_mm512_set1_epi16(low as i16), _mm512_set1_epi16(high as i16));
+    for k in 0..whole {
+        let chunk: &[u16; WORD] = row[k * WORD..][..WORD].try_into().expect("WORD values");
+        // SAFETY: this function enables AVX-512 F and BW (its caller checked the CPU); each
+        // load reads 32 values inside `chunk`.
+        let (a, b) = unsafe {
+            (_mm512_loadu_si512(chunk[..32].as_ptr().cast()), _mm512_loadu_si512(chunk[32..].as_ptr().cast()))
+        };
+        let bits = |t: __m512i| _mm512_cmpge_epu16_mask(a, t) as u64 | (_mm512_cmpge_epu16_mask(b, t) as u64) << 32;
+        (cand[k], strong[k]) = (bits(lv), bits(hv));
+    }
+    row_masks(&row[whole * WORD..], low, high, &mut cand[whole..], &mut strong[whole..]);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,11 +259,13 @@ mod tests {
         let mut rng = ravs_tests::Rng(29);
         // Lengths around whole words; rows all candidates, none, and mixed with long runs.
         for w in [1, 63, 64, 65, 130, 256, 1000] {
-            for kind in 0..3 {
+            for kind in 0..4 {
                 let row: Vec<u16> = (0..w)
                     .map(|x| match kind {
                         0 => 50,
                         1 => 10,
+                        // Values with the top bit set: the compares are unsigned.
+                        2 => rng.below(3) as u16 * 32768 + rng.below(120) as u16,
                         _ if (x / 70) % 2 == 0 => 40 + rng.below(80) as u16,
                         _ => rng.below(100) as u16,
                     })
@@ -254,7 +279,14 @@ mod tests {
                     let (mut c, mut s) = (vec![0; runs.cand.len()], vec![0; runs.high.len()]);
                     // SAFETY: the CPU has the features `crate::avx2` checks (just above).
                     unsafe { row_masks_256(&row, low, high, &mut c, &mut s) };
-                    assert_eq!((&c, &s), (&runs.cand, &runs.high), "width {w}, kind {kind}");
+                    assert_eq!((&c, &s), (&runs.cand, &runs.high), "avx2, width {w}, kind {kind}");
+                }
+                #[cfg(target_arch = "x86_64")]
+                if crate::avx512() {
+                    let (mut c, mut s) = (vec![0; runs.cand.len()], vec![0; runs.high.len()]);
+                    // SAFETY: the CPU has AVX-512 F and BW (checked just above).
+                    unsafe { row_masks_512(&row, low, high, &mut c, &mut s) };
+                    assert_eq!((&c, &s), (&runs.cand, &runs.high), "avx-512, width {w}, kind {kind}");
                 }
                 runs.push_row(w);
                 // The runs, widened to pixels, are the candidates; each strong where one is.
