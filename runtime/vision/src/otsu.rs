@@ -140,9 +140,10 @@ impl Histogram {
                             _mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(bin)),
                         ];
                         for (half, m) in halves.into_iter().zip([rare as u16, (rare >> 16) as u16]) {
+                            let front = _mm512_maskz_compress_epi32(m, half);
                             // SAFETY: the store writes the 16 lanes of `packed[n..n + 16]`
                             // (n is at most 32 × 14 + 16 here).
-                            unsafe { _mm512_storeu_si512(packed[n..n + 16].as_mut_ptr().cast(), _mm512_maskz_compress_epi32(m, half)) };
+                            unsafe { _mm512_storeu_si512(packed[n..n + 16].as_mut_ptr().cast(), front) };
                             n += m.count_ones() as usize;
                         }
                     }
@@ -538,7 +539,8 @@ mod tests {
         assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
         // Every lane in a higher bin, block after block: each stretch's (or round's) packed
         // bins fill their buffer.
-        let strong: Vec<u16> = (0..32 * 15 * 17 * 2 + 16 * PACK_BLOCKS * 3 + 21).map(|i| 40 + (i % 300) as u16).collect();
+        let strong: Vec<u16> =
+            (0..32 * 15 * 17 * 2 + 16 * PACK_BLOCKS * 3 + 21).map(|i| 40 + (i % 300) as u16).collect();
         let mut want = Histogram::new(2);
         strong.iter().for_each(|&v| want.add(v));
         for (form, blocks) in forms {
