@@ -1,7 +1,7 @@
 //! Every kernel form gives the same features, bit for bit: a frame detected with the kernels
 //! capped at each level this CPU has. A file of its own, as the cap holds for the process.
 
-use ravs_tests::scene;
+use ravs_tests::{Rng, scene};
 use vision::{DetectorParams, EdgeDetector, Frame, GreyView, SimdLevel, Thresholds};
 
 #[test]
@@ -9,7 +9,18 @@ fn every_level_detects_the_same_features() {
     // Odd sizes, so that every form's ragged ends run.
     let (w, h) = (643, 419);
     let img = scene(w, h, 7);
-    let v = GreyView::new(&img, w, h, w).unwrap();
+    // The scene under strong noise: a detailed frame, most survivors above the lowest bins.
+    let mut rng = Rng(0x51d);
+    let noisy: Vec<u8> = img.iter().map(|&v| (v as i32 + rng.below(121) as i32 - 60).clamp(0, 255) as u8).collect();
+    for img in [img, noisy] {
+        same_features_at_every_level(&img, w, h);
+    }
+}
+
+/// Detects `img` (`w` x `h`) with the kernels capped at each level this CPU has and checks
+/// that every level gives the same features.
+fn same_features_at_every_level(img: &[u8], w: usize, h: usize) {
+    let v = GreyView::new(img, w, h, w).unwrap();
     type Result = (SimdLevel, Vec<u8>, (Vec<vision::EdgePoint>, Vec<vision::Chain>), Vec<vision::Corner>, Thresholds);
     let mut results: Vec<Result> = Vec::new();
     for level in SimdLevel::ALL.into_iter().rev() {
