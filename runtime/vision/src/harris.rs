@@ -158,6 +158,9 @@ const TILE: usize = 64;
 /// per 128-pixel tile cost a sparse frame's corners 1.1-1.8x).
 const GROUP: usize = 2 * TILE;
 
+/// Row maxima a group keeps: a row of each of its four tiles.
+const ROWS_PER_GROUP: usize = 4 * TILE;
+
 /// Where a tile of the response stands in a frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 enum TileState {
@@ -185,6 +188,9 @@ pub(crate) struct Response {
     /// Per tile row, the segment maxima over its rows and the window's reach.
     tile_rows: Vec<u16>,
     tile_max: Vec<f32>,
+    /// Per group, the maximum of each row of its four tiles (`ROWS_PER_GROUP` values, tile by
+    /// tile in raster order): the peak search skips a row below the floor without reading it.
+    row_max: Vec<f32>,
     order: Vec<u32>,
     /// The tile that held the previous frame's maximum: computed first as a hint (the result
     /// never depends on it, only how soon the cut rises).
@@ -201,6 +207,7 @@ impl Response {
         let n = tx * ty;
         let groups = w.div_ceil(GROUP) * h.div_ceil(GROUP);
         crate::image::grow(&mut self.values, groups * GROUP * GROUP, 0.0);
+        self.row_max.resize(groups * ROWS_PER_GROUP, f32::MIN);
         self.passes.resize(groups, None);
         for v in [&mut self.bound, &mut self.tile_max] {
             v.resize(n, 0.0);
@@ -229,6 +236,12 @@ impl Response {
     fn at(&self, x: usize, y: usize) -> f32 {
         let t = (y / TILE) * self.tiles_x + x / TILE;
         if self.state[t] == TileState::Done { self.values[self.index(x, y)] } else { f32::MIN }
+    }
+
+    /// Where the maxima of tile `t`'s rows start in `row_max`.
+    fn row_max_start(&self, t: usize) -> usize {
+        let (tx, ty) = (t % self.tiles_x, t / self.tiles_x);
+        ((ty / 2 * self.groups_x + tx / 2) * 4 + ty % 2 * 2 + tx % 2) * TILE
     }
 
     fn rect(&self, t: usize) -> Rect {
@@ -365,16 +378,24 @@ fn prefetch_piece(g: &Gradients, y: usize, c0: usize, c1: usize) {
 /// Columns x0..x1 and rows y0..y1 of the frame.
 type Rect = (usize, usize, usize, usize);
 
-/// Computes the response in `rect` (whole tiles of one group, clipped to the frame) into `out`
-/// (the group's GROUP² values); returns the maxima of the group's four tiles in raster order
-/// (f32::MIN for those outside `rect`).
+/// One group's share of the response plane.
+struct GroupOut<'a> {
+    /// Its GROUP² values.
+    values: &'a mut [f32],
+    /// The maxima of its tiles' rows (ROWS_PER_GROUP).
+    row_max: &'a mut [f32],
+}
+
+/// Computes the response in `rect` (whole tiles of one group, clipped to the frame), and the
+/// maxima of its tiles' rows in the frame, into `out`; returns the maxima of the group's four
+/// tiles in raster order (f32::MIN for those outside `rect`).
 fn compute_rect(
     g: &Gradients,
     win: &[f32],
     kind: CornerResponse,
     size: (usize, usize),
     rect: Rect,
-    out: &mut [f32],
+    out: GroupOut<'_>,
     s: &mut TileScratch,
 ) -> [f32; 4] {
     #[cfg(target_arch = "x86_64")]
@@ -395,7 +416,7 @@ simd_form!(
         kind: CornerResponse,
         size: (usize, usize),
         rect: Rect,
-        out: &mut [f32],
+        out: GroupOut<'_>,
         s: &mut TileScratch,
     ) -> [f32; 4] = rect_response;
     /// [`rect_response`] in 8-lane vectors (AVX2), the same bits as every other width.
@@ -414,7 +435,7 @@ fn rect_response(
     kind: CornerResponse,
     (w, h): (usize, usize),
     (x0, x1, y0, y1): Rect,
-    out: &mut [f32],
+    GroupOut { values: out, row_max }: GroupOut<'_>,
     s: &mut TileScratch,
 ) -> [f32; 4] {
     let r = win.len() / 2;
@@ -450,37 +471,58 @@ fn rect_response(
     // Whole tiles' columns are written, so that those past the frame's edge hold f32::MIN
     // and never count as a maximum.
     let span = rw.div_ceil(TILE) * TILE;
-    // Per tile of the group, column-wise maxima, reduced once at the end.
-    let mut maxima = [[f32::MIN; TILE]; 4];
+    let mut maxima = [f32::MIN; 4];
     for y in 0..y1 - y0 {
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
         let row = |t: usize| &s.rows[(y + t) * 3 * GROUP..(y + t + 1) * 3 * GROUP];
         let out = &mut out[(oy + y) * GROUP + ox..][..span];
-        // BLOCK columns at a time, the three sums and the response in registers (a row of
-        // sums in memory had to be zeroed first: a memset per row); each value's operations
-        // and their order are those of a single pixel.
-        for x in (0..span).step_by(BLOCK) {
-            let a = window_block(win, |k| row(k)[x..x + BLOCK].try_into().unwrap());
-            let b = window_block(win, |k| row(k)[GROUP + x..GROUP + x + BLOCK].try_into().unwrap());
-            let c = window_block(win, |k| row(k)[2 * GROUP + x..2 * GROUP + x + BLOCK].try_into().unwrap());
-            let out: &mut [f32; BLOCK] = (&mut out[x..x + BLOCK]).try_into().expect("BLOCK values");
-            for l in 0..BLOCK {
-                out[l] = response(a[l], b[l], c[l], kind) * unscale;
+        for (q, out) in out.chunks_exact_mut(TILE).enumerate() {
+            // BLOCK columns at a time, the three sums and the response in registers (a row
+            // of sums in memory had to be zeroed first: a memset per row); each value's
+            // operations and their order are those of a single pixel. The row's maximum is
+            // kept in registers too: a pass over the stored row cost a tenth of the pass.
+            let mut m = [f32::MIN; BLOCK];
+            for xb in (0..TILE).step_by(BLOCK) {
+                let x = q * TILE + xb;
+                let a = window_block(win, |k| row(k)[x..x + BLOCK].try_into().unwrap());
+                let b = window_block(win, |k| row(k)[GROUP + x..GROUP + x + BLOCK].try_into().unwrap());
+                let c = window_block(win, |k| row(k)[2 * GROUP + x..2 * GROUP + x + BLOCK].try_into().unwrap());
+                let mut v = [0f32; BLOCK];
+                for l in 0..BLOCK {
+                    v[l] = response(a[l], b[l], c[l], kind) * unscale;
+                }
+                if x + BLOCK > rw {
+                    for (l, v) in v.iter_mut().enumerate() {
+                        if x + l >= rw {
+                            *v = f32::MIN;
+                        }
+                    }
+                }
+                out[xb..xb + BLOCK].copy_from_slice(&v);
+                for l in 0..BLOCK {
+                    m[l] = if v[l] > m[l] { v[l] } else { m[l] };
+                }
             }
-            if x + BLOCK > rw {
-                out[rw.saturating_sub(x)..].fill(f32::MIN);
-            }
-        }
-        // `f32::max`, not a compare: LLVM turned `if v > *m { v } else { *m }` here into
-        // masked stores, slow on AMD's CPUs. No value is NaN, nor -0 (a difference of equal
-        // values is +0), so both give the same bits.
-        for (q, out) in out.chunks_exact(TILE).enumerate() {
-            for (m, &v) in maxima[(oy + y) / TILE * 2 + ox / TILE + q].iter_mut().zip(out) {
-                *m = m.max(v);
-            }
+            let (t, v) = ((oy + y) / TILE * 2 + ox / TILE + q, block_max(m));
+            row_max[t * TILE + (oy + y) % TILE] = v;
+            maxima[t] = if v > maxima[t] { v } else { maxima[t] };
         }
     }
-    [largest(&maxima[0]), largest(&maxima[1]), largest(&maxima[2]), largest(&maxima[3])]
+    maxima
+}
+
+/// The largest of a block's values, halving the lanes at each step (so that it vectorises).
+/// No value is NaN, so the order does not matter.
+#[inline(always)]
+fn block_max(mut m: [f32; BLOCK]) -> f32 {
+    let mut n = BLOCK;
+    while n > 1 {
+        n /= 2;
+        for l in 0..n {
+            m[l] = if m[l + n] > m[l] { m[l + n] } else { m[l] };
+        }
+    }
+    m[0]
 }
 
 /// What turns the response of the stored gradients (SUBLEVELS times the true ones) into the
@@ -497,13 +539,6 @@ fn unscale(kind: CornerResponse) -> f32 {
         CornerResponse::Harris { .. } => s * s * s * s,
         CornerResponse::ShiTomasi => s * s,
     }
-}
-
-/// The largest of `values` (f32::MIN for none), in compares that vectorise (`f32::max` does not,
-/// for its NaN rule).
-#[inline(always)]
-fn largest(values: &[f32]) -> f32 {
-    values.iter().fold(f32::MIN, |m, &v| if v > m { v } else { m })
 }
 
 /// Whether (x, y) is the unique maximum of its window: strictly above earlier pixels in raster
@@ -568,13 +603,14 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
         let (xs, xe) = (x0.max(1), x1.min(w - 1));
         let tile_row =
             |y: usize| -> &[f32; TILE] { resp.values[resp.index(x0, y)..][..TILE].try_into().expect("TILE") };
+        let row_max = &resp.row_max[resp.row_max_start(t)..][..TILE];
         for y in y0.max(1)..y1.min(h - 1) {
-            let row = tile_row(y);
             // Few values pass the floor, even in a tile that holds a corner: a row's maximum
-            // rules out most rows at once. Columns past the frame's edge hold f32::MIN.
-            if largest(row) <= floor {
+            // (the pass kept it) rules out most rows at once, unread.
+            if row_max[y - y0] <= floor {
                 continue;
             }
+            let row = tile_row(y);
             // The four nearest neighbours inside the tile (f32::MIN, beating nothing, past its
             // edges) rule out most of the rest, PEAK_CHUNK lanes side by side, where one value
             // at a time took an unpredictable branch for the floor and then one per neighbour.
@@ -656,11 +692,12 @@ pub fn refine_peak(n: [[f32; 3]; 3]) -> (f32, f32) {
 /// changes no value); they become Done. Returns the strongest of them as (response, tile), if
 /// any was due.
 fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Response) -> Option<(f32, usize)> {
-    let Response { values, passes, state, tile_max, w, h, tiles_x, groups_x, .. } = resp;
+    let Response { values, row_max, passes, state, tile_max, w, h, tiles_x, groups_x, .. } = resp;
     let (w, h, tiles_x, groups_x) = (*w, *h, *tiles_x, *groups_x);
     let tiles_y = h.div_ceil(TILE);
     let st = &*state;
-    values.par_chunks_mut(GROUP * GROUP).zip(passes.par_iter_mut()).enumerate().for_each(|(i, (out, pass))| {
+    let groups = values.par_chunks_mut(GROUP * GROUP).zip(row_max.par_chunks_mut(ROWS_PER_GROUP));
+    groups.zip(passes.par_iter_mut()).enumerate().for_each(|(i, ((out, rows), pass))| {
         // The rectangle around the group's due tiles, in tiles.
         let due =
             tiles_of_group(i, groups_x, tiles_x, tiles_y).filter(|&(tx, ty)| st[ty * tiles_x + tx] == TileState::Due);
@@ -672,7 +709,20 @@ fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Resp
             })
             .map(|tiles @ (tx0, tx1, ty0, ty1)| {
                 let rect = (tx0 * TILE, (tx1 * TILE).min(w), ty0 * TILE, (ty1 * TILE).min(h));
-                (tiles, SCRATCH.with(|s| compute_rect(g, win, kind, (w, h), rect, out, &mut s.borrow_mut())))
+                (
+                    tiles,
+                    SCRATCH.with(|s| {
+                        compute_rect(
+                            g,
+                            win,
+                            kind,
+                            (w, h),
+                            rect,
+                            GroupOut { values: out, row_max: rows },
+                            &mut s.borrow_mut(),
+                        )
+                    }),
+                )
             });
     });
     let mut best: Option<(f32, usize)> = None;
@@ -947,8 +997,9 @@ mod tests {
         let (w, h) = (g.gx.width(), g.gx.height());
         let (x0, x1, y0, y1) = rect;
         let size = (w, h);
-        let mut forms = vec![("portable", vec![0f32; GROUP * GROUP])];
-        let max = rect_response(g, win, kind, size, rect, &mut forms[0].1, s);
+        let (mut out, mut rows) = (vec![0f32; GROUP * GROUP], vec![f32::NAN; ROWS_PER_GROUP]);
+        let max = rect_response(g, win, kind, size, rect, GroupOut { values: &mut out, row_max: &mut rows }, s);
+        let mut forms = vec![("portable", out, rows)];
         #[cfg(target_arch = "x86_64")]
         {
             type Form = unsafe fn(
@@ -957,28 +1008,30 @@ mod tests {
                 CornerResponse,
                 (usize, usize),
                 Rect,
-                &mut [f32],
+                GroupOut<'_>,
                 &mut TileScratch,
             ) -> [f32; 4];
             let wide: [(&str, bool, Form); 2] =
                 [("avx-512", crate::avx512(), compute_rect_512), ("avx2", crate::avx2(), compute_rect_256)];
             for (name, _, form) in wide.into_iter().filter(|&(_, has, _)| has) {
-                let mut out = vec![0f32; GROUP * GROUP];
+                let (mut out, mut rows) = (vec![0f32; GROUP * GROUP], vec![f32::NAN; ROWS_PER_GROUP]);
                 // SAFETY: the CPU has the instruction set the form was compiled for (checked
                 // by the filter just above).
-                let m = unsafe { form(g, win, kind, size, rect, &mut out, s) };
+                let m = unsafe { form(g, win, kind, size, rect, GroupOut { values: &mut out, row_max: &mut rows }, s) };
                 assert_eq!(m.map(f32::to_bits), max.map(f32::to_bits), "{name}, {rect:?}: tile maxima");
-                forms.push((name, out));
+                forms.push((name, out, rows));
             }
         }
         let (ox, oy) = (x0 % GROUP, y0 % GROUP);
         let mut want_max = [f32::MIN; 4];
         for y in y0..y1 {
+            let mut want_rows = [f32::MIN; 4];
             for x in x0..x1 {
                 let want = reference(g, win, kind, x, y);
                 let q = (y % GROUP) / TILE * 2 + (x % GROUP) / TILE;
                 want_max[q] = want_max[q].max(want);
-                for (name, out) in &forms {
+                want_rows[q] = want_rows[q].max(want);
+                for (name, out, _) in &forms {
                     let got = out[(y % GROUP) * GROUP + x % GROUP];
                     assert_eq!(
                         got.to_bits(),
@@ -988,9 +1041,19 @@ mod tests {
                 }
             }
             let edge = ox + (x1 - x0).div_ceil(TILE) * TILE;
-            for (name, out) in &forms {
+            for (name, out, rows) in &forms {
                 let past = &out[(y - y0 + oy) * GROUP + ox + x1 - x0..(y - y0 + oy) * GROUP + edge];
                 assert!(past.iter().all(|&v| v == f32::MIN), "{name}, {w}x{h}, {rect:?}, row {y}: past the edge");
+                // Each tile of the rectangle has its row's maximum; the others' rows are untouched.
+                let pair = (y % GROUP) / TILE * 2;
+                for (q, want) in want_rows.into_iter().enumerate().skip(pair).take(2) {
+                    let got = rows[q * TILE + y % TILE];
+                    if want > f32::MIN {
+                        assert_eq!(got.to_bits(), want.to_bits(), "{name}, {rect:?}, row {y}, tile {q}: row maximum");
+                    } else {
+                        assert!(got.is_nan(), "{name}, {rect:?}, row {y}, tile {q}: a row outside the rectangle");
+                    }
+                }
             }
         }
         assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, {rect:?}: tile maxima");
@@ -1017,9 +1080,11 @@ mod tests {
             }
             for t in 0..resp.state.len() {
                 let (x0, x1, y0, y1) = resp.rect(t);
-                resp.tile_max[t] = (y0..y1)
-                    .flat_map(|y| (x0..x1).map(move |x| (x, y)))
-                    .fold(f32::MIN, |m, (x, y)| m.max(resp.values[resp.index(x, y)]));
+                let start = resp.row_max_start(t);
+                for y in y0..y1 {
+                    resp.row_max[start + y - y0] = (x0..x1).fold(f32::MIN, |m, x| m.max(resp.values[resp.index(x, y)]));
+                }
+                resp.tile_max[t] = resp.row_max[start..start + y1 - y0].iter().fold(f32::MIN, |m, &v| m.max(v));
             }
             for floor in [0.5, 3.5] {
                 let p = CornerParams { nms_radius: r, max_corners: usize::MAX >> 1, ..Default::default() };
