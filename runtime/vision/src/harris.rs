@@ -279,39 +279,47 @@ pub(crate) fn warm_scratch(taps: usize) {
     });
 }
 
-/// BLOCK window sums, centre tap first, then the mirrored pairs in order: `tap(k)` gives the
-/// BLOCK values under tap k (0..=2r) of the window `win`.
+/// Calls `$f::<R>(args)` with the window's radius `$r` as the constant `R` where it is 1..=6,
+/// so that the taps unroll and their bounds are proven once, and `R = 0` (the radius taken
+/// at run time) beyond. Once per row: a dispatch per block of taps cost a jump through a
+/// table each.
+macro_rules! by_radius {
+    ($r:expr, $f:ident($($a:expr),* $(,)?)) => {
+        match $r {
+            1 => $f::<1>($($a),*),
+            2 => $f::<2>($($a),*),
+            3 => $f::<3>($($a),*),
+            4 => $f::<4>($($a),*),
+            5 => $f::<5>($($a),*),
+            6 => $f::<6>($($a),*),
+            _ => $f::<0>($($a),*),
+        }
+    };
+}
+
+/// BLOCK window sums, centre tap first, then the mirrored pairs in order: tap k (0..=2r) of
+/// the window `win` (radius `R`, or its own where `R` is 0) is the BLOCK values `STRIDE * k`
+/// on from the start of `from`. One check of the window's extent proves every tap in bounds.
 ///
 /// Plain loops, not `std::array::from_fn`: that stays an out-of-line call, which cannot use
 /// the caller's AVX-512 and hands its result over through memory.
 #[inline(always)]
-fn window_block<'a>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
-    /// The sum over radius `r`; inlined with a constant `r`, its taps unroll (a run-time
-    /// radius leaves a loop of bounds checks per tap).
-    #[inline(always)]
-    fn sum<'a>(win: &[f32], r: usize, tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f32; BLOCK] {
-        let (c, wc) = (tap(r), win[r]);
-        let mut a = [0f32; BLOCK];
+fn window_block<const STRIDE: usize, const R: usize>(win: &[f32], from: &[f32]) -> [f32; BLOCK] {
+    let r = if R == 0 { win.len() / 2 } else { R };
+    let (win, from) = (&win[..2 * r + 1], &from[..2 * r * STRIDE + BLOCK]);
+    let tap = |k: usize| -> &[f32; BLOCK] { from[k * STRIDE..k * STRIDE + BLOCK].try_into().unwrap() };
+    let (c, wc) = (tap(r), win[r]);
+    let mut a = [0f32; BLOCK];
+    for l in 0..BLOCK {
+        a[l] = wc * c[l];
+    }
+    for (k, &wk) in win[..r].iter().enumerate() {
+        let (lo, hi) = (tap(k), tap(2 * r - k));
         for l in 0..BLOCK {
-            a[l] = wc * c[l];
+            a[l] += wk * (lo[l] + hi[l]);
         }
-        for (k, &wk) in win[..r].iter().enumerate() {
-            let (lo, hi) = (tap(k), tap(2 * r - k));
-            for l in 0..BLOCK {
-                a[l] += wk * (lo[l] + hi[l]);
-            }
-        }
-        a
     }
-    match win.len() / 2 {
-        1 => sum(win, 1, tap),
-        2 => sum(win, 2, tap),
-        3 => sum(win, 3, tap),
-        4 => sum(win, 4, tap),
-        5 => sum(win, 5, tap),
-        6 => sum(win, 6, tap),
-        r => sum(win, r, tap),
-    }
+    a
 }
 
 /// Horizontal window sums of the three products for columns x0..x1 of one source row, from
@@ -322,7 +330,16 @@ fn window_block<'a>(win: &[f32], tap: impl Fn(usize) -> &'a [f32; BLOCK]) -> [f3
 /// same order for every pixel, whatever tile or thread computes it.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn filter_row(p: &[f32], pw: usize, c0: usize, win: &[f32], w: usize, x0: usize, x1: usize, out: &mut [f32]) {
+fn filter_row<const R: usize>(
+    p: &[f32],
+    pw: usize,
+    c0: usize,
+    win: &[f32],
+    w: usize,
+    x0: usize,
+    x1: usize,
+    out: &mut [f32],
+) {
     let r = win.len() / 2;
     let (xi0, xi1) = if w > 2 * r { (x0.max(r), x1.min(w - r)) } else { (x1, x1) };
     for ch in 0..3 {
@@ -347,7 +364,7 @@ fn filter_row(p: &[f32], pw: usize, c0: usize, win: &[f32], w: usize, x0: usize,
             for b in (0..full).step_by(BLOCK).chain(tail) {
                 // Tap k of output column xi0 + b + l is product column xi0 + b + l - r + k.
                 let xl = xi0 + b - c0 - r;
-                let a = window_block(win, |k| p[xl + k..xl + k + BLOCK].try_into().unwrap());
+                let a = window_block::<1, R>(win, &p[xl..]);
                 o[xi0 + b - x0..xi0 + b - x0 + BLOCK].copy_from_slice(&a);
             }
             let scalar_from = if tail.is_some() { xi1 } else { xi0 + full };
@@ -465,7 +482,8 @@ fn rect_response(
             pxy[j] = a * b;
             pyy[j] = b * b;
         }
-        filter_row(&s.products, pw, c0, win, w, x0, x1, &mut s.rows[i * 3 * GROUP..(i + 1) * 3 * GROUP]);
+        let out = &mut s.rows[i * 3 * GROUP..(i + 1) * 3 * GROUP];
+        by_radius!(r, filter_row(&s.products, pw, c0, win, w, x0, x1, out));
     }
     let (ox, oy, rw) = (x0 % GROUP, y0 % GROUP, x1 - x0);
     // Whole tiles' columns are written, so that those past the frame's edge hold f32::MIN
@@ -474,39 +492,60 @@ fn rect_response(
     let mut maxima = [f32::MIN; 4];
     for y in 0..y1 - y0 {
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
-        let row = |t: usize| &s.rows[(y + t) * 3 * GROUP..(y + t + 1) * 3 * GROUP];
+        let rows = &s.rows[y * 3 * GROUP..(y + 2 * r + 1) * 3 * GROUP];
         let out = &mut out[(oy + y) * GROUP + ox..][..span];
-        for (q, out) in out.chunks_exact_mut(TILE).enumerate() {
-            // BLOCK columns at a time, the three sums and the response in registers (a row
-            // of sums in memory had to be zeroed first: a memset per row); each value's
-            // operations and their order are those of a single pixel. The row's maximum is
-            // kept in registers too: a pass over the stored row cost a tenth of the pass.
-            let mut m = [f32::MIN; BLOCK];
-            for xb in (0..TILE).step_by(BLOCK) {
-                let x = q * TILE + xb;
-                let a = window_block(win, |k| row(k)[x..x + BLOCK].try_into().unwrap());
-                let b = window_block(win, |k| row(k)[GROUP + x..GROUP + x + BLOCK].try_into().unwrap());
-                let c = window_block(win, |k| row(k)[2 * GROUP + x..2 * GROUP + x + BLOCK].try_into().unwrap());
-                let mut v = [0f32; BLOCK];
-                for l in 0..BLOCK {
-                    v[l] = response(a[l], b[l], c[l], kind) * unscale;
-                }
-                if x + BLOCK > rw {
-                    for (l, v) in v.iter_mut().enumerate() {
-                        if x + l >= rw {
-                            *v = f32::MIN;
-                        }
-                    }
-                }
-                out[xb..xb + BLOCK].copy_from_slice(&v);
-                for l in 0..BLOCK {
-                    m[l] = if v[l] > m[l] { v[l] } else { m[l] };
-                }
-            }
-            let (t, v) = ((oy + y) / TILE * 2 + ox / TILE + q, block_max(m));
+        let row = by_radius!(r, response_row(win, kind, unscale, rows, out, rw));
+        for (q, v) in row.into_iter().take(span / TILE).enumerate() {
+            let t = (oy + y) / TILE * 2 + ox / TILE + q;
             row_max[t * TILE + (oy + y) % TILE] = v;
             maxima[t] = if v > maxima[t] { v } else { maxima[t] };
         }
+    }
+    maxima
+}
+
+/// One row of the response over whole tiles (`out`, one or two tiles wide; `rw` of its
+/// columns in the frame, the rest f32::MIN) from the filtered rows `rows` (3 x GROUP values
+/// each, 2r + 1 of them); returns the maximum of each tile's row.
+#[inline(always)]
+fn response_row<const R: usize>(
+    win: &[f32],
+    kind: CornerResponse,
+    unscale: f32,
+    rows: &[f32],
+    out: &mut [f32],
+    rw: usize,
+) -> [f32; 2] {
+    let mut maxima = [f32::MIN; 2];
+    for ((q, out), max) in out.chunks_exact_mut(TILE).enumerate().zip(&mut maxima) {
+        // BLOCK columns at a time, the three sums and the response in registers (a row of
+        // sums in memory had to be zeroed first: a memset per row); each value's operations
+        // and their order are those of a single pixel. The row's maximum is kept in
+        // registers too: a pass over the stored row cost a tenth of the pass.
+        let mut m = [f32::MIN; BLOCK];
+        for xb in (0..TILE).step_by(BLOCK) {
+            let x = q * TILE + xb;
+            // Tap k of a channel is row y + k of the filtered rows, 3 x GROUP values apart.
+            let a = window_block::<{ 3 * GROUP }, R>(win, &rows[x..]);
+            let b = window_block::<{ 3 * GROUP }, R>(win, &rows[GROUP + x..]);
+            let c = window_block::<{ 3 * GROUP }, R>(win, &rows[2 * GROUP + x..]);
+            let mut v = [0f32; BLOCK];
+            for l in 0..BLOCK {
+                v[l] = response(a[l], b[l], c[l], kind) * unscale;
+            }
+            if x + BLOCK > rw {
+                for (l, v) in v.iter_mut().enumerate() {
+                    if x + l >= rw {
+                        *v = f32::MIN;
+                    }
+                }
+            }
+            out[xb..xb + BLOCK].copy_from_slice(&v);
+            for l in 0..BLOCK {
+                m[l] = if v[l] > m[l] { v[l] } else { m[l] };
+            }
+        }
+        *max = block_max(m);
     }
     maxima
 }
