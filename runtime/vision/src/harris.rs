@@ -494,19 +494,20 @@ fn rect_response(
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
         let rows = &s.rows[y * 3 * GROUP..(y + 2 * r + 1) * 3 * GROUP];
         let out = &mut out[(oy + y) * GROUP + ox..][..span];
-        let row = by_radius!(r, response_row(win, kind, unscale, rows, out, rw));
-        for (q, v) in row.into_iter().take(span / TILE).enumerate() {
+        let tile_row = |q: usize, v: f32| {
             let t = (oy + y) / TILE * 2 + ox / TILE + q;
             row_max[t * TILE + (oy + y) % TILE] = v;
             maxima[t] = if v > maxima[t] { v } else { maxima[t] };
-        }
+        };
+        by_radius!(r, response_row(win, kind, unscale, rows, out, rw, tile_row));
     }
     maxima
 }
 
 /// One row of the response over whole tiles (`out`, one or two tiles wide; `rw` of its
 /// columns in the frame, the rest f32::MIN) from the filtered rows `rows` (3 x GROUP values
-/// each, 2r + 1 of them); returns the maximum of each tile's row.
+/// each, 2r + 1 of them); hands each tile's row maximum to `tile_row` (the tile's place in
+/// the row, the maximum) as it is made: returned in an array, they went through memory.
 #[inline(always)]
 fn response_row<const R: usize>(
     win: &[f32],
@@ -515,9 +516,9 @@ fn response_row<const R: usize>(
     rows: &[f32],
     out: &mut [f32],
     rw: usize,
-) -> [f32; 2] {
-    let mut maxima = [f32::MIN; 2];
-    for ((q, out), max) in out.chunks_exact_mut(TILE).enumerate().zip(&mut maxima) {
+    mut tile_row: impl FnMut(usize, f32),
+) {
+    for (q, out) in out.chunks_exact_mut(TILE).enumerate() {
         // BLOCK columns at a time, the three sums and the response in registers (a row of
         // sums in memory had to be zeroed first: a memset per row); each value's operations
         // and their order are those of a single pixel. The row's maximum is kept in
@@ -545,9 +546,8 @@ fn response_row<const R: usize>(
                 m[l] = if v[l] > m[l] { v[l] } else { m[l] };
             }
         }
-        *max = block_max(m);
+        tile_row(q, block_max(m));
     }
-    maxima
 }
 
 /// The largest of a block's values, halving the lanes at each step (so that it vectorises).
