@@ -6,7 +6,8 @@
 //! bound of the frame's strongest response, and tiles bounded below `quality` times that are
 //! skipped. Corners are local maxima of the response in a square window above that fraction of
 //! the strongest, best first, refined to sub-pixel by a quadratic fit of the response around
-//! the maximum. Every pixel's response is computed by the same operations in the same order,
+//! the maximum; the pass keeps each tile row's maximum, so the search reads only the rows that
+//! reach the floor. Every pixel's response is computed by the same operations in the same order,
 //! whichever tile or thread computes it, so results are identical with or without pruning.
 
 use crate::SUBLEVELS;
