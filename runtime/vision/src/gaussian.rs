@@ -101,7 +101,6 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], scratch: &mut [u16], out: &mu
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
 fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
-    use std::arch::x86_64::*;
     let n = src.len();
     let r = w.len() / 2;
     // The row widened once, with its end pixels replicated r times on each side: every tap is
@@ -129,18 +128,31 @@ fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &
         }
         return;
     }
+    by_radius!(w.len() / 2, horizontal_blocks_256(wide, w, out))
+}
+
+/// [`horizontal_avx2`]'s blocks of 16 outputs from the widened row `wide` (`out.len()` >= 16)
+/// for radius `R` (0: the weights' own, at run time).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+#[inline]
+fn horizontal_blocks_256<const R: usize>(wide: &[u16], w: &[u16], out: &mut [u16]) {
+    use std::arch::x86_64::*;
+    let n = out.len();
+    let r = if R == 0 { w.len() / 2 } else { R };
+    assert!(n >= 16 && wide.len() == n + 2 * r && w.len() == 2 * r + 1);
     // Blocks of 16 outputs, the last one overlapping the one before (same values) rather than
     // a scalar tail.
     let last = n - 16;
-    // SAFETY: (all of the block below) this function enables AVX2 and FMA (its caller checked the CPU). Output x is
-    // wide[x + r] filtered, its taps wide[x..=x + 2r]: for x0 <= n - 16 every load of 16 lanes
-    // from x0 + t (t <= 2r) ends by n + 2r = wide.len(), every store of 8 by n = out.len().
-    unsafe {
-        let weights: [__m256i; MAX_TAPS / 2 + 1] =
-            std::array::from_fn(|k| _mm256_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
-        let (p, o) = (wide.as_ptr(), out.as_mut_ptr());
-        assert!(wide.len() == n + 2 * r && out.len() == n);
-        for x0 in (0..last).step_by(16).chain([last]) {
+    let weights: [__m256i; MAX_TAPS / 2 + 1] =
+        std::array::from_fn(|k| _mm256_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
+    let (p, o) = (wide.as_ptr(), out.as_mut_ptr());
+    for x0 in (0..last).step_by(16).chain([last]) {
+        // SAFETY: this function enables AVX2 (its callers checked the CPU). Output x is
+        // wide[x + r] filtered, its taps wide[x..=x + 2r]: for x0 <= n - 16 every load of 16
+        // lanes from x0 + t (t <= 2r) ends by n + 2r = wide.len() (asserted above), every
+        // store of 16 by n = out.len().
+        unsafe {
             let load = |t: usize| _mm256_loadu_si256(p.add(x0 + t).cast());
             // Each folded term is at most 2·255·w[k] <= 255·256: no u16 overflow (as blur_row).
             let mut acc = _mm256_mullo_epi16(load(r), weights[r]);
@@ -157,10 +169,18 @@ fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
 fn horizontal_512(wide: &[u16], w: &[u16], out: &mut [u16]) {
+    by_radius!(w.len() / 2, horizontal_512_r(wide, w, out))
+}
+
+/// [`horizontal_512`] for radius `R` (0: the weights' own, at run time).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
+#[inline]
+fn horizontal_512_r<const R: usize>(wide: &[u16], w: &[u16], out: &mut [u16]) {
     use std::arch::x86_64::*;
     let n = out.len();
-    let r = w.len() / 2;
-    assert!(n >= 32 && wide.len() == n + 2 * r);
+    let r = if R == 0 { w.len() / 2 } else { R };
+    assert!(n >= 32 && wide.len() == n + 2 * r && w.len() == 2 * r + 1);
     let last = n - 32;
     let weights: [__m512i; MAX_TAPS / 2 + 1] =
         std::array::from_fn(|k| _mm512_set1_epi16(w.get(k).copied().unwrap_or(0) as i16));
@@ -528,6 +548,48 @@ pub fn gaussian_blur(src: &GreyView<'_>, sigma: f32) -> Result<Plane<u16>, Visio
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
+
+    /// Each vector form of the horizontal pass this CPU has, and the one it runs, against the
+    /// portable one, for every radius the forms unroll as a constant (1 to 9) and two past
+    /// them, on rows of whole and partial blocks.
+    #[test]
+    fn horizontal_forms_equal_the_portable_row() {
+        let mut rng = ravs_tests::Rng(5);
+        let mut radii = Vec::new();
+        for sigma in [0.3, 0.6, 0.9, 1.2, 1.5, 1.8, 2.2, 2.6, 3.0, 3.4, 4.0, 5.0] {
+            let k = GaussianKernel::new(sigma).unwrap();
+            let (w, _) = k.support();
+            let r = w.len() / 2;
+            radii.push(r);
+            for n in [32, 47, 100, 333] {
+                let src: Vec<u8> = (0..n).map(|_| rng.below(256) as u8).collect();
+                let (mut row, mut want) = (vec![0u16; n], vec![0u16; n]);
+                horizontal_portable(&src, w, &mut row, &mut want);
+                let (mut wide, mut got) = (vec![0u16; n + w.len()], vec![0u16; n]);
+                horizontal(&src, &src, w, &mut wide, &mut got);
+                assert_eq!(got, want, "σ {sigma} (radius {r}), {n} pixels, the form this CPU runs");
+                // The row widened as `horizontal_avx2` widens it: its ends replicated r times.
+                let mut wide = vec![src[0] as u16; r];
+                wide.extend(src.iter().map(|&v| v as u16));
+                wide.extend(std::iter::repeat_n(src[n - 1] as u16, r));
+                if crate::avx2() {
+                    let mut got = vec![0u16; n];
+                    // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+                    unsafe { by_radius!(r, horizontal_blocks_256(&wide, w, &mut got)) };
+                    assert_eq!(got, want, "σ {sigma} (radius {r}), {n} pixels, AVX2");
+                }
+                if avx512() {
+                    let mut got = vec![0u16; n];
+                    // SAFETY: the CPU has AVX-512F/BW (checked just above).
+                    unsafe { horizontal_512(&wide, w, &mut got) };
+                    assert_eq!(got, want, "σ {sigma} (radius {r}), {n} pixels, AVX-512");
+                }
+            }
+        }
+        radii.sort_unstable();
+        radii.dedup();
+        assert!((1..=9).all(|r| radii.contains(&r)) && radii.iter().filter(|&&r| r > 9).count() >= 2, "{radii:?}");
+    }
 
     /// Each vector form of the vertical pass against the scalar sum, on every biased value's
     /// extremes and random ones, for a group, half a group and one row, short and long kernels.

@@ -280,24 +280,6 @@ pub(crate) fn warm_scratch(taps: usize) {
     });
 }
 
-/// Calls `$f::<R>(args)` with the window's radius `$r` as the constant `R` where it is 1..=6,
-/// so that the taps unroll and their bounds are proven once, and `R = 0` (the radius taken
-/// at run time) beyond. Once per row: a dispatch per block of taps cost a jump through a
-/// table each.
-macro_rules! by_radius {
-    ($r:expr, $f:ident($($a:expr),* $(,)?)) => {
-        match $r {
-            1 => $f::<1>($($a),*),
-            2 => $f::<2>($($a),*),
-            3 => $f::<3>($($a),*),
-            4 => $f::<4>($($a),*),
-            5 => $f::<5>($($a),*),
-            6 => $f::<6>($($a),*),
-            _ => $f::<0>($($a),*),
-        }
-    };
-}
-
 /// BLOCK window sums, centre tap first, then the mirrored pairs in order: tap k (0..=2r) of
 /// the window `win` (radius `R`, or its own where `R` is 0) is the BLOCK values `STRIDE * k`
 /// on from the start of `from`. One check of the window's extent proves every tap in bounds.

@@ -3,6 +3,29 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
+/// Calls `$f::<R>(args)` with a window's radius `$r` as the constant `R` where it is 1..=9 (a
+/// Gaussian's σ up to about 3.4), and `R = 0` (the radius taken at run time) beyond. Called once
+/// per row: with the radius constant, a window's taps unroll, its weights stay in registers and
+/// one check of its extent proves the taps in bounds. Dispatched per block of taps (a jump
+/// through a table) or taken at run time (a loop, and a check per tap), the Harris pass cost
+/// 1.2x and the default Gaussian's horizontal pass 1.1x.
+macro_rules! by_radius {
+    ($r:expr, $f:ident($($a:expr),* $(,)?)) => {
+        match $r {
+            1 => $f::<1>($($a),*),
+            2 => $f::<2>($($a),*),
+            3 => $f::<3>($($a),*),
+            4 => $f::<4>($($a),*),
+            5 => $f::<5>($($a),*),
+            6 => $f::<6>($($a),*),
+            7 => $f::<7>($($a),*),
+            8 => $f::<8>($($a),*),
+            9 => $f::<9>($($a),*),
+            _ => $f::<0>($($a),*),
+        }
+    };
+}
+
 /// Defines `$form`: the function `$body` with these arguments, compiled for one instruction
 /// set, `avx2` (with FMA, BMI1/2, LZCNT and POPCNT: what [`avx2`] checks) or `avx512` (F and BW
 /// besides: what [`avx512`] checks). `$body` is `#[inline(always)]`, so that the compiler
