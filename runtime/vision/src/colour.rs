@@ -116,7 +116,14 @@ pub fn lightness_table() -> &'static [u8; 256] {
 /// ```
 #[inline]
 pub fn grey(r: u8, g: u8, b: u8) -> u8 {
-    LIGHTNESS[luma(r, g, b) as usize]
+    grey_in(&LIGHTNESS, r, g, b)
+}
+
+/// [`grey`] with the [`lightness_table`] at hand: loops over a frame take the table once,
+/// not through its lazy initialisation's check at every pixel.
+#[inline(always)]
+pub(crate) fn grey_in(lightness: &[u8; 256], r: u8, g: u8, b: u8) -> u8 {
+    lightness[luma(r, g, b) as usize]
 }
 
 /// Converts an RGB view to grey (see [`grey`]) into `out` (resized to the view's size), rows
@@ -124,10 +131,10 @@ pub fn grey(r: u8, g: u8, b: u8) -> u8 {
 pub fn rgb_to_grey(src: &RgbView<'_>, out: &mut Plane<u8>) {
     out.resize(src.width(), src.height());
     let w = src.width();
-    let lightness = &*LIGHTNESS;
+    let lightness = lightness_table();
     out.as_mut_slice().par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (o, px) in row.iter_mut().zip(src.row(y).chunks_exact(3)) {
-            *o = lightness[luma(px[0], px[1], px[2]) as usize];
+            *o = grey_in(lightness, px[0], px[1], px[2]);
         }
     });
 }

@@ -718,8 +718,11 @@ fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Resp
     let (w, h, tiles_x, groups_x) = (*w, *h, *tiles_x, *groups_x);
     let tiles_y = h.div_ceil(TILE);
     let st = &*state;
-    let groups = values.par_chunks_mut(GROUP * GROUP).zip(row_max.par_chunks_mut(ROWS_PER_GROUP));
-    groups.zip(passes.par_iter_mut()).enumerate().for_each(|(i, ((out, rows), pass))| {
+    let groups = values
+        .par_chunks_mut(GROUP * GROUP)
+        .zip(row_max.par_chunks_mut(ROWS_PER_GROUP))
+        .map(|(values, row_max)| GroupOut { values, row_max });
+    groups.zip(passes.par_iter_mut()).enumerate().for_each(|(i, (out, pass))| {
         // The rectangle around the group's due tiles, in tiles.
         let due =
             tiles_of_group(i, groups_x, tiles_x, tiles_y).filter(|&(tx, ty)| st[ty * tiles_x + tx] == TileState::Due);
@@ -731,20 +734,7 @@ fn compute_due(g: &Gradients, win: &[f32], kind: CornerResponse, resp: &mut Resp
             })
             .map(|tiles @ (tx0, tx1, ty0, ty1)| {
                 let rect = (tx0 * TILE, (tx1 * TILE).min(w), ty0 * TILE, (ty1 * TILE).min(h));
-                (
-                    tiles,
-                    SCRATCH.with(|s| {
-                        compute_rect(
-                            g,
-                            win,
-                            kind,
-                            (w, h),
-                            rect,
-                            GroupOut { values: out, row_max: rows },
-                            &mut s.borrow_mut(),
-                        )
-                    }),
-                )
+                (tiles, SCRATCH.with(|s| compute_rect(g, win, kind, (w, h), rect, out, &mut s.borrow_mut())))
             });
     });
     let mut best: Option<(f32, usize)> = None;

@@ -156,7 +156,7 @@ fn halve_frame(frame: Frame<'_>, out: &mut Plane<u8>) {
     out.as_mut_slice().par_chunks_mut(w).enumerate().for_each(|(y, row)| match frame {
         Frame::Grey(v) => mean_row(v.row(2 * y), v.row(2 * y + 1), row, level),
         Frame::Rgb(v) => mean_row(v.row(2 * y), v.row(2 * y + 1), row, |r, x| {
-            lightness[crate::colour::luma(r[3 * x], r[3 * x + 1], r[3 * x + 2]) as usize] as u32
+            crate::colour::grey_in(lightness, r[3 * x], r[3 * x + 1], r[3 * x + 2]) as u32
         }),
     });
 }
