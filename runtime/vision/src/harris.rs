@@ -20,6 +20,7 @@ use crate::segments::{SEGMENT, segment_maxima};
 use rayon::prelude::*;
 use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
+use std::sync::atomic::{AtomicU32, Ordering as AtomicOrdering};
 
 /// The corner measure.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -616,11 +617,32 @@ fn is_inner_peak(values: &[f32], i: usize, v: f32, r: usize) -> bool {
     (1..=r).all(|dy| !earlier(row(true, dy, r)) && !later(row(false, dy, r)))
 }
 
-fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::Range<usize>, s: &mut CornerScratch) {
+/// The peaks above the floor in `tiles` (computed ones, strongest maximum first), the
+/// strongest `max_corners` of them kept in the slot's heap.
+///
+/// `shared` holds the bits of the floor all slots share (non-negative, so the bits order as
+/// the values): at first the quality floor; once a slot's heap is full, just below its weakest
+/// peak, since `max_corners` peaks at least as strong exist and no weaker one can be among
+/// the strongest `max_corners` (an equal one can, earlier in raster order). Rows and tiles
+/// below the floor are skipped unread, and, the tiles coming strongest first, a slot's search
+/// ends at its first tile below it.
+fn peaks_tiles(
+    resp: &Response,
+    p: &CornerParams,
+    shared: &AtomicU32,
+    tiles: impl Iterator<Item = usize>,
+    s: &mut CornerScratch,
+) {
     const NONE: [f32; TILE] = [f32::MIN; TILE];
     let (w, h, r) = (resp.w, resp.h, p.nms_radius);
     s.heap.clear();
-    for t in tiles.filter(|&t| resp.state[t] == TileState::Done && resp.tile_max[t] > floor) {
+    let load = || f32::from_bits(shared.load(AtomicOrdering::Relaxed));
+    let mut floor_now = load();
+    for t in tiles {
+        floor_now = floor_now.max(load());
+        if resp.tile_max[t] <= floor_now {
+            break;
+        }
         let (x0, x1, y0, y1) = resp.rect(t);
         let (xs, xe) = (x0.max(1), x1.min(w - 1));
         let tile_row =
@@ -629,6 +651,8 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
         for y in y0.max(1)..y1.min(h - 1) {
             // Few values pass the floor, even in a tile that holds a corner: a row's maximum
             // (the pass kept it) rules out most rows at once, unread.
+            floor_now = floor_now.max(load());
+            let floor = floor_now;
             if row_max[y - y0] <= floor {
                 continue;
             }
@@ -673,10 +697,47 @@ fn peaks_tiles(resp: &Response, p: &CornerParams, floor: f32, tiles: std::ops::R
                         s.heap.pop();
                         s.heap.push(Reverse(c));
                     }
+                    if s.heap.len() == p.max_corners
+                        && let Some(Reverse(min)) = s.heap.peek()
+                    {
+                        let below = min.response.next_down().max(0.0);
+                        floor_now =
+                            f32::from_bits(shared.fetch_max(below.to_bits(), AtomicOrdering::Relaxed)).max(below);
+                    }
                 }
             }
         }
     }
+}
+
+/// The strongest `max_corners` peaks above `floor` of the computed tiles into `merged`,
+/// strongest first, searched by `scratch`'s slots in parallel. The tiles that reach the floor
+/// go strongest first, dealt round the slots, so that the slots' heaps fill with strong peaks
+/// early and the floor they share rises (see [`peaks_tiles`]).
+fn strongest_peaks(
+    resp: &mut Response,
+    p: &CornerParams,
+    floor: f32,
+    scratch: &mut [CornerScratch],
+    merged: &mut Vec<Candidate>,
+) {
+    let (state, tile_max) = (&resp.state, &resp.tile_max);
+    resp.order.clear();
+    let reach = |t: &u32| state[*t as usize] == TileState::Done && tile_max[*t as usize] > floor;
+    resp.order.extend((0..state.len() as u32).filter(reach));
+    resp.order.sort_unstable_by(|&a, &b| tile_max[b as usize].total_cmp(&tile_max[a as usize]).then(a.cmp(&b)));
+    let slots = scratch.len();
+    let (resp, shared) = (&*resp, AtomicU32::new(floor.max(0.0).to_bits()));
+    scratch.par_iter_mut().enumerate().for_each(|(s, sc)| {
+        let tiles = resp.order.iter().skip(s).step_by(slots).map(|&t| t as usize);
+        peaks_tiles(resp, p, &shared, tiles, sc)
+    });
+    merged.clear();
+    for s in scratch.iter_mut() {
+        merged.extend(s.heap.drain().map(|Reverse(c)| c));
+    }
+    merged.sort_unstable_by(|a, b| b.cmp(a));
+    merged.truncate(p.max_corners);
 }
 
 /// Response values the peak search tests together.
@@ -897,18 +958,8 @@ pub(crate) fn corners_into(
     if max <= 0.0 {
         return;
     }
-    let floor = p.quality * max;
     let slots = scratch.len().min(bands.count).max(1);
-    let resp_ref = &*resp;
-    scratch[..slots]
-        .par_iter_mut()
-        .enumerate()
-        .for_each(|(s, sc)| peaks_tiles(resp_ref, p, floor, s * n / slots..(s + 1) * n / slots, sc));
-    for s in scratch[..slots].iter_mut() {
-        merged.extend(s.heap.drain().map(|Reverse(c)| c));
-    }
-    merged.sort_unstable_by(|a, b| b.cmp(a));
-    merged.truncate(p.max_corners);
+    strongest_peaks(resp, p, p.quality * max, &mut scratch[..slots], merged);
     // A corner next to a skipped tile needs that tile's true values for its refinement.
     for c in merged.iter() {
         let (x, y) = (c.x as usize, c.y as usize);
@@ -1099,18 +1150,26 @@ mod tests {
                 resp.tile_max[t] = resp.row_max[start..start + y1 - y0].iter().fold(f32::MIN, |m, &v| m.max(v));
             }
             for floor in [0.5, 3.5] {
-                let p = CornerParams { nms_radius: r, max_corners: usize::MAX >> 1, ..Default::default() };
-                let mut s = CornerScratch::default();
-                peaks_tiles(&resp, &p, floor, 0..resp.state.len(), &mut s);
-                let mut got: Vec<(u16, u16)> = s.heap.iter().map(|Reverse(c)| (c.y, c.x)).collect();
-                got.sort_unstable();
-                let want: Vec<(u16, u16)> = (1..h - 1)
+                // Every window maximum above the floor, strongest first (then in raster order).
+                let mut all: Vec<Candidate> = (1..h - 1)
                     .flat_map(|y| (1..w - 1).map(move |x| (x, y)))
                     .filter(|&(x, y)| resp.at(x, y) > floor && is_peak(&resp, x, y, r))
-                    .map(|(x, y)| (y as u16, x as u16))
+                    .map(|(x, y)| Candidate { response: resp.at(x, y), x: x as u16, y: y as u16 })
                     .collect();
-                assert!(!want.is_empty(), "{w}x{h} r {r} floor {floor}");
-                assert_eq!(got, want, "{w}x{h} r {r} floor {floor}");
+                all.sort_unstable_by(|a, b| b.cmp(a));
+                assert!(!all.is_empty(), "{w}x{h} r {r} floor {floor}");
+                // All of them, and few enough that the slots' shared floor rises, ties at it
+                // included.
+                for max_corners in [usize::MAX >> 1, (all.len() / 2).max(1), 3, 1] {
+                    for slots in [1, 2, 5] {
+                        let p = CornerParams { nms_radius: r, max_corners, ..Default::default() };
+                        let mut scratch: Vec<CornerScratch> = (0..slots).map(|_| CornerScratch::default()).collect();
+                        let mut got = Vec::new();
+                        strongest_peaks(&mut resp, &p, floor, &mut scratch, &mut got);
+                        let want = &all[..max_corners.min(all.len())];
+                        assert_eq!(got, want, "{w}x{h} r {r} floor {floor}, {max_corners} corners, {slots} slots");
+                    }
+                }
             }
         }
     }
