@@ -72,13 +72,13 @@ pub fn edge_point(x: usize, y: usize, sector: u8, m: [u16; 3]) -> EdgePoint {
 /// Pixels ahead along a chain's last step whose rows tracing fetches before it gets there.
 const AHEAD: isize = 12;
 
-/// Follows untraced edge pixels from (x, y), appending them to `points`; `ahead(i)` is told
-/// the pixel the chain will likely reach a few steps on, to fetch what `point` will read there.
+/// Follows untraced edge pixels from (x, y), appending them to `points`; `fetch` is told the
+/// pixel the chain will likely reach a few steps on, to fetch what `point` will read there.
 fn walk(
     edges: &mut [u8],
     (w, h): (isize, isize),
     point: &impl Fn(usize, usize) -> EdgePoint,
-    ahead: &impl Fn(usize),
+    fetch: Fetch<'_>,
     (mut x, mut y): (usize, usize),
     points: &mut Vec<EdgePoint>,
 ) {
@@ -97,7 +97,7 @@ fn walk(
                 if ax >= 0 && ay >= 0 && ax < w && ay < h {
                     let a = (ay * w + ax) as usize;
                     prefetch(edges, a);
-                    ahead(a);
+                    fetch.pixel(a);
                 }
                 points.push(point(x, y));
                 continue 'outer;
@@ -119,11 +119,10 @@ pub(crate) fn trace_into(
 ) {
     let (w, h) = (edges.width(), edges.height());
     let e = edges.as_mut_slice();
+    let (point, fetch) = (|x, y| point(g, x, y), Fetch::of(g, sorted.is_none()));
     match sorted {
-        Some(list) => {
-            trace_from(e, (w, h, 0), listed(list, 0), |x, y| point(g, x, y), &|i| fetch(g, i), |_| {}, points, chains)
-        }
-        None => trace_from(e, (w, h, 0), next_edge, |x, y| point(g, x, y), &|i| fetch(g, i), |_| {}, points, chains),
+        Some(list) => trace_from(e, (w, h, 0), listed(list, 0), point, fetch, |_| {}, points, chains),
+        None => trace_from(e, (w, h, 0), next_edge, point, fetch, |_| {}, points, chains),
     }
 }
 
@@ -176,7 +175,7 @@ impl BandTracer {
         chains: &mut Vec<Chain>,
     ) {
         match self.bands(edges.height()) {
-            Some(bands) => trace_bands(edges, None, &point, &|_| {}, &bands, &mut self.scratch, points, chains),
+            Some(bands) => trace_bands(edges, None, &point, Fetch::NONE, &bands, &mut self.scratch, points, chains),
             None => trace_with(edges, point, points, chains),
         }
     }
@@ -192,8 +191,17 @@ impl BandTracer {
     ) {
         match self.bands(edges.height()) {
             Some(bands) => {
-                let (point, ahead) = (|x, y| point(g, x, y), |i| fetch(g, i));
-                trace_bands(edges, sorted, &point, &ahead, &bands, &mut self.scratch, points, chains)
+                let point = |x, y| point(g, x, y);
+                trace_bands(
+                    edges,
+                    sorted,
+                    &point,
+                    Fetch::of(g, sorted.is_none()),
+                    &bands,
+                    &mut self.scratch,
+                    points,
+                    chains,
+                )
             }
             None => trace_into(edges, sorted, g, points, chains),
         }
@@ -216,14 +224,14 @@ impl BandTracer {
 }
 
 /// [`trace_with`] over `bands` in parallel, with `scratch` (one more than the bands), `point`
-/// and `ahead` as [`trace_from`] takes them: the same points and chains. The edge map holds
+/// and `fetch` as [`trace_from`] takes them: the same points and chains. The edge map holds
 /// only 0 and [`EDGE`].
 #[allow(clippy::too_many_arguments)]
 fn trace_bands(
     edges: &mut Plane<u8>,
     sorted: Option<&[u32]>,
     point: &(impl Fn(usize, usize) -> EdgePoint + Sync),
-    ahead: &(impl Fn(usize) + Sync),
+    fetch: Fetch<'_>,
     bands: &Bands,
     scratch: &mut [BandChains],
     points: &mut Vec<EdgePoint>,
@@ -242,16 +250,16 @@ fn trace_bands(
         find_crossing(rows, w, n, &mut s.crossing);
         let BandChains { points, chains, starts, .. } = s;
         let point = |x: usize, y: usize| point(x, y + y0);
-        let ahead = |i: usize| ahead(i + base);
+        let fetch = fetch.rows_from(y0);
         starts.clear();
         let start = |p: usize| starts.push((p + base) as u32);
         match sorted {
             Some(list) => {
                 let band = &list[list.partition_point(|&p| (p as usize) < base)
                     ..list.partition_point(|&p| (p as usize) < base + rows.len())];
-                trace_from(rows, (w, n, y0), listed(band, base), point, &ahead, start, points, chains)
+                trace_from(rows, (w, n, y0), listed(band, base), point, fetch, start, points, chains)
             }
-            None => trace_from(rows, (w, n, y0), next_edge, point, &ahead, start, points, chains),
+            None => trace_from(rows, (w, n, y0), next_edge, point, fetch, start, points, chains),
         }
         for p in s.crossing.iter_mut() {
             rows[*p as usize] = EDGE;
@@ -266,7 +274,7 @@ fn trace_bands(
     }
     let BandChains { points: xp, chains: xc, starts: xs, crossing, .. } = across;
     xs.clear();
-    trace_from(e, (w, h, 0), listed(crossing, 0), point, ahead, |p| xs.push(p as u32), xp, xc);
+    trace_from(e, (w, h, 0), listed(crossing, 0), point, fetch.pixels_only(), |p| xs.push(p as u32), xp, xc);
     merge(bands, w, per_band, across, points, chains);
 }
 
@@ -378,17 +386,75 @@ pub fn trace_with(
     chains: &mut Vec<Chain>,
 ) {
     let (w, h) = (edges.width(), edges.height());
-    trace_from(edges.as_mut_slice(), (w, h, 0), next_edge, point, &|_| {}, |_| {}, points, chains)
+    trace_from(edges.as_mut_slice(), (w, h, 0), next_edge, point, Fetch::NONE, |_| {}, points, chains)
 }
 
-/// Fetches the magnitudes `point` reads around pixel `i` (the rows above and below too) and
-/// its direction.
-fn fetch(g: &Gradients, i: usize) {
-    let (m, w) = (g.mag.as_slice(), g.mag.width());
-    prefetch(g.dir.as_slice(), i);
-    prefetch(m, i);
-    prefetch(m, i.wrapping_sub(w));
-    prefetch(m, i + w);
+/// Rows ahead of the chains' starts that tracing fetches where it scans a dense map: a chain
+/// mostly runs down from its start, and its steps are too short and too few to hide a wait on
+/// memory each (a detailed 4K frame's chains about 0.8x).
+const LEAD_ROWS: usize = 16;
+
+/// What tracing fetches of the planes `point` reads before it gets there: nothing, or the
+/// gradients' magnitudes and directions (rows from `row0` of the frame on, where the traced
+/// map's rows count from), and `lead` rows below each chain's start.
+#[derive(Clone, Copy)]
+struct Fetch<'a> {
+    g: Option<&'a Gradients>,
+    row0: usize,
+    lead: usize,
+}
+
+impl<'a> Fetch<'a> {
+    /// Fetches nothing (`point` reads no plane).
+    const NONE: Self = Self { g: None, row0: 0, lead: 0 };
+
+    /// Fetches what [`point`] reads of `g`, and where `dense` (the map is scanned for starts,
+    /// not listed, so its edges fill most rows) whole rows below the starts too: on a sparse
+    /// map most of those rows would hold no edge.
+    fn of(g: &'a Gradients, dense: bool) -> Self {
+        Self { g: Some(g), row0: 0, lead: if dense { LEAD_ROWS } else { 0 } }
+    }
+
+    /// The same for a map whose rows start at row `y0` of this one's.
+    fn rows_from(self, y0: usize) -> Self {
+        Self { row0: self.row0 + y0, ..self }
+    }
+
+    /// The same without the rows: for starts that jump (the crossing chains').
+    fn pixels_only(self) -> Self {
+        Self { lead: 0, ..self }
+    }
+
+    /// The magnitudes [`point`] reads around pixel `i` of the map (the rows above and below
+    /// too) and its direction.
+    #[inline(always)]
+    fn pixel(self, i: usize) {
+        if let Some(g) = self.g {
+            let (m, w) = (g.mag.as_slice(), g.mag.width());
+            let i = i + self.row0 * w;
+            prefetch(g.dir.as_slice(), i);
+            prefetch(m, i);
+            prefetch(m, i.wrapping_sub(w));
+            prefetch(m, i + w);
+        }
+    }
+
+    /// Row `y` of the map's magnitudes and directions, a cache line at a time.
+    fn row(self, y: usize) {
+        if let Some(g) = self.g {
+            let y = y + self.row0;
+            fetch_row(g.mag.row(y));
+            fetch_row(g.dir.row(y));
+        }
+    }
+}
+
+/// Fetches the cache lines of `row`.
+fn fetch_row<T>(row: &[T]) {
+    let step = (64 / std::mem::size_of::<T>()).max(1);
+    for i in (0..row.len()).step_by(step) {
+        prefetch(row, i);
+    }
 }
 
 /// [`trace_with`] on the `w` x `h` map `e` (rows from `row0` of the frame, where `point`'s
@@ -400,7 +466,7 @@ fn trace_from(
     (w, h, row0): (usize, usize, usize),
     mut next: impl FnMut(&[u8], usize) -> Option<usize>,
     point: impl Fn(usize, usize) -> EdgePoint,
-    ahead: &impl Fn(usize),
+    fetch: Fetch<'_>,
     mut started: impl FnMut(usize),
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
@@ -409,16 +475,27 @@ fn trace_from(
     chains.clear();
     let size = (w as isize, h as isize);
     let mut from = 0;
+    // The next row to fetch: the rows from above the start's to `fetch.lead` below it are
+    // fetched as the starts move down.
+    let mut fetched = 0;
     while let Some(p) = next(e, from) {
         from = p + 1;
         started(p);
         let (x, y) = (p % w, p / w);
+        if fetch.lead > 0 {
+            fetched = fetched.max(y.saturating_sub(1));
+            while fetched < (y + fetch.lead + 1).min(h) {
+                fetch_row(&e[fetched * w..(fetched + 1) * w]);
+                fetch.row(fetched);
+                fetched += 1;
+            }
+        }
         let start = points.len();
         e[p] = TRACED;
         points.push(point(x, y));
-        walk(e, size, &point, ahead, (x, y), points);
+        walk(e, size, &point, fetch, (x, y), points);
         let forward = points.len() - start;
-        walk(e, size, &point, ahead, (x, y), points);
+        walk(e, size, &point, fetch, (x, y), points);
         // [start, forward part, backward part] -> [reversed backward part, start, forward part].
         let chain = &mut points[start..];
         let len = chain.len();
@@ -513,7 +590,7 @@ mod tests {
                         &mut edges,
                         sorted,
                         &|x, y| point(&g, x, y),
-                        &|_| {},
+                        Fetch::of(&g, sorted.is_none()),
                         &bands,
                         &mut scratch,
                         &mut points,
