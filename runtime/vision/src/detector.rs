@@ -555,4 +555,26 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn the_previous_frames_cut_never_changes_the_corners() {
+        let mut rng = Rng(77);
+        let noise: Vec<u8> = (0..640 * 400).map(|_| 100 + rng.below(40) as u8).collect();
+        let flat: Vec<u8> = (0..640 * 400).map(|i| 100 + ((i % 640) / 80) as u8 * 3).collect();
+        // Frames whose weakest corners are far apart, in both orders: the cut a frame leaves
+        // is too high for the next one, or too low.
+        let frames = [scene(640, 400, 3), noise, scene(640, 400, 5), flat, scene(640, 400, 3)];
+        for max_corners in [12, 60] {
+            let mut p = DetectorParams { sigma: 2.0, ..Default::default() };
+            p.corners.max_corners = max_corners;
+            let mut stream = EdgeDetector::new(p, 2).unwrap();
+            for (k, img) in frames.iter().chain(frames.iter().rev()).enumerate() {
+                let frame = Frame::Grey(GreyView::new(img, 640, 400, 640).unwrap());
+                let mut fresh = EdgeDetector::new(p, 2).unwrap();
+                fresh.prune_tiles = false;
+                let want = fresh.detect(frame).unwrap().corners.to_vec();
+                assert_eq!(stream.detect(frame).unwrap().corners.to_vec(), want, "frame {k}, {max_corners} corners");
+            }
+        }
+    }
 }

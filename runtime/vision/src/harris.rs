@@ -194,9 +194,15 @@ pub(crate) struct Response {
     /// tile in raster order): the peak search skips a row below the floor without reading it.
     row_max: Vec<f32>,
     order: Vec<u32>,
+    /// The computed tiles that reach the floor, strongest maximum first: the peak search's
+    /// order.
+    ranked: Vec<u32>,
     /// The tile that held the previous frame's maximum: computed first as a hint (the result
     /// never depends on it, only how soon the cut rises).
     hint: Option<usize>,
+    /// The previous frame's weakest corner where it had `max_corners` of them: tried first as
+    /// the cut (see [`corners_into`]; the result never depends on it).
+    last_cut: Option<f32>,
     w: usize,
     h: usize,
     tiles_x: usize,
@@ -216,8 +222,9 @@ impl Response {
         }
         self.state.resize(n, TileState::Skipped);
         self.order.resize(n, 0);
+        self.ranked.reserve(n.saturating_sub(self.ranked.len()));
         if (self.w, self.h) != (w, h) {
-            self.hint = None;
+            (self.hint, self.last_cut) = (None, None);
         }
         (self.w, self.h, self.tiles_x, self.groups_x) = (w, h, tx, w.div_ceil(GROUP));
     }
@@ -722,14 +729,14 @@ fn strongest_peaks(
     merged: &mut Vec<Candidate>,
 ) {
     let (state, tile_max) = (&resp.state, &resp.tile_max);
-    resp.order.clear();
+    resp.ranked.clear();
     let reach = |t: &u32| state[*t as usize] == TileState::Done && tile_max[*t as usize] > floor;
-    resp.order.extend((0..state.len() as u32).filter(reach));
-    resp.order.sort_unstable_by(|&a, &b| tile_max[b as usize].total_cmp(&tile_max[a as usize]).then(a.cmp(&b)));
+    resp.ranked.extend((0..state.len() as u32).filter(reach));
+    resp.ranked.sort_unstable_by(|&a, &b| tile_max[b as usize].total_cmp(&tile_max[a as usize]).then(a.cmp(&b)));
     let slots = scratch.len();
     let (resp, shared) = (&*resp, AtomicU32::new(floor.max(0.0).to_bits()));
     scratch.par_iter_mut().enumerate().for_each(|(s, sc)| {
-        let tiles = resp.order.iter().skip(s).step_by(slots).map(|&t| t as usize);
+        let tiles = resp.ranked.iter().skip(s).step_by(slots).map(|&t| t as usize);
         peaks_tiles(resp, p, &shared, tiles, sc)
     });
     merged.clear();
@@ -878,7 +885,9 @@ fn bounds(
 ///
 /// The tiles with the highest bounds are computed first; their maximum is a lower bound of the
 /// frame's, so every tile whose bound is below `quality` times it cannot hold a corner and is
-/// skipped. The result is exactly that of computing every tile.
+/// skipped. Where the previous frame had `max_corners` corners, a tile bounded below its
+/// weakest is left out at first too, and computed after all if this frame turns out not to
+/// have as many peaks as strong. The result is exactly that of computing every tile.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn corners_into(
     g: &Gradients,
@@ -923,43 +932,61 @@ pub(crate) fn corners_into(
         resp.state[t] = TileState::Due;
         best = compute_due(g, win, p.response, resp);
     }
-    let mut i = 0;
-    while i < n {
-        let lower = best.map_or(f32::MIN, |b| b.0);
-        let cut = if lower > 0.0 { p.quality * lower } else { f32::MIN };
-        let ruled_out = |bound: f32| bound < cut || (cut >= 0.0 && bound <= 0.0);
-        let mut taken = 0;
-        while i < n && taken < batch {
-            let t = resp.order[i] as usize;
-            if ruled_out(resp.bound[t]) {
-                i = n;
-                break;
-            }
-            if resp.state[t] == TileState::Skipped {
-                // With the tiles of its group the cut does not rule out: a group's due tiles
-                // are computed in one pass, and those would come in a later one.
-                for s in resp.group_tiles(t) {
-                    if resp.state[s] == TileState::Skipped && !ruled_out(resp.bound[s]) {
-                        resp.state[s] = TileState::Due;
-                        taken += 1;
+    // First with the previous frame's weakest corner as a further cut, as a stream's frames
+    // change little: the result stands where this frame has `max_corners` peaks at least that
+    // strong, since every tile left out is bounded below them (so no peak there can rank
+    // among them, nor beat one of them in its window). Else the tiles that cut left out
+    // follow, and the peaks are searched again.
+    let slots = scratch.len().min(bands.count).max(1);
+    let mut guess = resp.last_cut;
+    loop {
+        let extra = guess.unwrap_or(f32::MIN);
+        let mut i = 0;
+        while i < n {
+            let lower = best.map_or(f32::MIN, |b| b.0);
+            let cut = if lower > 0.0 { p.quality * lower } else { f32::MIN };
+            let ruled_out = |bound: f32| bound < cut.max(extra) || (cut >= 0.0 && bound <= 0.0);
+            let mut taken = 0;
+            while i < n && taken < batch {
+                let t = resp.order[i] as usize;
+                if ruled_out(resp.bound[t]) {
+                    i = n;
+                    break;
+                }
+                if resp.state[t] == TileState::Skipped {
+                    // With the tiles of its group the cut does not rule out: a group's due
+                    // tiles are computed in one pass, and those would come in a later one.
+                    for s in resp.group_tiles(t) {
+                        if resp.state[s] == TileState::Skipped && !ruled_out(resp.bound[s]) {
+                            resp.state[s] = TileState::Due;
+                            taken += 1;
+                        }
                     }
                 }
+                i += 1;
             }
-            i += 1;
+            best = stronger(best, compute_due(g, win, p.response, resp));
+            // Each pass sweeps every tile's state in parallel (about 20 µs at 4096x2160). The
+            // first batches set the cut, which then rarely rises, and a tile below the cut
+            // stops the loop whatever the batch size: so later passes take more tiles at once.
+            batch *= 2;
         }
-        best = stronger(best, compute_due(g, win, p.response, resp));
-        // Each pass sweeps every tile's state in parallel (about 20 µs at 4096x2160). The
-        // first batches set the cut, which then rarely rises, and a tile below the cut stops
-        // the loop whatever the batch size: so later passes take more tiles at once.
-        batch *= 2;
+        let max = best.map_or(f32::MIN, |b| b.0);
+        if max > 0.0 {
+            strongest_peaks(resp, p, p.quality * max, &mut scratch[..slots], merged);
+        }
+        let held = merged.len() == p.max_corners && merged.last().is_some_and(|c| c.response >= extra);
+        if guess.is_none() || held {
+            break;
+        }
+        merged.clear();
+        guess = None;
     }
     resp.hint = best.map(|b| b.1);
-    let max = best.map_or(f32::MIN, |b| b.0);
-    if max <= 0.0 {
+    resp.last_cut = merged.get(p.max_corners.wrapping_sub(1)).map(|c| c.response);
+    if merged.is_empty() {
         return;
     }
-    let slots = scratch.len().min(bands.count).max(1);
-    strongest_peaks(resp, p, p.quality * max, &mut scratch[..slots], merged);
     // A corner next to a skipped tile needs that tile's true values for its refinement.
     for c in merged.iter() {
         let (x, y) = (c.x as usize, c.y as usize);
