@@ -434,26 +434,49 @@ pub fn hysteresis(nms: &Plane<u16>, t: Thresholds) -> Plane<u8> {
     edges
 }
 
-/// The first pixel at or after `from` that is [`EDGE`], skipping stretches without one 32
-/// pixels at a time (a fixed-size block vectorises to one compare).
-pub(crate) fn next_edge(e: &[u8], mut from: usize) -> Option<usize> {
-    const SKIP: usize = 32;
-    while from < e.len() {
-        if from.is_multiple_of(SKIP)
-            && let Some(block) = e.get(from..from + SKIP)
-        {
-            let block: &[u8; SKIP] = block.try_into().expect("SKIP bytes");
-            if block.iter().fold(0u8, |a, &b| a | (b == EDGE) as u8) == 0 {
-                from += SKIP;
-                continue;
-            }
+/// The first pixel at or after `from` that is [`EDGE`]: a mask of a block's edge pixels (a
+/// fixed-size block vectorises to compares and a byte mask), the pixels before `from` masked
+/// off, gives it from the lowest set bit. Byte by byte from `from` to it took one compare and
+/// branch a pixel, and each chain's start began one such stretch.
+pub(crate) fn next_edge(e: &[u8], from: usize) -> Option<usize> {
+    const BLOCK: usize = 64;
+    let mask = |block: &[u8]| block.iter().enumerate().fold(0u64, |m, (i, &b)| m | ((b == EDGE) as u64) << i);
+    let mut start = from - from % BLOCK;
+    let mut below = from % BLOCK;
+    while start < e.len() {
+        let m = match <&[u8; BLOCK]>::try_from(e.get(start..start + BLOCK).unwrap_or_default()) {
+            Ok(block) => edge_mask(block),
+            Err(_) => mask(&e[start..]),
+        } & (u64::MAX << below);
+        if m != 0 {
+            return Some(start + m.trailing_zeros() as usize);
         }
-        if e[from] == EDGE {
-            return Some(from);
-        }
-        from += 1;
+        (start, below) = (start + BLOCK, 0);
     }
     None
+}
+
+/// Bit i set where `block[i]` is [`EDGE`]: a compare and a byte mask per 16 bytes (SSE2, which
+/// every x86-64 has; the portable fold of the bits compiled to a shuffle per byte).
+#[inline(always)]
+fn edge_mask(block: &[u8; 64]) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of every x86-64 CPU; each load reads the 16 bytes of `block`
+        // from 16·k, inside it.
+        unsafe {
+            let edge = _mm_set1_epi8(EDGE as i8);
+            let mut m = 0u64;
+            for k in 0..4 {
+                let v = _mm_loadu_si128(block[16 * k..].as_ptr().cast());
+                m |= (_mm_movemask_epi8(_mm_cmpeq_epi8(v, edge)) as u16 as u64) << (16 * k);
+            }
+            m
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    block.iter().enumerate().fold(0u64, |m, (i, &b)| m | ((b == EDGE) as u64) << i)
 }
 
 /// Marks pixels of a component under inspection.
@@ -633,6 +656,28 @@ mod tests {
                         assert_eq!(got.as_slice(), want.as_slice(), "{case}: the map");
                         assert_eq!(got_list, want_list, "{case}: the list");
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn next_edge_finds_the_first_edge_at_or_after_any_start() {
+        let mut rng = ravs_tests::Rng(0x5eed);
+        // Lengths around the block's, sparse and dense maps, the other marks tracing uses.
+        for len in [0, 1, 63, 64, 65, 130, 1000] {
+            for density in [2, 40, 400] {
+                let e: Vec<u8> = (0..len)
+                    .map(|_| match rng.below(density) {
+                        0 => EDGE,
+                        1 => 254,
+                        2 => 1,
+                        _ => 0,
+                    })
+                    .collect();
+                for from in 0..=len + 1 {
+                    let want = (from..len).find(|&i| e[i] == EDGE);
+                    assert_eq!(next_edge(&e, from), want, "length {len}, from {from}");
                 }
             }
         }
