@@ -28,6 +28,8 @@ pub(crate) struct Runs {
     /// Candidate and strong masks of the current row.
     cand: Vec<u64>,
     high: Vec<u64>,
+    /// Touching runs of two rows, found before they are joined.
+    pairs: Vec<(u32, u32)>,
 }
 
 impl Runs {
@@ -41,6 +43,7 @@ impl Runs {
         self.strong.reserve_exact(most.saturating_sub(self.strong.len()));
         self.row_start.reserve_exact((rows + 1).saturating_sub(self.row_start.len()));
         self.cand.resize(w.div_ceil(WORD), 0);
+        self.pairs.resize(w + 2, (0, 0));
         self.high.resize(w.div_ceil(WORD), 0);
     }
 
@@ -116,18 +119,26 @@ impl Runs {
     /// Joins each run of `cur` with the runs of `prev` (the row above) it touches.
     #[inline(always)]
     fn join(&mut self, prev: Range<usize>, cur: Range<usize>) {
-        let (mut i, mut j) = (prev.start, cur.start);
+        // The touching pairs first, without a branch on either test (the runs' lengths make
+        // both unpredictable), then their unions.
+        let most = prev.len() + cur.len();
+        if self.pairs.len() < most {
+            self.pairs.resize(most, (0, 0));
+        }
+        let (mut i, mut j, mut n) = (prev.start, cur.start, 0);
+        let spans = &self.spans;
         while i < prev.end && j < cur.end {
-            let ((p0, p1), (c0, c1)) = (self.spans[i], self.spans[j]);
+            let ((p0, p1), (c0, c1)) = (spans[i], spans[j]);
             // 8-connected: the columns [p0, p1) and [c0, c1) overlap once widened by one.
-            if p0 <= c1 && c0 <= p1 {
-                self.union(i as u32, j as u32);
-            }
-            if p1 < c1 {
-                i += 1;
-            } else {
-                j += 1;
-            }
+            self.pairs[n] = (i as u32, j as u32);
+            n += (p0 <= c1 && c0 <= p1) as usize;
+            let step = p1 < c1;
+            i += step as usize;
+            j += !step as usize;
+        }
+        for k in 0..n {
+            let (a, b) = self.pairs[k];
+            self.union(a, b);
         }
     }
 
