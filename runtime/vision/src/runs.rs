@@ -30,6 +30,8 @@ pub(crate) struct Runs {
     high: Vec<u64>,
     /// Touching runs of two rows, found before they are joined.
     pairs: Vec<(u32, u32)>,
+    /// A row's runs on strong components, found before they are handed over.
+    kept: Vec<u32>,
 }
 
 impl Runs {
@@ -44,6 +46,7 @@ impl Runs {
         self.row_start.reserve_exact((rows + 1).saturating_sub(self.row_start.len()));
         self.cand.resize(w.div_ceil(WORD), 0);
         self.pairs.resize(w + 2, (0, 0));
+        self.kept.resize(w.div_ceil(2) + 1, 0);
         self.high.resize(w.div_ceil(WORD), 0);
     }
 
@@ -170,14 +173,23 @@ impl Runs {
     #[inline(always)]
     pub(crate) fn for_each_edge(&mut self, mut edge: impl FnMut(usize, usize, usize)) {
         for r in 0..self.row_start.len() - 1 {
-            for i in self.row_start[r] as usize..self.row_start[r + 1] as usize {
+            let runs = self.row_start[r] as usize..self.row_start[r + 1] as usize;
+            if self.kept.len() < runs.len() {
+                self.kept.resize(runs.len(), 0);
+            }
+            // The row's runs on strong components first, listed without a branch on whether
+            // each is (about half are, unpredictably), then handed over.
+            let mut n = 0;
+            for i in runs {
                 // Parents come before their children, so one pass in order flattens every path.
                 let root = self.parent[self.parent[i] as usize];
                 self.parent[i] = root;
-                if self.strong[root as usize] {
-                    let (x0, x1) = self.spans[i];
-                    edge(r, x0 as usize, x1 as usize);
-                }
+                self.kept[n] = i as u32;
+                n += self.strong[root as usize] as usize;
+            }
+            for &i in &self.kept[..n] {
+                let (x0, x1) = self.spans[i as usize];
+                edge(r, x0 as usize, x1 as usize);
             }
         }
     }
