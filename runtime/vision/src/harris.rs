@@ -514,7 +514,7 @@ fn response_row<const R: usize>(
         // sums in memory had to be zeroed first: a memset per row); each value's operations
         // and their order are those of a single pixel. The row's maximum is kept in
         // registers too: a pass over the stored row cost a tenth of the pass.
-        let mut m = [f32::MIN; BLOCK];
+        let mut m = f32::MIN;
         for xb in (0..TILE).step_by(BLOCK) {
             let x = q * TILE + xb;
             // Tap k of a channel is row y + k of the filtered rows, 3 x GROUP values apart.
@@ -533,11 +533,12 @@ fn response_row<const R: usize>(
                 }
             }
             out[xb..xb + BLOCK].copy_from_slice(&v);
-            for l in 0..BLOCK {
-                m[l] = if v[l] > m[l] { v[l] } else { m[l] };
-            }
+            // Each block's maximum by halving its lanes: a maximum of whole blocks carried
+            // from one to the next was split into pairs of lanes with shuffles between them.
+            let b = block_max(v);
+            m = if b > m { b } else { m };
         }
-        tile_row(q, block_max(m));
+        tile_row(q, m);
     }
 }
 
