@@ -987,7 +987,7 @@ pub(crate) fn corners_into(
         guess = None;
     }
     resp.hint = best.map(|b| b.1);
-    resp.last_cut = merged.get(p.max_corners.wrapping_sub(1)).map(|c| c.response);
+    resp.last_cut = merged.get(p.max_corners - 1).map(|c| c.response);
     if merged.is_empty() {
         return;
     }

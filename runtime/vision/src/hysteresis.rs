@@ -440,13 +440,12 @@ pub fn hysteresis(nms: &Plane<u16>, t: Thresholds) -> Plane<u8> {
 /// branch a pixel, and each chain's start began one such stretch.
 pub(crate) fn next_edge(e: &[u8], from: usize) -> Option<usize> {
     const BLOCK: usize = 64;
-    let mask = |block: &[u8]| block.iter().enumerate().fold(0u64, |m, (i, &b)| m | ((b == EDGE) as u64) << i);
     let mut start = from - from % BLOCK;
     let mut below = from % BLOCK;
     while start < e.len() {
         let m = match <&[u8; BLOCK]>::try_from(e.get(start..start + BLOCK).unwrap_or_default()) {
             Ok(block) => edge_mask(block),
-            Err(_) => mask(&e[start..]),
+            Err(_) => edge_bits(&e[start..]),
         } & (u64::MAX << below);
         if m != 0 {
             return Some(start + m.trailing_zeros() as usize);
@@ -476,7 +475,12 @@ fn edge_mask(block: &[u8; 64]) -> u64 {
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    block.iter().enumerate().fold(0u64, |m, (i, &b)| m | ((b == EDGE) as u64) << i)
+    edge_bits(block)
+}
+
+/// Bit i set where `pixels[i]` is [`EDGE`], for at most 64 pixels, one at a time.
+fn edge_bits(pixels: &[u8]) -> u64 {
+    pixels.iter().enumerate().fold(0u64, |m, (i, &b)| m | ((b == EDGE) as u64) << i)
 }
 
 /// Marks pixels of a component under inspection.

@@ -45,7 +45,8 @@ impl Runs {
         self.strong.reserve_exact(most.saturating_sub(self.strong.len()));
         self.row_start.reserve_exact((rows + 1).saturating_sub(self.row_start.len()));
         self.cand.resize(w.div_ceil(WORD), 0);
-        self.pairs.resize(w + 2, (0, 0));
+        // Two rows' runs, and one row's.
+        self.pairs.resize(2 * (w.div_ceil(2) + 1), (0, 0));
         self.kept.resize(w.div_ceil(2) + 1, 0);
         self.high.resize(w.div_ceil(WORD), 0);
     }
@@ -124,10 +125,6 @@ impl Runs {
     fn join(&mut self, prev: Range<usize>, cur: Range<usize>) {
         // The touching pairs first, without a branch on either test (the runs' lengths make
         // both unpredictable), then their unions.
-        let most = prev.len() + cur.len();
-        if self.pairs.len() < most {
-            self.pairs.resize(most, (0, 0));
-        }
         let (mut i, mut j, mut n) = (prev.start, cur.start, 0);
         let spans = &self.spans;
         while i < prev.end && j < cur.end {
@@ -174,9 +171,6 @@ impl Runs {
     pub(crate) fn for_each_edge(&mut self, mut edge: impl FnMut(usize, usize, usize)) {
         for r in 0..self.row_start.len() - 1 {
             let runs = self.row_start[r] as usize..self.row_start[r + 1] as usize;
-            if self.kept.len() < runs.len() {
-                self.kept.resize(runs.len(), 0);
-            }
             // The row's runs on strong components first, listed without a branch on whether
             // each is (about half are, unpredictably), then handed over.
             let mut n = 0;
