@@ -277,6 +277,28 @@ struct TileScratch {
     rows: Vec<f32>,
 }
 
+/// Floats in a 64-byte cache line: the scratch's rows start on one, so that no vector load
+/// of a whole line spans two.
+const LINE: usize = 16;
+
+impl TileScratch {
+    /// Room for windows of `taps` taps (a line of slack each, to align them).
+    fn fit(&mut self, taps: usize) {
+        self.products.resize(3 * (GROUP + taps).next_multiple_of(LINE) + LINE, 0.0);
+        self.rows.resize((GROUP + taps) * 3 * GROUP + LINE, 0.0);
+    }
+
+    /// The products and the filtered rows, each from its first line-aligned value on.
+    fn lines(&mut self) -> (&mut [f32], &mut [f32]) {
+        fn aligned(v: &mut [f32]) -> &mut [f32] {
+            let off = v.as_ptr().align_offset(64);
+            &mut v[off..]
+        }
+        let Self { products, rows } = self;
+        (aligned(products), aligned(rows))
+    }
+}
+
 thread_local! {
     // One per worker thread, sized on the first frame (see `warm_scratch`), then reused.
     static SCRATCH: std::cell::RefCell<TileScratch> = std::cell::RefCell::new(TileScratch::default());
@@ -285,9 +307,7 @@ thread_local! {
 /// Sizes this thread's scratch for windows of `taps` taps.
 pub(crate) fn warm_scratch(taps: usize) {
     SCRATCH.with(|s| {
-        let mut s = s.borrow_mut();
-        s.products.resize(3 * (GROUP + taps), 0.0);
-        s.rows.resize((GROUP + taps) * 3 * GROUP, 0.0);
+        s.borrow_mut().fit(taps);
     });
 }
 
@@ -316,17 +336,78 @@ fn window_block<const STRIDE: usize, const R: usize>(win: &[f32], from: &[f32]) 
     a
 }
 
+/// [`window_block`] of one row (`STRIDE` 1, radius `R` in 1..=8) in AVX-512: each tap's 16
+/// lanes shifted out of three loads rather than loaded at their own, unaligned, offset (a
+/// 64-byte load at a 4-byte offset spans two cache lines). The same operations in the same
+/// order, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn window_row_block_512<const R: usize>(win: &[f32], from: &[f32]) -> [f32; BLOCK] {
+    use std::arch::x86_64::*;
+    const _: () = assert!(BLOCK == 32, "two vectors of 16 lanes");
+    let (win, from) = (&win[..2 * R + 1], &from[..BLOCK + 2 * R]);
+    // SAFETY: the first two loads read 16 values each of `from`, the third its last 2R (the
+    // mask's lanes), which the slice holds (checked just above); the other lanes read as 0.
+    let v: [__m512; 3] = unsafe {
+        let p = from.as_ptr();
+        [
+            _mm512_loadu_ps(p),
+            _mm512_loadu_ps(p.add(16)),
+            _mm512_maskz_loadu_ps(((1u32 << (2 * R)) - 1) as u16, p.add(32)),
+        ]
+    };
+    let mut out = [0f32; BLOCK];
+    for half in 0..2 {
+        let (lo, hi) = (_mm512_castps_si512(v[half]), _mm512_castps_si512(v[half + 1]));
+        let tap = |k: usize| _mm512_castsi512_ps(shift_lanes(lo, hi, k));
+        let mut a = _mm512_mul_ps(_mm512_set1_ps(win[R]), tap(R));
+        for (k, &wk) in win[..R].iter().enumerate() {
+            a = _mm512_add_ps(a, _mm512_mul_ps(_mm512_set1_ps(wk), _mm512_add_ps(tap(k), tap(2 * R - k))));
+        }
+        // SAFETY: the store writes 16 values of `out`, which holds 32.
+        unsafe { _mm512_storeu_ps(out[16 * half..].as_mut_ptr(), a) };
+    }
+    out
+}
+
+/// Lanes k..k + 16 of the 32 lanes `lo` then `hi` (k at most 16).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn shift_lanes(lo: std::arch::x86_64::__m512i, hi: std::arch::x86_64::__m512i, k: usize) -> std::arch::x86_64::__m512i {
+    use std::arch::x86_64::_mm512_alignr_epi32 as align;
+    match k {
+        0 => lo,
+        1 => align::<1>(hi, lo),
+        2 => align::<2>(hi, lo),
+        3 => align::<3>(hi, lo),
+        4 => align::<4>(hi, lo),
+        5 => align::<5>(hi, lo),
+        6 => align::<6>(hi, lo),
+        7 => align::<7>(hi, lo),
+        8 => align::<8>(hi, lo),
+        9 => align::<9>(hi, lo),
+        10 => align::<10>(hi, lo),
+        11 => align::<11>(hi, lo),
+        12 => align::<12>(hi, lo),
+        13 => align::<13>(hi, lo),
+        14 => align::<14>(hi, lo),
+        15 => align::<15>(hi, lo),
+        _ => hi,
+    }
+}
+
 /// Horizontal window sums of the three products for columns x0..x1 of one source row, from
-/// products `p` (3 channels of `pw` values, starting at column `c0`) into `out` (3 x GROUP).
+/// `products` (3 channels, each from column `c0` on) into `out` (3 x GROUP).
 ///
 /// Per output: inside the image (x >= r, x + r < w) centre tap first, then the mirrored pairs;
 /// at the image border all taps in order over clamped columns. The same operations in the
 /// same order for every pixel, whatever tile or thread computes it.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn filter_row<const R: usize>(
-    p: &[f32],
-    pw: usize,
+fn filter_row<const R: usize, const WIDE: bool>(
+    products: [&[f32]; 3],
     c0: usize,
     win: &[f32],
     w: usize,
@@ -336,8 +417,7 @@ fn filter_row<const R: usize>(
 ) {
     let r = win.len() / 2;
     let (xi0, xi1) = if w > 2 * r { (x0.max(r), x1.min(w - r)) } else { (x1, x1) };
-    for ch in 0..3 {
-        let p = &p[ch * pw..(ch + 1) * pw];
+    for (ch, p) in products.into_iter().enumerate() {
         let o = &mut out[ch * GROUP..(ch + 1) * GROUP];
         let border = |x: usize| {
             let mut acc = 0.0f32;
@@ -358,6 +438,15 @@ fn filter_row<const R: usize>(
             for b in (0..full).step_by(BLOCK).chain(tail) {
                 // Tap k of output column xi0 + b + l is product column xi0 + b + l - r + k.
                 let xl = xi0 + b - c0 - r;
+                #[cfg(target_arch = "x86_64")]
+                let a = if WIDE && (1..=8).contains(&R) {
+                    // SAFETY: WIDE is the AVX-512 form's, which runs where the CPU has
+                    // AVX-512F (see `compute_rect`).
+                    unsafe { window_row_block_512::<R>(win, &p[xl..]) }
+                } else {
+                    window_block::<1, R>(win, &p[xl..])
+                };
+                #[cfg(not(target_arch = "x86_64"))]
                 let a = window_block::<1, R>(win, &p[xl..]);
                 o[xi0 + b - x0..xi0 + b - x0 + BLOCK].copy_from_slice(&a);
             }
@@ -417,7 +506,7 @@ fn compute_rect(
         // SAFETY: the CPU has the features `crate::avx2` checks (just above).
         return unsafe { compute_rect_256(g, win, kind, size, rect, out, s) };
     }
-    rect_response(g, win, kind, size, rect, out, s)
+    rect_response::<false>(g, win, kind, size, rect, out, s)
 }
 
 simd_form!(
@@ -429,18 +518,31 @@ simd_form!(
         rect: Rect,
         out: GroupOut<'_>,
         s: &mut TileScratch,
-    ) -> [f32; 4] = rect_response;
+    ) -> [f32; 4] = rect_response::<false>;
     /// [`rect_response`] in 8-lane vectors (AVX2), the same bits as every other width.
-    avx2 compute_rect_256,
-    /// [`rect_response`] in 16-lane vectors. The operations and their order per pixel are
-    /// those of every other width (no contraction into fused multiply-adds), so the results
-    /// are the same bits.
+    avx2 compute_rect_256
+);
+
+simd_form!(
+    fn(
+        g: &Gradients,
+        win: &[f32],
+        kind: CornerResponse,
+        size: (usize, usize),
+        rect: Rect,
+        out: GroupOut<'_>,
+        s: &mut TileScratch,
+    ) -> [f32; 4] = rect_response::<true>;
+    /// [`rect_response`] in 16-lane vectors, a row's taps shifted out of whole lines (see
+    /// [`window_row_block_512`]). The operations and their order per pixel are those of every
+    /// other width (no contraction into fused multiply-adds), so the results are the same bits.
     avx512 compute_rect_512
 );
 
-/// The body of [`compute_rect`], inlined into each instruction-set form.
+/// The body of [`compute_rect`], inlined into each instruction-set form; `WIDE` in the
+/// AVX-512 one.
 #[inline(always)]
-fn rect_response(
+fn rect_response<const WIDE: bool>(
     g: &Gradients,
     win: &[f32],
     kind: CornerResponse,
@@ -461,14 +563,17 @@ fn rect_response(
     for i in 0..PREFETCH.min(rows) {
         prefetch_piece(g, src_row(i), c0, c1);
     }
+    let (products, filtered) = s.lines();
+    // Each channel's products from a line on.
+    let stride = pw.next_multiple_of(LINE);
     for i in 0..rows {
         if i + PREFETCH < rows {
             prefetch_piece(g, src_row(i + PREFETCH), c0, c1);
         }
         let src = src_row(i);
         let (gx, gy) = (&g.gx.row(src)[c0..c1], &g.gy.row(src)[c0..c1]);
-        let (pxx, rest) = s.products[..3 * pw].split_at_mut(pw);
-        let (pxy, pyy) = rest.split_at_mut(pw);
+        let (pxx, rest) = products[..3 * stride].split_at_mut(stride);
+        let (pxy, pyy) = rest.split_at_mut(stride);
         // Products of the stored gradients, not yet divided by SUBLEVELS: see `unscale`.
         for j in 0..pw {
             let (a, b) = (gx[j] as f32, gy[j] as f32);
@@ -476,8 +581,9 @@ fn rect_response(
             pxy[j] = a * b;
             pyy[j] = b * b;
         }
-        let out = &mut s.rows[i * 3 * GROUP..(i + 1) * 3 * GROUP];
-        by_radius!(r, filter_row(&s.products, pw, c0, win, w, x0, x1, out));
+        let p = [&pxx[..pw], &pxy[..pw], &pyy[..pw]];
+        let out = &mut filtered[i * 3 * GROUP..(i + 1) * 3 * GROUP];
+        by_radius!(r, filter_row::<_, WIDE>(p, c0, win, w, x0, x1, out));
     }
     let (ox, oy, rw) = (x0 % GROUP, y0 % GROUP, x1 - x0);
     // Whole tiles' columns are written, so that those past the frame's edge hold f32::MIN
@@ -486,7 +592,7 @@ fn rect_response(
     let mut maxima = [f32::MIN; 4];
     for y in 0..y1 - y0 {
         // Vertical pass over the filtered rows y - r ..= y + r: centre first, then pairs.
-        let rows = &s.rows[y * 3 * GROUP..(y + 2 * r + 1) * 3 * GROUP];
+        let rows = &filtered[y * 3 * GROUP..(y + 2 * r + 1) * 3 * GROUP];
         let out = &mut out[(oy + y) * GROUP + ox..][..span];
         let tile_row = |q: usize, v: f32| {
             let t = (oy + y) / TILE * 2 + ox / TILE + q;
@@ -1050,8 +1156,18 @@ mod tests {
     fn every_rect_form_computes_the_reference_response_bit_for_bit() {
         let mut rng = ravs_tests::Rng(0x7a11e5);
         // Partial tiles and groups on both axes, whole groups, a frame narrower than the
-        // window, and radii 1, 3 and 7 (the last past the unrolled ones).
-        for (w, h, sigma) in [(150, 70, 1.0), (133, 129, 0.3), (200, 90, 2.2), (5, 64, 1.0), (256, 140, 1.0)] {
+        // window, and radii 1, 3, 7, 8 (the widest whose row taps AVX-512 shifts out of three
+        // loads) and 10 (past the unrolled ones).
+        let cases = [
+            (150, 70, 1.0),
+            (133, 129, 0.3),
+            (200, 90, 2.2),
+            (5, 64, 1.0),
+            (256, 140, 1.0),
+            (160, 80, 2.6),
+            (140, 70, 3.2),
+        ];
+        for (w, h, sigma) in cases {
             let mut g = Gradients::default();
             g.resize(w, h);
             // Sobel's range at 16 sublevels, and the same sign pattern often enough for
@@ -1064,8 +1180,7 @@ mod tests {
             let win = window(sigma);
             let (tiles_x, tiles_y) = (w.div_ceil(TILE), h.div_ceil(TILE));
             let mut s = TileScratch::default();
-            s.products.resize(3 * (GROUP + win.len()), 0.0);
-            s.rows.resize((GROUP + win.len()) * 3 * GROUP, 0.0);
+            s.fit(win.len());
             for kind in [CornerResponse::Harris { k: 0.04 }, CornerResponse::ShiTomasi] {
                 // Every rectangle of whole tiles inside a group: 1x1, 2x1, 1x2 and 2x2.
                 for (gx, gy) in
@@ -1092,7 +1207,8 @@ mod tests {
         let (x0, x1, y0, y1) = rect;
         let size = (w, h);
         let (mut out, mut rows) = (vec![0f32; GROUP * GROUP], vec![f32::NAN; ROWS_PER_GROUP]);
-        let max = rect_response(g, win, kind, size, rect, GroupOut { values: &mut out, row_max: &mut rows }, s);
+        let max =
+            rect_response::<false>(g, win, kind, size, rect, GroupOut { values: &mut out, row_max: &mut rows }, s);
         let mut forms = vec![("portable", out, rows)];
         #[cfg(target_arch = "x86_64")]
         {

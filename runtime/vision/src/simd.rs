@@ -8,20 +8,27 @@ use std::sync::atomic::{AtomicU8, Ordering};
 /// per row: with the radius constant, a window's taps unroll, its weights stay in registers and
 /// one check of its extent proves the taps in bounds. Dispatched per block of taps (a jump
 /// through a table) or taken at run time (a loop, and a check per tap), the Harris pass cost
-/// 1.2x and the default Gaussian's horizontal pass 1.1x.
+/// 1.2x and the default Gaussian's horizontal pass 1.1x. `$f::<_, G>(args)` passes one
+/// further const generic G after R.
 macro_rules! by_radius {
     ($r:expr, $f:ident($($a:expr),* $(,)?)) => {
+        by_radius!(@ $r, $f, [], ($($a),*))
+    };
+    ($r:expr, $f:ident::<_, $g:ident>($($a:expr),* $(,)?)) => {
+        by_radius!(@ $r, $f, [$g], ($($a),*))
+    };
+    (@ $r:expr, $f:ident, [$($g:ident)?], $args:tt) => {
         match $r {
-            1 => $f::<1>($($a),*),
-            2 => $f::<2>($($a),*),
-            3 => $f::<3>($($a),*),
-            4 => $f::<4>($($a),*),
-            5 => $f::<5>($($a),*),
-            6 => $f::<6>($($a),*),
-            7 => $f::<7>($($a),*),
-            8 => $f::<8>($($a),*),
-            9 => $f::<9>($($a),*),
-            _ => $f::<0>($($a),*),
+            1 => $f::<1 $(, $g)?> $args,
+            2 => $f::<2 $(, $g)?> $args,
+            3 => $f::<3 $(, $g)?> $args,
+            4 => $f::<4 $(, $g)?> $args,
+            5 => $f::<5 $(, $g)?> $args,
+            6 => $f::<6 $(, $g)?> $args,
+            7 => $f::<7 $(, $g)?> $args,
+            8 => $f::<8 $(, $g)?> $args,
+            9 => $f::<9 $(, $g)?> $args,
+            _ => $f::<0 $(, $g)?> $args,
         }
     };
 }
