@@ -134,18 +134,19 @@ impl Histogram {
                     let rare = _mm512_cmpgt_epi16_mask(bin, floor);
                     if rare != 0 {
                         // Each half's rare bins, widened to 32 bits and compressed to its
-                        // front: no branch per survivor (see the AVX2 form).
-                        let halves = [
-                            _mm512_cvtepu16_epi32(_mm512_castsi512_si256(bin)),
-                            _mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(bin)),
-                        ];
-                        for (half, m) in halves.into_iter().zip([rare as u16, (rare >> 16) as u16]) {
+                        // front: no branch per survivor (see the AVX2 form). The halves one
+                        // by one: an array of the two masks went through memory, and its
+                        // load waited on the mask's store (a failed forward).
+                        let (lo, hi) = (rare as u16, (rare >> 16) as u16);
+                        let mut pack = |m: u16, half: __m512i| {
                             let front = _mm512_maskz_compress_epi32(m, half);
                             // SAFETY: the store writes the 16 lanes of `packed[n..n + 16]`
                             // (n is at most 32 × 14 + 16 here).
                             unsafe { _mm512_storeu_si512(packed[n..n + 16].as_mut_ptr().cast(), front) };
                             n += m.count_ones() as usize;
-                        }
+                        };
+                        pack(lo, _mm512_cvtepu16_epi32(_mm512_castsi512_si256(bin)));
+                        pack(hi, _mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(bin)));
                     }
                 }
                 for &b in &packed[..n] {
