@@ -51,6 +51,35 @@ pub struct Chain {
 /// Neighbours in the order tracing tries them: 4-neighbours first so a chain skips no pixel.
 const NEIGHBOURS: [(isize, isize); 8] = [(1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1)];
 
+/// Edge pixel (x, y) as a point at the pixel, for [`refine_points`] to refine.
+fn pixel(x: usize, y: usize) -> EdgePoint {
+    EdgePoint { x: x as f32, y: y as f32, px: x as u16, py: y as u16 }
+}
+
+/// Points traced at their pixels, each refined to its sub-pixel [`point`], in parallel: the
+/// trace is serial at the bands' seams and waits on its map's loads, while this pass shares
+/// out among the threads (on a detailed frame it is about half of the chains' work).
+fn refine_points(g: &Gradients, points: &mut [EdgePoint]) {
+    use rayon::prelude::*;
+    let (w, fetch) = (g.mag.width(), Fetch::of(Some(g), false));
+    points.par_chunks_mut(REFINE_CHUNK).for_each(|chunk| {
+        for i in 0..chunk.len() {
+            // What a point a few on reads, fetched now: chains jump between rows.
+            if let Some(a) = chunk.get(i + REFINE_AHEAD) {
+                fetch.pixel(a.py as usize * w + a.px as usize);
+            }
+            let p = &mut chunk[i];
+            *p = point(g, p.px as usize, p.py as usize);
+        }
+    });
+}
+
+/// Points a task of [`refine_points`] refines.
+const REFINE_CHUNK: usize = 8192;
+
+/// Points ahead whose planes [`refine_points`] fetches.
+const REFINE_AHEAD: usize = 16;
+
 fn point(g: &Gradients, x: usize, y: usize) -> EdgePoint {
     let w = g.mag.width();
     let sector = g.dir.get(x, y);
@@ -119,7 +148,7 @@ pub(crate) fn trace_into(
 ) {
     let (w, h) = (edges.width(), edges.height());
     let e = edges.as_mut_slice();
-    let (point, fetch) = (|x, y| point(g, x, y), Fetch::of(g, sorted.is_none()));
+    let (point, fetch) = (|x, y| point(g, x, y), Fetch::of(Some(g), sorted.is_none()));
     match sorted {
         Some(list) => trace_from(e, (w, h, 0), listed(list, 0), point, fetch, |_| {}, points, chains),
         None => trace_from(e, (w, h, 0), next_edge, point, fetch, |_| {}, points, chains),
@@ -180,7 +209,9 @@ impl BandTracer {
         }
     }
 
-    /// [`trace_into`] by bands on the current rayon pool: the same points and chains.
+    /// [`trace_into`] by bands on the current rayon pool: the same points and chains. The
+    /// bands trace pixels only, and the sub-pixel points follow in parallel (see
+    /// [`refine_points`]).
     pub(crate) fn trace_gradients(
         &mut self,
         edges: &mut Plane<u8>,
@@ -191,17 +222,9 @@ impl BandTracer {
     ) {
         match self.bands(edges.height()) {
             Some(bands) => {
-                let point = |x, y| point(g, x, y);
-                trace_bands(
-                    edges,
-                    sorted,
-                    &point,
-                    Fetch::of(g, sorted.is_none()),
-                    &bands,
-                    &mut self.scratch,
-                    points,
-                    chains,
-                )
+                let fetch = Fetch::of(None, sorted.is_none());
+                trace_bands(edges, sorted, &pixel, fetch, &bands, &mut self.scratch, points, chains);
+                refine_points(g, points);
             }
             None => trace_into(edges, sorted, g, points, chains),
         }
@@ -408,11 +431,11 @@ impl<'a> Fetch<'a> {
     /// Fetches nothing (`point` reads no plane).
     const NONE: Self = Self { g: None, row0: 0, lead: 0 };
 
-    /// Fetches what [`point`] reads of `g`, and where `dense` (the map is scanned for starts,
-    /// not listed, so its edges fill most rows) whole rows below the starts too: on a sparse
-    /// map most of those rows would hold no edge.
-    fn of(g: &'a Gradients, dense: bool) -> Self {
-        Self { g: Some(g), row0: 0, lead: if dense { LEAD_ROWS } else { 0 } }
+    /// Fetches what [`point`] reads of `g` (where given), and where `dense` (the map is
+    /// scanned for starts, not listed, so its edges fill most rows) whole rows below the
+    /// starts too: on a sparse map most of those rows would hold no edge.
+    fn of(g: Option<&'a Gradients>, dense: bool) -> Self {
+        Self { g, row0: 0, lead: if dense { LEAD_ROWS } else { 0 } }
     }
 
     /// The same for a map whose rows start at row `y0` of this one's.
@@ -589,13 +612,14 @@ mod tests {
                     trace_bands(
                         &mut edges,
                         sorted,
-                        &|x, y| point(&g, x, y),
-                        Fetch::of(&g, sorted.is_none()),
+                        &pixel,
+                        Fetch::of(None, sorted.is_none()),
                         &bands,
                         &mut scratch,
                         &mut points,
                         &mut chains,
                     );
+                    refine_points(&g, &mut points);
                     let case = format!("trial {trial}, bands of {rows} rows, listed {}", sorted.is_some());
                     assert_eq!(chains, want_chains, "{case}");
                     assert_eq!(points, want_points, "{case}");
