@@ -406,7 +406,7 @@ fn shift_lanes(lo: std::arch::x86_64::__m512i, hi: std::arch::x86_64::__m512i, k
 /// same order for every pixel, whatever tile or thread computes it.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn filter_row<const R: usize, const WIDE: bool>(
+fn filter_row<const R: usize, const LANES: usize>(
     products: [&[f32]; 3],
     c0: usize,
     win: &[f32],
@@ -439,8 +439,8 @@ fn filter_row<const R: usize, const WIDE: bool>(
                 // Tap k of output column xi0 + b + l is product column xi0 + b + l - r + k.
                 let xl = xi0 + b - c0 - r;
                 #[cfg(target_arch = "x86_64")]
-                let a = if WIDE && (1..=8).contains(&R) {
-                    // SAFETY: WIDE is the AVX-512 form's, which runs where the CPU has
+                let a = if LANES == 16 && (1..=8).contains(&R) {
+                    // SAFETY: 16 lanes are the AVX-512 form's, which runs where the CPU has
                     // AVX-512F (see `compute_rect`).
                     unsafe { window_row_block_512::<R>(win, &p[xl..]) }
                 } else {
@@ -506,7 +506,7 @@ fn compute_rect(
         // SAFETY: the CPU has the features `crate::avx2` checks (just above).
         return unsafe { compute_rect_256(g, win, kind, size, rect, out, s) };
     }
-    rect_response::<false>(g, win, kind, size, rect, out, s)
+    rect_response::<1>(g, win, kind, size, rect, out, s)
 }
 
 simd_form!(
@@ -518,7 +518,7 @@ simd_form!(
         rect: Rect,
         out: GroupOut<'_>,
         s: &mut TileScratch,
-    ) -> [f32; 4] = rect_response::<false>;
+    ) -> [f32; 4] = rect_response::<8>;
     /// [`rect_response`] in 8-lane vectors (AVX2), the same bits as every other width.
     avx2 compute_rect_256
 );
@@ -532,17 +532,17 @@ simd_form!(
         rect: Rect,
         out: GroupOut<'_>,
         s: &mut TileScratch,
-    ) -> [f32; 4] = rect_response::<true>;
+    ) -> [f32; 4] = rect_response::<16>;
     /// [`rect_response`] in 16-lane vectors, a row's taps shifted out of whole lines (see
     /// [`window_row_block_512`]). The operations and their order per pixel are those of every
     /// other width (no contraction into fused multiply-adds), so the results are the same bits.
     avx512 compute_rect_512
 );
 
-/// The body of [`compute_rect`], inlined into each instruction-set form; `WIDE` in the
-/// AVX-512 one.
+/// The body of [`compute_rect`], inlined into each instruction-set form: `LANES` is its
+/// vector's width in f32 lanes (16 in AVX-512, 8 in AVX2, 1 in the portable form).
 #[inline(always)]
-fn rect_response<const WIDE: bool>(
+fn rect_response<const LANES: usize>(
     g: &Gradients,
     win: &[f32],
     kind: CornerResponse,
@@ -583,7 +583,7 @@ fn rect_response<const WIDE: bool>(
         }
         let p = [&pxx[..pw], &pxy[..pw], &pyy[..pw]];
         let out = &mut filtered[i * 3 * GROUP..(i + 1) * 3 * GROUP];
-        by_radius!(r, filter_row::<_, WIDE>(p, c0, win, w, x0, x1, out));
+        by_radius!(r, filter_row::<_, LANES>(p, c0, win, w, x0, x1, out));
     }
     let (ox, oy, rw) = (x0 % GROUP, y0 % GROUP, x1 - x0);
     // Whole tiles' columns are written, so that those past the frame's edge hold f32::MIN
@@ -599,7 +599,7 @@ fn rect_response<const WIDE: bool>(
             row_max[t * TILE + (oy + y) % TILE] = v;
             maxima[t] = if v > maxima[t] { v } else { maxima[t] };
         };
-        by_radius!(r, response_row(win, kind, unscale, rows, out, rw, tile_row));
+        by_radius!(r, response_row::<_, LANES>(win, kind, unscale, rows, out, rw, tile_row));
     }
     maxima
 }
@@ -609,7 +609,7 @@ fn rect_response<const WIDE: bool>(
 /// each, 2r + 1 of them); hands each tile's row maximum to `tile_row` (the tile's place in
 /// the row, the maximum) as it is made: returned in an array, they went through memory.
 #[inline(always)]
-fn response_row<const R: usize>(
+fn response_row<const R: usize, const LANES: usize>(
     win: &[f32],
     kind: CornerResponse,
     unscale: f32,
@@ -624,6 +624,8 @@ fn response_row<const R: usize>(
         // and their order are those of a single pixel. The row's maximum is kept in
         // registers too: a pass over the stored row cost a tenth of the pass.
         let mut m = f32::MIN;
+        #[cfg(target_arch = "x86_64")]
+        let mut lanes = [f32::MIN; 16];
         for xb in (0..TILE).step_by(BLOCK) {
             let x = q * TILE + xb;
             // Tap k of a channel is row y + k of the filtered rows, 3 x GROUP values apart.
@@ -642,12 +644,80 @@ fn response_row<const R: usize>(
                 }
             }
             out[xb..xb + BLOCK].copy_from_slice(&v);
+            #[cfg(target_arch = "x86_64")]
+            match LANES {
+                16 => {
+                    // SAFETY: 16 lanes are the AVX-512 form's (see `filter_row`).
+                    unsafe { lane_max_512(&mut lanes, &v) };
+                    continue;
+                }
+                8 => {
+                    // SAFETY: 8 lanes are the AVX2 form's, which runs where the CPU has AVX2.
+                    unsafe { lane_max_256(&mut lanes, &v) };
+                    continue;
+                }
+                _ => {}
+            }
             // Each block's maximum by halving its lanes: a maximum of whole blocks carried
             // from one to the next was split into pairs of lanes with shuffles between them.
             let b = block_max(v);
             m = if b > m { b } else { m };
         }
+        #[cfg(target_arch = "x86_64")]
+        if LANES == 16 || LANES == 8 {
+            // SAFETY: both forms run where the CPU has AVX2.
+            m = unsafe { reduce_max_256(&lanes) };
+        }
         tile_row(q, m);
+    }
+}
+
+/// The lane-wise maximum of `lanes` and both halves of the block `v`, in AVX-512: carried
+/// across a tile row's blocks, then [`reduce_max_256`] once, where each block's own halving
+/// tree had compiled to 128-bit pieces with shuffles between them (a sixth of the pass's
+/// samples). No value is NaN, so the order does not matter.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn lane_max_512(lanes: &mut [f32; 16], v: &[f32; BLOCK]) {
+    use std::arch::x86_64::*;
+    // SAFETY: the loads read 16 values each of `lanes` and of `v` (32 values), the store
+    // writes `lanes`.
+    unsafe {
+        let (m, a, b) =
+            (_mm512_loadu_ps(lanes.as_ptr()), _mm512_loadu_ps(v.as_ptr()), _mm512_loadu_ps(v[16..].as_ptr()));
+        _mm512_storeu_ps(lanes.as_mut_ptr(), _mm512_max_ps(m, _mm512_max_ps(a, b)));
+    }
+}
+
+/// [`lane_max_512`] in AVX2: the lane-wise maximum of `lanes` and the block's four
+/// 8-lane pieces, into `lanes[..8]` (the rest stays as it is).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn lane_max_256(lanes: &mut [f32; 16], v: &[f32; BLOCK]) {
+    use std::arch::x86_64::*;
+    // SAFETY: the loads read 8 values each of `lanes` and of `v` (32 values), the store
+    // writes `lanes[..8]`.
+    unsafe {
+        let piece = |i: usize| _mm256_loadu_ps(v[8 * i..].as_ptr());
+        let m = _mm256_max_ps(_mm256_max_ps(piece(0), piece(1)), _mm256_max_ps(piece(2), piece(3)));
+        _mm256_storeu_ps(lanes.as_mut_ptr(), _mm256_max_ps(_mm256_loadu_ps(lanes.as_ptr()), m));
+    }
+}
+
+/// The largest of `lanes` (see [`lane_max_512`]; f32::MIN where a form left lanes unused).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn reduce_max_256(lanes: &[f32; 16]) -> f32 {
+    use std::arch::x86_64::*;
+    // SAFETY: the loads read the 16 values of `lanes`.
+    unsafe {
+        let m = _mm256_max_ps(_mm256_loadu_ps(lanes.as_ptr()), _mm256_loadu_ps(lanes[8..].as_ptr()));
+        let m = _mm_max_ps(_mm256_castps256_ps128(m), _mm256_extractf128_ps::<1>(m));
+        let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+        _mm_cvtss_f32(_mm_max_ss(m, _mm_shuffle_ps::<1>(m, m)))
     }
 }
 
@@ -1207,8 +1277,7 @@ mod tests {
         let (x0, x1, y0, y1) = rect;
         let size = (w, h);
         let (mut out, mut rows) = (vec![0f32; GROUP * GROUP], vec![f32::NAN; ROWS_PER_GROUP]);
-        let max =
-            rect_response::<false>(g, win, kind, size, rect, GroupOut { values: &mut out, row_max: &mut rows }, s);
+        let max = rect_response::<1>(g, win, kind, size, rect, GroupOut { values: &mut out, row_max: &mut rows }, s);
         let mut forms = vec![("portable", out, rows)];
         #[cfg(target_arch = "x86_64")]
         {
