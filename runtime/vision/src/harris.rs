@@ -520,23 +520,11 @@ simd_form!(
         s: &mut TileScratch,
     ) -> [f32; 4] = rect_response::<8>;
     /// [`rect_response`] in 8-lane vectors (AVX2), the same bits as every other width.
-    avx2 compute_rect_256
-);
-
-simd_form!(
-    fn(
-        g: &Gradients,
-        win: &[f32],
-        kind: CornerResponse,
-        size: (usize, usize),
-        rect: Rect,
-        out: GroupOut<'_>,
-        s: &mut TileScratch,
-    ) -> [f32; 4] = rect_response::<16>;
+    avx2 compute_rect_256,
     /// [`rect_response`] in 16-lane vectors, a row's taps shifted out of whole lines (see
     /// [`window_row_block_512`]). The operations and their order per pixel are those of every
     /// other width (no contraction into fused multiply-adds), so the results are the same bits.
-    avx512 compute_rect_512
+    avx512 compute_rect_512 = rect_response::<16>
 );
 
 /// The body of [`compute_rect`], inlined into each instruction-set form: `LANES` is its

@@ -39,12 +39,17 @@ macro_rules! by_radius {
 /// vectorises it at that width; the caller checks the CPU before calling the form.
 ///
 /// Several forms of one body take its signature once: `simd_form!(fn(args) -> ret = body;`
-/// then each form's doc, instruction set and name, comma-separated, e.g. `avx2 name_256`.
+/// then each form's doc, instruction set and name, comma-separated, e.g. `avx2 name_256`; a
+/// form may name a body of its own, e.g. `avx512 name_512 = body::<16>`.
 macro_rules! simd_form {
     (fn $args:tt $(-> $ret:ty)? = $body:path; $($forms:tt)*) => {
         simd_form!(@each $args [$($ret)?] $body; $($forms)*);
     };
     (@each $args:tt [$($ret:ty)?] $body:path;) => {};
+    (@each $args:tt [$($ret:ty)?] $body:path; $(#[$m:meta])* $isa:ident $form:ident = $own:path $(, $($rest:tt)*)?) => {
+        simd_form!($isa, $(#[$m])* fn $form $args $(-> $ret)? = $own);
+        simd_form!(@each $args [$($ret)?] $body; $($($rest)*)?);
+    };
     (@each $args:tt [$($ret:ty)?] $body:path; $(#[$m:meta])* $isa:ident $form:ident $(, $($rest:tt)*)?) => {
         simd_form!($isa, $(#[$m])* fn $form $args $(-> $ret)? = $body);
         simd_form!(@each $args [$($ret)?] $body; $($($rest)*)?);
