@@ -371,6 +371,63 @@ fn window_row_block_512<const R: usize>(win: &[f32], from: &[f32]) -> [f32; BLOC
     out
 }
 
+/// [`window_row_block_512`] in AVX2 (radius `R` in 1..=4): each 8-lane piece's taps
+/// shifted out of two loads and the halves between them, swapped in once.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn window_row_block_256<const R: usize>(win: &[f32], from: &[f32]) -> [f32; BLOCK] {
+    use std::arch::x86_64::*;
+    const _: () = assert!(BLOCK == 32, "four vectors of 8 lanes");
+    let (win, from) = (&win[..2 * R + 1], &from[..BLOCK + 2 * R]);
+    let tail = _mm256_cmpgt_epi32(_mm256_set1_epi32(2 * R as i32), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+    // SAFETY: the first four loads read 8 values each of `from`, the fifth its last 2R (the
+    // mask's lanes), which the slice holds (checked just above); the other lanes read as 0.
+    let v: [__m256i; 5] = unsafe {
+        let p = from.as_ptr();
+        let load = |i: usize| _mm256_castps_si256(_mm256_loadu_ps(p.add(i)));
+        [load(0), load(8), load(16), load(24), _mm256_castps_si256(_mm256_maskload_ps(p.add(32), tail))]
+    };
+    let mut out = [0f32; BLOCK];
+    for piece in 0..4 {
+        let (lo, hi) = (v[piece], v[piece + 1]);
+        let mid = _mm256_permute2x128_si256::<0x21>(lo, hi);
+        let tap = |k: usize| _mm256_castsi256_ps(shift_lanes_256(lo, mid, hi, k));
+        let mut a = _mm256_mul_ps(_mm256_set1_ps(win[R]), tap(R));
+        for (k, &wk) in win[..R].iter().enumerate() {
+            a = _mm256_add_ps(a, _mm256_mul_ps(_mm256_set1_ps(wk), _mm256_add_ps(tap(k), tap(2 * R - k))));
+        }
+        // SAFETY: the store writes 8 values of `out`, which holds 32.
+        unsafe { _mm256_storeu_ps(out[8 * piece..].as_mut_ptr(), a) };
+    }
+    out
+}
+
+/// Lanes k..k + 8 of the 16 lanes `lo` then `hi` (k at most 8), `mid` being their middle
+/// eight (`lo`'s upper half, then `hi`'s lower one): `alignr` shifts within 128-bit halves.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn shift_lanes_256(
+    lo: std::arch::x86_64::__m256i,
+    mid: std::arch::x86_64::__m256i,
+    hi: std::arch::x86_64::__m256i,
+    k: usize,
+) -> std::arch::x86_64::__m256i {
+    use std::arch::x86_64::_mm256_alignr_epi8 as align;
+    match k {
+        0 => lo,
+        1 => align::<4>(mid, lo),
+        2 => align::<8>(mid, lo),
+        3 => align::<12>(mid, lo),
+        4 => mid,
+        5 => align::<4>(hi, mid),
+        6 => align::<8>(hi, mid),
+        7 => align::<12>(hi, mid),
+        _ => hi,
+    }
+}
+
 /// Lanes k..k + 16 of the 32 lanes `lo` then `hi` (k at most 16).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
@@ -443,6 +500,9 @@ fn filter_row<const R: usize, const LANES: usize>(
                     // SAFETY: 16 lanes are the AVX-512 form's, which runs where the CPU has
                     // AVX-512F (see `compute_rect`).
                     unsafe { window_row_block_512::<R>(win, &p[xl..]) }
+                } else if LANES == 8 && (1..=4).contains(&R) {
+                    // SAFETY: 8 lanes are the AVX2 form's, which runs where the CPU has AVX2.
+                    unsafe { window_row_block_256::<R>(win, &p[xl..]) }
                 } else {
                     window_block::<1, R>(win, &p[xl..])
                 };
