@@ -200,21 +200,32 @@ fn band_search(
 
 /// Marks the edges of the band `s.rows` as [`band_search`] does, by connected runs
 /// ([`crate::runs`]); lists them in raster order.
-fn band_runs(s: &Search<'_>, high: u16, clear: bool, edges: &mut [u8], queue: &mut [u32], runs: &mut Runs) -> usize {
+fn band_runs(s: &Search<'_>, high: u16, clear: bool, edges: &mut [u8], runs: &mut Runs) -> usize {
     runs.find(s.nms, s.w, s.rows.clone(), (s.low, high));
     if clear {
         edges.fill(0);
     }
-    let (w, y0) = (s.w, s.rows.start);
+    let w = s.w;
     let mut len = 0;
     runs.for_each_edge(|r, x0, x1| {
         edges[r * w + x0..r * w + x1].fill(EDGE);
+        len += x1 - x0;
+    });
+    len
+}
+
+/// Lists the pixels of the edge runs that [`band_runs`] marked in the band of rows from `y0`
+/// (`w` pixels a row) into `queue`: only where the frame's list turns out short enough to be
+/// kept, since on a detailed frame nothing reads it (half a million writes, and their
+/// compaction).
+fn list_runs(runs: &mut Runs, w: usize, y0: usize, queue: &mut [u32]) {
+    let mut len = 0;
+    runs.for_each_edge(|r, x0, x1| {
         for p in (y0 + r) * w + x0..(y0 + r) * w + x1 {
             queue[len] = p as u32;
             len += 1;
         }
     });
-    len
 }
 
 /// The largest value of `block`; a whole block of [`SEED_BLOCK`] vectorises (a block of
@@ -251,7 +262,8 @@ pub(crate) struct EdgeList {
     counts: Vec<usize>,
     /// Per band, the runs of [`crate::runs`].
     runs: Vec<Runs>,
-    /// How many of `queue` list the edge map's nonzero pixels, where they are listed.
+    /// How many nonzero pixels the edge map has, where known; the queue's start lists them
+    /// where they are few (see [`EdgeList::short`]).
     len: Option<usize>,
 }
 
@@ -269,10 +281,10 @@ impl EdgeList {
     }
 
     /// Every nonzero pixel of the edge map (as `y * width + x`), each once, where the list
-    /// holds them.
+    /// holds them (where [`Self::short`]).
     #[cfg(test)]
     fn pixels(&self) -> Option<&[u32]> {
-        self.len.map(|n| &self.queue[..n])
+        self.short().map(|n| &self.queue[..n])
     }
 
     /// The whole queue as scratch, for a search that no longer keeps the list.
@@ -389,17 +401,20 @@ pub(crate) fn hysteresis_into(
         .for_each(|(b, ((e, q), (count, runs)))| {
             let band = Search { rows: bands.range(b), ..whole.clone() };
             *count = if dense {
-                band_runs(&band, high, sparse.is_none(), e, q, runs)
+                band_runs(&band, high, sparse.is_none(), e, runs)
             } else {
                 band_search_any(&band, high, bounds, sparse.is_none(), e, q)
             };
         });
-    // The bands' lists, one after the other at the queue's start.
+    // The searched bands' lists, one after the other at the queue's start; runs list theirs
+    // at the end, where the frame's list is short.
     let mut len = 0;
-    for (b, &count) in counts[..bands.count].iter().enumerate() {
-        let from = b * bands.rows * w;
-        queue.copy_within(from..from + count, len);
-        len += count;
+    if !dense {
+        for (b, &count) in counts[..bands.count].iter().enumerate() {
+            let from = b * bands.rows * w;
+            queue.copy_within(from..from + count, len);
+            len += count;
+        }
     }
     // Seams: an edge pixel on a band's last row may reach candidates in the next band's first
     // row and the other way round; from there the search runs unconfined.
@@ -423,7 +438,20 @@ pub(crate) fn hysteresis_into(
             }
         }
     }
-    list.len = Some(whole.grow(e, 0, queue, head, len));
+    let grown = whole.grow(e, 0, queue, head, len);
+    let total = if dense { counts[..bands.count].iter().sum::<usize>() + grown } else { grown };
+    if dense && total <= queue.len() / SPARSE {
+        // The seams' pixels after the runs', then each band's runs at its place.
+        let listed: usize = counts[..bands.count].iter().sum();
+        queue.copy_within(..grown, listed);
+        let mut rest = &mut queue[..listed];
+        for (b, (runs, &count)) in runs.iter_mut().zip(&counts[..bands.count]).enumerate() {
+            let (part, tail) = rest.split_at_mut(count);
+            list_runs(runs, w, bands.range(b).start, part);
+            rest = tail;
+        }
+    }
+    list.len = Some(total);
 }
 
 /// Hysteresis of one plane of surviving magnitudes: the one-call form, allocating its buffers.
@@ -601,10 +629,14 @@ mod tests {
                 hysteresis_into(&nms, t, None, &bands, &mut list, &mut edges);
                 let fresh = hysteresis(&nms, t);
                 assert_eq!(edges.as_slice(), fresh.as_slice(), "frame {i}, {threads} threads");
-                let mut listed = list.pixels().expect("listed").to_vec();
-                listed.sort_unstable();
                 let want: Vec<u32> = (0..w * h).filter(|&p| fresh.as_slice()[p] != 0).map(|p| p as u32).collect();
-                assert_eq!(listed, want, "frame {i}, {threads} threads: the list");
+                assert_eq!(list.len, Some(want.len()), "frame {i}, {threads} threads: the count");
+                // Listed where few: a dense frame's list is read by nothing.
+                if let Some(listed) = list.pixels() {
+                    let mut listed = listed.to_vec();
+                    listed.sort_unstable();
+                    assert_eq!(listed, want, "frame {i}, {threads} threads: the list");
+                }
                 assert!(high == u32::MAX || !want.is_empty(), "frame {i}: no edges to list");
                 // The sparse frames are the ones cleared pixel by pixel after them.
                 assert_eq!(
@@ -649,9 +681,11 @@ mod tests {
                             }
                             assert_eq!(by_runs(list.len, w * h), runs);
                             hysteresis_into(&nms, t, None, &bands, &mut list, &mut edges);
-                            let mut listed = list.pixels().expect("listed").to_vec();
-                            listed.sort_unstable();
-                            (edges, listed)
+                            let mut listed = list.pixels().map(<[u32]>::to_vec);
+                            if let Some(l) = listed.as_mut() {
+                                l.sort_unstable();
+                            }
+                            (edges, (list.len, listed))
                         };
                         let (want, want_list) = run(false);
                         let (got, got_list) = run(true);
