@@ -40,7 +40,8 @@ def main():
             b, e = canny()
             return e, cv2.cornerHarris(b, 3, 3, 0.04)
 
-        res = {"size": f"{w}x{h}", "threads": args.threads, "edge_pixels": edges(1.0)}
+        # The forms OpenCV dispatches to ("?" marks those OPENCV_CPU_DISABLE turned off).
+        res = {"size": f"{w}x{h}", "threads": args.threads, "edge_pixels": edges(1.0), "cpu": cv2.getCPUFeaturesLine()}
         runs = [("canny", canny), ("canny_harris", canny_harris)]
         if args.match:
             # Bisection on the scale of both thresholds (more edges at a lower scale).

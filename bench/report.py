@@ -54,13 +54,15 @@ def vision(args):
     pe = [load(f"ravs-e.{r}.json") for r in rounds] if edges_only else [{} for _ in rounds]
     threads, cv_threads = next(iter(p[0].values()))["threads"], next(iter(cn[0].values()))["threads"]
     simd = next(iter(p[0].values()))["simd"]
+    cv_cpu = next(iter(cn[0].values())).get("cpu")
     med = statistics.median
     lines = [
         f"ravs and OpenCV alternate in {len(rounds)} rounds at {threads} threads; each figure is the median over the rounds "
         f"of the round's median, and each ratio the median of the rounds' own ratios. ravs's CPU kernels: {simd}. "
         "OpenCV runs GaussianBlur + Canny (L2) at its usual thresholds 50/150 and, in the same rounds, at the thresholds "
         "(50 s, 150 s) that give ravs's edge-pixel count."
-        + (" ravs's edges alone (corners off, like for like with Canny) run in the same rounds." if edges_only else ""),
+        + (" ravs's edges alone (corners off, like for like with Canny) run in the same rounds." if edges_only else "")
+        + (f" OpenCV's CPU features (* dispatched, ? disabled): {cv_cpu}." if cv_cpu else ""),
         "",
         "| size | edge pixels: ravs / OpenCV 50-150 | ravs 1 thread | ravs %d threads | speed-up | OpenCV blur+Canny (%d thr) | at ravs's edge count | + cornerHarris | ravs / Canny | ravs / Canny at the same edges | ravs / Canny+Harris |"
         % (threads, cv_threads)
@@ -382,7 +384,7 @@ def gpu(args):
 
 def main():
     kind, command, *files = sys.argv[1:]
-    body = {"vision": vision, "vision-detailed": vision, "vision-native": vision, "bsds": bsds, "paper": paper, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle, "gpu": gpu}[kind](files)
+    body = {"vision": vision, "vision-detailed": vision, "vision-avx2": vision, "vision-detailed-avx2": vision, "vision-portable": vision, "vision-detailed-portable": vision, "vision-native": vision, "bsds": bsds, "paper": paper, "conformance": conformance, "kinematics": kinematics, "ipc": ipc, "calibrate": calibrate, "cycle": cycle, "gpu": gpu}[kind](files)
     if isinstance(body, tuple):
         body, kind = body
     print(body)
