@@ -199,7 +199,7 @@ fn band_search(
 }
 
 /// Marks the edges of the band `s.rows` as [`band_search`] does, by connected runs
-/// ([`crate::runs`]); lists them in raster order.
+/// ([`crate::runs`]); returns how many it marked ([`list_runs`] lists them).
 fn band_runs(s: &Search<'_>, high: u16, clear: bool, edges: &mut [u8], runs: &mut Runs) -> usize {
     runs.find(s.nms, s.w, s.rows.clone(), (s.low, high));
     if clear {
@@ -296,7 +296,7 @@ impl EdgeList {
     /// The list's length, where it holds the edge map's pixels and is short: at most a
     /// [`SPARSE`]th of the frame.
     fn short(&self) -> Option<usize> {
-        self.len.filter(|&n| n <= self.queue.len() / SPARSE)
+        self.len.filter(|&n| is_short(n, self.queue.len()))
     }
 
     /// The list in raster order, where [`Self::short`]: sorted in place, the queue's unused
@@ -340,6 +340,12 @@ fn radix_sort(keys: &mut [u32], scratch: &mut [u32], bits: u32) {
 /// A list longer than this fraction of the frame is not worth clearing pixel by pixel or
 /// sorting: the whole map is cleared and scanned instead.
 pub(crate) const SPARSE: usize = 32;
+
+/// Whether a list of `n` edge pixels of a frame of `pixels` is short enough to keep (see
+/// [`SPARSE`]).
+fn is_short(n: usize, pixels: usize) -> bool {
+    n <= pixels / SPARSE
+}
 
 /// After a frame that marked more than this fraction of its pixels, the next is searched by
 /// runs. Measured at 4096x2160 on one AVX2 core: the search took 16 ms for 445,000 edges and
@@ -439,10 +445,11 @@ pub(crate) fn hysteresis_into(
         }
     }
     let grown = whole.grow(e, 0, queue, head, len);
-    let total = if dense { counts[..bands.count].iter().sum::<usize>() + grown } else { grown };
-    if dense && total <= queue.len() / SPARSE {
+    // The runs' pixels, counted but not yet listed.
+    let listed: usize = if dense { counts[..bands.count].iter().sum() } else { 0 };
+    let total = listed + grown;
+    if dense && is_short(total, queue.len()) {
         // The seams' pixels after the runs', then each band's runs at its place.
-        let listed: usize = counts[..bands.count].iter().sum();
         queue.copy_within(..grown, listed);
         let mut rest = &mut queue[..listed];
         for (b, (runs, &count)) in runs.iter_mut().zip(&counts[..bands.count]).enumerate() {
