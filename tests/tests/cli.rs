@@ -318,6 +318,24 @@ fn bench_vision_json_has_the_documented_shape() {
 }
 
 #[test]
+fn a_report_into_a_reader_that_has_gone_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    // The pipe's reader is closed before ravs starts, as `| head -1` closes it after a line:
+    // every write fails, with no race on when.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = std::process::Command::new(ravs_tests::ravs_binary())
+        .args(["bench", "vision", "--size", "64x48", "--frames", "2", "--threads", "1", "--json"])
+        .env("RAVS_LOG", "warn")
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{:?}", o.status);
+    assert_eq!(String::from_utf8_lossy(&o.stderr), "", "no panic, no backtrace");
+}
+
+#[test]
 fn the_opencv_baseline_blurs_with_the_detectors_sigma() {
     // It blurred with σ 2 against ravs's 3 for a while unnoticed: the comparison must do the
     // same smoothing on both sides.

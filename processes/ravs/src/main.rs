@@ -77,6 +77,32 @@ enum Command {
     Reset(reset::ResetArgs),
 }
 
+impl Command {
+    /// A command that prints a report and ends, rather than a service or one that drives the
+    /// cell: piped into `head`, it ends quietly when the reader does.
+    fn is_report(&self) -> bool {
+        matches!(
+            self,
+            Command::Edges(_)
+                | Command::Eval(_)
+                | Command::Bench(_)
+                | Command::Config(_)
+                | Command::Calibrate(_)
+                | Command::Status(_)
+        )
+    }
+}
+
+/// Lets a write to a closed pipe end the process, as it does other Unix tools. Rust ignores
+/// SIGPIPE, so `println!` into a reader that has gone (`ravs bench vision --json | head -1`)
+/// panicked with a backtrace. Services keep it ignored: a restarted journal's socket must not
+/// end them.
+fn quit_on_closed_pipe() {
+    // SAFETY: called on the main thread before any other thread exists (only the tracing
+    // subscriber is set up), and SIG_DFL is a valid disposition for SIGPIPE.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+}
+
 fn main() -> ExitCode {
     // SAFETY: the first statement of main: no other thread exists yet.
     unsafe { vision_gpu::skip_display_probe() };
@@ -90,6 +116,9 @@ fn main() -> ExitCode {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let cli = Cli::parse();
+    if cli.command.is_report() {
+        quit_on_closed_pipe();
+    }
     let result = match cli.command {
         Command::Edges(a) => edges::run(a),
         Command::Eval(c) => eval::run(c),
