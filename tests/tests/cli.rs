@@ -331,7 +331,7 @@ fn a_report_into_a_reader_that_has_gone_ends_quietly() {
         .stderr(std::process::Stdio::piped())
         .output()
         .unwrap();
-    assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{:?}", o.status);
+    assert_eq!(o.status.signal(), Some(rustix::process::Signal::PIPE.as_raw()), "{:?}", o.status);
     assert_eq!(String::from_utf8_lossy(&o.stderr), "", "no panic, no backtrace");
 }
 

@@ -33,6 +33,21 @@ pub enum BusCommand {
     Esi(EsiArgs),
 }
 
+impl BusCommand {
+    /// A subcommand that prints what it read and ends (see `Command::is_report`); `up`
+    /// starts the mock's services, `down` and `fault` act on them.
+    pub fn is_report(&self) -> bool {
+        match self {
+            BusCommand::Scan(_)
+            | BusCommand::Pdos(_)
+            | BusCommand::Sdo(_)
+            | BusCommand::Sii(_)
+            | BusCommand::Esi(_) => true,
+            BusCommand::Up(_) | BusCommand::Down(_) | BusCommand::Fault(_) => false,
+        }
+    }
+}
+
 /// Arguments of `ravs bus esi`.
 #[derive(Args)]
 pub struct EsiArgs {

@@ -81,15 +81,22 @@ impl Command {
     /// A command that prints a report and ends, rather than a service or one that drives the
     /// cell: piped into `head`, it ends quietly when the reader does.
     fn is_report(&self) -> bool {
-        matches!(
-            self,
+        match self {
             Command::Edges(_)
-                | Command::Eval(_)
-                | Command::Bench(_)
-                | Command::Config(_)
-                | Command::Calibrate(_)
-                | Command::Status(_)
-        )
+            | Command::Eval(_)
+            | Command::Bench(_)
+            | Command::Config(_)
+            | Command::Calibrate(_)
+            | Command::Camera(_)
+            | Command::Status(_) => true,
+            Command::Bus(c) => c.is_report(),
+            Command::Sim(_)
+            | Command::Run(_)
+            | Command::Cmd(_)
+            | Command::Hmi(_)
+            | Command::Record(_)
+            | Command::Reset(_) => false,
+        }
     }
 }
 
