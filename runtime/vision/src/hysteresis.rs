@@ -446,12 +446,12 @@ pub(crate) fn hysteresis_into(
     }
     let grown = whole.grow(e, 0, queue, head, len);
     // The runs' pixels, counted but not yet listed.
-    let listed: usize = if dense { counts[..bands.count].iter().sum() } else { 0 };
-    let total = listed + grown;
+    let in_runs: usize = if dense { counts[..bands.count].iter().sum() } else { 0 };
+    let total = in_runs + grown;
     if dense && is_short(total, queue.len()) {
         // The seams' pixels after the runs', then each band's runs at its place.
-        queue.copy_within(..grown, listed);
-        let mut rest = &mut queue[..listed];
+        queue.copy_within(..grown, in_runs);
+        let mut rest = &mut queue[..in_runs];
         for (b, (runs, &count)) in runs.iter_mut().zip(&counts[..bands.count]).enumerate() {
             let (part, tail) = rest.split_at_mut(count);
             list_runs(runs, w, bands.range(b).start, part);
