@@ -1201,7 +1201,12 @@ pub(crate) fn corners_into(
         }
         let max = best.map_or(f32::MIN, |b| b.0);
         if max > 0.0 {
-            strongest_peaks(resp, p, p.quality * max, &mut scratch[..slots], merged);
+            // The search, too, looks no lower than the guess: where it holds, every corner is
+            // at least that strong; where it does not, the search is done again below. On a
+            // detailed frame the quality floor let through so many peaks that filling each
+            // slot's heap (and so raising the floor) took a quarter of the corners' time.
+            let floor = (p.quality * max).max(guess.map_or(f32::MIN, f32::next_down));
+            strongest_peaks(resp, p, floor, &mut scratch[..slots], merged);
         }
         let held = merged.len() == p.max_corners && merged.last().is_some_and(|c| c.response >= extra);
         if guess.is_none() || held {
