@@ -9,8 +9,8 @@
 //! the maximum; the pass keeps each tile row's maximum, so the search reads only the rows that
 //! reach the floor. The search takes the tiles strongest first, and once it holds `max_corners`
 //! peaks their weakest becomes the floor. In a stream, the previous frame's weakest corner is
-//! tried first as a further cut on the tiles, and dropped where this frame has fewer corners
-//! that strong. Every pixel's response is computed by the same operations in the same order,
+//! tried first as a further cut on the tiles and as the search's floor, and dropped where this
+//! frame has fewer corners that strong. Every pixel's response is computed by the same operations in the same order,
 //! whichever tile or thread computes it, so results are identical with or without pruning.
 
 use crate::SUBLEVELS;
