@@ -949,10 +949,18 @@ fn peaks_tiles(
 /// strongest first, searched by `scratch`'s slots in parallel. The tiles that reach the floor
 /// go strongest first, dealt round the slots, so that the slots' heaps fill with strong peaks
 /// early and the floor they share rises (see [`peaks_tiles`]).
+///
+/// The search looks no lower than a trial floor where one holds: `guess` (the caller checks
+/// it), or else the `max_corners`-th strongest tile maximum, since most tiles' maxima are
+/// peaks. Where the frame has `max_corners` peaks at least as strong as the trial, every
+/// corner is among them; else the search is done again from `floor`. From the quality floor
+/// alone, a slot's heap fills (and the floor rises) only after `max_corners` peaks of its own:
+/// on a detailed frame that took most of the search's time.
 fn strongest_peaks(
     resp: &mut Response,
     p: &CornerParams,
     floor: f32,
+    guess: Option<f32>,
     scratch: &mut [CornerScratch],
     merged: &mut Vec<Candidate>,
 ) {
@@ -961,18 +969,30 @@ fn strongest_peaks(
     let reach = |t: &u32| state[*t as usize] == TileState::Done && tile_max[*t as usize] > floor;
     resp.ranked.extend((0..state.len() as u32).filter(reach));
     resp.ranked.sort_unstable_by(|&a, &b| tile_max[b as usize].total_cmp(&tile_max[a as usize]).then(a.cmp(&b)));
+    let of_tiles = || resp.ranked.get(p.max_corners.checked_sub(1)?).map(|&t| tile_max[t as usize]);
+    let trial = guess.or_else(of_tiles).filter(|&g| g > floor);
     let slots = scratch.len();
-    let (resp, shared) = (&*resp, AtomicU32::new(floor.max(0.0).to_bits()));
-    scratch.par_iter_mut().enumerate().for_each(|(s, sc)| {
-        let tiles = resp.ranked.iter().skip(s).step_by(slots).map(|&t| t as usize);
-        peaks_tiles(resp, p, &shared, tiles, sc)
-    });
-    merged.clear();
-    for s in scratch.iter_mut() {
-        merged.extend(s.heap.drain().map(|Reverse(c)| c));
+    let resp = &*resp;
+    // Searches from `floor`; whether `max_corners` peaks at least `held` were found.
+    let mut search = |floor: f32, held: f32| {
+        let shared = AtomicU32::new(floor.max(0.0).to_bits());
+        scratch.par_iter_mut().enumerate().for_each(|(s, sc)| {
+            let tiles = resp.ranked.iter().skip(s).step_by(slots).map(|&t| t as usize);
+            peaks_tiles(resp, p, &shared, tiles, sc)
+        });
+        merged.clear();
+        for s in scratch.iter_mut() {
+            merged.extend(s.heap.drain().map(|Reverse(c)| c));
+        }
+        merged.sort_unstable_by(|a, b| b.cmp(a));
+        merged.truncate(p.max_corners);
+        merged.len() == p.max_corners && merged.last().is_some_and(|c| c.response >= held)
+    };
+    // Just below the trial, so that a peak equal to it is searched too.
+    let held = trial.is_some_and(|t| search(t.next_down(), t));
+    if !held && (trial.is_none() || guess.is_none()) {
+        search(floor, floor);
     }
-    merged.sort_unstable_by(|a, b| b.cmp(a));
-    merged.truncate(p.max_corners);
 }
 
 /// Response values the peak search tests together.
@@ -1201,12 +1221,8 @@ pub(crate) fn corners_into(
         }
         let max = best.map_or(f32::MIN, |b| b.0);
         if max > 0.0 {
-            // The search, too, looks no lower than the guess: where it holds, every corner is
-            // at least that strong; where it does not, the search is done again below. On a
-            // detailed frame the quality floor let through so many peaks that filling each
-            // slot's heap (and so raising the floor) took a quarter of the corners' time.
-            let floor = (p.quality * max).max(guess.map_or(f32::MIN, f32::next_down));
-            strongest_peaks(resp, p, floor, &mut scratch[..slots], merged);
+            // The search, too, tries the guess first (see `strongest_peaks`).
+            strongest_peaks(resp, p, p.quality * max, guess, &mut scratch[..slots], merged);
         }
         let held = merged.len() == p.max_corners && merged.last().is_some_and(|c| c.response >= extra);
         if guess.is_none() || held {
@@ -1391,38 +1407,67 @@ mod tests {
         assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, {rect:?}: tile maxima");
     }
 
+    /// A response plane of `w` x `h` computed everywhere but every `skip`-th tile, with
+    /// `value(x, y)` inside the frame, and its row and tile maxima.
+    fn computed(w: usize, h: usize, mut value: impl FnMut(usize, usize) -> f32, skip: usize) -> Response {
+        let mut resp = Response::default();
+        resp.resize(w, h);
+        resp.state.fill(TileState::Done);
+        for t in (0..resp.state.len()).step_by(skip) {
+            resp.state[t] = TileState::Skipped;
+        }
+        for y in 0..h.div_ceil(GROUP) * GROUP {
+            for x in 0..w.div_ceil(GROUP) * GROUP {
+                let i = resp.index(x, y);
+                resp.values[i] = if x < w && y < h { value(x, y) } else { f32::MIN };
+            }
+        }
+        for t in 0..resp.state.len() {
+            let (x0, x1, y0, y1) = resp.rect(t);
+            let start = resp.row_max_start(t);
+            for y in y0..y1 {
+                resp.row_max[start + y - y0] = (x0..x1).fold(f32::MIN, |m, x| m.max(resp.values[resp.index(x, y)]));
+            }
+            resp.tile_max[t] = resp.row_max[start..start + y1 - y0].iter().fold(f32::MIN, |m, &v| m.max(v));
+        }
+        resp
+    }
+
+    #[test]
+    fn a_tile_maximum_beaten_across_its_edge_fails_the_search_trial_and_the_search_falls_back() {
+        // One peak of 10 at a tiles' corner, 9 beside it in each of the three other tiles (no
+        // peaks: the 10 beats them), and weak peaks of 2 far off: the 2nd strongest tile
+        // maximum, 9, is the trial, but a single peak reaches it.
+        let (c, far) = (TILE, [(20, 150), (150, 20), (170, 170)]);
+        let value = |x: usize, y: usize| match (x, y) {
+            _ if (x, y) == (c, c) => 10.0,
+            _ if (x + 1 == c || x == c) && (y + 1 == c || y == c) => 9.0,
+            _ if far.contains(&(x, y)) => 2.0,
+            _ => 1.0,
+        };
+        // No tile skipped: `skip` past the tile count.
+        let resp = &mut computed(200, 200, value, usize::MAX);
+        let p = CornerParams { nms_radius: 3, max_corners: 2, ..Default::default() };
+        let mut scratch: Vec<CornerScratch> = (0..2).map(|_| CornerScratch::default()).collect();
+        let mut got = Vec::new();
+        strongest_peaks(resp, &p, 0.5, None, &mut scratch, &mut got);
+        let want = [Candidate { response: 10.0, x: c as u16, y: c as u16 }, Candidate { response: 2.0, x: 150, y: 20 }];
+        assert_eq!(got, want);
+    }
+
     #[test]
     fn the_peak_search_finds_exactly_the_window_maxima_ties_included() {
         let mut rng = ravs_tests::Rng(0x9ea4);
         // Partial tiles and groups, a frame one tile high, radii 1, 3 and past a tile.
         for (w, h, r) in [(300, 200, 3), (130, 64, 1), (200, 150, 5), (140, 130, 40)] {
-            let mut resp = Response::default();
-            resp.resize(w, h);
-            resp.state.fill(TileState::Done);
-            // A few tiles not computed: their neighbours' windows reach into them.
-            for t in (0..resp.state.len()).step_by(5) {
-                resp.state[t] = TileState::Skipped;
-            }
-            // Few distinct values, so that equal neighbours are common.
-            for y in 0..h.div_ceil(GROUP) * GROUP {
-                for x in 0..w.div_ceil(GROUP) * GROUP {
-                    let i = resp.index(x, y);
-                    resp.values[i] = if x < w && y < h { rng.below(6) as f32 } else { f32::MIN };
-                }
-            }
-            for t in 0..resp.state.len() {
-                let (x0, x1, y0, y1) = resp.rect(t);
-                let start = resp.row_max_start(t);
-                for y in y0..y1 {
-                    resp.row_max[start + y - y0] = (x0..x1).fold(f32::MIN, |m, x| m.max(resp.values[resp.index(x, y)]));
-                }
-                resp.tile_max[t] = resp.row_max[start..start + y1 - y0].iter().fold(f32::MIN, |m, &v| m.max(v));
-            }
+            // Few distinct values, so that equal neighbours are common; a few tiles not
+            // computed: their neighbours' windows reach into them.
+            let resp = &mut computed(w, h, |_, _| rng.below(6) as f32, 5);
             for floor in [0.5, 3.5] {
                 // Every window maximum above the floor, strongest first (then in raster order).
                 let mut all: Vec<Candidate> = (1..h - 1)
                     .flat_map(|y| (1..w - 1).map(move |x| (x, y)))
-                    .filter(|&(x, y)| resp.at(x, y) > floor && is_peak(&resp, x, y, r))
+                    .filter(|&(x, y)| resp.at(x, y) > floor && is_peak(resp, x, y, r))
                     .map(|(x, y)| Candidate { response: resp.at(x, y), x: x as u16, y: y as u16 })
                     .collect();
                 all.sort_unstable_by(|a, b| b.cmp(a));
@@ -1434,9 +1479,23 @@ mod tests {
                         let p = CornerParams { nms_radius: r, max_corners, ..Default::default() };
                         let mut scratch: Vec<CornerScratch> = (0..slots).map(|_| CornerScratch::default()).collect();
                         let mut got = Vec::new();
-                        strongest_peaks(&mut resp, &p, floor, &mut scratch, &mut got);
                         let want = &all[..max_corners.min(all.len())];
-                        assert_eq!(got, want, "{w}x{h} r {r} floor {floor}, {max_corners} corners, {slots} slots");
+                        let at = format!("{w}x{h} r {r} floor {floor}, {max_corners} corners, {slots} slots");
+                        // Without a guess the search tries the tiles' own maxima as a floor,
+                        // and falls back to `floor` where too few peaks reach it.
+                        strongest_peaks(resp, &p, floor, None, &mut scratch, &mut got);
+                        assert_eq!(got, want, "{at}");
+                        // A guess is the caller's to check: the result stands exactly where
+                        // `max_corners` peaks reach it, and then it does.
+                        for guess in [1.0, 3.0, 4.0, 5.0] {
+                            strongest_peaks(resp, &p, floor, Some(guess), &mut scratch, &mut got);
+                            let reach = want.len() == max_corners && want.last().is_some_and(|c| c.response >= guess);
+                            let held = got.len() == max_corners && got.last().is_some_and(|c| c.response >= guess);
+                            assert_eq!(held, reach, "{at}, guess {guess}");
+                            if held {
+                                assert_eq!(got, want, "{at}, guess {guess}");
+                            }
+                        }
                     }
                 }
             }
