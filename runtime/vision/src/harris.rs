@@ -10,8 +10,10 @@
 //! reach the floor. The search takes the tiles strongest first, and once it holds `max_corners`
 //! peaks their weakest becomes the floor. In a stream, the previous frame's weakest corner is
 //! tried first as a further cut on the tiles and as the search's floor, and dropped where this
-//! frame has fewer corners that strong. Every pixel's response is computed by the same operations in the same order,
-//! whichever tile or thread computes it, so results are identical with or without pruning.
+//! frame has fewer corners that strong; without one, the search tries the `max_corners`-th
+//! strongest tile maximum as its floor first, checked alike. Every pixel's response is
+//! computed by the same operations in the same order, whichever tile or thread computes it, so
+//! results are identical with or without pruning.
 
 use crate::SUBLEVELS;
 use crate::bands::{BLOCK, Bands, clamp_row};
