@@ -975,8 +975,7 @@ fn strongest_peaks(
     let trial = guess.or_else(of_tiles).filter(|&g| g > floor);
     let slots = scratch.len();
     let resp = &*resp;
-    // Searches from `floor`; whether `max_corners` peaks at least `held` were found.
-    let mut search = |floor: f32, held: f32| {
+    let mut search = |floor: f32, merged: &mut Vec<Candidate>| {
         let shared = AtomicU32::new(floor.max(0.0).to_bits());
         scratch.par_iter_mut().enumerate().for_each(|(s, sc)| {
             let tiles = resp.ranked.iter().skip(s).step_by(slots).map(|&t| t as usize);
@@ -988,13 +987,23 @@ fn strongest_peaks(
         }
         merged.sort_unstable_by(|a, b| b.cmp(a));
         merged.truncate(p.max_corners);
-        merged.len() == p.max_corners && merged.last().is_some_and(|c| c.response >= held)
+    };
+    let Some(t) = trial else {
+        return search(floor, merged);
     };
     // Just below the trial, so that a peak equal to it is searched too.
-    let held = trial.is_some_and(|t| search(t.next_down(), t));
-    if !held && (trial.is_none() || guess.is_none()) {
-        search(floor, floor);
+    search(t.next_down(), merged);
+    // A guess that fails is the caller's to drop (it computes the tiles that guess left out,
+    // then searches again); the tiles' own trial needs no more tiles, so it is dropped here.
+    if guess.is_none() && !reaches(merged, p.max_corners, t) {
+        search(floor, merged);
     }
+}
+
+/// Whether `merged` (strongest first) holds `max_corners` peaks, all at least `at_least`: then
+/// a floor of `at_least` lost none of the frame's strongest `max_corners`.
+fn reaches(merged: &[Candidate], max_corners: usize, at_least: f32) -> bool {
+    merged.len() == max_corners && merged.last().is_some_and(|c| c.response >= at_least)
 }
 
 /// Response values the peak search tests together.
@@ -1226,7 +1235,7 @@ pub(crate) fn corners_into(
             // The search, too, tries the guess first (see `strongest_peaks`).
             strongest_peaks(resp, p, p.quality * max, guess, &mut scratch[..slots], merged);
         }
-        let held = merged.len() == p.max_corners && merged.last().is_some_and(|c| c.response >= extra);
+        let held = reaches(merged, p.max_corners, extra);
         if guess.is_none() || held {
             break;
         }
@@ -1409,13 +1418,13 @@ mod tests {
         assert_eq!(max, want_max, "{w}x{h}, σ {sigma}, {kind:?}, {rect:?}: tile maxima");
     }
 
-    /// A response plane of `w` x `h` computed everywhere but every `skip`-th tile, with
-    /// `value(x, y)` inside the frame, and its row and tile maxima.
-    fn computed(w: usize, h: usize, mut value: impl FnMut(usize, usize) -> f32, skip: usize) -> Response {
+    /// A response plane of `w` x `h` computed everywhere but every `skip`-th tile (where
+    /// given), with `value(x, y)` inside the frame, and its row and tile maxima.
+    fn computed(w: usize, h: usize, mut value: impl FnMut(usize, usize) -> f32, skip: Option<usize>) -> Response {
         let mut resp = Response::default();
         resp.resize(w, h);
         resp.state.fill(TileState::Done);
-        for t in (0..resp.state.len()).step_by(skip) {
+        for t in skip.map_or(0..0, |_| 0..resp.state.len()).step_by(skip.unwrap_or(1)) {
             resp.state[t] = TileState::Skipped;
         }
         for y in 0..h.div_ceil(GROUP) * GROUP {
@@ -1447,8 +1456,7 @@ mod tests {
             _ if far.contains(&(x, y)) => 2.0,
             _ => 1.0,
         };
-        // No tile skipped: `skip` past the tile count.
-        let resp = &mut computed(200, 200, value, usize::MAX);
+        let resp = &mut computed(200, 200, value, None);
         let p = CornerParams { nms_radius: 3, max_corners: 2, ..Default::default() };
         let mut scratch: Vec<CornerScratch> = (0..2).map(|_| CornerScratch::default()).collect();
         let mut got = Vec::new();
@@ -1464,7 +1472,7 @@ mod tests {
         for (w, h, r) in [(300, 200, 3), (130, 64, 1), (200, 150, 5), (140, 130, 40)] {
             // Few distinct values, so that equal neighbours are common; a few tiles not
             // computed: their neighbours' windows reach into them.
-            let resp = &mut computed(w, h, |_, _| rng.below(6) as f32, 5);
+            let resp = &mut computed(w, h, |_, _| rng.below(6) as f32, Some(5));
             for floor in [0.5, 3.5] {
                 // Every window maximum above the floor, strongest first (then in raster order).
                 let mut all: Vec<Candidate> = (1..h - 1)
