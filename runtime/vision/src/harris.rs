@@ -493,7 +493,7 @@ fn filter_row<const R: usize, const LANES: usize>(
             let full = n / BLOCK * BLOCK;
             // Whole blocks, then one more ending at the span's end (overlapping, same values)
             // rather than a scalar tail.
-            let tail = (n >= BLOCK && full < n).then_some(n - BLOCK);
+            let tail = (n >= BLOCK && full < n).then(|| n - BLOCK);
             for b in (0..full).step_by(BLOCK).chain(tail) {
                 // Tap k of output column xi0 + b + l is product column xi0 + b + l - r + k.
                 let xl = xi0 + b - c0 - r;

@@ -282,7 +282,7 @@ mod tests {
                         0 => 50,
                         1 => 10,
                         // Values with the top bit set: the compares are unsigned.
-                        2 => rng.below(3) as u16 * 32768 + rng.below(120) as u16,
+                        2 => rng.below(2) as u16 * 32768 + rng.below(120) as u16,
                         _ if (x / 70) % 2 == 0 => 40 + rng.below(80) as u16,
                         _ => rng.below(100) as u16,
                     })
