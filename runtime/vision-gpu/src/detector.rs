@@ -805,7 +805,7 @@ impl GpuDetector {
             }
             let (list, slot, wu) = (&self.list, &self.slot, s.w as usize);
             self.tracer.trace(
-                &mut self.edges,
+                &self.edges,
                 |x, y| {
                     let e = &list[slot[y * wu + x] as usize * EDGE_WORDS as usize..][..EDGE_WORDS as usize];
                     edge_point(x, y, (e[0] >> 26) as u8, [(e[1] & 0xffff) as u16, (e[1] >> 16) as u16, e[2] as u16])

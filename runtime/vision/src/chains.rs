@@ -6,22 +6,17 @@
 //! of one component are those of tracing that component alone. [`BandTracer`] uses this: the
 //! components inside a band of rows are traced band by band in parallel, the few that cross a
 //! band's edge after them, and the chains are merged in order of their starts: the chains of
-//! the serial trace, exactly.
+//! the serial trace, exactly. Tracing reads the edge map once, into bits ([`EdgeBits`]), and
+//! steps through those; the sub-pixel points follow, in parallel.
 
 use crate::bands::Bands;
+use crate::bitmap::{EdgeBits, raster, row_bits, row_words};
 use crate::gradient::Gradients;
-use crate::hysteresis::{EDGE, next_edge};
 use crate::image::Plane;
 use crate::nms::SECTOR_STEP;
 use crate::simd::prefetch;
 use crate::subpixel::parabola_peak;
-
-/// Marks pixels already put on a chain while tracing; restored to [`EDGE`] afterwards.
-const TRACED: u8 = 254;
-
-/// Marks, while bands are traced, the pixels of components that cross a band's edge; restored
-/// to [`EDGE`] afterwards.
-const CROSSING: u8 = 252;
+use rayon::prelude::*;
 
 /// One edge point of a chain.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -57,16 +52,20 @@ fn pixel(x: usize, y: usize) -> EdgePoint {
 }
 
 /// Points traced at their pixels, each refined to its sub-pixel [`point`], in parallel: the
-/// trace is serial at the bands' seams and waits on its map's loads, while this pass shares
-/// out among the threads (on a detailed frame it is about half of the chains' work).
+/// trace is serial at the bands' seams, while this pass shares out among the threads (on a
+/// detailed frame it is about half of the chains' work).
 fn refine_points(g: &Gradients, points: &mut [EdgePoint]) {
-    use rayon::prelude::*;
-    let (w, fetch) = (g.mag.width(), Fetch::of(Some(g), false));
+    let w = g.mag.width();
+    let (m, dir) = (g.mag.as_slice(), g.dir.as_slice());
     points.par_chunks_mut(REFINE_CHUNK).for_each(|chunk| {
         for i in 0..chunk.len() {
             // What a point a few on reads, fetched now: chains jump between rows.
             if let Some(a) = chunk.get(i + REFINE_AHEAD) {
-                fetch.pixel(a.py as usize * w + a.px as usize);
+                let i = a.py as usize * w + a.px as usize;
+                prefetch(dir, i);
+                prefetch(m, i);
+                prefetch(m, i.wrapping_sub(w));
+                prefetch(m, i + w);
             }
             let p = &mut chunk[i];
             *p = point(g, p.px as usize, p.py as usize);
@@ -98,85 +97,121 @@ pub fn edge_point(x: usize, y: usize, sector: u8, m: [u16; 3]) -> EdgePoint {
     EdgePoint { x: x as f32 + t * dx as f32, y: y as f32 + t * dy as f32, px: x as u16, py: y as u16 }
 }
 
-/// Pixels ahead along a chain's last step whose rows tracing fetches before it gets there.
-const AHEAD: isize = 12;
-
-/// Follows untraced edge pixels from (x, y), appending them to `points`; `fetch` is told the
-/// pixel the chain will likely reach a few steps on, to fetch what `point` will read there.
-fn walk(
-    edges: &mut [u8],
-    (w, h): (isize, isize),
-    point: &impl Fn(usize, usize) -> EdgePoint,
-    fetch: Fetch<'_>,
-    (mut x, mut y): (usize, usize),
-    points: &mut Vec<EdgePoint>,
-) {
-    'outer: loop {
-        for (dx, dy) in NEIGHBOURS {
-            let (nx, ny) = (x as isize + dx, y as isize + dy);
-            if nx < 0 || ny < 0 || nx >= w || ny >= h {
-                continue;
-            }
-            let q = (ny * w + nx) as usize;
-            if edges[q] == EDGE {
-                edges[q] = TRACED;
-                (x, y) = (nx as usize, ny as usize);
-                // The chain likely goes on this way: fetch the rows it will reach.
-                let (ax, ay) = (nx + AHEAD * dx, ny + AHEAD * dy);
-                if ax >= 0 && ay >= 0 && ax < w && ay < h {
-                    let a = (ay * w + ax) as usize;
-                    prefetch(edges, a);
-                    fetch.pixel(a);
+/// Follows untraced edge pixels of `bits` from (x, y), clearing them and appending them to
+/// `points` (rows counted from `y0`, where the stretch starts in the frame). Each step tries
+/// the neighbours in [`NEIGHBOURS`]'s order, reading a row's bits only once a neighbour in it
+/// is next: along a smooth edge the first or second row read has the step.
+fn walk(bits: &mut EdgeBits<'_>, y0: usize, (mut x, mut y): (usize, usize), points: &mut Vec<EdgePoint>) {
+    const _: () = assert!(
+        matches!(NEIGHBOURS, [(1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1)]),
+        "the order the steps are tried in below"
+    );
+    // Bits of `EdgeBits::three`: pixels x - 1, x, x + 1.
+    const LEFT: u32 = 1;
+    const MIDDLE: u32 = 2;
+    const RIGHT: u32 = 4;
+    loop {
+        let row = bits.three(x, y);
+        let step = if row & RIGHT != 0 {
+            (1, 0)
+        } else {
+            let below = bits.three(x, y + 1);
+            if below & MIDDLE != 0 {
+                (0, 1)
+            } else if row & LEFT != 0 {
+                (-1, 0)
+            } else {
+                let above = bits.three(x, y.wrapping_sub(1));
+                if above & MIDDLE != 0 {
+                    (0, -1)
+                } else if below & RIGHT != 0 {
+                    (1, 1)
+                } else if below & LEFT != 0 {
+                    (-1, 1)
+                } else if above & LEFT != 0 {
+                    (-1, -1)
+                } else if above & RIGHT != 0 {
+                    (1, -1)
+                } else {
+                    return;
                 }
-                points.push(point(x, y));
-                continue 'outer;
+            }
+        };
+        (x, y) = (x.wrapping_add_signed(step.0), y.wrapping_add_signed(step.1));
+        bits.take(x, y);
+        points.push(pixel(x, y + y0));
+    }
+}
+
+/// Traces every pixel of `bits` (rows from `y0` of the frame) onto exactly one chain, in
+/// raster order of chain starts, clearing them; `started` is told each chain's start pixel.
+/// Pixels are `y * width + x` in the stretch's rows. `listed`, where given, holds every pixel
+/// of `bits` in raster order (and may hold others): the starts are taken from it rather than
+/// from a scan of the bits.
+fn trace_bits(
+    bits: &mut EdgeBits<'_>,
+    y0: usize,
+    listed: Option<&[u32]>,
+    mut started: impl FnMut(usize),
+    points: &mut Vec<EdgePoint>,
+    chains: &mut Vec<Chain>,
+) {
+    points.clear();
+    chains.clear();
+    let w = bits.width();
+    // The chain that starts at (x, y), taken out of `bits` already.
+    let mut chain = |bits: &mut EdgeBits<'_>, x: usize, y: usize| {
+        started(y * w + x);
+        let start = points.len();
+        points.push(pixel(x, y + y0));
+        walk(bits, y0, (x, y), points);
+        let forward = points.len() - start;
+        walk(bits, y0, (x, y), points);
+        // [start, forward part, backward part] -> [reversed backward part, start, forward part].
+        let chain = &mut points[start..];
+        let len = chain.len();
+        chain.reverse();
+        chain[len - forward..].reverse();
+        let (a, b) = (chain[0], chain[len - 1]);
+        let closed = len >= 3 && (a.px as i32 - b.px as i32).abs() <= 1 && (a.py as i32 - b.py as i32).abs() <= 1;
+        chains.push(Chain { start: start as u32, len: len as u32, closed });
+    };
+    if let Some(list) = listed {
+        for (x, y) in raster(list, w) {
+            if bits.take(x, y) {
+                chain(bits, x, y);
             }
         }
         return;
     }
-}
-
-/// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts.
-/// `sorted`, where given, holds every edge pixel once (as `y * width + x`) in raster order:
-/// the chains start from it rather than from a scan of the map.
-pub(crate) fn trace_into(
-    edges: &mut Plane<u8>,
-    sorted: Option<&[u32]>,
-    g: &Gradients,
-    points: &mut Vec<EdgePoint>,
-    chains: &mut Vec<Chain>,
-) {
-    let (w, h) = (edges.width(), edges.height());
-    let e = edges.as_mut_slice();
-    let (point, fetch) = (|x, y| point(g, x, y), Fetch::of(Some(g), sorted.is_none()));
-    match sorted {
-        Some(list) => trace_from(e, (w, h, 0), listed(list, 0), point, fetch, |_| {}, points, chains),
-        None => trace_from(e, (w, h, 0), next_edge, point, fetch, |_| {}, points, chains),
-    }
-}
-
-/// The start finder of a trace from `list` (edge pixels in raster order, as `offset` plus the
-/// traced slice's index): the first listed pixel at or after `from` still untraced, as a scan
-/// would find it.
-fn listed(list: &[u32], offset: usize) -> impl FnMut(&[u8], usize) -> Option<usize> + '_ {
-    let mut next = 0;
-    move |e: &[u8], from: usize| {
-        while next < list.len() && (list[next] as usize - offset < from || e[list[next] as usize - offset] != EDGE) {
-            next += 1;
+    for y in 0..bits.rows() {
+        for j in 0..bits.stride() {
+            // The walks clear pixels of this word too: the next start is its lowest pixel left.
+            loop {
+                let word = bits.word_mut(y, j);
+                if *word == 0 {
+                    break;
+                }
+                let x = j * 64 + word.trailing_zeros() as usize - 1;
+                *word &= *word - 1;
+                chain(bits, x, y);
+            }
         }
-        list.get(next).map(|&p| p as usize - offset)
     }
 }
 
-/// Scratch of [`trace_bands`] for one band (and one for the crossing components).
+/// Scratch of [`BandTracer::trace_bands`] for one band (and one for the crossing components).
 #[derive(Default)]
 struct BandChains {
     points: Vec<EdgePoint>,
     chains: Vec<Chain>,
     /// Each chain's start pixel, as `y * width + x`.
     starts: Vec<u32>,
-    /// The band's pixels on components that cross its edges, in raster order once traced.
+    /// The band's pixels on components that cross its edges (band indices; unordered until
+    /// they are traced).
     crossing: Vec<u32>,
+    /// The band's edge pixels in raster order (band indices), where the frame's are listed.
+    listed: Vec<u32>,
     /// The crossing chains that start in the band's rows (indices into the crossing scratch).
     across: std::ops::Range<usize>,
     /// Where the band's stretch of the merged output starts in the points, and its numbers of
@@ -185,163 +220,190 @@ struct BandChains {
 }
 
 /// Chain tracing by bands of rows in parallel on the current rayon pool (see the module's
-/// doc), with its scratch kept from frame to frame: the points and chains of [`trace_with`].
+/// doc), with its scratch kept from frame to frame.
 #[derive(Default)]
 pub struct BandTracer {
     /// Per band, and one for the components that cross a band's edge.
     scratch: Vec<BandChains>,
+    /// The two rows either side of a seam, as bits.
+    seam: Vec<u64>,
+    /// The frame's edge pixels not yet traced, as bits ([`EdgeBits`]): all clear between
+    /// frames.
+    bits: Vec<u64>,
 }
 
 impl BandTracer {
-    /// [`trace_with`] by bands on the current rayon pool (serially on one thread or a frame of
-    /// one band): the same points and chains. The edge map holds only 0 and [`EDGE`], none on
-    /// the frame's border.
+    /// Every edge pixel of `edges` (which holds only 0 and [`crate::hysteresis::EDGE`]) onto
+    /// exactly one chain, in raster order of chain starts, with `point` giving each pixel's
+    /// point; by bands on the current rayon pool (serially on one thread or a frame of one
+    /// band): the same points and chains either way.
     pub fn trace(
         &mut self,
-        edges: &mut Plane<u8>,
+        edges: &Plane<u8>,
         point: impl Fn(usize, usize) -> EdgePoint + Sync,
         points: &mut Vec<EdgePoint>,
         chains: &mut Vec<Chain>,
     ) {
-        match self.bands(edges.height()) {
-            Some(bands) => trace_bands(edges, None, &point, Fetch::NONE, &bands, &mut self.scratch, points, chains),
-            None => trace_with(edges, point, points, chains),
-        }
+        self.trace_pixels(edges, None, points, chains);
+        points.par_chunks_mut(REFINE_CHUNK).for_each(|chunk| {
+            for p in chunk {
+                *p = point(p.px as usize, p.py as usize);
+            }
+        });
     }
 
-    /// [`trace_into`] by bands on the current rayon pool: the same points and chains. The
-    /// bands trace pixels only, and the sub-pixel points follow in parallel (see
-    /// [`refine_points`]).
+    /// [`Self::trace`] with the sub-pixel points of the gradients' magnitudes. `sorted`,
+    /// where given, holds every edge pixel once (as `y * width + x`) in raster order: the
+    /// bits are made from it rather than from the map.
     pub(crate) fn trace_gradients(
         &mut self,
-        edges: &mut Plane<u8>,
+        edges: &Plane<u8>,
         sorted: Option<&[u32]>,
         g: &Gradients,
         points: &mut Vec<EdgePoint>,
         chains: &mut Vec<Chain>,
     ) {
-        match self.bands(edges.height()) {
-            Some(bands) => {
-                let fetch = Fetch::of(None, sorted.is_none());
-                trace_bands(edges, sorted, &pixel, fetch, &bands, &mut self.scratch, points, chains);
-                refine_points(g, points);
-            }
-            None => trace_into(edges, sorted, g, points, chains),
-        }
+        self.trace_pixels(edges, sorted, points, chains);
+        refine_points(g, points);
     }
 
-    /// The bands of a frame `height` rows high for the current pool, with the scratch sized
-    /// for them; none where tracing is serial.
-    fn bands(&mut self, height: usize) -> Option<Bands> {
+    /// The chains with their points at their pixels.
+    fn trace_pixels(
+        &mut self,
+        edges: &Plane<u8>,
+        sorted: Option<&[u32]>,
+        points: &mut Vec<EdgePoint>,
+        chains: &mut Vec<Chain>,
+    ) {
         let threads = rayon::current_num_threads();
         // Two a thread, not the four of the other stages: every seam puts more components
         // across a band's edge, and those are traced serially (a detailed 4K frame: 4.6% of
         // its edge pixels in 8 bands, 21% in 32, 41% in 64). At 2 threads 4 and 8 bands
         // trace alike.
-        let bands = Bands::new(height, threads, 2);
-        (threads > 1 && bands.count > 1).then(|| {
-            self.scratch.resize_with(bands.count + 1, BandChains::default);
-            bands
-        })
+        let bands = if threads > 1 { Bands::new(edges.height(), threads, 2) } else { Bands::new(edges.height(), 1, 1) };
+        self.trace_bands(edges, sorted, &bands, points, chains);
     }
 }
 
-/// [`trace_with`] over `bands` in parallel, with `scratch` (one more than the bands), `point`
-/// and `fetch` as [`trace_from`] takes them: the same points and chains. The edge map holds
-/// only 0 and [`EDGE`].
-#[allow(clippy::too_many_arguments)]
-fn trace_bands(
-    edges: &mut Plane<u8>,
-    sorted: Option<&[u32]>,
-    point: &(impl Fn(usize, usize) -> EdgePoint + Sync),
-    fetch: Fetch<'_>,
-    bands: &Bands,
-    scratch: &mut [BandChains],
-    points: &mut Vec<EdgePoint>,
-    chains: &mut Vec<Chain>,
-) {
-    use rayon::prelude::*;
-    let (w, h) = (edges.width(), edges.height());
-    let e = edges.as_mut_slice();
-    mark_seams(e, w, bands);
-    let (per_band, rest) = scratch.split_at_mut(bands.count);
-    let across = &mut rest[0];
-    // The components inside each band, in parallel; each band's pixels stay its own.
-    e.par_chunks_mut(bands.rows * w).zip(per_band.par_iter_mut()).enumerate().for_each(|(b, (rows, s))| {
-        let y0 = b * bands.rows;
-        let (n, base) = (rows.len() / w, y0 * w);
-        find_crossing(rows, w, n, &mut s.crossing);
-        let BandChains { points, chains, starts, .. } = s;
-        let point = |x: usize, y: usize| point(x, y + y0);
-        let fetch = fetch.rows_from(y0);
-        starts.clear();
-        let start = |p: usize| starts.push((p + base) as u32);
-        match sorted {
-            Some(list) => {
-                let band = &list[list.partition_point(|&p| (p as usize) < base)
-                    ..list.partition_point(|&p| (p as usize) < base + rows.len())];
-                trace_from(rows, (w, n, y0), listed(band, base), point, fetch, start, points, chains)
+impl BandTracer {
+    /// The chains of `edges` traced over `bands` in parallel: the same points and chains as a
+    /// serial trace, at their pixels.
+    fn trace_bands(
+        &mut self,
+        edges: &Plane<u8>,
+        sorted: Option<&[u32]>,
+        bands: &Bands,
+        points: &mut Vec<EdgePoint>,
+        chains: &mut Vec<Chain>,
+    ) {
+        let (w, h) = (edges.width(), edges.height());
+        self.scratch.resize_with(bands.count + 1, BandChains::default);
+        // Clear already, as tracing leaves them, whatever the frame's shape was.
+        self.bits.resize(row_words(w) * h, 0);
+        let (per_band, rest) = self.scratch.split_at_mut(bands.count);
+        let across = &mut rest[0];
+        mark_seams(edges, bands, per_band, &mut self.seam);
+        // The components inside each band, in parallel, each band on its own rows' bits.
+        let band_bits = self.bits.par_chunks_mut(bands.rows * row_words(w));
+        band_bits.zip(per_band.par_iter_mut()).enumerate().for_each(|(b, (words, s))| {
+            let rows = bands.range(b);
+            let (y0, base) = (rows.start, rows.start * w);
+            let mut bits = EdgeBits::new(words, w);
+            s.listed.clear();
+            match sorted {
+                Some(list) => {
+                    let band = &list[list.partition_point(|&p| (p as usize) < base)
+                        ..list.partition_point(|&p| (p as usize) < rows.end * w)];
+                    s.listed.extend(band.iter().map(|&p| p - base as u32));
+                    bits.fill_listed(&s.listed);
+                }
+                None => bits.fill(&edges.as_slice()[base..rows.end * w]),
             }
-            None => trace_from(rows, (w, n, y0), next_edge, point, fetch, start, points, chains),
+            find_crossing(&mut bits, &mut s.crossing);
+            s.crossing.sort_unstable();
+            let BandChains { points, chains, starts, listed, .. } = s;
+            starts.clear();
+            let listed = sorted.is_some().then_some(&listed[..]);
+            trace_bits(&mut bits, y0, listed, |p| starts.push((p + base) as u32), points, chains);
+        });
+        // The components that cross a band's edge, over the whole frame, from their pixels in
+        // raster order: the bands' bits are clear now, and their lines still at hand.
+        let BandChains { points: xp, chains: xc, starts: xs, crossing, .. } = across;
+        crossing.clear();
+        for (b, s) in per_band.iter().enumerate() {
+            let base = (bands.range(b).start * w) as u32;
+            crossing.extend(s.crossing.iter().map(|&p| p + base));
         }
-        for p in s.crossing.iter_mut() {
-            rows[*p as usize] = EDGE;
-            *p += base as u32;
-        }
-        s.crossing.sort_unstable();
-    });
-    // The components that cross a band's edge, over the whole frame, from their pixels.
-    across.crossing.clear();
-    for s in per_band.iter() {
-        across.crossing.extend_from_slice(&s.crossing);
+        let mut bits = EdgeBits::new(&mut self.bits, w);
+        debug_assert!(bits.is_clear(), "the bands' tracing left pixels");
+        bits.fill_listed(crossing);
+        xs.clear();
+        trace_bits(&mut bits, 0, Some(crossing), |p| xs.push(p as u32), xp, xc);
+        debug_assert!(bits.is_clear(), "the crossing tracing left pixels");
+        merge(bands, w, per_band, across, points, chains);
     }
-    let BandChains { points: xp, chains: xc, starts: xs, crossing, .. } = across;
-    xs.clear();
-    trace_from(e, (w, h, 0), listed(crossing, 0), point, fetch.pixels_only(), |p| xs.push(p as u32), xp, xc);
-    merge(bands, w, per_band, across, points, chains);
 }
 
-/// Marks [`CROSSING`] the edge pixels on either side of each seam between bands that have an
-/// 8-neighbour across it.
-fn mark_seams(e: &mut [u8], w: usize, bands: &Bands) {
-    let is_edge = |v: u8| v == EDGE || v == CROSSING;
+/// Lists in each band's `crossing` (cleared first) the edge pixels of `edges` on either side
+/// of each seam between `bands` that have an 8-neighbour across it (band indices; a pixel of
+/// a band one row high may be listed twice, once for each of its seams), with `seam` as the
+/// two rows' bits.
+fn mark_seams(edges: &Plane<u8>, bands: &Bands, per_band: &mut [BandChains], seam: &mut Vec<u64>) {
+    let w = edges.width();
+    let n = row_words(w);
+    seam.resize(2 * n, 0);
+    let (above, below) = seam.split_at_mut(n);
+    // A row's pixels widened by one each way, as bits.
+    let widened = |r: &[u64], j: usize| {
+        let at = |j: usize| r.get(j).copied().unwrap_or(0);
+        r[j] | r[j] << 1 | r[j] >> 1 | at(j.wrapping_sub(1)) >> 63 | at(j + 1) << 63
+    };
+    for s in per_band.iter_mut() {
+        s.crossing.clear();
+    }
     for b in 1..bands.count {
         let y = bands.range(b).start;
-        for x in 0..w {
-            let near = |e: &[u8], row: usize| (x.saturating_sub(1)..(x + 2).min(w)).any(|nx| is_edge(e[row * w + nx]));
-            if is_edge(e[(y - 1) * w + x]) && near(e, y) {
-                e[(y - 1) * w + x] = CROSSING;
-            }
-            if is_edge(e[y * w + x]) && near(e, y - 1) {
-                e[y * w + x] = CROSSING;
+        row_bits(edges.row(y - 1), above);
+        row_bits(edges.row(y), below);
+        let last = (y - 1 - bands.range(b - 1).start) * w;
+        for j in 0..n {
+            let up = above[j] & widened(below, j);
+            let down = below[j] & widened(above, j);
+            for (mask, row, s) in [(up, last, b - 1), (down, 0, b)] {
+                let mut m = mask;
+                while m != 0 {
+                    let x = j * 64 + m.trailing_zeros() as usize - 1;
+                    per_band[s].crossing.push((row + x) as u32);
+                    m &= m - 1;
+                }
             }
         }
     }
 }
 
-/// Finds the band's pixels (its `n` rows of `w` in `rows`) 8-connected within the band to a
-/// [`CROSSING`] pixel of its first or last row, marks them [`CROSSING`] too, and lists all of
-/// them in `out` (band indices, unordered).
-fn find_crossing(rows: &mut [u8], w: usize, n: usize, out: &mut Vec<u32>) {
-    out.clear();
-    let edge_rows = if n > 1 { [0, n - 1] } else { [0, usize::MAX] };
-    for y in edge_rows.into_iter().filter(|&y| y < n) {
-        out.extend((y * w..(y + 1) * w).filter(|&i| rows[i] == CROSSING).map(|i| i as u32));
+/// Takes out of `bits` the pixels listed in `crossing` and every pixel 8-connected to them in
+/// the band, and lists them all in `crossing` (band indices, unordered, each once).
+fn find_crossing(bits: &mut EdgeBits<'_>, crossing: &mut Vec<u32>) {
+    let w = bits.width();
+    // The seams' pixels, once each.
+    let mut kept = 0;
+    for i in 0..crossing.len() {
+        let p = crossing[i] as usize;
+        if bits.take(p % w, p / w) {
+            crossing[kept] = p as u32;
+            kept += 1;
+        }
     }
+    crossing.truncate(kept);
     let mut next = 0;
-    while next < out.len() {
-        let p = out[next] as usize;
+    while next < crossing.len() {
+        let p = crossing[next] as usize;
         next += 1;
         let (x, y) = (p % w, p / w);
         for (dx, dy) in NEIGHBOURS {
-            let (nx, ny) = (x as isize + dx, y as isize + dy);
-            if nx < 0 || ny < 0 || nx >= w as isize || ny >= n as isize {
-                continue;
-            }
-            let q = ny as usize * w + nx as usize;
-            if rows[q] == EDGE {
-                rows[q] = CROSSING;
-                out.push(q as u32);
+            let (nx, ny) = (x.wrapping_add_signed(dx), y.wrapping_add_signed(dy));
+            if bits.take(nx, ny) {
+                crossing.push((ny * w + nx) as u32);
             }
         }
     }
@@ -400,142 +462,10 @@ fn merge_stretches(per_band: &[BandChains], across: &BandChains, points: &mut [E
     }
 }
 
-/// Traces every edge pixel of `edges` onto exactly one chain, in raster order of chain starts,
-/// with `point` giving each pixel's sub-pixel point.
-pub fn trace_with(
-    edges: &mut Plane<u8>,
-    point: impl Fn(usize, usize) -> EdgePoint,
-    points: &mut Vec<EdgePoint>,
-    chains: &mut Vec<Chain>,
-) {
-    let (w, h) = (edges.width(), edges.height());
-    trace_from(edges.as_mut_slice(), (w, h, 0), next_edge, point, Fetch::NONE, |_| {}, points, chains)
-}
-
-/// Rows ahead of the chains' starts that tracing fetches where it scans a dense map: a chain
-/// mostly runs down from its start, and its steps are too short and too few to hide a wait on
-/// memory each (a detailed 4K frame's chains about 0.8x).
-const LEAD_ROWS: usize = 16;
-
-/// What tracing fetches of the planes `point` reads before it gets there: nothing, or the
-/// gradients' magnitudes and directions (rows from `row0` of the frame on, where the traced
-/// map's rows count from), and `lead` rows below each chain's start.
-#[derive(Clone, Copy)]
-struct Fetch<'a> {
-    g: Option<&'a Gradients>,
-    row0: usize,
-    lead: usize,
-}
-
-impl<'a> Fetch<'a> {
-    /// Fetches nothing (`point` reads no plane).
-    const NONE: Self = Self { g: None, row0: 0, lead: 0 };
-
-    /// Fetches what [`point`] reads of `g` (where given), and where `dense` (the map is
-    /// scanned for starts, not listed, so its edges fill most rows) whole rows below the
-    /// starts too: on a sparse map most of those rows would hold no edge.
-    fn of(g: Option<&'a Gradients>, dense: bool) -> Self {
-        Self { g, row0: 0, lead: if dense { LEAD_ROWS } else { 0 } }
-    }
-
-    /// The same for a map whose rows start at row `y0` of this one's.
-    fn rows_from(self, y0: usize) -> Self {
-        Self { row0: self.row0 + y0, ..self }
-    }
-
-    /// The same without the rows: for starts that jump (the crossing chains').
-    fn pixels_only(self) -> Self {
-        Self { lead: 0, ..self }
-    }
-
-    /// The magnitudes [`point`] reads around pixel `i` of the map (the rows above and below
-    /// too) and its direction.
-    #[inline(always)]
-    fn pixel(self, i: usize) {
-        if let Some(g) = self.g {
-            let (m, w) = (g.mag.as_slice(), g.mag.width());
-            let i = i + self.row0 * w;
-            prefetch(g.dir.as_slice(), i);
-            prefetch(m, i);
-            prefetch(m, i.wrapping_sub(w));
-            prefetch(m, i + w);
-        }
-    }
-
-    /// Row `y` of the map's magnitudes and directions, a cache line at a time.
-    fn row(self, y: usize) {
-        if let Some(g) = self.g {
-            let y = y + self.row0;
-            fetch_row(g.mag.row(y));
-            fetch_row(g.dir.row(y));
-        }
-    }
-}
-
-/// Fetches the cache lines of `row`.
-fn fetch_row<T>(row: &[T]) {
-    let step = (64 / std::mem::size_of::<T>()).max(1);
-    for i in (0..row.len()).step_by(step) {
-        prefetch(row, i);
-    }
-}
-
-/// [`trace_with`] on the `w` x `h` map `e` (rows from `row0` of the frame, where `point`'s
-/// rows count from), with `next(e, from)` giving the first [`EDGE`] pixel at or after `from`,
-/// and `started` told each chain's start pixel.
-#[allow(clippy::too_many_arguments)]
-fn trace_from(
-    e: &mut [u8],
-    (w, h, row0): (usize, usize, usize),
-    mut next: impl FnMut(&[u8], usize) -> Option<usize>,
-    point: impl Fn(usize, usize) -> EdgePoint,
-    fetch: Fetch<'_>,
-    mut started: impl FnMut(usize),
-    points: &mut Vec<EdgePoint>,
-    chains: &mut Vec<Chain>,
-) {
-    points.clear();
-    chains.clear();
-    let size = (w as isize, h as isize);
-    let mut from = 0;
-    // The next row to fetch: the rows from above the start's to `fetch.lead` below it are
-    // fetched as the starts move down.
-    let mut fetched = 0;
-    while let Some(p) = next(e, from) {
-        from = p + 1;
-        started(p);
-        let (x, y) = (p % w, p / w);
-        if fetch.lead > 0 {
-            fetched = fetched.max(y.saturating_sub(1));
-            while fetched < (y + fetch.lead + 1).min(h) {
-                fetch_row(&e[fetched * w..(fetched + 1) * w]);
-                fetch.row(fetched);
-                fetched += 1;
-            }
-        }
-        let start = points.len();
-        e[p] = TRACED;
-        points.push(point(x, y));
-        walk(e, size, &point, fetch, (x, y), points);
-        let forward = points.len() - start;
-        walk(e, size, &point, fetch, (x, y), points);
-        // [start, forward part, backward part] -> [reversed backward part, start, forward part].
-        let chain = &mut points[start..];
-        let len = chain.len();
-        chain.reverse();
-        chain[len - forward..].reverse();
-        let (a, b) = (chain[0], chain[len - 1]);
-        let closed = len >= 3 && (a.px as i32 - b.px as i32).abs() <= 1 && (a.py as i32 - b.py as i32).abs() <= 1;
-        chains.push(Chain { start: start as u32, len: len as u32, closed });
-    }
-    for pt in points.iter() {
-        e[(pt.py as usize - row0) * w + pt.px as usize] = EDGE;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hysteresis::EDGE;
     use ravs_tests::Rng;
 
     /// Random magnitudes and directions.
@@ -551,39 +481,64 @@ mod tests {
         g
     }
 
-    /// `walks` random walks of `steps` edge pixels, crossing each other; inside the frame's
-    /// border, as suppression leaves them.
-    fn walks(rng: &mut Rng, w: usize, h: usize, walks: usize, steps: usize) -> Plane<u8> {
+    /// `walks` random walks of `steps` edge pixels, crossing each other, at least `margin`
+    /// pixels inside the frame's border (1: as suppression leaves them, where the sub-pixel
+    /// points read the magnitudes around each pixel).
+    fn walks(rng: &mut Rng, (w, h): (usize, usize), walks: usize, steps: usize, margin: usize) -> Plane<u8> {
         let mut edges = Plane::<u8>::new(w, h);
+        let (lo, hi) = (margin as isize, ((w - margin) as isize - 1, (h - margin) as isize - 1));
         for _ in 0..walks {
-            let (mut x, mut y) = (1 + rng.below(w as u64 - 2) as isize, 1 + rng.below(h as u64 - 2) as isize);
+            let (mut x, mut y) =
+                (lo + rng.below((hi.0 - lo + 1) as u64) as isize, lo + rng.below((hi.1 - lo + 1) as u64) as isize);
             for _ in 0..steps {
                 edges.set(x as usize, y as usize, EDGE);
-                x = (x + rng.below(3) as isize - 1).clamp(1, w as isize - 2);
-                y = (y + rng.below(3) as isize - 1).clamp(1, h as isize - 2);
+                x = (x + rng.below(3) as isize - 1).clamp(lo, hi.0);
+                y = (y + rng.below(3) as isize - 1).clamp(lo, hi.1);
             }
         }
         edges
     }
 
-    #[test]
-    fn chains_from_the_list_equal_chains_from_the_scan() {
-        let mut rng = Rng(21);
-        let (w, h) = (257, 131);
-        let g = gradients(&mut rng, w, h);
-        // Sparse enough to be listed.
-        let mut edges = walks(&mut rng, w, h, 12, 60);
-        let list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
-        assert!(list.len() > 100 && list.len() < w * h / 16, "{} edge pixels", list.len());
-        let before = edges.as_slice().to_vec();
+    /// The serial trace as the module's doc defines it, on the map itself: chains start at the
+    /// first untaken pixel in raster order, walk forward, then backward from the start, each
+    /// step to the first untaken neighbour in [`NEIGHBOURS`]'s order.
+    fn reference(edges: &Plane<u8>, point: impl Fn(usize, usize) -> EdgePoint) -> (Vec<EdgePoint>, Vec<Chain>) {
+        let (w, h) = (edges.width() as isize, edges.height() as isize);
+        let mut taken: Vec<bool> = edges.as_slice().iter().map(|&v| v != EDGE).collect();
         let (mut points, mut chains) = (Vec::new(), Vec::new());
-        trace_into(&mut edges, None, &g, &mut points, &mut chains);
-        let (mut listed_points, mut listed_chains) = (Vec::new(), Vec::new());
-        trace_into(&mut edges, Some(&list), &g, &mut listed_points, &mut listed_chains);
-        assert!(chains.len() > 1);
-        assert_eq!(listed_chains, chains);
-        assert_eq!(listed_points, points);
-        assert_eq!(edges.as_slice(), before, "the map is restored");
+        for p in 0..taken.len() {
+            if taken[p] {
+                continue;
+            }
+            taken[p] = true;
+            // The pixels one walk from the start takes, in order.
+            let mut half = || {
+                let (mut x, mut y) = (p as isize % w, p as isize / w);
+                let mut part = Vec::new();
+                let free = |taken: &[bool], (nx, ny): (isize, isize)| {
+                    (0..w).contains(&nx) && (0..h).contains(&ny) && !taken[(ny * w + nx) as usize]
+                };
+                while let Some((nx, ny)) =
+                    NEIGHBOURS.iter().map(|&(dx, dy)| (x + dx, y + dy)).find(|&q| free(&taken, q))
+                {
+                    taken[(ny * w + nx) as usize] = true;
+                    (x, y) = (nx, ny);
+                    part.push(point(x as usize, y as usize));
+                }
+                part
+            };
+            let forward = half();
+            let backward = half();
+            let start = points.len();
+            points.extend(backward.into_iter().rev());
+            points.push(point(p % w as usize, p / w as usize));
+            points.extend(forward);
+            let (a, b) = (points[start], points[points.len() - 1]);
+            let len = points.len() - start;
+            let closed = len >= 3 && (a.px as i32 - b.px as i32).abs() <= 1 && (a.py as i32 - b.py as i32).abs() <= 1;
+            chains.push(Chain { start: start as u32, len: len as u32, closed });
+        }
+        (points, chains)
     }
 
     #[test]
@@ -594,38 +549,73 @@ mod tests {
         for trial in 0..6 {
             // Walks long enough to cross several bands, and on the last trials a full row and
             // a full column: a component that crosses every seam.
-            let mut edges = walks(&mut rng, w, h, 10 + 10 * trial, 80);
+            let mut edges = walks(&mut rng, (w, h), 10 + 10 * trial, 80, 1);
             if trial >= 4 {
                 (1..w - 1).for_each(|x| edges.set(x, h / 2, EDGE));
                 (1..h - 1).for_each(|y| edges.set(w / 3, y, EDGE));
             }
             let list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
             let before = edges.as_slice().to_vec();
-            let (mut want_points, mut want_chains) = (Vec::new(), Vec::new());
-            trace_into(&mut edges, None, &g, &mut want_points, &mut want_chains);
+            let (want_points, want_chains) = reference(&edges, |x, y| point(&g, x, y));
             assert!(want_chains.len() > 5);
             for rows in [1, 2, 3, 7, 16, 40, h] {
                 let bands = Bands { rows, count: h.div_ceil(rows), height: h };
-                let mut scratch: Vec<BandChains> = (0..=bands.count).map(|_| BandChains::default()).collect();
+                let mut tracer = BandTracer::default();
                 for sorted in [None, Some(&list[..])] {
                     let (mut points, mut chains) = (vec![EdgePoint::default(); 3], vec![Chain::default(); 2]);
-                    trace_bands(
-                        &mut edges,
-                        sorted,
-                        &pixel,
-                        Fetch::of(None, sorted.is_none()),
-                        &bands,
-                        &mut scratch,
-                        &mut points,
-                        &mut chains,
-                    );
+                    tracer.trace_bands(&edges, sorted, &bands, &mut points, &mut chains);
                     refine_points(&g, &mut points);
                     let case = format!("trial {trial}, bands of {rows} rows, listed {}", sorted.is_some());
                     assert_eq!(chains, want_chains, "{case}");
                     assert_eq!(points, want_points, "{case}");
-                    assert_eq!(edges.as_slice(), before, "{case}: the map is restored");
+                    assert_eq!(edges.as_slice(), before, "{case}: the map is only read");
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_tracer_gives_the_serial_chains_on_any_pool_and_with_any_point() {
+        let mut rng = Rng(0x7a3c);
+        let (w, h) = (131, 257);
+        let g = gradients(&mut rng, w, h);
+        let edges = walks(&mut rng, (w, h), 40, 120, 1);
+        let list: Vec<u32> = (0..w * h).filter(|&p| edges.as_slice()[p] == EDGE).map(|p| p as u32).collect();
+        let (want_points, want_chains) = reference(&edges, |x, y| point(&g, x, y));
+        let mut tracer = BandTracer::default();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            // The same tracer frame after frame, as the detector keeps it.
+            for sorted in [Some(&list[..]), None, Some(&list[..])] {
+                let (mut points, mut chains) = (Vec::new(), Vec::new());
+                pool.install(|| tracer.trace_gradients(&edges, sorted, &g, &mut points, &mut chains));
+                assert_eq!((&points, &chains), (&want_points, &want_chains), "{threads} threads");
+                let (mut by_point, mut by_point_chains) = (Vec::new(), Vec::new());
+                pool.install(|| tracer.trace(&edges, |x, y| point(&g, x, y), &mut by_point, &mut by_point_chains));
+                assert_eq!((&by_point, &by_point_chains), (&want_points, &want_chains), "{threads} threads, trace");
+            }
+        }
+    }
+
+    #[test]
+    fn chains_run_along_the_frames_border_as_anywhere_else() {
+        let mut rng = Rng(0xb0d3);
+        let (w, h) = (70, 45);
+        let mut edges = walks(&mut rng, (w, h), 30, 90, 0);
+        // Every border pixel: chains around the frame, crossing every seam.
+        for x in 0..w {
+            edges.set(x, 0, EDGE);
+            edges.set(x, h - 1, EDGE);
+        }
+        for y in 0..h {
+            edges.set(0, y, EDGE);
+            edges.set(w - 1, y, EDGE);
+        }
+        let (want_points, want_chains) = reference(&edges, pixel);
+        assert!(want_chains.len() > 3 && want_chains[0].len as usize > w, "{:?}", &want_chains[..1]);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let (mut points, mut chains) = (Vec::new(), Vec::new());
+        pool.install(|| BandTracer::default().trace(&edges, pixel, &mut points, &mut chains));
+        assert_eq!((points, chains), (want_points, want_chains));
     }
 }

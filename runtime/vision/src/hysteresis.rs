@@ -493,7 +493,7 @@ pub(crate) fn next_edge(e: &[u8], from: usize) -> Option<usize> {
 /// Bit i set where `block[i]` is [`EDGE`]: a compare and a byte mask per 16 bytes (SSE2, which
 /// every x86-64 has; the portable fold of the bits compiled to a shuffle per byte).
 #[inline(always)]
-fn edge_mask(block: &[u8; 64]) -> u64 {
+pub(crate) fn edge_mask(block: &[u8; 64]) -> u64 {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::*;
@@ -514,7 +514,7 @@ fn edge_mask(block: &[u8; 64]) -> u64 {
 }
 
 /// Bit i set where `pixels[i]` is [`EDGE`], for at most 64 pixels, one at a time.
-fn edge_bits(pixels: &[u8]) -> u64 {
+pub(crate) fn edge_bits(pixels: &[u8]) -> u64 {
     pixels.iter().enumerate().fold(0u64, |m, (i, &b)| m | ((b == EDGE) as u64) << i)
 }
 

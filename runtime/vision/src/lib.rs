@@ -39,6 +39,7 @@ pub mod subpixel;
 pub mod thresholds;
 
 mod bands;
+mod bitmap;
 mod fused;
 
 pub use chains::{Chain, EdgePoint};
