@@ -283,9 +283,7 @@ impl BandTracer {
         let bands = if threads > 1 { Bands::new(edges.height(), threads, 2) } else { Bands::new(edges.height(), 1, 1) };
         self.trace_bands(edges, sorted, &bands, points, chains);
     }
-}
 
-impl BandTracer {
     /// The chains of `edges` traced over `bands` in parallel: the same points and chains as a
     /// serial trace, at their pixels.
     fn trace_bands(
