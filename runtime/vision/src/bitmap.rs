@@ -37,10 +37,10 @@ impl<'a> EdgeBits<'a> {
         }
     }
 
-    /// Adds the pixels of `list` (`y * width + x` in raster order, rows counted from the
-    /// stretch's first).
-    pub(crate) fn fill_listed(&mut self, list: &[u32]) {
-        for (x, y) in raster(list, self.width) {
+    /// Adds the pixels of `list` (`y * width + x` in raster order, `base` being the stretch's
+    /// first).
+    pub(crate) fn fill_listed(&mut self, list: &[u32], base: usize) {
+        for (x, y) in raster(list, self.width, base) {
             self.words[y * self.stride + (x + 1) / 64] |= 1 << ((x + 1) % 64);
         }
     }
@@ -100,10 +100,11 @@ impl<'a> EdgeBits<'a> {
     }
 }
 
-/// The pixels `y * width + x` of `list`, in raster order, as (x, y): rows counted off as the
-/// list goes down them, not divided out (a division a pixel cost a sparse frame's chains 1.2x).
-pub(crate) fn raster(list: &[u32], width: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
-    let (mut y, mut row) = (0, 0);
+/// The pixels `y * width + x` of `list`, in raster order and at least `base`, as (x, y) from
+/// `base` on: rows counted off as the list goes down them, not divided out (a division a pixel
+/// cost a sparse frame's chains 1.2x).
+pub(crate) fn raster(list: &[u32], width: usize, base: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let (mut y, mut row) = (0, base);
     list.iter().map(move |&p| {
         let p = p as usize;
         debug_assert!(p >= row, "a list out of raster order");
@@ -160,7 +161,7 @@ mod tests {
             let (mut filled, mut listed) = (EdgeBits::new(&mut words, w), EdgeBits::new(&mut clear, w));
             assert_eq!((filled.rows(), filled.width()), (h, w));
             filled.fill(&map);
-            listed.fill_listed(&list);
+            listed.fill_listed(&list, 0);
             assert_eq!(filled.words, listed.words, "width {w}");
             for y in 0..h {
                 for x in 0..w {
@@ -189,7 +190,10 @@ mod tests {
     #[test]
     fn a_list_in_raster_order_gives_its_pixels_columns_and_rows() {
         let list = [0, 5, 6, 13, 14, 40, 41];
-        let got: Vec<_> = raster(&list, 7).collect();
+        let got: Vec<_> = raster(&list, 7, 0).collect();
         assert_eq!(got, [(0, 0), (5, 0), (6, 0), (6, 1), (0, 2), (5, 5), (6, 5)]);
+        // From a stretch that starts at row 2.
+        let got: Vec<_> = raster(&list[4..], 7, 14).collect();
+        assert_eq!(got, [(0, 0), (5, 3), (6, 3)]);
     }
 }

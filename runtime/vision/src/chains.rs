@@ -146,12 +146,13 @@ fn walk(bits: &mut EdgeBits<'_>, y0: usize, (mut x, mut y): (usize, usize), poin
 /// Traces every pixel of `bits` (rows from `y0` of the frame) onto exactly one chain, in
 /// raster order of chain starts, clearing them; `started` is told each chain's start pixel.
 /// Pixels are `y * width + x` in the stretch's rows. `listed`, where given, holds every pixel
-/// of `bits` in raster order (and may hold others): the starts are taken from it rather than
-/// from a scan of the bits.
+/// of `bits` in raster order (and may hold others), as `y * width + x` plus its second item
+/// (the stretch's first pixel in the frame): the starts are taken from it rather than from a
+/// scan of the bits.
 fn trace_bits(
     bits: &mut EdgeBits<'_>,
     y0: usize,
-    listed: Option<&[u32]>,
+    listed: Option<(&[u32], usize)>,
     mut started: impl FnMut(usize),
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
@@ -176,8 +177,8 @@ fn trace_bits(
         let closed = len >= 3 && (a.px as i32 - b.px as i32).abs() <= 1 && (a.py as i32 - b.py as i32).abs() <= 1;
         chains.push(Chain { start: start as u32, len: len as u32, closed });
     };
-    if let Some(list) = listed {
-        for (x, y) in raster(list, w) {
+    if let Some((list, base)) = listed {
+        for (x, y) in raster(list, w, base) {
             if bits.take(x, y) {
                 chain(bits, x, y);
             }
@@ -210,8 +211,6 @@ struct BandChains {
     /// The band's pixels on components that cross its edges (band indices; unordered until
     /// they are traced).
     crossing: Vec<u32>,
-    /// The band's edge pixels in raster order (band indices), where the frame's are listed.
-    listed: Vec<u32>,
     /// The crossing chains that start in the band's rows (indices into the crossing scratch).
     across: std::ops::Range<usize>,
     /// Where the band's stretch of the merged output starts in the points, and its numbers of
@@ -307,21 +306,20 @@ impl BandTracer {
             let rows = bands.range(b);
             let (y0, base) = (rows.start, rows.start * w);
             let mut bits = EdgeBits::new(words, w);
-            s.listed.clear();
-            match sorted {
-                Some(list) => {
-                    let band = &list[list.partition_point(|&p| (p as usize) < base)
-                        ..list.partition_point(|&p| (p as usize) < rows.end * w)];
-                    s.listed.extend(band.iter().map(|&p| p - base as u32));
-                    bits.fill_listed(&s.listed);
-                }
+            // The band's stretch of the frame's list, where it has one.
+            let listed = sorted.map(|list| {
+                &list[list.partition_point(|&p| (p as usize) < base)
+                    ..list.partition_point(|&p| (p as usize) < rows.end * w)]
+            });
+            match listed {
+                Some(list) => bits.fill_listed(list, base),
                 None => bits.fill(&edges.as_slice()[base..rows.end * w]),
             }
             find_crossing(&mut bits, &mut s.crossing);
             s.crossing.sort_unstable();
-            let BandChains { points, chains, starts, listed, .. } = s;
+            let BandChains { points, chains, starts, .. } = s;
             starts.clear();
-            let listed = sorted.is_some().then_some(&listed[..]);
+            let listed = listed.map(|list| (list, base));
             trace_bits(&mut bits, y0, listed, |p| starts.push((p + base) as u32), points, chains);
         });
         // The components that cross a band's edge, over the whole frame, from their pixels in
@@ -334,9 +332,9 @@ impl BandTracer {
         }
         let mut bits = EdgeBits::new(&mut self.bits, w);
         debug_assert!(bits.is_clear(), "the bands' tracing left pixels");
-        bits.fill_listed(crossing);
+        bits.fill_listed(crossing, 0);
         xs.clear();
-        trace_bits(&mut bits, 0, Some(crossing), |p| xs.push(p as u32), xp, xc);
+        trace_bits(&mut bits, 0, Some((crossing, 0)), |p| xs.push(p as u32), xp, xc);
         debug_assert!(bits.is_clear(), "the crossing tracing left pixels");
         merge(bands, w, per_band, across, points, chains);
     }
