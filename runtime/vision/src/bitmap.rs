@@ -41,7 +41,8 @@ impl<'a> EdgeBits<'a> {
     /// first).
     pub(crate) fn fill_listed(&mut self, list: &[u32], base: usize) {
         for (x, y) in raster(list, self.width, base) {
-            self.words[y * self.stride + (x + 1) / 64] |= 1 << ((x + 1) % 64);
+            let (word, bit) = self.at(x, y);
+            self.words[word] |= bit;
         }
     }
 
@@ -78,12 +79,18 @@ impl<'a> EdgeBits<'a> {
         if y >= self.rows {
             return false;
         }
-        let sx = x.wrapping_add(1);
-        let word = &mut self.words[y * self.stride + sx / 64];
-        let bit = 1 << (sx % 64);
-        let was = *word & bit != 0;
-        *word &= !bit;
+        let (word, bit) = self.at(x, y);
+        let was = self.words[word] & bit != 0;
+        self.words[word] &= !bit;
         was
+    }
+
+    /// The word holding pixel (x, y) (`x` may be -1, as `usize::MAX`, or `width`) and the
+    /// pixel's bit in it.
+    #[inline(always)]
+    fn at(&self, x: usize, y: usize) -> (usize, u64) {
+        let sx = x.wrapping_add(1);
+        (y * self.stride + sx / 64, 1 << (sx % 64))
     }
 
     /// Row y's pixels x - 1, x and x + 1 as bits 0, 1 and 2. `y` may be one beyond the

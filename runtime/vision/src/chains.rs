@@ -279,7 +279,7 @@ impl BandTracer {
         // across a band's edge, and those are traced serially (a detailed 4K frame: 4.6% of
         // its edge pixels in 8 bands, 21% in 32, 41% in 64). At 2 threads 4 and 8 bands
         // trace alike.
-        let bands = if threads > 1 { Bands::new(edges.height(), threads, 2) } else { Bands::new(edges.height(), 1, 1) };
+        let bands = Bands::new(edges.height(), threads, if threads > 1 { 2 } else { 1 });
         self.trace_bands(edges, sorted, &bands, points, chains);
     }
 
@@ -382,15 +382,7 @@ fn mark_seams(edges: &Plane<u8>, bands: &Bands, per_band: &mut [BandChains], sea
 fn find_crossing(bits: &mut EdgeBits<'_>, crossing: &mut Vec<u32>) {
     let w = bits.width();
     // The seams' pixels, once each.
-    let mut kept = 0;
-    for i in 0..crossing.len() {
-        let p = crossing[i] as usize;
-        if bits.take(p % w, p / w) {
-            crossing[kept] = p as u32;
-            kept += 1;
-        }
-    }
-    crossing.truncate(kept);
+    crossing.retain(|&p| bits.take(p as usize % w, p as usize / w));
     let mut next = 0;
     while next < crossing.len() {
         let p = crossing[next] as usize;

@@ -1499,9 +1499,8 @@ mod tests {
                         // `max_corners` peaks reach it, and then it does.
                         for guess in [1.0, 3.0, 4.0, 5.0] {
                             strongest_peaks(resp, &p, floor, Some(guess), &mut scratch, &mut got);
-                            let reach = want.len() == max_corners && want.last().is_some_and(|c| c.response >= guess);
-                            let held = got.len() == max_corners && got.last().is_some_and(|c| c.response >= guess);
-                            assert_eq!(held, reach, "{at}, guess {guess}");
+                            let held = reaches(&got, max_corners, guess);
+                            assert_eq!(held, reaches(want, max_corners, guess), "{at}, guess {guess}");
                             if held {
                                 assert_eq!(got, want, "{at}, guess {guess}");
                             }
