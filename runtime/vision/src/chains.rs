@@ -7,7 +7,8 @@
 //! components inside a band of rows are traced band by band in parallel, the few that cross a
 //! band's edge after them, and the chains are merged in order of their starts: the chains of
 //! the serial trace, exactly. Tracing reads the edge map once, into bits ([`EdgeBits`]), and
-//! steps through those; the sub-pixel points follow, in parallel.
+//! steps through those; each chain's sub-pixel points are made as the chains merge, bands in
+//! parallel.
 
 use crate::bands::Bands;
 use crate::bitmap::{EdgeBits, raster, row_bits, row_words};
@@ -46,38 +47,40 @@ pub struct Chain {
 /// Neighbours in the order tracing tries them: 4-neighbours first so a chain skips no pixel.
 const NEIGHBOURS: [(isize, isize); 8] = [(1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1)];
 
-/// Edge pixel (x, y) as a point at the pixel, for [`refine_points`] to refine.
+/// Edge pixel (x, y) as a point at the pixel, for [`refine`] to refine.
 fn pixel(x: usize, y: usize) -> EdgePoint {
     EdgePoint { x: x as f32, y: y as f32, px: x as u16, py: y as u16 }
 }
 
-/// Points traced at their pixels, each refined to its sub-pixel [`point`], in parallel: the
-/// trace is serial at the bands' seams, while this pass shares out among the threads (on a
-/// detailed frame it is about half of the chains' work).
-fn refine_points(g: &Gradients, points: &mut [EdgePoint]) {
+/// The first `out.len()` points of `traced` (at their pixels) refined to their sub-pixel
+/// [`point`]s in `out`. Chains jump between rows, so the planes a point [`REFINE_AHEAD`] on
+/// reads are fetched now, past the chain's end where `traced` goes on (the next chain).
+fn refine(g: &Gradients, traced: &[EdgePoint], out: &mut [EdgePoint]) {
     let w = g.mag.width();
     let (m, dir) = (g.mag.as_slice(), g.dir.as_slice());
-    points.par_chunks_mut(REFINE_CHUNK).for_each(|chunk| {
-        for i in 0..chunk.len() {
-            // What a point a few on reads, fetched now: chains jump between rows.
-            if let Some(a) = chunk.get(i + REFINE_AHEAD) {
-                let i = a.py as usize * w + a.px as usize;
-                prefetch(dir, i);
-                prefetch(m, i);
-                prefetch(m, i.wrapping_sub(w));
-                prefetch(m, i + w);
-            }
-            let p = &mut chunk[i];
-            *p = point(g, p.px as usize, p.py as usize);
+    for (i, o) in out.iter_mut().enumerate() {
+        if let Some(a) = traced.get(i + REFINE_AHEAD) {
+            let i = a.py as usize * w + a.px as usize;
+            prefetch(dir, i);
+            prefetch(m, i);
+            prefetch(m, i.wrapping_sub(w));
+            prefetch(m, i + w);
         }
-    });
+        let p = traced[i];
+        *o = point(g, p.px as usize, p.py as usize);
+    }
 }
 
-/// Points a task of [`refine_points`] refines.
-const REFINE_CHUNK: usize = 8192;
-
-/// Points ahead whose planes [`refine_points`] fetches.
+/// Points ahead whose planes [`refine`] fetches.
 const REFINE_AHEAD: usize = 16;
+
+/// What makes a chain's points from its pixels as the bands' chains merge: given the traced
+/// points from the chain's first on (pixels only; the next chains' may follow) and the chain's
+/// stretch of the output, fills the stretch. Done there, where each band's chains are copied
+/// out anyway, rather than in a pass of its own over every point.
+trait Finish: Fn(&[EdgePoint], &mut [EdgePoint]) + Sync {}
+
+impl<F: Fn(&[EdgePoint], &mut [EdgePoint]) + Sync> Finish for F {}
 
 fn point(g: &Gradients, x: usize, y: usize) -> EdgePoint {
     let w = g.mag.width();
@@ -243,12 +246,12 @@ impl BandTracer {
         points: &mut Vec<EdgePoint>,
         chains: &mut Vec<Chain>,
     ) {
-        self.trace_pixels(edges, None, points, chains);
-        points.par_chunks_mut(REFINE_CHUNK).for_each(|chunk| {
-            for p in chunk {
-                *p = point(p.px as usize, p.py as usize);
+        let finish = |traced: &[EdgePoint], out: &mut [EdgePoint]| {
+            for (o, p) in out.iter_mut().zip(traced) {
+                *o = point(p.px as usize, p.py as usize);
             }
-        });
+        };
+        self.trace_pixels(edges, None, &finish, points, chains);
     }
 
     /// [`Self::trace`] with the sub-pixel points of the gradients' magnitudes. `sorted`,
@@ -262,15 +265,15 @@ impl BandTracer {
         points: &mut Vec<EdgePoint>,
         chains: &mut Vec<Chain>,
     ) {
-        self.trace_pixels(edges, sorted, points, chains);
-        refine_points(g, points);
+        self.trace_pixels(edges, sorted, &|traced, out| refine(g, traced, out), points, chains);
     }
 
-    /// The chains with their points at their pixels.
+    /// The chains, each pixel's point made by `finish` (see [`Finish`]).
     fn trace_pixels(
         &mut self,
         edges: &Plane<u8>,
         sorted: Option<&[u32]>,
+        finish: &impl Finish,
         points: &mut Vec<EdgePoint>,
         chains: &mut Vec<Chain>,
     ) {
@@ -280,16 +283,17 @@ impl BandTracer {
         // its edge pixels in 8 bands, 21% in 32, 41% in 64). At 2 threads 4 and 8 bands
         // trace alike.
         let bands = Bands::new(edges.height(), threads, if threads > 1 { 2 } else { 1 });
-        self.trace_bands(edges, sorted, &bands, points, chains);
+        self.trace_bands(edges, sorted, &bands, finish, points, chains);
     }
 
     /// The chains of `edges` traced over `bands` in parallel: the same points and chains as a
-    /// serial trace, at their pixels.
+    /// serial trace, each point made by `finish` from its pixel as the bands' chains merge.
     fn trace_bands(
         &mut self,
         edges: &Plane<u8>,
         sorted: Option<&[u32]>,
         bands: &Bands,
+        finish: &impl Finish,
         points: &mut Vec<EdgePoint>,
         chains: &mut Vec<Chain>,
     ) {
@@ -336,7 +340,7 @@ impl BandTracer {
         xs.clear();
         trace_bits(&mut bits, 0, Some((crossing, 0)), |p| xs.push(p as u32), xp, xc);
         debug_assert!(bits.is_clear(), "the crossing tracing left pixels");
-        merge(bands, w, per_band, across, points, chains);
+        merge(bands, w, per_band, across, finish, points, chains);
     }
 }
 
@@ -399,12 +403,13 @@ fn find_crossing(bits: &mut EdgeBits<'_>, crossing: &mut Vec<u32>) {
 
 /// Merges the bands' chains and the crossing ones (`across`) into `points` and `chains` in
 /// order of their start pixels (the serial trace's order), bands in parallel: the chains that
-/// start in a band's rows fill one stretch of the output.
+/// start in a band's rows fill one stretch of the output, their points made by `finish`.
 fn merge(
     bands: &Bands,
     w: usize,
     per_band: &mut [BandChains],
     across: &BandChains,
+    finish: &impl Finish,
     points: &mut Vec<EdgePoint>,
     chains: &mut Vec<Chain>,
 ) {
@@ -419,17 +424,26 @@ fn merge(
     }
     crate::image::grow(points, n_points, EdgePoint::default());
     crate::image::grow(chains, n_chains, Chain::default());
-    merge_stretches(per_band, across, points, chains);
+    merge_stretches(per_band, across, finish, points, chains);
 }
 
 /// Fills the stretches of `points` and `chains` that `per_band` starts with, halving the
 /// bands across threads.
-fn merge_stretches(per_band: &[BandChains], across: &BandChains, points: &mut [EdgePoint], chains: &mut [Chain]) {
+fn merge_stretches(
+    per_band: &[BandChains],
+    across: &BandChains,
+    finish: &impl Finish,
+    points: &mut [EdgePoint],
+    chains: &mut [Chain],
+) {
     if per_band.len() > 1 {
         let (left, right) = per_band.split_at(per_band.len() / 2);
         let (np, nc) = left.iter().fold((0, 0), |(p, c), s| (p + s.out.1, c + s.out.2));
         let ((pl, pr), (cl, cr)) = (points.split_at_mut(np), chains.split_at_mut(nc));
-        rayon::join(|| merge_stretches(left, across, pl, cl), || merge_stretches(right, across, pr, cr));
+        rayon::join(
+            || merge_stretches(left, across, finish, pl, cl),
+            || merge_stretches(right, across, finish, pr, cr),
+        );
         return;
     }
     let Some(s) = per_band.first() else { return };
@@ -444,7 +458,7 @@ fn merge_stretches(per_band: &[BandChains], across: &BandChains, points: &mut [E
             j += 1;
         }
         let (from, len) = (chain.start as usize, chain.len as usize);
-        points[at..at + len].copy_from_slice(&src[from..from + len]);
+        finish(&src[from..], &mut points[at..at + len]);
         *out = Chain { start: (s.out.0 + at) as u32, ..chain };
         at += len;
     }
@@ -551,8 +565,7 @@ mod tests {
                 let mut tracer = BandTracer::default();
                 for sorted in [None, Some(&list[..])] {
                     let (mut points, mut chains) = (vec![EdgePoint::default(); 3], vec![Chain::default(); 2]);
-                    tracer.trace_bands(&edges, sorted, &bands, &mut points, &mut chains);
-                    refine_points(&g, &mut points);
+                    tracer.trace_bands(&edges, sorted, &bands, &|t, o| refine(&g, t, o), &mut points, &mut chains);
                     let case = format!("trial {trial}, bands of {rows} rows, listed {}", sorted.is_some());
                     assert_eq!(chains, want_chains, "{case}");
                     assert_eq!(points, want_points, "{case}");
