@@ -47,7 +47,7 @@ pub struct Chain {
 /// Neighbours in the order tracing tries them: 4-neighbours first so a chain skips no pixel.
 const NEIGHBOURS: [(isize, isize); 8] = [(1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (-1, 1), (-1, -1), (1, -1)];
 
-/// Edge pixel (x, y) as a point at the pixel, for [`refine`] to refine.
+/// Edge pixel (x, y) as a point at the pixel, for a [`Finish`] to make its point.
 fn pixel(x: usize, y: usize) -> EdgePoint {
     EdgePoint { x: x as f32, y: y as f32, px: x as u16, py: y as u16 }
 }
