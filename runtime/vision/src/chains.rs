@@ -6,7 +6,7 @@
 //! of one component are those of tracing that component alone. [`BandTracer`] uses this: the
 //! components inside a band of rows are traced band by band in parallel, the few that cross a
 //! band's edge after them, and the chains are merged in order of their starts: the chains of
-//! the serial trace, exactly. Tracing reads the edge map once, into bits ([`EdgeBits`]), and
+//! the serial trace, exactly. Tracing reads the edge map once, into bits (`bitmap::EdgeBits`), and
 //! steps through those; each chain's sub-pixel points are made as the chains merge, bands in
 //! parallel.
 
