@@ -103,6 +103,13 @@ fn horizontal(src: &[u8], ahead: &[u8], w: &[u16], scratch: &mut [u16], out: &mu
 fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &mut [u16]) {
     let n = src.len();
     let r = w.len() / 2;
+    if n >= 32 && byte_pairs(w) {
+        if n >= 64 && avx512() {
+            // SAFETY: the CPU has AVX-512BW (checked at run time).
+            return unsafe { by_radius!(r, horizontal_bytes_512(src, ahead, w, out)) };
+        }
+        return by_radius!(r, horizontal_bytes_256(src, ahead, w, out));
+    }
     // The row widened once, with its end pixels replicated r times on each side: every tap is
     // a plain load, and the borders need no clamping.
     let wide = &mut wide[..n + 2 * r];
@@ -129,6 +136,131 @@ fn horizontal_avx2(src: &[u8], ahead: &[u8], w: &[u16], wide: &mut [u16], out: &
         return;
     }
     by_radius!(w.len() / 2, horizontal_blocks_256(wide, w, out))
+}
+
+/// Whether the weights `w` suit the byte form of the horizontal pass ([`horizontal_bytes_256`]):
+/// each at most 127 (a signed byte), and each pair of taps 2j, 2j + 1 at most 128 together, so
+/// that a pair of pixels weighted (at most 255·128) fits a signed 16-bit sum. σ 3's do (its
+/// largest pair is 66), from σ 1.5 on; σ 1.2's do not (60 + 86), and take the 16-bit form.
+fn byte_pairs(w: &[u16]) -> bool {
+    w.iter().all(|&v| v <= 127) && w.chunks(2).all(|p| p.iter().sum::<u16>() <= 128)
+}
+
+/// Bytes of [`block_source`]'s copy: a block of 64 outputs and the taps of the widest kernel.
+const PAD: usize = 64 + MAX_TAPS + 1;
+
+/// The source bytes of the block of `lanes` outputs from column `x0` on: byte i + t is tap t of
+/// output x0 + i (t in 0..=2r, and one more whose weight is 0), `lanes + 2r + 1` bytes. A
+/// block away from the row's ends reads the row itself; one within r of them reads `pad`,
+/// filled with the row's bytes at clamped columns (the ends replicated, as every form does).
+#[inline(always)]
+fn block_source<'a>(src: &'a [u8], x0: usize, r: usize, lanes: usize, pad: &'a mut [u8; PAD]) -> &'a [u8] {
+    let len = lanes + 2 * r + 1;
+    if x0 >= r && x0 + r + lanes < src.len() {
+        return &src[x0 - r..x0 - r + len];
+    }
+    for (i, b) in pad[..len].iter_mut().enumerate() {
+        *b = src[(x0 + i).saturating_sub(r).min(src.len() - 1)];
+    }
+    &pad[..len]
+}
+
+/// The weight pairs of [`horizontal_bytes_256`]: pair j holds taps 2j and 2j + 1 (0 past the
+/// kernel's end) as the two signed bytes of each 16-bit lane, tap 2j in the low one.
+#[inline(always)]
+fn byte_pair(w: &[u16], j: usize) -> i16 {
+    let tap = |t: usize| w.get(t).copied().unwrap_or(0);
+    ((tap(2 * j + 1) << 8) | tap(2 * j)) as i16
+}
+
+/// [`horizontal`] from the row's bytes, for weights that pass [`byte_pairs`], radius `R` (0: the
+/// weights' own, at run time), the row at least 32 pixels: `pmaddubsw` weighs two taps of 16
+/// outputs at a time, straight from the bytes (no widened row), the outputs at even columns
+/// from one load and those at odd columns from the next byte's. The sum is exact and the same
+/// as the 16-bit form's: every pair at most 255·128, all of them at most 255·256.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+#[inline]
+fn horizontal_bytes_256<const R: usize>(src: &[u8], ahead: &[u8], w: &[u16], out: &mut [u16]) {
+    use std::arch::x86_64::*;
+    let n = src.len();
+    let r = if R == 0 { w.len() / 2 } else { R };
+    assert!(n >= 32 && out.len() == n && w.len() == 2 * r + 1 && w.len() <= MAX_TAPS);
+    let pairs: [__m256i; MAX_TAPS / 2 + 1] = std::array::from_fn(|j| _mm256_set1_epi16(byte_pair(w, j)));
+    let bias = _mm256_set1_epi16(BIAS as i16);
+    let mut pad = [0u8; PAD];
+    // Blocks of 32 outputs, the last one overlapping the one before (same values).
+    let last = n - 32;
+    for x0 in (0..last).step_by(32).chain([last]) {
+        // The next row asked for meanwhile, a line per 64 pixels (see `horizontal_avx2`).
+        if x0 % 64 == 0 {
+            crate::simd::prefetch(ahead, x0);
+        }
+        let p = block_source(src, x0, r, 32, &mut pad);
+        // SAFETY: this function enables AVX2 (its callers checked the CPU). Load k reads 32
+        // bytes from byte k <= 2r + 1 of `p`, which holds 32 + 2r + 1 (the slice below checks
+        // it); the stores write 16 values each of out[x0..x0 + 32], x0 <= n - 32.
+        unsafe {
+            let p = p[..32 + 2 * r + 1].as_ptr();
+            let load = |k: usize| _mm256_loadu_si256(p.add(k).cast());
+            let mut even = _mm256_maddubs_epi16(load(0), pairs[0]);
+            let mut odd = _mm256_maddubs_epi16(load(1), pairs[0]);
+            // A plain range, unrolled for a constant R (an iterator chain was not: its sums
+            // went through the stack).
+            #[allow(clippy::needless_range_loop)]
+            for j in 1..=r {
+                // Wrapping 16-bit sums of non-negative terms whose total is under 2^16: exact.
+                even = _mm256_add_epi16(even, _mm256_maddubs_epi16(load(2 * j), pairs[j]));
+                odd = _mm256_add_epi16(odd, _mm256_maddubs_epi16(load(2 * j + 1), pairs[j]));
+            }
+            // Interleaved within 128-bit halves: lo holds outputs 0-7 and 16-23, hi 8-15 and
+            // 24-31.
+            let (lo, hi) = (_mm256_unpacklo_epi16(even, odd), _mm256_unpackhi_epi16(even, odd));
+            let o = out.as_mut_ptr().add(x0);
+            _mm256_storeu_si256(o.cast(), _mm256_xor_si256(_mm256_permute2x128_si256::<0x20>(lo, hi), bias));
+            _mm256_storeu_si256(o.add(16).cast(), _mm256_xor_si256(_mm256_permute2x128_si256::<0x31>(lo, hi), bias));
+        }
+    }
+}
+
+/// [`horizontal_bytes_256`] in AVX-512BW: blocks of 64 outputs (the row at least 64 pixels).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,bmi1,bmi2,lzcnt,popcnt")]
+#[inline]
+fn horizontal_bytes_512<const R: usize>(src: &[u8], ahead: &[u8], w: &[u16], out: &mut [u16]) {
+    use std::arch::x86_64::*;
+    let n = src.len();
+    let r = if R == 0 { w.len() / 2 } else { R };
+    assert!(n >= 64 && out.len() == n && w.len() == 2 * r + 1 && w.len() <= MAX_TAPS);
+    let pairs: [__m512i; MAX_TAPS / 2 + 1] = std::array::from_fn(|j| _mm512_set1_epi16(byte_pair(w, j)));
+    let bias = _mm512_set1_epi16(BIAS as i16);
+    // Quadwords of lo and hi (8 + i for hi's) in output order: see the unpacks below.
+    let first = _mm512_setr_epi64(0, 1, 8, 9, 2, 3, 10, 11);
+    let second = _mm512_setr_epi64(4, 5, 12, 13, 6, 7, 14, 15);
+    let mut pad = [0u8; PAD];
+    let last = n - 64;
+    for x0 in (0..last).step_by(64).chain([last]) {
+        crate::simd::prefetch(ahead, x0);
+        let p = block_source(src, x0, r, 64, &mut pad);
+        // SAFETY: as in `horizontal_bytes_256`, with 64 lanes: load k reads 64 bytes from byte
+        // k <= 2r + 1 of `p`, which holds 64 + 2r + 1; the stores write out[x0..x0 + 64].
+        unsafe {
+            let p = p[..64 + 2 * r + 1].as_ptr();
+            let load = |k: usize| _mm512_loadu_si512(p.add(k).cast());
+            let mut even = _mm512_maddubs_epi16(load(0), pairs[0]);
+            let mut odd = _mm512_maddubs_epi16(load(1), pairs[0]);
+            #[allow(clippy::needless_range_loop)]
+            for j in 1..=r {
+                even = _mm512_add_epi16(even, _mm512_maddubs_epi16(load(2 * j), pairs[j]));
+                odd = _mm512_add_epi16(odd, _mm512_maddubs_epi16(load(2 * j + 1), pairs[j]));
+            }
+            // 128-bit lane q of lo holds outputs 16q..16q + 8, of hi 16q + 8..16q + 16.
+            let (lo, hi) = (_mm512_unpacklo_epi16(even, odd), _mm512_unpackhi_epi16(even, odd));
+            let o = out.as_mut_ptr().add(x0);
+            _mm512_storeu_si512(o.cast(), _mm512_xor_si512(_mm512_permutex2var_epi64(lo, first, hi), bias));
+            _mm512_storeu_si512(o.add(32).cast(), _mm512_xor_si512(_mm512_permutex2var_epi64(lo, second, hi), bias));
+        }
+    }
 }
 
 /// [`horizontal_avx2`]'s blocks of 16 outputs from the widened row `wide` (`out.len()` >= 16)
@@ -555,8 +687,8 @@ mod tests {
     #[test]
     fn horizontal_forms_equal_the_portable_row() {
         let mut rng = ravs_tests::Rng(5);
-        let mut radii = Vec::new();
-        for sigma in [0.3, 0.6, 0.9, 1.2, 1.5, 1.8, 2.2, 2.6, 3.0, 3.4, 4.0, 5.0] {
+        let (mut radii, mut bytes) = (Vec::new(), 0);
+        for sigma in [0.3, 0.6, 0.9, 1.2, 1.5, 1.8, 2.2, 2.6, 3.0, 3.4, 4.0, 5.0, 10.0] {
             let k = GaussianKernel::new(sigma).unwrap();
             let (w, _) = k.support();
             let r = w.len() / 2;
@@ -584,11 +716,43 @@ mod tests {
                     unsafe { horizontal_512(&wide, w, &mut got) };
                     assert_eq!(got, want, "σ {sigma} (radius {r}), {n} pixels, AVX-512");
                 }
+                if byte_pairs(w) {
+                    bytes += 1;
+                    if crate::avx2() {
+                        let mut got = vec![0u16; n];
+                        // SAFETY: the CPU has the features `crate::avx2` checks (just above).
+                        unsafe { by_radius!(r, horizontal_bytes_256(&src, &src, w, &mut got)) };
+                        assert_eq!(got, want, "σ {sigma} (radius {r}), {n} pixels, AVX2 from bytes");
+                    }
+                    if avx512() && n >= 64 {
+                        let mut got = vec![0u16; n];
+                        // SAFETY: the CPU has AVX-512F/BW (checked just above).
+                        unsafe { by_radius!(r, horizontal_bytes_512(&src, &src, w, &mut got)) };
+                        assert_eq!(got, want, "σ {sigma} (radius {r}), {n} pixels, AVX-512 from bytes");
+                    }
+                }
             }
         }
         radii.sort_unstable();
         radii.dedup();
         assert!((1..=9).all(|r| radii.contains(&r)) && radii.iter().filter(|&&r| r > 9).count() >= 2, "{radii:?}");
+        // The byte forms ran from σ 1.5 on (σ 1.2's centre pair, 60 + 86, is over 128), the
+        // widest kernel (σ 10, 61 taps) among them.
+        assert_eq!(bytes, 4 * 9, "kernels the byte forms took");
+    }
+
+    /// The byte forms' source copy at a row's ends: every pixel of a short row, each end
+    /// replicated, whatever the block's start.
+    #[test]
+    fn byte_blocks_replicate_the_row_ends() {
+        let src: Vec<u8> = (1..=40).collect();
+        let mut pad = [0u8; PAD];
+        for x0 in [0, 3, 8] {
+            let got = block_source(&src, x0, 4, 32, &mut pad).to_vec();
+            let want: Vec<u8> = (0..41).map(|i| src[(x0 + i).saturating_sub(4).min(39)]).collect();
+            assert_eq!(got, want, "block at {x0}");
+        }
+        assert_eq!(block_source(&src, 4, 2, 32, &mut pad).as_ptr(), src[2..].as_ptr(), "an inner block reads the row");
     }
 
     /// Each vector form of the vertical pass against the scalar sum, on every biased value's
