@@ -159,9 +159,15 @@ fn block_source<'a>(src: &'a [u8], x0: usize, r: usize, lanes: usize, pad: &'a m
     if x0 >= r && x0 + r + lanes < src.len() {
         return &src[x0 - r..x0 - r + len];
     }
-    for (i, b) in pad[..len].iter_mut().enumerate() {
-        *b = src[(x0 + i).saturating_sub(r).min(src.len() - 1)];
-    }
+    // Bytes i of the copy are columns x0 + i - r: those before column 0 are its value, those
+    // past the end the last column's, the rest a plain copy.
+    let n = src.len();
+    let lead = r.saturating_sub(x0).min(len);
+    let from = (x0 + lead - r).min(n);
+    let copied = (n - from).min(len - lead);
+    pad[..lead].fill(src[0]);
+    pad[lead..lead + copied].copy_from_slice(&src[from..from + copied]);
+    pad[lead + copied..len].fill(src[n - 1]);
     &pad[..len]
 }
 
@@ -747,10 +753,10 @@ mod tests {
     fn byte_blocks_replicate_the_row_ends() {
         let src: Vec<u8> = (1..=40).collect();
         let mut pad = [0u8; PAD];
-        for x0 in [0, 3, 8] {
-            let got = block_source(&src, x0, 4, 32, &mut pad).to_vec();
-            let want: Vec<u8> = (0..41).map(|i| src[(x0 + i).saturating_sub(4).min(39)]).collect();
-            assert_eq!(got, want, "block at {x0}");
+        for (x0, r) in [(0, 4), (3, 4), (8, 4), (0, 30), (2, 30), (9, 2)] {
+            let got = block_source(&src, x0, r, 32, &mut pad).to_vec();
+            let want: Vec<u8> = (0..33 + 2 * r).map(|i| src[(x0 + i).saturating_sub(r).min(39)]).collect();
+            assert_eq!(got, want, "block at {x0}, radius {r}");
         }
         assert_eq!(block_source(&src, 4, 2, 32, &mut pad).as_ptr(), src[2..].as_ptr(), "an inner block reads the row");
     }
