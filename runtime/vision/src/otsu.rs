@@ -37,7 +37,16 @@ pub const BIN_SHIFT: u32 = 5;
 pub struct Histogram {
     counts: Box<[u32; BINS]>,
     shift: u32,
+    /// Whether over one in [`DENSE`] of the vector forms' last stretch of blocks held a value
+    /// above the low bins: the next stretch then packs every block's, with no branch on
+    /// whether there are any (a hint; the counts never depend on it).
+    dense: bool,
 }
+
+/// A stretch where more than one block in `DENSE` holds a rare value packs the next stretch's
+/// without a branch: on a detailed frame (BSDS 167083) about half the blocks hold one, and the
+/// branch on each mispredicted as often as not; on a sparse one it is almost never taken.
+const DENSE: usize = 8;
 
 impl Default for Histogram {
     fn default() -> Self {
@@ -48,7 +57,7 @@ impl Default for Histogram {
 impl Histogram {
     /// An empty histogram with bins `1 << shift` wide.
     pub fn new(shift: u32) -> Self {
-        Self { counts: Box::new([0; BINS]), shift }
+        Self { counts: Box::new([0; BINS]), shift, dense: false }
     }
 
     /// Empties every bin.
@@ -121,37 +130,56 @@ impl Histogram {
             let mut bytes = [_mm512_setzero_si512(); 4];
             for round in group.chunks(32 * NIBBLE_BLOCKS) {
                 let (mut even, mut odd) = (_mm512_setzero_si512(), _mm512_setzero_si512());
-                let mut n = 0;
-                for block in round.chunks_exact(32) {
-                    // SAFETY: a load of the block's 32 values.
-                    let v = unsafe { _mm512_loadu_si512(block.as_ptr().cast()) };
-                    let bin = _mm512_min_epu16(_mm512_srl_epi16(v, shift), top);
-                    let counted = _mm512_mask_cmple_epu16_mask(_mm512_test_epi16_mask(v, v), bin, floor);
-                    let index = _mm512_mask_mov_epi16(none, counted, bin);
-                    // The table lookup reads the low 4 bits of each 32-bit lane: the even value's.
-                    even = _mm512_add_epi32(even, _mm512_permutexvar_epi32(index, increments));
-                    odd = _mm512_add_epi32(odd, _mm512_permutexvar_epi32(_mm512_srli_epi32::<16>(index), increments));
-                    let rare = _mm512_cmpgt_epi16_mask(bin, floor);
-                    if rare != 0 {
-                        // Each half's rare bins, widened to 32 bits and compressed to its
-                        // front: no branch per survivor (see the AVX2 form). The halves one
-                        // by one: an array of the two masks went through memory, and its
-                        // load waited on the mask's store (a failed forward).
-                        let (lo, hi) = (rare as u16, (rare >> 16) as u16);
-                        let mut pack = |m: u16, half: __m512i| {
-                            let front = _mm512_maskz_compress_epi32(m, half);
-                            // SAFETY: the store writes the 16 lanes of `packed[n..n + 16]`
-                            // (n is at most 32 × 14 + 16 here).
-                            unsafe { _mm512_storeu_si512(packed[n..n + 16].as_mut_ptr().cast(), front) };
-                            n += m.count_ones() as usize;
-                        };
-                        pack(lo, _mm512_cvtepu16_epi32(_mm512_castsi512_si256(bin)));
-                        pack(hi, _mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(bin)));
+                let (mut n, mut rare_blocks) = (0, 0);
+                // One block: `$dense` packs its rare values whether there are any or not (no
+                // branch), else only where there are. A macro, so that each loop below has
+                // its own copy, and a branching stretch's blocks pay nothing for the other.
+                macro_rules! block {
+                    ($block:expr, $dense:literal) => {{
+                        let block: &[u16] = $block;
+                        // SAFETY: a load of the block's 32 values.
+                        let v = unsafe { _mm512_loadu_si512(block.as_ptr().cast()) };
+                        let bin = _mm512_min_epu16(_mm512_srl_epi16(v, shift), top);
+                        let counted = _mm512_mask_cmple_epu16_mask(_mm512_test_epi16_mask(v, v), bin, floor);
+                        let index = _mm512_mask_mov_epi16(none, counted, bin);
+                        // The table lookup reads the low 4 bits of each 32-bit lane: the even value's.
+                        even = _mm512_add_epi32(even, _mm512_permutexvar_epi32(index, increments));
+                        odd =
+                            _mm512_add_epi32(odd, _mm512_permutexvar_epi32(_mm512_srli_epi32::<16>(index), increments));
+                        let rare = _mm512_cmpgt_epi16_mask(bin, floor);
+                        if $dense || rare != 0 {
+                            rare_blocks += if $dense { (rare != 0) as usize } else { 1 };
+                            // Each half's rare bins, widened to 32 bits and compressed to its
+                            // front: no branch per survivor (see the AVX2 form). The halves one
+                            // by one: an array of the two masks went through memory, and its
+                            // load waited on the mask's store (a failed forward).
+                            let (lo, hi) = (rare as u16, (rare >> 16) as u16);
+                            let mut pack = |m: u16, half: __m512i| {
+                                let front = _mm512_maskz_compress_epi32(m, half);
+                                // SAFETY: the store writes the 16 lanes of `packed[n..n + 16]`
+                                // (n is at most 32 × 14 + 16 here). A mask of none stores zeros
+                                // there and counts none.
+                                unsafe { _mm512_storeu_si512(packed[n..n + 16].as_mut_ptr().cast(), front) };
+                                n += m.count_ones() as usize;
+                            };
+                            pack(lo, _mm512_cvtepu16_epi32(_mm512_castsi512_si256(bin)));
+                            pack(hi, _mm512_cvtepu16_epi32(_mm512_extracti64x4_epi64::<1>(bin)));
+                        }
+                    }};
+                }
+                if self.dense {
+                    for b in round.chunks_exact(32) {
+                        block!(b, true);
+                    }
+                } else {
+                    for b in round.chunks_exact(32) {
+                        block!(b, false);
                     }
                 }
                 for &b in &packed[..n] {
                     self.counts[b as usize] += 1;
                 }
+                self.dense = rare_blocks * DENSE > round.len() / 32;
                 for (k, n) in [even, odd].into_iter().enumerate() {
                     bytes[2 * k] = _mm512_add_epi8(bytes[2 * k], _mm512_and_si512(n, nibbles));
                     bytes[2 * k + 1] =
@@ -207,34 +235,53 @@ impl Histogram {
                 // last store), then counted one by one.
                 let mut packed = [0u16; 16 * PACK_BLOCKS + 8];
                 for stretch in part.chunks(16 * PACK_BLOCKS) {
-                    let mut n = 0;
-                    for block in stretch.chunks_exact(16) {
-                        let v = _mm256_loadu_si256(block.as_ptr().cast());
-                        let bin = _mm256_min_epu16(_mm256_srl_epi16(v, shift), top);
-                        // A true compare is -1 in every lane bit: subtracting it counts one.
-                        zero_lanes = _mm256_sub_epi16(zero_lanes, _mm256_cmpeq_epi16(v, zero));
-                        for (k, c) in low_lanes.iter_mut().enumerate() {
-                            *c = _mm256_sub_epi16(*c, _mm256_cmpeq_epi16(bin, _mm256_set1_epi16(k as i16)));
-                        }
-                        // Bins are at most 1023, so the signed compare is right.
-                        let rare = _mm256_cmpgt_epi16(bin, floor);
-                        if _mm256_testz_si256(rare, rare) == 0 {
-                            // One mask bit per lane, then each half's rare bins shuffled to
-                            // its front: no branch per survivor, which on a detailed frame
-                            // (most blocks hold one or two) mispredicted at every block.
-                            let (lo, hi) = (_mm256_castsi256_si128(rare), _mm256_extracti128_si256::<1>(rare));
-                            let mask = _mm_movemask_epi8(_mm_packs_epi16(lo, hi)) as usize;
-                            let halves = [_mm256_castsi256_si128(bin), _mm256_extracti128_si256::<1>(bin)];
-                            for (half, m) in halves.into_iter().zip([mask & 0xFF, mask >> 8]) {
-                                let order = _mm_loadu_si128(PACK[m].as_ptr().cast());
-                                _mm_storeu_si128(packed[n..n + 8].as_mut_ptr().cast(), _mm_shuffle_epi8(half, order));
-                                n += m.count_ones() as usize;
+                    let (mut n, mut rare_blocks) = (0, 0);
+                    // One block, each loop below its own copy (as in the AVX-512 form).
+                    macro_rules! block {
+                        ($block:expr, $dense:literal) => {{
+                            let block: &[u16] = $block;
+                            let v = _mm256_loadu_si256(block.as_ptr().cast());
+                            let bin = _mm256_min_epu16(_mm256_srl_epi16(v, shift), top);
+                            // A true compare is -1 in every lane bit: subtracting it counts one.
+                            zero_lanes = _mm256_sub_epi16(zero_lanes, _mm256_cmpeq_epi16(v, zero));
+                            for (k, c) in low_lanes.iter_mut().enumerate() {
+                                *c = _mm256_sub_epi16(*c, _mm256_cmpeq_epi16(bin, _mm256_set1_epi16(k as i16)));
                             }
+                            // Bins are at most 1023, so the signed compare is right.
+                            let rare = _mm256_cmpgt_epi16(bin, floor);
+                            let any = _mm256_testz_si256(rare, rare) == 0;
+                            if $dense || any {
+                                rare_blocks += if $dense { any as usize } else { 1 };
+                                // One mask bit per lane, then each half's rare bins shuffled to
+                                // its front: no branch per survivor, which on a detailed frame
+                                // (most blocks hold one or two) mispredicted at every block.
+                                let (lo, hi) = (_mm256_castsi256_si128(rare), _mm256_extracti128_si256::<1>(rare));
+                                let mask = _mm_movemask_epi8(_mm_packs_epi16(lo, hi)) as usize;
+                                let halves = [_mm256_castsi256_si128(bin), _mm256_extracti128_si256::<1>(bin)];
+                                for (half, m) in halves.into_iter().zip([mask & 0xFF, mask >> 8]) {
+                                    let order = _mm_loadu_si128(PACK[m].as_ptr().cast());
+                                    _mm_storeu_si128(
+                                        packed[n..n + 8].as_mut_ptr().cast(),
+                                        _mm_shuffle_epi8(half, order),
+                                    );
+                                    n += m.count_ones() as usize;
+                                }
+                            }
+                        }};
+                    }
+                    if self.dense {
+                        for b in stretch.chunks_exact(16) {
+                            block!(b, true);
+                        }
+                    } else {
+                        for b in stretch.chunks_exact(16) {
+                            block!(b, false);
                         }
                     }
                     for &b in &packed[..n] {
                         self.counts[b as usize] += 1;
                     }
+                    self.dense = rare_blocks * DENSE > stretch.len() / 16;
                 }
                 zeros += lane_sum(zero_lanes);
                 for (l, c) in low.iter_mut().zip(low_lanes) {
@@ -549,6 +596,36 @@ mod tests {
             let done = blocks(&mut h, &strong);
             strong[done..].iter().for_each(|&v| h.add(v));
             assert_eq!(h.counts(), want.counts(), "all in higher bins, {form}");
+        }
+        // Stretches where every block holds a higher bin, then stretches where few do (one
+        // value in 401), again and again: each vector form packs the first without a branch
+        // and branches on the second, and switches at every change.
+        let mixed: Vec<u16> = (0..40_000)
+            .map(|i| match (i / 3000) % 2 {
+                0 => 40 + (i % 300) as u16,
+                _ if i % 401 == 0 => 500,
+                _ => 1 + (i % 20) as u16,
+            })
+            .collect();
+        let mut want = Histogram::new(2);
+        mixed.iter().for_each(|&v| want.add(v));
+        for (form, blocks) in forms {
+            let mut h = Histogram::new(2);
+            let done = blocks(&mut h, &mixed);
+            mixed[done..].iter().for_each(|&v| h.add(v));
+            assert_eq!(h.counts(), want.counts(), "dense and sparse stretches in turn, {form}");
+        }
+        #[cfg(target_arch = "x86_64")]
+        for (form, blocks, present) in
+            [("avx2", avx2_blocks as Blocks, crate::avx2()), ("avx-512", avx512_blocks, crate::avx512())]
+        {
+            if present {
+                let mut h = Histogram::new(2);
+                blocks(&mut h, &mixed[..3000]);
+                assert!(h.dense, "{form}: a dense stretch sets the hint");
+                blocks(&mut h, &mixed[3000..6000]);
+                assert!(!h.dense, "{form}: a sparse stretch clears it");
+            }
         }
         // Every lane in the same low bin, block after block: each lane counter reaches its
         // limit before it is moved on.
