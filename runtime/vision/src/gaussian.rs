@@ -3,7 +3,10 @@
 //! Both passes use integer weights that sum to 256 exactly. The horizontal pass turns 8-bit grey
 //! into `u16` with 8 fractional bits; the vertical pass keeps 4 of them, so the result is in
 //! 1/16 grey level ([`crate::SUBLEVELS`]). Borders replicate the edge pixel. Integer arithmetic
-//! makes the result independent of the order of additions, hence of threads and devices.
+//! makes the result independent of the order of additions, hence of threads and devices: the
+//! vector forms of the horizontal pass weigh two taps of the 8-bit pixels per instruction where
+//! the weights allow it (σ from 1.5 on), the others one tap of 16-bit values, and all give the
+//! same bits.
 
 #[cfg(target_arch = "x86_64")]
 use crate::avx512;

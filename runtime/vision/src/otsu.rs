@@ -48,6 +48,22 @@ pub struct Histogram {
 /// branch on each mispredicted as often as not; on a sparse one it is almost never taken.
 const DENSE: usize = 8;
 
+/// Runs the block macro `$block` over `$blocks` in the loop for a dense stretch (`$block!(b,
+/// true)`: no branch on rare values) or the one for a sparse stretch, as `$dense` says.
+macro_rules! by_density {
+    ($dense:expr, $blocks:expr, $block:ident) => {
+        if $dense {
+            for b in $blocks {
+                $block!(b, true);
+            }
+        } else {
+            for b in $blocks {
+                $block!(b, false);
+            }
+        }
+    };
+}
+
 impl Default for Histogram {
     fn default() -> Self {
         Self::new(BIN_SHIFT)
@@ -167,15 +183,7 @@ impl Histogram {
                         }
                     }};
                 }
-                if self.dense {
-                    for b in round.chunks_exact(32) {
-                        block!(b, true);
-                    }
-                } else {
-                    for b in round.chunks_exact(32) {
-                        block!(b, false);
-                    }
-                }
+                by_density!(self.dense, round.chunks_exact(32), block);
                 for &b in &packed[..n] {
                     self.counts[b as usize] += 1;
                 }
@@ -269,15 +277,7 @@ impl Histogram {
                             }
                         }};
                     }
-                    if self.dense {
-                        for b in stretch.chunks_exact(16) {
-                            block!(b, true);
-                        }
-                    } else {
-                        for b in stretch.chunks_exact(16) {
-                            block!(b, false);
-                        }
-                    }
+                    by_density!(self.dense, stretch.chunks_exact(16), block);
                     for &b in &packed[..n] {
                         self.counts[b as usize] += 1;
                     }
@@ -585,18 +585,22 @@ mod tests {
         }
         assert!(slow.counts()[0] > 0, "values below one bin width land in bin 0");
         assert!(slow.counts()[BINS - 1] > 0, "the top bin takes the overflow");
+        // Every form against `add` of each value, on values with no zeros.
+        let each_form_counts = |values: &[u16], what: &str| {
+            let mut want = Histogram::new(2);
+            values.iter().for_each(|&v| want.add(v));
+            for (form, blocks) in forms {
+                let mut h = Histogram::new(2);
+                let done = blocks(&mut h, values);
+                values[done..].iter().for_each(|&v| h.add(v));
+                assert_eq!(h.counts(), want.counts(), "{what}, {form}");
+            }
+        };
         // Every lane in a higher bin, block after block: each stretch's (or round's) packed
         // bins fill their buffer.
         let strong: Vec<u16> =
             (0..32 * 15 * 17 * 2 + 16 * PACK_BLOCKS * 3 + 21).map(|i| 40 + (i % 300) as u16).collect();
-        let mut want = Histogram::new(2);
-        strong.iter().for_each(|&v| want.add(v));
-        for (form, blocks) in forms {
-            let mut h = Histogram::new(2);
-            let done = blocks(&mut h, &strong);
-            strong[done..].iter().for_each(|&v| h.add(v));
-            assert_eq!(h.counts(), want.counts(), "all in higher bins, {form}");
-        }
+        each_form_counts(&strong, "all in higher bins");
         // Stretches where every block holds a higher bin, then stretches where few do (one
         // value in 401), again and again: each vector form packs the first without a branch
         // and branches on the second, and switches at every change.
@@ -607,14 +611,7 @@ mod tests {
                 _ => 1 + (i % 20) as u16,
             })
             .collect();
-        let mut want = Histogram::new(2);
-        mixed.iter().for_each(|&v| want.add(v));
-        for (form, blocks) in forms {
-            let mut h = Histogram::new(2);
-            let done = blocks(&mut h, &mixed);
-            mixed[done..].iter().for_each(|&v| h.add(v));
-            assert_eq!(h.counts(), want.counts(), "dense and sparse stretches in turn, {form}");
-        }
+        each_form_counts(&mixed, "dense and sparse stretches in turn");
         #[cfg(target_arch = "x86_64")]
         for (form, blocks, present) in
             [("avx2", avx2_blocks as Blocks, crate::avx2()), ("avx-512", avx512_blocks, crate::avx512())]
